@@ -1,0 +1,150 @@
+//! Loading and saving PNG, JPEG and PGM/PPM images through the `image` crate.
+
+use std::path::{Path, PathBuf};
+
+use super::{GrayImage, Image, RgbImage};
+
+/// Errors from reading or writing image files.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageIoError {
+    /// The file could not be opened, decoded or written.
+    #[error("cannot read image {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What the decoder said.
+        source: image::ImageError,
+    },
+    /// The file could not be written.
+    #[error("cannot write image {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What the encoder said.
+        source: image::ImageError,
+    },
+}
+
+fn open(path: &Path) -> Result<image::DynamicImage, ImageIoError> {
+    image::ImageReader::open(path)
+        .map_err(|e| ImageIoError::Read {
+            path: path.to_owned(),
+            source: image::ImageError::IoError(e),
+        })?
+        .with_guessed_format()
+        .map_err(|e| ImageIoError::Read {
+            path: path.to_owned(),
+            source: image::ImageError::IoError(e),
+        })?
+        .decode()
+        .map_err(|source| ImageIoError::Read {
+            path: path.to_owned(),
+            source,
+        })
+}
+
+/// Loads any supported image file as 8-bit gray (colour files are converted with BT.601 luma by
+/// the `image` crate).
+pub fn load_gray(path: &Path) -> Result<GrayImage, ImageIoError> {
+    let img = open(path)?.into_luma8();
+    let (w, h) = img.dimensions();
+    Ok(Image::from_vec(w as usize, h as usize, img.into_raw()).expect("decoder gives w*h pixels"))
+}
+
+/// Loads any supported image file as 8-bit RGB.
+pub fn load_rgb(path: &Path) -> Result<RgbImage, ImageIoError> {
+    let img = open(path)?.into_rgb8();
+    let (w, h) = img.dimensions();
+    let data = img.into_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Ok(Image::from_vec(w as usize, h as usize, data).expect("decoder gives w*h pixels"))
+}
+
+fn save(
+    path: &Path,
+    bytes: &[u8],
+    width: usize,
+    height: usize,
+    color: image::ExtendedColorType,
+) -> Result<(), ImageIoError> {
+    let err = |source| ImageIoError::Write {
+        path: path.to_owned(),
+        source,
+    };
+    let (w, h) = (
+        u32::try_from(width).map_err(|_| err(too_large()))?,
+        u32::try_from(height).map_err(|_| err(too_large()))?,
+    );
+    image::save_buffer(path, bytes, w, h, color).map_err(err)
+}
+
+fn too_large() -> image::ImageError {
+    image::ImageError::Limits(image::error::LimitError::from_kind(
+        image::error::LimitErrorKind::DimensionError,
+    ))
+}
+
+/// Saves a gray image; the format follows the extension (`.png`, `.jpg`, `.pgm`).
+pub fn save_gray(path: &Path, img: &GrayImage) -> Result<(), ImageIoError> {
+    save(
+        path,
+        img.as_slice(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::L8,
+    )
+}
+
+/// Saves an RGB image; the format follows the extension (`.png`, `.jpg`, `.ppm`).
+pub fn save_rgb(path: &Path, img: &RgbImage) -> Result<(), ImageIoError> {
+    let bytes: Vec<u8> = img.as_slice().iter().flatten().copied().collect();
+    save(
+        path,
+        &bytes,
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::Rgb8,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_and_pgm_round_trip_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = GrayImage::from_fn(7, 3, |c, r| (c * 31 + r * 7) as u8);
+        for name in ["a.png", "a.pgm"] {
+            let path = dir.path().join(name);
+            save_gray(&path, &img).unwrap();
+            assert_eq!(load_gray(&path).unwrap(), img, "{name}");
+        }
+        let rgb = RgbImage::from_fn(2, 2, |c, r| [c as u8, r as u8, 9]);
+        let path = dir.path().join("c.png");
+        save_rgb(&path, &rgb).unwrap();
+        assert_eq!(load_rgb(&path).unwrap(), rgb);
+    }
+
+    #[test]
+    fn jpeg_round_trip_is_close() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = GrayImage::filled(16, 16, 120);
+        let path = dir.path().join("a.jpg");
+        save_gray(&path, &img).unwrap();
+        let back = load_gray(&path).unwrap();
+        assert!(back.as_slice().iter().all(|&p| p.abs_diff(120) <= 2));
+    }
+
+    #[test]
+    fn truncated_file_is_an_error_not_a_panic() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.png");
+        save_gray(&path, &GrayImage::filled(32, 32, 5)).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+        assert!(load_gray(&path).is_err());
+        assert!(load_gray(&dir.path().join("missing.png")).is_err());
+        std::fs::write(&path, b"not an image").unwrap();
+        assert!(load_gray(&path).is_err());
+    }
+}

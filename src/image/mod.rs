@@ -1,0 +1,485 @@
+//! Image buffers: owned [`Image`] and borrowed, strided [`ImageView`] / [`ImageViewMut`].
+//!
+//! Pixel convention (used everywhere in touchdown): the centre of pixel (col c, row r) sits at the
+//! continuous coordinates (u, v) = (c, r); u grows to the right, v grows downward. A pixel covers
+//! [c − 0.5, c + 0.5) × [r − 0.5, r + 0.5).
+//!
+//! Owned images are contiguous (stride = width); views keep the stride of the image they borrow
+//! from, so a region of interest is a view, never a copy.
+
+mod convert;
+mod io;
+
+pub use convert::{gray_from_rgb_average, gray_from_rgb_bt601};
+pub use io::{load_gray, load_rgb, save_gray, save_rgb, ImageIoError};
+
+/// An 8-bit RGB pixel.
+pub type Rgb = [u8; 3];
+/// An owned 8-bit gray image.
+pub type GrayImage = Image<u8>;
+/// An owned 8-bit RGB image.
+pub type RgbImage = Image<Rgb>;
+
+/// Errors from building images or views.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum ImageError {
+    /// The buffer length does not match width × height.
+    #[error("buffer holds {got} pixels, {width}x{height} needs {needed}")]
+    BufferSize {
+        /// Image width in pixels.
+        width: usize,
+        /// Image height in pixels.
+        height: usize,
+        /// Pixels needed.
+        needed: usize,
+        /// Pixels given.
+        got: usize,
+    },
+    /// A region of interest does not lie inside the image.
+    #[error("region {col},{row} {width}x{height} is outside the {image_width}x{image_height} image")]
+    RoiOutside {
+        /// Left column of the region.
+        col: usize,
+        /// Top row of the region.
+        row: usize,
+        /// Region width.
+        width: usize,
+        /// Region height.
+        height: usize,
+        /// Image width.
+        image_width: usize,
+        /// Image height.
+        image_height: usize,
+    },
+}
+
+/// An owned image with contiguous rows.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Image<P> {
+    width: usize,
+    height: usize,
+    data: Vec<P>,
+}
+
+/// A borrowed, possibly strided, read-only image.
+#[derive(Clone, Copy, Debug)]
+pub struct ImageView<'a, P> {
+    width: usize,
+    height: usize,
+    stride: usize,
+    data: &'a [P],
+}
+
+/// A borrowed, possibly strided, writable image.
+#[derive(Debug)]
+pub struct ImageViewMut<'a, P> {
+    width: usize,
+    height: usize,
+    stride: usize,
+    data: &'a mut [P],
+}
+
+fn check_roi(
+    image_width: usize,
+    image_height: usize,
+    col: usize,
+    row: usize,
+    width: usize,
+    height: usize,
+) -> Result<(), ImageError> {
+    let inside = col.checked_add(width).is_some_and(|e| e <= image_width)
+        && row.checked_add(height).is_some_and(|e| e <= image_height);
+    if inside {
+        Ok(())
+    } else {
+        Err(ImageError::RoiOutside {
+            col,
+            row,
+            width,
+            height,
+            image_width,
+            image_height,
+        })
+    }
+}
+
+impl<P: Copy + Default> Image<P> {
+    /// A `width` × `height` image filled with `P::default()` (black).
+    pub fn new(width: usize, height: usize) -> Self {
+        Self::filled(width, height, P::default())
+    }
+
+    /// A `width` × `height` image filled with `value`.
+    pub fn filled(width: usize, height: usize, value: P) -> Self {
+        Self {
+            width,
+            height,
+            data: vec![value; width * height],
+        }
+    }
+
+    /// Wraps a row-major buffer of exactly `width * height` pixels.
+    pub fn from_vec(width: usize, height: usize, data: Vec<P>) -> Result<Self, ImageError> {
+        let needed = width * height;
+        if data.len() != needed {
+            return Err(ImageError::BufferSize {
+                width,
+                height,
+                needed,
+                got: data.len(),
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// Builds an image by calling `f(col, row)` for every pixel.
+    pub fn from_fn(width: usize, height: usize, mut f: impl FnMut(usize, usize) -> P) -> Self {
+        let mut data = Vec::with_capacity(width * height);
+        for row in 0..height {
+            for col in 0..width {
+                data.push(f(col, row));
+            }
+        }
+        Self {
+            width,
+            height,
+            data,
+        }
+    }
+
+    /// Changes the size, reusing the allocation when it is large enough. Contents are unspecified
+    /// afterwards (callers overwrite every pixel); this keeps per-frame buffers allocation-free.
+    pub fn resize(&mut self, width: usize, height: usize) {
+        self.width = width;
+        self.height = height;
+        self.data.resize(width * height, P::default());
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The pixels, row-major, contiguous.
+    pub fn as_slice(&self) -> &[P] {
+        &self.data
+    }
+
+    /// The pixels, row-major, contiguous, writable.
+    pub fn as_mut_slice(&mut self) -> &mut [P] {
+        &mut self.data
+    }
+
+    /// Consumes the image, returning its buffer.
+    pub fn into_vec(self) -> Vec<P> {
+        self.data
+    }
+
+    /// The pixel at (col, row), or `None` outside the image.
+    pub fn get(&self, col: usize, row: usize) -> Option<P> {
+        (col < self.width && row < self.height).then(|| self.data[row * self.width + col])
+    }
+
+    /// Sets the pixel at (col, row); does nothing outside the image.
+    pub fn set(&mut self, col: usize, row: usize, value: P) {
+        if col < self.width && row < self.height {
+            self.data[row * self.width + col] = value;
+        }
+    }
+
+    /// One row of pixels.
+    ///
+    /// # Panics
+    /// When `row >= height`.
+    pub fn row(&self, row: usize) -> &[P] {
+        &self.data[row * self.width..(row + 1) * self.width]
+    }
+
+    /// One row of pixels, writable.
+    ///
+    /// # Panics
+    /// When `row >= height`.
+    pub fn row_mut(&mut self, row: usize) -> &mut [P] {
+        &mut self.data[row * self.width..(row + 1) * self.width]
+    }
+
+    /// A view of the whole image.
+    pub fn view(&self) -> ImageView<'_, P> {
+        ImageView {
+            width: self.width,
+            height: self.height,
+            stride: self.width,
+            data: &self.data,
+        }
+    }
+
+    /// A writable view of the whole image.
+    pub fn view_mut(&mut self) -> ImageViewMut<'_, P> {
+        ImageViewMut {
+            width: self.width,
+            height: self.height,
+            stride: self.width,
+            data: &mut self.data,
+        }
+    }
+
+    /// A view of the region starting at (col, row), without copying.
+    pub fn roi(
+        &self,
+        col: usize,
+        row: usize,
+        width: usize,
+        height: usize,
+    ) -> Result<ImageView<'_, P>, ImageError> {
+        self.view().roi(col, row, width, height)
+    }
+}
+
+impl<'a, P: Copy> ImageView<'a, P> {
+    /// Wraps a strided buffer: pixel (col, row) is `data[row * stride + col]`.
+    pub fn from_slice(
+        width: usize,
+        height: usize,
+        stride: usize,
+        data: &'a [P],
+    ) -> Result<Self, ImageError> {
+        let needed = if height == 0 {
+            0
+        } else {
+            (height - 1) * stride + width
+        };
+        if stride < width || data.len() < needed {
+            return Err(ImageError::BufferSize {
+                width,
+                height,
+                needed,
+                got: data.len(),
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            stride,
+            data,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Distance in pixels between the starts of two consecutive rows.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// One row of pixels.
+    ///
+    /// # Panics
+    /// When `row >= height`.
+    pub fn row(&self, row: usize) -> &'a [P] {
+        let start = row * self.stride;
+        &self.data[start..start + self.width]
+    }
+
+    /// The pixel at (col, row), or `None` outside the view.
+    pub fn get(&self, col: usize, row: usize) -> Option<P> {
+        (col < self.width && row < self.height).then(|| self.data[row * self.stride + col])
+    }
+
+    /// The pixel at (col, row) without a bounds check on the view (the slice is still checked).
+    #[inline]
+    pub fn at(&self, col: usize, row: usize) -> P {
+        debug_assert!(col < self.width && row < self.height);
+        self.data[row * self.stride + col]
+    }
+
+    /// A sub-view starting at (col, row) of this view.
+    pub fn roi(
+        &self,
+        col: usize,
+        row: usize,
+        width: usize,
+        height: usize,
+    ) -> Result<ImageView<'a, P>, ImageError> {
+        check_roi(self.width, self.height, col, row, width, height)?;
+        let start = row * self.stride + col;
+        let data = if width == 0 || height == 0 {
+            &self.data[0..0]
+        } else {
+            &self.data[start..]
+        };
+        Ok(ImageView {
+            width,
+            height,
+            stride: self.stride,
+            data,
+        })
+    }
+
+    /// Copies the view into an owned, contiguous image.
+    pub fn to_image(&self) -> Image<P>
+    where
+        P: Default,
+    {
+        let mut data = Vec::with_capacity(self.width * self.height);
+        for row in 0..self.height {
+            data.extend_from_slice(self.row(row));
+        }
+        Image {
+            width: self.width,
+            height: self.height,
+            data,
+        }
+    }
+}
+
+impl<P: Copy> ImageViewMut<'_, P> {
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// One row of pixels, writable.
+    ///
+    /// # Panics
+    /// When `row >= height`.
+    pub fn row_mut(&mut self, row: usize) -> &mut [P] {
+        let start = row * self.stride;
+        &mut self.data[start..start + self.width]
+    }
+
+    /// A writable sub-view starting at (col, row).
+    pub fn roi_mut(
+        &mut self,
+        col: usize,
+        row: usize,
+        width: usize,
+        height: usize,
+    ) -> Result<ImageViewMut<'_, P>, ImageError> {
+        check_roi(self.width, self.height, col, row, width, height)?;
+        let start = row * self.stride + col;
+        let stride = self.stride;
+        let data = if width == 0 || height == 0 {
+            &mut self.data[0..0]
+        } else {
+            &mut self.data[start..]
+        };
+        Ok(ImageViewMut {
+            width,
+            height,
+            stride,
+            data,
+        })
+    }
+
+    /// Sets every pixel of the view to `value`.
+    pub fn fill(&mut self, value: P) {
+        for row in 0..self.height {
+            self.row_mut(row).fill(value);
+        }
+    }
+}
+
+/// Bilinear sample of a gray view at continuous (u, v), pixel centres at integers. Coordinates are
+/// clamped to the image, so the border pixels extend outward. Returns 0 for an empty view.
+#[inline]
+pub fn sample_bilinear(view: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
+    if view.width == 0 || view.height == 0 {
+        return 0.0;
+    }
+    let max_u = (view.width - 1) as f64;
+    let max_v = (view.height - 1) as f64;
+    let u = if u.is_finite() { u.clamp(0.0, max_u) } else { 0.0 };
+    let v = if v.is_finite() { v.clamp(0.0, max_v) } else { 0.0 };
+    let c0 = u.floor() as usize;
+    let r0 = v.floor() as usize;
+    let c1 = (c0 + 1).min(view.width - 1);
+    let r1 = (r0 + 1).min(view.height - 1);
+    let fu = u - c0 as f64;
+    let fv = v - r0 as f64;
+    let p00 = view.at(c0, r0) as f64;
+    let p10 = view.at(c1, r0) as f64;
+    let p01 = view.at(c0, r1) as f64;
+    let p11 = view.at(c1, r1) as f64;
+    let top = p00 + (p10 - p00) * fu;
+    let bottom = p01 + (p11 - p01) * fu;
+    top + (bottom - top) * fv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp() -> GrayImage {
+        GrayImage::from_fn(5, 4, |c, r| (r * 10 + c) as u8)
+    }
+
+    #[test]
+    fn roi_is_a_view_with_the_parent_stride() {
+        let img = ramp();
+        let roi = img.roi(1, 2, 3, 2).unwrap();
+        assert_eq!(roi.stride(), 5);
+        assert_eq!(roi.row(0), &[21, 22, 23]);
+        assert_eq!(roi.row(1), &[31, 32, 33]);
+        let inner = roi.roi(1, 1, 2, 1).unwrap();
+        assert_eq!(inner.row(0), &[32, 33]);
+        assert_eq!(inner.to_image().as_slice(), &[32, 33]);
+    }
+
+    #[test]
+    fn roi_outside_is_an_error() {
+        let img = ramp();
+        assert!(matches!(
+            img.roi(4, 0, 2, 1),
+            Err(ImageError::RoiOutside { .. })
+        ));
+        assert!(img.roi(usize::MAX, 0, 2, 1).is_err());
+        assert!(img.roi(5, 4, 0, 0).is_ok());
+    }
+
+    #[test]
+    fn from_vec_checks_the_size() {
+        assert!(GrayImage::from_vec(2, 2, vec![0; 3]).is_err());
+        assert!(GrayImage::from_vec(0, 0, vec![]).is_ok());
+    }
+
+    #[test]
+    fn mutable_roi_writes_through() {
+        let mut img = GrayImage::new(4, 3);
+        img.view_mut().roi_mut(1, 1, 2, 2).unwrap().fill(7);
+        assert_eq!(img.row(0), &[0, 0, 0, 0]);
+        assert_eq!(img.row(1), &[0, 7, 7, 0]);
+        assert_eq!(img.row(2), &[0, 7, 7, 0]);
+    }
+
+    #[test]
+    fn bilinear_interpolates_between_centres() {
+        let img = ramp();
+        let v = img.view();
+        assert_eq!(sample_bilinear(&v, 1.0, 2.0), 21.0);
+        assert!((sample_bilinear(&v, 1.5, 2.5) - 26.5).abs() < 1e-12);
+        assert_eq!(sample_bilinear(&v, -3.0, -3.0), 0.0);
+        assert_eq!(sample_bilinear(&v, f64::NAN, 1.0), 10.0);
+    }
+}

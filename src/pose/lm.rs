@@ -1,0 +1,181 @@
+//! Levenberg–Marquardt refinement of a pose on SE(3).
+//!
+//! Paper 004 (Konomura & Hori) minimises the reprojection error J = Σ‖uᵢ − φ(R, Xᵢ, T)‖² over
+//! ξ = [t_x, t_y, t_z, ω_x, ω_y, ω_z], linearising the rotation with a small rotation
+//! dR = [ω]× (their eq. 3) and updating T ← T + δT, R ← exp([ω]×)·R (eq. 4–5). We do exactly that
+//! in the marker-to-camera form X_cam = R·X + t: the residual of point i is uᵢ − π(R·Xᵢ + t),
+//! with π the full camera model (distortion included), and its Jacobian with respect to ξ is
+//! ∂π/∂P · [I₃ | −[R·Xᵢ]×]. The damping is Marquardt's, λ·diag(JᵀJ).
+//!
+//! Covariance: Σ = σ²(JᵀJ)⁻¹ at the optimum, with σ² the residual variance SSE/(2n − 6), floored
+//! at [`LmParams::min_sigma_px`]² so that exact data does not claim zero uncertainty.
+
+use nalgebra::{Matrix6, Rotation3, Vector6};
+
+use super::{reprojection_rms_px, Correspondence, PoseEstimate};
+use crate::geometry::{skew, Camera, MarkerToCamera};
+
+/// Parameters of [`refine_lm`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LmParams {
+    /// Most iterations (default 30); each costs one pass over the points.
+    pub max_iterations: usize,
+    /// Stop when the update's norm falls below this (default 1e-12, metres/radians).
+    pub min_step: f64,
+    /// Floor on the pixel noise σ used for the covariance (default 0.05 px).
+    pub min_sigma_px: f64,
+}
+
+impl Default for LmParams {
+    fn default() -> Self {
+        Self {
+            max_iterations: 30,
+            min_step: 1e-12,
+            min_sigma_px: 0.05,
+        }
+    }
+}
+
+/// Sum of squared residuals, JᵀJ and Jᵀr at `pose`; `None` when a point is behind the camera.
+fn linearize(
+    corrs: &[Correspondence],
+    camera: &Camera,
+    pose: &MarkerToCamera,
+) -> Option<(f64, Matrix6<f64>, Vector6<f64>)> {
+    let mut jtj = Matrix6::zeros();
+    let mut jtr = Vector6::zeros();
+    let mut sse = 0.0;
+    for c in corrs {
+        let rx = pose.rotation * c.marker_m;
+        let p = rx + pose.translation;
+        let (uv, jp) = camera.project_with_jacobian(&p)?;
+        let r = c.image_px - uv;
+        sse += r.norm_squared();
+        let mut dp = nalgebra::Matrix3x6::zeros();
+        dp.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&nalgebra::Matrix3::identity());
+        dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&rx)));
+        let j = jp * dp;
+        jtj += j.transpose() * j;
+        jtr += j.transpose() * r;
+    }
+    Some((sse, jtj, jtr))
+}
+
+fn apply_update(pose: &MarkerToCamera, delta: &Vector6<f64>) -> MarkerToCamera {
+    let dt = delta.fixed_rows::<3>(0).into_owned();
+    let w = delta.fixed_rows::<3>(3).into_owned();
+    MarkerToCamera {
+        rotation: Rotation3::from_scaled_axis(w) * pose.rotation,
+        translation: pose.translation + dt,
+    }
+}
+
+/// Refines `initial` to a local minimum of the pixel reprojection error over `corrs`.
+/// Never returns a pose worse than `initial`. With fewer than 3 points the pose is returned
+/// unrefined, without covariance.
+pub fn refine_lm(
+    corrs: &[Correspondence],
+    camera: &Camera,
+    initial: &MarkerToCamera,
+    params: &LmParams,
+) -> PoseEstimate {
+    let mut pose = *initial;
+    let unrefined = |pose: MarkerToCamera| PoseEstimate {
+        marker_to_camera: pose,
+        reproj_err_px: reprojection_rms_px(corrs, camera, &pose),
+        covariance: None,
+        inliers: corrs.len(),
+    };
+    if corrs.len() < 3 {
+        return unrefined(pose);
+    }
+    let Some((mut sse, mut jtj, mut jtr)) = linearize(corrs, camera, &pose) else {
+        return unrefined(pose);
+    };
+    let mut lambda = 1e-3;
+    for _ in 0..params.max_iterations {
+        let mut damped = jtj;
+        for i in 0..6 {
+            damped[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+        }
+        let Some(delta) = damped.cholesky().map(|c| c.solve(&jtr)) else {
+            lambda *= 10.0;
+            continue;
+        };
+        let candidate = apply_update(&pose, &delta);
+        match linearize(corrs, camera, &candidate) {
+            Some((new_sse, new_jtj, new_jtr)) if new_sse <= sse => {
+                let converged = delta.norm() < params.min_step || sse - new_sse <= 1e-18 * sse;
+                pose = candidate;
+                sse = new_sse;
+                jtj = new_jtj;
+                jtr = new_jtr;
+                lambda = (lambda * 0.1).max(1e-12);
+                if converged {
+                    break;
+                }
+            }
+            _ => {
+                lambda *= 10.0;
+                if lambda > 1e12 {
+                    break;
+                }
+            }
+        }
+    }
+    let dof = 2 * corrs.len() as i64 - 6;
+    let sigma2 = if dof > 0 { sse / dof as f64 } else { 0.0 };
+    let sigma2 = sigma2.max(params.min_sigma_px * params.min_sigma_px);
+    let covariance = jtj
+        .try_inverse()
+        .map(|inv| inv * sigma2)
+        .filter(|c| c.iter().all(|v| v.is_finite()) && (0..6).all(|i| c[(i, i)] > 0.0));
+    PoseEstimate {
+        marker_to_camera: pose,
+        reproj_err_px: (sse / corrs.len() as f64).sqrt(),
+        covariance,
+        inliers: corrs.len(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pose::test_support::*;
+    use nalgebra::{Vector2, Vector3};
+
+    #[test]
+    fn converges_from_a_perturbed_start() {
+        let cam = Camera::from_hfov(1280, 720, 94.0).unwrap();
+        let pts: Vec<_> = [(-0.3, 0.3, 0.0), (0.3, 0.3, 0.1), (0.3, -0.3, 0.0), (-0.3, -0.3, -0.05), (0.0, 0.1, 0.2)]
+            .iter()
+            .map(|&(x, y, z)| Vector3::new(x, y, z))
+            .collect();
+        let truth = pose(4.0, 25.0, 70.0, Vector2::new(0.2, 0.1));
+        let corrs = project_all(&pts, &cam, &truth);
+        let start = MarkerToCamera {
+            rotation: Rotation3::from_scaled_axis(Vector3::new(0.05, -0.04, 0.08)) * truth.rotation,
+            translation: truth.translation + Vector3::new(0.2, -0.1, 0.5),
+        };
+        let est = refine_lm(&corrs, &cam, &start, &LmParams::default());
+        assert!((est.marker_to_camera.translation - truth.translation).norm() < 1e-9);
+        assert!(est.marker_to_camera.rotation_error(&truth) < 1e-9);
+        assert!(est.reproj_err_px < 1e-9);
+    }
+
+    #[test]
+    fn covariance_grows_with_distance() {
+        let cam = Camera::from_hfov(640, 480, 60.0).unwrap();
+        let pts: Vec<_> = [(-0.3, 0.3), (0.3, 0.3), (0.3, -0.3), (-0.3, -0.3)]
+            .iter()
+            .map(|&(x, y)| Vector3::new(x, y, 0.0))
+            .collect();
+        let depth_var = |d: f64| {
+            let truth = pose(d, 10.0, 0.0, Vector2::zeros());
+            let corrs = project_all(&pts, &cam, &truth);
+            refine_lm(&corrs, &cam, &truth, &LmParams::default()).covariance.unwrap()[(2, 2)]
+        };
+        assert!(depth_var(8.0) > 10.0 * depth_var(2.0));
+    }
+}
