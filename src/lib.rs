@@ -3,6 +3,8 @@
 #![warn(missing_docs)]
 
 pub mod geometry;
+pub mod imgproc;
+pub mod io;
 pub mod image;
 pub mod pose;
 pub mod random;

@@ -103,6 +103,17 @@ fn check_roi(
     }
 }
 
+impl<P> Default for Image<P> {
+    /// An empty 0×0 image.
+    fn default() -> Self {
+        Self {
+            width: 0,
+            height: 0,
+            data: Vec::new(),
+        }
+    }
+}
+
 impl<P: Copy + Default> Image<P> {
     /// A `width` × `height` image filled with `P::default()` (black).
     pub fn new(width: usize, height: usize) -> Self {

@@ -1,0 +1,285 @@
+//! Border following with a two-level hierarchy (Suzuki & Abe, "Topological structural analysis
+//! of digitized binary images by border following", CVGIP 1985).
+//!
+//! Foreground is every non-zero pixel, 8-connected; background is 4-connected. Each border is an
+//! outer border (between a foreground component and the background around it) or a hole border
+//! (between a component and a hole inside it). Contours come out in raster order of their first
+//! pixel, each with its parent border, which is what OpenCV's `findContours` computes; the
+//! two-level view of `RETR_CCOMP` (outer borders and their holes) is [`Contours::ccomp_parent`].
+
+use crate::image::ImageView;
+
+/// One traced border.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ContourInfo {
+    /// Range of this contour's points in [`Contours::points`].
+    pub start: usize,
+    /// One past the last point.
+    pub end: usize,
+    /// True for a hole border.
+    pub is_hole: bool,
+    /// Index of the enclosing border, `None` for top-level outer borders.
+    pub parent: Option<usize>,
+}
+
+/// All borders of a binary image; reuse one value across frames.
+#[derive(Clone, Debug, Default)]
+pub struct Contours {
+    /// Border pixels of all contours, (col, row), in tracing order.
+    pub points: Vec<(i32, i32)>,
+    /// The contours.
+    pub contours: Vec<ContourInfo>,
+    labels: Vec<i32>,
+}
+
+/// Neighbour offsets (drow, dcol), counter-clockwise on screen starting east.
+const DIRS: [(i32, i32); 8] = [
+    (0, 1),
+    (-1, 1),
+    (-1, 0),
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+];
+
+fn dir_of(dr: i32, dc: i32) -> usize {
+    DIRS.iter()
+        .position(|&d| d == (dr, dc))
+        .expect("neighbour offsets are one of the eight directions")
+}
+
+impl Contours {
+    /// The points of contour `i`.
+    pub fn points_of(&self, i: usize) -> &[(i32, i32)] {
+        let c = &self.contours[i];
+        &self.points[c.start..c.end]
+    }
+
+    /// Parent in the two-level (`RETR_CCOMP`) hierarchy: a hole's parent is its outer border;
+    /// outer borders have none (a component inside a hole is top level again).
+    pub fn ccomp_parent(&self, i: usize) -> Option<usize> {
+        let c = &self.contours[i];
+        if c.is_hole {
+            c.parent
+        } else {
+            None
+        }
+    }
+
+    /// Traces every border of `binary` (non-zero = foreground), replacing previous contents.
+    pub fn find(&mut self, binary: &ImageView<'_, u8>) {
+        self.points.clear();
+        self.contours.clear();
+        let (w, h) = (binary.width(), binary.height());
+        if w == 0 || h == 0 {
+            return;
+        }
+        // Padded label image: a one-pixel frame of background around the image.
+        let pw = w + 2;
+        let ph = h + 2;
+        self.labels.clear();
+        self.labels.resize(pw * ph, 0);
+        for row in 0..h {
+            let src = binary.row(row);
+            let dst = &mut self.labels[(row + 1) * pw + 1..(row + 1) * pw + 1 + w];
+            for (d, &s) in dst.iter_mut().zip(src) {
+                *d = i32::from(s != 0);
+            }
+        }
+        let stride = pw as i32;
+        // Border numbers start at 2 (1 marks unvisited foreground); border k is contour k − 2.
+        let mut nbd: i32 = 1;
+        for i in 1..(ph - 1) as i32 {
+            let mut lnbd: i32 = 1;
+            for j in 1..(pw - 1) as i32 {
+                let idx = (i * stride + j) as usize;
+                let f = self.labels[idx];
+                if f == 0 {
+                    continue;
+                }
+                let start = if f == 1 && self.labels[idx - 1] == 0 {
+                    Some((false, (0, -1)))
+                } else if f >= 1 && self.labels[idx + 1] == 0 {
+                    if f > 1 {
+                        lnbd = f;
+                    }
+                    Some((true, (0, 1)))
+                } else {
+                    None
+                };
+                if let Some((is_hole, (dr, dc))) = start {
+                    nbd += 1;
+                    let parent = self.parent_for(is_hole, lnbd);
+                    let first = self.points.len();
+                    self.follow(i, j, dr, dc, nbd, stride);
+                    self.contours.push(ContourInfo {
+                        start: first,
+                        end: self.points.len(),
+                        is_hole,
+                        parent,
+                    });
+                }
+                let f = self.labels[idx];
+                if f != 1 {
+                    lnbd = f.abs();
+                }
+            }
+        }
+    }
+
+    /// Suzuki–Abe table 1: the parent of a new border from the last border met on the row.
+    fn parent_for(&self, is_hole: bool, lnbd: i32) -> Option<usize> {
+        if lnbd < 2 {
+            // The frame: a hole border cannot have the frame as neighbour, outer borders are
+            // top level.
+            return None;
+        }
+        let last = (lnbd - 2) as usize;
+        let last_is_hole = self.contours[last].is_hole;
+        if is_hole == last_is_hole {
+            self.contours[last].parent
+        } else {
+            Some(last)
+        }
+    }
+
+    /// Steps 3.1–3.5 of the algorithm from (i, j) with the background neighbour (i+dr, j+dc).
+    fn follow(&mut self, i: i32, j: i32, dr: i32, dc: i32, nbd: i32, stride: i32) {
+        let at = |r: i32, c: i32| (r * stride + c) as usize;
+        // 3.1: clockwise from the start neighbour for a non-zero pixel.
+        let d0 = dir_of(dr, dc);
+        let mut found = None;
+        for k in 0..8 {
+            let d = (d0 + 8 - k) % 8;
+            let (r, c) = (i + DIRS[d].0, j + DIRS[d].1);
+            if self.labels[at(r, c)] != 0 {
+                found = Some((r, c));
+                break;
+            }
+        }
+        let Some((i1, j1)) = found else {
+            // An isolated pixel.
+            self.labels[at(i, j)] = -nbd;
+            self.points.push((j - 1, i - 1));
+            return;
+        };
+        let (mut i2, mut j2) = (i1, j1);
+        let (mut i3, mut j3) = (i, j);
+        loop {
+            self.points.push((j3 - 1, i3 - 1));
+            // 3.3: counter-clockwise from the neighbour after (i2, j2).
+            let d_prev = dir_of(i2 - i3, j2 - j3);
+            let mut east_examined_zero = false;
+            let mut next = (i3, j3);
+            for k in 1..=8 {
+                let d = (d_prev + k) % 8;
+                let (r, c) = (i3 + DIRS[d].0, j3 + DIRS[d].1);
+                if self.labels[at(r, c)] != 0 {
+                    next = (r, c);
+                    break;
+                }
+                if d == 0 {
+                    east_examined_zero = true;
+                }
+            }
+            // 3.4: mark the border pixel.
+            let here = at(i3, j3);
+            if east_examined_zero {
+                self.labels[here] = -nbd;
+            } else if self.labels[here] == 1 {
+                self.labels[here] = nbd;
+            }
+            // 3.5: back at the start with the same first step: done.
+            let (i4, j4) = next;
+            if (i4, j4) == (i, j) && (i3, j3) == (i1, j1) {
+                break;
+            }
+            i2 = i3;
+            j2 = j3;
+            i3 = i4;
+            j3 = j4;
+        }
+    }
+}
+
+/// Area enclosed by a closed polygon of pixel positions (shoelace, the m00 moment of OpenCV's
+/// `contourArea`), always non-negative.
+pub fn polygon_area(points: &[(i32, i32)]) -> f64 {
+    let n = points.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let mut twice = 0i64;
+    for k in 0..n {
+        let (x0, y0) = points[k];
+        let (x1, y1) = points[(k + 1) % n];
+        twice += x0 as i64 * y1 as i64 - x1 as i64 * y0 as i64;
+    }
+    (twice as f64 / 2.0).abs()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::GrayImage;
+
+    fn image(rows: &[&str]) -> GrayImage {
+        let h = rows.len();
+        let w = rows[0].len();
+        GrayImage::from_fn(w, h, |c, r| if rows[r].as_bytes()[c] == b'#' { 255 } else { 0 })
+    }
+
+    #[test]
+    fn filled_square_has_one_outer_border() {
+        let img = image(&[".....", ".###.", ".###.", ".###.", "....."]);
+        let mut c = Contours::default();
+        c.find(&img.view());
+        assert_eq!(c.contours.len(), 1);
+        assert!(!c.contours[0].is_hole);
+        assert_eq!(
+            c.points_of(0),
+            &[(1, 1), (1, 2), (1, 3), (2, 3), (3, 3), (3, 2), (3, 1), (2, 1)]
+        );
+        assert_eq!(polygon_area(c.points_of(0)), 4.0);
+    }
+
+    #[test]
+    fn ring_has_outer_border_and_hole_with_parent() {
+        let img = image(&[
+            ".......", ".#####.", ".#...#.", ".#.#.#.", ".#...#.", ".#####.", ".......",
+        ]);
+        let mut c = Contours::default();
+        c.find(&img.view());
+        assert_eq!(c.contours.len(), 3, "{:?}", c.contours);
+        assert!(!c.contours[0].is_hole && c.contours[0].parent.is_none());
+        assert!(c.contours[1].is_hole && c.contours[1].parent == Some(0));
+        // The dot inside the hole: an outer border whose parent is the hole, top level in CCOMP.
+        assert!(!c.contours[2].is_hole && c.contours[2].parent == Some(1));
+        assert_eq!(c.points_of(2), &[(3, 3)]);
+        assert_eq!(c.ccomp_parent(1), Some(0));
+        assert_eq!(c.ccomp_parent(2), None);
+    }
+
+    #[test]
+    fn touching_the_image_edge_and_empty_images() {
+        let img = image(&["##", "##"]);
+        let mut c = Contours::default();
+        c.find(&img.view());
+        assert_eq!(c.contours.len(), 1);
+        assert_eq!(c.points_of(0).len(), 4);
+        c.find(&GrayImage::new(0, 0).view());
+        assert!(c.contours.is_empty());
+        c.find(&GrayImage::new(3, 3).view());
+        assert!(c.contours.is_empty());
+    }
+
+    #[test]
+    fn diagonal_line_is_one_component() {
+        let img = image(&["#...", ".#..", "..#.", "...#"]);
+        let mut c = Contours::default();
+        c.find(&img.view());
+        assert_eq!(c.contours.len(), 1);
+    }
+}

@@ -1,0 +1,83 @@
+//! Summed-area tables (Crow 1984; Viola & Jones 2001).
+//!
+//! `sums` has (width + 1) × (height + 1) entries: entry (c, r) is the sum of all pixels with
+//! col < c and row < r, so any box sum is four lookups.
+
+use crate::image::ImageView;
+
+/// A summed-area table over a gray view, reusable across frames.
+#[derive(Clone, Debug, Default)]
+pub struct IntegralImage {
+    width: usize,
+    height: usize,
+    sums: Vec<u32>,
+}
+
+impl IntegralImage {
+    /// Recomputes the table for `view`, reusing the allocation. Sums fit in u32 for images of up
+    /// to 16.8 million pixels (255 · 2²⁴ < 2³²); larger images saturate.
+    pub fn compute(&mut self, view: &ImageView<'_, u8>) {
+        let (w, h) = (view.width(), view.height());
+        self.width = w;
+        self.height = h;
+        self.sums.clear();
+        self.sums.resize((w + 1) * (h + 1), 0);
+        let stride = w + 1;
+        for row in 0..h {
+            let mut run: u32 = 0;
+            let src = view.row(row);
+            let (prev, cur) = self.sums.split_at_mut((row + 1) * stride);
+            let prev = &prev[row * stride..];
+            for col in 0..w {
+                run = run.saturating_add(src[col] as u32);
+                cur[col + 1] = prev[col + 1].saturating_add(run);
+            }
+        }
+    }
+
+    /// Width of the image the table was computed for.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height of the image the table was computed for.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Sum over cols [c0, c1) × rows [r0, r1); the bounds must satisfy c0 ≤ c1 ≤ width,
+    /// r0 ≤ r1 ≤ height.
+    #[inline]
+    pub fn box_sum(&self, c0: usize, r0: usize, c1: usize, r1: usize) -> u32 {
+        debug_assert!(c0 <= c1 && c1 <= self.width && r0 <= r1 && r1 <= self.height);
+        let s = self.width + 1;
+        let a = self.sums[r0 * s + c0];
+        let b = self.sums[r0 * s + c1];
+        let c = self.sums[r1 * s + c0];
+        let d = self.sums[r1 * s + c1];
+        d.wrapping_add(a).wrapping_sub(b).wrapping_sub(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::GrayImage;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn box_sums_match_brute_force(w in 1usize..12, h in 1usize..12, seed in 0u64..1000,
+                                      a in 0usize..12, b in 0usize..12, c in 0usize..12, d in 0usize..12) {
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
+            let mut ii = IntegralImage::default();
+            ii.compute(&img.view());
+            let (c0, c1) = (a.min(b).min(w), a.max(b).min(w));
+            let (r0, r1) = (c.min(d).min(h), c.max(d).min(h));
+            let mut brute = 0u32;
+            for r in r0..r1 { for col in c0..c1 { brute += img.get(col, r).unwrap() as u32; } }
+            prop_assert_eq!(ii.box_sum(c0, r0, c1, r1), brute);
+        }
+    }
+}

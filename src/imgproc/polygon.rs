@@ -1,0 +1,119 @@
+//! Polygon approximation of closed contours (Ramer 1972; Douglas & Peucker 1973).
+
+/// Approximates a closed contour by a polygon whose edges stay within `epsilon_px` of the
+/// contour. Vertices are contour points, in contour order, written to `out` (cleared first).
+/// `stack` is a reused work buffer.
+pub fn approx_polygon_closed(
+    points: &[(i32, i32)],
+    epsilon_px: f64,
+    stack: &mut Vec<(usize, usize)>,
+    out: &mut Vec<usize>,
+) {
+    out.clear();
+    let n = points.len();
+    if n < 3 {
+        out.extend(0..n);
+        return;
+    }
+    // Split the loop at the point farthest from the first, then at the point farthest from that.
+    let far = |from: usize| {
+        let (x0, y0) = points[from];
+        (0..n)
+            .max_by_key(|&k| {
+                let (x, y) = points[k];
+                let (dx, dy) = ((x - x0) as i64, (y - y0) as i64);
+                dx * dx + dy * dy
+            })
+            .unwrap_or(0)
+    };
+    let a = far(0);
+    let b = far(a);
+    if a == b {
+        out.push(a);
+        return;
+    }
+    let (a, b) = (a.min(b), a.max(b));
+    out.push(a);
+    simplify_chain(points, a, b, epsilon_px, stack, out);
+    out.push(b);
+    simplify_chain(points, b, a + n, epsilon_px, stack, out);
+}
+
+/// Adds to `out` the kept interior vertices of the chain from index `first` to `last` (indices
+/// taken modulo the contour length), in order.
+fn simplify_chain(
+    points: &[(i32, i32)],
+    first: usize,
+    last: usize,
+    epsilon_px: f64,
+    stack: &mut Vec<(usize, usize)>,
+    out: &mut Vec<usize>,
+) {
+    let n = points.len();
+    let p = |k: usize| {
+        let (x, y) = points[k % n];
+        (x as f64, y as f64)
+    };
+    let begin = out.len();
+    stack.clear();
+    stack.push((first, last));
+    while let Some((s, e)) = stack.pop() {
+        if e <= s + 1 {
+            continue;
+        }
+        let (x0, y0) = p(s);
+        let (x1, y1) = p(e);
+        let (dx, dy) = (x1 - x0, y1 - y0);
+        let len = (dx * dx + dy * dy).sqrt();
+        let mut best = (0.0, s);
+        for k in s + 1..e {
+            let (x, y) = p(k);
+            let d = if len > 0.0 {
+                ((x - x0) * dy - (y - y0) * dx).abs() / len
+            } else {
+                ((x - x0).powi(2) + (y - y0).powi(2)).sqrt()
+            };
+            if d > best.0 {
+                best = (d, k);
+            }
+        }
+        if best.0 > epsilon_px {
+            out.push(best.1 % n);
+            stack.push((best.1, e));
+            stack.push((s, best.1));
+        }
+    }
+    // Kept vertices were pushed depth-first; sort this chain's share into contour order.
+    let key = |k: usize| if k < first % n { k + n } else { k };
+    out[begin..].sort_by_key(|&k| key(k));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn square_outline_gives_four_corners() {
+        let mut pts = Vec::new();
+        for x in 0..10 {
+            pts.push((x, 0));
+        }
+        for y in 0..10 {
+            pts.push((10, y));
+        }
+        for x in (1..=10).rev() {
+            pts.push((x, 10));
+        }
+        for y in (1..=10).rev() {
+            pts.push((0, y));
+        }
+        let mut stack = Vec::new();
+        let mut out = Vec::new();
+        approx_polygon_closed(&pts, 1.0, &mut stack, &mut out);
+        let mut corners: Vec<_> = out.iter().map(|&k| pts[k]).collect();
+        corners.sort();
+        assert_eq!(corners, vec![(0, 0), (0, 10), (10, 0), (10, 10)]);
+        // Contour order is kept.
+        assert!(out.windows(2).all(|w| w[0] < w[1]));
+    }
+}

@@ -1,0 +1,133 @@
+//! Thresholds: adaptive local mean (with an integral image) and Otsu's global threshold.
+
+use super::integral::IntegralImage;
+use crate::image::{GrayImage, ImageView};
+
+/// Parameters of [`adaptive_threshold_mean`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AdaptiveThresholdParams {
+    /// Side of the square window in pixels; forced odd and at least 3.
+    pub window_px: usize,
+    /// A pixel is dark when it is more than this many gray levels below its window's mean.
+    pub offset: f64,
+}
+
+/// Marks dark pixels: out(c, r) = 255 where in(c, r) < mean(window around (c, r)) − offset, else 0.
+/// The window is clipped at the image border (the mean is over the pixels inside). `integral`
+/// and `out` are reused buffers.
+pub fn adaptive_threshold_mean(
+    view: &ImageView<'_, u8>,
+    params: &AdaptiveThresholdParams,
+    integral: &mut IntegralImage,
+    out: &mut GrayImage,
+) {
+    let (w, h) = (view.width(), view.height());
+    out.resize(w, h);
+    if w == 0 || h == 0 {
+        return;
+    }
+    integral.compute(view);
+    let half = (params.window_px.max(3) | 1) / 2;
+    let offset = params.offset;
+    for row in 0..h {
+        let r0 = row.saturating_sub(half);
+        let r1 = (row + half + 1).min(h);
+        let src = view.row(row);
+        let dst = out.row_mut(row);
+        for col in 0..w {
+            let c0 = col.saturating_sub(half);
+            let c1 = (col + half + 1).min(w);
+            let n = ((c1 - c0) * (r1 - r0)) as f64;
+            let mean = integral.box_sum(c0, r0, c1, r1) as f64 / n;
+            dst[col] = if (src[col] as f64) < mean - offset { 255 } else { 0 };
+        }
+    }
+}
+
+/// Otsu's threshold (Otsu 1979): the level t maximising the between-class variance of
+/// {p ≤ t} and {p > t}. Returns 0 for an empty or constant view.
+pub fn otsu_threshold(view: &ImageView<'_, u8>) -> u8 {
+    let mut hist = [0u64; 256];
+    for row in 0..view.height() {
+        for &p in view.row(row) {
+            hist[p as usize] += 1;
+        }
+    }
+    let total: u64 = hist.iter().sum();
+    if total == 0 {
+        return 0;
+    }
+    let sum_all: f64 = hist.iter().enumerate().map(|(i, &n)| i as f64 * n as f64).sum();
+    let (mut w0, mut sum0) = (0.0, 0.0);
+    let (mut best, mut best_t) = (-1.0, 0u8);
+    for (t, &n) in hist.iter().enumerate() {
+        w0 += n as f64;
+        sum0 += t as f64 * n as f64;
+        let w1 = total as f64 - w0;
+        if w0 == 0.0 || w1 == 0.0 {
+            continue;
+        }
+        let m0 = sum0 / w0;
+        let m1 = (sum_all - sum0) / w1;
+        let between = w0 * w1 * (m0 - m1) * (m0 - m1);
+        if between > best {
+            best = between;
+            best_t = t as u8;
+        }
+    }
+    best_t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn dark_square_on_bright_ground() {
+        let img = GrayImage::from_fn(9, 9, |c, r| if (3..6).contains(&c) && (3..6).contains(&r) { 20 } else { 200 });
+        let mut ii = IntegralImage::default();
+        let mut out = GrayImage::default();
+        let p = AdaptiveThresholdParams { window_px: 7, offset: 10.0 };
+        adaptive_threshold_mean(&img.view(), &p, &mut ii, &mut out);
+        for r in 0..9 {
+            for c in 0..9 {
+                let dark = (3..6).contains(&c) && (3..6).contains(&r);
+                assert_eq!(out.get(c, r).unwrap() == 255, dark, "({c},{r})");
+            }
+        }
+    }
+
+    #[test]
+    fn otsu_splits_two_levels() {
+        let img = GrayImage::from_fn(10, 10, |c, _| if c < 5 { 40 } else { 180 });
+        let t = otsu_threshold(&img.view());
+        assert!((40..180).contains(&t));
+    }
+
+    proptest! {
+        #[test]
+        fn adaptive_matches_brute_force_box_mean(w in 1usize..10, h in 1usize..10, seed in 0u64..500, win in 3usize..8) {
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
+            let p = AdaptiveThresholdParams { window_px: win, offset: 5.0 };
+            let mut ii = IntegralImage::default();
+            let mut out = GrayImage::default();
+            adaptive_threshold_mean(&img.view(), &p, &mut ii, &mut out);
+            let half = (win | 1) / 2;
+            for r in 0..h {
+                for c in 0..w {
+                    let (mut s, mut n) = (0.0, 0.0);
+                    for rr in r.saturating_sub(half)..(r + half + 1).min(h) {
+                        for cc in c.saturating_sub(half)..(c + half + 1).min(w) {
+                            s += img.get(cc, rr).unwrap() as f64;
+                            n += 1.0;
+                        }
+                    }
+                    let want = (img.get(c, r).unwrap() as f64) < s / n - 5.0;
+                    prop_assert_eq!(out.get(c, r).unwrap() == 255, want);
+                }
+            }
+        }
+    }
+}
