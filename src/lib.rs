@@ -1,10 +1,12 @@
 //! touchdown: precision landing on printed markers from a downward camera.
-//! (Crate docs are completed below as modules land.)
 #![warn(missing_docs)]
 
+pub mod detector;
 pub mod geometry;
+pub mod image;
 pub mod imgproc;
 pub mod io;
-pub mod image;
+pub mod markers;
 pub mod pose;
 pub mod random;
+pub mod sim;

@@ -1,0 +1,281 @@
+//! The detector: runs a family's stages on a frame, solves the pose, and times every stage.
+//!
+//! frame → preprocess (gray) → candidates → identify → keypoints → pose → [`Detection`].
+//!
+//! The `detect` contract's image quantities come from the pose, through the camera model, so
+//! they are defined the same way for every family:
+//! - `center_px`: the projection of the marker origin, distortion included;
+//! - `direction_deg`: the angle of the image vector from `center_px` to the projection of the
+//!   marker point (0.25·S, 0, 0), counter-clockwise from +u as seen on screen,
+//!   atan2(−Δv, Δu), in [0, 360).
+//!
+//! The detector owns every buffer, so after the first frame of a given size it does not
+//! allocate (beyond what a family's candidate list grows to).
+
+use std::time::Instant;
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{Camera, MarkerToCamera};
+use crate::image::{gray_from_rgb_bt601, GrayImage, ImageView, Rgb};
+use crate::markers::{Candidate, Identified, MarkerFamily, Scratch};
+use crate::pose::{solve_planar, Correspondence, LmParams, PoseEstimate};
+
+/// Detector parameters shared by every family.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DetectorParams {
+    /// Pose refinement.
+    pub lm: LmParams,
+    /// A pose whose RMS reprojection error exceeds this many pixels is rejected as a false
+    /// detection (default 1.5 px; raise it for very blurred or rolling-shutter footage).
+    pub max_reproj_err_px: f64,
+    /// At most this many identified candidates go on to keypoints and pose, best first (default 4).
+    pub max_identified: usize,
+}
+
+impl Default for DetectorParams {
+    fn default() -> Self {
+        Self {
+            lm: LmParams::default(),
+            max_reproj_err_px: 1.5,
+            max_identified: 4,
+        }
+    }
+}
+
+/// Errors from the detector.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DetectError {
+    /// The frame's size does not match the camera calibration.
+    #[error("frame is {width}x{height} but the camera is calibrated for {camera_width}x{camera_height}")]
+    FrameSize {
+        /// Frame width.
+        width: usize,
+        /// Frame height.
+        height: usize,
+        /// Calibrated width.
+        camera_width: usize,
+        /// Calibrated height.
+        camera_height: usize,
+    },
+    /// A parameter is out of range.
+    #[error("detector parameter {name} is {value}, it must be {must}")]
+    Invalid {
+        /// Name.
+        name: &'static str,
+        /// Value.
+        value: f64,
+        /// Allowed range.
+        must: &'static str,
+    },
+}
+
+/// Time spent in each stage of one frame, milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimings {
+    /// Colour conversion (zero for gray input).
+    pub preprocess_ms: f64,
+    /// Candidate search.
+    pub candidates_ms: f64,
+    /// Identification of every candidate.
+    pub identify_ms: f64,
+    /// Keypoint refinement.
+    pub keypoints_ms: f64,
+    /// Pose solving and checking.
+    pub pose_ms: f64,
+    /// Everything.
+    pub total_ms: f64,
+}
+
+/// A detected marker.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    /// Projection of the marker origin, pixels.
+    pub center_px: Vector2<f64>,
+    /// See the module docs, degrees in [0, 360).
+    pub direction_deg: f64,
+    /// The pose and its quality.
+    pub estimate: PoseEstimate,
+    /// The keypoints the pose was solved from.
+    pub correspondences: Vec<Correspondence>,
+}
+
+/// What one frame gave.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameResult {
+    /// The marker, when found.
+    pub detection: Option<Detection>,
+    /// Stage timings.
+    pub timings: StageTimings,
+    /// Candidates found by stage 1.
+    pub candidates: usize,
+    /// Candidates that passed identification.
+    pub identified: usize,
+}
+
+/// `center_px` and `direction_deg` of a pose (see the module docs); `None` when the origin or
+/// the direction point is behind the camera.
+pub fn center_and_direction(
+    camera: &Camera,
+    pose: &MarkerToCamera,
+    side_m: f64,
+) -> Option<(Vector2<f64>, f64)> {
+    let c = camera.project(&pose.translation)?;
+    let d = camera.project(&pose.apply(&Vector3::new(0.25 * side_m, 0.0, 0.0)))?;
+    let deg = (-(d.y - c.y)).atan2(d.x - c.x).to_degrees().rem_euclid(360.0);
+    // rem_euclid can return 360.0 for tiny negative inputs.
+    Some((c, if deg >= 360.0 { 0.0 } else { deg }))
+}
+
+/// Runs one marker family on frames from one camera.
+pub struct Detector {
+    family: Box<dyn MarkerFamily>,
+    camera: Camera,
+    params: DetectorParams,
+    scratch: Scratch,
+    gray: GrayImage,
+    candidates: Vec<Candidate>,
+    identified: Vec<Identified>,
+    correspondences: Vec<Correspondence>,
+}
+
+impl Detector {
+    /// A detector for `family` seen through `camera`; checks the parameters.
+    pub fn new(
+        family: Box<dyn MarkerFamily>,
+        camera: Camera,
+        params: DetectorParams,
+    ) -> Result<Self, DetectError> {
+        if !(params.max_reproj_err_px.is_finite() && params.max_reproj_err_px > 0.0) {
+            return Err(DetectError::Invalid {
+                name: "max_reproj_err_px",
+                value: params.max_reproj_err_px,
+                must: "positive",
+            });
+        }
+        if params.max_identified == 0 {
+            return Err(DetectError::Invalid {
+                name: "max_identified",
+                value: 0.0,
+                must: "at least 1",
+            });
+        }
+        Ok(Self {
+            family,
+            camera,
+            params,
+            scratch: Scratch::default(),
+            gray: GrayImage::default(),
+            candidates: Vec::new(),
+            identified: Vec::new(),
+            correspondences: Vec::new(),
+        })
+    }
+
+    /// The family.
+    pub fn family(&self) -> &dyn MarkerFamily {
+        self.family.as_ref()
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Detects the marker in an RGB frame (converted to gray with BT.601 luma).
+    pub fn detect_rgb(&mut self, frame: &ImageView<'_, Rgb>) -> Result<FrameResult, DetectError> {
+        let t0 = Instant::now();
+        self.gray = gray_from_rgb_bt601(frame);
+        let preprocess_ms = ms_since(t0);
+        let gray = std::mem::take(&mut self.gray);
+        let result = self.detect(&gray.view());
+        self.gray = gray;
+        result.map(|mut r| {
+            r.timings.preprocess_ms = preprocess_ms;
+            r.timings.total_ms += preprocess_ms;
+            r
+        })
+    }
+
+    /// Detects the marker in a gray frame.
+    pub fn detect(&mut self, frame: &ImageView<'_, u8>) -> Result<FrameResult, DetectError> {
+        let start = Instant::now();
+        if frame.width() != self.camera.width() || frame.height() != self.camera.height() {
+            return Err(DetectError::FrameSize {
+                width: frame.width(),
+                height: frame.height(),
+                camera_width: self.camera.width(),
+                camera_height: self.camera.height(),
+            });
+        }
+        let mut timings = StageTimings::default();
+
+        // 1. Candidates.
+        let t = Instant::now();
+        self.candidates.clear();
+        self.family
+            .candidates(frame, &mut self.scratch, &mut self.candidates);
+        timings.candidates_ms = ms_since(t);
+
+        // 2. Identify, best first.
+        let t = Instant::now();
+        self.identified.clear();
+        for c in &self.candidates {
+            if let Some(id) = self.family.identify(frame, c) {
+                self.identified.push(id);
+            }
+        }
+        self.identified
+            .sort_by(|a, b| b.score.total_cmp(&a.score));
+        timings.identify_ms = ms_since(t);
+
+        // 3–4. Keypoints and pose, until one passes the reprojection check.
+        let mut detection = None;
+        for id in self.identified.iter().take(self.params.max_identified) {
+            let t = Instant::now();
+            let ok = self.family.keypoints(
+                frame,
+                &self.camera,
+                id,
+                &mut self.scratch,
+                &mut self.correspondences,
+            );
+            timings.keypoints_ms += ms_since(t);
+            if !ok {
+                continue;
+            }
+            let t = Instant::now();
+            let best = solve_planar(&self.correspondences, &self.camera, &self.params.lm)
+                .ok()
+                .and_then(|sols| sols.into_iter().next());
+            let found = best
+                .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
+                .and_then(|e| {
+                    center_and_direction(&self.camera, &e.marker_to_camera, self.family.side_m())
+                        .map(|(c, d)| (e, c, d))
+                });
+            timings.pose_ms += ms_since(t);
+            if let Some((estimate, center_px, direction_deg)) = found {
+                detection = Some(Detection {
+                    center_px,
+                    direction_deg,
+                    estimate,
+                    correspondences: self.correspondences.clone(),
+                });
+                break;
+            }
+        }
+        timings.total_ms = ms_since(start);
+        Ok(FrameResult {
+            detection,
+            timings,
+            candidates: self.candidates.len(),
+            identified: self.identified.len(),
+        })
+    }
+}
+
+fn ms_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}

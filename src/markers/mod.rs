@@ -1,0 +1,149 @@
+//! Marker families behind one trait.
+//!
+//! A family knows its geometry in the marker frame (metres, see [`crate::geometry::transform`]),
+//! how to draw itself, and three detection stages: [`MarkerFamily::candidates`] (shapes in the
+//! frame that could be the marker), [`MarkerFamily::identify`] (verify one and fix its
+//! orientation) and [`MarkerFamily::keypoints`] (ordered, refined image points paired with marker
+//! points). Everything after keypoints — pose, filtering, output — is shared code
+//! ([`crate::pose`], [`crate::tracking`], [`crate::detector`]).
+//!
+//! A family holds no mutable state; the [`Scratch`] buffers belong to the detector.
+
+pub mod square;
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::Camera;
+use crate::image::{GrayImage, ImageView};
+use crate::imgproc::contours::Contours;
+use crate::imgproc::integral::IntegralImage;
+use crate::pose::Correspondence;
+
+pub use square::{SquareMarker, SquareParams};
+
+/// The marker families this build can detect. New families add a variant here.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Family {
+    /// A black square with a white margin and one white orientation square inside: the border
+    /// geometry of ArUco and AprilTag tags.
+    Square,
+}
+
+impl Family {
+    /// The family's name in the `detect` contract.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Family::Square => "square",
+        }
+    }
+
+    /// The family with default parameters for a marker of side `side_m` metres.
+    pub fn build(&self, side_m: f64) -> Result<Box<dyn MarkerFamily>, MarkerError> {
+        match self {
+            Family::Square => Ok(Box::new(SquareMarker::new(side_m, SquareParams::default())?)),
+        }
+    }
+}
+
+/// Errors in marker parameters.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum MarkerError {
+    /// A parameter is out of range.
+    #[error("marker parameter {name} is {value}, it must be {must}")]
+    Invalid {
+        /// Parameter name.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The allowed range.
+        must: &'static str,
+    },
+}
+
+/// Checks that a parameter is finite and positive.
+pub(crate) fn check_positive(name: &'static str, value: f64) -> Result<(), MarkerError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(MarkerError::Invalid {
+            name,
+            value,
+            must: "positive and finite",
+        })
+    }
+}
+
+/// Something in the frame that may be a marker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Candidate {
+    /// A convex quadrilateral, corners in pixels, clockwise on screen.
+    Quad {
+        /// Coarse corners.
+        corners_px: [Vector2<f64>; 4],
+    },
+}
+
+/// A verified candidate with its orientation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Identified {
+    /// The candidate, with its points reordered to match the family's keypoints.
+    pub candidate: Candidate,
+    /// How sure the family is, higher is better (family-specific scale).
+    pub score: f64,
+}
+
+/// Reusable buffers the detector owns and lends to the family's stages.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    /// Summed-area table of the frame.
+    pub integral: IntegralImage,
+    /// A binary image (255 = foreground).
+    pub binary: GrayImage,
+    /// Traced contours.
+    pub contours: Contours,
+    /// Work stack of the polygon approximation.
+    pub polygon_stack: Vec<(usize, usize)>,
+    /// Polygon vertices (indices into a contour).
+    pub polygon: Vec<usize>,
+    /// Edge points for sub-pixel fitting.
+    pub edge_points: Vec<Vector2<f64>>,
+}
+
+/// A landing-marker family.
+pub trait MarkerFamily: Send + Sync {
+    /// The family's name in the `detect` contract.
+    fn name(&self) -> &'static str;
+
+    /// Side of the marker's square, metres: the printed texture covers [−S/2, S/2]².
+    fn side_m(&self) -> f64;
+
+    /// The printable marker as an N×N image covering the whole square (see the contract in
+    /// [`crate::detector`]): texel (c, r) covers X = (c + 0.5)/N·S − S/2, Y = S/2 − (r + 0.5)/N·S.
+    fn texture(&self, px: usize) -> GrayImage;
+
+    /// The marker as an SVG document, in millimetres.
+    fn svg(&self) -> String;
+
+    /// The 3D keypoints in the marker frame, metres, in the order [`Self::keypoints`] returns them.
+    fn keypoints_m(&self) -> &[Vector3<f64>];
+
+    /// Stage 1: candidate shapes in the frame, appended to `out` (cleared by the caller).
+    fn candidates(&self, frame: &ImageView<'_, u8>, scratch: &mut Scratch, out: &mut Vec<Candidate>);
+
+    /// Stage 2: verifies a candidate and fixes its orientation; `None` when it is not the marker.
+    fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified>;
+
+    /// Stage 3: refined keypoints paired with marker points, appended to `out` (cleared first).
+    /// Returns false when refinement fails.
+    fn keypoints(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        identified: &Identified,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> bool;
+}

@@ -1,0 +1,459 @@
+//! The `square` family: a black square on a white margin with one white orientation square.
+//!
+//! Geometry (side S, see [`SquareMarker`]): the black square spans |X|, |Y| ≤ h with
+//! h = [`BLACK_HALF_RATIO`]·S, so the white margin is (½ − [`BLACK_HALF_RATIO`])·S wide on each
+//! side. Inside the black square, a white square of half-side [`DOT_HALF_RATIO`]·h centred at
+//! (−h/2, +h/2) (the top-left quadrant) breaks the four-fold symmetry, so the yaw is unambiguous.
+//! The keypoints are the black square's corners: top-left, top-right, bottom-right, bottom-left.
+//! This is the outline an ArUco or AprilTag detector uses, so pose accuracy can be compared with
+//! theirs on the same scenes.
+//!
+//! Detection:
+//! 1. candidates — adaptive mean threshold (dark = below the local mean by an offset), outer
+//!    borders (Suzuki–Abe), Douglas–Peucker, convex quadrilaterals away from the image border;
+//! 2. identify — sample the candidate through the homography of the unit square: the interior must
+//!    be dark, the margin bright, and exactly one quadrant (the orientation square) bright;
+//! 3. keypoints — sub-pixel edges: along each side, the gradient peak across the edge
+//!    (parabolic interpolation); the edge points are undistorted and each side is fitted as a
+//!    straight line in normalised coordinates (total least squares with one outlier pass), so the
+//!    corners are right even under strong lens distortion; corners are the lines' intersections.
+
+use nalgebra::{Matrix2, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::{check_positive, Candidate, Identified, MarkerError, MarkerFamily, Scratch};
+use crate::geometry::Camera;
+use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::imgproc::polygon::approx_polygon_closed;
+use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
+use crate::pose::homography::{fit_homography, map_point};
+use crate::pose::Correspondence;
+
+/// Half-side of the black square as a fraction of the marker side.
+pub const BLACK_HALF_RATIO: f64 = 0.375;
+/// Half-side of the orientation square as a fraction of the black half-side.
+pub const DOT_HALF_RATIO: f64 = 0.25;
+
+/// Square corners in units of the black half-side: TL, TR, BR, BL.
+const UNIT_CORNERS: [(f64, f64); 4] = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)];
+/// Points inside the black square, clear of the orientation square (units of h).
+const DARK_SAMPLES: [(f64, f64); 9] = [
+    (0.0, 0.0),
+    (0.12, 0.0),
+    (-0.12, 0.0),
+    (0.0, 0.12),
+    (0.0, -0.12),
+    (0.82, 0.0),
+    (-0.82, 0.0),
+    (0.0, 0.82),
+    (0.0, -0.82),
+];
+/// Distance of the margin samples from the centre, units of h (the margin ends at 1/(2·0.375)).
+const MARGIN_SAMPLE: f64 = 1.16;
+/// Quadrant centres; the orientation square sits at the first in marker coordinates.
+const QUADRANTS: [(f64, f64); 4] = [(-0.5, 0.5), (0.5, 0.5), (0.5, -0.5), (-0.5, -0.5)];
+
+/// Detection parameters of the `square` family.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SquareParams {
+    /// Adaptive-threshold window as a fraction of the image's longer side (default 1/12; raise
+    /// it when the marker fills most of the frame and its inside breaks up).
+    pub threshold_window_ratio: f64,
+    /// Gray levels below the local mean for a pixel to count as dark (default 6; lower it for
+    /// dark, low-contrast frames).
+    pub threshold_offset: f64,
+    /// Shortest side of a candidate in pixels (default 10).
+    pub min_side_px: f64,
+    /// Least brightness difference between margin and interior, gray levels (default 20).
+    pub min_contrast: f64,
+    /// Douglas–Peucker tolerance as a fraction of the contour length (default 0.03).
+    pub polygon_epsilon_ratio: f64,
+}
+
+impl Default for SquareParams {
+    fn default() -> Self {
+        Self {
+            threshold_window_ratio: 1.0 / 12.0,
+            threshold_offset: 6.0,
+            min_side_px: 10.0,
+            min_contrast: 20.0,
+            polygon_epsilon_ratio: 0.03,
+        }
+    }
+}
+
+/// The `square` marker of a given side.
+#[derive(Clone, Debug)]
+pub struct SquareMarker {
+    side_m: f64,
+    params: SquareParams,
+    keypoints_m: [Vector3<f64>; 4],
+}
+
+impl SquareMarker {
+    /// A square marker of side `side_m` metres.
+    pub fn new(side_m: f64, params: SquareParams) -> Result<Self, MarkerError> {
+        check_positive("side_m", side_m)?;
+        check_positive("threshold_window_ratio", params.threshold_window_ratio)?;
+        check_positive("min_side_px", params.min_side_px)?;
+        check_positive("polygon_epsilon_ratio", params.polygon_epsilon_ratio)?;
+        if !(params.threshold_offset.is_finite() && params.min_contrast.is_finite()) {
+            return Err(MarkerError::Invalid {
+                name: "threshold_offset/min_contrast",
+                value: f64::NAN,
+                must: "finite",
+            });
+        }
+        let h = BLACK_HALF_RATIO * side_m;
+        let keypoints_m = UNIT_CORNERS.map(|(x, y)| Vector3::new(x * h, y * h, 0.0));
+        Ok(Self {
+            side_m,
+            params,
+            keypoints_m,
+        })
+    }
+
+    /// Albedo of the printed marker at marker-plane point (x, y) in units of the black half-side:
+    /// true where white.
+    fn is_white(x: f64, y: f64) -> bool {
+        let in_black = x.abs() <= 1.0 && y.abs() <= 1.0;
+        let in_dot = (x + 0.5).abs() <= DOT_HALF_RATIO && (y - 0.5).abs() <= DOT_HALF_RATIO;
+        !in_black || in_dot
+    }
+}
+
+/// Convex, clockwise-on-screen corners with every side at least `min_side`; reorders in place.
+fn normalize_quad(c: &mut [Vector2<f64>; 4], min_side: f64) -> bool {
+    let cross = |o: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>| {
+        let (u, v) = (a - o, b - o);
+        u.x * v.y - u.y * v.x
+    };
+    let mut signs = [0.0; 4];
+    for k in 0..4 {
+        signs[k] = cross(c[k], c[(k + 1) % 4], c[(k + 2) % 4]);
+    }
+    let all_pos = signs.iter().all(|&s| s > 0.0);
+    let all_neg = signs.iter().all(|&s| s < 0.0);
+    if !(all_pos || all_neg) {
+        return false;
+    }
+    if all_neg {
+        c.swap(1, 3);
+    }
+    (0..4).all(|k| (c[(k + 1) % 4] - c[k]).norm() >= min_side)
+}
+
+impl MarkerFamily for SquareMarker {
+    fn name(&self) -> &'static str {
+        "square"
+    }
+
+    fn side_m(&self) -> f64 {
+        self.side_m
+    }
+
+    fn texture(&self, px: usize) -> GrayImage {
+        // 4×4 samples per texel give exact coverage at the edges for any N.
+        const SS: usize = 4;
+        let n = px as f64;
+        let h = BLACK_HALF_RATIO * self.side_m;
+        GrayImage::from_fn(px, px, |c, r| {
+            let mut white = 0;
+            for sy in 0..SS {
+                for sx in 0..SS {
+                    let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
+                    let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
+                    let x = u / n * self.side_m - self.side_m / 2.0;
+                    let y = self.side_m / 2.0 - v / n * self.side_m;
+                    white += usize::from(Self::is_white(x / h, y / h));
+                }
+            }
+            ((white * 255 + SS * SS / 2) / (SS * SS)) as u8
+        })
+    }
+
+    fn svg(&self) -> String {
+        let s = self.side_m * 1000.0;
+        let h = BLACK_HALF_RATIO * s;
+        let d = DOT_HALF_RATIO * h;
+        // SVG y grows downward: marker Y = +h/2 is at s/2 − h/2.
+        format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{s}mm\" height=\"{s}mm\" viewBox=\"0 0 {s} {s}\">\n\
+<rect x=\"0\" y=\"0\" width=\"{s}\" height=\"{s}\" fill=\"#fff\"/>\n\
+<rect x=\"{b}\" y=\"{b}\" width=\"{w}\" height=\"{w}\" fill=\"#000\"/>\n\
+<rect x=\"{dx}\" y=\"{dy}\" width=\"{dw}\" height=\"{dw}\" fill=\"#fff\"/>\n</svg>\n",
+            b = s / 2.0 - h,
+            w = 2.0 * h,
+            dx = s / 2.0 - h / 2.0 - d,
+            dy = s / 2.0 - h / 2.0 - d,
+            dw = 2.0 * d,
+        )
+    }
+
+    fn keypoints_m(&self) -> &[Vector3<f64>] {
+        &self.keypoints_m
+    }
+
+    fn candidates(&self, frame: &ImageView<'_, u8>, scratch: &mut Scratch, out: &mut Vec<Candidate>) {
+        let (w, h) = (frame.width(), frame.height());
+        if w < 8 || h < 8 {
+            return;
+        }
+        let window = ((w.max(h) as f64 * self.params.threshold_window_ratio) as usize).max(5);
+        let tp = AdaptiveThresholdParams {
+            window_px: window,
+            offset: self.params.threshold_offset,
+        };
+        adaptive_threshold_mean(frame, &tp, &mut scratch.integral, &mut scratch.binary);
+        scratch.contours.find(&scratch.binary.view());
+        let min_len = (2.0 * self.params.min_side_px) as usize;
+        for i in 0..scratch.contours.contours.len() {
+            let info = scratch.contours.contours[i];
+            if info.is_hole || info.end - info.start < min_len {
+                continue;
+            }
+            let pts = scratch.contours.points_of(i);
+            let touches_border = pts
+                .iter()
+                .any(|&(c, r)| c <= 0 || r <= 0 || c >= w as i32 - 1 || r >= h as i32 - 1);
+            if touches_border {
+                continue;
+            }
+            let eps = (self.params.polygon_epsilon_ratio * pts.len() as f64).max(1.0);
+            approx_polygon_closed(pts, eps, &mut scratch.polygon_stack, &mut scratch.polygon);
+            if scratch.polygon.len() != 4 {
+                continue;
+            }
+            let mut corners = [Vector2::zeros(); 4];
+            for (k, &idx) in scratch.polygon.iter().enumerate() {
+                let (c, r) = pts[idx];
+                corners[k] = Vector2::new(c as f64, r as f64);
+            }
+            if normalize_quad(&mut corners, self.params.min_side_px) {
+                out.push(Candidate::Quad { corners_px: corners });
+            }
+        }
+    }
+
+    fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified> {
+        let Candidate::Quad { corners_px } = candidate;
+        let unit: Vec<Vector2<f64>> = UNIT_CORNERS.iter().map(|&(x, y)| Vector2::new(x, y)).collect();
+        let hmg = fit_homography(&unit, corners_px)?;
+        let (w, h) = (frame.width() as f64, frame.height() as f64);
+        let sample = |x: f64, y: f64| -> Option<f64> {
+            let p = map_point(&hmg, &Vector2::new(x, y))?;
+            (p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0)
+                .then(|| sample_bilinear(frame, p.x, p.y))
+        };
+        let mut dark = [0.0; DARK_SAMPLES.len()];
+        for (d, &(x, y)) in dark.iter_mut().zip(&DARK_SAMPLES) {
+            *d = sample(x, y)?;
+        }
+        let m = MARGIN_SAMPLE;
+        let margin_pts = [
+            (-m, -0.7),
+            (-m, 0.0),
+            (-m, 0.7),
+            (m, -0.7),
+            (m, 0.0),
+            (m, 0.7),
+            (-0.7, m),
+            (0.0, m),
+            (0.7, m),
+            (-0.7, -m),
+            (0.0, -m),
+            (0.7, -m),
+        ];
+        let mut bright = [0.0; 12];
+        for (b, &(x, y)) in bright.iter_mut().zip(&margin_pts) {
+            *b = sample(x, y)?;
+        }
+        let mut quad = [0.0; 4];
+        for (q, &(x, y)) in quad.iter_mut().zip(&QUADRANTS) {
+            *q = sample(x, y)?;
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let dark_level = mean(&dark);
+        let bright_level = mean(&bright);
+        let contrast = bright_level - dark_level;
+        if contrast < self.params.min_contrast {
+            return None;
+        }
+        let mid = 0.5 * (dark_level + bright_level);
+        let dark_ok = dark.iter().filter(|&&d| d < mid).count();
+        let bright_ok = bright.iter().filter(|&&b| b > mid).count();
+        if dark_ok + 1 < dark.len() || bright_ok + 2 < bright.len() {
+            return None;
+        }
+        let lit: Vec<usize> = (0..4).filter(|&k| quad[k] > mid).collect();
+        let [q] = lit[..] else {
+            return None;
+        };
+        // The lit quadrant is nearest the candidate's corner q, which is the marker's top-left.
+        let ordered = [0, 1, 2, 3].map(|i| corners_px[(q + i) % 4]);
+        let agreement = (dark_ok + bright_ok) as f64 / (dark.len() + bright.len()) as f64;
+        Some(Identified {
+            candidate: Candidate::Quad {
+                corners_px: ordered,
+            },
+            score: contrast * agreement,
+        })
+    }
+
+    fn keypoints(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        identified: &Identified,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.clear();
+        let Candidate::Quad { corners_px } = identified.candidate;
+        let mut lines = [(Vector2::zeros(), 0.0); 4];
+        for k in 0..4 {
+            let a = corners_px[k];
+            let b = corners_px[(k + 1) % 4];
+            match fit_edge(frame, camera, a, b, &mut scratch.edge_points) {
+                Some(line) => lines[k] = line,
+                None => return false,
+            }
+        }
+        // Corner k lies on side k−1 (into it) and side k (out of it).
+        for k in 0..4 {
+            let (n1, c1) = lines[(k + 3) % 4];
+            let (n2, c2) = lines[k];
+            let m = Matrix2::new(n1.x, n1.y, n2.x, n2.y);
+            let Some(p) = m.try_inverse().map(|inv| inv * Vector2::new(c1, c2)) else {
+                return false;
+            };
+            let px = camera.pixel_from_normalized(p);
+            let side = (corners_px[(k + 1) % 4] - corners_px[k]).norm();
+            if !(px.x.is_finite() && px.y.is_finite()) || (px - corners_px[k]).norm() > 3.0 + 0.1 * side {
+                return false;
+            }
+            out.push(Correspondence {
+                marker_m: self.keypoints_m[k],
+                image_px: px,
+            });
+        }
+        true
+    }
+}
+
+/// Sub-pixel straight edge from coarse corner `a` to `b` (dark inside on the right of a→b as
+/// seen on screen for a clockwise quad, bright outside). Returns the line n·x = c in undistorted
+/// normalised coordinates, |n| = 1.
+fn fit_edge(
+    frame: &ImageView<'_, u8>,
+    camera: &Camera,
+    a: Vector2<f64>,
+    b: Vector2<f64>,
+    points: &mut Vec<Vector2<f64>>,
+) -> Option<(Vector2<f64>, f64)> {
+    let d = b - a;
+    let len = d.norm();
+    if len < 2.0 {
+        return None;
+    }
+    let dir = d / len;
+    // Outward normal of a clockwise (on screen) polygon.
+    let normal = Vector2::new(dir.y, -dir.x);
+    let samples = ((len / 2.0) as usize).clamp(6, 48);
+    let reach = (2.5 + 0.03 * len).min(8.0);
+    const STEP: f64 = 0.5;
+    const MAX_STEPS: usize = 40;
+    // reach ≤ 8 px gives at most 33 steps.
+    let steps = ((2.0 * reach / STEP) as usize + 1).min(MAX_STEPS);
+    points.clear();
+    for s in 0..samples {
+        let t = 0.12 + 0.76 * (s as f64 + 0.5) / samples as f64;
+        let base = a + d * t;
+        // Profile across the edge, then its derivative by central differences.
+        let mut profile = [0.0f64; MAX_STEPS];
+        for (k, v) in profile.iter_mut().enumerate().take(steps) {
+            let p = base + normal * (-reach + k as f64 * STEP);
+            *v = sample_bilinear(frame, p.x, p.y);
+        }
+        let grad = |k: usize| (profile[k + 1] - profile[k - 1]) / (2.0 * STEP);
+        // The strongest dark-to-bright rise, away from the ends so its neighbours exist.
+        let Some((k, g)) = (2..steps - 2)
+            .map(|k| (k, grad(k)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            continue;
+        };
+        if g < 2.0 {
+            continue;
+        }
+        let (gm, g0, gp) = (grad(k - 1), g, grad(k + 1));
+        let denom = gm - 2.0 * g0 + gp;
+        let frac = if denom < 0.0 { 0.5 * (gm - gp) / denom } else { 0.0 };
+        let off = -reach + (k as f64 + frac.clamp(-0.5, 0.5)) * STEP;
+        let p = base + normal * off;
+        if let Some(n) = camera.normalized_from_pixel(p) {
+            points.push(n);
+        }
+    }
+    let line = fit_line(points)?;
+    // One outlier pass: drop points farther than max(0.5 px, 2.5 RMS) from the line.
+    let f = camera.fx().min(camera.fy());
+    let resid = |p: &Vector2<f64>, (n, c): (Vector2<f64>, f64)| (n.dot(p) - c).abs() * f;
+    let rms = (points.iter().map(|p| resid(p, line).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
+    let limit = (2.5 * rms).max(0.5);
+    points.retain(|p| resid(p, line) <= limit);
+    fit_line(points)
+}
+
+/// Total-least-squares line through points: n·x = c with |n| = 1. Needs 3 points.
+fn fit_line(points: &[Vector2<f64>]) -> Option<(Vector2<f64>, f64)> {
+    if points.len() < 3 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = points.iter().sum::<Vector2<f64>>() / n;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let q = p - mean;
+        sxx += q.x * q.x;
+        sxy += q.x * q.y;
+        syy += q.y * q.y;
+    }
+    // Direction = eigenvector of the larger eigenvalue; the normal is perpendicular to it.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let normal = Vector2::new(-theta.sin(), theta.cos());
+    Some((normal, normal.dot(&mean)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texture_layout_matches_the_documented_geometry() {
+        let m = SquareMarker::new(1.0, SquareParams::default()).unwrap();
+        let t = m.texture(64);
+        // Margin is 0.125·64 = 8 texels: texel 7 white, texel 8 black on the middle row.
+        assert_eq!(t.get(7, 32), Some(255));
+        assert_eq!(t.get(8, 40), Some(0));
+        // The orientation square is in the top-left quadrant of the black square.
+        assert_eq!(t.get(20, 20), Some(255));
+        assert_eq!(t.get(44, 20), Some(0));
+        assert_eq!(t.get(44, 44), Some(0));
+        assert_eq!(t.get(20, 44), Some(0));
+        assert!(m.svg().contains("viewBox=\"0 0 1000 1000\""));
+    }
+
+    #[test]
+    fn rejects_a_bad_side() {
+        assert!(SquareMarker::new(0.0, SquareParams::default()).is_err());
+        assert!(SquareMarker::new(f64::NAN, SquareParams::default()).is_err());
+    }
+
+    #[test]
+    fn line_fit_is_exact_on_a_line() {
+        let pts: Vec<_> = (0..5).map(|i| Vector2::new(i as f64, 2.0 * i as f64 + 1.0)).collect();
+        let (n, c) = fit_line(&pts).unwrap();
+        assert!(pts.iter().all(|p| (n.dot(p) - c).abs() < 1e-12));
+    }
+}

@@ -1,0 +1,369 @@
+//! The renderer with ground truth (`touchdown sim`).
+//!
+//! For each output pixel, an S×S grid of sub-pixel rays (S = [`Renderer::supersample`], 3 by
+//! default) is unprojected through the camera model (distortion included, from a precomputed ray
+//! table), intersected with the ground plane Z = 0 of the marker frame, and shaded: inside the
+//! marker square by the family's printed texture (mip-mapped, the level chosen from the sample's
+//! footprint on the ground so it neither aliases far away nor blurs close up), elsewhere by a
+//! band-limited procedural ground. The mean reflectance is lit, vignetted, turned into electrons
+//! with Poisson shot noise and Gaussian read noise, gamma-encoded and quantised to 8 bits.
+//!
+//! Rows are rendered in parallel (rayon); each row has its own noise stream derived from the
+//! frame seed, so the output does not depend on the number of threads.
+
+pub mod scenario;
+pub mod texture;
+
+use nalgebra::{Vector2, Vector3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::detector::center_and_direction;
+use crate::geometry::{Camera, Distortion, MarkerToCamera};
+use crate::image::GrayImage;
+use crate::markers::MarkerFamily;
+use crate::random::SplitMix64;
+pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
+pub use texture::{Ground, MipMap};
+
+/// Sensor and light model.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SensorParams {
+    /// Scene illumination relative to daylight (1.0 day, ~0.1 dusk, ~0.005 night at 5 lx).
+    pub illumination: f64,
+    /// Exposure multiplier (auto-exposure would raise it at dusk).
+    pub exposure: f64,
+    /// Electrons collected from white paper at illumination 1, exposure 1.
+    pub full_well_e: f64,
+    /// Read noise, electrons RMS.
+    pub read_noise_e: f64,
+    /// Display gamma of the 8-bit output.
+    pub gamma: f64,
+    /// Brightness lost at the image corners (0 = none, 0.3 = corners at 70%).
+    pub vignetting: f64,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        Self {
+            illumination: 1.0,
+            exposure: 1.0,
+            full_well_e: 9000.0,
+            read_noise_e: 6.0,
+            gamma: 2.2,
+            vignetting: 0.25,
+        }
+    }
+}
+
+/// What is on the ground.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// The marker texture, or `None` for an empty scene.
+    pub marker: Option<MipMap>,
+    /// Marker side, metres.
+    pub side_m: f64,
+    /// Ground material.
+    pub ground: Ground,
+    /// Seed of the ground pattern.
+    pub ground_seed: u32,
+}
+
+impl Scene {
+    /// A scene with `family`'s marker at the origin, its texture rendered at `texture_px`.
+    pub fn with_marker(family: &dyn MarkerFamily, texture_px: usize, ground: Ground, ground_seed: u32) -> Self {
+        Self {
+            marker: Some(MipMap::from_print(&family.texture(texture_px))),
+            side_m: family.side_m(),
+            ground,
+            ground_seed,
+        }
+    }
+}
+
+/// Renders frames for one camera.
+pub struct Renderer {
+    camera: Camera,
+    supersample: usize,
+    /// Undistorted normalised ray (x, y) of every sub-pixel sample, row-major by pixel then
+    /// sample; empty for a distortion-free camera, whose rays are computed directly.
+    rays: Vec<[f32; 2]>,
+}
+
+impl Renderer {
+    /// A renderer with S×S supersampling (S ≥ 1).
+    pub fn new(camera: Camera, supersample: usize) -> Self {
+        let s = supersample.max(1);
+        let rays = if matches!(camera.distortion(), Distortion::None) {
+            Vec::new()
+        } else {
+            let (w, h) = (camera.width(), camera.height());
+            let mut rays = vec![[f32::NAN; 2]; w * h * s * s];
+            rays.par_chunks_mut(w * s * s).enumerate().for_each(|(row, chunk)| {
+                for col in 0..w {
+                    for k in 0..s * s {
+                        let (du, dv) = sub_offset(k, s);
+                        let uv = Vector2::new(col as f64 + du, row as f64 + dv);
+                        if let Some(n) = camera.normalized_from_pixel(uv) {
+                            chunk[col * s * s + k] = [n.x as f32, n.y as f32];
+                        }
+                    }
+                }
+            });
+            rays
+        };
+        Self {
+            camera,
+            supersample: s,
+            rays,
+        }
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Sub-pixel grid side.
+    pub fn supersample(&self) -> usize {
+        self.supersample
+    }
+
+    /// Renders one gray frame of `scene` seen from `pose`, with sensor noise from `seed`.
+    pub fn render(&self, scene: &Scene, pose: &MarkerToCamera, sensor: &SensorParams, seed: u64) -> GrayImage {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        let mut out = GrayImage::new(w, h);
+        let s = self.supersample;
+        let cam = &self.camera;
+        let marker_from_camera = pose.rotation.inverse();
+        let origin = pose.camera_position_m();
+        let r = marker_from_camera.matrix().map(|v| v as f32);
+        let o = origin.map(|v| v as f32);
+        let half = (scene.side_m / 2.0) as f32;
+        let inv_side = 1.0 / scene.side_m as f32;
+        // Angular size of one sub-sample, radians (pixel pitch / focal length / S).
+        let pixel_angle = (1.0 / (cam.fx().min(cam.fy()) * s as f64)) as f32;
+        let (cx, cy) = (cam.cx(), cam.cy());
+        let (ifx, ify) = (1.0 / cam.fx(), 1.0 / cam.fy());
+        let diag2 = (cx * cx + cy * cy).max(1.0);
+        let gain = sensor.illumination * sensor.exposure * sensor.full_well_e;
+        out.as_mut_slice()
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(row, line)| {
+                let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                for (col, px) in line.iter_mut().enumerate() {
+                    let mut acc = 0.0f32;
+                    let mut n = 0u32;
+                    for k in 0..s * s {
+                        let [x, y] = if self.rays.is_empty() {
+                            let (du, dv) = sub_offset(k, s);
+                            [
+                                ((col as f64 + du - cx) * ifx) as f32,
+                                ((row as f64 + dv - cy) * ify) as f32,
+                            ]
+                        } else {
+                            self.rays[(row * w + col) * s * s + k]
+                        };
+                        if x.is_nan() {
+                            continue;
+                        }
+                        // Ray direction in marker coordinates.
+                        let d = [
+                            r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)],
+                            r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)],
+                            r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)],
+                        ];
+                        n += 1;
+                        if d[2] >= -1e-6 {
+                            acc += SKY_ALBEDO;
+                            continue;
+                        }
+                        let lambda = -o[2] / d[2];
+                        if lambda <= 0.0 {
+                            acc += SKY_ALBEDO;
+                            continue;
+                        }
+                        let gx = o[0] + lambda * d[0];
+                        let gy = o[1] + lambda * d[1];
+                        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                        let cos_incidence = -d[2] / len;
+                        let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
+                        let inside = gx.abs() <= half && gy.abs() <= half;
+                        acc += match (&scene.marker, inside) {
+                            (Some(mip), true) => mip.sample(
+                                (gx + half) * inv_side,
+                                (half - gy) * inv_side,
+                                footprint * inv_side,
+                            ),
+                            _ => scene.ground.albedo(gx, gy, footprint, scene.ground_seed),
+                        };
+                    }
+                    let reflectance = if n > 0 { acc as f64 / n as f64 } else { 0.0 };
+                    let (du, dv) = (col as f64 - cx, row as f64 - cy);
+                    let vig = 1.0 - sensor.vignetting * (du * du + dv * dv) / diag2;
+                    let electrons = reflectance * vig * gain;
+                    let noisy = rng.poisson(electrons) + rng.gaussian() * sensor.read_noise_e;
+                    let linear = (noisy / sensor.full_well_e).clamp(0.0, 1.0);
+                    *px = (255.0 * linear.powf(1.0 / sensor.gamma)).round() as u8;
+                }
+            });
+        out
+    }
+}
+
+/// Reflectance-equivalent brightness of rays that miss the ground.
+const SKY_ALBEDO: f32 = 0.8;
+
+/// Offset of sub-sample k of an S×S grid from the pixel centre, in pixels.
+fn sub_offset(k: usize, s: usize) -> (f64, f64) {
+    let (i, j) = (k % s, k / s);
+    (
+        (i as f64 + 0.5) / s as f64 - 0.5,
+        (j as f64 + 0.5) / s as f64 - 0.5,
+    )
+}
+
+/// Ground truth of one frame, as computed from the true pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameTruth {
+    /// Projection of the marker origin, `None` behind the camera.
+    pub center_px: Option<Vector2<f64>>,
+    /// Direction of the marker's +x axis in the image, degrees.
+    pub direction_deg: Option<f64>,
+    /// Mean length of the projected marker square's two diagonals, pixels.
+    pub marker_diag_px: f64,
+    /// Fraction of the marker square inside the image, in [0, 1].
+    pub visible_fraction: f64,
+    /// The contract's truth: origin in the image and at least
+    /// [`MIN_VISIBLE_FRACTION`] of the marker visible.
+    pub detected: bool,
+}
+
+/// Least visible fraction of the marker for a frame to count as "marker present".
+pub const MIN_VISIBLE_FRACTION: f64 = 0.6;
+
+/// Computes a frame's truth for a marker of side `side_m` at `pose`.
+pub fn frame_truth(camera: &Camera, pose: &MarkerToCamera, side_m: f64) -> FrameTruth {
+    let h = side_m / 2.0;
+    let corner = |x: f64, y: f64| camera.project(&pose.apply(&Vector3::new(x * h, y * h, 0.0)));
+    let diag = match (corner(-1.0, 1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, -1.0)) {
+        (Some(a), Some(b), Some(c), Some(d)) => 0.5 * ((a - b).norm() + (c - d).norm()),
+        _ => 0.0,
+    };
+    const GRID: usize = 24;
+    let mut visible = 0;
+    for j in 0..GRID {
+        for i in 0..GRID {
+            let x = ((i as f64 + 0.5) / GRID as f64 - 0.5) * side_m;
+            let y = ((j as f64 + 0.5) / GRID as f64 - 0.5) * side_m;
+            if camera
+                .project(&pose.apply(&Vector3::new(x, y, 0.0)))
+                .is_some_and(|uv| camera.contains(uv))
+            {
+                visible += 1;
+            }
+        }
+    }
+    let visible_fraction = visible as f64 / (GRID * GRID) as f64;
+    let cd = center_and_direction(camera, pose, side_m);
+    let center_px = camera.project(&pose.translation);
+    let detected = center_px.is_some_and(|c| camera.contains(c)) && visible_fraction >= MIN_VISIBLE_FRACTION;
+    FrameTruth {
+        center_px,
+        direction_deg: cd.map(|(_, d)| d),
+        marker_diag_px: diag,
+        visible_fraction,
+        detected,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::markers::Family;
+
+    fn fronto(distance: f64) -> MarkerToCamera {
+        MarkerToCamera::look_at(&Vector3::new(0.0, 0.0, distance), &Vector3::zeros(), &Vector3::y()).unwrap()
+    }
+
+    #[test]
+    fn fronto_parallel_render_matches_the_texture() {
+        // 1 m marker at 2 m with f = 160 px: 80 px across.
+        let cam = Camera::from_hfov(320, 240, 90.0).unwrap();
+        let family = Family::Square.build(1.0).unwrap();
+        let scene = Scene::with_marker(family.as_ref(), 1024, Ground::Concrete, 1);
+        let sensor = SensorParams { read_noise_e: 0.0, full_well_e: 1e9, vignetting: 0.0, ..Default::default() };
+        let img = Renderer::new(cam.clone(), 3).render(&scene, &fronto(2.0), &sensor, 0);
+        let white = (255.0 * (texture::PAPER_ALBEDO as f64).powf(1.0 / 2.2)).round() as u8;
+        let black = (255.0 * (texture::INK_ALBEDO as f64).powf(1.0 / 2.2)).round() as u8;
+        // Centre of the black square (just off the image centre, away from the dot) and margin.
+        let centre = img.get(160, 130).unwrap();
+        assert!(centre.abs_diff(black) <= 1, "{centre} vs {black}");
+        // Margin: marker x = −0.45 m → u = 159.5 − 0.45·80 = 123.5.
+        let margin = img.get(124, 120).unwrap();
+        assert!(margin.abs_diff(white) <= 1, "{margin} vs {white}");
+    }
+
+    #[test]
+    fn projected_corners_land_on_rendered_edges() {
+        // Along a row through the black square, the 50% crossing of the rendered edge must sit
+        // where the black square's projected edge is.
+        let cam = Camera::from_hfov(640, 480, 70.0).unwrap();
+        let family = Family::Square.build(1.0).unwrap();
+        let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Concrete, 1);
+        let sensor = SensorParams { read_noise_e: 0.0, full_well_e: 1e9, vignetting: 0.0, gamma: 1.0, ..Default::default() };
+        let pose = fronto(3.0);
+        let img = Renderer::new(cam.clone(), 4).render(&scene, &pose, &sensor, 0);
+        let hh = crate::markers::square::BLACK_HALF_RATIO;
+        let edge_u = cam.project(&pose.apply(&Vector3::new(hh, 0.0, 0.0))).unwrap().x;
+        let row = cam.project(&pose.apply(&Vector3::new(0.0, -0.1, 0.0))).unwrap().y.round() as usize;
+        let lo = texture::INK_ALBEDO as f64 * 255.0;
+        let hi = texture::PAPER_ALBEDO as f64 * 255.0;
+        let mid = 0.5 * (lo + hi);
+        let c0 = edge_u.floor() as usize - 3;
+        let mut crossing = None;
+        for c in c0..c0 + 6 {
+            let (a, b) = (img.get(c, row).unwrap() as f64, img.get(c + 1, row).unwrap() as f64);
+            if a < mid && b >= mid {
+                crossing = Some(c as f64 + (mid - a) / (b - a));
+            }
+        }
+        let crossing = crossing.expect("edge found");
+        assert!((crossing - edge_u).abs() < 0.25, "edge at {crossing}, projected {edge_u}");
+    }
+
+    #[test]
+    fn truth_of_a_centred_marker() {
+        let cam = Camera::from_hfov(640, 480, 90.0).unwrap();
+        let t = frame_truth(&cam, &fronto(4.0), 1.0);
+        assert!(t.detected);
+        assert!((t.visible_fraction - 1.0).abs() < 1e-12);
+        let c = t.center_px.unwrap();
+        assert!((c - Vector2::new(319.5, 239.5)).norm() < 1e-9);
+        // f = 320, 1 m at 4 m: 80 px side, 113 px diagonal.
+        assert!((t.marker_diag_px - 80.0 * 2f64.sqrt()).abs() < 1e-9);
+        assert_eq!(t.direction_deg.unwrap(), 0.0);
+        let far_off = MarkerToCamera::look_at(&Vector3::new(30.0, 0.0, 4.0), &Vector3::new(30.0, 0.0, 0.0), &Vector3::y()).unwrap();
+        assert!(!frame_truth(&cam, &far_off, 1.0).detected);
+    }
+
+    #[test]
+    fn noise_matches_the_sensor_model() {
+        // A flat grey field: the variance of the linear signal is shot + read noise.
+        let cam = Camera::from_hfov(200, 200, 20.0).unwrap();
+        let scene = Scene { marker: None, side_m: 1.0, ground: Ground::Concrete, ground_seed: 0 };
+        let sensor = SensorParams { gamma: 1.0, vignetting: 0.0, full_well_e: 20000.0, read_noise_e: 10.0, ..Default::default() };
+        // Ground seen from 1000 m: every octave averaged away, reflectance constant.
+        let pose = fronto(1000.0);
+        let img = Renderer::new(cam, 1).render(&scene, &pose, &sensor, 5);
+        let vals: Vec<f64> = img.as_slice().iter().map(|&v| v as f64).collect();
+        let n = vals.len() as f64;
+        let mean = vals.iter().sum::<f64>() / n;
+        let var = vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+        let electrons = mean / 255.0 * sensor.full_well_e;
+        let dn_per_e = 255.0 / sensor.full_well_e;
+        let expected = (electrons + sensor.read_noise_e.powi(2)) * dn_per_e * dn_per_e + 1.0 / 12.0;
+        assert!((var / expected - 1.0).abs() < 0.1, "variance {var}, model {expected}");
+    }
+}

@@ -1,0 +1,231 @@
+//! Built-in scenarios: trajectories, cameras, ground and light, deterministic by seed.
+//!
+//! Trajectories put the camera above the marker (marker frame, metres) looking down, with the
+//! image top toward the marker's +y at zero yaw, then add drift, yaw changes and small tilts.
+
+use nalgebra::{Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::{Ground, SensorParams};
+use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
+
+/// Errors in scenario settings.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SimError {
+    /// A setting is out of range.
+    #[error("sim setting {name} is {value}, it must be {must}")]
+    Invalid {
+        /// Setting.
+        name: &'static str,
+        /// Value.
+        value: f64,
+        /// Allowed range.
+        must: &'static str,
+    },
+    /// The camera preset is invalid.
+    #[error(transparent)]
+    Camera(#[from] CameraError),
+}
+
+/// The built-in scenarios.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ScenarioName {
+    /// Daylight descent from 10 m to 1.2 m with lateral drift, yaw changes and small tilts.
+    LandingDay,
+    /// The same descent at dusk: a tenth of the light, longer exposure, more noise.
+    Dusk,
+    /// Approach with the camera tilted 20°–50° from the vertical, from 9 m down to 3 m range.
+    Oblique,
+    /// The landing descent over ground with no marker, for false positives.
+    Empty,
+}
+
+impl ScenarioName {
+    /// The scenario's name on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ScenarioName::LandingDay => "landing-day",
+            ScenarioName::Dusk => "dusk",
+            ScenarioName::Oblique => "oblique",
+            ScenarioName::Empty => "empty",
+        }
+    }
+}
+
+/// Camera presets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraPreset {
+    /// 640×480, 75° horizontal, mild barrel distortion: a global-shutter board camera as in paper 000.
+    Global640,
+    /// 1280×720, 94° horizontal, like the DJI Phantom 4 of paper 001.
+    Phantom720,
+    /// 1280×1024, 140° equidistant fisheye, as in paper 003.
+    Fisheye1280,
+}
+
+impl CameraPreset {
+    /// The camera of the preset.
+    pub fn camera(&self) -> Result<Camera, CameraError> {
+        match self {
+            CameraPreset::Global640 => Camera::from_hfov(640, 480, 75.0)?.with_distortion(Distortion::PlumbBob {
+                k1: -0.08,
+                k2: 0.012,
+                p1: 0.0004,
+                p2: -0.0003,
+                k3: 0.0,
+            }),
+            CameraPreset::Phantom720 => Camera::from_hfov(1280, 720, 94.0),
+            CameraPreset::Fisheye1280 => {
+                let d = Distortion::Equidistant { k1: -0.02, k2: 0.003, k3: -0.0004, k4: 0.00002 };
+                let t = 70f64.to_radians();
+                let td = t * (1.0 - 0.02 * t.powi(2) + 0.003 * t.powi(4) - 0.0004 * t.powi(6) + 0.00002 * t.powi(8));
+                let f = 640.0 / td;
+                Camera::new(1280, 1024, f, f, 639.5, 511.5, d)
+            }
+        }
+    }
+}
+
+/// A scenario ready to render: poses at a constant rate, scene and sensor settings.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Which built-in it is.
+    pub name: ScenarioName,
+    /// The camera.
+    pub camera: Camera,
+    /// Frame rate, frames per second.
+    pub fps: f64,
+    /// One pose per frame.
+    pub poses: Vec<MarkerToCamera>,
+    /// Whether the marker is in the scene.
+    pub marker_present: bool,
+    /// Ground material.
+    pub ground: Ground,
+    /// Light and sensor.
+    pub sensor: SensorParams,
+    /// Seed for ground and noise.
+    pub seed: u64,
+}
+
+/// Camera orientation looking down from `position`, yawed by `yaw` about the vertical and tilted
+/// by `roll`, `pitch` about the camera's own x and y axes.
+fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> MarkerToCamera {
+    // Level, looking down, image top toward +y: x_c = +x, y_c = −y, z_c = −z.
+    let down = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        1.0, 0.0, 0.0, //
+        0.0, -1.0, 0.0, //
+        0.0, 0.0, -1.0,
+    ));
+    let marker_from_camera = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * down * rotation_from_rpy(roll, pitch, 0.0);
+    let rotation = marker_from_camera.inverse();
+    MarkerToCamera {
+        rotation,
+        translation: -(rotation * position),
+    }
+}
+
+impl Scenario {
+    /// Builds a built-in scenario with `frames` frames at `fps` on `camera`.
+    pub fn new(name: ScenarioName, camera: Camera, frames: usize, fps: f64, seed: u64) -> Result<Self, SimError> {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(SimError::Invalid { name: "fps", value: fps, must: "positive" });
+        }
+        if frames == 0 {
+            return Err(SimError::Invalid { name: "frames", value: 0.0, must: "at least 1" });
+        }
+        // Per-seed phases so different seeds fly different paths.
+        let mut rng = crate::random::SplitMix64::new(seed ^ 0x5EED);
+        let ph: [f64; 4] = std::array::from_fn(|_| rng.range(0.0, std::f64::consts::TAU));
+        let yaw0 = rng.range(0.0, std::f64::consts::TAU);
+        let duration = frames as f64 / fps;
+        let poses = (0..frames)
+            .map(|i| {
+                let t = i as f64 / fps;
+                let s = if frames > 1 { i as f64 / (frames - 1) as f64 } else { 0.0 };
+                match name {
+                    ScenarioName::LandingDay | ScenarioName::Dusk | ScenarioName::Empty => {
+                        let alt = 10.0 + (1.2 - 10.0) * s;
+                        let drift = 0.12 * alt;
+                        let pos = Vector3::new(
+                            drift * (0.9 * t + ph[0]).sin(),
+                            drift * (0.6 * t + ph[1]).cos(),
+                            alt,
+                        );
+                        let yaw = yaw0 + 0.7 * (0.35 * t + ph[2]).sin();
+                        let roll = 0.06 * (1.3 * t + ph[3]).sin();
+                        let pitch = 0.05 * (1.1 * t + ph[0]).cos();
+                        downward_pose(pos, yaw, roll, pitch)
+                    }
+                    ScenarioName::Oblique => {
+                        let tilt = (20.0 + 30.0 * (0.5 - 0.5 * (std::f64::consts::PI * t / duration.max(1e-9)).cos())).to_radians();
+                        let range = 9.0 + (3.0 - 9.0) * s;
+                        let azimuth = yaw0 + 0.3 * (0.4 * t + ph[1]).sin();
+                        let pos = Vector3::new(
+                            range * tilt.sin() * azimuth.cos(),
+                            range * tilt.sin() * azimuth.sin(),
+                            range * tilt.cos(),
+                        );
+                        // Look at the marker, image top pointing away from it.
+                        let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
+                        MarkerToCamera::look_at(&pos, &Vector3::zeros(), &(away + Vector3::z() * 1e-3))
+                            .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
+                    }
+                }
+            })
+            .collect();
+        let (ground, sensor) = match name {
+            ScenarioName::Dusk => (
+                Ground::Asphalt,
+                SensorParams { illumination: 0.1, exposure: 4.0, ..SensorParams::default() },
+            ),
+            ScenarioName::Oblique => (Ground::Concrete, SensorParams::default()),
+            ScenarioName::LandingDay | ScenarioName::Empty => (Ground::Grass, SensorParams::default()),
+        };
+        Ok(Self {
+            name,
+            camera,
+            fps,
+            poses,
+            marker_present: name != ScenarioName::Empty,
+            ground,
+            sensor,
+            seed,
+        })
+    }
+
+    /// Timestamp of frame `i`, seconds.
+    pub fn time_s(&self, i: usize) -> f64 {
+        i as f64 / self.fps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landing_descends_from_10_m_and_keeps_the_marker_in_view() {
+        let cam = CameraPreset::Global640.camera().unwrap();
+        let sc = Scenario::new(ScenarioName::LandingDay, cam.clone(), 50, 10.0, 3).unwrap();
+        let first = sc.poses[0].camera_position_m();
+        let last = sc.poses[49].camera_position_m();
+        assert!((first.z - 10.0).abs() < 1e-9 && (last.z - 1.2).abs() < 1e-9);
+        for p in &sc.poses {
+            assert!(super::super::frame_truth(&cam, p, 1.0).detected);
+        }
+    }
+
+    #[test]
+    fn fisheye_preset_sees_140_degrees() {
+        assert!((CameraPreset::Fisheye1280.camera().unwrap().hfov_deg() - 140.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn rejects_bad_settings() {
+        let cam = CameraPreset::Global640.camera().unwrap();
+        assert!(Scenario::new(ScenarioName::LandingDay, cam.clone(), 0, 10.0, 0).is_err());
+        assert!(Scenario::new(ScenarioName::LandingDay, cam, 5, f64::NAN, 0).is_err());
+    }
+}

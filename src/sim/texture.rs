@@ -1,0 +1,199 @@
+//! Textures for the renderer: a mip-mapped marker texture and procedural ground.
+//!
+//! Values are linear reflectance in [0, 1]. Printed 8-bit texture values are sRGB-like; they are
+//! linearised with a 2.2 power and mapped onto the paper's range [`INK_ALBEDO`, `PAPER_ALBEDO`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::image::GrayImage;
+
+/// Reflectance of printed black.
+pub const INK_ALBEDO: f32 = 0.04;
+/// Reflectance of white paper.
+pub const PAPER_ALBEDO: f32 = 0.85;
+
+/// A square texture with its mip pyramid (2×2 box filter per level).
+#[derive(Clone, Debug)]
+pub struct MipMap {
+    levels: Vec<(usize, Vec<f32>)>,
+}
+
+impl MipMap {
+    /// Builds the pyramid of a printed N×N texture (N ≥ 1).
+    pub fn from_print(texture: &GrayImage) -> Self {
+        let n = texture.width().min(texture.height()).max(1);
+        let lut: Vec<f32> = (0..256)
+            .map(|v| {
+                let lin = (v as f32 / 255.0).powf(2.2);
+                INK_ALBEDO + (PAPER_ALBEDO - INK_ALBEDO) * lin
+            })
+            .collect();
+        let base: Vec<f32> = (0..n * n)
+            .map(|i| {
+                let (c, r) = (i % n, i / n);
+                lut[texture.get(c, r).unwrap_or(255) as usize]
+            })
+            .collect();
+        let mut levels = vec![(n, base)];
+        while levels.last().is_some_and(|(n, _)| *n > 1) {
+            let (pn, prev) = levels.last().expect("pyramid has a level");
+            let n = pn.div_ceil(2);
+            let mut data = vec![0.0f32; n * n];
+            for r in 0..n {
+                for c in 0..n {
+                    let mut s = 0.0;
+                    for (dc, dr) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let cc = (2 * c + dc).min(pn - 1);
+                        let rr = (2 * r + dr).min(pn - 1);
+                        s += prev[rr * pn + cc];
+                    }
+                    data[r * n + c] = s / 4.0;
+                }
+            }
+            levels.push((n, data));
+        }
+        Self { levels }
+    }
+
+    /// Side of the finest level in texels.
+    pub fn size(&self) -> usize {
+        self.levels[0].0
+    }
+
+    fn bilinear(&self, level: usize, u: f32, v: f32) -> f32 {
+        let (n, data) = &self.levels[level];
+        let n = *n;
+        let x = (u * n as f32 - 0.5).clamp(0.0, (n - 1) as f32);
+        let y = (v * n as f32 - 0.5).clamp(0.0, (n - 1) as f32);
+        let (c0, r0) = (x as usize, y as usize);
+        let (c1, r1) = ((c0 + 1).min(n - 1), (r0 + 1).min(n - 1));
+        let (fx, fy) = (x - c0 as f32, y - r0 as f32);
+        let top = data[r0 * n + c0] * (1.0 - fx) + data[r0 * n + c1] * fx;
+        let bottom = data[r1 * n + c0] * (1.0 - fx) + data[r1 * n + c1] * fx;
+        top * (1.0 - fy) + bottom * fy
+    }
+
+    /// Trilinear sample at texture coordinates (u, v) ∈ [0, 1]² (u right, v down) for a
+    /// sample footprint of `footprint` in the same units.
+    pub fn sample(&self, u: f32, v: f32, footprint: f32) -> f32 {
+        let texels = footprint * self.size() as f32;
+        let level = if texels > 1.0 { texels.log2() } else { 0.0 };
+        let max = (self.levels.len() - 1) as f32;
+        let level = level.min(max);
+        let l0 = level as usize;
+        let frac = level - l0 as f32;
+        let a = self.bilinear(l0, u, v);
+        if frac <= 1e-3 || l0 + 1 >= self.levels.len() {
+            return a;
+        }
+        a * (1.0 - frac) + self.bilinear(l0 + 1, u, v) * frac
+    }
+}
+
+/// Procedural ground materials.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Ground {
+    /// Mid-dark, coarse patches.
+    Grass,
+    /// Dark, fine grain.
+    Asphalt,
+    /// Light, smooth slabs.
+    Concrete,
+    /// Mid, high-contrast fine stones.
+    Gravel,
+}
+
+struct GroundLook {
+    albedo: f32,
+    contrast: f32,
+    /// Wavelength of the coarsest octave, metres.
+    scale_m: f32,
+    octaves: u32,
+}
+
+impl Ground {
+    fn look(&self) -> GroundLook {
+        match self {
+            Ground::Grass => GroundLook { albedo: 0.2, contrast: 0.22, scale_m: 0.6, octaves: 7 },
+            Ground::Asphalt => GroundLook { albedo: 0.1, contrast: 0.08, scale_m: 0.08, octaves: 5 },
+            Ground::Concrete => GroundLook { albedo: 0.42, contrast: 0.12, scale_m: 0.8, octaves: 6 },
+            Ground::Gravel => GroundLook { albedo: 0.3, contrast: 0.3, scale_m: 0.04, octaves: 4 },
+        }
+    }
+
+    /// Reflectance at ground point (x, y) metres, band-limited to a sample footprint of
+    /// `footprint_m` (octaves finer than twice the footprint are replaced by their mean).
+    pub fn albedo(&self, x: f32, y: f32, footprint_m: f32, seed: u32) -> f32 {
+        let look = self.look();
+        let mut value = 0.0;
+        let mut amp = 0.5;
+        let mut total = 0.0;
+        let mut wavelength = look.scale_m;
+        for o in 0..look.octaves {
+            total += amp;
+            if wavelength >= 2.0 * footprint_m {
+                value += amp * value_noise(x / wavelength, y / wavelength, seed.wrapping_add(o * 7919));
+            } else {
+                value += amp * 0.5;
+            }
+            amp *= 0.55;
+            wavelength *= 0.5;
+        }
+        (look.albedo + look.contrast * (value / total - 0.5) * 2.0).clamp(0.01, 0.95)
+    }
+}
+
+#[inline]
+fn lattice(ix: i32, iy: i32, seed: u32) -> f32 {
+    let mut h = (ix as u32).wrapping_mul(0x8da6_b343) ^ (iy as u32).wrapping_mul(0xd816_3841) ^ seed.wrapping_mul(0xcb1a_b31f);
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x5bd1_e995);
+    h ^= h >> 15;
+    (h >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// Smooth value noise in [0, 1) on a unit lattice.
+#[inline]
+fn value_noise(x: f32, y: f32, seed: u32) -> f32 {
+    let (fx, fy) = (x.floor(), y.floor());
+    let (ix, iy) = (fx as i32, fy as i32);
+    let (tx, ty) = (x - fx, y - fy);
+    let sx = tx * tx * (3.0 - 2.0 * tx);
+    let sy = ty * ty * (3.0 - 2.0 * ty);
+    let a = lattice(ix, iy, seed);
+    let b = lattice(ix + 1, iy, seed);
+    let c = lattice(ix, iy + 1, seed);
+    let d = lattice(ix + 1, iy + 1, seed);
+    let top = a + (b - a) * sx;
+    let bottom = c + (d - c) * sx;
+    top + (bottom - top) * sy
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mip_levels_preserve_the_mean() {
+        let tex = GrayImage::from_fn(64, 64, |c, r| if (c / 8 + r / 8) % 2 == 0 { 0 } else { 255 });
+        let mip = MipMap::from_print(&tex);
+        assert_eq!(mip.size(), 64);
+        let coarse = mip.sample(0.5, 0.5, 10.0);
+        let mean = (INK_ALBEDO + PAPER_ALBEDO) / 2.0;
+        assert!((coarse - mean).abs() < 1e-4, "{coarse}");
+        // The finest level reproduces texels.
+        let t = mip.sample((8.5 + 0.5) / 64.0, 0.5 / 64.0, 0.0);
+        assert!((t - PAPER_ALBEDO).abs() < 1e-6);
+    }
+
+    #[test]
+    fn ground_is_band_limited() {
+        let g = Ground::Gravel;
+        // With a huge footprint every octave is averaged out: a constant.
+        let a = g.albedo(0.3, 0.7, 10.0, 1);
+        let b = g.albedo(5.3, -2.7, 10.0, 1);
+        assert_eq!(a, b);
+        assert!((0.0..1.0).contains(&g.albedo(0.31, 0.7, 0.0, 1)));
+    }
+}
