@@ -37,6 +37,39 @@ pub fn approx_polygon_closed(
     simplify_chain(points, a, b, epsilon_px, stack, out);
     out.push(b);
     simplify_chain(points, b, a + n, epsilon_px, stack, out);
+    drop_flat_vertices(points, epsilon_px, out);
+}
+
+/// Removes vertices that lie within `epsilon_px` of the line through their neighbours.
+/// Douglas–Peucker never revisits a split point, so a point that was farthest from the first
+/// chord can survive although it sits on a straight side; this pass removes it.
+fn drop_flat_vertices(points: &[(i32, i32)], epsilon_px: f64, out: &mut Vec<usize>) {
+    let p = |k: usize| (points[k].0 as f64, points[k].1 as f64);
+    let mut changed = true;
+    while changed && out.len() > 3 {
+        changed = false;
+        let m = out.len();
+        let mut best = (f64::INFINITY, 0);
+        for i in 0..m {
+            let (x0, y0) = p(out[(i + m - 1) % m]);
+            let (x, y) = p(out[i]);
+            let (x1, y1) = p(out[(i + 1) % m]);
+            let (dx, dy) = (x1 - x0, y1 - y0);
+            let len = (dx * dx + dy * dy).sqrt();
+            let d = if len > 0.0 {
+                ((x - x0) * dy - (y - y0) * dx).abs() / len
+            } else {
+                0.0
+            };
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        if best.0 <= epsilon_px {
+            out.remove(best.1);
+            changed = true;
+        }
+    }
 }
 
 /// Adds to `out` the kept interior vertices of the chain from index `first` to `last` (indices
@@ -115,5 +148,31 @@ mod tests {
         assert_eq!(corners, vec![(0, 0), (0, 10), (10, 0), (10, 10)]);
         // Contour order is kept.
         assert!(out.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn split_point_on_a_straight_side_is_dropped() {
+        // A quadrilateral whose right side bulges by one pixel at the point that is farthest
+        // from the first chord: Douglas-Peucker alone keeps it as a fifth vertex.
+        let corners: [(i32, i32); 5] = [(0, 0), (0, 100), (80, 100), (85, 60), (90, 0)];
+        let mut pts = Vec::new();
+        for k in 0..corners.len() {
+            let (x0, y0) = corners[k];
+            let (x1, y1) = corners[(k + 1) % corners.len()];
+            let steps = (x1 - x0).abs().max((y1 - y0).abs());
+            for s in 0..steps {
+                pts.push((x0 + (x1 - x0) * s / steps, y0 + (y1 - y0) * s / steps));
+            }
+        }
+        let mut stack = Vec::new();
+        let mut out = Vec::new();
+        approx_polygon_closed(&pts, 6.0, &mut stack, &mut out);
+        assert_eq!(out.len(), 4, "{:?}", out.iter().map(|&k| pts[k]).collect::<Vec<_>>());
+        // The clean-up on its own: the vertex at (85, 60) is 1 px off the side (80,100)-(90,0).
+        let at = |q: (i32, i32)| pts.iter().position(|&p| p == q).unwrap();
+        let mut verts: Vec<usize> = corners.iter().map(|&c| at(c)).collect();
+        drop_flat_vertices(&pts, 2.0, &mut verts);
+        assert_eq!(verts.len(), 4);
+        assert!(!verts.contains(&at((85, 60))));
     }
 }
