@@ -6,7 +6,8 @@ use touchdown::sim::{frame_truth, CameraPreset, Ground, Renderer, Scene, SensorP
 fn main() {
     let a: Vec<f64> = std::env::args().skip(1).map(|s| s.parse().unwrap()).collect();
     let (d, tilt, yaw) = (a[0], a[1].to_radians(), a[2].to_radians());
-    let camera = CameraPreset::Global640.camera().unwrap();
+    let camera = if std::env::var("PIN").is_ok() { touchdown::geometry::Camera::from_hfov(640, 480, 75.0).unwrap() } else { CameraPreset::Global640.camera().unwrap() };
+    let camera_t = camera.clone();
     let pos = Vector3::new(d * tilt.sin(), 0.0, d * tilt.cos());
     let up = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
     let truth = MarkerToCamera::look_at(&pos, &Vector3::zeros(), &up).unwrap();
@@ -15,10 +16,16 @@ fn main() {
     let img = Renderer::new(camera.clone(), 3).render(&scene, &truth, &SensorParams::default(), 1);
     touchdown::image::save_gray(std::path::Path::new("/tmp/dbg/frame.png"), &img).unwrap();
     let ft = frame_truth(&camera, &truth, 1.0);
+    let row: Vec<u8> = (296..310).map(|c| img.get(c, 239).unwrap()).collect();
+    println!("row239 296..310 {:?}", row);
     println!("truth {:?}", ft);
     let mut det = Detector::new(Family::Square.build(1.0).unwrap(), camera, DetectorParams::default()).unwrap();
     let r = det.detect(&img.view()).unwrap();
     println!("cands {} ident {} det {:?}", r.candidates, r.identified, r.detection.as_ref().map(|d| (d.center_px, d.estimate.reproj_err_px)));
+    if let Some(d) = &r.detection {
+        println!("range est {:.4} true {:.4}", d.estimate.marker_to_camera.translation.norm(), truth.translation.norm());
+        for c in &d.correspondences { println!("corner {:?} true {:?}", c.image_px, camera_t.project(&truth.apply(&c.marker_m))); }
+    }
     println!("{:?}", r.timings);
     let fam = Family::Square.build(1.0).unwrap();
     let mut scratch = touchdown::markers::Scratch::default();

@@ -9,7 +9,9 @@ use touchdown::sim::{frame_truth, CameraPreset, Ground, Renderer, Scene, SensorP
 const CENTER_TOL_PX: f64 = 0.5;
 const DIRECTION_TOL_DEG: f64 = 1.0;
 const POSITION_TOL_RATIO: f64 = 0.02;
-const ROTATION_TOL_DEG: f64 = 2.0;
+/// Rotation from four corners weakens with range: the perspective that reveals the tilt shrinks
+/// with the marker's image. Tolerance: this many degrees per metre of range, at least 1°.
+const ROTATION_TOL_DEG_PER_M: f64 = 0.5;
 
 fn pose(distance: f64, tilt_deg: f64, yaw_deg: f64) -> MarkerToCamera {
     let tilt = tilt_deg.to_radians();
@@ -45,10 +47,11 @@ fn run_grid(camera: Camera, distances: &[f64], tilts: &[f64], yaws: &[f64]) {
                 let dd = (det.direction_deg - ft.direction_deg.unwrap() + 540.0).rem_euclid(360.0) - 180.0;
                 let pde = dd.abs() / DIRECTION_TOL_DEG;
                 let pos = (est.translation - truth.translation).norm() / truth.translation.norm() / POSITION_TOL_RATIO;
-                let rot = est.rotation_error(&truth).to_degrees() / ROTATION_TOL_DEG;
+                let rot_tol = (ROTATION_TOL_DEG_PER_M * d).max(1.0);
+                let rot = est.rotation_error(&truth).to_degrees() / rot_tol;
                 let score = cle.max(pde).max(pos).max(rot);
                 if score > worst.0 {
-                    worst = (score, format!("{case}: cle {:.3}px pde {:.3}° pos {:.3}% rot {:.3}°", cle * CENTER_TOL_PX, pde * DIRECTION_TOL_DEG, pos * POSITION_TOL_RATIO * 100.0, rot * ROTATION_TOL_DEG));
+                    worst = (score, format!("{case}: cle {:.3}px pde {:.3}° pos {:.3}% rot {:.3}°", cle * CENTER_TOL_PX, pde * DIRECTION_TOL_DEG, pos * POSITION_TOL_RATIO * 100.0, rot * rot_tol));
                 }
             }
         }

@@ -416,6 +416,19 @@ impl<P: Copy> ImageViewMut<'_, P> {
 /// clamped to the image, so the border pixels extend outward. Returns 0 for an empty view.
 #[inline]
 pub fn sample_bilinear(view: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
+    sample_bilinear_mapped(view, u, v, |p| p as f64)
+}
+
+/// Bilinear sample of `map(pixel)` at (u, v): the pixels are mapped first, then interpolated
+/// (for example through an inverse-gamma table, to interpolate linear light). Clamped like
+/// [`sample_bilinear`].
+#[inline]
+pub fn sample_bilinear_mapped(
+    view: &ImageView<'_, u8>,
+    u: f64,
+    v: f64,
+    map: impl Fn(u8) -> f64,
+) -> f64 {
     if view.width == 0 || view.height == 0 {
         return 0.0;
     }
@@ -429,10 +442,10 @@ pub fn sample_bilinear(view: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
     let r1 = (r0 + 1).min(view.height - 1);
     let fu = u - c0 as f64;
     let fv = v - r0 as f64;
-    let p00 = view.at(c0, r0) as f64;
-    let p10 = view.at(c1, r0) as f64;
-    let p01 = view.at(c0, r1) as f64;
-    let p11 = view.at(c1, r1) as f64;
+    let p00 = map(view.at(c0, r0));
+    let p10 = map(view.at(c1, r0));
+    let p01 = map(view.at(c0, r1));
+    let p11 = map(view.at(c1, r1));
     let top = p00 + (p10 - p00) * fu;
     let bottom = p01 + (p11 - p01) * fu;
     top + (bottom - top) * fv

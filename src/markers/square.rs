@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{check_positive, Candidate, Identified, MarkerError, MarkerFamily, Scratch};
 use crate::geometry::Camera;
-use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
 use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
 use crate::pose::homography::{fit_homography, map_point};
@@ -68,6 +68,10 @@ pub struct SquareParams {
     pub min_contrast: f64,
     /// Douglas–Peucker tolerance as a fraction of the contour length (default 0.03).
     pub polygon_epsilon_ratio: f64,
+    /// Gamma of the camera's output, undone before edges are located (default 2.2, the sRGB-like
+    /// encoding of most cameras; 1.0 for linear raw data). A gamma-encoded edge is lopsided,
+    /// and its gradient peak sits a fraction of a pixel inside the dark side.
+    pub edge_gamma: f64,
 }
 
 impl Default for SquareParams {
@@ -78,6 +82,7 @@ impl Default for SquareParams {
             min_side_px: 10.0,
             min_contrast: 20.0,
             polygon_epsilon_ratio: 0.03,
+            edge_gamma: 2.2,
         }
     }
 }
@@ -88,6 +93,8 @@ pub struct SquareMarker {
     side_m: f64,
     params: SquareParams,
     keypoints_m: [Vector3<f64>; 4],
+    /// Linear light of each 8-bit value, scaled to 0..255.
+    linear: [f64; 256],
 }
 
 impl SquareMarker {
@@ -97,6 +104,7 @@ impl SquareMarker {
         check_positive("threshold_window_ratio", params.threshold_window_ratio)?;
         check_positive("min_side_px", params.min_side_px)?;
         check_positive("polygon_epsilon_ratio", params.polygon_epsilon_ratio)?;
+        check_positive("edge_gamma", params.edge_gamma)?;
         if !(params.threshold_offset.is_finite() && params.min_contrast.is_finite()) {
             return Err(MarkerError::Invalid {
                 name: "threshold_offset/min_contrast",
@@ -106,10 +114,12 @@ impl SquareMarker {
         }
         let h = BLACK_HALF_RATIO * side_m;
         let keypoints_m = UNIT_CORNERS.map(|(x, y)| Vector3::new(x * h, y * h, 0.0));
+        let linear = std::array::from_fn(|v| 255.0 * (v as f64 / 255.0).powf(params.edge_gamma));
         Ok(Self {
             side_m,
             params,
             keypoints_m,
+            linear,
         })
     }
 
@@ -314,7 +324,7 @@ impl MarkerFamily for SquareMarker {
         for k in 0..4 {
             let a = corners_px[k];
             let b = corners_px[(k + 1) % 4];
-            match fit_edge(frame, camera, a, b, &mut scratch.edge_points) {
+            match fit_edge(frame, camera, a, b, &self.linear, &mut scratch.edge_points) {
                 Some(line) => lines[k] = line,
                 None => return false,
             }
@@ -349,6 +359,7 @@ fn fit_edge(
     camera: &Camera,
     a: Vector2<f64>,
     b: Vector2<f64>,
+    linear: &[f64; 256],
     points: &mut Vec<Vector2<f64>>,
 ) -> Option<(Vector2<f64>, f64)> {
     let d = b - a;
@@ -360,7 +371,7 @@ fn fit_edge(
     // Outward normal of a clockwise (on screen) polygon.
     let normal = Vector2::new(dir.y, -dir.x);
     let samples = ((len / 2.0) as usize).clamp(6, 48);
-    let reach = (2.5 + 0.03 * len).min(8.0);
+    let reach = (3.5 + 0.03 * len).min(8.0);
     const STEP: f64 = 0.5;
     const MAX_STEPS: usize = 40;
     // reach ≤ 8 px gives at most 33 steps.
@@ -373,7 +384,7 @@ fn fit_edge(
         let mut profile = [0.0f64; MAX_STEPS];
         for (k, v) in profile.iter_mut().enumerate().take(steps) {
             let p = base + normal * (-reach + k as f64 * STEP);
-            *v = sample_bilinear(frame, p.x, p.y);
+            *v = sample_bilinear_mapped(frame, p.x, p.y, |q| linear[q as usize]);
         }
         let grad = |k: usize| (profile[k + 1] - profile[k - 1]) / (2.0 * STEP);
         // The strongest dark-to-bright rise, away from the ends so its neighbours exist.
@@ -386,10 +397,9 @@ fn fit_edge(
         if g < 2.0 {
             continue;
         }
-        let (gm, g0, gp) = (grad(k - 1), g, grad(k + 1));
-        let denom = gm - 2.0 * g0 + gp;
-        let frac = if denom < 0.0 { 0.5 * (gm - gp) / denom } else { 0.0 };
-        let off = -reach + (k as f64 + frac.clamp(-0.5, 0.5)) * STEP;
+        let Some(off) = edge_offset(&profile[..steps], k, STEP, -reach) else {
+            continue;
+        };
         let p = base + normal * off;
         if let Some(n) = camera.normalized_from_pixel(p) {
             points.push(n);
@@ -403,6 +413,50 @@ fn fit_edge(
     let limit = (2.5 * rms).max(0.5);
     points.retain(|p| resid(p, line) <= limit);
     fit_line(points)
+}
+
+/// Sub-pixel position of a dark-to-bright edge in a profile sampled every `step` pixels from
+/// `start`, around the sample `peak` of steepest rise.
+///
+/// The edge is placed where an ideal step would enclose the same area: with D and B the dark
+/// and bright plateaus beside a window [a, b] around the peak, e = b − ∫ₐᵇ (I − D) ds / (B − D).
+/// For pixels that integrate light over their area, this is unbiased for any symmetric blur,
+/// where the gradient peak of an interpolated profile is off by up to half a pixel on sharp
+/// edges. Needs a window of ±2 px and plateaus of 1 px; falls back to a parabola through the
+/// gradient peak when the profile is too short.
+fn edge_offset(profile: &[f64], peak: usize, step: f64, start: f64) -> Option<f64> {
+    let m = (2.0 / step).round() as usize;
+    let p = (1.0 / step).round() as usize;
+    let at = |k: usize| start + k as f64 * step;
+    if peak >= m + p && peak + m + p < profile.len() {
+        let mean = |r: std::ops::RangeInclusive<usize>| {
+            let n = (r.end() - r.start() + 1) as f64;
+            profile[r].iter().sum::<f64>() / n
+        };
+        let dark = mean(peak - m - p..=peak - m);
+        let bright = mean(peak + m..=peak + m + p);
+        if bright - dark < 1.0 {
+            return None;
+        }
+        let window = &profile[peak - m..=peak + m];
+        let area: f64 = window
+            .windows(2)
+            .map(|w| 0.5 * (w[0] + w[1] - 2.0 * dark) * step)
+            .sum();
+        let e = at(peak + m) - area / (bright - dark);
+        return (e >= at(peak - m) && e <= at(peak + m)).then_some(e);
+    }
+    if peak == 0 || peak + 1 >= profile.len() {
+        return None;
+    }
+    let g = |k: usize| profile[k + 1] - profile[k - 1];
+    if peak < 2 || peak + 2 >= profile.len() {
+        return Some(at(peak));
+    }
+    let (gm, g0, gp) = (g(peak - 1), g(peak), g(peak + 1));
+    let denom = gm - 2.0 * g0 + gp;
+    let frac = if denom < 0.0 { 0.5 * (gm - gp) / denom } else { 0.0 };
+    Some(at(peak) + frac.clamp(-0.5, 0.5) * step)
 }
 
 /// Total-least-squares line through points: n·x = c with |n| = 1. Needs 3 points.
@@ -448,6 +502,27 @@ mod tests {
     fn rejects_a_bad_side() {
         assert!(SquareMarker::new(0.0, SquareParams::default()).is_err());
         assert!(SquareMarker::new(f64::NAN, SquareParams::default()).is_err());
+    }
+
+    #[test]
+    fn edge_offset_is_exact_for_an_area_sampled_step() {
+        // Pixels at integers integrate a step at e; the profile is their linear interpolation.
+        for e in [0.0, 0.12, 0.37, 0.5, 0.81] {
+            let pixel = |c: f64| 10.0 + 200.0 * (c + 0.5 - e).clamp(0.0, 1.0);
+            let start = -4.0;
+            let profile: Vec<f64> = (0..17)
+                .map(|k| {
+                    let s = start + k as f64 * 0.5;
+                    let (c0, f) = (s.floor(), s - s.floor());
+                    pixel(c0) * (1.0 - f) + pixel(c0 + 1.0) * f
+                })
+                .collect();
+            let peak = (1..16)
+                .max_by(|&a, &b| (profile[a + 1] - profile[a - 1]).total_cmp(&(profile[b + 1] - profile[b - 1])))
+                .unwrap();
+            let got = edge_offset(&profile, peak, 0.5, start).unwrap();
+            assert!((got - e).abs() < 1e-9, "edge {e}: got {got}");
+        }
     }
 
     #[test]
