@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod detector;
+pub mod eval;
 pub mod geometry;
 pub mod image;
 pub mod imgproc;
@@ -10,3 +11,4 @@ pub mod markers;
 pub mod pose;
 pub mod random;
 pub mod sim;
+pub mod tracking;

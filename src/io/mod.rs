@@ -2,5 +2,9 @@
 //! and the JSON-lines records of the `detect` contract.
 
 pub mod camera_yaml;
+pub mod frames;
+pub mod jsonl;
 
 pub use camera_yaml::{read_camera, write_camera, CameraFileError};
+pub use frames::{Frame, FrameError, FrameReader};
+pub use jsonl::{DetectRecord, FilteredRecord, GtRecord, JsonlError};

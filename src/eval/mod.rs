@@ -1,0 +1,338 @@
+//! Scores `detect` output against ground truth with the papers' metrics.
+//!
+//! Detection (paper 003's rule): a detection is a true positive when its centre is within
+//! `marker_diag_px` / [`TP_RADIUS_DIVISOR`] of the true centre; a detection on a frame without a
+//! marker, or farther than that, is a false positive; a frame with a marker and no true positive
+//! is a false negative. Accuracy over true positives: centre location error (CLE, pixels) and
+//! direction error (PDE, degrees) as in paper 001; position error in metres and as a percentage
+//! of the true range; rotation error, the angle of R_pred·R_gtᵀ in degrees; the same for the
+//! filtered pose on frames where it is valid and the marker is present; and `elapsed_ms`.
+
+use std::collections::HashMap;
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::geometry::MarkerToCamera;
+use crate::io::jsonl::{DetectRecord, GtRecord, Vec3};
+
+/// The true-positive radius is the marker diagonal divided by this.
+pub const TP_RADIUS_DIVISOR: f64 = 8.0;
+
+/// Summary statistics of a set of values.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Stats {
+    /// Count.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile (nearest rank).
+    pub p95: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+impl Stats {
+    /// Statistics of `values` (sorted in place); `None` when empty.
+    pub fn of(values: &mut [f64]) -> Option<Stats> {
+        if values.is_empty() {
+            return None;
+        }
+        values.sort_by(f64::total_cmp);
+        let n = values.len();
+        let rank = |q: f64| values[((q * n as f64).ceil() as usize).clamp(1, n) - 1];
+        let median = if n % 2 == 1 {
+            values[n / 2]
+        } else {
+            0.5 * (values[n / 2 - 1] + values[n / 2])
+        };
+        Some(Stats {
+            n,
+            mean: values.iter().sum::<f64>() / n as f64,
+            median,
+            p95: rank(0.95),
+            max: values[n - 1],
+        })
+    }
+}
+
+/// Errors in evaluation input.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum EvalError {
+    /// A prediction refers to a frame the ground truth does not have.
+    #[error("prediction for frame {frame} has no ground truth")]
+    UnknownFrame {
+        /// The frame.
+        frame: usize,
+    },
+    /// The same frame appears twice.
+    #[error("frame {frame} appears twice in {what}")]
+    Duplicate {
+        /// The frame.
+        frame: usize,
+        /// Which input.
+        what: &'static str,
+    },
+}
+
+/// The scores of one prediction file.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EvalReport {
+    /// Label (usually the file name).
+    pub name: String,
+    /// Frames in the ground truth.
+    pub frames: usize,
+    /// Frames with the marker present.
+    pub positives: usize,
+    /// True positives.
+    pub tp: usize,
+    /// False positives.
+    pub fp: usize,
+    /// False negatives.
+    pub fn_: usize,
+    /// TP / (TP + FP); 1 when nothing was detected.
+    pub precision: f64,
+    /// TP / (TP + FN); 1 when nothing was there.
+    pub recall: f64,
+    /// Harmonic mean of precision and recall.
+    pub f1: f64,
+    /// Centre location error, pixels.
+    pub cle_px: Option<Stats>,
+    /// Direction error, degrees.
+    pub pde_deg: Option<Stats>,
+    /// Position error, metres.
+    pub position_err_m: Option<Stats>,
+    /// Position error, percent of the true range.
+    pub position_err_pct: Option<Stats>,
+    /// Rotation error, degrees.
+    pub rotation_err_deg: Option<Stats>,
+    /// Frames with a valid filtered pose while the marker is present.
+    pub filtered_valid: usize,
+    /// Filtered position error, metres.
+    pub filtered_position_err_m: Option<Stats>,
+    /// Filtered rotation error, degrees.
+    pub filtered_rotation_err_deg: Option<Stats>,
+    /// Processing time per frame, milliseconds.
+    pub elapsed_ms: Option<Stats>,
+}
+
+fn pose_of(rvec: &Vec3, tvec: &Vec3) -> Option<MarkerToCamera> {
+    let (r, t) = ((*rvec)?, (*tvec)?);
+    Some(MarkerToCamera::from_rvec_tvec(
+        &Vector3::new(r[0], r[1], r[2]),
+        &Vector3::new(t[0], t[1], t[2]),
+    ))
+}
+
+fn angle_diff_deg(a: f64, b: f64) -> f64 {
+    ((a - b + 540.0).rem_euclid(360.0) - 180.0).abs()
+}
+
+/// Scores `pred` against `gt`.
+pub fn evaluate(name: &str, gt: &[GtRecord], pred: &[DetectRecord]) -> Result<EvalReport, EvalError> {
+    let mut by_frame: HashMap<usize, &GtRecord> = HashMap::with_capacity(gt.len());
+    for g in gt {
+        if by_frame.insert(g.frame, g).is_some() {
+            return Err(EvalError::Duplicate { frame: g.frame, what: "the ground truth" });
+        }
+    }
+    let mut seen = HashMap::with_capacity(pred.len());
+    let (mut tp, mut fp) = (0, 0);
+    let mut tp_frames = 0;
+    let (mut cle, mut pde, mut pos_m, mut pos_pct, mut rot) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut fpos, mut frot, mut elapsed) = (vec![], vec![], vec![]);
+    let mut filtered_valid = 0;
+    for p in pred {
+        let g = by_frame.get(&p.frame).ok_or(EvalError::UnknownFrame { frame: p.frame })?;
+        if seen.insert(p.frame, ()).is_some() {
+            return Err(EvalError::Duplicate { frame: p.frame, what: "the predictions" });
+        }
+        if p.error.is_none() {
+            elapsed.push(p.elapsed_ms);
+        }
+        let truth_pose = pose_of(&g.rvec, &g.tvec);
+        if let (Some(f), true, Some(tp_pose)) = (&p.filtered, g.detected, truth_pose) {
+            if f.valid {
+                if let Some(fp_pose) = pose_of(&f.rvec, &f.tvec) {
+                    filtered_valid += 1;
+                    fpos.push((fp_pose.translation - tp_pose.translation).norm());
+                    frot.push(fp_pose.rotation_error(&tp_pose).to_degrees());
+                }
+            }
+        }
+        if !p.detected {
+            continue;
+        }
+        let hit = match (g.detected, p.center_px, g.center_px) {
+            (true, Some(pc), Some(gc)) => {
+                let d = ((pc[0] - gc[0]).powi(2) + (pc[1] - gc[1]).powi(2)).sqrt();
+                (d <= g.marker_diag_px / TP_RADIUS_DIVISOR).then_some(d)
+            }
+            _ => None,
+        };
+        let Some(d) = hit else {
+            fp += 1;
+            continue;
+        };
+        tp += 1;
+        tp_frames += 1;
+        cle.push(d);
+        if let (Some(a), Some(b)) = (p.direction_deg, g.direction_deg) {
+            pde.push(angle_diff_deg(a, b));
+        }
+        if let (Some(pp), Some(tpose)) = (pose_of(&p.rvec, &p.tvec), truth_pose) {
+            let e = (pp.translation - tpose.translation).norm();
+            pos_m.push(e);
+            pos_pct.push(100.0 * e / tpose.range_m().max(1e-9));
+            rot.push(pp.rotation_error(&tpose).to_degrees());
+        }
+    }
+    let positives = gt.iter().filter(|g| g.detected).count();
+    let fn_ = positives - tp_frames;
+    let precision = if tp + fp > 0 { tp as f64 / (tp + fp) as f64 } else { 1.0 };
+    let recall = if positives > 0 { tp as f64 / positives as f64 } else { 1.0 };
+    let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
+    Ok(EvalReport {
+        name: name.to_owned(),
+        frames: gt.len(),
+        positives,
+        tp,
+        fp,
+        fn_,
+        precision,
+        recall,
+        f1,
+        cle_px: Stats::of(&mut cle),
+        pde_deg: Stats::of(&mut pde),
+        position_err_m: Stats::of(&mut pos_m),
+        position_err_pct: Stats::of(&mut pos_pct),
+        rotation_err_deg: Stats::of(&mut rot),
+        filtered_valid,
+        filtered_position_err_m: Stats::of(&mut fpos),
+        filtered_rotation_err_deg: Stats::of(&mut frot),
+        elapsed_ms: Stats::of(&mut elapsed),
+    })
+}
+
+fn stat_cell(s: &Option<Stats>, digits: usize) -> String {
+    match s {
+        Some(s) => format!(
+            "{:.d$} / {:.d$} / {:.d$}",
+            s.mean,
+            s.median,
+            s.p95,
+            d = digits
+        ),
+        None => "–".into(),
+    }
+}
+
+/// A markdown table with one column per report.
+pub fn markdown_table(reports: &[EvalReport]) -> String {
+    let mut rows: Vec<(String, Vec<String>)> = Vec::new();
+    let mut row = |label: &str, f: &dyn Fn(&EvalReport) -> String| {
+        rows.push((label.to_owned(), reports.iter().map(f).collect()));
+    };
+    row("frames (with marker)", &|r| format!("{} ({})", r.frames, r.positives));
+    row("TP / FP / FN", &|r| format!("{} / {} / {}", r.tp, r.fp, r.fn_));
+    row("precision / recall / F1", &|r| format!("{:.3} / {:.3} / {:.3}", r.precision, r.recall, r.f1));
+    row("CLE px (mean / median / p95)", &|r| stat_cell(&r.cle_px, 3));
+    row("PDE deg (mean / median / p95)", &|r| stat_cell(&r.pde_deg, 3));
+    row("position error % of range", &|r| stat_cell(&r.position_err_pct, 2));
+    row("position error m", &|r| stat_cell(&r.position_err_m, 3));
+    row("rotation error deg", &|r| stat_cell(&r.rotation_err_deg, 2));
+    row("filtered: valid frames", &|r| r.filtered_valid.to_string());
+    row("filtered position error m", &|r| stat_cell(&r.filtered_position_err_m, 3));
+    row("filtered rotation error deg", &|r| stat_cell(&r.filtered_rotation_err_deg, 2));
+    row("elapsed ms (mean / median / p95)", &|r| stat_cell(&r.elapsed_ms, 2));
+    let mut out = String::from("| metric |");
+    for r in reports {
+        out.push_str(&format!(" {} |", r.name));
+    }
+    out.push_str("\n|---|");
+    for _ in reports {
+        out.push_str("---|");
+    }
+    out.push('\n');
+    for (label, cells) in rows {
+        out.push_str(&format!("| {label} |"));
+        for c in cells {
+            out.push_str(&format!(" {c} |"));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::jsonl::FilteredRecord;
+
+    fn gt(frame: usize, detected: bool, c: [f64; 2]) -> GtRecord {
+        GtRecord {
+            frame,
+            source: format!("{frame}.png"),
+            time_s: frame as f64 * 0.1,
+            detected,
+            center_px: Some(c),
+            direction_deg: Some(10.0),
+            rvec: Some([0.0, 3.0, 0.0]),
+            tvec: Some([0.0, 0.0, 5.0]),
+            marker_diag_px: 80.0,
+            visible_fraction: if detected { 1.0 } else { 0.0 },
+        }
+    }
+
+    fn pred(frame: usize, c: Option<[f64; 2]>) -> DetectRecord {
+        DetectRecord {
+            frame,
+            source: format!("{frame}.png"),
+            detected: c.is_some(),
+            center_px: c,
+            direction_deg: c.map(|_| 355.0),
+            rvec: c.map(|_| [0.0, 3.0, 0.0]),
+            tvec: c.map(|_| [0.0, 0.1, 5.0]),
+            reproj_err_px: None,
+            elapsed_ms: 2.0,
+            filtered: Some(FilteredRecord { valid: true, tvec: Some([0.0, 0.0, 5.2]), rvec: Some([0.0, 3.0, 0.0]), velocity_mps: None }),
+            error: None,
+        }
+    }
+
+    #[test]
+    fn counts_follow_the_diagonal_rule() {
+        let g = vec![gt(0, true, [100.0, 100.0]), gt(1, true, [100.0, 100.0]), gt(2, false, [0.0, 0.0]), gt(3, true, [50.0, 50.0])];
+        // Frame 0 within 80/8 = 10 px; frame 1 off by 11 px; frame 2 has no marker; frame 3 missed.
+        let p = vec![pred(0, Some([106.0, 108.0])), pred(1, Some([111.0, 100.0])), pred(2, Some([5.0, 5.0])), pred(3, None)];
+        let r = evaluate("p", &g, &p).unwrap();
+        assert_eq!((r.tp, r.fp, r.fn_), (1, 2, 2));
+        assert!((r.precision - 1.0 / 3.0).abs() < 1e-12 && (r.recall - 1.0 / 3.0).abs() < 1e-12);
+        let cle = r.cle_px.unwrap();
+        assert!((cle.mean - 10.0).abs() < 1e-12);
+        // Direction wraps around 0: 355° vs 10° is 15°.
+        assert!((r.pde_deg.unwrap().mean - 15.0).abs() < 1e-12);
+        assert!((r.position_err_pct.unwrap().mean - 2.0).abs() < 1e-9);
+        assert!(r.rotation_err_deg.unwrap().max < 1e-9);
+        assert_eq!(r.filtered_valid, 3);
+        assert!((r.filtered_position_err_m.unwrap().median - 0.2).abs() < 1e-9);
+        assert!(markdown_table(&[r]).contains("| TP / FP / FN | 1 / 2 / 2 |"));
+    }
+
+    #[test]
+    fn unknown_and_duplicate_frames_are_errors() {
+        let g = vec![gt(0, true, [1.0, 1.0])];
+        assert_eq!(evaluate("p", &g, &[pred(5, None)]), Err(EvalError::UnknownFrame { frame: 5 }));
+        assert!(evaluate("p", &g, &[pred(0, None), pred(0, None)]).is_err());
+    }
+
+    #[test]
+    fn stats_use_nearest_rank() {
+        let mut v: Vec<f64> = (1..=20).map(|x| x as f64).collect();
+        let s = Stats::of(&mut v).unwrap();
+        assert_eq!((s.median, s.p95, s.max), (10.5, 19.0, 20.0));
+        assert!(Stats::of(&mut []).is_none());
+    }
+}

@@ -1,0 +1,395 @@
+//! Frame sources: image files, folders of them (sorted by file name), and video files decoded by
+//! the `ffmpeg` program (piped as a stream of binary PGM images, so no library is linked).
+//!
+//! Frames are read one at a time, so memory stays flat however long the input. A frame that
+//! cannot be read is yielded as an error and the stream goes on.
+
+use std::ffi::OsStr;
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Stdio};
+
+use crate::image::{gray_from_rgb_bt601, GrayImage, Image};
+
+/// Extensions read as still images.
+pub const IMAGE_EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
+/// Extensions read as video through ffmpeg.
+pub const VIDEO_EXTENSIONS: [&str; 9] = ["mp4", "mkv", "avi", "mov", "webm", "m4v", "mpg", "ts", "h264"];
+
+/// The environment variable that names the ffmpeg program (default `ffmpeg` on the PATH).
+pub const FFMPEG_ENV: &str = "TOUCHDOWN_FFMPEG";
+
+/// Errors from frame sources.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    /// A file or folder could not be read.
+    #[error("cannot read {path}: {message}")]
+    Read {
+        /// The path.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// ffmpeg is not installed.
+    #[error("reading video {path} needs the ffmpeg program, which was not found (install it, e.g. `apt-get install ffmpeg`, or set {FFMPEG_ENV})")]
+    FfmpegMissing {
+        /// The video.
+        path: PathBuf,
+    },
+    /// ffmpeg failed or sent a malformed stream.
+    #[error("decoding video {path} failed: {message}")]
+    Video {
+        /// The video.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// One input item after expanding folders.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum InputItem {
+    /// A still image.
+    Image(PathBuf),
+    /// A video file.
+    Video(PathBuf),
+    /// A path that could not be listed or classified; becomes one error frame.
+    Unreadable(PathBuf, String),
+}
+
+fn has_ext(path: &Path, exts: &[&str]) -> bool {
+    path.extension()
+        .and_then(OsStr::to_str)
+        .is_some_and(|e| exts.iter().any(|x| x.eq_ignore_ascii_case(e)))
+}
+
+/// Expands inputs: folders become their image files sorted by file name; video extensions
+/// become videos; anything else is treated as an image (its decoder will say if it is not).
+pub fn expand_inputs(inputs: &[PathBuf]) -> Vec<InputItem> {
+    let mut items = Vec::new();
+    for input in inputs {
+        if input.is_dir() {
+            match std::fs::read_dir(input) {
+                Ok(entries) => {
+                    let mut files: Vec<PathBuf> = entries
+                        .filter_map(|e| e.ok().map(|e| e.path()))
+                        .filter(|p| p.is_file() && has_ext(p, &IMAGE_EXTENSIONS))
+                        .collect();
+                    files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+                    if files.is_empty() {
+                        items.push(InputItem::Unreadable(input.clone(), "folder holds no PNG, JPEG or PGM images".into()));
+                    }
+                    items.extend(files.into_iter().map(InputItem::Image));
+                }
+                Err(e) => items.push(InputItem::Unreadable(input.clone(), e.to_string())),
+            }
+        } else if has_ext(input, &VIDEO_EXTENSIONS) {
+            items.push(InputItem::Video(input.clone()));
+        } else {
+            items.push(InputItem::Image(input.clone()));
+        }
+    }
+    items
+}
+
+/// One frame from a source.
+#[derive(Debug)]
+pub struct Frame {
+    /// 0-based index over all inputs.
+    pub index: usize,
+    /// File name, or `video.mp4#N` for the N-th frame of a video.
+    pub source: String,
+    /// The gray frame, or why it could not be read.
+    pub image: Result<GrayImage, FrameError>,
+}
+
+/// Loads a still image as gray: gray files as they are, colour files by BT.601 luma.
+pub fn load_frame_gray(path: &Path) -> Result<GrayImage, FrameError> {
+    let err = |message: String| FrameError::Read {
+        path: path.to_owned(),
+        message,
+    };
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| err(e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| err(e.to_string()))?;
+    let img = reader.decode().map_err(|e| err(e.to_string()))?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    match img {
+        image::DynamicImage::ImageLuma8(g) => Image::from_vec(w, h, g.into_raw()).map_err(|e| err(e.to_string())),
+        other => {
+            let rgb = other.into_rgb8();
+            let data = rgb.into_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+            let rgb = Image::from_vec(w, h, data).map_err(|e| err(e.to_string()))?;
+            Ok(gray_from_rgb_bt601(&rgb.view()))
+        }
+    }
+}
+
+/// Reads one binary PGM (P5, 8-bit) image from a stream; `Ok(None)` at a clean end of stream.
+pub fn read_pgm<R: BufRead>(r: &mut R) -> Result<Option<GrayImage>, String> {
+    if r.fill_buf().map_err(|e| e.to_string())?.is_empty() {
+        return Ok(None);
+    }
+    let mut tokens: Vec<String> = Vec::with_capacity(4);
+    let mut token = String::new();
+    let mut byte = [0u8; 1];
+    let mut in_comment = false;
+    while tokens.len() < 4 {
+        if r.read(&mut byte).map_err(|e| e.to_string())? == 0 {
+            return Err("stream ended inside a PGM header".into());
+        }
+        let c = byte[0];
+        if in_comment {
+            in_comment = c != b'\n';
+            continue;
+        }
+        if c == b'#' {
+            in_comment = true;
+        } else if c.is_ascii_whitespace() {
+            if !token.is_empty() {
+                tokens.push(std::mem::take(&mut token));
+            }
+        } else {
+            token.push(c as char);
+            if token.len() > 20 {
+                return Err("malformed PGM header".into());
+            }
+        }
+    }
+    if tokens[0] != "P5" {
+        return Err(format!("expected a P5 image, got '{}'", tokens[0]));
+    }
+    let num = |s: &str, what: &str| s.parse::<usize>().map_err(|_| format!("bad PGM {what} '{s}'"));
+    let (w, h, maxval) = (num(&tokens[1], "width")?, num(&tokens[2], "height")?, num(&tokens[3], "maxval")?);
+    if maxval == 0 || maxval > 255 {
+        return Err(format!("PGM maxval {maxval} is not 8-bit"));
+    }
+    if w == 0 || h == 0 || w.saturating_mul(h) > 1 << 28 {
+        return Err(format!("PGM size {w}x{h} is not plausible"));
+    }
+    let mut data = vec![0u8; w * h];
+    r.read_exact(&mut data).map_err(|e| format!("stream ended inside a {w}x{h} frame: {e}"))?;
+    if maxval != 255 {
+        for v in &mut data {
+            *v = ((*v as usize * 255 + maxval / 2) / maxval).min(255) as u8;
+        }
+    }
+    Image::from_vec(w, h, data).map(Some).map_err(|e| e.to_string())
+}
+
+struct VideoStream {
+    path: PathBuf,
+    child: Child,
+    stdout: BufReader<ChildStdout>,
+    count: usize,
+}
+
+/// The ffmpeg program to run.
+fn ffmpeg_program() -> String {
+    std::env::var(FFMPEG_ENV).unwrap_or_else(|_| "ffmpeg".into())
+}
+
+fn open_video(path: &Path) -> Result<VideoStream, FrameError> {
+    let mut child = Command::new(ffmpeg_program())
+        .args(["-v", "error", "-nostdin", "-i"])
+        .arg(path)
+        .args(["-f", "image2pipe", "-c:v", "pgm", "-pix_fmt", "gray", "-"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => FrameError::FfmpegMissing { path: path.to_owned() },
+            _ => FrameError::Video {
+                path: path.to_owned(),
+                message: e.to_string(),
+            },
+        })?;
+    let stdout = child.stdout.take().ok_or_else(|| FrameError::Video {
+        path: path.to_owned(),
+        message: "no output pipe".into(),
+    })?;
+    Ok(VideoStream {
+        path: path.to_owned(),
+        child,
+        stdout: BufReader::with_capacity(1 << 20, stdout),
+        count: 0,
+    })
+}
+
+impl VideoStream {
+    /// The next frame, `None` at the end; an error ends the stream.
+    fn next_frame(&mut self) -> Option<Result<GrayImage, FrameError>> {
+        match read_pgm(&mut self.stdout) {
+            Ok(Some(img)) => {
+                self.count += 1;
+                Some(Ok(img))
+            }
+            Ok(None) => {
+                let status = self.child.wait();
+                let mut stderr = String::new();
+                if let Some(mut e) = self.child.stderr.take() {
+                    let _ = e.read_to_string(&mut stderr);
+                }
+                match status {
+                    Ok(s) if s.success() && self.count > 0 => None,
+                    Ok(s) if s.success() => Some(Err(FrameError::Video {
+                        path: self.path.clone(),
+                        message: "no frames in the file".into(),
+                    })),
+                    Ok(s) => Some(Err(FrameError::Video {
+                        path: self.path.clone(),
+                        message: format!("ffmpeg exited with {s}: {}", stderr.trim()),
+                    })),
+                    Err(e) => Some(Err(FrameError::Video {
+                        path: self.path.clone(),
+                        message: e.to_string(),
+                    })),
+                }
+            }
+            Err(message) => {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                Some(Err(FrameError::Video {
+                    path: self.path.clone(),
+                    message,
+                }))
+            }
+        }
+    }
+}
+
+impl Drop for VideoStream {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Streams frames from expanded inputs, in order.
+pub struct FrameReader {
+    items: std::vec::IntoIter<InputItem>,
+    video: Option<VideoStream>,
+    index: usize,
+}
+
+impl FrameReader {
+    /// A reader over `inputs` (files, folders, videos).
+    pub fn new(inputs: &[PathBuf]) -> Self {
+        Self {
+            items: expand_inputs(inputs).into_iter(),
+            video: None,
+            index: 0,
+        }
+    }
+
+    fn emit(&mut self, source: String, image: Result<GrayImage, FrameError>) -> Frame {
+        let f = Frame {
+            index: self.index,
+            source,
+            image,
+        };
+        self.index += 1;
+        f
+    }
+}
+
+impl Iterator for FrameReader {
+    type Item = Frame;
+
+    fn next(&mut self) -> Option<Frame> {
+        loop {
+            if let Some(v) = &mut self.video {
+                let n = v.count;
+                let source = format!("{}#{n}", v.path.display());
+                match v.next_frame() {
+                    Some(Ok(img)) => return Some(self.emit(source, Ok(img))),
+                    Some(Err(e)) => {
+                        self.video = None;
+                        return Some(self.emit(source, Err(e)));
+                    }
+                    None => self.video = None,
+                }
+            }
+            match self.items.next()? {
+                InputItem::Image(p) => {
+                    let img = load_frame_gray(&p);
+                    return Some(self.emit(p.display().to_string(), img));
+                }
+                InputItem::Unreadable(p, message) => {
+                    let e = FrameError::Read { path: p.clone(), message };
+                    return Some(self.emit(p.display().to_string(), Err(e)));
+                }
+                InputItem::Video(p) => match open_video(&p) {
+                    Ok(v) => self.video = Some(v),
+                    Err(e) => return Some(self.emit(p.display().to_string(), Err(e))),
+                },
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Cursor;
+
+    #[test]
+    fn reads_a_stream_of_pgm_frames() {
+        let mut bytes = Vec::new();
+        bytes.extend_from_slice(b"P5\n# made by a test\n3 2\n255\n");
+        bytes.extend_from_slice(&[1, 2, 3, 4, 5, 6]);
+        bytes.extend_from_slice(b"P5 2 1 15\n");
+        bytes.extend_from_slice(&[0, 15]);
+        let mut r = Cursor::new(bytes);
+        let a = read_pgm(&mut r).unwrap().unwrap();
+        assert_eq!((a.width(), a.height()), (3, 2));
+        assert_eq!(a.as_slice(), &[1, 2, 3, 4, 5, 6]);
+        let b = read_pgm(&mut r).unwrap().unwrap();
+        assert_eq!(b.as_slice(), &[0, 255]);
+        assert!(read_pgm(&mut r).unwrap().is_none());
+    }
+
+    #[test]
+    fn malformed_streams_are_errors() {
+        for bad in [&b"P6\n1 1\n255\n\0\0\0"[..], b"P5\n4 4\n255\n\x01\x02", b"P5\n0 4\n255\n", b"P5\n1 1\n"] {
+            assert!(read_pgm(&mut Cursor::new(bad.to_vec())).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn folders_are_sorted_and_bad_paths_become_error_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["b.png", "a.png", "c.txt"] {
+            let img = GrayImage::filled(4, 4, 9);
+            if name.ends_with(".png") {
+                crate::image::save_gray(&dir.path().join(name), &img).unwrap();
+            } else {
+                std::fs::write(dir.path().join(name), "x").unwrap();
+            }
+        }
+        std::fs::write(dir.path().join("broken.png"), b"\x89PNG garbage").unwrap();
+        let frames: Vec<Frame> =
+            FrameReader::new(&[dir.path().to_owned(), dir.path().join("missing.png")]).collect();
+        let names: Vec<String> = frames
+            .iter()
+            .map(|f| Path::new(&f.source).file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["a.png", "b.png", "broken.png", "missing.png"]);
+        assert!(frames[0].image.is_ok() && frames[1].image.is_ok());
+        assert!(frames[2].image.is_err() && frames[3].image.is_err());
+        assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), [0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn missing_ffmpeg_is_a_clear_error() {
+        // Point the reader at a program that does not exist (the variable is read per video).
+        std::env::set_var(FFMPEG_ENV, "/nonexistent/ffmpeg-for-test");
+        let frames: Vec<Frame> = FrameReader::new(&[PathBuf::from("flight.mp4")]).collect();
+        std::env::remove_var(FFMPEG_ENV);
+        assert_eq!(frames.len(), 1);
+        let msg = frames[0].image.as_ref().unwrap_err().to_string();
+        assert!(msg.contains("needs the ffmpeg program"), "{msg}");
+    }
+}

@@ -1,0 +1,362 @@
+//! Pose filtering over time, shared by every family.
+//!
+//! [`PoseTracker`] is a constant-velocity Kalman filter over the 12 states of paper 000
+//! (section 4.3): the marker's position in the camera and its rate, and the marker's attitude
+//! and its rate. Attitude is handled in error-state form: the filter keeps a reference rotation
+//! and estimates a small rotation vector θ on top of it (left perturbation, R = exp([θ]×)·R_ref,
+//! the same tangent space as [`crate::pose::PoseEstimate::covariance`]); after every step θ is
+//! folded into the reference. With the constant-velocity model, per-axis white acceleration
+//! noise and per-axis measurement noise, the 12-state filter splits exactly into six
+//! independent 2-state filters (value, rate), which is how it is computed.
+//!
+//! Measurements far from the prediction (Mahalanobis distance above
+//! [`TrackParams::gate_chi2`]) are rejected; after [`TrackParams::reacquire_after`] rejections in a
+//! row the filter restarts on the new measurement. The estimate is valid only within
+//! [`TrackParams::timeout_s`] of the last accepted measurement: a stale pose is never reported
+//! as valid.
+
+use nalgebra::{Matrix6, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{rvec_from_rotation, MarkerToCamera};
+
+/// Parameters of [`PoseTracker`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackParams {
+    /// White-noise acceleration of the marker in the camera, m/s² RMS (default 3).
+    pub accel_sigma_mps2: f64,
+    /// White-noise angular acceleration, rad/s² RMS (default 3).
+    pub angular_accel_sigma_radps2: f64,
+    /// Position noise of a measurement without covariance, metres (default 0.02).
+    pub position_sigma_m: f64,
+    /// Rotation noise of a measurement without covariance, radians (default 0.02).
+    pub rotation_sigma_rad: f64,
+    /// Floor on a measurement's position noise, metres (default 0.002).
+    pub min_position_sigma_m: f64,
+    /// Floor on a measurement's rotation noise, radians (default 0.002).
+    pub min_rotation_sigma_rad: f64,
+    /// Mahalanobis gate on the 6-dof innovation (default 22.46, χ²₆ at 99.9%).
+    pub gate_chi2: f64,
+    /// Restart on the measurement after this many gated measurements in a row (default 3).
+    pub reacquire_after: usize,
+    /// Estimate invalid this long after the last accepted measurement, seconds (default 0.5).
+    pub timeout_s: f64,
+}
+
+impl Default for TrackParams {
+    fn default() -> Self {
+        Self {
+            accel_sigma_mps2: 3.0,
+            angular_accel_sigma_radps2: 3.0,
+            position_sigma_m: 0.02,
+            rotation_sigma_rad: 0.02,
+            min_position_sigma_m: 0.002,
+            min_rotation_sigma_rad: 0.002,
+            gate_chi2: 22.46,
+            reacquire_after: 3,
+            timeout_s: 0.5,
+        }
+    }
+}
+
+/// One value and its rate, with their 2×2 covariance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Axis {
+    x: f64,
+    v: f64,
+    p: [[f64; 2]; 2],
+}
+
+impl Axis {
+    fn new(x: f64, var_x: f64, var_v: f64) -> Self {
+        Self {
+            x,
+            v: 0.0,
+            p: [[var_x, 0.0], [0.0, var_v]],
+        }
+    }
+
+    /// Constant-velocity prediction with discrete white-noise acceleration of variance q.
+    fn predict(&mut self, dt: f64, q: f64) {
+        self.x += self.v * dt;
+        let [[p00, p01], [p10, p11]] = self.p;
+        let (dt2, dt3, dt4) = (dt * dt, dt * dt * dt, dt * dt * dt * dt);
+        self.p = [
+            [
+                p00 + dt * (p10 + p01) + dt2 * p11 + q * dt4 / 4.0,
+                p01 + dt * p11 + q * dt3 / 2.0,
+            ],
+            [p10 + dt * p11 + q * dt3 / 2.0, p11 + q * dt2],
+        ];
+    }
+
+    /// Innovation and its variance for a measurement of x with variance r.
+    fn innovation(&self, z: f64, r: f64) -> (f64, f64) {
+        (z - self.x, self.p[0][0] + r)
+    }
+
+    fn update(&mut self, z: f64, r: f64) {
+        let (y, s) = self.innovation(z, r);
+        let k0 = self.p[0][0] / s;
+        let k1 = self.p[1][0] / s;
+        self.x += k0 * y;
+        self.v += k1 * y;
+        let [[p00, p01], [p10, p11]] = self.p;
+        self.p = [
+            [(1.0 - k0) * p00, (1.0 - k0) * p01],
+            [p10 - k1 * p00, p11 - k1 * p01],
+        ];
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct State {
+    position: [Axis; 3],
+    /// θ (always folded to zero between steps) and angular rate, per camera axis.
+    attitude: [Axis; 3],
+    reference: Rotation3<f64>,
+    time_s: f64,
+    last_accepted_s: f64,
+    rejected_in_row: usize,
+}
+
+/// The filtered pose of one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackEstimate {
+    /// False when the last accepted measurement is older than the timeout.
+    pub valid: bool,
+    /// The filtered pose.
+    pub marker_to_camera: MarkerToCamera,
+    /// Rate of change of the translation (the marker origin in camera axes), m/s.
+    pub velocity_mps: Vector3<f64>,
+    /// Angular rate (left perturbation, camera axes), rad/s.
+    pub angular_velocity_radps: Vector3<f64>,
+    /// Whether this frame's measurement was used.
+    pub measurement_accepted: bool,
+}
+
+/// The 12-state constant-velocity pose filter.
+#[derive(Clone, Debug)]
+pub struct PoseTracker {
+    params: TrackParams,
+    state: Option<State>,
+}
+
+impl PoseTracker {
+    /// A tracker with no state yet.
+    pub fn new(params: TrackParams) -> Self {
+        Self {
+            params,
+            state: None,
+        }
+    }
+
+    /// Forgets everything.
+    pub fn reset(&mut self) {
+        self.state = None;
+    }
+
+    fn measurement_variances(&self, covariance: Option<&Matrix6<f64>>) -> [f64; 6] {
+        let p = &self.params;
+        let mut r = [0.0; 6];
+        for (i, ri) in r.iter_mut().enumerate() {
+            let (default, floor) = if i < 3 {
+                (p.position_sigma_m, p.min_position_sigma_m)
+            } else {
+                (p.rotation_sigma_rad, p.min_rotation_sigma_rad)
+            };
+            let var = covariance
+                .map(|c| c[(i, i)])
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .unwrap_or(default * default);
+            *ri = var.max(floor * floor);
+        }
+        r
+    }
+
+    fn start(&mut self, time_s: f64, z: &MarkerToCamera, r: &[f64; 6]) {
+        let big_rate = 4.0;
+        self.state = Some(State {
+            position: std::array::from_fn(|i| Axis::new(z.translation[i], r[i], big_rate)),
+            attitude: std::array::from_fn(|i| Axis::new(0.0, r[i + 3], big_rate)),
+            reference: z.rotation,
+            time_s,
+            last_accepted_s: time_s,
+            rejected_in_row: 0,
+        });
+    }
+
+    /// Advances the filter to `time_s` and folds in this frame's measurement, if any
+    /// (`covariance` from [`crate::pose::PoseEstimate`]). Returns `None` before the first
+    /// measurement. Timestamps that go backwards restart the filter.
+    pub fn step(
+        &mut self,
+        time_s: f64,
+        measurement: Option<(&MarkerToCamera, Option<&Matrix6<f64>>)>,
+    ) -> Option<TrackEstimate> {
+        let params = self.params;
+        if self.state.as_ref().is_some_and(|s| !(time_s >= s.time_s)) {
+            self.state = None;
+        }
+        let mut accepted = false;
+        let r = measurement.map(|(_, cov)| self.measurement_variances(cov));
+        match (self.state.is_some(), measurement) {
+            (false, None) => return None,
+            (false, Some((z, _))) => {
+                let r = r.expect("measurement present");
+                self.start(time_s, z, &r);
+                accepted = true;
+            }
+            (true, m) => {
+                let s = self.state.as_mut().expect("state present");
+                let dt = time_s - s.time_s;
+                let qa = params.accel_sigma_mps2.powi(2);
+                let qw = params.angular_accel_sigma_radps2.powi(2);
+                for a in &mut s.position {
+                    a.predict(dt, qa);
+                }
+                for a in &mut s.attitude {
+                    a.predict(dt, qw);
+                }
+                s.time_s = time_s;
+                fold_attitude(s);
+                if let (Some((z, _)), Some(r)) = (m, r) {
+                    let theta = rvec_from_rotation(&(z.rotation * s.reference.inverse()));
+                    let zs: [f64; 6] = [
+                        z.translation.x,
+                        z.translation.y,
+                        z.translation.z,
+                        theta.x,
+                        theta.y,
+                        theta.z,
+                    ];
+                    let axes = |k: usize, s: &State| if k < 3 { s.position[k] } else { s.attitude[k - 3] };
+                    let d2: f64 = (0..6)
+                        .map(|k| {
+                            let (y, sv) = axes(k, s).innovation(zs[k], r[k]);
+                            y * y / sv
+                        })
+                        .sum();
+                    if d2 <= params.gate_chi2 {
+                        for k in 0..3 {
+                            s.position[k].update(zs[k], r[k]);
+                            s.attitude[k].update(zs[k + 3], r[k + 3]);
+                        }
+                        fold_attitude(s);
+                        s.last_accepted_s = time_s;
+                        s.rejected_in_row = 0;
+                        accepted = true;
+                    } else {
+                        s.rejected_in_row += 1;
+                        if s.rejected_in_row >= params.reacquire_after {
+                            self.start(time_s, z, &r);
+                            accepted = true;
+                        }
+                    }
+                }
+            }
+        }
+        let s = self.state.as_ref()?;
+        Some(TrackEstimate {
+            valid: time_s - s.last_accepted_s <= params.timeout_s,
+            marker_to_camera: MarkerToCamera {
+                rotation: s.reference,
+                translation: Vector3::new(s.position[0].x, s.position[1].x, s.position[2].x),
+            },
+            velocity_mps: Vector3::new(s.position[0].v, s.position[1].v, s.position[2].v),
+            angular_velocity_radps: Vector3::new(s.attitude[0].v, s.attitude[1].v, s.attitude[2].v),
+            measurement_accepted: accepted,
+        })
+    }
+}
+
+/// Moves the estimated small rotation θ into the reference rotation.
+fn fold_attitude(s: &mut State) {
+    let theta = Vector3::new(s.attitude[0].x, s.attitude[1].x, s.attitude[2].x);
+    s.reference = Rotation3::from_scaled_axis(theta) * s.reference;
+    for a in &mut s.attitude {
+        a.x = 0.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::random::SplitMix64;
+
+    fn pose_at(t: f64) -> MarkerToCamera {
+        MarkerToCamera {
+            rotation: Rotation3::from_scaled_axis(Vector3::new(0.1, -0.05, 0.3 + 0.2 * t)),
+            translation: Vector3::new(0.2 + 0.5 * t, -0.1, 5.0 - 1.0 * t),
+        }
+    }
+
+    #[test]
+    fn smooths_noise_and_estimates_velocity() {
+        let mut tracker = PoseTracker::new(TrackParams::default());
+        let mut rng = SplitMix64::new(1);
+        let (mut raw_err, mut filt_err) = (0.0, 0.0);
+        let mut last = None;
+        for i in 0..120 {
+            let t = i as f64 / 30.0;
+            let truth = pose_at(t);
+            let mut z = truth;
+            z.translation += Vector3::new(rng.gaussian(), rng.gaussian(), rng.gaussian()) * 0.02;
+            let est = tracker.step(t, Some((&z, None))).unwrap();
+            if i >= 30 {
+                raw_err += (z.translation - truth.translation).norm_squared();
+                filt_err += (est.marker_to_camera.translation - truth.translation).norm_squared();
+            }
+            last = Some(est);
+        }
+        assert!(filt_err < 0.5 * raw_err, "filtered {filt_err} vs raw {raw_err}");
+        let last = last.unwrap();
+        assert!((last.velocity_mps - Vector3::new(0.5, 0.0, -1.0)).norm() < 0.15, "{}", last.velocity_mps);
+        assert!((last.angular_velocity_radps.z - 0.2).abs() < 0.05);
+        assert!(last.valid);
+    }
+
+    #[test]
+    fn goes_invalid_after_the_timeout_and_rejects_outliers() {
+        let p = TrackParams::default();
+        let mut tracker = PoseTracker::new(p);
+        assert!(tracker.step(0.0, None).is_none());
+        for i in 0..10 {
+            let t = i as f64 * 0.1;
+            tracker.step(t, Some((&pose_at(t), None)));
+        }
+        // Predictions without measurements stay valid up to the timeout, then not.
+        assert!(tracker.step(1.0 + p.timeout_s * 0.5, None).unwrap().valid);
+        let stale = tracker.step(1.0 + p.timeout_s * 1.5, None).unwrap();
+        assert!(!stale.valid);
+        // A wild measurement is gated out...
+        let mut tracker = PoseTracker::new(p);
+        for i in 0..10 {
+            let t = i as f64 * 0.1;
+            tracker.step(t, Some((&pose_at(t), None)));
+        }
+        let mut wild = pose_at(1.0);
+        wild.translation.x += 3.0;
+        let e = tracker.step(1.0, Some((&wild, None))).unwrap();
+        assert!(!e.measurement_accepted);
+        assert!((e.marker_to_camera.translation - pose_at(1.0).translation).norm() < 0.1);
+        // ...but a target that really moved is re-acquired (the wild one above was the first).
+        for k in 1..p.reacquire_after {
+            let t = 1.0 + k as f64 * 0.1;
+            let mut moved = pose_at(t);
+            moved.translation.x += 3.0;
+            let e = tracker.step(t, Some((&moved, None))).unwrap();
+            if k + 1 == p.reacquire_after {
+                assert!(e.measurement_accepted);
+                assert!((e.marker_to_camera.translation - moved.translation).norm() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn time_going_backwards_restarts() {
+        let mut tracker = PoseTracker::new(TrackParams::default());
+        tracker.step(5.0, Some((&pose_at(0.0), None)));
+        assert!(tracker.step(1.0, None).is_none());
+    }
+}
