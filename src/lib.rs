@@ -1,7 +1,9 @@
 //! touchdown: precision landing on printed markers from a downward camera.
 #![warn(missing_docs)]
 
+pub mod cli;
 pub mod detector;
+pub mod error;
 pub mod eval;
 pub mod geometry;
 pub mod image;

@@ -91,9 +91,9 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// A renderer with S×S supersampling (S ≥ 1).
+    /// A renderer with S×S supersampling (1 ≤ S ≤ [`MAX_SUPERSAMPLE`]; clamped).
     pub fn new(camera: Camera, supersample: usize) -> Self {
-        let s = supersample.max(1);
+        let s = supersample.clamp(1, MAX_SUPERSAMPLE);
         let rays = if matches!(camera.distortion(), Distortion::None) {
             Vec::new()
         } else {
@@ -152,10 +152,13 @@ impl Renderer {
             .enumerate()
             .for_each(|(row, line)| {
                 let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                // What each of one pixel's sub-samples sees.
+                let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
                 for (col, px) in line.iter_mut().enumerate() {
-                    let mut acc = 0.0f32;
                     let mut n = 0u32;
-                    for k in 0..s * s {
+                    let mut near_marker = false;
+                    for (k, hit) in hits.iter_mut().enumerate().take(s * s) {
+                        *hit = Hit::Outside;
                         let [x, y] = if self.rays.is_empty() {
                             let (du, dv) = sub_offset(k, s);
                             [
@@ -168,20 +171,19 @@ impl Renderer {
                         if x.is_nan() {
                             continue;
                         }
+                        n += 1;
+                        *hit = Hit::Sky;
                         // Ray direction in marker coordinates.
                         let d = [
                             r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)],
                             r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)],
                             r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)],
                         ];
-                        n += 1;
                         if d[2] >= -1e-6 {
-                            acc += SKY_ALBEDO;
                             continue;
                         }
                         let lambda = -o[2] / d[2];
                         if lambda <= 0.0 {
-                            acc += SKY_ALBEDO;
                             continue;
                         }
                         let gx = o[0] + lambda * d[0];
@@ -189,16 +191,45 @@ impl Renderer {
                         let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                         let cos_incidence = -d[2] / len;
                         let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
-                        let inside = gx.abs() <= half && gy.abs() <= half;
-                        acc += match (&scene.marker, inside) {
-                            (Some(mip), true) => mip.sample(
-                                (gx + half) * inv_side,
-                                (half - gy) * inv_side,
-                                footprint * inv_side,
-                            ),
-                            _ => scene.ground.albedo(gx, gy, footprint, scene.ground_seed),
-                        };
+                        let reach = half + s as f32 * footprint;
+                        near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
+                        *hit = Hit::Ground(gx, gy, footprint);
                     }
+                    let samples = &hits[..s * s];
+                    let all_ground = samples.iter().all(|h| matches!(h, Hit::Ground(..)));
+                    let acc = if !near_marker && all_ground {
+                        // Plain ground: one band-limited lookup over the whole pixel's footprint.
+                        let (mut mx, mut my, mut fp) = (0.0f32, 0.0f32, 0.0f32);
+                        for hit in samples {
+                            if let Hit::Ground(gx, gy, f) = *hit {
+                                mx += gx;
+                                my += gy;
+                                fp = fp.max(f);
+                            }
+                        }
+                        let k = (s * s) as f32;
+                        k * scene.ground.albedo(mx / k, my / k, fp * s as f32, scene.ground_seed)
+                    } else {
+                        let mut acc = 0.0f32;
+                        for hit in samples {
+                            acc += match *hit {
+                                Hit::Outside => 0.0,
+                                Hit::Sky => SKY_ALBEDO,
+                                Hit::Ground(gx, gy, footprint) => {
+                                    let inside = gx.abs() <= half && gy.abs() <= half;
+                                    match (&scene.marker, inside) {
+                                        (Some(mip), true) => mip.sample(
+                                            (gx + half) * inv_side,
+                                            (half - gy) * inv_side,
+                                            footprint * inv_side,
+                                        ),
+                                        _ => scene.ground.albedo(gx, gy, footprint, scene.ground_seed),
+                                    }
+                                }
+                            };
+                        }
+                        acc
+                    };
                     let reflectance = if n > 0 { acc as f64 / n as f64 } else { 0.0 };
                     let (du, dv) = (col as f64 - cx, row as f64 - cy);
                     let vig = 1.0 - sensor.vignetting * (du * du + dv * dv) / diag2;
@@ -211,6 +242,20 @@ impl Renderer {
         out
     }
 }
+
+/// What one sub-pixel ray sees.
+#[derive(Clone, Copy, Debug)]
+enum Hit {
+    /// Outside the lens model's domain: not counted.
+    Outside,
+    /// Misses the ground plane.
+    Sky,
+    /// Ground point (x, y) in metres and the sample's footprint there.
+    Ground(f32, f32, f32),
+}
+
+/// Largest sub-pixel grid side.
+pub const MAX_SUPERSAMPLE: usize = 8;
 
 /// Reflectance-equivalent brightness of rays that miss the ground.
 const SKY_ALBEDO: f32 = 0.8;

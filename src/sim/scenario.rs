@@ -6,7 +6,9 @@
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{Ground, SensorParams};
+use super::{frame_truth, FrameTruth, Ground, Renderer, Scene, SensorParams};
+use crate::image::GrayImage;
+use crate::markers::MarkerFamily;
 use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 
 /// Errors in scenario settings.
@@ -198,6 +200,29 @@ impl Scenario {
     /// Timestamp of frame `i`, seconds.
     pub fn time_s(&self, i: usize) -> f64 {
         i as f64 / self.fps
+    }
+
+    /// The scene of this scenario with `family`'s marker (or none for `empty`).
+    pub fn scene(&self, family: &dyn MarkerFamily, texture_px: usize) -> Scene {
+        let ground_seed = (self.seed as u32) ^ 0x00C0_FFEE;
+        if self.marker_present {
+            Scene::with_marker(family, texture_px, self.ground, ground_seed)
+        } else {
+            Scene {
+                marker: None,
+                side_m: family.side_m(),
+                ground: self.ground,
+                ground_seed,
+            }
+        }
+    }
+
+    /// Renders frame `i` (which must be below `poses.len()`) and computes its truth.
+    pub fn render_frame(&self, i: usize, renderer: &Renderer, scene: &Scene) -> (GrayImage, FrameTruth) {
+        let pose = &self.poses[i];
+        let seed = self.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ i as u64;
+        let image = renderer.render(scene, pose, &self.sensor, seed);
+        (image, frame_truth(&self.camera, pose, scene.side_m))
     }
 }
 

@@ -1,0 +1,146 @@
+//! `touchdown demo`: sim → detect --track → eval on an embedded default, printed as a table.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::Args;
+
+use crate::detector::{Detector, DetectorParams, StageTimings};
+use crate::error::Error;
+use crate::eval::{evaluate, markdown_table, Stats};
+use crate::image::save_gray;
+use crate::io::{write_camera, GtRecord};
+use crate::markers::Family;
+use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use crate::tracking::{PoseTracker, TrackParams};
+
+use super::detect::{write_record, FramePipeline};
+use super::progress::Progress;
+
+#[derive(Debug, Args)]
+pub(crate) struct DemoArgs {
+    /// Scenario to fly.
+    #[arg(long, value_enum, default_value = "landing-day")]
+    scenario: ScenarioName,
+    /// Camera preset.
+    #[arg(long, value_enum, default_value = "global640")]
+    camera_preset: CameraPreset,
+    /// Number of frames.
+    #[arg(long, default_value_t = 90)]
+    frames: usize,
+    /// Frame rate, frames per second.
+    #[arg(long, default_value_t = 15.0)]
+    fps: f64,
+    /// Seed of the flight and the noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also write the frames, gt.jsonl, detections.jsonl and camera.yaml to this folder.
+    #[arg(long)]
+    keep: Option<PathBuf>,
+}
+
+/// Marker family and size of the demo.
+const DEMO_FAMILY: Family = Family::Square;
+const DEMO_SIDE_M: f64 = 1.0;
+
+pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
+    let started = Instant::now();
+    let camera = a.camera_preset.camera()?;
+    let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
+    let family = DEMO_FAMILY.build(DEMO_SIDE_M)?;
+    let scene = scenario.scene(family.as_ref(), 2048);
+    let renderer = Renderer::new(camera.clone(), 3);
+    let mut pipeline = FramePipeline {
+        detector: Detector::new(DEMO_FAMILY.build(DEMO_SIDE_M)?, camera.clone(), DetectorParams::default())?,
+        tracker: Some(PoseTracker::new(TrackParams::default())),
+    };
+    let mut keep_out = match &a.keep {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
+            write_camera(&dir.join("camera.yaml"), &camera, "touchdown-demo")?;
+            let p = dir.join("detections.jsonl");
+            Some((std::fs::File::create(&p).map_err(|e| Error::io("cannot create", &p, e))?, p))
+        }
+        None => None,
+    };
+    let mut gts = Vec::with_capacity(a.frames);
+    let mut preds = Vec::with_capacity(a.frames);
+    let mut stages: Vec<StageTimings> = Vec::with_capacity(a.frames);
+    let mut progress = Progress::new("demo", Some(a.frames));
+    let mut render_s = 0.0;
+    for i in 0..a.frames {
+        let t = Instant::now();
+        let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+        render_s += t.elapsed().as_secs_f64();
+        let name = format!("frame_{i:05}.png");
+        let pose = scenario.marker_present.then_some(&scenario.poses[i]);
+        gts.push(GtRecord::new(i, name.clone(), scenario.time_s(i), &truth, pose));
+        let (record, result) = pipeline.process(i, name.clone(), scenario.time_s(i), Ok(&image));
+        if let Some(r) = result {
+            stages.push(r.timings);
+        }
+        if let (Some((file, path)), Some(dir)) = (&mut keep_out, &a.keep) {
+            save_gray(&dir.join(&name), &image)?;
+            write_record(file, &record, &path.display().to_string())?;
+        }
+        preds.push(record);
+        progress.tick(i + 1);
+    }
+    progress.clear();
+    if let (Some(dir), Some(_)) = (&a.keep, &keep_out) {
+        let p = dir.join("gt.jsonl");
+        let text: String = gts
+            .iter()
+            .map(|g| serde_json::to_string(g).map(|s| s + "\n"))
+            .collect::<Result<_, _>>()
+            .map_err(|e| Error::io("cannot write", &p, e.into()))?;
+        std::fs::write(&p, text).map_err(|e| Error::io("cannot write", &p, e))?;
+    }
+    let report = evaluate("square, detect --track", &gts, &preds)?;
+    let mut text = format!(
+        "touchdown demo: scenario {}, {} frames at {} fps, camera {}x{} ({:.0}° horizontal), family {} of side {} m\n\n",
+        a.scenario.name(),
+        a.frames,
+        a.fps,
+        camera.width(),
+        camera.height(),
+        camera.hfov_deg(),
+        DEMO_FAMILY.name(),
+        DEMO_SIDE_M,
+    );
+    text.push_str(&markdown_table(&[report]));
+    text.push_str(&stage_summary(&stages));
+    text.push_str(&format!(
+        "\nrendering took {:.1} s, the whole demo {:.1} s\n",
+        render_s,
+        started.elapsed().as_secs_f64()
+    ));
+    std::io::stdout()
+        .lock()
+        .write_all(text.as_bytes())
+        .map_err(|e| Error::io("cannot write", "stdout", e))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Median time of each detector stage and its share of the total.
+fn stage_summary(stages: &[StageTimings]) -> String {
+    let median = |f: &dyn Fn(&StageTimings) -> f64| {
+        let mut v: Vec<f64> = stages.iter().map(f).collect();
+        Stats::of(&mut v).map_or(0.0, |s| s.median)
+    };
+    let total = median(&|s| s.total_ms);
+    let rows = [
+        ("candidates", median(&|s| s.candidates_ms)),
+        ("identify", median(&|s| s.identify_ms)),
+        ("keypoints", median(&|s| s.keypoints_ms)),
+        ("pose", median(&|s| s.pose_ms)),
+    ];
+    let mut out = format!("\ndetector stages, median per frame (total {total:.3} ms):\n");
+    for (name, ms) in rows {
+        let share = if total > 0.0 { 100.0 * ms / total } else { 0.0 };
+        out.push_str(&format!("  {name:<11} {ms:>8.3} ms  {share:>5.1}%\n"));
+    }
+    out
+}

@@ -1,0 +1,123 @@
+//! `touchdown detect`: the `detect` contract, one JSON line per input frame.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+
+use crate::detector::{Detector, DetectorParams};
+use crate::error::Error;
+use crate::image::GrayImage;
+use crate::io::frames::{expand_inputs, InputItem};
+use crate::io::{read_camera, DetectRecord, FilteredRecord, FrameReader};
+use crate::markers::Family;
+use crate::tracking::{PoseTracker, TrackParams};
+
+use super::progress::Progress;
+
+#[derive(Debug, Args)]
+pub(crate) struct DetectArgs {
+    /// Marker family.
+    #[arg(long, value_enum)]
+    family: Family,
+    /// Side of the printed marker square in metres.
+    #[arg(long)]
+    side_m: f64,
+    /// Camera calibration: ROS camera_info YAML or OpenCV FileStorage YAML.
+    #[arg(long)]
+    camera: PathBuf,
+    /// Filter the pose over time and add the `filtered` fields.
+    #[arg(long)]
+    track: bool,
+    /// Frame rate of the input, for the tracker's timestamps (frame i is at i / fps seconds).
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Write the JSON lines here instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Image files (PNG, JPEG, PGM), folders of them (sorted by name), or video files (needs ffmpeg).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+}
+
+/// Detection plus optional tracking, shared by `detect` and `demo`.
+pub(crate) struct FramePipeline {
+    pub(crate) detector: Detector,
+    pub(crate) tracker: Option<PoseTracker>,
+}
+
+impl FramePipeline {
+    /// Processes one frame; the error string is set when the frame failed.
+    pub(crate) fn process(
+        &mut self,
+        index: usize,
+        source: String,
+        time_s: f64,
+        image: Result<&GrayImage, String>,
+    ) -> (DetectRecord, Option<crate::detector::FrameResult>) {
+        let result = image.and_then(|img| self.detector.detect(&img.view()).map_err(|e| e.to_string()));
+        let measurement = result
+            .as_ref()
+            .ok()
+            .and_then(|r| r.detection.as_ref())
+            .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
+        let filtered = self.tracker.as_mut().map(|t| {
+            let est = t.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref())));
+            FilteredRecord::from_estimate(est.as_ref())
+        });
+        match result {
+            Ok(r) => (DetectRecord::from_result(index, source, &r, filtered), Some(r)),
+            Err(e) => (DetectRecord::failed(index, source, e, filtered), None),
+        }
+    }
+}
+
+pub(crate) fn write_record(out: &mut dyn Write, record: &DetectRecord, path: &str) -> Result<(), Error> {
+    serde_json::to_writer(&mut *out, record).map_err(|e| Error::io("cannot write", path, e.into()))?;
+    out.write_all(b"\n").map_err(|e| Error::io("cannot write", path, e))
+}
+
+pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
+    let side = super::positive("side-m", a.side_m)?;
+    let fps = super::positive("fps", a.fps)?;
+    let camera = read_camera(&a.camera)?;
+    let family = a.family.build(side)?;
+    let detector = Detector::new(family, camera, DetectorParams::default())?;
+    let mut pipeline = FramePipeline {
+        detector,
+        tracker: a.track.then(|| PoseTracker::new(TrackParams::default())),
+    };
+    let (mut out, out_name): (Box<dyn Write>, String) = match &a.output {
+        Some(p) => (
+            Box::new(BufWriter::new(File::create(p).map_err(|e| Error::io("cannot create", p, e))?)),
+            p.display().to_string(),
+        ),
+        None => (Box::new(BufWriter::new(std::io::stdout().lock())), "stdout".into()),
+    };
+    // A frame count for the progress bar when there are no videos.
+    let items = expand_inputs(&a.inputs);
+    let total = (!items.iter().any(|i| matches!(i, InputItem::Video(_)))).then_some(items.len());
+    let mut progress = Progress::new("detect", total);
+    let mut failures = 0usize;
+    for frame in FrameReader::new(&a.inputs) {
+        let time_s = frame.index as f64 / fps;
+        let image = frame.image.as_ref().map_err(|e| e.to_string());
+        let (record, _) = pipeline.process(frame.index, frame.source, time_s, image);
+        if let Some(e) = &record.error {
+            failures += 1;
+            progress.clear();
+            eprintln!("touchdown: warning: frame {}: {e}", record.frame);
+        }
+        write_record(out.as_mut(), &record, &out_name)?;
+        progress.tick(frame.index + 1);
+    }
+    out.flush().map_err(|e| Error::io("cannot write", &out_name, e))?;
+    progress.clear();
+    if failures > 0 {
+        eprintln!("touchdown: {failures} frame(s) could not be processed");
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,88 @@
+//! `touchdown sim`: renders a scenario to a folder with ground truth.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+
+use crate::error::Error;
+use crate::image::save_gray;
+use crate::io::{read_camera, write_camera, GtRecord};
+use crate::markers::Family;
+use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+
+use super::progress::Progress;
+
+#[derive(Debug, Args)]
+pub(crate) struct SimArgs {
+    /// Scenario to fly.
+    #[arg(long, value_enum, default_value = "landing-day")]
+    scenario: ScenarioName,
+    /// Marker family on the ground.
+    #[arg(long, value_enum, default_value = "square")]
+    family: Family,
+    /// Marker side in metres.
+    #[arg(long, default_value_t = 1.0)]
+    side_m: f64,
+    /// Camera preset (ignored when --camera is given).
+    #[arg(long, value_enum, default_value = "global640")]
+    camera_preset: CameraPreset,
+    /// Camera file to render through instead of a preset.
+    #[arg(long)]
+    camera: Option<PathBuf>,
+    /// Number of frames.
+    #[arg(long, default_value_t = 60)]
+    frames: usize,
+    /// Frame rate, frames per second.
+    #[arg(long, default_value_t = 15.0)]
+    fps: f64,
+    /// Seed: the same seed renders the same flight, noise included.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Sub-pixel samples per pixel side (3 means 3×3).
+    #[arg(long, default_value_t = 3)]
+    supersample: usize,
+    /// Resolution of the marker texture, pixels per side.
+    #[arg(long, default_value_t = 2048)]
+    texture_px: usize,
+    /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml.
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
+    let side = super::positive("side-m", a.side_m)?;
+    if !(1..=8).contains(&a.supersample) {
+        return Err(Error::Usage(format!("--supersample must be 1 to 8, got {}", a.supersample)));
+    }
+    if !(16..=8192).contains(&a.texture_px) {
+        return Err(Error::Usage(format!("--texture-px must be 16 to 8192, got {}", a.texture_px)));
+    }
+    let camera = match &a.camera {
+        Some(p) => read_camera(p)?,
+        None => a.camera_preset.camera()?,
+    };
+    let family = a.family.build(side)?;
+    let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
+    std::fs::create_dir_all(&a.output).map_err(|e| Error::io("cannot create folder", &a.output, e))?;
+    write_camera(&a.output.join("camera.yaml"), &camera, "touchdown-sim")?;
+    let gt_path = a.output.join("gt.jsonl");
+    let mut gt = BufWriter::new(File::create(&gt_path).map_err(|e| Error::io("cannot create", &gt_path, e))?);
+    let renderer = Renderer::new(camera, a.supersample);
+    let scene = scenario.scene(family.as_ref(), a.texture_px);
+    let mut progress = Progress::new("sim", Some(a.frames));
+    for i in 0..a.frames {
+        let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+        let name = format!("frame_{i:05}.png");
+        save_gray(&a.output.join(&name), &image)?;
+        let pose = scenario.marker_present.then_some(&scenario.poses[i]);
+        let record = GtRecord::new(i, name, scenario.time_s(i), &truth, pose);
+        serde_json::to_writer(&mut gt, &record).map_err(|e| Error::io("cannot write", &gt_path, e.into()))?;
+        gt.write_all(b"\n").map_err(|e| Error::io("cannot write", &gt_path, e))?;
+        progress.tick(i + 1);
+    }
+    gt.flush().map_err(|e| Error::io("cannot write", &gt_path, e))?;
+    Ok(ExitCode::SUCCESS)
+}
