@@ -1,0 +1,180 @@
+//! The command line through the built binary: JSON fields, exit codes, bad input.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+use serde_json::Value;
+use touchdown::geometry::Camera;
+use touchdown::image::{save_gray, GrayImage};
+use touchdown::io::write_camera;
+
+fn touchdown(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn lines(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn marker_writes_png_and_svg() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("m.png");
+    let svg = dir.path().join("m.svg");
+    let out = touchdown(&["marker", "square", "--side-m", "0.5", "--px", "200", "-o", s(&png), "--svg", s(&svg)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let img = touchdown::image::load_gray(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (200, 200));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("width=\"500mm\""));
+    let bad = touchdown(&["marker", "square", "--side-m", "-1", "-o", s(&png)]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("side-m"));
+}
+
+#[test]
+fn sim_detect_eval_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("flight");
+    let out = touchdown(&["sim", "--frames", "8", "--fps", "10", "--seed", "4", "-o", s(&sim)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let det = dir.path().join("det.jsonl");
+    let cam = sim.join("camera.yaml");
+    let out = touchdown(&[
+        "detect", "--family", "square", "--side-m", "1", "--camera", s(&cam), "--track", "--fps", "10", s(&sim), "-o", s(&det),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let recs = lines(&det);
+    assert_eq!(recs.len(), 8);
+    for (i, r) in recs.iter().enumerate() {
+        assert_eq!(r["frame"], i);
+        assert!(r["source"].as_str().unwrap().ends_with(&format!("frame_{i:05}.png")));
+        assert_eq!(r["detected"], true);
+        assert_eq!(r["center_px"].as_array().unwrap().len(), 2);
+        let dir_deg = r["direction_deg"].as_f64().unwrap();
+        assert!((0.0..360.0).contains(&dir_deg));
+        assert_eq!(r["rvec"].as_array().unwrap().len(), 3);
+        assert!(r["tvec"][2].as_f64().unwrap() > 0.0);
+        assert!(r["reproj_err_px"].as_f64().unwrap() < 1.5);
+        assert!(r["elapsed_ms"].as_f64().unwrap() >= 0.0);
+        assert_eq!(r["filtered"]["valid"], true);
+        assert_eq!(r["filtered"]["velocity_mps"].as_array().unwrap().len(), 3);
+        assert!(r.get("error").is_none());
+    }
+    let out = touchdown(&["eval", "--gt", s(&sim.join("gt.jsonl")), s(&det)]);
+    assert!(out.status.success());
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| TP / FP / FN | 8 / 0 / 0 |"), "{table}");
+    let out = touchdown(&["eval", "--json", "--gt", s(&sim.join("gt.jsonl")), s(&det)]);
+    let json: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(json[0]["cle_px"]["p95"].as_f64().unwrap() < 0.5);
+}
+
+#[test]
+fn empty_scene_gives_no_detection() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("empty");
+    assert!(touchdown(&["sim", "--scenario", "empty", "--frames", "6", "-o", s(&sim)]).status.success());
+    let det = dir.path().join("det.jsonl");
+    let out = touchdown(&["detect", "--family", "square", "--side-m", "1", "--camera", s(&sim.join("camera.yaml")), s(&sim), "-o", s(&det)]);
+    assert!(out.status.success());
+    assert!(lines(&det).iter().all(|r| r["detected"] == false && r["center_px"].is_null()));
+}
+
+fn small_camera(dir: &Path) -> std::path::PathBuf {
+    let cam = Camera::from_hfov(64, 48, 60.0).unwrap();
+    let p = dir.join("cam.yaml");
+    write_camera(&p, &cam, "test").unwrap();
+    p
+}
+
+#[test]
+fn corrupt_and_odd_frames_are_reported_and_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let cam = small_camera(dir.path());
+    let good = dir.path().join("a_good.png");
+    save_gray(&good, &GrayImage::filled(64, 48, 128)).unwrap();
+    let noise = dir.path().join("b_noise.png");
+    let mut rng = touchdown::random::SplitMix64::new(3);
+    save_gray(&noise, &GrayImage::from_fn(64, 48, |_, _| rng.below(256) as u8)).unwrap();
+    let tiny = dir.path().join("c_tiny.png");
+    save_gray(&tiny, &GrayImage::filled(1, 1, 0)).unwrap();
+    let broken = dir.path().join("d_broken.png");
+    std::fs::write(&broken, b"\x89PNG\r\n\x1a\n truncated").unwrap();
+    let det = dir.path().join("det.jsonl");
+    let out = touchdown(&["detect", "--family", "square", "--side-m", "1", "--camera", s(&cam), "--track", s(dir.path()), s(&good), "-o", s(&det)]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let recs = lines(&det);
+    assert_eq!(recs.len(), 5);
+    let errors: Vec<bool> = recs.iter().map(|r| r.get("error").is_some()).collect();
+    assert_eq!(errors, [false, false, true, true, false]);
+    assert!(recs[2]["error"].as_str().unwrap().contains("1x1"));
+    assert!(recs.iter().all(|r| r["detected"] == false));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("warning: frame 3"), "{stderr}");
+    assert!(!stderr.contains("panicked"));
+}
+
+#[test]
+fn bad_camera_file_or_flag_stops_with_status_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let cam = dir.path().join("cam.yaml");
+    std::fs::write(&cam, "image_width: 640\nimage_height: 480\ndistortion_coefficients: [0, 0, 0, 0, 0]\n").unwrap();
+    let img = dir.path().join("x.png");
+    save_gray(&img, &GrayImage::filled(640, 480, 9)).unwrap();
+    let out = touchdown(&["detect", "--family", "square", "--side-m", "1", "--camera", s(&cam), s(&img)]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("missing camera_matrix"), "{stderr}");
+    let out = touchdown(&["detect", "--family", "nonsense", "--side-m", "1", "--camera", s(&cam), s(&img)]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = touchdown(&["detect", "--family", "square", "--side-m", "0", "--camera", s(&cam), s(&img)]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = touchdown(&["sim", "--frames", "0", "-o", s(&dir.path().join("o"))]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in ["marker", "detect", "sim", "eval", "demo"] {
+        let out = touchdown(&[sub, "--help"]);
+        assert!(out.status.success(), "{sub}");
+        assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"), "{sub}");
+    }
+    assert!(touchdown(&["--version"]).status.success());
+}
+
+#[test]
+fn closed_stdout_ends_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let cam = small_camera(dir.path());
+    let img = dir.path().join("x.png");
+    save_gray(&img, &GrayImage::filled(64, 48, 200)).unwrap();
+    let mut args: Vec<String> = ["detect", "--family", "square", "--side-m", "1", "--camera", s(&cam)].map(String::from).to_vec();
+    args.extend(std::iter::repeat_n(s(&img).to_owned(), 20_000));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    // The reader is dropped here: the pipe is closed while the program still writes.
+    let out = child.wait_with_output().unwrap();
+    assert!(first.contains("\"frame\":0"));
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+}
