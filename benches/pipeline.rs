@@ -1,1 +1,100 @@
-fn main(){}
+//! End to end per family and per stage on rendered frames; and the renderer itself.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::hint::black_box;
+use touchdown::detector::{Detector, DetectorParams};
+use touchdown::markers::{Family, Scratch};
+use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
+
+#[path = "common/mod.rs"]
+mod common;
+
+fn pipeline(c: &mut Criterion) {
+    let mut g = c.benchmark_group("square");
+    g.sample_size(30);
+    for width in [640, 1280] {
+        let cam = common::camera(width);
+        let frame = common::square_frame(&cam);
+        let size = format!("{}x{}", cam.width(), cam.height());
+        let mut det = Detector::new(
+            Family::Square.build(1.0).unwrap(),
+            cam.clone(),
+            DetectorParams::default(),
+        )
+        .unwrap();
+        let found = det
+            .detect(&frame.view())
+            .unwrap()
+            .detection
+            .expect("marker found");
+        let truth = common::pose();
+        assert!(
+            (found.estimate.marker_to_camera.translation - truth.translation).norm()
+                < 0.02 * truth.translation.norm()
+        );
+        g.bench_with_input(
+            BenchmarkId::new("detect_end_to_end", &size),
+            &frame,
+            |b, f| b.iter(|| det.detect(black_box(&f.view())).unwrap()),
+        );
+
+        let family = Family::Square.build(1.0).unwrap();
+        let mut scratch = Scratch::default();
+        let mut cands = Vec::new();
+        family.candidates(&frame.view(), &mut scratch, &mut cands);
+        let ident: Vec<_> = cands
+            .iter()
+            .filter_map(|c| family.identify(&frame.view(), c))
+            .collect();
+        assert_eq!(ident.len(), 1);
+        g.bench_with_input(
+            BenchmarkId::new("stage_candidates", &size),
+            &frame,
+            |b, f| {
+                b.iter(|| {
+                    cands.clear();
+                    family.candidates(black_box(&f.view()), &mut scratch, &mut cands)
+                })
+            },
+        );
+        g.bench_with_input(BenchmarkId::new("stage_identify", &size), &frame, |b, f| {
+            b.iter(|| {
+                cands
+                    .iter()
+                    .filter_map(|c| family.identify(black_box(&f.view()), c))
+                    .count()
+            })
+        });
+        let mut corrs = Vec::new();
+        g.bench_with_input(
+            BenchmarkId::new("stage_keypoints", &size),
+            &frame,
+            |b, f| {
+                b.iter(|| {
+                    family.keypoints(
+                        black_box(&f.view()),
+                        &cam,
+                        &ident[0],
+                        &mut scratch,
+                        &mut corrs,
+                    )
+                })
+            },
+        );
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("sim");
+    g.sample_size(10);
+    let cam = common::camera(1280);
+    let family = Family::Square.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 3);
+    let renderer = Renderer::new(cam, 3);
+    g.bench_function("render_1280x720_3x3", |b| {
+        b.iter(|| renderer.render(&scene, &common::pose(), &SensorParams::default(), 1))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, pipeline);
+criterion_main!(benches);

@@ -48,7 +48,9 @@ impl Default for DetectorParams {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum DetectError {
     /// The frame's size does not match the camera calibration.
-    #[error("frame is {width}x{height} but the camera is calibrated for {camera_width}x{camera_height}")]
+    #[error(
+        "frame is {width}x{height} but the camera is calibrated for {camera_width}x{camera_height}"
+    )]
     FrameSize {
         /// Frame width.
         width: usize,
@@ -123,7 +125,10 @@ pub fn center_and_direction(
 ) -> Option<(Vector2<f64>, f64)> {
     let c = camera.project(&pose.translation)?;
     let d = camera.project(&pose.apply(&Vector3::new(0.25 * side_m, 0.0, 0.0)))?;
-    let deg = (-(d.y - c.y)).atan2(d.x - c.x).to_degrees().rem_euclid(360.0);
+    let deg = (-(d.y - c.y))
+        .atan2(d.x - c.x)
+        .to_degrees()
+        .rem_euclid(360.0);
     // rem_euclid can return 360.0 for tiny negative inputs.
     Some((c, if deg >= 360.0 { 0.0 } else { deg }))
 }
@@ -226,8 +231,7 @@ impl Detector {
                 self.identified.push(id);
             }
         }
-        self.identified
-            .sort_by(|a, b| b.score.total_cmp(&a.score));
+        self.identified.sort_by(|a, b| b.score.total_cmp(&a.score));
         timings.identify_ms = ms_since(t);
 
         // 3–4. Keypoints and pose, until one passes the reprojection check.

@@ -85,12 +85,18 @@ mod tests {
         let xs: Vec<f64> = (0..n).map(|_| rng.gaussian()).collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.01, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.01,
+            "{mean} {var}"
+        );
         for lambda in [3.0, 50.0] {
             let ks: Vec<f64> = (0..n).map(|_| rng.poisson(lambda)).collect();
             let m = ks.iter().sum::<f64>() / n as f64;
             let v = ks.iter().map(|k| (k - m).powi(2)).sum::<f64>() / n as f64;
-            assert!((m - lambda).abs() < 0.05 * lambda.sqrt(), "{lambda}: mean {m}");
+            assert!(
+                (m - lambda).abs() < 0.05 * lambda.sqrt(),
+                "{lambda}: mean {m}"
+            );
             assert!((v / lambda - 1.0).abs() < 0.03, "{lambda}: var {v}");
         }
     }

@@ -33,11 +33,28 @@ fn marker_writes_png_and_svg() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("m.png");
     let svg = dir.path().join("m.svg");
-    let out = touchdown(&["marker", "square", "--side-m", "0.5", "--px", "200", "-o", s(&png), "--svg", s(&svg)]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = touchdown(&[
+        "marker",
+        "square",
+        "--side-m",
+        "0.5",
+        "--px",
+        "200",
+        "-o",
+        s(&png),
+        "--svg",
+        s(&svg),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let img = touchdown::image::load_gray(&png).unwrap();
     assert_eq!((img.width(), img.height()), (200, 200));
-    assert!(std::fs::read_to_string(&svg).unwrap().contains("width=\"500mm\""));
+    assert!(std::fs::read_to_string(&svg)
+        .unwrap()
+        .contains("width=\"500mm\""));
     let bad = touchdown(&["marker", "square", "--side-m", "-1", "-o", s(&png)]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("side-m"));
@@ -47,19 +64,52 @@ fn marker_writes_png_and_svg() {
 fn sim_detect_eval_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("flight");
-    let out = touchdown(&["sim", "--frames", "8", "--fps", "10", "--seed", "4", "-o", s(&sim)]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = touchdown(&[
+        "sim",
+        "--frames",
+        "8",
+        "--fps",
+        "10",
+        "--seed",
+        "4",
+        "-o",
+        s(&sim),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let det = dir.path().join("det.jsonl");
     let cam = sim.join("camera.yaml");
     let out = touchdown(&[
-        "detect", "--family", "square", "--side-m", "1", "--camera", s(&cam), "--track", "--fps", "10", s(&sim), "-o", s(&det),
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&cam),
+        "--track",
+        "--fps",
+        "10",
+        s(&sim),
+        "-o",
+        s(&det),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let recs = lines(&det);
     assert_eq!(recs.len(), 8);
     for (i, r) in recs.iter().enumerate() {
         assert_eq!(r["frame"], i);
-        assert!(r["source"].as_str().unwrap().ends_with(&format!("frame_{i:05}.png")));
+        assert!(r["source"]
+            .as_str()
+            .unwrap()
+            .ends_with(&format!("frame_{i:05}.png")));
         assert_eq!(r["detected"], true);
         assert_eq!(r["center_px"].as_array().unwrap().len(), 2);
         let dir_deg = r["direction_deg"].as_f64().unwrap();
@@ -85,11 +135,28 @@ fn sim_detect_eval_round_trip() {
 fn empty_scene_gives_no_detection() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("empty");
-    assert!(touchdown(&["sim", "--scenario", "empty", "--frames", "6", "-o", s(&sim)]).status.success());
+    assert!(
+        touchdown(&["sim", "--scenario", "empty", "--frames", "6", "-o", s(&sim)])
+            .status
+            .success()
+    );
     let det = dir.path().join("det.jsonl");
-    let out = touchdown(&["detect", "--family", "square", "--side-m", "1", "--camera", s(&sim.join("camera.yaml")), s(&sim), "-o", s(&det)]);
+    let out = touchdown(&[
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&sim.join("camera.yaml")),
+        s(&sim),
+        "-o",
+        s(&det),
+    ]);
     assert!(out.status.success());
-    assert!(lines(&det).iter().all(|r| r["detected"] == false && r["center_px"].is_null()));
+    assert!(lines(&det)
+        .iter()
+        .all(|r| r["detected"] == false && r["center_px"].is_null()));
 }
 
 fn small_camera(dir: &Path) -> std::path::PathBuf {
@@ -107,14 +174,36 @@ fn corrupt_and_odd_frames_are_reported_and_skipped() {
     save_gray(&good, &GrayImage::filled(64, 48, 128)).unwrap();
     let noise = dir.path().join("b_noise.png");
     let mut rng = touchdown::random::SplitMix64::new(3);
-    save_gray(&noise, &GrayImage::from_fn(64, 48, |_, _| rng.below(256) as u8)).unwrap();
+    save_gray(
+        &noise,
+        &GrayImage::from_fn(64, 48, |_, _| rng.below(256) as u8),
+    )
+    .unwrap();
     let tiny = dir.path().join("c_tiny.png");
     save_gray(&tiny, &GrayImage::filled(1, 1, 0)).unwrap();
     let broken = dir.path().join("d_broken.png");
     std::fs::write(&broken, b"\x89PNG\r\n\x1a\n truncated").unwrap();
     let det = dir.path().join("det.jsonl");
-    let out = touchdown(&["detect", "--family", "square", "--side-m", "1", "--camera", s(&cam), "--track", s(dir.path()), s(&good), "-o", s(&det)]);
-    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = touchdown(&[
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&cam),
+        "--track",
+        s(dir.path()),
+        s(&good),
+        "-o",
+        s(&det),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let recs = lines(&det);
     assert_eq!(recs.len(), 5);
     let errors: Vec<bool> = recs.iter().map(|r| r.get("error").is_some()).collect();
@@ -130,17 +219,48 @@ fn corrupt_and_odd_frames_are_reported_and_skipped() {
 fn bad_camera_file_or_flag_stops_with_status_2() {
     let dir = tempfile::tempdir().unwrap();
     let cam = dir.path().join("cam.yaml");
-    std::fs::write(&cam, "image_width: 640\nimage_height: 480\ndistortion_coefficients: [0, 0, 0, 0, 0]\n").unwrap();
+    std::fs::write(
+        &cam,
+        "image_width: 640\nimage_height: 480\ndistortion_coefficients: [0, 0, 0, 0, 0]\n",
+    )
+    .unwrap();
     let img = dir.path().join("x.png");
     save_gray(&img, &GrayImage::filled(640, 480, 9)).unwrap();
-    let out = touchdown(&["detect", "--family", "square", "--side-m", "1", "--camera", s(&cam), s(&img)]);
+    let out = touchdown(&[
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&cam),
+        s(&img),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(stderr.contains("missing camera_matrix"), "{stderr}");
-    let out = touchdown(&["detect", "--family", "nonsense", "--side-m", "1", "--camera", s(&cam), s(&img)]);
+    let out = touchdown(&[
+        "detect",
+        "--family",
+        "nonsense",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&cam),
+        s(&img),
+    ]);
     assert_eq!(out.status.code(), Some(2));
-    let out = touchdown(&["detect", "--family", "square", "--side-m", "0", "--camera", s(&cam), s(&img)]);
+    let out = touchdown(&[
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "0",
+        "--camera",
+        s(&cam),
+        s(&img),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     let out = touchdown(&["sim", "--frames", "0", "-o", s(&dir.path().join("o"))]);
     assert_eq!(out.status.code(), Some(2));
@@ -151,7 +271,10 @@ fn every_subcommand_has_help() {
     for sub in ["marker", "detect", "sim", "eval", "demo"] {
         let out = touchdown(&[sub, "--help"]);
         assert!(out.status.success(), "{sub}");
-        assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"), "{sub}");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("Usage"),
+            "{sub}"
+        );
     }
     assert!(touchdown(&["--version"]).status.success());
 }
@@ -162,7 +285,17 @@ fn closed_stdout_ends_quietly() {
     let cam = small_camera(dir.path());
     let img = dir.path().join("x.png");
     save_gray(&img, &GrayImage::filled(64, 48, 200)).unwrap();
-    let mut args: Vec<String> = ["detect", "--family", "square", "--side-m", "1", "--camera", s(&cam)].map(String::from).to_vec();
+    let mut args: Vec<String> = [
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&cam),
+    ]
+    .map(String::from)
+    .to_vec();
     args.extend(std::iter::repeat_n(s(&img).to_owned(), 20_000));
     let mut child = Command::new(env!("CARGO_BIN_EXE_touchdown"))
         .args(&args)
@@ -171,10 +304,98 @@ fn closed_stdout_ends_quietly() {
         .spawn()
         .unwrap();
     let mut first = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
     // The reader is dropped here: the pipe is closed while the program still writes.
     let out = child.wait_with_output().unwrap();
     assert!(first.contains("\"frame\":0"));
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn have_ffmpeg() -> bool {
+    Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+#[test]
+fn detects_in_a_video_file_through_ffmpeg() {
+    // CI installs ffmpeg (.ci/run); without it this test has nothing to run against.
+    if !have_ffmpeg() {
+        eprintln!("ffmpeg not installed: video decoding not exercised (apt-get install ffmpeg)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("flight");
+    assert!(
+        touchdown(&["sim", "--frames", "6", "--seed", "9", "-o", s(&sim)])
+            .status
+            .success()
+    );
+    let video = dir.path().join("flight.mkv");
+    let enc = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-framerate", "15", "-i"])
+        .arg(sim.join("frame_%05d.png"))
+        .args(["-c:v", "ffv1", "-pix_fmt", "gray"])
+        .arg(&video)
+        .output()
+        .unwrap();
+    assert!(
+        enc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&enc.stderr)
+    );
+    let det = dir.path().join("det.jsonl");
+    let out = touchdown(&[
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&sim.join("camera.yaml")),
+        s(&video),
+        "-o",
+        s(&det),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let recs = lines(&det);
+    assert_eq!(recs.len(), 6);
+    assert!(recs.iter().all(|r| r["detected"] == true));
+    assert!(recs[5]["source"]
+        .as_str()
+        .unwrap()
+        .ends_with("flight.mkv#5"));
+    // A file that is not a video: one error line, status 1.
+    let fake = dir.path().join("fake.mp4");
+    std::fs::write(&fake, b"not a video").unwrap();
+    let out = touchdown(&[
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(&sim.join("camera.yaml")),
+        s(&fake),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("\"error\""), "{stdout}");
 }

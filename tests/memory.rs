@@ -30,9 +30,24 @@ fn memory_stays_flat_over_10000_frames() {
     let img = dir.path().join("x.png");
     save_gray(&img, &GrayImage::filled(64, 48, 90)).unwrap();
     let run = |n: usize| {
-        let mut args: Vec<String> = ["detect", "--family", "square", "--side-m", "1", "--camera", s(&cam), "--track"].map(String::from).to_vec();
+        let mut args: Vec<String> = [
+            "detect",
+            "--family",
+            "square",
+            "--side-m",
+            "1",
+            "--camera",
+            s(&cam),
+            "--track",
+        ]
+        .map(String::from)
+        .to_vec();
         args.extend(std::iter::repeat_n(s(&img).to_owned(), n));
-        let out = Command::new(env!("CARGO_BIN_EXE_touchdown")).args(&args).stdout(Stdio::null()).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+            .args(&args)
+            .stdout(Stdio::null())
+            .output()
+            .unwrap();
         assert!(out.status.success());
         children_max_rss_kb()
     };
@@ -42,5 +57,8 @@ fn memory_stays_flat_over_10000_frames() {
     // higher. The 10 000 paths themselves take about 1.5 MB; a leak of 1 kB per frame would
     // add 10 MB.
     eprintln!("peak RSS: {small} kB after 100 frames, {big} kB after 10000");
-    assert!(big - small < 8 * 1024, "peak RSS {small} kB for 100 frames, {big} kB for 10000");
+    assert!(
+        big - small < 8 * 1024,
+        "peak RSS {small} kB for 100 frames, {big} kB for 10000"
+    );
 }

@@ -25,7 +25,12 @@ fn run_grid(camera: Camera, distances: &[f64], tilts: &[f64], yaws: &[f64]) {
     let family = Family::Square.build(1.0).unwrap();
     let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
     let renderer = Renderer::new(camera.clone(), 3);
-    let mut detector = Detector::new(Family::Square.build(1.0).unwrap(), camera.clone(), DetectorParams::default()).unwrap();
+    let mut detector = Detector::new(
+        Family::Square.build(1.0).unwrap(),
+        camera.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap();
     let mut worst = (0.0f64, String::new());
     let mut misses = Vec::new();
     let mut seed = 0;
@@ -44,14 +49,26 @@ fn run_grid(camera: Camera, distances: &[f64], tilts: &[f64], yaws: &[f64]) {
                 };
                 let est = det.estimate.marker_to_camera;
                 let cle = (det.center_px - ft.center_px.unwrap()).norm() / CENTER_TOL_PX;
-                let dd = (det.direction_deg - ft.direction_deg.unwrap() + 540.0).rem_euclid(360.0) - 180.0;
+                let dd = (det.direction_deg - ft.direction_deg.unwrap() + 540.0).rem_euclid(360.0)
+                    - 180.0;
                 let pde = dd.abs() / DIRECTION_TOL_DEG;
-                let pos = (est.translation - truth.translation).norm() / truth.translation.norm() / POSITION_TOL_RATIO;
+                let pos = (est.translation - truth.translation).norm()
+                    / truth.translation.norm()
+                    / POSITION_TOL_RATIO;
                 let rot_tol = (ROTATION_TOL_DEG_PER_M * d).max(1.0);
                 let rot = est.rotation_error(&truth).to_degrees() / rot_tol;
                 let score = cle.max(pde).max(pos).max(rot);
                 if score > worst.0 {
-                    worst = (score, format!("{case}: cle {:.3}px pde {:.3}° pos {:.3}% rot {:.3}°", cle * CENTER_TOL_PX, pde * DIRECTION_TOL_DEG, pos * POSITION_TOL_RATIO * 100.0, rot * rot_tol));
+                    worst = (
+                        score,
+                        format!(
+                            "{case}: cle {:.3}px pde {:.3}° pos {:.3}% rot {:.3}°",
+                            cle * CENTER_TOL_PX,
+                            pde * DIRECTION_TOL_DEG,
+                            pos * POSITION_TOL_RATIO * 100.0,
+                            rot * rot_tol
+                        ),
+                    );
                 }
             }
         }
@@ -63,5 +80,10 @@ fn run_grid(camera: Camera, distances: &[f64], tilts: &[f64], yaws: &[f64]) {
 
 #[test]
 fn detects_square_across_distance_tilt_and_yaw_on_global640() {
-    run_grid(CameraPreset::Global640.camera().unwrap(), &[1.5, 4.0, 9.0], &[0.0, 30.0, 50.0], &[0.0, 75.0, 200.0]);
+    run_grid(
+        CameraPreset::Global640.camera().unwrap(),
+        &[1.5, 4.0, 9.0],
+        &[0.0, 30.0, 50.0],
+        &[0.0, 75.0, 200.0],
+    );
 }

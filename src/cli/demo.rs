@@ -53,7 +53,11 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
     let scene = scenario.scene(family.as_ref(), 2048);
     let renderer = Renderer::new(camera.clone(), 3);
     let mut pipeline = FramePipeline {
-        detector: Detector::new(DEMO_FAMILY.build(DEMO_SIDE_M)?, camera.clone(), DetectorParams::default())?,
+        detector: Detector::new(
+            DEMO_FAMILY.build(DEMO_SIDE_M)?,
+            camera.clone(),
+            DetectorParams::default(),
+        )?,
         tracker: Some(PoseTracker::new(TrackParams::default())),
     };
     let mut keep_out = match &a.keep {
@@ -61,7 +65,10 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
             write_camera(&dir.join("camera.yaml"), &camera, "touchdown-demo")?;
             let p = dir.join("detections.jsonl");
-            Some((std::fs::File::create(&p).map_err(|e| Error::io("cannot create", &p, e))?, p))
+            Some((
+                std::fs::File::create(&p).map_err(|e| Error::io("cannot create", &p, e))?,
+                p,
+            ))
         }
         None => None,
     };
@@ -76,7 +83,13 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
         render_s += t.elapsed().as_secs_f64();
         let name = format!("frame_{i:05}.png");
         let pose = scenario.marker_present.then_some(&scenario.poses[i]);
-        gts.push(GtRecord::new(i, name.clone(), scenario.time_s(i), &truth, pose));
+        gts.push(GtRecord::new(
+            i,
+            name.clone(),
+            scenario.time_s(i),
+            &truth,
+            pose,
+        ));
         let (record, result) = pipeline.process(i, name.clone(), scenario.time_s(i), Ok(&image));
         if let Some(r) = result {
             stages.push(r.timings);

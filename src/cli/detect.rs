@@ -57,7 +57,8 @@ impl FramePipeline {
         time_s: f64,
         image: Result<&GrayImage, String>,
     ) -> (DetectRecord, Option<crate::detector::FrameResult>) {
-        let result = image.and_then(|img| self.detector.detect(&img.view()).map_err(|e| e.to_string()));
+        let result =
+            image.and_then(|img| self.detector.detect(&img.view()).map_err(|e| e.to_string()));
         let measurement = result
             .as_ref()
             .ok()
@@ -68,15 +69,24 @@ impl FramePipeline {
             FilteredRecord::from_estimate(est.as_ref())
         });
         match result {
-            Ok(r) => (DetectRecord::from_result(index, source, &r, filtered), Some(r)),
+            Ok(r) => (
+                DetectRecord::from_result(index, source, &r, filtered),
+                Some(r),
+            ),
             Err(e) => (DetectRecord::failed(index, source, e, filtered), None),
         }
     }
 }
 
-pub(crate) fn write_record(out: &mut dyn Write, record: &DetectRecord, path: &str) -> Result<(), Error> {
-    serde_json::to_writer(&mut *out, record).map_err(|e| Error::io("cannot write", path, e.into()))?;
-    out.write_all(b"\n").map_err(|e| Error::io("cannot write", path, e))
+pub(crate) fn write_record(
+    out: &mut dyn Write,
+    record: &DetectRecord,
+    path: &str,
+) -> Result<(), Error> {
+    serde_json::to_writer(&mut *out, record)
+        .map_err(|e| Error::io("cannot write", path, e.into()))?;
+    out.write_all(b"\n")
+        .map_err(|e| Error::io("cannot write", path, e))
 }
 
 pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
@@ -91,17 +101,22 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     };
     let (mut out, out_name): (Box<dyn Write>, String) = match &a.output {
         Some(p) => (
-            Box::new(BufWriter::new(File::create(p).map_err(|e| Error::io("cannot create", p, e))?)),
+            Box::new(BufWriter::new(
+                File::create(p).map_err(|e| Error::io("cannot create", p, e))?,
+            )),
             p.display().to_string(),
         ),
-        None => (Box::new(BufWriter::new(std::io::stdout().lock())), "stdout".into()),
+        None => (
+            Box::new(BufWriter::new(std::io::stdout().lock())),
+            "stdout".into(),
+        ),
     };
     // A frame count for the progress bar when there are no videos.
     let items = expand_inputs(&a.inputs);
     let total = (!items.iter().any(|i| matches!(i, InputItem::Video(_)))).then_some(items.len());
     let mut progress = Progress::new("detect", total);
     let mut failures = 0usize;
-    for frame in FrameReader::new(&a.inputs) {
+    for frame in FrameReader::from_items(items) {
         let time_s = frame.index as f64 / fps;
         let image = frame.image.as_ref().map_err(|e| e.to_string());
         let (record, _) = pipeline.process(frame.index, frame.source, time_s, image);
@@ -113,7 +128,8 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
         write_record(out.as_mut(), &record, &out_name)?;
         progress.tick(frame.index + 1);
     }
-    out.flush().map_err(|e| Error::io("cannot write", &out_name, e))?;
+    out.flush()
+        .map_err(|e| Error::io("cannot write", &out_name, e))?;
     progress.clear();
     if failures > 0 {
         eprintln!("touchdown: {failures} frame(s) could not be processed");

@@ -29,11 +29,16 @@ pub(crate) fn run(a: &EvalArgs) -> Result<ExitCode, Error> {
     let mut reports: Vec<EvalReport> = Vec::with_capacity(a.predictions.len());
     for p in &a.predictions {
         let pred: Vec<DetectRecord> = read_jsonl(p)?;
-        let name = p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let name = p.file_name().map_or_else(
+            || p.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
         reports.push(evaluate(&name, &gt, &pred)?);
     }
     let text = if a.json {
-        serde_json::to_string_pretty(&reports).map_err(|e| Error::io("cannot write", "stdout", e.into()))? + "\n"
+        serde_json::to_string_pretty(&reports)
+            .map_err(|e| Error::io("cannot write", "stdout", e.into()))?
+            + "\n"
     } else {
         markdown_table(&reports)
     };

@@ -34,7 +34,10 @@ pub(crate) struct MarkerArgs {
 pub(crate) fn run(a: &MarkerArgs) -> Result<ExitCode, Error> {
     let side = super::positive("side-m", a.side_m)?;
     if !(8..=MAX_PX).contains(&a.px) {
-        return Err(Error::Usage(format!("--px must be between 8 and {MAX_PX}, got {}", a.px)));
+        return Err(Error::Usage(format!(
+            "--px must be between 8 and {MAX_PX}, got {}",
+            a.px
+        )));
     }
     let family = a.family.build(side)?;
     save_gray(&a.output, &family.texture(a.px))?;

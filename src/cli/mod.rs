@@ -83,6 +83,8 @@ pub(crate) fn positive(name: &str, value: f64) -> Result<f64, Error> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(Error::Usage(format!("--{name} must be a positive number, got {value}")))
+        Err(Error::Usage(format!(
+            "--{name} must be a positive number, got {value}"
+        )))
     }
 }

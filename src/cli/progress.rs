@@ -26,7 +26,11 @@ impl Progress {
 
     /// Redraws at most ten times a second.
     pub(crate) fn tick(&mut self, done: usize) {
-        if !self.enabled || self.last_draw.is_some_and(|t| t.elapsed() < Duration::from_millis(100)) {
+        if !self.enabled
+            || self
+                .last_draw
+                .is_some_and(|t| t.elapsed() < Duration::from_millis(100))
+        {
             return;
         }
         self.last_draw = Some(Instant::now());

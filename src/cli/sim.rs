@@ -55,10 +55,16 @@ pub(crate) struct SimArgs {
 pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     let side = super::positive("side-m", a.side_m)?;
     if !(1..=8).contains(&a.supersample) {
-        return Err(Error::Usage(format!("--supersample must be 1 to 8, got {}", a.supersample)));
+        return Err(Error::Usage(format!(
+            "--supersample must be 1 to 8, got {}",
+            a.supersample
+        )));
     }
     if !(16..=8192).contains(&a.texture_px) {
-        return Err(Error::Usage(format!("--texture-px must be 16 to 8192, got {}", a.texture_px)));
+        return Err(Error::Usage(format!(
+            "--texture-px must be 16 to 8192, got {}",
+            a.texture_px
+        )));
     }
     let camera = match &a.camera {
         Some(p) => read_camera(p)?,
@@ -66,10 +72,13 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     };
     let family = a.family.build(side)?;
     let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
-    std::fs::create_dir_all(&a.output).map_err(|e| Error::io("cannot create folder", &a.output, e))?;
+    std::fs::create_dir_all(&a.output)
+        .map_err(|e| Error::io("cannot create folder", &a.output, e))?;
     write_camera(&a.output.join("camera.yaml"), &camera, "touchdown-sim")?;
     let gt_path = a.output.join("gt.jsonl");
-    let mut gt = BufWriter::new(File::create(&gt_path).map_err(|e| Error::io("cannot create", &gt_path, e))?);
+    let mut gt = BufWriter::new(
+        File::create(&gt_path).map_err(|e| Error::io("cannot create", &gt_path, e))?,
+    );
     let renderer = Renderer::new(camera, a.supersample);
     let scene = scenario.scene(family.as_ref(), a.texture_px);
     let mut progress = Progress::new("sim", Some(a.frames));
@@ -79,10 +88,13 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
         save_gray(&a.output.join(&name), &image)?;
         let pose = scenario.marker_present.then_some(&scenario.poses[i]);
         let record = GtRecord::new(i, name, scenario.time_s(i), &truth, pose);
-        serde_json::to_writer(&mut gt, &record).map_err(|e| Error::io("cannot write", &gt_path, e.into()))?;
-        gt.write_all(b"\n").map_err(|e| Error::io("cannot write", &gt_path, e))?;
+        serde_json::to_writer(&mut gt, &record)
+            .map_err(|e| Error::io("cannot write", &gt_path, e.into()))?;
+        gt.write_all(b"\n")
+            .map_err(|e| Error::io("cannot write", &gt_path, e))?;
         progress.tick(i + 1);
     }
-    gt.flush().map_err(|e| Error::io("cannot write", &gt_path, e))?;
+    gt.flush()
+        .map_err(|e| Error::io("cannot write", &gt_path, e))?;
     Ok(ExitCode::SUCCESS)
 }

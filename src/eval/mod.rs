@@ -131,23 +131,36 @@ fn angle_diff_deg(a: f64, b: f64) -> f64 {
 }
 
 /// Scores `pred` against `gt`.
-pub fn evaluate(name: &str, gt: &[GtRecord], pred: &[DetectRecord]) -> Result<EvalReport, EvalError> {
+pub fn evaluate(
+    name: &str,
+    gt: &[GtRecord],
+    pred: &[DetectRecord],
+) -> Result<EvalReport, EvalError> {
     let mut by_frame: HashMap<usize, &GtRecord> = HashMap::with_capacity(gt.len());
     for g in gt {
         if by_frame.insert(g.frame, g).is_some() {
-            return Err(EvalError::Duplicate { frame: g.frame, what: "the ground truth" });
+            return Err(EvalError::Duplicate {
+                frame: g.frame,
+                what: "the ground truth",
+            });
         }
     }
     let mut seen = HashMap::with_capacity(pred.len());
     let (mut tp, mut fp) = (0, 0);
     let mut tp_frames = 0;
-    let (mut cle, mut pde, mut pos_m, mut pos_pct, mut rot) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut cle, mut pde, mut pos_m, mut pos_pct, mut rot) =
+        (vec![], vec![], vec![], vec![], vec![]);
     let (mut fpos, mut frot, mut elapsed) = (vec![], vec![], vec![]);
     let mut filtered_valid = 0;
     for p in pred {
-        let g = by_frame.get(&p.frame).ok_or(EvalError::UnknownFrame { frame: p.frame })?;
+        let g = by_frame
+            .get(&p.frame)
+            .ok_or(EvalError::UnknownFrame { frame: p.frame })?;
         if seen.insert(p.frame, ()).is_some() {
-            return Err(EvalError::Duplicate { frame: p.frame, what: "the predictions" });
+            return Err(EvalError::Duplicate {
+                frame: p.frame,
+                what: "the predictions",
+            });
         }
         if p.error.is_none() {
             elapsed.push(p.elapsed_ms);
@@ -191,9 +204,21 @@ pub fn evaluate(name: &str, gt: &[GtRecord], pred: &[DetectRecord]) -> Result<Ev
     }
     let positives = gt.iter().filter(|g| g.detected).count();
     let fn_ = positives - tp_frames;
-    let precision = if tp + fp > 0 { tp as f64 / (tp + fp) as f64 } else { 1.0 };
-    let recall = if positives > 0 { tp as f64 / positives as f64 } else { 1.0 };
-    let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
+    let precision = if tp + fp > 0 {
+        tp as f64 / (tp + fp) as f64
+    } else {
+        1.0
+    };
+    let recall = if positives > 0 {
+        tp as f64 / positives as f64
+    } else {
+        1.0
+    };
+    let f1 = if precision + recall > 0.0 {
+        2.0 * precision * recall / (precision + recall)
+    } else {
+        0.0
+    };
     Ok(EvalReport {
         name: name.to_owned(),
         frames: gt.len(),
@@ -235,18 +260,34 @@ pub fn markdown_table(reports: &[EvalReport]) -> String {
     let mut row = |label: &str, f: &dyn Fn(&EvalReport) -> String| {
         rows.push((label.to_owned(), reports.iter().map(f).collect()));
     };
-    row("frames (with marker)", &|r| format!("{} ({})", r.frames, r.positives));
-    row("TP / FP / FN", &|r| format!("{} / {} / {}", r.tp, r.fp, r.fn_));
-    row("precision / recall / F1", &|r| format!("{:.3} / {:.3} / {:.3}", r.precision, r.recall, r.f1));
+    row("frames (with marker)", &|r| {
+        format!("{} ({})", r.frames, r.positives)
+    });
+    row("TP / FP / FN", &|r| {
+        format!("{} / {} / {}", r.tp, r.fp, r.fn_)
+    });
+    row("precision / recall / F1", &|r| {
+        format!("{:.3} / {:.3} / {:.3}", r.precision, r.recall, r.f1)
+    });
     row("CLE px (mean / median / p95)", &|r| stat_cell(&r.cle_px, 3));
-    row("PDE deg (mean / median / p95)", &|r| stat_cell(&r.pde_deg, 3));
-    row("position error % of range", &|r| stat_cell(&r.position_err_pct, 2));
+    row("PDE deg (mean / median / p95)", &|r| {
+        stat_cell(&r.pde_deg, 3)
+    });
+    row("position error % of range", &|r| {
+        stat_cell(&r.position_err_pct, 2)
+    });
     row("position error m", &|r| stat_cell(&r.position_err_m, 3));
     row("rotation error deg", &|r| stat_cell(&r.rotation_err_deg, 2));
     row("filtered: valid frames", &|r| r.filtered_valid.to_string());
-    row("filtered position error m", &|r| stat_cell(&r.filtered_position_err_m, 3));
-    row("filtered rotation error deg", &|r| stat_cell(&r.filtered_rotation_err_deg, 2));
-    row("elapsed ms (mean / median / p95)", &|r| stat_cell(&r.elapsed_ms, 2));
+    row("filtered position error m", &|r| {
+        stat_cell(&r.filtered_position_err_m, 3)
+    });
+    row("filtered rotation error deg", &|r| {
+        stat_cell(&r.filtered_rotation_err_deg, 2)
+    });
+    row("elapsed ms (mean / median / p95)", &|r| {
+        stat_cell(&r.elapsed_ms, 2)
+    });
     let mut out = String::from("| metric |");
     for r in reports {
         out.push_str(&format!(" {} |", r.name));
@@ -297,16 +338,31 @@ mod tests {
             tvec: c.map(|_| [0.0, 0.1, 5.0]),
             reproj_err_px: None,
             elapsed_ms: 2.0,
-            filtered: Some(FilteredRecord { valid: true, tvec: Some([0.0, 0.0, 5.2]), rvec: Some([0.0, 3.0, 0.0]), velocity_mps: None }),
+            filtered: Some(FilteredRecord {
+                valid: true,
+                tvec: Some([0.0, 0.0, 5.2]),
+                rvec: Some([0.0, 3.0, 0.0]),
+                velocity_mps: None,
+            }),
             error: None,
         }
     }
 
     #[test]
     fn counts_follow_the_diagonal_rule() {
-        let g = vec![gt(0, true, [100.0, 100.0]), gt(1, true, [100.0, 100.0]), gt(2, false, [0.0, 0.0]), gt(3, true, [50.0, 50.0])];
+        let g = vec![
+            gt(0, true, [100.0, 100.0]),
+            gt(1, true, [100.0, 100.0]),
+            gt(2, false, [0.0, 0.0]),
+            gt(3, true, [50.0, 50.0]),
+        ];
         // Frame 0 within 80/8 = 10 px; frame 1 off by 11 px; frame 2 has no marker; frame 3 missed.
-        let p = vec![pred(0, Some([106.0, 108.0])), pred(1, Some([111.0, 100.0])), pred(2, Some([5.0, 5.0])), pred(3, None)];
+        let p = vec![
+            pred(0, Some([106.0, 108.0])),
+            pred(1, Some([111.0, 100.0])),
+            pred(2, Some([5.0, 5.0])),
+            pred(3, None),
+        ];
         let r = evaluate("p", &g, &p).unwrap();
         assert_eq!((r.tp, r.fp, r.fn_), (1, 2, 2));
         assert!((r.precision - 1.0 / 3.0).abs() < 1e-12 && (r.recall - 1.0 / 3.0).abs() < 1e-12);
@@ -324,7 +380,10 @@ mod tests {
     #[test]
     fn unknown_and_duplicate_frames_are_errors() {
         let g = vec![gt(0, true, [1.0, 1.0])];
-        assert_eq!(evaluate("p", &g, &[pred(5, None)]), Err(EvalError::UnknownFrame { frame: 5 }));
+        assert_eq!(
+            evaluate("p", &g, &[pred(5, None)]),
+            Err(EvalError::UnknownFrame { frame: 5 })
+        );
         assert!(evaluate("p", &g, &[pred(0, None), pred(0, None)]).is_err());
     }
 

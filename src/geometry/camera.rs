@@ -383,7 +383,8 @@ impl Camera {
     /// The viewing ray of a pixel as (x, y, 1) in camera coordinates; `None` where the lens model
     /// cannot be inverted.
     pub fn unproject(&self, uv: Vector2<f64>) -> Option<Vector3<f64>> {
-        self.normalized_from_pixel(uv).map(|n| Vector3::new(n.x, n.y, 1.0))
+        self.normalized_from_pixel(uv)
+            .map(|n| Vector3::new(n.x, n.y, 1.0))
     }
 
     /// Horizontal field of view in degrees, measured through the lens at the image edges.
@@ -431,8 +432,9 @@ mod tests {
         };
         // θ = 70° at the left/right edge: f·θ_d(70°) = 640.
         let t = 70f64.to_radians();
-        let td = t * (1.0 - 0.02 * t.powi(2) + 0.003 * t.powi(4) - 0.0004 * t.powi(6)
-            + 0.00002 * t.powi(8));
+        let td = t
+            * (1.0 - 0.02 * t.powi(2) + 0.003 * t.powi(4) - 0.0004 * t.powi(6)
+                + 0.00002 * t.powi(8));
         let f = 640.0 / td;
         Camera::new(1280, 1024, f, f, 639.5, 511.5, d).unwrap()
     }
@@ -465,7 +467,10 @@ mod tests {
             dp[k] = 1e-6;
             let num = (cam.project(&(p + dp)).unwrap() - cam.project(&(p - dp)).unwrap()) / 2e-6;
             let col = j.column(k);
-            assert!((num - col).norm() < 1e-3 * (1.0 + col.norm()), "{num} vs {col}");
+            assert!(
+                (num - col).norm() < 1e-3 * (1.0 + col.norm()),
+                "{num} vs {col}"
+            );
         }
     }
 

@@ -88,7 +88,8 @@ impl MarkerToCamera {
         let x = z.cross(up_m).try_normalize(1e-12)?;
         let y = z.cross(&x);
         // Columns are the camera axes in marker coordinates: R_marker_from_camera.
-        let marker_from_camera = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+        let marker_from_camera =
+            Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
         let rotation = marker_from_camera.inverse();
         Some(Self {
             rotation,
@@ -133,7 +134,8 @@ impl MarkerToCamera {
         let marker_from_body = self.rotation.inverse() * mount.camera_from_body;
         let ned_from_body = ned_from_marker * marker_from_body;
         // Body origin = camera centre − R_marker_from_body · offset.
-        let body_in_marker = self.camera_position_m() - marker_from_body * mount.camera_offset_body_m;
+        let body_in_marker =
+            self.camera_position_m() - marker_from_body * mount.camera_offset_body_m;
         let p = ned_from_marker * body_in_marker;
         let (roll, pitch, yaw) = rpy_from_rotation(&ned_from_body);
         BodyNed {
@@ -245,7 +247,10 @@ mod tests {
         assert!((ned.north_m + 0.25).abs() < 1e-12);
         assert!((ned.east_m - 0.5).abs() < 1e-12);
         assert!((ned.down_m + 2.0).abs() < 1e-12);
-        assert!(ned.roll.abs() < 1e-12 && ned.pitch.abs() < 1e-12 && ned.yaw.abs() < 1e-12, "{ned:?}");
+        assert!(
+            ned.roll.abs() < 1e-12 && ned.pitch.abs() < 1e-12 && ned.yaw.abs() < 1e-12,
+            "{ned:?}"
+        );
         // The image top points to marker +y: the marker origin projects below-left of centre.
         let p = pose.apply(&Vector3::zeros());
         assert!(p.x < 0.0 && p.y < 0.0 && (p.z - 2.0).abs() < 1e-12);

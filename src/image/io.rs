@@ -55,7 +55,11 @@ pub fn load_gray(path: &Path) -> Result<GrayImage, ImageIoError> {
 pub fn load_rgb(path: &Path) -> Result<RgbImage, ImageIoError> {
     let img = open(path)?.into_rgb8();
     let (w, h) = img.dimensions();
-    let data = img.into_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let data = img
+        .into_raw()
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
     Ok(Image::from_vec(w as usize, h as usize, data).expect("decoder gives w*h pixels"))
 }
 

@@ -36,7 +36,9 @@ pub enum ImageError {
         got: usize,
     },
     /// A region of interest does not lie inside the image.
-    #[error("region {col},{row} {width}x{height} is outside the {image_width}x{image_height} image")]
+    #[error(
+        "region {col},{row} {width}x{height} is outside the {image_width}x{image_height} image"
+    )]
     RoiOutside {
         /// Left column of the region.
         col: usize,
@@ -434,8 +436,16 @@ pub fn sample_bilinear_mapped(
     }
     let max_u = (view.width - 1) as f64;
     let max_v = (view.height - 1) as f64;
-    let u = if u.is_finite() { u.clamp(0.0, max_u) } else { 0.0 };
-    let v = if v.is_finite() { v.clamp(0.0, max_v) } else { 0.0 };
+    let u = if u.is_finite() {
+        u.clamp(0.0, max_u)
+    } else {
+        0.0
+    };
+    let v = if v.is_finite() {
+        v.clamp(0.0, max_v)
+    } else {
+        0.0
+    };
     let c0 = u.floor() as usize;
     let r0 = v.floor() as usize;
     let c1 = (c0 + 1).min(view.width - 1);

@@ -228,7 +228,13 @@ mod tests {
     fn image(rows: &[&str]) -> GrayImage {
         let h = rows.len();
         let w = rows[0].len();
-        GrayImage::from_fn(w, h, |c, r| if rows[r].as_bytes()[c] == b'#' { 255 } else { 0 })
+        GrayImage::from_fn(w, h, |c, r| {
+            if rows[r].as_bytes()[c] == b'#' {
+                255
+            } else {
+                0
+            }
+        })
     }
 
     #[test]
@@ -240,7 +246,16 @@ mod tests {
         assert!(!c.contours[0].is_hole);
         assert_eq!(
             c.points_of(0),
-            &[(1, 1), (1, 2), (1, 3), (2, 3), (3, 3), (3, 2), (3, 1), (2, 1)]
+            &[
+                (1, 1),
+                (1, 2),
+                (1, 3),
+                (2, 3),
+                (3, 3),
+                (3, 2),
+                (3, 1),
+                (2, 1)
+            ]
         );
         assert_eq!(polygon_area(c.points_of(0)), 4.0);
     }

@@ -14,8 +14,9 @@ pub struct IntegralImage {
 }
 
 impl IntegralImage {
-    /// Recomputes the table for `view`, reusing the allocation. Sums fit in u32 for images of up
-    /// to 16.8 million pixels (255 · 2²⁴ < 2³²); larger images saturate.
+    /// Recomputes the table for `view`, reusing the allocation. Entries wrap modulo 2³², and
+    /// [`Self::box_sum`] subtracts with wrapping arithmetic, so every box of fewer than 16.8
+    /// million pixels (255 · 2²⁴ < 2³²) sums exactly, whatever the image size.
     pub fn compute(&mut self, view: &ImageView<'_, u8>) {
         let (w, h) = (view.width(), view.height());
         self.width = w;
@@ -29,8 +30,8 @@ impl IntegralImage {
             let (prev, cur) = self.sums.split_at_mut((row + 1) * stride);
             let prev = &prev[row * stride..];
             for col in 0..w {
-                run = run.saturating_add(src[col] as u32);
-                cur[col + 1] = prev[col + 1].saturating_add(run);
+                run = run.wrapping_add(src[col] as u32);
+                cur[col + 1] = prev[col + 1].wrapping_add(run);
             }
         }
     }
@@ -43,6 +44,13 @@ impl IntegralImage {
     /// Height of the image the table was computed for.
     pub fn height(&self) -> usize {
         self.height
+    }
+
+    /// Row `r` of the table (width + 1 entries): entry c is the sum over cols < c, rows < r.
+    #[inline]
+    pub fn row(&self, r: usize) -> &[u32] {
+        let s = self.width + 1;
+        &self.sums[r * s..(r + 1) * s]
     }
 
     /// Sum over cols [c0, c1) × rows [r0, r1); the bounds must satisfy c0 ≤ c1 ≤ width,

@@ -167,7 +167,12 @@ mod tests {
         let mut stack = Vec::new();
         let mut out = Vec::new();
         approx_polygon_closed(&pts, 6.0, &mut stack, &mut out);
-        assert_eq!(out.len(), 4, "{:?}", out.iter().map(|&k| pts[k]).collect::<Vec<_>>());
+        assert_eq!(
+            out.len(),
+            4,
+            "{:?}",
+            out.iter().map(|&k| pts[k]).collect::<Vec<_>>()
+        );
         // The clean-up on its own: the vertex at (85, 60) is 1 px off the side (80,100)-(90,0).
         let at = |q: (i32, i32)| pts.iter().position(|&p| p == q).unwrap();
         let mut verts: Vec<usize> = corners.iter().map(|&c| at(c)).collect();

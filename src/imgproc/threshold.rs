@@ -34,12 +34,23 @@ pub fn adaptive_threshold_mean(
         let r1 = (row + half + 1).min(h);
         let src = view.row(row);
         let dst = out.row_mut(row);
+        let top = integral.row(r0);
+        let bottom = integral.row(r1);
+        let rows = (r1 - r0) as f64;
+        // p < sum/n − offset  ⟺  (p + offset)·n < sum: no division per pixel.
         for col in 0..w {
             let c0 = col.saturating_sub(half);
             let c1 = (col + half + 1).min(w);
-            let n = ((c1 - c0) * (r1 - r0)) as f64;
-            let mean = integral.box_sum(c0, r0, c1, r1) as f64 / n;
-            dst[col] = if (src[col] as f64) < mean - offset { 255 } else { 0 };
+            let n = (c1 - c0) as f64 * rows;
+            let sum = bottom[c1]
+                .wrapping_sub(bottom[c0])
+                .wrapping_sub(top[c1])
+                .wrapping_add(top[c0]) as f64;
+            dst[col] = if (src[col] as f64 + offset) * n < sum {
+                255
+            } else {
+                0
+            };
         }
     }
 }
@@ -57,7 +68,11 @@ pub fn otsu_threshold(view: &ImageView<'_, u8>) -> u8 {
     if total == 0 {
         return 0;
     }
-    let sum_all: f64 = hist.iter().enumerate().map(|(i, &n)| i as f64 * n as f64).sum();
+    let sum_all: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &n)| i as f64 * n as f64)
+        .sum();
     let (mut w0, mut sum0) = (0.0, 0.0);
     let (mut best, mut best_t) = (-1.0, 0u8);
     for (t, &n) in hist.iter().enumerate() {
@@ -85,10 +100,19 @@ mod tests {
 
     #[test]
     fn dark_square_on_bright_ground() {
-        let img = GrayImage::from_fn(9, 9, |c, r| if (3..6).contains(&c) && (3..6).contains(&r) { 20 } else { 200 });
+        let img = GrayImage::from_fn(9, 9, |c, r| {
+            if (3..6).contains(&c) && (3..6).contains(&r) {
+                20
+            } else {
+                200
+            }
+        });
         let mut ii = IntegralImage::default();
         let mut out = GrayImage::default();
-        let p = AdaptiveThresholdParams { window_px: 7, offset: 10.0 };
+        let p = AdaptiveThresholdParams {
+            window_px: 7,
+            offset: 10.0,
+        };
         adaptive_threshold_mean(&img.view(), &p, &mut ii, &mut out);
         for r in 0..9 {
             for c in 0..9 {

@@ -131,7 +131,12 @@ pub fn parse_camera(text: &str, path: &Path) -> Result<Camera, CameraFileError> 
             }
         }
         "equidistant" | "fisheye" => match d.len() {
-            4 => Distortion::Equidistant { k1: d[0], k2: d[1], k3: d[2], k4: d[3] },
+            4 => Distortion::Equidistant {
+                k1: d[0],
+                k2: d[1],
+                k3: d[2],
+                k4: d[3],
+            },
             n => {
                 return Err(r.bad(
                     "distortion_coefficients",
@@ -164,7 +169,9 @@ fn build(
         return Err(CameraFileError::Bad {
             path: path.to_owned(),
             key: "camera_matrix".into(),
-            problem: "must be [fx 0 cx; 0 fy cy; 0 0 1] (skew and a scaled last row are not supported)".into(),
+            problem:
+                "must be [fx 0 cx; 0 fy cy; 0 0 1] (skew and a scaled last row are not supported)"
+                    .into(),
         });
     }
     Camera::new(width, height, k[0], k[4], k[2], k[5], distortion).map_err(|source| {
@@ -209,7 +216,11 @@ impl Reader<'_> {
     }
 
     /// A matrix as `{rows, cols, data}` (ROS or OpenCV), or a bare list.
-    fn matrix(&self, key: &str, shape: Option<(usize, usize)>) -> Result<Vec<f64>, CameraFileError> {
+    fn matrix(
+        &self,
+        key: &str,
+        shape: Option<(usize, usize)>,
+    ) -> Result<Vec<f64>, CameraFileError> {
         let node = &self.doc[key];
         let (data, rows, cols) = match node {
             Yaml::BadValue | Yaml::Null => return Err(self.missing(key)),
@@ -240,12 +251,7 @@ impl Reader<'_> {
             };
             match v {
                 Some(v) if v.is_finite() => values.push(v),
-                _ => {
-                    return Err(self.bad(
-                        &format!("{key}.data"),
-                        "must hold finite numbers only",
-                    ))
-                }
+                _ => return Err(self.bad(&format!("{key}.data"), "must hold finite numbers only")),
             }
         }
         if let (Some(r), Some(c)) = (rows, cols) {
@@ -334,12 +340,12 @@ distortion_coefficients: !!opencv-matrix
     fn reads_opencv_file_storage() {
         let cam = parse(OPENCV).unwrap();
         assert_eq!((cam.width(), cam.height()), (640, 480));
-        assert!((cam.fx() - 535.91573396163199).abs() < 1e-9);
-        assert!((cam.cy() - 235.57082909788173).abs() < 1e-9);
+        assert!((cam.fx() - 535.915_733_961_632).abs() < 1e-9);
+        assert!((cam.cy() - 235.570_829_097_881_7).abs() < 1e-9);
         match *cam.distortion() {
             Distortion::PlumbBob { k1, k3, .. } => {
-                assert!((k1 + 0.26637260909660682).abs() < 1e-12);
-                assert!((k3 - 0.23839153080878486).abs() < 1e-12);
+                assert!((k1 + 0.266_372_609_096_606_8).abs() < 1e-12);
+                assert!((k3 - 0.238_391_530_808_784_9).abs() < 1e-12);
             }
             ref d => panic!("{d:?}"),
         }
@@ -348,8 +354,19 @@ distortion_coefficients: !!opencv-matrix
     #[test]
     fn ros_round_trip_both_models() {
         for d in [
-            Distortion::PlumbBob { k1: -0.1, k2: 0.01, p1: 0.001, p2: -0.002, k3: 0.0005 },
-            Distortion::Equidistant { k1: 0.1, k2: -0.01, k3: 0.002, k4: -0.0001 },
+            Distortion::PlumbBob {
+                k1: -0.1,
+                k2: 0.01,
+                p1: 0.001,
+                p2: -0.002,
+                k3: 0.0005,
+            },
+            Distortion::Equidistant {
+                k1: 0.1,
+                k2: -0.01,
+                k3: 0.002,
+                k4: -0.0001,
+            },
         ] {
             let cam = Camera::new(1280, 720, 600.5, 601.25, 640.1, 359.7, d).unwrap();
             let back = parse(&camera_to_ros_yaml(&cam, "test")).unwrap();
@@ -361,11 +378,13 @@ distortion_coefficients: !!opencv-matrix
         parse(text).unwrap_err().to_string()
     }
 
-    const GOOD_K: &str = "camera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}";
+    const GOOD_K: &str =
+        "camera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}";
 
     #[test]
     fn bad_files_name_the_key() {
-        let e = error_of("image_width: 640\nimage_height: 480\ndistortion_coefficients: [0,0,0,0,0]\n");
+        let e =
+            error_of("image_width: 640\nimage_height: 480\ndistortion_coefficients: [0,0,0,0,0]\n");
         assert!(e.contains("missing camera_matrix"), "{e}");
         let e = error_of("image_height: 480\ncamera_matrix: [1]\n");
         assert!(e.contains("missing image_width"), "{e}");
@@ -380,7 +399,10 @@ distortion_coefficients: !!opencv-matrix
         let e = error_of(&format!(
             "image_width: 640\nimage_height: 480\n{GOOD_K}\ndistortion_coefficients: [.nan, 0, 0, 0, 0]\n"
         ));
-        assert!(e.contains("distortion_coefficients.data must hold finite numbers"), "{e}");
+        assert!(
+            e.contains("distortion_coefficients.data must hold finite numbers"),
+            "{e}"
+        );
         let e = error_of(&format!(
             "image_width: 640\nimage_height: 480\n{GOOD_K}\ndistortion_model: equidistant\ndistortion_coefficients: [0, 0, 0, 0, 0]\n"
         ));

@@ -14,7 +14,9 @@ use crate::image::{gray_from_rgb_bt601, GrayImage, Image};
 /// Extensions read as still images.
 pub const IMAGE_EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
 /// Extensions read as video through ffmpeg.
-pub const VIDEO_EXTENSIONS: [&str; 9] = ["mp4", "mkv", "avi", "mov", "webm", "m4v", "mpg", "ts", "h264"];
+pub const VIDEO_EXTENSIONS: [&str; 9] = [
+    "mp4", "mkv", "avi", "mov", "webm", "m4v", "mpg", "ts", "h264",
+];
 
 /// The environment variable that names the ffmpeg program (default `ffmpeg` on the PATH).
 pub const FFMPEG_ENV: &str = "TOUCHDOWN_FFMPEG";
@@ -77,7 +79,10 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Vec<InputItem> {
                         .collect();
                     files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
                     if files.is_empty() {
-                        items.push(InputItem::Unreadable(input.clone(), "folder holds no PNG, JPEG or PGM images".into()));
+                        items.push(InputItem::Unreadable(
+                            input.clone(),
+                            "folder holds no PNG, JPEG or PGM images".into(),
+                        ));
                     }
                     items.extend(files.into_iter().map(InputItem::Image));
                 }
@@ -116,10 +121,16 @@ pub fn load_frame_gray(path: &Path) -> Result<GrayImage, FrameError> {
     let img = reader.decode().map_err(|e| err(e.to_string()))?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     match img {
-        image::DynamicImage::ImageLuma8(g) => Image::from_vec(w, h, g.into_raw()).map_err(|e| err(e.to_string())),
+        image::DynamicImage::ImageLuma8(g) => {
+            Image::from_vec(w, h, g.into_raw()).map_err(|e| err(e.to_string()))
+        }
         other => {
             let rgb = other.into_rgb8();
-            let data = rgb.into_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+            let data = rgb
+                .into_raw()
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect();
             let rgb = Image::from_vec(w, h, data).map_err(|e| err(e.to_string()))?;
             Ok(gray_from_rgb_bt601(&rgb.view()))
         }
@@ -160,8 +171,15 @@ pub fn read_pgm<R: BufRead>(r: &mut R) -> Result<Option<GrayImage>, String> {
     if tokens[0] != "P5" {
         return Err(format!("expected a P5 image, got '{}'", tokens[0]));
     }
-    let num = |s: &str, what: &str| s.parse::<usize>().map_err(|_| format!("bad PGM {what} '{s}'"));
-    let (w, h, maxval) = (num(&tokens[1], "width")?, num(&tokens[2], "height")?, num(&tokens[3], "maxval")?);
+    let num = |s: &str, what: &str| {
+        s.parse::<usize>()
+            .map_err(|_| format!("bad PGM {what} '{s}'"))
+    };
+    let (w, h, maxval) = (
+        num(&tokens[1], "width")?,
+        num(&tokens[2], "height")?,
+        num(&tokens[3], "maxval")?,
+    );
     if maxval == 0 || maxval > 255 {
         return Err(format!("PGM maxval {maxval} is not 8-bit"));
     }
@@ -169,13 +187,16 @@ pub fn read_pgm<R: BufRead>(r: &mut R) -> Result<Option<GrayImage>, String> {
         return Err(format!("PGM size {w}x{h} is not plausible"));
     }
     let mut data = vec![0u8; w * h];
-    r.read_exact(&mut data).map_err(|e| format!("stream ended inside a {w}x{h} frame: {e}"))?;
+    r.read_exact(&mut data)
+        .map_err(|e| format!("stream ended inside a {w}x{h} frame: {e}"))?;
     if maxval != 255 {
         for v in &mut data {
             *v = ((*v as usize * 255 + maxval / 2) / maxval).min(255) as u8;
         }
     }
-    Image::from_vec(w, h, data).map(Some).map_err(|e| e.to_string())
+    Image::from_vec(w, h, data)
+        .map(Some)
+        .map_err(|e| e.to_string())
 }
 
 struct VideoStream {
@@ -200,7 +221,9 @@ fn open_video(path: &Path) -> Result<VideoStream, FrameError> {
         .stderr(Stdio::piped())
         .spawn()
         .map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => FrameError::FfmpegMissing { path: path.to_owned() },
+            std::io::ErrorKind::NotFound => FrameError::FfmpegMissing {
+                path: path.to_owned(),
+            },
             _ => FrameError::Video {
                 path: path.to_owned(),
                 message: e.to_string(),
@@ -277,8 +300,13 @@ pub struct FrameReader {
 impl FrameReader {
     /// A reader over `inputs` (files, folders, videos).
     pub fn new(inputs: &[PathBuf]) -> Self {
+        Self::from_items(expand_inputs(inputs))
+    }
+
+    /// A reader over already expanded inputs.
+    pub fn from_items(items: Vec<InputItem>) -> Self {
         Self {
-            items: expand_inputs(inputs).into_iter(),
+            items: items.into_iter(),
             video: None,
             index: 0,
         }
@@ -318,7 +346,10 @@ impl Iterator for FrameReader {
                     return Some(self.emit(p.display().to_string(), img));
                 }
                 InputItem::Unreadable(p, message) => {
-                    let e = FrameError::Read { path: p.clone(), message };
+                    let e = FrameError::Read {
+                        path: p.clone(),
+                        message,
+                    };
                     return Some(self.emit(p.display().to_string(), Err(e)));
                 }
                 InputItem::Video(p) => match open_video(&p) {
@@ -353,7 +384,12 @@ mod tests {
 
     #[test]
     fn malformed_streams_are_errors() {
-        for bad in [&b"P6\n1 1\n255\n\0\0\0"[..], b"P5\n4 4\n255\n\x01\x02", b"P5\n0 4\n255\n", b"P5\n1 1\n"] {
+        for bad in [
+            &b"P6\n1 1\n255\n\0\0\0"[..],
+            b"P5\n4 4\n255\n\x01\x02",
+            b"P5\n0 4\n255\n",
+            b"P5\n1 1\n",
+        ] {
             assert!(read_pgm(&mut Cursor::new(bad.to_vec())).is_err(), "{bad:?}");
         }
     }
@@ -374,12 +410,21 @@ mod tests {
             FrameReader::new(&[dir.path().to_owned(), dir.path().join("missing.png")]).collect();
         let names: Vec<String> = frames
             .iter()
-            .map(|f| Path::new(&f.source).file_name().unwrap().to_string_lossy().into_owned())
+            .map(|f| {
+                Path::new(&f.source)
+                    .file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned()
+            })
             .collect();
         assert_eq!(names, ["a.png", "b.png", "broken.png", "missing.png"]);
         assert!(frames[0].image.is_ok() && frames[1].image.is_ok());
         assert!(frames[2].image.is_err() && frames[3].image.is_err());
-        assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), [0, 1, 2, 3]);
+        assert_eq!(
+            frames.iter().map(|f| f.index).collect::<Vec<_>>(),
+            [0, 1, 2, 3]
+        );
     }
 
     #[test]

@@ -24,12 +24,14 @@ pub type Vec3 = Option<[f64; 3]>;
 
 /// A finite 2-vector as an array.
 pub fn px(v: Option<Vector2<f64>>) -> Px {
-    v.filter(|v| v.iter().all(|x| x.is_finite())).map(|v| [v.x, v.y])
+    v.filter(|v| v.iter().all(|x| x.is_finite()))
+        .map(|v| [v.x, v.y])
 }
 
 /// A finite 3-vector as an array.
 pub fn vec3(v: Option<Vector3<f64>>) -> Vec3 {
-    v.filter(|v| v.iter().all(|x| x.is_finite())).map(|v| [v.x, v.y, v.z])
+    v.filter(|v| v.iter().all(|x| x.is_finite()))
+        .map(|v| [v.x, v.y, v.z])
 }
 
 /// A finite number, or null.
@@ -150,7 +152,12 @@ impl DetectRecord {
     }
 
     /// The record of a frame that could not be read or processed.
-    pub fn failed(frame: usize, source: String, error: String, filtered: Option<FilteredRecord>) -> Self {
+    pub fn failed(
+        frame: usize,
+        source: String,
+        error: String,
+        filtered: Option<FilteredRecord>,
+    ) -> Self {
         Self {
             frame,
             source,
@@ -169,7 +176,13 @@ impl DetectRecord {
 
 impl GtRecord {
     /// The truth of one rendered frame; `pose` is `None` when the scene has no marker.
-    pub fn new(frame: usize, source: String, time_s: f64, truth: &FrameTruth, pose: Option<&MarkerToCamera>) -> Self {
+    pub fn new(
+        frame: usize,
+        source: String,
+        time_s: f64,
+        truth: &FrameTruth,
+        pose: Option<&MarkerToCamera>,
+    ) -> Self {
         let present = pose.is_some();
         Self {
             frame,
@@ -177,7 +190,11 @@ impl GtRecord {
             time_s,
             detected: present && truth.detected,
             center_px: if present { px(truth.center_px) } else { None },
-            direction_deg: if present { finite(truth.direction_deg) } else { None },
+            direction_deg: if present {
+                finite(truth.direction_deg)
+            } else {
+                None
+            },
             rvec: vec3(pose.map(|p| p.rvec())),
             tvec: vec3(pose.map(|p| p.translation)),
             marker_diag_px: if present { truth.marker_diag_px } else { 0.0 },
@@ -253,7 +270,10 @@ mod tests {
             error: None,
         };
         let s = serde_json::to_string(&r).unwrap();
-        assert!(s.contains("\"tvec\":null") && !s.contains("filtered") && !s.contains("error"), "{s}");
+        assert!(
+            s.contains("\"tvec\":null") && !s.contains("filtered") && !s.contains("error"),
+            "{s}"
+        );
         let back: DetectRecord = serde_json::from_str(&s).unwrap();
         assert_eq!(back, r);
     }

@@ -42,7 +42,10 @@ impl Family {
     /// The family with default parameters for a marker of side `side_m` metres.
     pub fn build(&self, side_m: f64) -> Result<Box<dyn MarkerFamily>, MarkerError> {
         match self {
-            Family::Square => Ok(Box::new(SquareMarker::new(side_m, SquareParams::default())?)),
+            Family::Square => Ok(Box::new(SquareMarker::new(
+                side_m,
+                SquareParams::default(),
+            )?)),
         }
     }
 }
@@ -131,7 +134,12 @@ pub trait MarkerFamily: Send + Sync {
     fn keypoints_m(&self) -> &[Vector3<f64>];
 
     /// Stage 1: candidate shapes in the frame, appended to `out` (cleared by the caller).
-    fn candidates(&self, frame: &ImageView<'_, u8>, scratch: &mut Scratch, out: &mut Vec<Candidate>);
+    fn candidates(
+        &self,
+        frame: &ImageView<'_, u8>,
+        scratch: &mut Scratch,
+        out: &mut Vec<Candidate>,
+    );
 
     /// Stage 2: verifies a candidate and fixes its orientation; `None` when it is not the marker.
     fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified>;

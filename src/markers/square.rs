@@ -204,7 +204,12 @@ impl MarkerFamily for SquareMarker {
         &self.keypoints_m
     }
 
-    fn candidates(&self, frame: &ImageView<'_, u8>, scratch: &mut Scratch, out: &mut Vec<Candidate>) {
+    fn candidates(
+        &self,
+        frame: &ImageView<'_, u8>,
+        scratch: &mut Scratch,
+        out: &mut Vec<Candidate>,
+    ) {
         let (w, h) = (frame.width(), frame.height());
         if w < 8 || h < 8 {
             return;
@@ -240,14 +245,19 @@ impl MarkerFamily for SquareMarker {
                 corners[k] = Vector2::new(c as f64, r as f64);
             }
             if normalize_quad(&mut corners, self.params.min_side_px) {
-                out.push(Candidate::Quad { corners_px: corners });
+                out.push(Candidate::Quad {
+                    corners_px: corners,
+                });
             }
         }
     }
 
     fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified> {
         let Candidate::Quad { corners_px } = candidate;
-        let unit: Vec<Vector2<f64>> = UNIT_CORNERS.iter().map(|&(x, y)| Vector2::new(x, y)).collect();
+        let unit: Vec<Vector2<f64>> = UNIT_CORNERS
+            .iter()
+            .map(|&(x, y)| Vector2::new(x, y))
+            .collect();
         let hmg = fit_homography(&unit, corners_px)?;
         let (w, h) = (frame.width() as f64, frame.height() as f64);
         let sample = |x: f64, y: f64| -> Option<f64> {
@@ -339,7 +349,9 @@ impl MarkerFamily for SquareMarker {
             };
             let px = camera.pixel_from_normalized(p);
             let side = (corners_px[(k + 1) % 4] - corners_px[k]).norm();
-            if !(px.x.is_finite() && px.y.is_finite()) || (px - corners_px[k]).norm() > 3.0 + 0.1 * side {
+            if !(px.x.is_finite() && px.y.is_finite())
+                || (px - corners_px[k]).norm() > 3.0 + 0.1 * side
+            {
                 return false;
             }
             out.push(Correspondence {
@@ -409,7 +421,8 @@ fn fit_edge(
     // One outlier pass: drop points farther than max(0.5 px, 2.5 RMS) from the line.
     let f = camera.fx().min(camera.fy());
     let resid = |p: &Vector2<f64>, (n, c): (Vector2<f64>, f64)| (n.dot(p) - c).abs() * f;
-    let rms = (points.iter().map(|p| resid(p, line).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
+    let rms =
+        (points.iter().map(|p| resid(p, line).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
     let limit = (2.5 * rms).max(0.5);
     points.retain(|p| resid(p, line) <= limit);
     fit_line(points)
@@ -455,7 +468,11 @@ fn edge_offset(profile: &[f64], peak: usize, step: f64, start: f64) -> Option<f6
     }
     let (gm, g0, gp) = (g(peak - 1), g(peak), g(peak + 1));
     let denom = gm - 2.0 * g0 + gp;
-    let frac = if denom < 0.0 { 0.5 * (gm - gp) / denom } else { 0.0 };
+    let frac = if denom < 0.0 {
+        0.5 * (gm - gp) / denom
+    } else {
+        0.0
+    };
     Some(at(peak) + frac.clamp(-0.5, 0.5) * step)
 }
 
@@ -518,7 +535,9 @@ mod tests {
                 })
                 .collect();
             let peak = (1..16)
-                .max_by(|&a, &b| (profile[a + 1] - profile[a - 1]).total_cmp(&(profile[b + 1] - profile[b - 1])))
+                .max_by(|&a, &b| {
+                    (profile[a + 1] - profile[a - 1]).total_cmp(&(profile[b + 1] - profile[b - 1]))
+                })
                 .unwrap();
             let got = edge_offset(&profile, peak, 0.5, start).unwrap();
             assert!((got - e).abs() < 1e-9, "edge {e}: got {got}");
@@ -527,7 +546,9 @@ mod tests {
 
     #[test]
     fn line_fit_is_exact_on_a_line() {
-        let pts: Vec<_> = (0..5).map(|i| Vector2::new(i as f64, 2.0 * i as f64 + 1.0)).collect();
+        let pts: Vec<_> = (0..5)
+            .map(|i| Vector2::new(i as f64, 2.0 * i as f64 + 1.0))
+            .collect();
         let (n, c) = fit_line(&pts).unwrap();
         assert!(pts.iter().all(|p| (n.dot(p) - c).abs() < 1e-12));
     }

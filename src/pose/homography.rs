@@ -108,10 +108,16 @@ mod tests {
     #[test]
     fn recovers_a_known_homography() {
         let h = Matrix3::new(1.2, 0.1, 30.0, -0.05, 0.9, 12.0, 1e-3, -2e-3, 1.0);
-        let src: Vec<_> = [(0.0, 0.0), (100.0, 0.0), (100.0, 80.0), (0.0, 80.0), (40.0, 30.0)]
-            .iter()
-            .map(|&(x, y)| Vector2::new(x, y))
-            .collect();
+        let src: Vec<_> = [
+            (0.0, 0.0),
+            (100.0, 0.0),
+            (100.0, 80.0),
+            (0.0, 80.0),
+            (40.0, 30.0),
+        ]
+        .iter()
+        .map(|&(x, y)| Vector2::new(x, y))
+        .collect();
         let dst: Vec<_> = src.iter().map(|p| map_point(&h, p).unwrap()).collect();
         let fit = fit_homography(&src, &dst).unwrap();
         assert!((fit - h).norm() < 1e-9, "{fit}");
@@ -120,7 +126,9 @@ mod tests {
 
     #[test]
     fn collinear_points_are_degenerate() {
-        let src: Vec<_> = (0..5).map(|i| Vector2::new(i as f64, 2.0 * i as f64)).collect();
+        let src: Vec<_> = (0..5)
+            .map(|i| Vector2::new(i as f64, 2.0 * i as f64))
+            .collect();
         let dst = src.clone();
         assert!(fit_homography(&src, &dst).is_none());
     }

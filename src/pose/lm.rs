@@ -148,10 +148,16 @@ mod tests {
     #[test]
     fn converges_from_a_perturbed_start() {
         let cam = Camera::from_hfov(1280, 720, 94.0).unwrap();
-        let pts: Vec<_> = [(-0.3, 0.3, 0.0), (0.3, 0.3, 0.1), (0.3, -0.3, 0.0), (-0.3, -0.3, -0.05), (0.0, 0.1, 0.2)]
-            .iter()
-            .map(|&(x, y, z)| Vector3::new(x, y, z))
-            .collect();
+        let pts: Vec<_> = [
+            (-0.3, 0.3, 0.0),
+            (0.3, 0.3, 0.1),
+            (0.3, -0.3, 0.0),
+            (-0.3, -0.3, -0.05),
+            (0.0, 0.1, 0.2),
+        ]
+        .iter()
+        .map(|&(x, y, z)| Vector3::new(x, y, z))
+        .collect();
         let truth = pose(4.0, 25.0, 70.0, Vector2::new(0.2, 0.1));
         let corrs = project_all(&pts, &cam, &truth);
         let start = MarkerToCamera {
@@ -174,7 +180,9 @@ mod tests {
         let depth_var = |d: f64| {
             let truth = pose(d, 10.0, 0.0, Vector2::zeros());
             let corrs = project_all(&pts, &cam, &truth);
-            refine_lm(&corrs, &cam, &truth, &LmParams::default()).covariance.unwrap()[(2, 2)]
+            refine_lm(&corrs, &cam, &truth, &LmParams::default())
+                .covariance
+                .unwrap()[(2, 2)]
         };
         assert!(depth_var(8.0) > 10.0 * depth_var(2.0));
     }

@@ -70,7 +70,11 @@ pub struct PoseEstimate {
 
 /// RMS reprojection error in pixels of `pose` over `corrs`; infinite when a point falls behind
 /// the camera. Zero for no points.
-pub fn reprojection_rms_px(corrs: &[Correspondence], camera: &Camera, pose: &MarkerToCamera) -> f64 {
+pub fn reprojection_rms_px(
+    corrs: &[Correspondence],
+    camera: &Camera,
+    pose: &MarkerToCamera,
+) -> f64 {
     if corrs.is_empty() {
         return 0.0;
     }
@@ -146,7 +150,12 @@ pub(crate) mod test_support {
     use super::*;
 
     /// A marker-to-camera pose looking at the marker from `distance_m` with the given tilt.
-    pub fn pose(distance_m: f64, tilt_deg: f64, yaw_deg: f64, offset: Vector2<f64>) -> MarkerToCamera {
+    pub fn pose(
+        distance_m: f64,
+        tilt_deg: f64,
+        yaw_deg: f64,
+        offset: Vector2<f64>,
+    ) -> MarkerToCamera {
         let tilt = tilt_deg.to_radians();
         let yaw = yaw_deg.to_radians();
         let position = Vector3::new(

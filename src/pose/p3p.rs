@@ -56,7 +56,10 @@ pub(crate) fn real_quartic_roots(c: [f64; 5]) -> Vec<f64> {
 }
 
 /// The rigid transform Q ≈ R·P + t from three or more point pairs (Kabsch).
-pub(crate) fn absolute_orientation(p: &[Vector3<f64>], q: &[Vector3<f64>]) -> Option<MarkerToCamera> {
+pub(crate) fn absolute_orientation(
+    p: &[Vector3<f64>],
+    q: &[Vector3<f64>],
+) -> Option<MarkerToCamera> {
     let n = p.len() as f64;
     let pc = p.iter().sum::<Vector3<f64>>() / n;
     let qc = q.iter().sum::<Vector3<f64>>() / n;
@@ -104,8 +107,7 @@ pub fn solve_p3p(points_m: &[Vector3<f64>; 3], rays: &[Vector3<f64>; 3]) -> Vec<
     let amc = (a2 - c2) / b2; // (a² − c²)/b²
     let apc = (a2 + c2) / b2; // (a² + c²)/b²
     let a4 = (amc - 1.0).powi(2) - 4.0 * c2 / b2 * ca * ca;
-    let a3 = 4.0
-        * (amc * (1.0 - amc) * cb - (1.0 - apc) * ca * cg + 2.0 * c2 / b2 * ca * ca * cb);
+    let a3 = 4.0 * (amc * (1.0 - amc) * cb - (1.0 - apc) * ca * cg + 2.0 * c2 / b2 * ca * ca * cb);
     let a2c = 2.0
         * (amc * amc - 1.0 + 2.0 * amc * amc * cb * cb + 2.0 * (b2 - c2) / b2 * ca * ca
             - 4.0 * apc * ca * cb * cg
@@ -179,7 +181,11 @@ mod tests {
             );
             let rays = pts.map(|p| truth.apply(&p));
             let sols = solve_p3p(&pts, &rays);
-            assert!(!sols.is_empty() && sols.len() <= 4, "case {k}: {}", sols.len());
+            assert!(
+                !sols.is_empty() && sols.len() <= 4,
+                "case {k}: {}",
+                sols.len()
+            );
             let best = sols
                 .iter()
                 .map(|s| (s.translation - truth.translation).norm() + s.rotation_error(&truth))

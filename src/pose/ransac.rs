@@ -89,22 +89,23 @@ pub fn solve_ransac(
     let rays: Vec<Option<Vector3<f64>>> =
         corrs.iter().map(|c| camera.unproject(c.image_px)).collect();
     let mut best: Option<(usize, f64, MarkerToCamera)> = None;
-    let try_triple = |i: usize, j: usize, k: usize, best: &mut Option<(usize, f64, MarkerToCamera)>| {
-        let (Some(ri), Some(rj), Some(rk)) = (rays[i], rays[j], rays[k]) else {
-            return;
-        };
-        let pts = [corrs[i].marker_m, corrs[j].marker_m, corrs[k].marker_m];
-        for pose in solve_p3p(&pts, &[ri, rj, rk]) {
-            let (count, cost) = score(corrs, camera, &pose, params.threshold_px);
-            let better = match best {
-                None => true,
-                Some((bc, bcost, _)) => count > *bc || (count == *bc && cost < *bcost),
+    let try_triple =
+        |i: usize, j: usize, k: usize, best: &mut Option<(usize, f64, MarkerToCamera)>| {
+            let (Some(ri), Some(rj), Some(rk)) = (rays[i], rays[j], rays[k]) else {
+                return;
             };
-            if better {
-                *best = Some((count, cost, pose));
+            let pts = [corrs[i].marker_m, corrs[j].marker_m, corrs[k].marker_m];
+            for pose in solve_p3p(&pts, &[ri, rj, rk]) {
+                let (count, cost) = score(corrs, camera, &pose, params.threshold_px);
+                let better = match best {
+                    None => true,
+                    Some((bc, bcost, _)) => count > *bc || (count == *bc && cost < *bcost),
+                };
+                if better {
+                    *best = Some((count, cost, pose));
+                }
             }
-        }
-    };
+        };
     if n <= params.exhaustive_up_to {
         for i in 0..n {
             for j in i + 1..n {
@@ -184,7 +185,13 @@ mod tests {
     fn cloud(n: usize) -> Vec<Vector3<f64>> {
         let mut rng = SplitMix64::new(3);
         (0..n)
-            .map(|_| Vector3::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), rng.range(-0.1, 0.1)))
+            .map(|_| {
+                Vector3::new(
+                    rng.range(-0.5, 0.5),
+                    rng.range(-0.5, 0.5),
+                    rng.range(-0.1, 0.1),
+                )
+            })
             .collect()
     }
 
@@ -201,7 +208,11 @@ mod tests {
             let res = solve_ransac(&corrs, &cam, &RansacParams::default(), &LmParams::default())
                 .unwrap()
                 .expect("pose found");
-            assert_eq!(res.inliers.iter().filter(|&&m| m).count(), n - outliers, "n={n}");
+            assert_eq!(
+                res.inliers.iter().filter(|&&m| m).count(),
+                n - outliers,
+                "n={n}"
+            );
             assert!(res.inliers[..outliers].iter().all(|&m| !m));
             assert!((res.estimate.marker_to_camera.translation - truth.translation).norm() < 1e-8);
         }
@@ -214,6 +225,12 @@ mod tests {
             marker_m: Vector3::zeros(),
             image_px: Vector2::zeros(),
         };
-        assert!(solve_ransac(&[c; 3], &cam, &RansacParams::default(), &LmParams::default()).is_err());
+        assert!(solve_ransac(
+            &[c; 3],
+            &cam,
+            &RansacParams::default(),
+            &LmParams::default()
+        )
+        .is_err());
     }
 }

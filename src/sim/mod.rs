@@ -71,7 +71,12 @@ pub struct Scene {
 
 impl Scene {
     /// A scene with `family`'s marker at the origin, its texture rendered at `texture_px`.
-    pub fn with_marker(family: &dyn MarkerFamily, texture_px: usize, ground: Ground, ground_seed: u32) -> Self {
+    pub fn with_marker(
+        family: &dyn MarkerFamily,
+        texture_px: usize,
+        ground: Ground,
+        ground_seed: u32,
+    ) -> Self {
         Self {
             marker: Some(MipMap::from_print(&family.texture(texture_px))),
             side_m: family.side_m(),
@@ -99,17 +104,19 @@ impl Renderer {
         } else {
             let (w, h) = (camera.width(), camera.height());
             let mut rays = vec![[f32::NAN; 2]; w * h * s * s];
-            rays.par_chunks_mut(w * s * s).enumerate().for_each(|(row, chunk)| {
-                for col in 0..w {
-                    for k in 0..s * s {
-                        let (du, dv) = sub_offset(k, s);
-                        let uv = Vector2::new(col as f64 + du, row as f64 + dv);
-                        if let Some(n) = camera.normalized_from_pixel(uv) {
-                            chunk[col * s * s + k] = [n.x as f32, n.y as f32];
+            rays.par_chunks_mut(w * s * s)
+                .enumerate()
+                .for_each(|(row, chunk)| {
+                    for col in 0..w {
+                        for k in 0..s * s {
+                            let (du, dv) = sub_offset(k, s);
+                            let uv = Vector2::new(col as f64 + du, row as f64 + dv);
+                            if let Some(n) = camera.normalized_from_pixel(uv) {
+                                chunk[col * s * s + k] = [n.x as f32, n.y as f32];
+                            }
                         }
                     }
-                }
-            });
+                });
             rays
         };
         Self {
@@ -130,7 +137,13 @@ impl Renderer {
     }
 
     /// Renders one gray frame of `scene` seen from `pose`, with sensor noise from `seed`.
-    pub fn render(&self, scene: &Scene, pose: &MarkerToCamera, sensor: &SensorParams, seed: u64) -> GrayImage {
+    pub fn render(
+        &self,
+        scene: &Scene,
+        pose: &MarkerToCamera,
+        sensor: &SensorParams,
+        seed: u64,
+    ) -> GrayImage {
         let (w, h) = (self.camera.width(), self.camera.height());
         let mut out = GrayImage::new(w, h);
         let s = self.supersample;
@@ -151,7 +164,8 @@ impl Renderer {
             .par_chunks_mut(w)
             .enumerate()
             .for_each(|(row, line)| {
-                let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let mut rng =
+                    SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 // What each of one pixel's sub-samples sees.
                 let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
                 for (col, px) in line.iter_mut().enumerate() {
@@ -192,7 +206,8 @@ impl Renderer {
                         let cos_incidence = -d[2] / len;
                         let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
                         let reach = half + s as f32 * footprint;
-                        near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
+                        near_marker |=
+                            scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
                         *hit = Hit::Ground(gx, gy, footprint);
                     }
                     let samples = &hits[..s * s];
@@ -208,7 +223,9 @@ impl Renderer {
                             }
                         }
                         let k = (s * s) as f32;
-                        k * scene.ground.albedo(mx / k, my / k, fp * s as f32, scene.ground_seed)
+                        k * scene
+                            .ground
+                            .albedo(mx / k, my / k, fp * s as f32, scene.ground_seed)
                     } else {
                         let mut acc = 0.0f32;
                         for hit in samples {
@@ -223,7 +240,12 @@ impl Renderer {
                                             (half - gy) * inv_side,
                                             footprint * inv_side,
                                         ),
-                                        _ => scene.ground.albedo(gx, gy, footprint, scene.ground_seed),
+                                        _ => scene.ground.albedo(
+                                            gx,
+                                            gy,
+                                            footprint,
+                                            scene.ground_seed,
+                                        ),
                                     }
                                 }
                             };
@@ -292,7 +314,12 @@ pub const MIN_VISIBLE_FRACTION: f64 = 0.6;
 pub fn frame_truth(camera: &Camera, pose: &MarkerToCamera, side_m: f64) -> FrameTruth {
     let h = side_m / 2.0;
     let corner = |x: f64, y: f64| camera.project(&pose.apply(&Vector3::new(x * h, y * h, 0.0)));
-    let diag = match (corner(-1.0, 1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, -1.0)) {
+    let diag = match (
+        corner(-1.0, 1.0),
+        corner(1.0, -1.0),
+        corner(1.0, 1.0),
+        corner(-1.0, -1.0),
+    ) {
         (Some(a), Some(b), Some(c), Some(d)) => 0.5 * ((a - b).norm() + (c - d).norm()),
         _ => 0.0,
     };
@@ -313,7 +340,8 @@ pub fn frame_truth(camera: &Camera, pose: &MarkerToCamera, side_m: f64) -> Frame
     let visible_fraction = visible as f64 / (GRID * GRID) as f64;
     let cd = center_and_direction(camera, pose, side_m);
     let center_px = camera.project(&pose.translation);
-    let detected = center_px.is_some_and(|c| camera.contains(c)) && visible_fraction >= MIN_VISIBLE_FRACTION;
+    let detected =
+        center_px.is_some_and(|c| camera.contains(c)) && visible_fraction >= MIN_VISIBLE_FRACTION;
     FrameTruth {
         center_px,
         direction_deg: cd.map(|(_, d)| d),
@@ -329,7 +357,12 @@ mod tests {
     use crate::markers::Family;
 
     fn fronto(distance: f64) -> MarkerToCamera {
-        MarkerToCamera::look_at(&Vector3::new(0.0, 0.0, distance), &Vector3::zeros(), &Vector3::y()).unwrap()
+        MarkerToCamera::look_at(
+            &Vector3::new(0.0, 0.0, distance),
+            &Vector3::zeros(),
+            &Vector3::y(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -338,7 +371,12 @@ mod tests {
         let cam = Camera::from_hfov(320, 240, 90.0).unwrap();
         let family = Family::Square.build(1.0).unwrap();
         let scene = Scene::with_marker(family.as_ref(), 1024, Ground::Concrete, 1);
-        let sensor = SensorParams { read_noise_e: 0.0, full_well_e: 1e9, vignetting: 0.0, ..Default::default() };
+        let sensor = SensorParams {
+            read_noise_e: 0.0,
+            full_well_e: 1e9,
+            vignetting: 0.0,
+            ..Default::default()
+        };
         let img = Renderer::new(cam.clone(), 3).render(&scene, &fronto(2.0), &sensor, 0);
         let white = (255.0 * (texture::PAPER_ALBEDO as f64).powf(1.0 / 2.2)).round() as u8;
         let black = (255.0 * (texture::INK_ALBEDO as f64).powf(1.0 / 2.2)).round() as u8;
@@ -357,25 +395,44 @@ mod tests {
         let cam = Camera::from_hfov(640, 480, 70.0).unwrap();
         let family = Family::Square.build(1.0).unwrap();
         let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Concrete, 1);
-        let sensor = SensorParams { read_noise_e: 0.0, full_well_e: 1e9, vignetting: 0.0, gamma: 1.0, ..Default::default() };
+        let sensor = SensorParams {
+            read_noise_e: 0.0,
+            full_well_e: 1e9,
+            vignetting: 0.0,
+            gamma: 1.0,
+            ..Default::default()
+        };
         let pose = fronto(3.0);
         let img = Renderer::new(cam.clone(), 4).render(&scene, &pose, &sensor, 0);
         let hh = crate::markers::square::BLACK_HALF_RATIO;
-        let edge_u = cam.project(&pose.apply(&Vector3::new(hh, 0.0, 0.0))).unwrap().x;
-        let row = cam.project(&pose.apply(&Vector3::new(0.0, -0.1, 0.0))).unwrap().y.round() as usize;
+        let edge_u = cam
+            .project(&pose.apply(&Vector3::new(hh, 0.0, 0.0)))
+            .unwrap()
+            .x;
+        let row = cam
+            .project(&pose.apply(&Vector3::new(0.0, -0.1, 0.0)))
+            .unwrap()
+            .y
+            .round() as usize;
         let lo = texture::INK_ALBEDO as f64 * 255.0;
         let hi = texture::PAPER_ALBEDO as f64 * 255.0;
         let mid = 0.5 * (lo + hi);
         let c0 = edge_u.floor() as usize - 3;
         let mut crossing = None;
         for c in c0..c0 + 6 {
-            let (a, b) = (img.get(c, row).unwrap() as f64, img.get(c + 1, row).unwrap() as f64);
+            let (a, b) = (
+                img.get(c, row).unwrap() as f64,
+                img.get(c + 1, row).unwrap() as f64,
+            );
             if a < mid && b >= mid {
                 crossing = Some(c as f64 + (mid - a) / (b - a));
             }
         }
         let crossing = crossing.expect("edge found");
-        assert!((crossing - edge_u).abs() < 0.25, "edge at {crossing}, projected {edge_u}");
+        assert!(
+            (crossing - edge_u).abs() < 0.25,
+            "edge at {crossing}, projected {edge_u}"
+        );
     }
 
     #[test]
@@ -389,7 +446,12 @@ mod tests {
         // f = 320, 1 m at 4 m: 80 px side, 113 px diagonal.
         assert!((t.marker_diag_px - 80.0 * 2f64.sqrt()).abs() < 1e-9);
         assert_eq!(t.direction_deg.unwrap(), 0.0);
-        let far_off = MarkerToCamera::look_at(&Vector3::new(30.0, 0.0, 4.0), &Vector3::new(30.0, 0.0, 0.0), &Vector3::y()).unwrap();
+        let far_off = MarkerToCamera::look_at(
+            &Vector3::new(30.0, 0.0, 4.0),
+            &Vector3::new(30.0, 0.0, 0.0),
+            &Vector3::y(),
+        )
+        .unwrap();
         assert!(!frame_truth(&cam, &far_off, 1.0).detected);
     }
 
@@ -397,8 +459,19 @@ mod tests {
     fn noise_matches_the_sensor_model() {
         // A flat grey field: the variance of the linear signal is shot + read noise.
         let cam = Camera::from_hfov(200, 200, 20.0).unwrap();
-        let scene = Scene { marker: None, side_m: 1.0, ground: Ground::Concrete, ground_seed: 0 };
-        let sensor = SensorParams { gamma: 1.0, vignetting: 0.0, full_well_e: 20000.0, read_noise_e: 10.0, ..Default::default() };
+        let scene = Scene {
+            marker: None,
+            side_m: 1.0,
+            ground: Ground::Concrete,
+            ground_seed: 0,
+        };
+        let sensor = SensorParams {
+            gamma: 1.0,
+            vignetting: 0.0,
+            full_well_e: 20000.0,
+            read_noise_e: 10.0,
+            ..Default::default()
+        };
         // Ground seen from 1000 m: every octave averaged away, reflectance constant.
         let pose = fronto(1000.0);
         let img = Renderer::new(cam, 1).render(&scene, &pose, &sensor, 5);
@@ -409,6 +482,9 @@ mod tests {
         let electrons = mean / 255.0 * sensor.full_well_e;
         let dn_per_e = 255.0 / sensor.full_well_e;
         let expected = (electrons + sensor.read_noise_e.powi(2)) * dn_per_e * dn_per_e + 1.0 / 12.0;
-        assert!((var / expected - 1.0).abs() < 0.1, "variance {var}, model {expected}");
+        assert!(
+            (var / expected - 1.0).abs() < 0.1,
+            "variance {var}, model {expected}"
+        );
     }
 }

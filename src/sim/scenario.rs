@@ -7,9 +7,9 @@ use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{frame_truth, FrameTruth, Ground, Renderer, Scene, SensorParams};
+use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
 use crate::markers::MarkerFamily;
-use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 
 /// Errors in scenario settings.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -71,18 +71,27 @@ impl CameraPreset {
     /// The camera of the preset.
     pub fn camera(&self) -> Result<Camera, CameraError> {
         match self {
-            CameraPreset::Global640 => Camera::from_hfov(640, 480, 75.0)?.with_distortion(Distortion::PlumbBob {
-                k1: -0.08,
-                k2: 0.012,
-                p1: 0.0004,
-                p2: -0.0003,
-                k3: 0.0,
-            }),
+            CameraPreset::Global640 => {
+                Camera::from_hfov(640, 480, 75.0)?.with_distortion(Distortion::PlumbBob {
+                    k1: -0.08,
+                    k2: 0.012,
+                    p1: 0.0004,
+                    p2: -0.0003,
+                    k3: 0.0,
+                })
+            }
             CameraPreset::Phantom720 => Camera::from_hfov(1280, 720, 94.0),
             CameraPreset::Fisheye1280 => {
-                let d = Distortion::Equidistant { k1: -0.02, k2: 0.003, k3: -0.0004, k4: 0.00002 };
+                let d = Distortion::Equidistant {
+                    k1: -0.02,
+                    k2: 0.003,
+                    k3: -0.0004,
+                    k4: 0.00002,
+                };
                 let t = 70f64.to_radians();
-                let td = t * (1.0 - 0.02 * t.powi(2) + 0.003 * t.powi(4) - 0.0004 * t.powi(6) + 0.00002 * t.powi(8));
+                let td = t
+                    * (1.0 - 0.02 * t.powi(2) + 0.003 * t.powi(4) - 0.0004 * t.powi(6)
+                        + 0.00002 * t.powi(8));
                 let f = 640.0 / td;
                 Camera::new(1280, 1024, f, f, 639.5, 511.5, d)
             }
@@ -120,7 +129,9 @@ fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> Mar
         0.0, -1.0, 0.0, //
         0.0, 0.0, -1.0,
     ));
-    let marker_from_camera = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * down * rotation_from_rpy(roll, pitch, 0.0);
+    let marker_from_camera = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
+        * down
+        * rotation_from_rpy(roll, pitch, 0.0);
     let rotation = marker_from_camera.inverse();
     MarkerToCamera {
         rotation,
@@ -130,12 +141,26 @@ fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> Mar
 
 impl Scenario {
     /// Builds a built-in scenario with `frames` frames at `fps` on `camera`.
-    pub fn new(name: ScenarioName, camera: Camera, frames: usize, fps: f64, seed: u64) -> Result<Self, SimError> {
+    pub fn new(
+        name: ScenarioName,
+        camera: Camera,
+        frames: usize,
+        fps: f64,
+        seed: u64,
+    ) -> Result<Self, SimError> {
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(SimError::Invalid { name: "fps", value: fps, must: "positive" });
+            return Err(SimError::Invalid {
+                name: "fps",
+                value: fps,
+                must: "positive",
+            });
         }
         if frames == 0 {
-            return Err(SimError::Invalid { name: "frames", value: 0.0, must: "at least 1" });
+            return Err(SimError::Invalid {
+                name: "frames",
+                value: 0.0,
+                must: "at least 1",
+            });
         }
         // Per-seed phases so different seeds fly different paths.
         let mut rng = crate::random::SplitMix64::new(seed ^ 0x5EED);
@@ -145,7 +170,11 @@ impl Scenario {
         let poses = (0..frames)
             .map(|i| {
                 let t = i as f64 / fps;
-                let s = if frames > 1 { i as f64 / (frames - 1) as f64 } else { 0.0 };
+                let s = if frames > 1 {
+                    i as f64 / (frames - 1) as f64
+                } else {
+                    0.0
+                };
                 match name {
                     ScenarioName::LandingDay | ScenarioName::Dusk | ScenarioName::Empty => {
                         let alt = 10.0 + (1.2 - 10.0) * s;
@@ -161,7 +190,11 @@ impl Scenario {
                         downward_pose(pos, yaw, roll, pitch)
                     }
                     ScenarioName::Oblique => {
-                        let tilt = (20.0 + 30.0 * (0.5 - 0.5 * (std::f64::consts::PI * t / duration.max(1e-9)).cos())).to_radians();
+                        let tilt = (20.0
+                            + 30.0
+                                * (0.5
+                                    - 0.5 * (std::f64::consts::PI * t / duration.max(1e-9)).cos()))
+                        .to_radians();
                         let range = 9.0 + (3.0 - 9.0) * s;
                         let azimuth = yaw0 + 0.3 * (0.4 * t + ph[1]).sin();
                         let pos = Vector3::new(
@@ -171,8 +204,12 @@ impl Scenario {
                         );
                         // Look at the marker, image top pointing away from it.
                         let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
-                        MarkerToCamera::look_at(&pos, &Vector3::zeros(), &(away + Vector3::z() * 1e-3))
-                            .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
+                        MarkerToCamera::look_at(
+                            &pos,
+                            &Vector3::zeros(),
+                            &(away + Vector3::z() * 1e-3),
+                        )
+                        .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
                     }
                 }
             })
@@ -180,10 +217,16 @@ impl Scenario {
         let (ground, sensor) = match name {
             ScenarioName::Dusk => (
                 Ground::Asphalt,
-                SensorParams { illumination: 0.1, exposure: 4.0, ..SensorParams::default() },
+                SensorParams {
+                    illumination: 0.1,
+                    exposure: 4.0,
+                    ..SensorParams::default()
+                },
             ),
             ScenarioName::Oblique => (Ground::Concrete, SensorParams::default()),
-            ScenarioName::LandingDay | ScenarioName::Empty => (Ground::Grass, SensorParams::default()),
+            ScenarioName::LandingDay | ScenarioName::Empty => {
+                (Ground::Grass, SensorParams::default())
+            }
         };
         Ok(Self {
             name,
@@ -218,7 +261,12 @@ impl Scenario {
     }
 
     /// Renders frame `i` (which must be below `poses.len()`) and computes its truth.
-    pub fn render_frame(&self, i: usize, renderer: &Renderer, scene: &Scene) -> (GrayImage, FrameTruth) {
+    pub fn render_frame(
+        &self,
+        i: usize,
+        renderer: &Renderer,
+        scene: &Scene,
+    ) -> (GrayImage, FrameTruth) {
         let pose = &self.poses[i];
         let seed = self.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ i as u64;
         let image = renderer.render(scene, pose, &self.sensor, seed);

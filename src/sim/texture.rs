@@ -115,10 +115,30 @@ struct GroundLook {
 impl Ground {
     fn look(&self) -> GroundLook {
         match self {
-            Ground::Grass => GroundLook { albedo: 0.2, contrast: 0.22, scale_m: 0.6, octaves: 7 },
-            Ground::Asphalt => GroundLook { albedo: 0.1, contrast: 0.08, scale_m: 0.08, octaves: 5 },
-            Ground::Concrete => GroundLook { albedo: 0.42, contrast: 0.12, scale_m: 0.8, octaves: 6 },
-            Ground::Gravel => GroundLook { albedo: 0.3, contrast: 0.3, scale_m: 0.04, octaves: 4 },
+            Ground::Grass => GroundLook {
+                albedo: 0.2,
+                contrast: 0.22,
+                scale_m: 0.6,
+                octaves: 7,
+            },
+            Ground::Asphalt => GroundLook {
+                albedo: 0.1,
+                contrast: 0.08,
+                scale_m: 0.08,
+                octaves: 5,
+            },
+            Ground::Concrete => GroundLook {
+                albedo: 0.42,
+                contrast: 0.12,
+                scale_m: 0.8,
+                octaves: 6,
+            },
+            Ground::Gravel => GroundLook {
+                albedo: 0.3,
+                contrast: 0.3,
+                scale_m: 0.04,
+                octaves: 4,
+            },
         }
     }
 
@@ -133,7 +153,8 @@ impl Ground {
         for o in 0..look.octaves {
             total += amp;
             if wavelength >= 2.0 * footprint_m {
-                value += amp * value_noise(x / wavelength, y / wavelength, seed.wrapping_add(o * 7919));
+                value +=
+                    amp * value_noise(x / wavelength, y / wavelength, seed.wrapping_add(o * 7919));
             } else {
                 value += amp * 0.5;
             }
@@ -146,7 +167,9 @@ impl Ground {
 
 #[inline]
 fn lattice(ix: i32, iy: i32, seed: u32) -> f32 {
-    let mut h = (ix as u32).wrapping_mul(0x8da6_b343) ^ (iy as u32).wrapping_mul(0xd816_3841) ^ seed.wrapping_mul(0xcb1a_b31f);
+    let mut h = (ix as u32).wrapping_mul(0x8da6_b343)
+        ^ (iy as u32).wrapping_mul(0xd816_3841)
+        ^ seed.wrapping_mul(0xcb1a_b31f);
     h ^= h >> 13;
     h = h.wrapping_mul(0x5bd1_e995);
     h ^= h >> 15;
@@ -176,7 +199,11 @@ mod tests {
 
     #[test]
     fn mip_levels_preserve_the_mean() {
-        let tex = GrayImage::from_fn(64, 64, |c, r| if (c / 8 + r / 8) % 2 == 0 { 0 } else { 255 });
+        let tex = GrayImage::from_fn(
+            64,
+            64,
+            |c, r| if (c / 8 + r / 8) % 2 == 0 { 0 } else { 255 },
+        );
         let mip = MipMap::from_print(&tex);
         assert_eq!(mip.size(), 64);
         let coarse = mip.sample(0.5, 0.5, 10.0);

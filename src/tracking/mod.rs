@@ -230,7 +230,13 @@ impl PoseTracker {
                         theta.y,
                         theta.z,
                     ];
-                    let axes = |k: usize, s: &State| if k < 3 { s.position[k] } else { s.attitude[k - 3] };
+                    let axes = |k: usize, s: &State| {
+                        if k < 3 {
+                            s.position[k]
+                        } else {
+                            s.attitude[k - 3]
+                        }
+                    };
                     let d2: f64 = (0..6)
                         .map(|k| {
                             let (y, sv) = axes(k, s).innovation(zs[k], r[k]);
@@ -309,9 +315,16 @@ mod tests {
             }
             last = Some(est);
         }
-        assert!(filt_err < 0.5 * raw_err, "filtered {filt_err} vs raw {raw_err}");
+        assert!(
+            filt_err < 0.5 * raw_err,
+            "filtered {filt_err} vs raw {raw_err}"
+        );
         let last = last.unwrap();
-        assert!((last.velocity_mps - Vector3::new(0.5, 0.0, -1.0)).norm() < 0.15, "{}", last.velocity_mps);
+        assert!(
+            (last.velocity_mps - Vector3::new(0.5, 0.0, -1.0)).norm() < 0.15,
+            "{}",
+            last.velocity_mps
+        );
         assert!((last.angular_velocity_radps.z - 0.2).abs() < 0.05);
         assert!(last.valid);
     }

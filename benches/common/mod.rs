@@ -1,0 +1,34 @@
+//! Rendered inputs shared by the benchmarks (fixed seeds, real sizes).
+#![allow(dead_code)] // each benchmark uses a subset of these
+
+use nalgebra::Vector3;
+use touchdown::geometry::{Camera, MarkerToCamera};
+use touchdown::image::GrayImage;
+use touchdown::markers::Family;
+use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
+
+/// A 640×480 (75°, mild distortion) or 1280×720 (94°) camera.
+pub fn camera(width: usize) -> Camera {
+    match width {
+        640 => touchdown::sim::CameraPreset::Global640.camera().unwrap(),
+        _ => touchdown::sim::CameraPreset::Phantom720.camera().unwrap(),
+    }
+}
+
+/// The pose used by every benchmark: 4 m away, 30° tilt, some yaw.
+pub fn pose() -> MarkerToCamera {
+    let pos = Vector3::new(1.2, -1.0, 3.6);
+    MarkerToCamera::look_at(
+        &pos,
+        &Vector3::new(0.1, 0.0, 0.0),
+        &Vector3::new(0.3, 1.0, 0.0),
+    )
+    .unwrap()
+}
+
+/// A rendered frame of the 1 m square marker on grass.
+pub fn square_frame(camera: &Camera) -> GrayImage {
+    let family = Family::Square.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 3);
+    Renderer::new(camera.clone(), 3).render(&scene, &pose(), &SensorParams::default(), 11)
+}
