@@ -1,4 +1,49 @@
 //! touchdown: precision landing on printed markers from a downward camera.
+//!
+//! It finds a landing marker in each frame, estimates the camera's 6-DoF pose relative to it,
+//! filters that pose over time and writes it out.
+//!
+//! ```text
+//!  frame ──► preprocess ──► candidates ──► identify ──► keypoints ──► pose ──► filter ──► output
+//!  image      gray (BT.601)  markers::*     markers::*   markers::*    pose     tracking   io::jsonl
+//!             detector       (per family, behind the MarkerFamily trait)  (shared by every family)
+//! ```
+//!
+//! Module map, bottom layer first (a module imports only from the layers before it):
+//! - [`image`], [`geometry`], [`random`]: buffers and views, camera model and transforms,
+//!   deterministic random numbers;
+//! - [`imgproc`], [`pose`], [`tracking`]: image operations, pose solvers, the pose filter;
+//! - [`markers`]: the marker families;
+//! - [`detector`], [`sim`]: the per-frame pipeline; the renderer with ground truth;
+//! - [`eval`], [`io`]: metrics; camera files, frame sources, JSON lines;
+//! - [`cli`], [`error`]: the command line.
+//!
+//! Conventions (stated once, in [`geometry::transform`] and [`image`]): pixel centres at integer
+//! coordinates, u right, v down; marker frame origin at the marker centre, +x right, +y toward
+//! the texture's top edge, +z toward the viewer; camera frame x right, y down, z forward;
+//! `MarkerToCamera` maps X_cam = R·X_marker + t.
+//!
+//! Detecting the `square` marker in a rendered frame:
+//! ```
+//! use nalgebra::Vector3;
+//! use touchdown::detector::{Detector, DetectorParams};
+//! use touchdown::geometry::{Camera, MarkerToCamera};
+//! use touchdown::markers::Family;
+//! use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
+//!
+//! let camera = Camera::from_hfov(320, 240, 70.0)?;
+//! let family = Family::Square.build(1.0)?;
+//! let truth = MarkerToCamera::look_at(&Vector3::new(0.3, 0.2, 2.5), &Vector3::zeros(), &Vector3::y())
+//!     .expect("valid view");
+//! let scene = Scene::with_marker(family.as_ref(), 512, Ground::Concrete, 1);
+//! let frame = Renderer::new(camera.clone(), 2).render(&scene, &truth, &SensorParams::default(), 7);
+//!
+//! let mut detector = Detector::new(family, camera, DetectorParams::default())?;
+//! let found = detector.detect(&frame.view())?.detection.expect("marker found");
+//! let error_m = (found.estimate.marker_to_camera.translation - truth.translation).norm();
+//! assert!(error_m < 0.02, "{error_m}");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![warn(missing_docs)]
 // `!(x > 0.0)` is deliberately true for NaN: it is how inputs are checked throughout.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
