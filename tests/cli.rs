@@ -117,6 +117,7 @@ fn sim_detect_eval_round_trip() {
         assert_eq!(r["rvec"].as_array().unwrap().len(), 3);
         assert!(r["tvec"][2].as_f64().unwrap() > 0.0);
         assert!(r["reproj_err_px"].as_f64().unwrap() < 1.5);
+        assert_eq!(r["keypoints_px"].as_array().unwrap().len(), 4);
         assert!(r["elapsed_ms"].as_f64().unwrap() >= 0.0);
         assert_eq!(r["filtered"]["valid"], true);
         assert_eq!(r["filtered"]["velocity_mps"].as_array().unwrap().len(), 3);

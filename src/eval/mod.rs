@@ -338,6 +338,7 @@ mod tests {
             tvec: c.map(|_| [0.0, 0.1, 5.0]),
             reproj_err_px: None,
             elapsed_ms: 2.0,
+            keypoints_px: None,
             filtered: Some(FilteredRecord {
                 valid: true,
                 tvec: Some([0.0, 0.0, 5.2]),

@@ -73,6 +73,10 @@ pub struct DetectRecord {
     pub reproj_err_px: Option<f64>,
     /// Processing time of this frame, decoding excluded, milliseconds.
     pub elapsed_ms: f64,
+    /// The keypoints the pose was solved from, pixels, in the family's keypoint order
+    /// (for `square`: the black square's top-left, top-right, bottom-right, bottom-left corner).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keypoints_px: Option<Vec<[f64; 2]>>,
     /// With `--track`: the filtered pose.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub filtered: Option<FilteredRecord>,
@@ -146,6 +150,12 @@ impl DetectRecord {
             tvec: vec3(pose.map(|p| p.translation)),
             reproj_err_px: finite(det.map(|d| d.estimate.reproj_err_px)),
             elapsed_ms: result.timings.total_ms,
+            keypoints_px: det.map(|d| {
+                d.correspondences
+                    .iter()
+                    .map(|c| [c.image_px.x, c.image_px.y])
+                    .collect()
+            }),
             filtered,
             error: None,
         }
@@ -168,6 +178,7 @@ impl DetectRecord {
             tvec: None,
             reproj_err_px: None,
             elapsed_ms: 0.0,
+            keypoints_px: None,
             filtered,
             error: Some(error),
         }
@@ -266,6 +277,7 @@ mod tests {
             tvec: vec3(Some(Vector3::new(0.0, 0.0, f64::NAN))),
             reproj_err_px: finite(Some(0.2)),
             elapsed_ms: 1.25,
+            keypoints_px: None,
             filtered: None,
             error: None,
         };
