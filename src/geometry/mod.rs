@@ -3,6 +3,7 @@
 //! All geometry is `f64`. Pixel convention: see [`crate::image`]. Frames: see [`transform`].
 
 pub mod camera;
+pub mod conic;
 pub mod transform;
 
 pub use camera::{Camera, CameraError, Distortion};

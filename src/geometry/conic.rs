@@ -1,0 +1,295 @@
+//! Conics and ellipses in the image plane, and the direct least-squares ellipse fit.
+//!
+//! A conic is A x² + B xy + C y² + D x + E y + F = 0, stored as the symmetric matrix
+//! Q = [[A, B/2, D/2], [B/2, C, E/2], [D/2, E/2, F]] so that pᵀQp = 0 for p = (x, y, 1).
+//!
+//! The fit is Fitzgibbon, Pilu & Fisher's ("Direct least square fitting of ellipses", PAMI
+//! 1999) in the numerically stable form of Halíř & Flusser (1998): minimise the algebraic
+//! distance under the constraint 4AC − B² = 1, which always returns an ellipse. Points are
+//! centred and scaled first.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+/// A conic pᵀQp = 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Conic {
+    /// The symmetric 3×3 matrix.
+    pub q: Matrix3<f64>,
+}
+
+/// An ellipse by centre, semi-axes and the angle of the first axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ellipse {
+    /// Centre.
+    pub center: Vector2<f64>,
+    /// Semi-axis along `angle` (the major one when it comes from [`Conic::ellipse`]).
+    pub a: f64,
+    /// Semi-axis perpendicular to `angle`.
+    pub b: f64,
+    /// Angle of the `a` axis from +x, radians.
+    pub angle: f64,
+}
+
+impl Ellipse {
+    /// Area π·a·b.
+    pub fn area(&self) -> f64 {
+        std::f64::consts::PI * self.a * self.b
+    }
+
+    /// Mean radius √(ab).
+    pub fn mean_radius(&self) -> f64 {
+        (self.a * self.b).sqrt()
+    }
+
+    /// The point at parameter t: centre + R(angle)·(a cos t, b sin t).
+    pub fn point(&self, t: f64) -> Vector2<f64> {
+        let (s, c) = self.angle.sin_cos();
+        let (x, y) = (self.a * t.cos(), self.b * t.sin());
+        self.center + Vector2::new(c * x - s * y, s * x + c * y)
+    }
+
+    /// Maps a point into the ellipse's unit-circle frame: the ellipse becomes the unit circle.
+    pub fn to_unit(&self, p: &Vector2<f64>) -> Vector2<f64> {
+        let (s, c) = self.angle.sin_cos();
+        let d = p - self.center;
+        Vector2::new((c * d.x + s * d.y) / self.a, (-s * d.x + c * d.y) / self.b)
+    }
+
+    /// Inverse of [`Self::to_unit`].
+    pub fn from_unit(&self, q: &Vector2<f64>) -> Vector2<f64> {
+        let (s, c) = self.angle.sin_cos();
+        let (x, y) = (q.x * self.a, q.y * self.b);
+        self.center + Vector2::new(c * x - s * y, s * x + c * y)
+    }
+
+    /// The conic of this ellipse.
+    pub fn conic(&self) -> Conic {
+        let (s, c) = self.angle.sin_cos();
+        let (ia2, ib2) = (1.0 / (self.a * self.a), 1.0 / (self.b * self.b));
+        let a = c * c * ia2 + s * s * ib2;
+        let b = 2.0 * c * s * (ia2 - ib2);
+        let cc = s * s * ia2 + c * c * ib2;
+        let (x0, y0) = (self.center.x, self.center.y);
+        let d = -2.0 * a * x0 - b * y0;
+        let e = -b * x0 - 2.0 * cc * y0;
+        let f = a * x0 * x0 + b * x0 * y0 + cc * y0 * y0 - 1.0;
+        Conic::from_coefficients([a, b, cc, d, e, f])
+    }
+}
+
+impl Conic {
+    /// From A, B, C, D, E, F.
+    pub fn from_coefficients(k: [f64; 6]) -> Self {
+        let [a, b, c, d, e, f] = k;
+        Self {
+            q: Matrix3::new(
+                a,
+                b / 2.0,
+                d / 2.0,
+                b / 2.0,
+                c,
+                e / 2.0,
+                d / 2.0,
+                e / 2.0,
+                f,
+            ),
+        }
+    }
+
+    /// The ellipse (major semi-axis first), or `None` when the conic is not a real ellipse.
+    pub fn ellipse(&self) -> Option<Ellipse> {
+        let q = &self.q;
+        let (a, b, c) = (q[(0, 0)], 2.0 * q[(0, 1)], q[(1, 1)]);
+        let (d, e, f) = (2.0 * q[(0, 2)], 2.0 * q[(1, 2)], q[(2, 2)]);
+        let disc = b * b - 4.0 * a * c;
+        if !(disc < 0.0) {
+            return None;
+        }
+        let x0 = (2.0 * c * d - b * e) / disc;
+        let y0 = (2.0 * a * e - b * d) / disc;
+        // Value of the conic at the centre; the ellipse is {p : (p−c)ᵀM(p−c) = −f0}.
+        let f0 = a * x0 * x0 + b * x0 * y0 + c * y0 * y0 + d * x0 + e * y0 + f;
+        let m = nalgebra::Matrix2::new(a, b / 2.0, b / 2.0, c);
+        let eig = nalgebra::SymmetricEigen::new(m);
+        let (l1, l2) = (eig.eigenvalues[0], eig.eigenvalues[1]);
+        let r1 = -f0 / l1;
+        let r2 = -f0 / l2;
+        if !(r1 > 0.0 && r2 > 0.0) {
+            return None;
+        }
+        // The major axis first: a ≥ b, `angle` along it.
+        let (major, ra, rb) = if r1 >= r2 { (0, r1, r2) } else { (1, r2, r1) };
+        let v = eig.eigenvectors.column(major);
+        let out = Ellipse {
+            center: Vector2::new(x0, y0),
+            a: ra.sqrt(),
+            b: rb.sqrt(),
+            angle: v.y.atan2(v.x),
+        };
+        [out.center.x, out.center.y, out.a, out.b, out.angle]
+            .iter()
+            .all(|x| x.is_finite())
+            .then_some(out)
+    }
+
+    /// Sampson's first-order distance of a point to the conic, pixels.
+    pub fn sampson_distance(&self, p: &Vector2<f64>) -> f64 {
+        let x = Vector3::new(p.x, p.y, 1.0);
+        let qx = self.q * x;
+        let value = x.dot(&qx);
+        let grad = 2.0 * Vector2::new(qx.x, qx.y);
+        let g = grad.norm();
+        if g > 0.0 {
+            value.abs() / g
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Real eigenvector of a 3×3 matrix for eigenvalue `l` (cross product of two rows of M − lI).
+fn eigenvector(m: &Matrix3<f64>, l: f64) -> Option<Vector3<f64>> {
+    let a = m - Matrix3::identity() * l;
+    let rows = [
+        a.row(0).transpose(),
+        a.row(1).transpose(),
+        a.row(2).transpose(),
+    ];
+    let mut best = Vector3::zeros();
+    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+        let v = rows[i].cross(&rows[j]);
+        if v.norm() > best.norm() {
+            best = v;
+        }
+    }
+    best.try_normalize(1e-300)
+}
+
+/// The direct least-squares ellipse through points (at least 6, for a meaningful fit);
+/// `None` for degenerate sets (collinear, coincident).
+pub fn fit_ellipse(points: &[Vector2<f64>]) -> Option<Conic> {
+    let n = points.len();
+    if n < 5 {
+        return None;
+    }
+    let mean = points.iter().sum::<Vector2<f64>>() / n as f64;
+    let scale = (points
+        .iter()
+        .map(|p| (p - mean).norm_squared())
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    if !(scale > 1e-12) {
+        return None;
+    }
+    let inv = 1.0 / scale;
+    // Scatter matrices of D1 = [x², xy, y²] and D2 = [x, y, 1].
+    let (mut s1, mut s2, mut s3) = (
+        Matrix3::<f64>::zeros(),
+        Matrix3::<f64>::zeros(),
+        Matrix3::<f64>::zeros(),
+    );
+    for p in points {
+        let (x, y) = ((p.x - mean.x) * inv, (p.y - mean.y) * inv);
+        let d1 = Vector3::new(x * x, x * y, y * y);
+        let d2 = Vector3::new(x, y, 1.0);
+        s1 += d1 * d1.transpose();
+        s2 += d1 * d2.transpose();
+        s3 += d2 * d2.transpose();
+    }
+    let t = -(s3.try_inverse()? * s2.transpose());
+    let m = s1 + s2 * t;
+    // Premultiply by C1⁻¹ for the constraint 4AC − B² = 1.
+    let m = Matrix3::new(
+        m[(2, 0)] / 2.0,
+        m[(2, 1)] / 2.0,
+        m[(2, 2)] / 2.0,
+        -m[(1, 0)],
+        -m[(1, 1)],
+        -m[(1, 2)],
+        m[(0, 0)] / 2.0,
+        m[(0, 1)] / 2.0,
+        m[(0, 2)] / 2.0,
+    );
+    let mut best: Option<Vector3<f64>> = None;
+    for l in m.complex_eigenvalues().iter() {
+        if l.im.abs() > 1e-9 * (1.0 + l.re.abs()) {
+            continue;
+        }
+        if let Some(v) = eigenvector(&m, l.re) {
+            if 4.0 * v.x * v.z - v.y * v.y > 0.0 {
+                best = Some(v);
+                break;
+            }
+        }
+    }
+    let a1 = best?;
+    let a2 = t * a1;
+    // Undo the normalisation: x = (X − mx)/s.
+    let (a, b, c, d, e, f) = (a1.x, a1.y, a1.z, a2.x, a2.y, a2.z);
+    let (mx, my, s) = (mean.x, mean.y, inv);
+    let big_a = a * s * s;
+    let big_b = b * s * s;
+    let big_c = c * s * s;
+    let big_d = -2.0 * a * s * s * mx - b * s * s * my + d * s;
+    let big_e = -b * s * s * mx - 2.0 * c * s * s * my + e * s;
+    let big_f =
+        a * s * s * mx * mx + b * s * s * mx * my + c * s * s * my * my - d * s * mx - e * s * my
+            + f;
+    let k = [big_a, big_b, big_c, big_d, big_e, big_f];
+    k.iter()
+        .all(|v| v.is_finite())
+        .then(|| Conic::from_coefficients(k))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fit_recovers_an_ellipse_from_a_partial_arc() {
+        let truth = Ellipse {
+            center: Vector2::new(320.5, 210.25),
+            a: 80.0,
+            b: 35.0,
+            angle: 0.6,
+        };
+        let pts: Vec<_> = (0..60).map(|i| truth.point(i as f64 * 0.07)).collect();
+        let e = fit_ellipse(&pts).unwrap().ellipse().unwrap();
+        assert!((e.center - truth.center).norm() < 1e-6, "{e:?}");
+        assert!((e.a - truth.a).abs() < 1e-6 && (e.b - truth.b).abs() < 1e-6);
+        let da = (e.angle - truth.angle).rem_euclid(std::f64::consts::PI);
+        assert!(
+            da < 1e-6 || (std::f64::consts::PI - da) < 1e-6,
+            "{}",
+            e.angle
+        );
+        let conic = truth.conic();
+        assert!(pts.iter().all(|p| conic.sampson_distance(p) < 1e-9));
+        assert!(
+            (conic.sampson_distance(&(truth.center + Vector2::new(0.0, 0.0))) - 0.0).abs() > 1.0
+        );
+    }
+
+    #[test]
+    fn unit_frame_round_trip() {
+        let e = Ellipse {
+            center: Vector2::new(3.0, -2.0),
+            a: 5.0,
+            b: 2.0,
+            angle: -1.1,
+        };
+        let p = Vector2::new(4.5, 1.0);
+        assert!((e.from_unit(&e.to_unit(&p)) - p).norm() < 1e-12);
+        assert!((e.to_unit(&e.point(0.4)).norm() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn degenerate_points_give_none() {
+        let line: Vec<_> = (0..10)
+            .map(|i| Vector2::new(i as f64, 2.0 * i as f64))
+            .collect();
+        assert!(fit_ellipse(&line).and_then(|c| c.ellipse()).is_none());
+        assert!(fit_ellipse(&[Vector2::zeros(); 8]).is_none());
+    }
+}

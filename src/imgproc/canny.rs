@@ -1,0 +1,257 @@
+//! Canny edges (Canny 1986): Sobel gradient, non-maximum suppression along the gradient
+//! direction, hysteresis between a low and a high threshold.
+//!
+//! Paper 000 tuned its thresholds by hand for each light condition; here they adapt to the
+//! frame: the high threshold is the [`CannyParams::high_quantile`] of the gradient magnitudes
+//! that survive non-maximum suppression (floored at [`CannyParams::min_high`]), and the low one
+//! a fixed fraction of it. A frame with twice the contrast gets twice the thresholds, so the
+//! same edges come out.
+
+use crate::image::{GrayImage, ImageView};
+
+/// Parameters of [`canny`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CannyParams {
+    /// Quantile of suppressed gradient magnitudes used as the high threshold (default 0.8).
+    pub high_quantile: f64,
+    /// Low threshold as a fraction of the high one (default 0.4).
+    pub low_ratio: f64,
+    /// Floor of the high threshold, in Sobel units (|Gx| + |Gy| of a step of 1 gray level is 4;
+    /// default 40: steps fainter than about 10 gray levels are ignored).
+    pub min_high: f64,
+}
+
+impl Default for CannyParams {
+    fn default() -> Self {
+        Self {
+            high_quantile: 0.8,
+            low_ratio: 0.4,
+            min_high: 40.0,
+        }
+    }
+}
+
+/// Reusable buffers of [`canny`].
+#[derive(Clone, Debug, Default)]
+pub struct CannyScratch {
+    magnitude: Vec<u16>,
+    /// 0 = not a maximum, 1 = weak candidate, 2 = strong (edge).
+    state: Vec<u8>,
+    stack: Vec<u32>,
+    histogram: Vec<u32>,
+}
+
+/// Edge map of `view` into `out` (255 = edge). Pixels on the image border are never edges.
+pub fn canny(
+    view: &ImageView<'_, u8>,
+    params: &CannyParams,
+    scratch: &mut CannyScratch,
+    out: &mut GrayImage,
+) {
+    let (w, h) = (view.width(), view.height());
+    out.resize(w, h);
+    out.as_mut_slice().fill(0);
+    if w < 3 || h < 3 {
+        return;
+    }
+    let n = w * h;
+    scratch.magnitude.clear();
+    scratch.magnitude.resize(n, 0);
+    scratch.state.clear();
+    scratch.state.resize(n, 0);
+    // Sobel with |Gx| + |Gy|, and a quantised direction per pixel (0: horizontal gradient,
+    // 1: 45°, 2: vertical, 3: 135°), kept in the high bits of `state` until suppression.
+    let mut dirs = std::mem::take(&mut scratch.stack);
+    dirs.clear();
+    dirs.resize(n, 0);
+    for r in 1..h - 1 {
+        let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
+        for c in 1..w - 1 {
+            let p = |row: &[u8], k: usize| row[k] as i32;
+            let gx = (p(up, c + 1) + 2 * p(mid, c + 1) + p(down, c + 1))
+                - (p(up, c - 1) + 2 * p(mid, c - 1) + p(down, c - 1));
+            let gy = (p(down, c - 1) + 2 * p(down, c) + p(down, c + 1))
+                - (p(up, c - 1) + 2 * p(up, c) + p(up, c + 1));
+            let (ax, ay) = (gx.abs(), gy.abs());
+            scratch.magnitude[r * w + c] = (ax + ay).min(u16::MAX as i32) as u16;
+            // tan(22.5°) ≈ 0.4142 ≈ 53/128.
+            dirs[r * w + c] = if ay * 128 <= ax * 53 {
+                0
+            } else if ax * 128 <= ay * 53 {
+                2
+            } else if (gx > 0) == (gy > 0) {
+                1
+            } else {
+                3
+            };
+        }
+    }
+    // Non-maximum suppression; histogram of the survivors.
+    scratch.histogram.clear();
+    scratch.histogram.resize(1 << 12, 0);
+    let mag = &scratch.magnitude;
+    let mut survivors = 0u32;
+    for r in 1..h - 1 {
+        for c in 1..w - 1 {
+            let i = r * w + c;
+            let m = mag[i];
+            if m == 0 {
+                continue;
+            }
+            let (a, b) = match dirs[i] {
+                0 => (mag[i - 1], mag[i + 1]),
+                2 => (mag[i - w], mag[i + w]),
+                // Gradient along +u+v (screen down-right): neighbours up-left and down-right.
+                1 => (mag[i - w - 1], mag[i + w + 1]),
+                _ => (mag[i - w + 1], mag[i + w - 1]),
+            };
+            if m > a && m >= b {
+                scratch.state[i] = 1;
+                scratch.histogram[(m as usize).min((1 << 12) - 1)] += 1;
+                survivors += 1;
+            }
+        }
+    }
+    let target = (params.high_quantile.clamp(0.0, 1.0) * survivors as f64) as u32;
+    let mut acc = 0u32;
+    let mut q = 0usize;
+    for (v, &count) in scratch.histogram.iter().enumerate() {
+        acc += count;
+        if acc >= target {
+            q = v;
+            break;
+        }
+    }
+    let high = (q as f64).max(params.min_high);
+    let low = high * params.low_ratio.clamp(0.0, 1.0);
+    // Hysteresis: strong pixels seed, weak 8-neighbours above `low` join.
+    let stack = &mut dirs;
+    stack.clear();
+    for i in 0..n {
+        if scratch.state[i] == 1 && mag[i] as f64 >= high {
+            scratch.state[i] = 2;
+            stack.push(i as u32);
+        }
+    }
+    while let Some(i) = stack.pop() {
+        let i = i as usize;
+        let (r, c) = (i / w, i % w);
+        for dr in [-1i64, 0, 1] {
+            for dc in [-1i64, 0, 1] {
+                let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                if rr < 1 || cc < 1 || rr >= h as i64 - 1 || cc >= w as i64 - 1 {
+                    continue;
+                }
+                let j = rr as usize * w + cc as usize;
+                if scratch.state[j] == 1 && mag[j] as f64 >= low {
+                    scratch.state[j] = 2;
+                    stack.push(j as u32);
+                }
+            }
+        }
+    }
+    for (o, &s) in out.as_mut_slice().iter_mut().zip(&scratch.state) {
+        *o = if s == 2 { 255 } else { 0 };
+    }
+    scratch.stack = std::mem::take(stack);
+}
+
+/// 5×5 binomial blur ([1 4 6 4 1]/16 separably, a close Gaussian with σ ≈ 1), border replicated.
+pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) {
+    let (w, h) = (view.width(), view.height());
+    out.resize(w, h);
+    tmp.clear();
+    tmp.resize(w * h, 0);
+    if w == 0 || h == 0 {
+        return;
+    }
+    const K: [u16; 5] = [1, 4, 6, 4, 1];
+    for r in 0..h {
+        let src = view.row(r);
+        for c in 0..w {
+            let mut s = 0u16;
+            for (k, &wk) in K.iter().enumerate() {
+                let cc = (c + k).saturating_sub(2).min(w - 1);
+                s += wk * src[cc] as u16;
+            }
+            tmp[r * w + c] = s;
+        }
+    }
+    for r in 0..h {
+        let dst = out.row_mut(r);
+        for (c, d) in dst.iter_mut().enumerate() {
+            let mut s = 0u32;
+            for (k, &wk) in K.iter().enumerate() {
+                let rr = (r + k).saturating_sub(2).min(h - 1);
+                s += wk as u32 * tmp[rr * w + c] as u32;
+            }
+            *d = ((s + 128) >> 8) as u8;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn square_outline_is_one_pixel_thick_and_closed() {
+        let img = GrayImage::from_fn(20, 20, |c, r| {
+            if (5..15).contains(&c) && (5..15).contains(&r) {
+                200
+            } else {
+                20
+            }
+        });
+        let mut out = GrayImage::default();
+        canny(
+            &img.view(),
+            &CannyParams::default(),
+            &mut CannyScratch::default(),
+            &mut out,
+        );
+        // Every row crossing the square has exactly two edge pixels, on the square's border.
+        for r in 6..14 {
+            let cols: Vec<usize> = (0..20).filter(|&c| out.get(c, r) == Some(255)).collect();
+            assert_eq!(cols.len(), 2, "row {r}: {cols:?}");
+            assert!(cols[0] == 4 || cols[0] == 5, "{cols:?}");
+            assert!(cols[1] == 14 || cols[1] == 15, "{cols:?}");
+        }
+        let mut contours = crate::imgproc::contours::Contours::default();
+        contours.find(&out.view());
+        assert_eq!(contours.contours.iter().filter(|c| !c.is_hole).count(), 1);
+    }
+
+    #[test]
+    fn thresholds_follow_contrast_and_flat_images_have_no_edges() {
+        let mut out = GrayImage::default();
+        let mut s = CannyScratch::default();
+        canny(
+            &GrayImage::filled(16, 16, 77).view(),
+            &CannyParams::default(),
+            &mut s,
+            &mut out,
+        );
+        assert!(out.as_slice().iter().all(|&v| v == 0));
+        let faint = GrayImage::from_fn(16, 16, |c, _| if c < 8 { 100 } else { 105 });
+        canny(&faint.view(), &CannyParams::default(), &mut s, &mut out);
+        assert!(
+            out.as_slice().iter().all(|&v| v == 0),
+            "a 5-level step is below the floor"
+        );
+        canny(
+            &GrayImage::new(2, 2).view(),
+            &CannyParams::default(),
+            &mut s,
+            &mut out,
+        );
+    }
+
+    #[test]
+    fn blur_keeps_flat_images_flat() {
+        let img = GrayImage::filled(7, 5, 90);
+        let mut out = GrayImage::default();
+        blur5(&img.view(), &mut Vec::new(), &mut out);
+        assert!(out.as_slice().iter().all(|&v| v == 90));
+    }
+}
