@@ -20,7 +20,10 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{gray_from_rgb_bt601, GrayImage, ImageView, Rgb};
 use crate::markers::{Candidate, Identified, MarkerFamily, Scratch};
-use crate::pose::{solve_planar, Correspondence, LmParams, PoseEstimate};
+use crate::pose::{refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate};
+
+/// Rounds of pose-dependent keypoint refinement (each one re-solves the pose).
+const REFINE_PASSES: usize = 2;
 
 /// Detector parameters shared by every family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -143,6 +146,9 @@ pub struct Detector {
     candidates: Vec<Candidate>,
     identified: Vec<Identified>,
     correspondences: Vec<Correspondence>,
+    /// Keypoints of the pose being tried, and of the best so far.
+    trial: Vec<Correspondence>,
+    chosen: Vec<Correspondence>,
 }
 
 impl Detector {
@@ -175,6 +181,8 @@ impl Detector {
             candidates: Vec::new(),
             identified: Vec::new(),
             correspondences: Vec::new(),
+            trial: Vec::new(),
+            chosen: Vec::new(),
         })
     }
 
@@ -250,9 +258,37 @@ impl Detector {
                 continue;
             }
             let t = Instant::now();
-            let best = solve_planar(&self.correspondences, &self.camera, &self.params.lm)
-                .ok()
-                .and_then(|sols| sols.into_iter().next());
+            let solutions = solve_planar(&self.correspondences, &self.camera, &self.params.lm)
+                .unwrap_or_default();
+            // Each planar solution, with its keypoints refined for it where the family depends on
+            // the pose (circle centres under perspective): the smaller final error wins.
+            let mut best: Option<PoseEstimate> = None;
+            for solution in &solutions {
+                self.trial.clear();
+                self.trial.extend_from_slice(&self.correspondences);
+                let mut estimate = *solution;
+                for _ in 0..REFINE_PASSES {
+                    if !self.family.refine_keypoints(
+                        &self.camera,
+                        id,
+                        &estimate.marker_to_camera,
+                        &mut self.scratch,
+                        &mut self.trial,
+                    ) {
+                        break;
+                    }
+                    estimate = refine_lm(
+                        &self.trial,
+                        &self.camera,
+                        &estimate.marker_to_camera,
+                        &self.params.lm,
+                    );
+                }
+                if best.is_none_or(|b| estimate.reproj_err_px < b.reproj_err_px) {
+                    best = Some(estimate);
+                    std::mem::swap(&mut self.chosen, &mut self.trial);
+                }
+            }
             let found = best
                 .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
                 .and_then(|e| {
@@ -265,7 +301,7 @@ impl Detector {
                     center_px,
                     direction_deg,
                     estimate,
-                    correspondences: self.correspondences.clone(),
+                    correspondences: self.chosen.clone(),
                 });
                 break;
             }

@@ -24,6 +24,9 @@ pub(crate) struct DemoArgs {
     /// Scenario to fly.
     #[arg(long, value_enum, default_value = "landing-day")]
     scenario: ScenarioName,
+    /// Marker family.
+    #[arg(long, value_enum, default_value = "square")]
+    family: Family,
     /// Camera preset.
     #[arg(long, value_enum, default_value = "global640")]
     camera_preset: CameraPreset,
@@ -41,20 +44,19 @@ pub(crate) struct DemoArgs {
     keep: Option<PathBuf>,
 }
 
-/// Marker family and size of the demo.
-const DEMO_FAMILY: Family = Family::Square;
+/// Marker size of the demo.
 const DEMO_SIDE_M: f64 = 1.0;
 
 pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
     let started = Instant::now();
     let camera = a.camera_preset.camera()?;
     let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
-    let family = DEMO_FAMILY.build(DEMO_SIDE_M)?;
+    let family = a.family.build(DEMO_SIDE_M)?;
     let scene = scenario.scene(family.as_ref(), 2048);
     let renderer = Renderer::new(camera.clone(), 3);
     let mut pipeline = FramePipeline {
         detector: Detector::new(
-            DEMO_FAMILY.build(DEMO_SIDE_M)?,
+            a.family.build(DEMO_SIDE_M)?,
             camera.clone(),
             DetectorParams::default(),
         )?,
@@ -111,7 +113,11 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             .map_err(|e| Error::io("cannot write", &p, e.into()))?;
         std::fs::write(&p, text).map_err(|e| Error::io("cannot write", &p, e))?;
     }
-    let report = evaluate("square, detect --track", &gts, &preds)?;
+    let report = evaluate(
+        &format!("{}, detect --track", a.family.name()),
+        &gts,
+        &preds,
+    )?;
     let mut text = format!(
         "touchdown demo: scenario {}, {} frames at {} fps, camera {}x{} ({:.0}° horizontal), family {} of side {} m\n\n",
         a.scenario.name(),
@@ -120,7 +126,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
         camera.width(),
         camera.height(),
         camera.hfov_deg(),
-        DEMO_FAMILY.name(),
+        a.family.name(),
         DEMO_SIDE_M,
     );
     text.push_str(&markdown_table(&[report]));

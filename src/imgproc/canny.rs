@@ -127,9 +127,9 @@ pub fn canny(
     // Hysteresis: strong pixels seed, weak 8-neighbours above `low` join.
     let stack = &mut dirs;
     stack.clear();
-    for i in 0..n {
-        if scratch.state[i] == 1 && mag[i] as f64 >= high {
-            scratch.state[i] = 2;
+    for (i, (state, &m)) in scratch.state.iter_mut().zip(mag.iter()).enumerate() {
+        if *state == 1 && m as f64 >= high {
+            *state = 2;
             stack.push(i as u32);
         }
     }
@@ -154,6 +154,47 @@ pub fn canny(
         *o = if s == 2 { 255 } else { 0 };
     }
     scratch.stack = std::mem::take(stack);
+}
+
+/// Clears the branch points of an edge map (255 = edge), so that touching curves come apart
+/// into arcs: a pixel is a branch point when going round its 8 neighbours crosses from
+/// background to edge three times or more. Simple curves, including diagonal staircases,
+/// have at most two crossings and are left whole. `marks` is a reused buffer.
+pub fn split_junctions(edges: &mut GrayImage, marks: &mut Vec<u32>) {
+    let (w, h) = (edges.width(), edges.height());
+    marks.clear();
+    if w < 3 || h < 3 {
+        return;
+    }
+    let px = edges.as_slice();
+    for r in 1..h - 1 {
+        for c in 1..w - 1 {
+            let i = r * w + c;
+            if px[i] == 0 {
+                continue;
+            }
+            // Neighbours in cyclic order E, NE, N, NW, W, SW, S, SE.
+            let ring = [
+                i + 1,
+                i + 1 - w,
+                i - w,
+                i - w - 1,
+                i - 1,
+                i + w - 1,
+                i + w,
+                i + w + 1,
+            ];
+            let on = ring.map(|j| px[j] != 0);
+            let crossings = (0..8).filter(|&k| !on[k] && on[(k + 1) % 8]).count();
+            if crossings >= 3 {
+                marks.push(i as u32);
+            }
+        }
+    }
+    let px = edges.as_mut_slice();
+    for &i in marks.iter() {
+        px[i as usize] = 0;
+    }
 }
 
 /// 5×5 binomial blur ([1 4 6 4 1]/16 separably, a close Gaussian with σ ≈ 1), border replicated.
@@ -245,6 +286,40 @@ mod tests {
             &mut s,
             &mut out,
         );
+    }
+
+    #[test]
+    fn junctions_split_a_circle_from_a_touching_line() {
+        // A ring of edge pixels (a digital circle) with a line running into it.
+        let mut img = GrayImage::new(21, 21);
+        for k in 0..200 {
+            let t = k as f64 * std::f64::consts::TAU / 200.0;
+            img.set(
+                (10.0 + 6.0 * t.cos()).round() as usize,
+                (10.0 + 6.0 * t.sin()).round() as usize,
+                255,
+            );
+        }
+        for c in 16..21 {
+            img.set(c, 10, 255);
+        }
+        let before = img.as_slice().iter().filter(|&&v| v != 0).count();
+        split_junctions(&mut img, &mut Vec::new());
+        let after = img.as_slice().iter().filter(|&&v| v != 0).count();
+        assert!(after < before && before - after <= 3, "{before} -> {after}");
+        // A lone circle keeps every pixel.
+        let mut lone = GrayImage::new(21, 21);
+        for k in 0..200 {
+            let t = k as f64 * std::f64::consts::TAU / 200.0;
+            lone.set(
+                (10.0 + 6.0 * t.cos()).round() as usize,
+                (10.0 + 6.0 * t.sin()).round() as usize,
+                255,
+            );
+        }
+        let n = lone.as_slice().iter().filter(|&&v| v != 0).count();
+        split_junctions(&mut lone, &mut Vec::new());
+        assert_eq!(lone.as_slice().iter().filter(|&&v| v != 0).count(), n);
     }
 
     #[test]

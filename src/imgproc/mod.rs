@@ -8,6 +8,7 @@
 
 pub mod canny;
 pub mod contours;
+pub mod edges;
 pub mod integral;
 pub mod polygon;
 pub mod threshold;

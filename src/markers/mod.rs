@@ -9,17 +9,19 @@
 //!
 //! A family holds no mutable state; the [`Scratch`] buffers belong to the detector.
 
+pub mod concentric;
 pub mod square;
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::Camera;
+use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{GrayImage, ImageView};
 use crate::imgproc::contours::Contours;
 use crate::imgproc::integral::IntegralImage;
 use crate::pose::Correspondence;
 
+pub use concentric::{ConcentricMarker, ConcentricParams};
 pub use square::{SquareMarker, SquareParams};
 
 /// The marker families this build can detect. New families add a variant here.
@@ -29,6 +31,9 @@ pub enum Family {
     /// A black square with a white margin and one white orientation square inside: the border
     /// geometry of ArUco and AprilTag tags.
     Square,
+    /// Paper 000's concentric circles with four asymmetric inner circles and a nested,
+    /// colour-inverted replica.
+    Concentric,
 }
 
 impl Family {
@@ -36,6 +41,7 @@ impl Family {
     pub fn name(&self) -> &'static str {
         match self {
             Family::Square => "square",
+            Family::Concentric => "concentric",
         }
     }
 
@@ -45,6 +51,10 @@ impl Family {
             Family::Square => Ok(Box::new(SquareMarker::new(
                 side_m,
                 SquareParams::default(),
+            )?)),
+            Family::Concentric => Ok(Box::new(ConcentricMarker::new(
+                side_m,
+                ConcentricParams::default(),
             )?)),
         }
     }
@@ -79,6 +89,9 @@ pub(crate) fn check_positive(name: &'static str, value: f64) -> Result<(), Marke
 }
 
 /// Something in the frame that may be a marker.
+// Candidates live in a Vec the detector reuses; boxing the big variant would cost an
+// allocation per candidate per frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum Candidate {
@@ -87,6 +100,8 @@ pub enum Candidate {
         /// Coarse corners.
         corners_px: [Vector2<f64>; 4],
     },
+    /// Nested levels of the concentric marker, the biggest first.
+    Concentric(concentric::ConcentricCandidate),
 }
 
 /// A verified candidate with its orientation.
@@ -111,6 +126,18 @@ pub struct Scratch {
     pub polygon_stack: Vec<(usize, usize)>,
     /// Polygon vertices (indices into a contour).
     pub polygon: Vec<usize>,
+    /// A blurred copy of the frame.
+    pub blurred: GrayImage,
+    /// Work row of the blur.
+    pub blur_tmp: Vec<u16>,
+    /// Branch points removed from an edge map.
+    pub junctions: Vec<u32>,
+    /// Canny's buffers.
+    pub canny: crate::imgproc::canny::CannyScratch,
+    /// Ellipses fitted to contours.
+    pub ellipses: Vec<concentric::ContourEllipse>,
+    /// Work list of points.
+    pub points: Vec<Vector2<f64>>,
     /// Edge points for sub-pixel fitting.
     pub edge_points: Vec<Vector2<f64>>,
 }
@@ -154,4 +181,18 @@ pub trait MarkerFamily: Send + Sync {
         scratch: &mut Scratch,
         out: &mut Vec<Correspondence>,
     ) -> bool;
+
+    /// Stage 3b, optional: improves the keypoints in `out` once a pose is known (for example the
+    /// perspective bias of circle centres) and returns true when it changed them, so that the
+    /// pose is solved again. The default changes nothing.
+    fn refine_keypoints(
+        &self,
+        _camera: &Camera,
+        _identified: &Identified,
+        _pose: &MarkerToCamera,
+        _scratch: &mut Scratch,
+        _out: &mut Vec<Correspondence>,
+    ) -> bool {
+        false
+    }
 }

@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use super::{check_positive, Candidate, Identified, MarkerError, MarkerFamily, Scratch};
 use crate::geometry::Camera;
 use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
+use crate::imgproc::edges::step_edge_offset;
 use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
 use crate::pose::homography::{fit_homography, map_point};
@@ -253,7 +254,9 @@ impl MarkerFamily for SquareMarker {
     }
 
     fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified> {
-        let Candidate::Quad { corners_px } = candidate;
+        let Candidate::Quad { corners_px } = candidate else {
+            return None;
+        };
         let unit: Vec<Vector2<f64>> = UNIT_CORNERS
             .iter()
             .map(|&(x, y)| Vector2::new(x, y))
@@ -329,7 +332,9 @@ impl MarkerFamily for SquareMarker {
         out: &mut Vec<Correspondence>,
     ) -> bool {
         out.clear();
-        let Candidate::Quad { corners_px } = identified.candidate;
+        let Candidate::Quad { corners_px } = identified.candidate else {
+            return false;
+        };
         let mut lines = [(Vector2::zeros(), 0.0); 4];
         for k in 0..4 {
             let a = corners_px[k];
@@ -409,7 +414,7 @@ fn fit_edge(
         if g < 2.0 {
             continue;
         }
-        let Some(off) = edge_offset(&profile[..steps], k, STEP, -reach) else {
+        let Some(off) = step_edge_offset(&profile[..steps], k, STEP, -reach) else {
             continue;
         };
         let p = base + normal * off;
@@ -426,54 +431,6 @@ fn fit_edge(
     let limit = (2.5 * rms).max(0.5);
     points.retain(|p| resid(p, line) <= limit);
     fit_line(points)
-}
-
-/// Sub-pixel position of a dark-to-bright edge in a profile sampled every `step` pixels from
-/// `start`, around the sample `peak` of steepest rise.
-///
-/// The edge is placed where an ideal step would enclose the same area: with D and B the dark
-/// and bright plateaus beside a window [a, b] around the peak, e = b − ∫ₐᵇ (I − D) ds / (B − D).
-/// For pixels that integrate light over their area, this is unbiased for any symmetric blur,
-/// where the gradient peak of an interpolated profile is off by up to half a pixel on sharp
-/// edges. Needs a window of ±2 px and plateaus of 1 px; falls back to a parabola through the
-/// gradient peak when the profile is too short.
-fn edge_offset(profile: &[f64], peak: usize, step: f64, start: f64) -> Option<f64> {
-    let m = (2.0 / step).round() as usize;
-    let p = (1.0 / step).round() as usize;
-    let at = |k: usize| start + k as f64 * step;
-    if peak >= m + p && peak + m + p < profile.len() {
-        let mean = |r: std::ops::RangeInclusive<usize>| {
-            let n = (r.end() - r.start() + 1) as f64;
-            profile[r].iter().sum::<f64>() / n
-        };
-        let dark = mean(peak - m - p..=peak - m);
-        let bright = mean(peak + m..=peak + m + p);
-        if bright - dark < 1.0 {
-            return None;
-        }
-        let window = &profile[peak - m..=peak + m];
-        let area: f64 = window
-            .windows(2)
-            .map(|w| 0.5 * (w[0] + w[1] - 2.0 * dark) * step)
-            .sum();
-        let e = at(peak + m) - area / (bright - dark);
-        return (e >= at(peak - m) && e <= at(peak + m)).then_some(e);
-    }
-    if peak == 0 || peak + 1 >= profile.len() {
-        return None;
-    }
-    let g = |k: usize| profile[k + 1] - profile[k - 1];
-    if peak < 2 || peak + 2 >= profile.len() {
-        return Some(at(peak));
-    }
-    let (gm, g0, gp) = (g(peak - 1), g(peak), g(peak + 1));
-    let denom = gm - 2.0 * g0 + gp;
-    let frac = if denom < 0.0 {
-        0.5 * (gm - gp) / denom
-    } else {
-        0.0
-    };
-    Some(at(peak) + frac.clamp(-0.5, 0.5) * step)
 }
 
 /// Total-least-squares line through points: n·x = c with |n| = 1. Needs 3 points.
@@ -519,29 +476,6 @@ mod tests {
     fn rejects_a_bad_side() {
         assert!(SquareMarker::new(0.0, SquareParams::default()).is_err());
         assert!(SquareMarker::new(f64::NAN, SquareParams::default()).is_err());
-    }
-
-    #[test]
-    fn edge_offset_is_exact_for_an_area_sampled_step() {
-        // Pixels at integers integrate a step at e; the profile is their linear interpolation.
-        for e in [0.0, 0.12, 0.37, 0.5, 0.81] {
-            let pixel = |c: f64| 10.0 + 200.0 * (c + 0.5 - e).clamp(0.0, 1.0);
-            let start = -4.0;
-            let profile: Vec<f64> = (0..17)
-                .map(|k| {
-                    let s = start + k as f64 * 0.5;
-                    let (c0, f) = (s.floor(), s - s.floor());
-                    pixel(c0) * (1.0 - f) + pixel(c0 + 1.0) * f
-                })
-                .collect();
-            let peak = (1..16)
-                .max_by(|&a, &b| {
-                    (profile[a + 1] - profile[a - 1]).total_cmp(&(profile[b + 1] - profile[b - 1]))
-                })
-                .unwrap();
-            let got = edge_offset(&profile, peak, 0.5, start).unwrap();
-            assert!((got - e).abs() < 1e-9, "edge {e}: got {got}");
-        }
     }
 
     #[test]

@@ -1,0 +1,897 @@
+//! The `concentric` family: paper 000's marker (Benini, Rutherford & Valavanis, "Real-time,
+//! GPU-based pose estimation of a UAV for autonomous takeoff and landing", ICRA 2016 / its
+//! journal extension), sections 3.4 and 4.1.
+//!
+//! Geometry (side S; R = [`OUTER_RADIUS_RATIO`]·S): a black ring between [`RING_INNER_RATIO`]·R
+//! and R (the two concentric circles of the "main structure"); four black inner circles of four
+//! sizes ([`INNER_RADIUS_RATIOS`]·R, top-left biggest, then clockwise) centred on the vertices of
+//! a square, at (±[`INNER_OFFSET_RATIO`]·R, ±[`INNER_OFFSET_RATIO`]·R); a central disk of radius
+//! [`CENTRAL_RATIO`]·R in the opposite colour holding a replica of the whole marker with inverted
+//! colours and outer radius [`NEST_RATIO`]·R. [`LEVELS`] levels in all.
+//!
+//! Why two levels at a ratio of 0.3: with a 94° lens on 1280×720 (f ≈ 597 px, vertical field
+//! ±31°) the outer marker (R = 0.48 m for S = 1 m) is whole in view down to about 0.8 m and its
+//! smallest inner circle still spans 5 px across at 10 m; the replica (R = 0.144 m) is whole in
+//! view down to 0.24 m and its inner circles are 10 px or more across below 1 m, so the two
+//! overlap between 0.8 m and about 1.5 m and together cover 10 m to 0.3 m. A third level would
+//! only matter below 0.25 m, where the camera sees less than the replica's central disk.
+//!
+//! Detection, each stage its own function (the paper's pipeline, section 4):
+//! 1. [`find_ellipses`]: 5×5 binomial blur, Canny with thresholds adapted to the frame's
+//!    contrast, Suzuki–Abe outer borders of the edge map (the paper's `RETR_CCOMP`
+//!    hierarchy-1 contours) with at least 6 points, and a direct least-squares ellipse per
+//!    contour with a Sampson-distance quality check;
+//! 2. [`group_levels`]: all pairs compared (Algorithm 1): an ellipse with a concentric partner at
+//!    the ring's radius ratio is a ring; the inner circles are searched in the annulus between
+//!    the central disk and the ring (the paper bounds the search by the smallest and biggest
+//!    member of the concentric set); exactly four make a level; concentric levels at the nesting
+//!    ratio form one candidate;
+//! 3. identify: the biggest inner circle, then the predicted positions of the other three
+//!    (Algorithm 2, in the ring's unit-circle frame so the prediction follows the perspective);
+//!    outer or inner level from the colour at the centre of the biggest inner circle
+//!    (Algorithm 3);
+//! 4. keypoints: every ellipse refitted on undistorted contour points (circles are ellipses only
+//!    without lens distortion; the frame itself is never undistorted), the four inner centres
+//!    and the ring centre of every visible level;
+//! 5. after a first pose, each ellipse centre is corrected for the perspective bias (the image of
+//!    a circle's centre is not the centre of its image ellipse) by projecting the circle's conic
+//!    with the current pose, and the pose is solved again.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::{check_positive, Candidate, Identified, MarkerError, MarkerFamily, Scratch};
+use crate::geometry::conic::{fit_ellipse, Conic, Ellipse};
+use crate::geometry::{Camera, MarkerToCamera};
+use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
+use crate::imgproc::canny::{blur5, canny, split_junctions, CannyParams};
+use crate::imgproc::edges::step_edge_offset;
+use crate::pose::Correspondence;
+
+/// Outer ring radius as a fraction of the marker side.
+pub const OUTER_RADIUS_RATIO: f64 = 0.48;
+/// Ring inner radius as a fraction of the outer radius.
+pub const RING_INNER_RATIO: f64 = 0.86;
+/// Inner circle centres at (±k·R, ±k·R).
+pub const INNER_OFFSET_RATIO: f64 = 0.43;
+/// Inner circle radii as fractions of R: top-left, top-right, bottom-right, bottom-left.
+pub const INNER_RADIUS_RATIOS: [f64; 4] = [0.20, 0.17, 0.14, 0.11];
+/// Central disk radius as a fraction of R.
+pub const CENTRAL_RATIO: f64 = 0.33;
+/// Outer radius of the nested replica as a fraction of R.
+pub const NEST_RATIO: f64 = 0.30;
+/// Levels: the marker and its replica.
+pub const LEVELS: usize = 2;
+
+/// Inner circle positions in units of the offset: TL, TR, BR, BL.
+const INNER_SIGNS: [(f64, f64); 4] = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)];
+
+/// Detection parameters of the `concentric` family.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConcentricParams {
+    /// Canny thresholds.
+    pub canny: CannyParams,
+    /// Smallest ellipse semi-minor axis kept, pixels (default 1.5).
+    pub min_radius_px: f64,
+    /// Largest RMS Sampson distance of a contour to its ellipse, pixels, on top of
+    /// `max_fit_rms_ratio` of the semi-major axis (default 0.6).
+    pub max_fit_rms_px: f64,
+    /// Part of the RMS fit tolerance that grows with the ellipse (default 0.03 of the semi-major axis).
+    pub max_fit_rms_ratio: f64,
+    /// Two ellipses are concentric when their centres are closer than this fraction of the
+    /// bigger one's semi-major axis, plus one pixel (default 0.08).
+    pub concentric_tol_ratio: f64,
+    /// Least gray-level difference between an inner circle and the paper around it (default 15).
+    pub min_contrast: f64,
+    /// Gamma of the camera's output, undone before sub-pixel edges are located (default 2.2;
+    /// 1.0 for linear data).
+    pub edge_gamma: f64,
+    /// Correct ellipse centres for the perspective bias once a pose is known (default true;
+    /// false only to measure what the correction brings).
+    pub correct_perspective_bias: bool,
+}
+
+impl Default for ConcentricParams {
+    fn default() -> Self {
+        Self {
+            canny: CannyParams::default(),
+            min_radius_px: 1.5,
+            max_fit_rms_px: 0.6,
+            max_fit_rms_ratio: 0.03,
+            concentric_tol_ratio: 0.08,
+            min_contrast: 15.0,
+            edge_gamma: 2.2,
+            correct_perspective_bias: true,
+        }
+    }
+}
+
+/// An ellipse fitted to contour `contour` of the frame's [`Scratch::contours`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContourEllipse {
+    /// The ellipse, pixels (distortion included).
+    pub ellipse: Ellipse,
+    /// Index of the contour it was fitted to.
+    pub contour: usize,
+}
+
+/// One level of the marker found in a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LevelFits {
+    /// Outer and inner edge of the ring.
+    pub ring: [ContourEllipse; 2],
+    /// The inner circles: in any order in a candidate, TL, TR, BR, BL once identified.
+    pub inner: [ContourEllipse; 4],
+    /// 0 for the outer marker, 1 for the replica (set by identification).
+    pub level: u8,
+}
+
+/// Up to [`LEVELS`] concentric levels, the biggest first.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConcentricCandidate {
+    /// The levels found.
+    pub levels: [Option<LevelFits>; LEVELS],
+}
+
+/// The `concentric` marker of a given side.
+#[derive(Clone, Debug)]
+pub struct ConcentricMarker {
+    side_m: f64,
+    params: ConcentricParams,
+    keypoints_m: Vec<Vector3<f64>>,
+    /// Linear light of each 8-bit value, scaled to 0..255.
+    linear: [f64; 256],
+}
+
+/// Outer radius of level `level`, metres.
+fn level_radius_m(side_m: f64, level: usize) -> f64 {
+    OUTER_RADIUS_RATIO * side_m * NEST_RATIO.powi(level as i32)
+}
+
+impl ConcentricMarker {
+    /// A concentric marker of side `side_m` metres.
+    pub fn new(side_m: f64, params: ConcentricParams) -> Result<Self, MarkerError> {
+        check_positive("side_m", side_m)?;
+        check_positive("min_radius_px", params.min_radius_px)?;
+        check_positive("max_fit_rms_px", params.max_fit_rms_px)?;
+        check_positive("concentric_tol_ratio", params.concentric_tol_ratio)?;
+        let mut keypoints_m = Vec::with_capacity(5 * LEVELS);
+        for level in 0..LEVELS {
+            let r = level_radius_m(side_m, level);
+            for (sx, sy) in INNER_SIGNS {
+                keypoints_m.push(Vector3::new(
+                    sx * INNER_OFFSET_RATIO * r,
+                    sy * INNER_OFFSET_RATIO * r,
+                    0.0,
+                ));
+            }
+        }
+        keypoints_m.push(Vector3::zeros());
+        check_positive("edge_gamma", params.edge_gamma)?;
+        let linear = std::array::from_fn(|v| 255.0 * (v as f64 / 255.0).powf(params.edge_gamma));
+        Ok(Self {
+            side_m,
+            params,
+            keypoints_m,
+            linear,
+        })
+    }
+
+    /// True where the print is black at marker point (x, y), metres.
+    fn is_black(&self, x: f64, y: f64) -> bool {
+        let r = (x * x + y * y).sqrt();
+        for level in 0..LEVELS {
+            let big = level_radius_m(self.side_m, level);
+            let ink_black = level % 2 == 0;
+            if r > big {
+                return !ink_black;
+            }
+            if r >= RING_INNER_RATIO * big {
+                return ink_black;
+            }
+            let off = INNER_OFFSET_RATIO * big;
+            for ((sx, sy), k) in INNER_SIGNS.iter().zip(INNER_RADIUS_RATIOS) {
+                let (dx, dy) = (x - sx * off, y - sy * off);
+                if (dx * dx + dy * dy).sqrt() <= k * big {
+                    return ink_black;
+                }
+            }
+            if r > CENTRAL_RATIO * big {
+                return !ink_black;
+            }
+            if level + 1 == LEVELS {
+                return ink_black;
+            }
+        }
+        false
+    }
+}
+
+/// Stage 1: ellipses of the frame's edge contours, into `scratch.ellipses`.
+pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scratch: &mut Scratch) {
+    scratch.ellipses.clear();
+    blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
+    canny(
+        &scratch.blurred.view(),
+        &params.canny,
+        &mut scratch.canny,
+        &mut scratch.binary,
+    );
+    split_junctions(&mut scratch.binary, &mut scratch.junctions);
+    scratch.contours.find(&scratch.binary.view());
+    let min_extent = (2.0 * params.min_radius_px) as i32;
+    for i in 0..scratch.contours.contours.len() {
+        let info = scratch.contours.contours[i];
+        if info.is_hole || info.end - info.start < 6 {
+            continue;
+        }
+        let pts = scratch.contours.points_of(i);
+        let (mut c0, mut c1, mut r0, mut r1) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+        for &(c, r) in pts {
+            c0 = c0.min(c);
+            c1 = c1.max(c);
+            r0 = r0.min(r);
+            r1 = r1.max(r);
+        }
+        if c1 - c0 < min_extent || r1 - r0 < min_extent {
+            continue;
+        }
+        scratch.points.clear();
+        scratch
+            .points
+            .extend(pts.iter().map(|&(c, r)| Vector2::new(c as f64, r as f64)));
+        let Some(conic) = fit_ellipse(&scratch.points) else {
+            continue;
+        };
+        let Some(e) = conic.ellipse() else {
+            continue;
+        };
+        if e.b < params.min_radius_px || e.a > 8.0 * e.b {
+            continue;
+        }
+        // The contour must go round the ellipse: its extent matches the ellipse's bounding box.
+        let (s, c) = e.angle.sin_cos();
+        let half_w = ((e.a * c).powi(2) + (e.b * s).powi(2)).sqrt();
+        let half_h = ((e.a * s).powi(2) + (e.b * c).powi(2)).sqrt();
+        if ((c1 - c0) as f64) < 1.4 * half_w || ((r1 - r0) as f64) < 1.4 * half_h {
+            continue;
+        }
+        let rms = (scratch
+            .points
+            .iter()
+            .map(|p| conic.sampson_distance(p).powi(2))
+            .sum::<f64>()
+            / scratch.points.len() as f64)
+            .sqrt();
+        if rms <= params.max_fit_rms_px + params.max_fit_rms_ratio * e.a {
+            scratch.ellipses.push(ContourEllipse {
+                ellipse: e,
+                contour: i,
+            });
+        }
+    }
+}
+
+fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
+    (a.center - b.center).norm() < tol_ratio * a.a.max(b.a) + 1.0
+}
+
+/// Stage 2: rings with exactly four inner circles, concentric levels merged, appended to `out`.
+pub fn group_levels(
+    ellipses: &mut [ContourEllipse],
+    params: &ConcentricParams,
+    out: &mut Vec<Candidate>,
+) {
+    ellipses.sort_by(|x, y| y.ellipse.area().total_cmp(&x.ellipse.area()));
+    let tol = params.concentric_tol_ratio;
+    let mut levels: Vec<LevelFits> = Vec::new();
+    for (i, outer) in ellipses.iter().enumerate() {
+        let e = &outer.ellipse;
+        let r = e.mean_radius();
+        // A duplicate of a ring already used.
+        if levels.iter().any(|l| {
+            let le = &l.ring[0].ellipse;
+            concentric(le, e, tol) && (le.mean_radius() / r) < 1.08
+        }) {
+            continue;
+        }
+        // Algorithm 1: the concentric partner at the ring's ratio.
+        let partner = ellipses.iter().skip(i + 1).find(|p| {
+            let ratio = p.ellipse.mean_radius() / r;
+            (RING_INNER_RATIO - 0.07..=RING_INNER_RATIO + 0.06).contains(&ratio)
+                && concentric(e, &p.ellipse, tol)
+        });
+        let Some(partner) = partner else {
+            continue;
+        };
+        // Inner circles: in the annulus between the central disk and the ring, of the right size.
+        let mut inner: [Option<ContourEllipse>; 4] = [None; 4];
+        let mut count = 0;
+        let mut too_many = false;
+        for cand in ellipses.iter().skip(i + 1) {
+            let ratio = cand.ellipse.mean_radius() / r;
+            if !(0.06..=0.28).contains(&ratio) {
+                continue;
+            }
+            let rho = e.to_unit(&cand.ellipse.center).norm();
+            if !(0.40..=0.80).contains(&rho) {
+                continue;
+            }
+            let dup = inner.iter().flatten().any(|k: &ContourEllipse| {
+                (k.ellipse.center - cand.ellipse.center).norm() < 0.3 * k.ellipse.mean_radius()
+            });
+            if dup {
+                continue;
+            }
+            if count == 4 {
+                too_many = true;
+                break;
+            }
+            inner[count] = Some(*cand);
+            count += 1;
+        }
+        if too_many || count != 4 {
+            continue;
+        }
+        levels.push(LevelFits {
+            ring: [*outer, *partner],
+            inner: inner.map(|k| k.expect("four inner circles counted")),
+            level: 0,
+        });
+    }
+    // Merge a level with the concentric one at the nesting ratio inside it.
+    let mut used = vec![false; levels.len()];
+    for i in 0..levels.len() {
+        if used[i] {
+            continue;
+        }
+        used[i] = true;
+        let big = levels[i].ring[0].ellipse;
+        let mut cand = ConcentricCandidate {
+            levels: [Some(levels[i]), None],
+        };
+        for j in i + 1..levels.len() {
+            let small = levels[j].ring[0].ellipse;
+            let ratio = small.mean_radius() / big.mean_radius();
+            if !used[j]
+                && (NEST_RATIO * 0.75..=NEST_RATIO * 1.3).contains(&ratio)
+                && concentric(&big, &small, tol)
+            {
+                used[j] = true;
+                cand.levels[1] = Some(levels[j]);
+                break;
+            }
+        }
+        out.push(Candidate::Concentric(cand));
+    }
+}
+
+/// Algorithm 2 and 3 for one level: orders the inner circles TL, TR, BR, BL and returns the
+/// level's colour parity (0: black circles on white, 1: inverted), or `None`.
+fn orient_level(
+    frame: &ImageView<'_, u8>,
+    fits: &LevelFits,
+    min_contrast: f64,
+) -> Option<(LevelFits, u8)> {
+    let ring = fits.ring[0].ellipse;
+    let big = (0..4).max_by(|&a, &b| {
+        fits.inner[a]
+            .ellipse
+            .area()
+            .total_cmp(&fits.inner[b].ellipse.area())
+    })?;
+    let u0 = ring.to_unit(&fits.inner[big].ellipse.center);
+    let mut order = [big; 4];
+    let mut taken = [false; 4];
+    taken[big] = true;
+    let mut predicted = u0;
+    for slot in order.iter_mut().skip(1) {
+        // TL → TR → BR → BL is +90° per step in image (u right, v down) coordinates.
+        predicted = Vector2::new(-predicted.y, predicted.x);
+        let best = (0..4)
+            .filter(|&k| !taken[k])
+            .map(|k| {
+                (
+                    k,
+                    (ring.to_unit(&fits.inner[k].ellipse.center) - predicted).norm(),
+                )
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))?;
+        if best.1 > 0.3 {
+            return None;
+        }
+        taken[best.0] = true;
+        *slot = best.0;
+    }
+    let ordered = LevelFits {
+        ring: fits.ring,
+        inner: order.map(|k| fits.inner[k]),
+        level: 0,
+    };
+    // Algorithm 3: the colour at the centre of the biggest inner circle against the paper
+    // between the two top circles.
+    let tl = ordered.inner[0].ellipse.center;
+    let tr = ordered.inner[1].ellipse.center;
+    let mid = (tl + tr) / 2.0;
+    let inside = sample_bilinear(frame, tl.x, tl.y);
+    let paper = sample_bilinear(frame, mid.x, mid.y);
+    if (inside - paper).abs() < min_contrast {
+        return None;
+    }
+    Some((ordered, u8::from(inside > paper)))
+}
+
+/// The homography of marker-plane points (metres) to ideal (undistorted) pixels.
+fn ideal_homography(camera: &Camera, pose: &MarkerToCamera) -> Matrix3<f64> {
+    let k = Matrix3::new(
+        camera.fx(),
+        0.0,
+        camera.cx(),
+        0.0,
+        camera.fy(),
+        camera.cy(),
+        0.0,
+        0.0,
+        1.0,
+    );
+    let r = pose.rotation.matrix();
+    let m = Matrix3::from_columns(&[
+        r.column(0).into_owned(),
+        r.column(1).into_owned(),
+        pose.translation,
+    ]);
+    k * m
+}
+
+/// Image of a marker-plane circle's centre minus the centre of its image ellipse, ideal pixels.
+fn centre_bias(h: &Matrix3<f64>, center_m: Vector2<f64>, radius_m: f64) -> Option<Vector2<f64>> {
+    let (x, y) = (center_m.x, center_m.y);
+    let circle = Matrix3::new(
+        1.0,
+        0.0,
+        -x,
+        0.0,
+        1.0,
+        -y,
+        -x,
+        -y,
+        x * x + y * y - radius_m * radius_m,
+    );
+    let hinv = h.try_inverse()?;
+    let image = Conic {
+        q: hinv.transpose() * circle * hinv,
+    };
+    let e = image.ellipse()?;
+    let p = h * Vector3::new(x, y, 1.0);
+    if p.z.abs() < 1e-12 {
+        return None;
+    }
+    Some(Vector2::new(p.x / p.z, p.y / p.z) - e.center)
+}
+
+fn ideal_from_pixel(camera: &Camera, p: Vector2<f64>) -> Option<Vector2<f64>> {
+    camera.normalized_from_pixel(p).map(|n| {
+        Vector2::new(
+            camera.fx() * n.x + camera.cx(),
+            camera.fy() * n.y + camera.cy(),
+        )
+    })
+}
+
+fn pixel_from_ideal(camera: &Camera, q: Vector2<f64>) -> Vector2<f64> {
+    camera.pixel_from_normalized(Vector2::new(
+        (q.x - camera.cx()) / camera.fx(),
+        (q.y - camera.cy()) / camera.fy(),
+    ))
+}
+
+/// Fewest sub-pixel edge points for an ellipse refit from profiles.
+const MIN_SUBPIXEL_POINTS: usize = 10;
+
+/// Sub-pixel edge points of an ellipse (found in distorted pixels), as ideal (undistorted)
+/// pixels: along the ellipse's normal at evenly spaced points, the step edge is placed where an
+/// ideal step encloses the same area (in linear light, see [`step_edge_offset`]); the search
+/// reaches at most 40% of the semi-minor axis so it stays on this edge.
+fn subpixel_ellipse_points(
+    frame: &ImageView<'_, u8>,
+    camera: &Camera,
+    e: &Ellipse,
+    linear: &[f64; 256],
+    out: &mut Vec<Vector2<f64>>,
+) {
+    const STEP: f64 = 0.5;
+    const MAX_STEPS: usize = 33;
+    let reach = (0.4 * e.b).min(4.0);
+    if reach < 1.5 {
+        return;
+    }
+    let steps = ((2.0 * reach / STEP) as usize + 1).min(MAX_STEPS);
+    let start = -((steps - 1) as f64) * STEP / 2.0;
+    let perimeter = std::f64::consts::TAU * e.mean_radius();
+    let n = ((perimeter / 1.5) as usize).clamp(12, 96);
+    let (sa, ca) = e.angle.sin_cos();
+    let (w, h) = (frame.width() as f64, frame.height() as f64);
+    for k in 0..n {
+        let t = k as f64 * std::f64::consts::TAU / n as f64;
+        let base = e.point(t);
+        // Outward normal: the gradient of (x/a)² + (y/b)² in the ellipse frame, rotated back.
+        let (nx, ny) = (t.cos() / e.a, t.sin() / e.b);
+        let normal = Vector2::new(ca * nx - sa * ny, sa * nx + ca * ny).normalize();
+        let far = base + normal * reach;
+        let near = base - normal * reach;
+        if far.x < 1.0
+            || far.y < 1.0
+            || far.x > w - 2.0
+            || far.y > h - 2.0
+            || near.x < 1.0
+            || near.y < 1.0
+        {
+            continue;
+        }
+        let mut profile = [0.0f64; MAX_STEPS];
+        for (j, v) in profile.iter_mut().enumerate().take(steps) {
+            let p = base + normal * (start + j as f64 * STEP);
+            *v = sample_bilinear_mapped(frame, p.x, p.y, |q| linear[q as usize]);
+        }
+        // Make the edge rise outward whatever the colours.
+        if profile[steps - 1] < profile[0] {
+            for v in profile.iter_mut().take(steps) {
+                *v = -*v;
+            }
+        }
+        let grad = |j: usize| profile[j + 1] - profile[j - 1];
+        let Some((peak, g)) = (2..steps - 2)
+            .map(|j| (j, grad(j)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            continue;
+        };
+        if g < 4.0 {
+            continue;
+        }
+        let Some(off) = step_edge_offset(&profile[..steps], peak, STEP, start) else {
+            continue;
+        };
+        if let Some(q) = ideal_from_pixel(camera, base + normal * off) {
+            out.push(q);
+        }
+    }
+}
+
+/// The labelling of the inner circles most consistent with their sizes: returns k such that the
+/// circle now at position (j + k) mod 4 is the one with label j.
+///
+/// Under perspective, a circle near the camera looks bigger than a bigger circle farther away,
+/// so "the biggest ellipse is the top-left circle" (Algorithm 2) can fail at close range and
+/// steep tilt. The homography through the five centres gives the local area scale λ at each
+/// circle (|det H| / w³), which is the same for the four relabellings (they differ by a rotation
+/// of the marker plane); the relabelling whose predicted areas λ·π·r² best match the observed
+/// ones (least squares in log area) wins.
+fn best_rotation(
+    side_m: f64,
+    level: usize,
+    centres: &[Vector2<f64>; 6],
+    areas: &[f64; 6],
+) -> Option<usize> {
+    let big = level_radius_m(side_m, level);
+    let mut model = Vec::with_capacity(5);
+    let mut image = Vec::with_capacity(5);
+    for (j, (sx, sy)) in INNER_SIGNS.iter().enumerate() {
+        model.push(Vector2::new(*sx, *sy) * INNER_OFFSET_RATIO * big);
+        image.push(centres[j]);
+    }
+    model.push(Vector2::zeros());
+    image.push((centres[4] + centres[5]) / 2.0);
+    let h = crate::pose::homography::fit_homography(&model, &image)?;
+    let det = h.determinant();
+    let mut best = (f64::INFINITY, 0);
+    for k in 0..4 {
+        let mut err = 0.0;
+        for j in 0..4 {
+            // Under this turn the circle at image slot j has label (j + 4 − k) % 4; the local
+            // scale is the same for every turn, so evaluate it where H puts slot j.
+            let label = (j + 4 - k) % 4;
+            let m = model[j];
+            let w = h[(2, 0)] * m.x + h[(2, 1)] * m.y + h[(2, 2)];
+            let lambda = (det / (w * w * w)).abs();
+            let predicted =
+                lambda * std::f64::consts::PI * (INNER_RADIUS_RATIOS[label] * big).powi(2);
+            err += (areas[j] / predicted).ln().powi(2);
+        }
+        if err < best.0 {
+            best = (err, k);
+        }
+    }
+    best.0.is_finite().then_some(best.1)
+}
+
+/// (marker centre, radius) of keypoint `k` of `level`: 0–3 inner circles, 4 the ring.
+fn keypoint_circles(side_m: f64, level: usize, k: usize) -> [(Vector2<f64>, f64); 2] {
+    let big = level_radius_m(side_m, level);
+    if k < 4 {
+        let (sx, sy) = INNER_SIGNS[k];
+        let c = Vector2::new(sx, sy) * INNER_OFFSET_RATIO * big;
+        let r = INNER_RADIUS_RATIOS[k] * big;
+        [(c, r), (c, r)]
+    } else {
+        [
+            (Vector2::zeros(), big),
+            (Vector2::zeros(), RING_INNER_RATIO * big),
+        ]
+    }
+}
+
+impl MarkerFamily for ConcentricMarker {
+    fn name(&self) -> &'static str {
+        "concentric"
+    }
+
+    fn side_m(&self) -> f64 {
+        self.side_m
+    }
+
+    fn texture(&self, px: usize) -> GrayImage {
+        const SS: usize = 4;
+        let n = px as f64;
+        GrayImage::from_fn(px, px, |c, r| {
+            let mut white = 0;
+            for sy in 0..SS {
+                for sx in 0..SS {
+                    let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
+                    let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
+                    let x = u / n * self.side_m - self.side_m / 2.0;
+                    let y = self.side_m / 2.0 - v / n * self.side_m;
+                    white += usize::from(!self.is_black(x, y));
+                }
+            }
+            ((white * 255 + SS * SS / 2) / (SS * SS)) as u8
+        })
+    }
+
+    fn svg(&self) -> String {
+        let s = self.side_m * 1000.0;
+        let mut body =
+            format!("<rect x=\"0\" y=\"0\" width=\"{s}\" height=\"{s}\" fill=\"#fff\"/>\n");
+        let c = s / 2.0;
+        for level in 0..LEVELS {
+            let big = level_radius_m(self.side_m, level) * 1000.0;
+            let (ink, paper) = if level % 2 == 0 {
+                ("#000", "#fff")
+            } else {
+                ("#fff", "#000")
+            };
+            body += &format!("<circle cx=\"{c}\" cy=\"{c}\" r=\"{big}\" fill=\"{ink}\"/>\n");
+            body += &format!(
+                "<circle cx=\"{c}\" cy=\"{c}\" r=\"{}\" fill=\"{paper}\"/>\n",
+                RING_INNER_RATIO * big
+            );
+            let off = INNER_OFFSET_RATIO * big;
+            for ((sx, sy), k) in INNER_SIGNS.iter().zip(INNER_RADIUS_RATIOS) {
+                // SVG y grows downward.
+                body += &format!(
+                    "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"{ink}\"/>\n",
+                    c + sx * off,
+                    c - sy * off,
+                    k * big
+                );
+            }
+            body += &format!(
+                "<circle cx=\"{c}\" cy=\"{c}\" r=\"{}\" fill=\"{ink}\"/>\n",
+                CENTRAL_RATIO * big
+            );
+        }
+        format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{s}mm\" height=\"{s}mm\" viewBox=\"0 0 {s} {s}\">\n{body}</svg>\n"
+        )
+    }
+
+    fn keypoints_m(&self) -> &[Vector3<f64>] {
+        &self.keypoints_m
+    }
+
+    fn candidates(
+        &self,
+        frame: &ImageView<'_, u8>,
+        scratch: &mut Scratch,
+        out: &mut Vec<Candidate>,
+    ) {
+        find_ellipses(frame, &self.params, scratch);
+        let mut ellipses = std::mem::take(&mut scratch.ellipses);
+        group_levels(&mut ellipses, &self.params, out);
+        scratch.ellipses = ellipses;
+    }
+
+    fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified> {
+        let Candidate::Concentric(c) = candidate else {
+            return None;
+        };
+        let (first, parity) = orient_level(frame, c.levels[0].as_ref()?, self.params.min_contrast)?;
+        let mut out = ConcentricCandidate {
+            levels: [
+                Some(LevelFits {
+                    level: parity,
+                    ..first
+                }),
+                None,
+            ],
+        };
+        // The replica inside the outer marker must have the other colour.
+        if let (0, Some(inner)) = (parity, c.levels[1].as_ref()) {
+            if let Some((second, 1)) = orient_level(frame, inner, self.params.min_contrast) {
+                out.levels[1] = Some(LevelFits { level: 1, ..second });
+            }
+        }
+        let n_levels = out.levels.iter().flatten().count() as f64;
+        Some(Identified {
+            candidate: Candidate::Concentric(out),
+            score: 100.0 * n_levels + first.ring[0].ellipse.mean_radius(),
+        })
+    }
+
+    fn keypoints(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        identified: &Identified,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.clear();
+        let Candidate::Concentric(c) = identified.candidate else {
+            return false;
+        };
+        // Raw (uncorrected) ideal-pixel centres, kept for `refine_keypoints`, in `out`'s order.
+        scratch.edge_points.clear();
+        let mut ring_centre = None;
+        for fits in c.levels.iter().flatten() {
+            let level = fits.level as usize;
+            let mut centres = [Vector2::zeros(); 6];
+            let mut areas = [0.0; 6];
+            let all = [
+                fits.inner[0],
+                fits.inner[1],
+                fits.inner[2],
+                fits.inner[3],
+                fits.ring[0],
+                fits.ring[1],
+            ];
+            for ((slot, area), fit) in centres.iter_mut().zip(areas.iter_mut()).zip(all) {
+                scratch.points.clear();
+                subpixel_ellipse_points(
+                    frame,
+                    camera,
+                    &fit.ellipse,
+                    &self.linear,
+                    &mut scratch.points,
+                );
+                if scratch.points.len() < MIN_SUBPIXEL_POINTS {
+                    // Too small or too cluttered for profiles: the edge pixels themselves.
+                    scratch.points.clear();
+                    for &(col, row) in scratch.contours.points_of(fit.contour) {
+                        if let Some(q) =
+                            ideal_from_pixel(camera, Vector2::new(col as f64, row as f64))
+                        {
+                            scratch.points.push(q);
+                        }
+                    }
+                }
+                let Some(e) = fit_ellipse(&scratch.points).and_then(|k| k.ellipse()) else {
+                    return false;
+                };
+                *slot = e.center;
+                *area = e.area();
+            }
+            let Some(turn) = best_rotation(self.side_m, level, &centres, &areas) else {
+                return false;
+            };
+            centres[..4].rotate_left(turn);
+            for (k, centre) in centres.iter().take(4).enumerate() {
+                scratch.edge_points.push(*centre);
+                out.push(Correspondence {
+                    marker_m: self.keypoints_m[4 * level + k],
+                    image_px: pixel_from_ideal(camera, *centre),
+                });
+            }
+            if ring_centre.is_none() {
+                ring_centre = Some((level, (centres[4] + centres[5]) / 2.0));
+            }
+        }
+        if let Some((_, centre)) = ring_centre {
+            scratch.edge_points.push(centre);
+            out.push(Correspondence {
+                marker_m: Vector3::zeros(),
+                image_px: pixel_from_ideal(camera, centre),
+            });
+        }
+        out.len() >= 5
+    }
+
+    fn refine_keypoints(
+        &self,
+        camera: &Camera,
+        identified: &Identified,
+        pose: &MarkerToCamera,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        let Candidate::Concentric(c) = identified.candidate else {
+            return false;
+        };
+        if !self.params.correct_perspective_bias || scratch.edge_points.len() != out.len() {
+            return false;
+        }
+        let h = ideal_homography(camera, pose);
+        let levels: Vec<usize> = c
+            .levels
+            .iter()
+            .flatten()
+            .map(|l| l.level as usize)
+            .collect();
+        for (i, corr) in out.iter_mut().enumerate() {
+            // Keypoints come as 4 per level, then the ring centre of the first level.
+            let (level, k) = if i < 4 * levels.len() {
+                (levels[i / 4], i % 4)
+            } else {
+                (levels[0], 4)
+            };
+            let circles = keypoint_circles(self.side_m, level, k);
+            let mut bias = Vector2::zeros();
+            for (centre, radius) in circles {
+                match centre_bias(&h, centre, radius) {
+                    Some(b) => bias += b / 2.0,
+                    None => return false,
+                }
+            }
+            corr.image_px = pixel_from_ideal(camera, scratch.edge_points[i] + bias);
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texture_has_the_documented_layout() {
+        let m = ConcentricMarker::new(1.0, ConcentricParams::default()).unwrap();
+        let black = |x: f64, y: f64| m.is_black(x, y);
+        let r = OUTER_RADIUS_RATIO;
+        assert!(!black(0.49, 0.0), "margin");
+        assert!(black(0.93 * r, 0.0), "ring");
+        assert!(!black(0.8 * r, 0.0), "paper inside the ring");
+        let off = INNER_OFFSET_RATIO * r;
+        assert!(black(-off, off) && black(off, off) && black(off, -off) && black(-off, -off));
+        assert!(black(0.31 * r, 0.0), "central disk");
+        // The replica: its ring and inner circles are white.
+        let r1 = NEST_RATIO * r;
+        assert!(!black(0.93 * r1, 0.0));
+        assert!(!black(-INNER_OFFSET_RATIO * r1, INNER_OFFSET_RATIO * r1));
+        assert!(black(0.6 * r1, 0.0));
+        // The top-left circle is the biggest.
+        assert!(black(-off - 0.18 * r, off) && !black(off + 0.18 * r, off));
+        assert!(m.svg().contains("<circle"));
+    }
+
+    #[test]
+    fn perspective_bias_vanishes_fronto_parallel() {
+        let cam = Camera::from_hfov(640, 480, 60.0).unwrap();
+        let pose = MarkerToCamera::look_at(
+            &Vector3::new(0.0, 0.0, 3.0),
+            &Vector3::zeros(),
+            &Vector3::y(),
+        )
+        .unwrap();
+        let h = ideal_homography(&cam, &pose);
+        let b = centre_bias(&h, Vector2::new(0.1, 0.2), 0.05).unwrap();
+        assert!(b.norm() < 1e-9);
+        let tilted = MarkerToCamera::look_at(
+            &Vector3::new(2.0, 0.0, 2.0),
+            &Vector3::zeros(),
+            &Vector3::y(),
+        )
+        .unwrap();
+        let h = ideal_homography(&cam, &tilted);
+        assert!(centre_bias(&h, Vector2::zeros(), 0.45).unwrap().norm() > 0.5);
+    }
+}

@@ -1,0 +1,197 @@
+//! End to end: each family on rendered scenes, over a grid of distance × tilt × yaw.
+
+use nalgebra::Vector3;
+use touchdown::detector::{Detector, DetectorParams};
+use touchdown::geometry::{Camera, MarkerToCamera};
+use touchdown::markers::Family;
+use touchdown::sim::{frame_truth, CameraPreset, Ground, Renderer, Scene, SensorParams};
+
+const CENTER_TOL_PX: f64 = 0.5;
+const DIRECTION_TOL_DEG: f64 = 1.0;
+const POSITION_TOL_RATIO: f64 = 0.02;
+/// Rotation from a few planar keypoints weakens with range: the perspective that reveals the
+/// tilt shrinks with the marker's image, and near a fronto-parallel view the image changes only
+/// with the cosine of the tilt (a 6° tilt of a 40 px marker moves its points by 0.2 px).
+/// Tolerance: this many degrees per metre of range, at least 1°.
+const ROTATION_TOL_DEG_PER_M: f64 = 1.0;
+
+fn pose(distance: f64, tilt_deg: f64, yaw_deg: f64) -> MarkerToCamera {
+    let tilt = tilt_deg.to_radians();
+    let yaw = yaw_deg.to_radians();
+    let pos = Vector3::new(distance * tilt.sin(), 0.0, distance * tilt.cos());
+    let up = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
+    MarkerToCamera::look_at(&pos, &Vector3::new(0.0, 0.0, 0.0), &up).unwrap()
+}
+
+fn run_grid(kind: Family, camera: Camera, distances: &[f64], tilts: &[f64], yaws: &[f64]) {
+    let family = kind.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
+    let renderer = Renderer::new(camera.clone(), 3);
+    let mut detector = Detector::new(
+        kind.build(1.0).unwrap(),
+        camera.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let mut worst = (0.0f64, String::new());
+    let mut misses = Vec::new();
+    let mut seed = 0;
+    for &d in distances {
+        for &tilt in tilts {
+            for &yaw in yaws {
+                seed += 1;
+                let truth = pose(d, tilt, yaw);
+                let img = renderer.render(&scene, &truth, &SensorParams::default(), seed);
+                let ft = frame_truth(&camera, &truth, 1.0);
+                let res = detector.detect(&img.view()).unwrap();
+                let case = format!("d={d} tilt={tilt} yaw={yaw}");
+                let Some(det) = res.detection else {
+                    misses.push(case);
+                    continue;
+                };
+                let est = det.estimate.marker_to_camera;
+                let cle = (det.center_px - ft.center_px.unwrap()).norm() / CENTER_TOL_PX;
+                let dd = (det.direction_deg - ft.direction_deg.unwrap() + 540.0).rem_euclid(360.0)
+                    - 180.0;
+                let pde = dd.abs() / DIRECTION_TOL_DEG;
+                let pos = (est.translation - truth.translation).norm()
+                    / truth.translation.norm()
+                    / POSITION_TOL_RATIO;
+                let rot_tol = (ROTATION_TOL_DEG_PER_M * d).max(1.0);
+                let rot = est.rotation_error(&truth).to_degrees() / rot_tol;
+                let score = cle.max(pde).max(pos).max(rot);
+                if score > worst.0 {
+                    worst = (
+                        score,
+                        format!(
+                            "{case}: cle {:.3}px pde {:.3}° pos {:.3}% rot {:.3}°",
+                            cle * CENTER_TOL_PX,
+                            pde * DIRECTION_TOL_DEG,
+                            pos * POSITION_TOL_RATIO * 100.0,
+                            rot * rot_tol
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    eprintln!("{}: worst case: {}", kind.name(), worst.1);
+    assert!(misses.is_empty(), "missed: {misses:?}");
+    assert!(worst.0 <= 1.0, "worst case over tolerance: {}", worst.1);
+}
+
+#[test]
+fn detects_square_across_distance_tilt_and_yaw_on_global640() {
+    run_grid(
+        Family::Square,
+        CameraPreset::Global640.camera().unwrap(),
+        &[1.5, 4.0, 9.0],
+        &[0.0, 30.0, 50.0],
+        &[0.0, 75.0, 200.0],
+    );
+}
+
+#[test]
+fn detects_concentric_across_distance_tilt_and_yaw_on_phantom720() {
+    run_grid(
+        Family::Concentric,
+        CameraPreset::Phantom720.camera().unwrap(),
+        &[1.5, 4.0, 9.0],
+        &[0.0, 30.0, 50.0],
+        &[0.0, 75.0, 200.0],
+    );
+}
+
+#[test]
+fn detects_concentric_through_a_140_degree_fisheye() {
+    // Ellipses are fitted to undistorted edge points, never to an undistorted frame.
+    run_grid(
+        Family::Concentric,
+        CameraPreset::Fisheye1280.camera().unwrap(),
+        &[1.2, 3.0],
+        &[0.0, 40.0],
+        &[30.0, 250.0],
+    );
+}
+
+#[test]
+fn concentric_finds_nothing_on_empty_ground_or_a_square_marker() {
+    use touchdown::sim::{Scenario, ScenarioName};
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let concentric = Family::Concentric.build(1.0).unwrap();
+    let mut detector = Detector::new(
+        Family::Concentric.build(1.0).unwrap(),
+        camera.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let renderer = Renderer::new(camera.clone(), 2);
+    let empty = Scenario::new(ScenarioName::Empty, camera.clone(), 12, 10.0, 5).unwrap();
+    let scene = empty.scene(concentric.as_ref(), 256);
+    for i in 0..empty.poses.len() {
+        let (img, _) = empty.render_frame(i, &renderer, &scene);
+        let res = detector.detect(&img.view()).unwrap();
+        assert!(res.detection.is_none(), "false positive on empty frame {i}");
+    }
+    let square = Family::Square.build(1.0).unwrap();
+    let scene = Scene::with_marker(square.as_ref(), 1024, Ground::Concrete, 2);
+    for d in [1.5, 4.0] {
+        let img = renderer.render(&scene, &pose(d, 20.0, 30.0), &SensorParams::default(), 3);
+        assert!(
+            detector.detect(&img.view()).unwrap().detection.is_none(),
+            "square marker at {d} m taken for concentric"
+        );
+    }
+}
+
+#[test]
+fn perspective_correction_of_circle_centres_improves_the_pose() {
+    use touchdown::markers::{ConcentricMarker, ConcentricParams};
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 4);
+    let renderer = Renderer::new(camera.clone(), 3);
+    let mut errors = [Vec::new(), Vec::new()];
+    for (k, correct) in [false, true].into_iter().enumerate() {
+        let params = ConcentricParams {
+            correct_perspective_bias: correct,
+            ..Default::default()
+        };
+        let marker = ConcentricMarker::new(1.0, params).unwrap();
+        let mut detector =
+            Detector::new(Box::new(marker), camera.clone(), DetectorParams::default()).unwrap();
+        for (i, (d, tilt, yaw)) in [
+            (1.2, 45.0, 10.0),
+            (2.0, 50.0, 100.0),
+            (1.5, 35.0, 230.0),
+            (3.0, 45.0, 300.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let truth = pose(d, tilt, yaw);
+            let img = renderer.render(&scene, &truth, &SensorParams::default(), i as u64);
+            let det = detector
+                .detect(&img.view())
+                .unwrap()
+                .detection
+                .expect("found");
+            let e = det.estimate.marker_to_camera;
+            errors[k].push((
+                (e.translation - truth.translation).norm() / truth.translation.norm() * 100.0,
+                det.estimate.reproj_err_px,
+            ));
+        }
+    }
+    let mean = |v: &Vec<(f64, f64)>, f: fn(&(f64, f64)) -> f64| {
+        v.iter().map(f).sum::<f64>() / v.len() as f64
+    };
+    let (raw_pos, raw_rep) = (mean(&errors[0], |e| e.0), mean(&errors[0], |e| e.1));
+    let (cor_pos, cor_rep) = (mean(&errors[1], |e| e.0), mean(&errors[1], |e| e.1));
+    eprintln!("ellipse centres as is: position {raw_pos:.3}% reprojection {raw_rep:.3} px; corrected: {cor_pos:.3}% {cor_rep:.3} px");
+    assert!(
+        cor_rep < 0.5 * raw_rep,
+        "reprojection {raw_rep} -> {cor_rep}"
+    );
+    assert!(cor_pos < raw_pos, "position {raw_pos}% -> {cor_pos}%");
+}
