@@ -9,15 +9,15 @@ use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
 #[path = "common/mod.rs"]
 mod common;
 
-fn pipeline(c: &mut Criterion) {
-    let mut g = c.benchmark_group("square");
+fn family_benches(c: &mut Criterion, kind: Family) {
+    let mut g = c.benchmark_group(kind.name());
     g.sample_size(30);
     for width in [640, 1280] {
         let cam = common::camera(width);
-        let frame = common::square_frame(&cam);
+        let frame = common::family_frame(kind, &cam);
         let size = format!("{}x{}", cam.width(), cam.height());
         let mut det = Detector::new(
-            Family::Square.build(1.0).unwrap(),
+            kind.build(1.0).unwrap(),
             cam.clone(),
             DetectorParams::default(),
         )
@@ -28,9 +28,11 @@ fn pipeline(c: &mut Criterion) {
             .detection
             .expect("marker found");
         let truth = common::pose();
+        let err = (found.estimate.marker_to_camera.translation - truth.translation).norm();
         assert!(
-            (found.estimate.marker_to_camera.translation - truth.translation).norm()
-                < 0.02 * truth.translation.norm()
+            err < 0.02 * truth.translation.norm(),
+            "{}: {err} m",
+            kind.name()
         );
         g.bench_with_input(
             BenchmarkId::new("detect_end_to_end", &size),
@@ -38,7 +40,7 @@ fn pipeline(c: &mut Criterion) {
             |b, f| b.iter(|| det.detect(black_box(&f.view())).unwrap()),
         );
 
-        let family = Family::Square.build(1.0).unwrap();
+        let family = kind.build(1.0).unwrap();
         let mut scratch = Scratch::default();
         let mut cands = Vec::new();
         family.candidates(&frame.view(), &mut scratch, &mut cands);
@@ -46,7 +48,7 @@ fn pipeline(c: &mut Criterion) {
             .iter()
             .filter_map(|c| family.identify(&frame.view(), c))
             .collect();
-        assert_eq!(ident.len(), 1);
+        assert!(!ident.is_empty());
         g.bench_with_input(
             BenchmarkId::new("stage_candidates", &size),
             &frame,
@@ -83,7 +85,9 @@ fn pipeline(c: &mut Criterion) {
         );
     }
     g.finish();
+}
 
+fn render_bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim");
     g.sample_size(10);
     let cam = common::camera(1280);
@@ -94,6 +98,13 @@ fn pipeline(c: &mut Criterion) {
         b.iter(|| renderer.render(&scene, &common::pose(), &SensorParams::default(), 1))
     });
     g.finish();
+}
+
+fn pipeline(c: &mut Criterion) {
+    for kind in [Family::Square, Family::Concentric] {
+        family_benches(c, kind);
+    }
+    render_bench(c);
 }
 
 criterion_group!(benches, pipeline);

@@ -28,7 +28,12 @@ pub fn pose() -> MarkerToCamera {
 
 /// A rendered frame of the 1 m square marker on grass.
 pub fn square_frame(camera: &Camera) -> GrayImage {
-    let family = Family::Square.build(1.0).unwrap();
+    family_frame(Family::Square, camera)
+}
+
+/// A rendered frame of a 1 m marker of `family` on grass.
+pub fn family_frame(kind: Family, camera: &Camera) -> GrayImage {
+    let family = kind.build(1.0).unwrap();
     let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 3);
     Renderer::new(camera.clone(), 3).render(&scene, &pose(), &SensorParams::default(), 11)
 }
