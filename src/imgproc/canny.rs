@@ -4,7 +4,9 @@
 //! Paper 000 tuned its thresholds by hand for each light condition; here they adapt to the
 //! frame: the high threshold is the [`CannyParams::high_quantile`] of the gradient magnitudes
 //! that survive non-maximum suppression (floored at [`CannyParams::min_high`]), and the low one
-//! a fixed fraction of it. A frame with twice the contrast gets twice the thresholds, so the
+//! a fixed fraction of it. Pixels below the lowest possible low threshold
+//! (`min_high · low_ratio`) can never be edges and are left out of suppression and of the
+//! quantile, which halves the work on textured ground. A frame with twice the contrast gets twice the thresholds, so the
 //! same edges come out.
 
 use crate::image::{GrayImage, ImageView};
@@ -12,7 +14,8 @@ use crate::image::{GrayImage, ImageView};
 /// Parameters of [`canny`].
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CannyParams {
-    /// Quantile of suppressed gradient magnitudes used as the high threshold (default 0.8).
+    /// Quantile of the suppressed gradient magnitudes (those above `min_high · low_ratio`) used
+    /// as the high threshold (default 0.8).
     pub high_quantile: f64,
     /// Low threshold as a fraction of the high one (default 0.4).
     pub low_ratio: f64,
@@ -37,12 +40,136 @@ pub struct CannyScratch {
     magnitude: Vec<u16>,
     /// 0 = not a maximum, 1 = weak candidate, 2 = strong (edge).
     state: Vec<u8>,
+    /// Quantised gradient direction per pixel.
+    dirs: Vec<u8>,
     stack: Vec<u32>,
     histogram: Vec<u32>,
 }
 
 /// Edge map of `view` into `out` (255 = edge). Pixels on the image border are never edges.
 pub fn canny(
+    view: &ImageView<'_, u8>,
+    params: &CannyParams,
+    scratch: &mut CannyScratch,
+    out: &mut GrayImage,
+) {
+    let (w, h) = (view.width(), view.height());
+    out.resize(w, h);
+    out.as_mut_slice().fill(0);
+    if w < 3 || h < 3 {
+        return;
+    }
+    let n = w * h;
+    scratch.magnitude.clear();
+    scratch.magnitude.resize(n, 0);
+    scratch.state.clear();
+    scratch.state.resize(n, 0);
+    scratch.dirs.clear();
+    scratch.dirs.resize(n, 0);
+    // Sobel with |Gx| + |Gy| and the gradient direction quantised to 4 (see `canny_reference`).
+    for r in 1..h - 1 {
+        let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
+        let mag = &mut scratch.magnitude[r * w..(r + 1) * w];
+        let dir = &mut scratch.dirs[r * w..(r + 1) * w];
+        for c in 1..w - 1 {
+            let (ul, uc, ur) = (up[c - 1] as i32, up[c] as i32, up[c + 1] as i32);
+            let (ml, mr) = (mid[c - 1] as i32, mid[c + 1] as i32);
+            let (dl, dc, dr) = (down[c - 1] as i32, down[c] as i32, down[c + 1] as i32);
+            let gx = (ur + 2 * mr + dr) - (ul + 2 * ml + dl);
+            let gy = (dl + 2 * dc + dr) - (ul + 2 * uc + ur);
+            let (ax, ay) = (gx.abs(), gy.abs());
+            mag[c] = (ax + ay).min(u16::MAX as i32) as u16;
+            dir[c] = if ay * 128 <= ax * 53 {
+                0
+            } else if ax * 128 <= ay * 53 {
+                2
+            } else if (gx > 0) == (gy > 0) {
+                1
+            } else {
+                3
+            };
+        }
+    }
+    // Non-maximum suppression with the neighbour offset looked up by direction.
+    scratch.histogram.clear();
+    scratch.histogram.resize(HISTOGRAM_BINS, 0);
+    let offsets = [1usize, w + 1, w, w - 1];
+    let mag = &scratch.magnitude;
+    let mut survivors = 0u32;
+    // Below the lowest possible low threshold nothing can become an edge.
+    let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
+    for r in 1..h - 1 {
+        for i in r * w + 1..(r + 1) * w - 1 {
+            let m = mag[i];
+            if m < floor {
+                continue;
+            }
+            let off = offsets[scratch.dirs[i] as usize];
+            if m > mag[i - off] && m >= mag[i + off] {
+                scratch.state[i] = 1;
+                scratch.histogram[(m as usize).min(HISTOGRAM_BINS - 1)] += 1;
+                survivors += 1;
+            }
+        }
+    }
+    let (low, high) = thresholds(&scratch.histogram, survivors, params);
+    // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
+    let stack = &mut scratch.stack;
+    stack.clear();
+    for (i, (state, &m)) in scratch.state.iter_mut().zip(mag.iter()).enumerate() {
+        if *state == 1 && m as f64 >= high {
+            *state = 2;
+            stack.push(i as u32);
+        }
+    }
+    let neighbours = [
+        1isize,
+        -1,
+        w as isize,
+        -(w as isize),
+        w as isize + 1,
+        w as isize - 1,
+        1 - w as isize,
+        -1 - w as isize,
+    ];
+    while let Some(i) = stack.pop() {
+        let i = i as usize;
+        // Suppression only marks interior pixels, so every neighbour index is in range.
+        for d in neighbours {
+            let j = (i as isize + d) as usize;
+            if scratch.state[j] == 1 && mag[j] as f64 >= low {
+                scratch.state[j] = 2;
+                stack.push(j as u32);
+            }
+        }
+    }
+    for (o, &s) in out.as_mut_slice().iter_mut().zip(&scratch.state) {
+        *o = if s == 2 { 255 } else { 0 };
+    }
+}
+
+/// Histogram bins of gradient magnitude (|Gx| + |Gy| of 8-bit images stays below 2040).
+const HISTOGRAM_BINS: usize = 1 << 12;
+
+/// (low, high) thresholds from the histogram of suppressed magnitudes.
+fn thresholds(histogram: &[u32], survivors: u32, params: &CannyParams) -> (f64, f64) {
+    let target = (params.high_quantile.clamp(0.0, 1.0) * survivors as f64) as u32;
+    let mut acc = 0u32;
+    let mut q = 0usize;
+    for (v, &count) in histogram.iter().enumerate() {
+        acc += count;
+        if acc >= target {
+            q = v;
+            break;
+        }
+    }
+    let high = (q as f64).max(params.min_high);
+    (high * params.low_ratio.clamp(0.0, 1.0), high)
+}
+
+#[cfg(test)]
+/// The straightforward implementation, kept as the reference the fast one is tested against.
+fn canny_reference(
     view: &ImageView<'_, u8>,
     params: &CannyParams,
     scratch: &mut CannyScratch,
@@ -91,11 +218,12 @@ pub fn canny(
     scratch.histogram.resize(1 << 12, 0);
     let mag = &scratch.magnitude;
     let mut survivors = 0u32;
+    let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
     for r in 1..h - 1 {
         for c in 1..w - 1 {
             let i = r * w + c;
             let m = mag[i];
-            if m == 0 {
+            if m < floor {
                 continue;
             }
             let (a, b) = match dirs[i] {
@@ -112,18 +240,7 @@ pub fn canny(
             }
         }
     }
-    let target = (params.high_quantile.clamp(0.0, 1.0) * survivors as f64) as u32;
-    let mut acc = 0u32;
-    let mut q = 0usize;
-    for (v, &count) in scratch.histogram.iter().enumerate() {
-        acc += count;
-        if acc >= target {
-            q = v;
-            break;
-        }
-    }
-    let high = (q as f64).max(params.min_high);
-    let low = high * params.low_ratio.clamp(0.0, 1.0);
+    let (low, high) = thresholds(&scratch.histogram, survivors, params);
     // Hysteresis: strong pixels seed, weak 8-neighbours above `low` join.
     let stack = &mut dirs;
     stack.clear();
@@ -207,25 +324,41 @@ pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) 
         return;
     }
     const K: [u16; 5] = [1, 4, 6, 4, 1];
+    // Horizontal pass: clamped taps near the left and right edges, direct ones inside.
     for r in 0..h {
         let src = view.row(r);
-        for c in 0..w {
+        let dst = &mut tmp[r * w..(r + 1) * w];
+        let clamped = |c: usize| {
             let mut s = 0u16;
             for (k, &wk) in K.iter().enumerate() {
-                let cc = (c + k).saturating_sub(2).min(w - 1);
-                s += wk * src[cc] as u16;
+                s += wk * src[(c + k).saturating_sub(2).min(w - 1)] as u16;
             }
-            tmp[r * w + c] = s;
+            s
+        };
+        if w < 5 {
+            for (c, d) in dst.iter_mut().enumerate() {
+                *d = clamped(c);
+            }
+            continue;
+        }
+        for c in [0, 1, w - 2, w - 1] {
+            dst[c] = clamped(c);
+        }
+        for (c, d) in dst.iter_mut().enumerate().take(w - 2).skip(2) {
+            let p = |k: usize| src[c + k - 2] as u16;
+            *d = p(0) + 4 * p(1) + 6 * p(2) + 4 * p(3) + p(4);
         }
     }
+    // Vertical pass over whole rows.
     for r in 0..h {
+        let rows = [0usize, 1, 2, 3, 4].map(|k| (r + k).saturating_sub(2).min(h - 1) * w);
         let dst = out.row_mut(r);
         for (c, d) in dst.iter_mut().enumerate() {
-            let mut s = 0u32;
-            for (k, &wk) in K.iter().enumerate() {
-                let rr = (r + k).saturating_sub(2).min(h - 1);
-                s += wk as u32 * tmp[rr * w + c] as u32;
-            }
+            let s = tmp[rows[0] + c] as u32
+                + 4 * tmp[rows[1] + c] as u32
+                + 6 * tmp[rows[2] + c] as u32
+                + 4 * tmp[rows[3] + c] as u32
+                + tmp[rows[4] + c] as u32;
             *d = ((s + 128) >> 8) as u8;
         }
     }
@@ -320,6 +453,54 @@ mod tests {
         let n = lone.as_slice().iter().filter(|&&v| v != 0).count();
         split_junctions(&mut lone, &mut Vec::new());
         assert_eq!(lone.as_slice().iter().filter(|&&v| v != 0).count(), n);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn fast_canny_matches_the_reference(w in 3usize..40, h in 3usize..30, seed in 0u64..400, blobs in 0usize..6) {
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let centres: Vec<(f64, f64, f64, u8)> = (0..blobs)
+                .map(|_| (rng.range(0.0, w as f64), rng.range(0.0, h as f64), rng.range(1.0, 8.0), rng.below(256) as u8))
+                .collect();
+            let img = GrayImage::from_fn(w, h, |c, r| {
+                let mut v = 60 + rng.below(12) as u8;
+                for &(x, y, rad, val) in &centres {
+                    if (c as f64 - x).hypot(r as f64 - y) < rad {
+                        v = val;
+                    }
+                }
+                v
+            });
+            let p = CannyParams::default();
+            let (mut a, mut b) = (GrayImage::default(), GrayImage::default());
+            canny(&img.view(), &p, &mut CannyScratch::default(), &mut a);
+            canny_reference(&img.view(), &p, &mut CannyScratch::default(), &mut b);
+            proptest::prop_assert_eq!(a, b);
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn blur_matches_direct_2d_convolution(w in 1usize..12, h in 1usize..12, seed in 0u64..300) {
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
+            let mut out = GrayImage::default();
+            blur5(&img.view(), &mut Vec::new(), &mut out);
+            let k = [1u32, 4, 6, 4, 1];
+            for r in 0..h {
+                for c in 0..w {
+                    let mut s = 0u32;
+                    for (j, kj) in k.iter().enumerate() {
+                        for (i, ki) in k.iter().enumerate() {
+                            let rr = (r + j).saturating_sub(2).min(h - 1);
+                            let cc = (c + i).saturating_sub(2).min(w - 1);
+                            s += kj * ki * img.get(cc, rr).unwrap() as u32;
+                        }
+                    }
+                    proptest::prop_assert_eq!(out.get(c, r).unwrap(), ((s + 128) >> 8) as u8);
+                }
+            }
+        }
     }
 
     #[test]
