@@ -42,6 +42,8 @@ pub struct CannyScratch {
     state: Vec<u8>,
     /// Quantised gradient direction per pixel.
     dirs: Vec<u8>,
+    /// Pixels that survived suppression.
+    survivors: Vec<u32>,
     stack: Vec<u32>,
     histogram: Vec<u32>,
 }
@@ -66,6 +68,8 @@ pub fn canny(
     scratch.state.resize(n, 0);
     scratch.dirs.clear();
     scratch.dirs.resize(n, 0);
+    // Below the lowest possible low threshold nothing can become an edge.
+    let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
     // Sobel with |Gx| + |Gy| and the gradient direction quantised to 4 (see `canny_reference`).
     for r in 1..h - 1 {
         let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
@@ -96,8 +100,7 @@ pub fn canny(
     let offsets = [1usize, w + 1, w, w - 1];
     let mag = &scratch.magnitude;
     let mut survivors = 0u32;
-    // Below the lowest possible low threshold nothing can become an edge.
-    let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
+    scratch.survivors.clear();
     for r in 1..h - 1 {
         for i in r * w + 1..(r + 1) * w - 1 {
             let m = mag[i];
@@ -108,6 +111,7 @@ pub fn canny(
             if m > mag[i - off] && m >= mag[i + off] {
                 scratch.state[i] = 1;
                 scratch.histogram[(m as usize).min(HISTOGRAM_BINS - 1)] += 1;
+                scratch.survivors.push(i as u32);
                 survivors += 1;
             }
         }
@@ -116,9 +120,12 @@ pub fn canny(
     // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
     let stack = &mut scratch.stack;
     stack.clear();
-    for (i, (state, &m)) in scratch.state.iter_mut().zip(mag.iter()).enumerate() {
-        if *state == 1 && m as f64 >= high {
-            *state = 2;
+    let edges = out.as_mut_slice();
+    for &i in &scratch.survivors {
+        let i = i as usize;
+        if mag[i] as f64 >= high {
+            scratch.state[i] = 2;
+            edges[i] = 255;
             stack.push(i as u32);
         }
     }
@@ -139,12 +146,10 @@ pub fn canny(
             let j = (i as isize + d) as usize;
             if scratch.state[j] == 1 && mag[j] as f64 >= low {
                 scratch.state[j] = 2;
+                edges[j] = 255;
                 stack.push(j as u32);
             }
         }
-    }
-    for (o, &s) in out.as_mut_slice().iter_mut().zip(&scratch.state) {
-        *o = if s == 2 { 255 } else { 0 };
     }
 }
 
