@@ -195,3 +195,39 @@ fn perspective_correction_of_circle_centres_improves_the_pose() {
     );
     assert!(cor_pos < raw_pos, "position {raw_pos}% -> {cor_pos}%");
 }
+
+#[test]
+fn replica_is_paired_with_its_own_ring_not_the_central_disk() {
+    // The central disk's edge (0.33 R) and the replica's outer edge (0.30 R) are concentric too,
+    // with a ratio (0.91) close to the ring's (0.86).
+    use touchdown::markers::{Candidate, Scratch};
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
+    let img = Renderer::new(camera.clone(), 3).render(
+        &scene,
+        &pose(1.5, 0.0, 0.0),
+        &SensorParams::default(),
+        1,
+    );
+    let mut scratch = Scratch::default();
+    let mut cands = Vec::new();
+    family.candidates(&img.view(), &mut scratch, &mut cands);
+    let two_levels: Vec<_> = cands
+        .iter()
+        .filter_map(|c| match c {
+            Candidate::Concentric(cc) => cc.levels[1].map(|l1| (cc.levels[0].unwrap(), l1)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(two_levels.len(), 1, "one candidate holds both levels");
+    let (l0, l1) = two_levels[0];
+    let r0 = l0.ring[0].ellipse.mean_radius();
+    let r1 = l1.ring[0].ellipse.mean_radius();
+    assert!(
+        (r1 / r0 - 0.30).abs() < 0.01,
+        "replica ring at {:.3} of the outer ring",
+        r1 / r0
+    );
+    assert!((l1.ring[1].ellipse.mean_radius() / r1 - 0.86).abs() < 0.02);
+}

@@ -63,6 +63,9 @@ pub const NEST_RATIO: f64 = 0.30;
 /// Levels: the marker and its replica.
 pub const LEVELS: usize = 2;
 
+/// Accepted deviation of the ring's inner/outer radius ratio from [`RING_INNER_RATIO`].
+const RING_RATIO_TOL: f64 = 0.04;
+
 /// Inner circle positions in units of the offset: TL, TR, BR, BL.
 const INNER_SIGNS: [(f64, f64); 4] = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)];
 
@@ -296,11 +299,22 @@ pub fn group_levels(
             continue;
         }
         // Algorithm 1: the concentric partner at the ring's ratio.
-        let partner = ellipses.iter().skip(i + 1).find(|p| {
-            let ratio = p.ellipse.mean_radius() / r;
-            (RING_INNER_RATIO - 0.07..=RING_INNER_RATIO + 0.06).contains(&ratio)
-                && concentric(e, &p.ellipse, tol)
-        });
+        // The closest ratio wins; the window stays clear of the central disk and the replica's
+        // outer edge (0.30/0.33 = 0.91), which are also concentric.
+        let partner = ellipses
+            .iter()
+            .skip(i + 1)
+            .filter(|p| {
+                let ratio = p.ellipse.mean_radius() / r;
+                (RING_INNER_RATIO - RING_RATIO_TOL..=RING_INNER_RATIO + RING_RATIO_TOL)
+                    .contains(&ratio)
+                    && concentric(e, &p.ellipse, tol)
+            })
+            .min_by(|a, b| {
+                let da = (a.ellipse.mean_radius() / r - RING_INNER_RATIO).abs();
+                let db = (b.ellipse.mean_radius() / r - RING_INNER_RATIO).abs();
+                da.total_cmp(&db)
+            });
         let Some(partner) = partner else {
             continue;
         };
