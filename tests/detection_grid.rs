@@ -231,3 +231,36 @@ fn replica_is_paired_with_its_own_ring_not_the_central_disk() {
     );
     assert!((l1.ring[1].ellipse.mean_radius() / r1 - 0.86).abs() < 0.02);
 }
+
+#[test]
+fn concentric_survives_an_occluder_across_the_ring() {
+    // A dark bar (a shadow or a foot) across one side of the outer ring, clear of the inner circles.
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
+    let mut detector = Detector::new(
+        Family::Concentric.build(1.0).unwrap(),
+        camera.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let renderer = Renderer::new(camera.clone(), 3);
+    for (d, tilt, yaw) in [(3.0, 0.0, 20.0), (4.0, 30.0, 140.0)] {
+        let truth = pose(d, tilt, yaw);
+        let mut img = renderer.render(&scene, &truth, &SensorParams::default(), 9);
+        let ft = frame_truth(&camera, &truth, 1.0);
+        let c = ft.center_px.unwrap();
+        let r = ft.marker_diag_px / (2.0 * 2f64.sqrt()) * 0.96; // outer ring radius in pixels, roughly
+        let (u0, u1) = ((c.x + 0.75 * r) as usize, (c.x + 1.2 * r) as usize);
+        let (v0, v1) = ((c.y - 0.3 * r) as usize, (c.y + 0.3 * r) as usize);
+        for v in v0..v1 {
+            for u in u0..u1 {
+                img.set(u, v, 40);
+            }
+        }
+        let det = detector.detect(&img.view()).unwrap().detection;
+        let det = det.unwrap_or_else(|| panic!("lost at d={d} tilt={tilt}"));
+        let err = (det.center_px - c).norm();
+        assert!(err < 1.0, "centre off by {err} px at d={d}");
+    }
+}
