@@ -22,6 +22,14 @@ use crate::image::{gray_from_rgb_bt601, GrayImage, ImageView, Rgb};
 use crate::markers::{Candidate, Identified, MarkerFamily, Scratch};
 use crate::pose::{refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate};
 
+/// The tracked search region extends the marker's bounding box by this fraction of its size on
+/// each side, plus [`ROI_MARGIN_PX`] (for motion between frames).
+pub const ROI_MARGIN_RATIO: f64 = 0.5;
+/// Fixed part of the tracked search margin, pixels.
+pub const ROI_MARGIN_PX: f64 = 16.0;
+/// A region covering more than this fraction of the frame is not worth cropping.
+pub const ROI_MAX_AREA_RATIO: f64 = 0.6;
+
 /// Rounds of pose-dependent keypoint refinement (each one re-solves the pose).
 const REFINE_PASSES: usize = 2;
 
@@ -194,6 +202,98 @@ impl Detector {
     /// The camera.
     pub fn camera(&self) -> &Camera {
         &self.camera
+    }
+
+    /// Detects the marker near where `expected` puts it: first in a region around the projected
+    /// marker (its bounding box grown by [`ROI_MARGIN_RATIO`] on each side), then, when that
+    /// finds nothing or the region would cover most of the frame, in the whole frame. Inside
+    /// the region the family sees a cropped image through the matching cropped camera, so the
+    /// pose is the same as in the full frame; pixel outputs are full-frame pixels.
+    pub fn detect_near(
+        &mut self,
+        frame: &ImageView<'_, u8>,
+        expected: Option<&MarkerToCamera>,
+    ) -> Result<FrameResult, DetectError> {
+        let start = Instant::now();
+        if let Some(roi) = expected.and_then(|p| self.region_around(p)) {
+            let (col, row, w, h) = roi;
+            let view = frame
+                .roi(col, row, w, h)
+                .expect("region is clamped to the frame");
+            let full = self.camera.clone();
+            if let Ok(cropped) = full.cropped(col, row, w, h) {
+                self.camera = cropped;
+                let result = self.detect(&view);
+                self.camera = full;
+                if let Ok(mut r) = result {
+                    if let Some(d) = r.detection.take() {
+                        let offset = Vector2::new(col as f64, row as f64);
+                        if let Some((center_px, direction_deg)) = center_and_direction(
+                            &self.camera,
+                            &d.estimate.marker_to_camera,
+                            self.family.side_m(),
+                        ) {
+                            let correspondences = d
+                                .correspondences
+                                .iter()
+                                .map(|c| Correspondence {
+                                    marker_m: c.marker_m,
+                                    image_px: c.image_px + offset,
+                                })
+                                .collect();
+                            r.detection = Some(Detection {
+                                center_px,
+                                direction_deg,
+                                correspondences,
+                                ..d
+                            });
+                            r.timings.total_ms = ms_since(start);
+                            return Ok(r);
+                        }
+                    }
+                }
+            }
+        }
+        let mut r = self.detect(frame)?;
+        r.timings.total_ms = ms_since(start);
+        Ok(r)
+    }
+
+    /// The search region for a marker at `pose`: (col, row, width, height), or `None` when the
+    /// marker does not project or the region would cover most of the frame.
+    fn region_around(&self, pose: &MarkerToCamera) -> Option<(usize, usize, usize, usize)> {
+        let half = self.family.side_m() / 2.0;
+        let (mut u0, mut v0, mut u1, mut v1) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (x, y) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            let p = self
+                .camera
+                .project(&pose.apply(&Vector3::new(x * half, y * half, 0.0)))?;
+            u0 = u0.min(p.x);
+            v0 = v0.min(p.y);
+            u1 = u1.max(p.x);
+            v1 = v1.max(p.y);
+        }
+        let (w, h) = (self.camera.width() as f64, self.camera.height() as f64);
+        let margin = ROI_MARGIN_RATIO * (u1 - u0).max(v1 - v0) + ROI_MARGIN_PX;
+        let c0 = (u0 - margin).floor().clamp(0.0, w);
+        let r0 = (v0 - margin).floor().clamp(0.0, h);
+        let c1 = (u1 + margin).ceil().clamp(0.0, w);
+        let r1 = (v1 + margin).ceil().clamp(0.0, h);
+        let area = (c1 - c0) * (r1 - r0);
+        if !(c1 - c0 >= 16.0 && r1 - r0 >= 16.0) || area > ROI_MAX_AREA_RATIO * w * h {
+            return None;
+        }
+        Some((
+            c0 as usize,
+            r0 as usize,
+            (c1 - c0) as usize,
+            (r1 - r0) as usize,
+        ))
     }
 
     /// Detects the marker in an RGB frame (converted to gray with BT.601 luma).

@@ -264,3 +264,58 @@ fn concentric_survives_an_occluder_across_the_ring() {
         assert!(err < 1.0, "centre off by {err} px at d={d}");
     }
 }
+
+#[test]
+fn tracked_region_search_matches_the_full_frame_and_falls_back() {
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    for kind in [Family::Square, Family::Concentric] {
+        let family = kind.build(1.0).unwrap();
+        let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 5);
+        let truth = pose(5.0, 25.0, 40.0);
+        let img =
+            Renderer::new(camera.clone(), 3).render(&scene, &truth, &SensorParams::default(), 2);
+        let mut detector = Detector::new(
+            kind.build(1.0).unwrap(),
+            camera.clone(),
+            DetectorParams::default(),
+        )
+        .unwrap();
+        let full = detector
+            .detect(&img.view())
+            .unwrap()
+            .detection
+            .expect("found in the full frame");
+        // Expected a little off, as a tracker's prediction would be.
+        let mut expected = truth;
+        expected.translation += Vector3::new(0.15, -0.1, 0.3);
+        let near = detector
+            .detect_near(&img.view(), Some(&expected))
+            .unwrap()
+            .detection
+            .expect("found near");
+        assert!(
+            (near.center_px - full.center_px).norm() < 0.05,
+            "{}: {} vs {}",
+            kind.name(),
+            near.center_px,
+            full.center_px
+        );
+        let dt = (near.estimate.marker_to_camera.translation
+            - full.estimate.marker_to_camera.translation)
+            .norm();
+        assert!(
+            dt < 0.005 * truth.translation.norm(),
+            "{}: {dt} m apart",
+            kind.name()
+        );
+        // A prediction that puts the marker elsewhere: the full frame is searched after the region.
+        let mut wrong = truth;
+        wrong.translation += Vector3::new(2.5, 1.5, 0.0);
+        let again = detector
+            .detect_near(&img.view(), Some(&wrong))
+            .unwrap()
+            .detection
+            .expect("found after fallback");
+        assert!((again.center_px - full.center_px).norm() < 1e-9);
+    }
+}

@@ -57,8 +57,13 @@ impl FramePipeline {
         time_s: f64,
         image: Result<&GrayImage, String>,
     ) -> (DetectRecord, Option<crate::detector::FrameResult>) {
-        let result =
-            image.and_then(|img| self.detector.detect(&img.view()).map_err(|e| e.to_string()));
+        // With tracking, search around the predicted pose first.
+        let expected = self.tracker.as_ref().and_then(|t| t.predict(time_s));
+        let result = image.and_then(|img| {
+            self.detector
+                .detect_near(&img.view(), expected.as_ref())
+                .map_err(|e| e.to_string())
+        });
         let measurement = result
             .as_ref()
             .ok()

@@ -284,6 +284,26 @@ impl Camera {
         )
     }
 
+    /// The camera of a region of interest: the same lens, seeing only the `width` × `height`
+    /// pixels from (col, row), so that a point projects to its full-frame pixel minus (col, row).
+    pub fn cropped(
+        &self,
+        col: usize,
+        row: usize,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, CameraError> {
+        Self::new(
+            width,
+            height,
+            self.fx,
+            self.fy,
+            self.cx - col as f64,
+            self.cy - row as f64,
+            self.distortion,
+        )
+    }
+
     /// The same camera with another lens distortion.
     pub fn with_distortion(&self, distortion: Distortion) -> Result<Self, CameraError> {
         Self::new(
@@ -482,6 +502,16 @@ mod tests {
             &Camera::from_hfov(640, 480, 90.0).unwrap(),
             Vector3::new(0.1, 0.2, 2.0),
         );
+    }
+
+    #[test]
+    fn cropped_camera_shifts_pixels() {
+        let cam = plumb_bob_camera();
+        let roi = cam.cropped(100, 50, 200, 150).unwrap();
+        let p = Vector3::new(0.1, -0.05, 1.3);
+        let d = cam.project(&p).unwrap() - roi.project(&p).unwrap();
+        assert!((d - Vector2::new(100.0, 50.0)).norm() < 1e-9);
+        assert_eq!((roi.width(), roi.height()), (200, 150));
     }
 
     #[test]

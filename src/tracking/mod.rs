@@ -151,6 +151,22 @@ impl PoseTracker {
         }
     }
 
+    /// The pose extrapolated to `time_s` with the current rates, without changing the state;
+    /// `None` before the first measurement or once the estimate is stale.
+    pub fn predict(&self, time_s: f64) -> Option<MarkerToCamera> {
+        let s = self.state.as_ref()?;
+        let dt = time_s - s.time_s;
+        if !(dt >= 0.0) || time_s - s.last_accepted_s > self.params.timeout_s {
+            return None;
+        }
+        let v = Vector3::new(s.position[0].v, s.position[1].v, s.position[2].v);
+        let w = Vector3::new(s.attitude[0].v, s.attitude[1].v, s.attitude[2].v);
+        Some(MarkerToCamera {
+            rotation: Rotation3::from_scaled_axis(w * dt) * s.reference,
+            translation: Vector3::new(s.position[0].x, s.position[1].x, s.position[2].x) + v * dt,
+        })
+    }
+
     /// Forgets everything.
     pub fn reset(&mut self) {
         self.state = None;
@@ -364,6 +380,25 @@ mod tests {
                 assert!((e.marker_to_camera.translation - moved.translation).norm() < 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn prediction_extrapolates_and_expires() {
+        let p = TrackParams::default();
+        let mut tracker = PoseTracker::new(p);
+        assert!(tracker.predict(0.0).is_none());
+        for i in 0..60 {
+            let t = i as f64 / 30.0;
+            tracker.step(t, Some((&pose_at(t), None)));
+        }
+        let t = 59.0 / 30.0 + 0.1;
+        let predicted = tracker.predict(t).unwrap();
+        assert!(
+            (predicted.translation - pose_at(t).translation).norm() < 0.02,
+            "{}",
+            predicted.translation
+        );
+        assert!(tracker.predict(59.0 / 30.0 + 2.0 * p.timeout_s).is_none());
     }
 
     #[test]
