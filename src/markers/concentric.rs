@@ -40,7 +40,9 @@
 use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{check_positive, Candidate, Identified, MarkerError, MarkerFamily, Scratch};
+use super::{
+    check_positive, render_print, Candidate, Identified, MarkerError, MarkerFamily, Scratch,
+};
 use crate::geometry::conic::{fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
@@ -645,21 +647,7 @@ impl MarkerFamily for ConcentricMarker {
     }
 
     fn texture(&self, px: usize) -> GrayImage {
-        const SS: usize = 4;
-        let n = px as f64;
-        GrayImage::from_fn(px, px, |c, r| {
-            let mut white = 0;
-            for sy in 0..SS {
-                for sx in 0..SS {
-                    let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
-                    let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
-                    let x = u / n * self.side_m - self.side_m / 2.0;
-                    let y = self.side_m / 2.0 - v / n * self.side_m;
-                    white += usize::from(!self.is_black(x, y));
-                }
-            }
-            ((white * 255 + SS * SS / 2) / (SS * SS)) as u8
-        })
+        render_print(px, self.side_m, |x, y| !self.is_black(x, y))
     }
 
     fn svg(&self) -> String {
@@ -835,15 +823,15 @@ impl MarkerFamily for ConcentricMarker {
             return false;
         }
         let h = ideal_homography(camera, pose);
-        let levels: Vec<usize> = c
-            .levels
-            .iter()
-            .flatten()
-            .map(|l| l.level as usize)
-            .collect();
+        let mut levels = [0usize; LEVELS];
+        let mut n_levels = 0;
+        for l in c.levels.iter().flatten() {
+            levels[n_levels] = l.level as usize;
+            n_levels += 1;
+        }
         for (i, corr) in out.iter_mut().enumerate() {
             // Keypoints come as 4 per level, then the ring centre of the first level.
-            let (level, k) = if i < 4 * levels.len() {
+            let (level, k) = if i < 4 * n_levels {
                 (levels[i / 4], i % 4)
             } else {
                 (levels[0], 4)

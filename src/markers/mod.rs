@@ -88,6 +88,31 @@ pub(crate) fn check_positive(name: &'static str, value: f64) -> Result<(), Marke
     }
 }
 
+/// Renders a printed marker of side `side_m` as an N×N image from `is_white(x, y)` (marker-frame
+/// metres), with 4×4 samples per texel so that edges get their exact coverage for any N.
+pub(crate) fn render_print(
+    px: usize,
+    side_m: f64,
+    is_white: impl Fn(f64, f64) -> bool,
+) -> GrayImage {
+    const SS: usize = 4;
+    let n = px as f64;
+    GrayImage::from_fn(px, px, |c, r| {
+        let mut white = 0;
+        for sy in 0..SS {
+            for sx in 0..SS {
+                let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
+                let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
+                white += usize::from(is_white(
+                    u / n * side_m - side_m / 2.0,
+                    side_m / 2.0 - v / n * side_m,
+                ));
+            }
+        }
+        ((white * 255 + SS * SS / 2) / (SS * SS)) as u8
+    })
+}
+
 /// Something in the frame that may be a marker.
 // Candidates live in a Vec the detector reuses; boxing the big variant would cost an
 // allocation per candidate per frame.

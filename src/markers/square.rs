@@ -21,7 +21,9 @@
 use nalgebra::{Matrix2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{check_positive, Candidate, Identified, MarkerError, MarkerFamily, Scratch};
+use super::{
+    check_positive, render_print, Candidate, Identified, MarkerError, MarkerFamily, Scratch,
+};
 use crate::geometry::Camera;
 use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
 use crate::imgproc::edges::step_edge_offset;
@@ -164,23 +166,8 @@ impl MarkerFamily for SquareMarker {
     }
 
     fn texture(&self, px: usize) -> GrayImage {
-        // 4×4 samples per texel give exact coverage at the edges for any N.
-        const SS: usize = 4;
-        let n = px as f64;
         let h = BLACK_HALF_RATIO * self.side_m;
-        GrayImage::from_fn(px, px, |c, r| {
-            let mut white = 0;
-            for sy in 0..SS {
-                for sx in 0..SS {
-                    let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
-                    let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
-                    let x = u / n * self.side_m - self.side_m / 2.0;
-                    let y = self.side_m / 2.0 - v / n * self.side_m;
-                    white += usize::from(Self::is_white(x / h, y / h));
-                }
-            }
-            ((white * 255 + SS * SS / 2) / (SS * SS)) as u8
-        })
+        render_print(px, self.side_m, |x, y| Self::is_white(x / h, y / h))
     }
 
     fn svg(&self) -> String {
