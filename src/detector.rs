@@ -215,11 +215,16 @@ impl Detector {
         expected: Option<&MarkerToCamera>,
     ) -> Result<FrameResult, DetectError> {
         let start = Instant::now();
-        if let Some(roi) = expected.and_then(|p| self.region_around(p)) {
-            let (col, row, w, h) = roi;
+        // A frame of the wrong size skips the region and gets its error from `detect`.
+        let same_size =
+            frame.width() == self.camera.width() && frame.height() == self.camera.height();
+        let region = expected
+            .filter(|_| same_size)
+            .and_then(|p| self.region_around(p));
+        if let Some((col, row, w, h)) = region {
             let view = frame
                 .roi(col, row, w, h)
-                .expect("region is clamped to the frame");
+                .expect("the region is clamped to the camera's size, which is the frame's");
             let full = self.camera.clone();
             if let Ok(cropped) = full.cropped(col, row, w, h) {
                 self.camera = cropped;

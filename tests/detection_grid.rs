@@ -317,5 +317,8 @@ fn tracked_region_search_matches_the_full_frame_and_falls_back() {
             .detection
             .expect("found after fallback");
         assert!((again.center_px - full.center_px).norm() < 1e-9);
+        // A frame of the wrong size while tracking is an error, not a panic.
+        let small = touchdown::image::GrayImage::new(64, 48);
+        assert!(detector.detect_near(&small.view(), Some(&truth)).is_err());
     }
 }
