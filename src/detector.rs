@@ -18,7 +18,7 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{gray_from_rgb_bt601, GrayImage, ImageView, Rgb};
+use crate::image::{gray_from_rgb_bt601_into, GrayImage, ImageView, Rgb};
 use crate::markers::{Candidate, Identified, MarkerFamily, Scratch};
 use crate::pose::{refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate};
 
@@ -304,7 +304,7 @@ impl Detector {
     /// Detects the marker in an RGB frame (converted to gray with BT.601 luma).
     pub fn detect_rgb(&mut self, frame: &ImageView<'_, Rgb>) -> Result<FrameResult, DetectError> {
         let t0 = Instant::now();
-        self.gray = gray_from_rgb_bt601(frame);
+        gray_from_rgb_bt601_into(frame, &mut self.gray);
         let preprocess_ms = ms_since(t0);
         let gray = std::mem::take(&mut self.gray);
         let result = self.detect(&gray.view());

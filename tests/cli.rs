@@ -16,6 +16,30 @@ fn touchdown(args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
+/// `touchdown detect --family square --side-m 1 --camera CAM REST...`
+fn detect_square(camera: &Path, rest: &[&str]) -> Output {
+    let mut args = vec![
+        "detect",
+        "--family",
+        "square",
+        "--side-m",
+        "1",
+        "--camera",
+        s(camera),
+    ];
+    args.extend_from_slice(rest);
+    touchdown(&args)
+}
+
+/// Asserts a zero exit status, showing stderr otherwise.
+fn assert_ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -45,11 +69,7 @@ fn marker_writes_png_and_svg() {
         "--svg",
         s(&svg),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let img = touchdown::image::load_gray(&png).unwrap();
     assert_eq!((img.width(), img.height()), (200, 200));
     assert!(std::fs::read_to_string(&svg)
@@ -75,33 +95,11 @@ fn sim_detect_eval_round_trip() {
         "-o",
         s(&sim),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let det = dir.path().join("det.jsonl");
     let cam = sim.join("camera.yaml");
-    let out = touchdown(&[
-        "detect",
-        "--family",
-        "square",
-        "--side-m",
-        "1",
-        "--camera",
-        s(&cam),
-        "--track",
-        "--fps",
-        "10",
-        s(&sim),
-        "-o",
-        s(&det),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = detect_square(&cam, &["--track", "--fps", "10", s(&sim), "-o", s(&det)]);
+    assert_ok(&out);
     let recs = lines(&det);
     assert_eq!(recs.len(), 8);
     for (i, r) in recs.iter().enumerate() {
@@ -142,18 +140,7 @@ fn empty_scene_gives_no_detection() {
             .success()
     );
     let det = dir.path().join("det.jsonl");
-    let out = touchdown(&[
-        "detect",
-        "--family",
-        "square",
-        "--side-m",
-        "1",
-        "--camera",
-        s(&sim.join("camera.yaml")),
-        s(&sim),
-        "-o",
-        s(&det),
-    ]);
+    let out = detect_square(&sim.join("camera.yaml"), &[s(&sim), "-o", s(&det)]);
     assert!(out.status.success());
     assert!(lines(&det)
         .iter()
@@ -185,20 +172,7 @@ fn corrupt_and_odd_frames_are_reported_and_skipped() {
     let broken = dir.path().join("d_broken.png");
     std::fs::write(&broken, b"\x89PNG\r\n\x1a\n truncated").unwrap();
     let det = dir.path().join("det.jsonl");
-    let out = touchdown(&[
-        "detect",
-        "--family",
-        "square",
-        "--side-m",
-        "1",
-        "--camera",
-        s(&cam),
-        "--track",
-        s(dir.path()),
-        s(&good),
-        "-o",
-        s(&det),
-    ]);
+    let out = detect_square(&cam, &["--track", s(dir.path()), s(&good), "-o", s(&det)]);
     assert_eq!(
         out.status.code(),
         Some(1),
@@ -227,16 +201,7 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
     .unwrap();
     let img = dir.path().join("x.png");
     save_gray(&img, &GrayImage::filled(640, 480, 9)).unwrap();
-    let out = touchdown(&[
-        "detect",
-        "--family",
-        "square",
-        "--side-m",
-        "1",
-        "--camera",
-        s(&cam),
-        s(&img),
-    ]);
+    let out = detect_square(&cam, &[s(&img)]);
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
@@ -359,23 +324,8 @@ fn detects_in_a_video_file_through_ffmpeg() {
         String::from_utf8_lossy(&enc.stderr)
     );
     let det = dir.path().join("det.jsonl");
-    let out = touchdown(&[
-        "detect",
-        "--family",
-        "square",
-        "--side-m",
-        "1",
-        "--camera",
-        s(&sim.join("camera.yaml")),
-        s(&video),
-        "-o",
-        s(&det),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = detect_square(&sim.join("camera.yaml"), &[s(&video), "-o", s(&det)]);
+    assert_ok(&out);
     let recs = lines(&det);
     assert_eq!(recs.len(), 6);
     assert!(recs.iter().all(|r| r["detected"] == true));
@@ -386,16 +336,7 @@ fn detects_in_a_video_file_through_ffmpeg() {
     // A file that is not a video: one error line, status 1.
     let fake = dir.path().join("fake.mp4");
     std::fs::write(&fake, b"not a video").unwrap();
-    let out = touchdown(&[
-        "detect",
-        "--family",
-        "square",
-        "--side-m",
-        "1",
-        "--camera",
-        s(&sim.join("camera.yaml")),
-        s(&fake),
-    ]);
+    let out = detect_square(&sim.join("camera.yaml"), &[s(&fake)]);
     assert_eq!(out.status.code(), Some(1));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("\"error\""), "{stdout}");

@@ -265,6 +265,18 @@ impl Camera {
     /// A distortion-free camera with square pixels, the principal point at the image centre and
     /// the given horizontal field of view in degrees.
     pub fn from_hfov(width: usize, height: usize, hfov_deg: f64) -> Result<Self, CameraError> {
+        Self::from_hfov_with_lens(width, height, hfov_deg, Distortion::None)
+    }
+
+    /// A camera with square pixels, the principal point at the image centre, lens `distortion`,
+    /// and the focal length that makes the left and right image edges (half a width from the
+    /// centre) see `hfov_deg`/2 off axis through that lens.
+    pub fn from_hfov_with_lens(
+        width: usize,
+        height: usize,
+        hfov_deg: f64,
+        distortion: Distortion,
+    ) -> Result<Self, CameraError> {
         if !(hfov_deg > 0.0 && hfov_deg < 180.0) {
             return Err(CameraError::Invalid {
                 name: "hfov_deg",
@@ -272,7 +284,18 @@ impl Camera {
                 must: "in (0, 180)",
             });
         }
-        let f = width as f64 / 2.0 / (hfov_deg.to_radians() / 2.0).tan();
+        // Distorted normalised radius of a ray hfov/2 off axis.
+        let edge = distortion
+            .distort(Vector2::new((hfov_deg.to_radians() / 2.0).tan(), 0.0))
+            .x;
+        if !(edge > 0.0) {
+            return Err(CameraError::Invalid {
+                name: "hfov_deg",
+                value: hfov_deg,
+                must: "within the lens model's range",
+            });
+        }
+        let f = width as f64 / 2.0 / edge;
         Self::new(
             width,
             height,
@@ -280,7 +303,7 @@ impl Camera {
             f,
             (width as f64 - 1.0) / 2.0,
             (height as f64 - 1.0) / 2.0,
-            Distortion::None,
+            distortion,
         )
     }
 
@@ -450,13 +473,7 @@ mod tests {
             k3: -0.0004,
             k4: 0.00002,
         };
-        // θ = 70° at the left/right edge: f·θ_d(70°) = 640.
-        let t = 70f64.to_radians();
-        let td = t
-            * (1.0 - 0.02 * t.powi(2) + 0.003 * t.powi(4) - 0.0004 * t.powi(6)
-                + 0.00002 * t.powi(8));
-        let f = 640.0 / td;
-        Camera::new(1280, 1024, f, f, 639.5, 511.5, d).unwrap()
+        Camera::from_hfov_with_lens(1280, 1024, 140.0, d).unwrap()
     }
 
     #[test]

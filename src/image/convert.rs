@@ -4,7 +4,14 @@ use super::{GrayImage, ImageView, Rgb};
 
 /// Gray as the plain mean of R, G and B, as paper 001 (sector marker) does.
 pub fn gray_from_rgb_average(rgb: &ImageView<'_, Rgb>) -> GrayImage {
-    let mut out = GrayImage::new(rgb.width(), rgb.height());
+    let mut out = GrayImage::default();
+    gray_from_rgb_average_into(rgb, &mut out);
+    out
+}
+
+/// [`gray_from_rgb_average`] into a reused buffer.
+pub fn gray_from_rgb_average_into(rgb: &ImageView<'_, Rgb>, out: &mut GrayImage) {
+    out.resize(rgb.width(), rgb.height());
     for row in 0..rgb.height() {
         for (dst, px) in out.row_mut(row).iter_mut().zip(rgb.row(row)) {
             let sum = px[0] as u16 + px[1] as u16 + px[2] as u16;
@@ -12,20 +19,25 @@ pub fn gray_from_rgb_average(rgb: &ImageView<'_, Rgb>) -> GrayImage {
             *dst = ((sum + 1) / 3) as u8;
         }
     }
-    out
 }
 
 /// Gray as ITU-R BT.601 luma, Y = 0.299 R + 0.587 G + 0.114 B, as paper 003 (night helipad) does.
 /// Integer weights 77/150/29 over 256 (sum 256), rounded.
 pub fn gray_from_rgb_bt601(rgb: &ImageView<'_, Rgb>) -> GrayImage {
-    let mut out = GrayImage::new(rgb.width(), rgb.height());
+    let mut out = GrayImage::default();
+    gray_from_rgb_bt601_into(rgb, &mut out);
+    out
+}
+
+/// [`gray_from_rgb_bt601`] into a reused buffer.
+pub fn gray_from_rgb_bt601_into(rgb: &ImageView<'_, Rgb>, out: &mut GrayImage) {
+    out.resize(rgb.width(), rgb.height());
     for row in 0..rgb.height() {
         for (dst, px) in out.row_mut(row).iter_mut().zip(rgb.row(row)) {
             let y = 77 * px[0] as u32 + 150 * px[1] as u32 + 29 * px[2] as u32;
             *dst = ((y + 128) >> 8) as u8;
         }
     }
-    out
 }
 
 #[cfg(test)]

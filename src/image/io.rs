@@ -43,24 +43,33 @@ fn open(path: &Path) -> Result<image::DynamicImage, ImageIoError> {
         })
 }
 
-/// Loads any supported image file as 8-bit gray (colour files are converted with BT.601 luma by
-/// the `image` crate).
+/// Loads any supported image file as 8-bit gray: gray files as they are, colour files by
+/// BT.601 luma ([`super::gray_from_rgb_bt601`]).
 pub fn load_gray(path: &Path) -> Result<GrayImage, ImageIoError> {
-    let img = open(path)?.into_luma8();
-    let (w, h) = img.dimensions();
-    Ok(Image::from_vec(w as usize, h as usize, img.into_raw()).expect("decoder gives w*h pixels"))
+    match open(path)? {
+        image::DynamicImage::ImageLuma8(g) => {
+            let (w, h) = g.dimensions();
+            Ok(Image::from_vec(w as usize, h as usize, g.into_raw())
+                .expect("decoder gives w*h pixels"))
+        }
+        other => Ok(super::gray_from_rgb_bt601(&rgb_image(other).view())),
+    }
 }
 
-/// Loads any supported image file as 8-bit RGB.
-pub fn load_rgb(path: &Path) -> Result<RgbImage, ImageIoError> {
-    let img = open(path)?.into_rgb8();
+fn rgb_image(img: image::DynamicImage) -> RgbImage {
+    let img = img.into_rgb8();
     let (w, h) = img.dimensions();
     let data = img
         .into_raw()
         .chunks_exact(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect();
-    Ok(Image::from_vec(w as usize, h as usize, data).expect("decoder gives w*h pixels"))
+    Image::from_vec(w as usize, h as usize, data).expect("decoder gives w*h pixels")
+}
+
+/// Loads any supported image file as 8-bit RGB.
+pub fn load_rgb(path: &Path) -> Result<RgbImage, ImageIoError> {
+    Ok(rgb_image(open(path)?))
 }
 
 fn save(
@@ -127,6 +136,14 @@ mod tests {
         let path = dir.path().join("c.png");
         save_rgb(&path, &rgb).unwrap();
         assert_eq!(load_rgb(&path).unwrap(), rgb);
+    }
+
+    #[test]
+    fn colour_files_load_as_bt601_gray() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.png");
+        save_rgb(&path, &RgbImage::filled(2, 1, [255, 0, 0])).unwrap();
+        assert_eq!(load_gray(&path).unwrap().as_slice(), &[77, 77]);
     }
 
     #[test]

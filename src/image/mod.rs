@@ -10,7 +10,10 @@
 mod convert;
 mod io;
 
-pub use convert::{gray_from_rgb_average, gray_from_rgb_bt601};
+pub use convert::{
+    gray_from_rgb_average, gray_from_rgb_average_into, gray_from_rgb_bt601,
+    gray_from_rgb_bt601_into,
+};
 pub use io::{load_gray, load_rgb, save_gray, save_rgb, ImageIoError};
 
 /// An 8-bit RGB pixel.

@@ -1,6 +1,71 @@
 //! Sub-pixel edge location along a sampled intensity profile, shared by the families that
 //! refine straight edges (`square`) and ellipse edges (`concentric`).
 
+use nalgebra::Vector2;
+
+use crate::image::{sample_bilinear_mapped, ImageView};
+
+/// Spacing of profile samples, pixels.
+pub const PROFILE_STEP_PX: f64 = 0.5;
+/// Most samples in one profile (±8 px).
+pub const MAX_PROFILE_STEPS: usize = 33;
+
+/// Linear light of each 8-bit value for a camera with output gamma `gamma`, scaled to 0..255:
+/// 255·(v/255)^gamma. Edges are located in linear light because a gamma-encoded edge is
+/// lopsided and its gradient peak sits a fraction of a pixel inside the dark side.
+pub fn linear_light_table(gamma: f64) -> [f64; 256] {
+    std::array::from_fn(|v| 255.0 * (v as f64 / 255.0).powf(gamma))
+}
+
+/// Which way a profile's edge goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EdgePolarity {
+    /// Dark at the start of the profile, bright at its end (known colours).
+    Rising,
+    /// Either way; the profile is flipped so that it rises (colours not known).
+    Either,
+}
+
+/// Offset along `normal` (a unit vector) of the step edge crossed by the profile that starts at
+/// `base + start·normal` and takes `steps` samples every [`PROFILE_STEP_PX`] (at most
+/// [`MAX_PROFILE_STEPS`]), sampled in linear light through `linear`. The steepest rise, if it
+/// climbs at least `min_rise` (linear levels per pixel), is placed by [`step_edge_offset`].
+#[allow(clippy::too_many_arguments)]
+pub fn profile_edge_offset(
+    frame: &ImageView<'_, u8>,
+    base: Vector2<f64>,
+    normal: Vector2<f64>,
+    start: f64,
+    steps: usize,
+    linear: &[f64; 256],
+    polarity: EdgePolarity,
+    min_rise: f64,
+) -> Option<f64> {
+    let steps = steps.min(MAX_PROFILE_STEPS);
+    if steps < 5 {
+        return None;
+    }
+    let mut profile = [0.0f64; MAX_PROFILE_STEPS];
+    for (k, v) in profile.iter_mut().enumerate().take(steps) {
+        let p = base + normal * (start + k as f64 * PROFILE_STEP_PX);
+        *v = sample_bilinear_mapped(frame, p.x, p.y, |q| linear[q as usize]);
+    }
+    if polarity == EdgePolarity::Either && profile[steps - 1] < profile[0] {
+        for v in profile.iter_mut().take(steps) {
+            *v = -*v;
+        }
+    }
+    // Central differences over one pixel; away from the ends so the neighbours exist.
+    let rise = |k: usize| (profile[k + 1] - profile[k - 1]) / (2.0 * PROFILE_STEP_PX);
+    let (peak, g) = (2..steps - 2)
+        .map(|k| (k, rise(k)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    if g < min_rise {
+        return None;
+    }
+    step_edge_offset(&profile[..steps], peak, PROFILE_STEP_PX, start)
+}
+
 /// Sub-pixel position of a dark-to-bright edge in a profile sampled every `step` pixels from
 /// `start`, around the sample `peak` of steepest rise.
 ///

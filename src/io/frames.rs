@@ -9,7 +9,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
 
-use crate::image::{gray_from_rgb_bt601, GrayImage, Image};
+use crate::image::{load_gray, GrayImage, Image};
 
 /// Extensions read as still images.
 pub const IMAGE_EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
@@ -108,33 +108,15 @@ pub struct Frame {
     pub image: Result<GrayImage, FrameError>,
 }
 
-/// Loads a still image as gray: gray files as they are, colour files by BT.601 luma.
+/// Loads a still image as gray (see [`load_gray`]), its error as a frame error.
 pub fn load_frame_gray(path: &Path) -> Result<GrayImage, FrameError> {
-    let err = |message: String| FrameError::Read {
+    load_gray(path).map_err(|e| FrameError::Read {
         path: path.to_owned(),
-        message,
-    };
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| err(e.to_string()))?
-        .with_guessed_format()
-        .map_err(|e| err(e.to_string()))?;
-    let img = reader.decode().map_err(|e| err(e.to_string()))?;
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    match img {
-        image::DynamicImage::ImageLuma8(g) => {
-            Image::from_vec(w, h, g.into_raw()).map_err(|e| err(e.to_string()))
-        }
-        other => {
-            let rgb = other.into_rgb8();
-            let data = rgb
-                .into_raw()
-                .chunks_exact(3)
-                .map(|c| [c[0], c[1], c[2]])
-                .collect();
-            let rgb = Image::from_vec(w, h, data).map_err(|e| err(e.to_string()))?;
-            Ok(gray_from_rgb_bt601(&rgb.view()))
-        }
-    }
+        message: match e {
+            crate::image::ImageIoError::Read { source, .. }
+            | crate::image::ImageIoError::Write { source, .. } => source.to_string(),
+        },
+    })
 }
 
 /// Reads one binary PGM (P5, 8-bit) image from a stream; `Ok(None)` at a clean end of stream.

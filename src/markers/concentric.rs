@@ -45,9 +45,11 @@ use super::{
 };
 use crate::geometry::conic::{fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
+use crate::image::{sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::canny::{blur5, canny, split_junctions, CannyParams};
-use crate::imgproc::edges::step_edge_offset;
+use crate::imgproc::edges::{
+    linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
+};
 use crate::pose::Correspondence;
 
 /// Outer ring radius as a fraction of the marker side.
@@ -173,7 +175,7 @@ impl ConcentricMarker {
         }
         keypoints_m.push(Vector3::zeros());
         check_positive("edge_gamma", params.edge_gamma)?;
-        let linear = std::array::from_fn(|v| 255.0 * (v as f64 / 255.0).powf(params.edge_gamma));
+        let linear = linear_light_table(params.edge_gamma);
         Ok(Self {
             side_m,
             params,
@@ -282,19 +284,21 @@ fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
 }
 
 /// Stage 2: rings with exactly four inner circles, concentric levels merged, appended to `out`.
+/// `levels` is a reused buffer of the levels found and whether they were merged yet.
 pub fn group_levels(
     ellipses: &mut [ContourEllipse],
     params: &ConcentricParams,
+    levels: &mut Vec<(LevelFits, bool)>,
     out: &mut Vec<Candidate>,
 ) {
     ellipses.sort_by(|x, y| y.ellipse.area().total_cmp(&x.ellipse.area()));
     let tol = params.concentric_tol_ratio;
-    let mut levels: Vec<LevelFits> = Vec::new();
+    levels.clear();
     for (i, outer) in ellipses.iter().enumerate() {
         let e = &outer.ellipse;
         let r = e.mean_radius();
         // A duplicate of a ring already used.
-        if levels.iter().any(|l| {
+        if levels.iter().any(|(l, _)| {
             let le = &l.ring[0].ellipse;
             concentric(le, e, tol) && (le.mean_radius() / r) < 1.08
         }) {
@@ -349,32 +353,32 @@ pub fn group_levels(
         if too_many || count != 4 {
             continue;
         }
-        levels.push(LevelFits {
+        let fits = LevelFits {
             ring: [*outer, *partner],
             inner: inner.map(|k| k.expect("four inner circles counted")),
             level: 0,
-        });
+        };
+        levels.push((fits, false));
     }
     // Merge a level with the concentric one at the nesting ratio inside it.
-    let mut used = vec![false; levels.len()];
     for i in 0..levels.len() {
-        if used[i] {
+        if levels[i].1 {
             continue;
         }
-        used[i] = true;
-        let big = levels[i].ring[0].ellipse;
+        levels[i].1 = true;
+        let big = levels[i].0.ring[0].ellipse;
         let mut cand = ConcentricCandidate {
-            levels: [Some(levels[i]), None],
+            levels: [Some(levels[i].0), None],
         };
-        for j in i + 1..levels.len() {
-            let small = levels[j].ring[0].ellipse;
+        for (small_fits, used) in levels.iter_mut().skip(i + 1) {
+            let small = small_fits.ring[0].ellipse;
             let ratio = small.mean_radius() / big.mean_radius();
-            if !used[j]
+            if !*used
                 && (NEST_RATIO * 0.75..=NEST_RATIO * 1.3).contains(&ratio)
                 && concentric(&big, &small, tol)
             {
-                used[j] = true;
-                cand.levels[1] = Some(levels[j]);
+                *used = true;
+                cand.levels[1] = Some(*small_fits);
                 break;
             }
         }
@@ -515,14 +519,12 @@ fn subpixel_ellipse_points(
     linear: &[f64; 256],
     out: &mut Vec<Vector2<f64>>,
 ) {
-    const STEP: f64 = 0.5;
-    const MAX_STEPS: usize = 33;
     let reach = (0.4 * e.b).min(4.0);
     if reach < 1.5 {
         return;
     }
-    let steps = ((2.0 * reach / STEP) as usize + 1).min(MAX_STEPS);
-    let start = -((steps - 1) as f64) * STEP / 2.0;
+    let steps = (2.0 * reach / PROFILE_STEP_PX) as usize + 1;
+    let start = -((steps - 1) as f64) * PROFILE_STEP_PX / 2.0;
     let perimeter = std::f64::consts::TAU * e.mean_radius();
     let n = ((perimeter / 1.5) as usize).clamp(12, 96);
     let (sa, ca) = e.angle.sin_cos();
@@ -544,28 +546,17 @@ fn subpixel_ellipse_points(
         {
             continue;
         }
-        let mut profile = [0.0f64; MAX_STEPS];
-        for (j, v) in profile.iter_mut().enumerate().take(steps) {
-            let p = base + normal * (start + j as f64 * STEP);
-            *v = sample_bilinear_mapped(frame, p.x, p.y, |q| linear[q as usize]);
-        }
-        // Make the edge rise outward whatever the colours.
-        if profile[steps - 1] < profile[0] {
-            for v in profile.iter_mut().take(steps) {
-                *v = -*v;
-            }
-        }
-        let grad = |j: usize| profile[j + 1] - profile[j - 1];
-        let Some((peak, g)) = (2..steps - 2)
-            .map(|j| (j, grad(j)))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-        else {
-            continue;
-        };
-        if g < 4.0 {
-            continue;
-        }
-        let Some(off) = step_edge_offset(&profile[..steps], peak, STEP, start) else {
+        // Ring edges and inner circles of either level: the colours may go either way.
+        let Some(off) = profile_edge_offset(
+            frame,
+            base,
+            normal,
+            start,
+            steps,
+            linear,
+            EdgePolarity::Either,
+            4.0,
+        ) else {
             continue;
         };
         if let Some(q) = ideal_from_pixel(camera, base + normal * off) {
@@ -590,14 +581,12 @@ fn best_rotation(
     areas: &[f64; 6],
 ) -> Option<usize> {
     let big = level_radius_m(side_m, level);
-    let mut model = Vec::with_capacity(5);
-    let mut image = Vec::with_capacity(5);
+    let mut model = [Vector2::zeros(); 5];
+    let mut image = [(centres[4] + centres[5]) / 2.0; 5];
     for (j, (sx, sy)) in INNER_SIGNS.iter().enumerate() {
-        model.push(Vector2::new(*sx, *sy) * INNER_OFFSET_RATIO * big);
-        image.push(centres[j]);
+        model[j] = Vector2::new(*sx, *sy) * INNER_OFFSET_RATIO * big;
+        image[j] = centres[j];
     }
-    model.push(Vector2::zeros());
-    image.push((centres[4] + centres[5]) / 2.0);
     let h = crate::pose::homography::fit_homography(&model, &image)?;
     let det = h.determinant();
     let mut best = (f64::INFINITY, 0);
@@ -699,7 +688,7 @@ impl MarkerFamily for ConcentricMarker {
     ) {
         find_ellipses(frame, &self.params, scratch);
         let mut ellipses = std::mem::take(&mut scratch.ellipses);
-        group_levels(&mut ellipses, &self.params, out);
+        group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
         scratch.ellipses = ellipses;
     }
 

@@ -161,6 +161,8 @@ pub struct Scratch {
     pub canny: crate::imgproc::canny::CannyScratch,
     /// Ellipses fitted to contours.
     pub ellipses: Vec<concentric::ContourEllipse>,
+    /// Levels of the concentric marker found in a frame, and whether each was merged yet.
+    pub levels: Vec<(concentric::LevelFits, bool)>,
     /// Work list of points.
     pub points: Vec<Vector2<f64>>,
     /// Edge points for sub-pixel fitting.

@@ -25,8 +25,10 @@ use super::{
     check_positive, render_print, Candidate, Identified, MarkerError, MarkerFamily, Scratch,
 };
 use crate::geometry::Camera;
-use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
-use crate::imgproc::edges::step_edge_offset;
+use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::imgproc::edges::{
+    linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
+};
 use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
 use crate::pose::homography::{fit_homography, map_point};
@@ -117,7 +119,7 @@ impl SquareMarker {
         }
         let h = BLACK_HALF_RATIO * side_m;
         let keypoints_m = UNIT_CORNERS.map(|(x, y)| Vector3::new(x * h, y * h, 0.0));
-        let linear = std::array::from_fn(|v| 255.0 * (v as f64 / 255.0).powf(params.edge_gamma));
+        let linear = linear_light_table(params.edge_gamma);
         Ok(Self {
             side_m,
             params,
@@ -244,10 +246,7 @@ impl MarkerFamily for SquareMarker {
         let Candidate::Quad { corners_px } = candidate else {
             return None;
         };
-        let unit: Vec<Vector2<f64>> = UNIT_CORNERS
-            .iter()
-            .map(|&(x, y)| Vector2::new(x, y))
-            .collect();
+        let unit = UNIT_CORNERS.map(|(x, y)| Vector2::new(x, y));
         let hmg = fit_homography(&unit, corners_px)?;
         let (w, h) = (frame.width() as f64, frame.height() as f64);
         let sample = |x: f64, y: f64| -> Option<f64> {
@@ -376,32 +375,23 @@ fn fit_edge(
     let normal = Vector2::new(dir.y, -dir.x);
     let samples = ((len / 2.0) as usize).clamp(6, 48);
     let reach = (3.5 + 0.03 * len).min(8.0);
-    const STEP: f64 = 0.5;
-    const MAX_STEPS: usize = 40;
     // reach ≤ 8 px gives at most 33 steps.
-    let steps = ((2.0 * reach / STEP) as usize + 1).min(MAX_STEPS);
+    let steps = (2.0 * reach / PROFILE_STEP_PX) as usize + 1;
     points.clear();
     for s in 0..samples {
         let t = 0.12 + 0.76 * (s as f64 + 0.5) / samples as f64;
         let base = a + d * t;
-        // Profile across the edge, then its derivative by central differences.
-        let mut profile = [0.0f64; MAX_STEPS];
-        for (k, v) in profile.iter_mut().enumerate().take(steps) {
-            let p = base + normal * (-reach + k as f64 * STEP);
-            *v = sample_bilinear_mapped(frame, p.x, p.y, |q| linear[q as usize]);
-        }
-        let grad = |k: usize| (profile[k + 1] - profile[k - 1]) / (2.0 * STEP);
-        // The strongest dark-to-bright rise, away from the ends so its neighbours exist.
-        let Some((k, g)) = (2..steps - 2)
-            .map(|k| (k, grad(k)))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-        else {
-            continue;
-        };
-        if g < 2.0 {
-            continue;
-        }
-        let Some(off) = step_edge_offset(&profile[..steps], k, STEP, -reach) else {
+        // Dark inside, bright outside: the profile along the outward normal rises.
+        let Some(off) = profile_edge_offset(
+            frame,
+            base,
+            normal,
+            -reach,
+            steps,
+            linear,
+            EdgePolarity::Rising,
+            2.0,
+        ) else {
             continue;
         };
         let p = base + normal * off;

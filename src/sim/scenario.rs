@@ -81,20 +81,17 @@ impl CameraPreset {
                 })
             }
             CameraPreset::Phantom720 => Camera::from_hfov(1280, 720, 94.0),
-            CameraPreset::Fisheye1280 => {
-                let d = Distortion::Equidistant {
+            CameraPreset::Fisheye1280 => Camera::from_hfov_with_lens(
+                1280,
+                1024,
+                140.0,
+                Distortion::Equidistant {
                     k1: -0.02,
                     k2: 0.003,
                     k3: -0.0004,
                     k4: 0.00002,
-                };
-                let t = 70f64.to_radians();
-                let td = t
-                    * (1.0 - 0.02 * t.powi(2) + 0.003 * t.powi(4) - 0.0004 * t.powi(6)
-                        + 0.00002 * t.powi(8));
-                let f = 640.0 / td;
-                Camera::new(1280, 1024, f, f, 639.5, 511.5, d)
-            }
+                },
+            ),
         }
     }
 }
