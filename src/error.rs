@@ -26,6 +26,9 @@ pub enum Error {
     /// Evaluation input.
     #[error(transparent)]
     Eval(#[from] crate::eval::EvalError),
+    /// Camera calibration.
+    #[error(transparent)]
+    Calibration(#[from] crate::calibration::CalibrationError),
     /// A JSON-lines file.
     #[error(transparent)]
     Jsonl(#[from] crate::io::JsonlError),

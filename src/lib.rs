@@ -48,6 +48,7 @@
 // `!(x > 0.0)` is deliberately true for NaN: it is how inputs are checked throughout.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod calibration;
 pub mod cli;
 pub mod detector;
 pub mod error;

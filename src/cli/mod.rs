@@ -4,6 +4,7 @@
 //! (each got an `error` line and the run went on); 2 for bad input that stops the run (a bad
 //! camera file, flag or value), with a one-line message on stderr.
 
+mod calibrate;
 mod demo;
 mod detect;
 mod eval;
@@ -28,7 +29,8 @@ use crate::error::Error;
 relative to it and filters that pose over time.\n\n\
 Start with `touchdown demo`, which renders a synthetic landing, detects and tracks the marker and \
 prints an accuracy table. Print a marker with `touchdown marker`, run it on your frames with \
-`touchdown detect`, and score detections against ground truth with `touchdown sim` + `touchdown eval`."
+`touchdown detect`, and score detections against ground truth with `touchdown sim` + `touchdown eval`. \
+Calibrate your camera first with `touchdown calibrate`."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -47,6 +49,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Render a landing, detect and track the marker, and print the accuracy table.
     Demo(demo::DemoArgs),
+    /// Calibrate a camera from chessboard photos (writes camera.yaml for detect).
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// Runs the command line `args` (program name first).
@@ -69,6 +73,7 @@ where
         Command::Sim(a) => sim::run(&a),
         Command::Eval(a) => eval::run(&a),
         Command::Demo(a) => demo::run(&a),
+        Command::Calibrate(a) => calibrate::run(&a),
     }
 }
 

@@ -8,6 +8,7 @@
 //! from, so a region of interest is a view, never a copy.
 
 mod convert;
+pub mod draw;
 mod io;
 
 pub use convert::{

@@ -1,5 +1,7 @@
 //! Polygon approximation of closed contours (Ramer 1972; Douglas & Peucker 1973).
 
+use nalgebra::Vector2;
+
 /// Approximates a closed contour by a polygon whose edges stay within `epsilon_px` of the
 /// contour. Vertices are contour points, in contour order, written to `out` (cleared first).
 /// `stack` is a reused work buffer.
@@ -119,6 +121,27 @@ fn simplify_chain(
     // Kept vertices were pushed depth-first; sort this chain's share into contour order.
     let key = |k: usize| if k < first % n { k + n } else { k };
     out[begin..].sort_by_key(|&k| key(k));
+}
+
+/// Convex, clockwise-on-screen corners with every side at least `min_side`; reorders in place.
+pub fn normalize_quad(c: &mut [Vector2<f64>; 4], min_side: f64) -> bool {
+    let cross = |o: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>| {
+        let (u, v) = (a - o, b - o);
+        u.x * v.y - u.y * v.x
+    };
+    let mut signs = [0.0; 4];
+    for k in 0..4 {
+        signs[k] = cross(c[k], c[(k + 1) % 4], c[(k + 2) % 4]);
+    }
+    let all_pos = signs.iter().all(|&s| s > 0.0);
+    let all_neg = signs.iter().all(|&s| s < 0.0);
+    if !(all_pos || all_neg) {
+        return false;
+    }
+    if all_neg {
+        c.swap(1, 3);
+    }
+    (0..4).all(|k| (c[(k + 1) % 4] - c[k]).norm() >= min_side)
 }
 
 #[cfg(test)]

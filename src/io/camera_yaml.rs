@@ -1,4 +1,4 @@
-//! Camera files: ROS `camera_info` YAML (read and write) and OpenCV FileStorage YAML (read).
+//! Camera files: ROS `camera_info` YAML and OpenCV FileStorage YAML, both read and written.
 //!
 //! ROS (what `camera_calibration` and touchdown write):
 //! ```yaml
@@ -13,7 +13,7 @@
 //! `camera_matrix` and `distortion_coefficients` as `!!opencv-matrix` with `rows`, `cols`, `dt`,
 //! `data`, and `image_width`/`image_height`. Either format is recognised from its content.
 //! OpenCV's 4-coefficient vector is k1 k2 p1 p2 (k3 = 0); its fisheye model is read when
-//! `distortion_model: equidistant` or `fisheye` is given.
+//! `distortion_model: equidistant` or `fisheye` is given, and written with that key.
 //!
 //! Every error names the key at fault.
 
@@ -308,6 +308,58 @@ pub fn write_camera(path: &Path, camera: &Camera, name: &str) -> Result<(), Came
     })
 }
 
+/// An `!!opencv-matrix` block of doubles.
+fn opencv_matrix(name: &str, rows: usize, cols: usize, values: &[f64]) -> String {
+    // C's %.16e (5.3288275506286391e+02), which every FileStorage reader parses.
+    let items: Vec<String> = values
+        .iter()
+        .map(|v| {
+            let t = format!("{v:.16e}");
+            match t.split_once('e') {
+                Some((m, e)) if !e.starts_with('-') => format!("{m}e+{e:0>2}"),
+                Some((m, e)) => format!("{m}e-{:0>2}", &e[1..]),
+                None => t,
+            }
+        })
+        .collect();
+    format!(
+        "{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: d\n   data: [ {} ]\n",
+        items.join(", ")
+    )
+}
+
+/// The OpenCV FileStorage YAML text of a camera (what `calibrateCamera` samples write and
+/// `cv::FileStorage` reads). A fisheye lens adds `distortion_model: equidistant`, which OpenCV
+/// ignores and touchdown reads back.
+pub fn camera_to_opencv_yaml(camera: &Camera) -> String {
+    let (fx, fy, cx, cy) = (camera.fx(), camera.fy(), camera.cx(), camera.cy());
+    let d = camera.distortion().coefficients();
+    let mut out = format!(
+        "%YAML:1.0\n---\nimage_width: {}\nimage_height: {}\n",
+        camera.width(),
+        camera.height()
+    );
+    out += &opencv_matrix(
+        "camera_matrix",
+        3,
+        3,
+        &[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+    );
+    if let Distortion::Equidistant { .. } = camera.distortion() {
+        out += "distortion_model: equidistant\n";
+    }
+    out += &opencv_matrix("distortion_coefficients", d.len(), 1, &d);
+    out
+}
+
+/// Writes a camera as OpenCV FileStorage YAML.
+pub fn write_camera_opencv(path: &Path, camera: &Camera) -> Result<(), CameraFileError> {
+    std::fs::write(path, camera_to_opencv_yaml(camera)).map_err(|source| CameraFileError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -414,5 +466,32 @@ distortion_coefficients: !!opencv-matrix
         let e = error_of("just a string");
         assert!(e.contains("mapping"), "{e}");
         assert!(read_camera(Path::new("/nonexistent/cam.yaml")).is_err());
+    }
+
+    #[test]
+    fn opencv_file_round_trips_both_models() {
+        let path = Path::new("cam.yaml");
+        for distortion in [
+            Distortion::PlumbBob {
+                k1: -0.28,
+                k2: 0.06,
+                p1: 0.001,
+                p2: -1e-4,
+                k3: 0.09,
+            },
+            Distortion::Equidistant {
+                k1: 0.01,
+                k2: -0.002,
+                k3: 3e-4,
+                k4: -1e-5,
+            },
+        ] {
+            let cam =
+                Camera::new(640, 480, 532.9, 533.0, 342.2, 234.2, distortion).expect("camera");
+            let text = camera_to_opencv_yaml(&cam);
+            assert!(text.starts_with("%YAML:1.0"));
+            let back = parse_camera(&text, path).expect("parses");
+            assert_eq!(back, cam);
+        }
     }
 }

@@ -5,6 +5,6 @@ pub mod camera_yaml;
 pub mod frames;
 pub mod jsonl;
 
-pub use camera_yaml::{read_camera, write_camera, CameraFileError};
+pub use camera_yaml::{read_camera, write_camera, write_camera_opencv, CameraFileError};
 pub use frames::{Frame, FrameError, FrameReader};
 pub use jsonl::{DetectRecord, FilteredRecord, GtRecord, JsonlError};

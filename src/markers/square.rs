@@ -29,7 +29,7 @@ use crate::image::{sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::edges::{
     linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
 };
-use crate::imgproc::polygon::approx_polygon_closed;
+use crate::imgproc::polygon::{approx_polygon_closed, normalize_quad};
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
 use crate::pose::homography::{fit_homography, map_point};
 use crate::pose::Correspondence;
@@ -135,27 +135,6 @@ impl SquareMarker {
         let in_dot = (x + 0.5).abs() <= DOT_HALF_RATIO && (y - 0.5).abs() <= DOT_HALF_RATIO;
         !in_black || in_dot
     }
-}
-
-/// Convex, clockwise-on-screen corners with every side at least `min_side`; reorders in place.
-fn normalize_quad(c: &mut [Vector2<f64>; 4], min_side: f64) -> bool {
-    let cross = |o: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>| {
-        let (u, v) = (a - o, b - o);
-        u.x * v.y - u.y * v.x
-    };
-    let mut signs = [0.0; 4];
-    for k in 0..4 {
-        signs[k] = cross(c[k], c[(k + 1) % 4], c[(k + 2) % 4]);
-    }
-    let all_pos = signs.iter().all(|&s| s > 0.0);
-    let all_neg = signs.iter().all(|&s| s < 0.0);
-    if !(all_pos || all_neg) {
-        return false;
-    }
-    if all_neg {
-        c.swap(1, 3);
-    }
-    (0..4).all(|k| (c[(k + 1) % 4] - c[k]).norm() >= min_side)
 }
 
 impl MarkerFamily for SquareMarker {
