@@ -10,6 +10,9 @@ use nalgebra::{Matrix2, Vector2};
 
 use crate::image::ImageView;
 
+/// Largest [`SubpixParams::half_window`]; larger values are clamped to it.
+pub const MAX_HALF_WINDOW: usize = 32;
+
 /// Parameters of [`refine_corner`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SubpixParams {
@@ -39,7 +42,7 @@ pub fn refine_corner(
     start: Vector2<f64>,
     params: &SubpixParams,
 ) -> Option<Vector2<f64>> {
-    let half = params.half_window.max(1) as i64;
+    let half = params.half_window.clamp(1, MAX_HALF_WINDOW) as i64;
     let (w, h) = (view.width() as i64, view.height() as i64);
     let inv_half = 1.0 / half as f64;
     let mut q = start;
@@ -51,6 +54,15 @@ pub fn refine_corner(
         // themselves (no interpolation), Gaussian weights centred on q (e⁻¹ per axis at
         // the window's edge, as cornerSubPix weights).
         let (qc, qr) = (q.x.round() as i64, q.y.round() as i64);
+        let (c0, c1) = ((qc - half).max(1), (qc + half).min(w - 2));
+        if c0 > c1 {
+            return None;
+        }
+        let mut wx = [0.0f64; 2 * MAX_HALF_WINDOW + 1];
+        for (k, c) in (c0..=c1).enumerate() {
+            let x = (c as f64 - q.x) * inv_half;
+            wx[k] = (-x * x).exp();
+        }
         let mut a = Matrix2::zeros();
         let mut b = Vector2::zeros();
         for r in (qr - half).max(1)..=(qr + half).min(h - 2) {
@@ -61,12 +73,11 @@ pub fn refine_corner(
                 view.row(r as usize),
                 view.row(r as usize + 1),
             );
-            for c in (qc - half).max(1)..=(qc + half).min(w - 2) {
+            for (k, c) in (c0..=c1).enumerate() {
                 let cu = c as usize;
                 let gx = 0.5 * (mid[cu + 1] as f64 - mid[cu - 1] as f64);
                 let gy = 0.5 * (down[cu] as f64 - up[cu] as f64);
-                let wx = (c as f64 - q.x) * inv_half;
-                let wgt = wy * (-wx * wx).exp();
+                let wgt = wy * wx[k];
                 let (gxx, gxy, gyy) = (wgt * gx * gx, wgt * gx * gy, wgt * gy * gy);
                 let (px, py) = (c as f64, r as f64);
                 a[(0, 0)] += gxx;

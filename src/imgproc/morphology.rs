@@ -4,7 +4,8 @@ use crate::image::{GrayImage, ImageView};
 
 /// Erodes the foreground (non-zero) of a binary view with a (2·radius+1)² square: a pixel stays
 /// 255 only when every pixel of the square around it (clipped at the border) is non-zero.
-/// Separable: a row pass into `tmp`, then a column pass into `out` (both reused buffers).
+/// Separable: a row pass into `tmp`, then a column pass into `out` (both reused buffers), each a
+/// running minimum of shifted rows, which the compiler vectorises.
 pub fn erode_square(
     view: &ImageView<'_, u8>,
     radius: usize,
@@ -20,39 +21,34 @@ pub fn erode_square(
     for row in 0..h {
         let src = view.row(row);
         let dst = tmp.row_mut(row);
-        // Distance to the last zero on the left; a pixel survives when no zero lies within
-        // `radius` on either side.
-        let mut since_zero = usize::MAX / 2;
-        for col in 0..w {
-            since_zero = if src[col] == 0 { 0 } else { since_zero + 1 };
-            dst[col] = if since_zero > radius { 255 } else { 0 };
+        for (d, &p) in dst.iter_mut().zip(src) {
+            *d = if p != 0 { 255 } else { 0 };
         }
-        let mut since_zero = usize::MAX / 2;
-        for col in (0..w).rev() {
-            since_zero = if src[col] == 0 { 0 } else { since_zero + 1 };
-            if since_zero <= radius {
-                dst[col] = 0;
+        for shift in 1..=radius.min(w - 1) {
+            // dst[c] = min(dst[c], src[c + shift]) and min(dst[c], src[c − shift]).
+            for (d, &p) in dst[..w - shift].iter_mut().zip(&src[shift..]) {
+                if p == 0 {
+                    *d = 0;
+                }
+            }
+            for (d, &p) in dst[shift..].iter_mut().zip(&src[..w - shift]) {
+                if p == 0 {
+                    *d = 0;
+                }
             }
         }
     }
-    // Column pass: count, per column, the distance to the last zero above, then below.
-    let mut since_zero = vec![usize::MAX / 2; w];
     for row in 0..h {
-        let src = tmp.row(row);
+        let r0 = row.saturating_sub(radius);
+        let r1 = (row + radius).min(h - 1);
         let dst = out.row_mut(row);
-        for ((s, &p), d) in since_zero.iter_mut().zip(src).zip(dst.iter_mut()) {
-            *s = if p == 0 { 0 } else { *s + 1 };
-            *d = if *s > radius { 255 } else { 0 };
-        }
-    }
-    since_zero.fill(usize::MAX / 2);
-    for row in (0..h).rev() {
-        let src = tmp.row(row);
-        let dst = out.row_mut(row);
-        for ((s, &p), d) in since_zero.iter_mut().zip(src).zip(dst.iter_mut()) {
-            *s = if p == 0 { 0 } else { *s + 1 };
-            if *s <= radius {
-                *d = 0;
+        dst.copy_from_slice(tmp.row(row));
+        for r in r0..=r1 {
+            if r == row {
+                continue;
+            }
+            for (d, &p) in dst.iter_mut().zip(tmp.row(r)) {
+                *d = (*d).min(p);
             }
         }
     }
