@@ -456,7 +456,7 @@ impl ChessboardDetector {
                 expected: want.corners(),
             });
         }
-        let ordered = order_corners(&grid, du, dv, umin, vmin, want);
+        let ordered = order_corners(&grid, du, dv, umin, vmin, want).ok_or(BoardMiss::NotFound)?;
         refine_all(image, ordered, want)
     }
 }
@@ -479,7 +479,8 @@ fn better_miss(a: BoardMiss, b: BoardMiss) -> BoardMiss {
 type Axes = ((i64, i64), (i64, i64), (i64, i64));
 
 /// Orders a complete du × dv lattice grid (rows of du points, lattice origin (umin, vmin)) as
-/// `want.rows` rows of `want.cols` points; see the module documentation for the rule.
+/// `want.rows` rows of `want.cols` points; see the module documentation for the rule. `None`
+/// for a degenerate (collinear) grid.
 fn order_corners(
     grid: &[Vector2<f64>],
     du: usize,
@@ -487,7 +488,7 @@ fn order_corners(
     umin: i32,
     vmin: i32,
     want: BoardSize,
-) -> Vec<Vector2<f64>> {
+) -> Option<Vec<Vector2<f64>>> {
     let at = |u: i64, v: i64| grid[v as usize * du + u as usize];
     // Candidate maps board (x, y) → grid (u, v): origin, x step, y step.
     let (mu, mv) = (du as i64 - 1, dv as i64 - 1);
@@ -534,14 +535,14 @@ fn order_corners(
             .cmp(&outer_black(a))
             .then(dist_top_left(a).total_cmp(&dist_top_left(b)))
     });
-    let (o, ex, ey) = options[0];
+    let &(o, ex, ey) = options.first()?;
     let mut out = Vec::with_capacity(want.corners());
     for y in 0..want.rows as i64 {
         for x in 0..want.cols as i64 {
             out.push(at(o.0 + ex.0 * x + ey.0 * y, o.1 + ex.1 * x + ey.1 * y));
         }
     }
-    out
+    Some(out)
 }
 
 /// Checks each coarse corner against its neighbours: with the four corners of a grid cell,
@@ -708,5 +709,24 @@ mod tests {
         ));
         let blank = GrayImage::filled(200, 150, 128);
         assert_eq!(det.detect(&blank.view()), Err(BoardMiss::NotFound));
+    }
+
+    #[test]
+    fn never_panics_on_noise_tiny_images_or_endless_checkers() {
+        let mut rng = crate::random::SplitMix64::new(11);
+        let mut det = ChessboardDetector::new(BoardSize { cols: 4, rows: 3 });
+        for (w, h) in [(0, 0), (1, 1), (15, 40), (16, 16), (97, 61), (320, 240)] {
+            let noise = GrayImage::from_fn(w, h, |_, _| (rng.uniform() * 255.0) as u8);
+            let _ = det.detect(&noise.view());
+        }
+        // A checker pattern that fills the image: no outline, every board cut by the border.
+        let endless = GrayImage::from_fn(300, 200, |c, r| {
+            if (c / 17 + r / 17).is_multiple_of(2) {
+                30
+            } else {
+                220
+            }
+        });
+        assert!(det.detect(&endless.view()).is_err());
     }
 }
