@@ -15,6 +15,7 @@
 //! - [`imgproc`], [`pose`], [`tracking`]: image operations, pose solvers, the pose filter;
 //! - [`markers`]: the marker families;
 //! - [`detector`], [`sim`]: the per-frame pipeline; the renderer with ground truth;
+//! - [`calibration`]: camera calibration from chessboard photos (corners, Zhang, bundle adjustment);
 //! - [`eval`], [`io`]: metrics; camera files, frame sources, JSON lines;
 //! - [`cli`], [`error`]: the command line.
 //!
