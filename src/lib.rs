@@ -17,6 +17,7 @@
 //! - [`detector`], [`sim`]: the per-frame pipeline; the renderer with ground truth;
 //! - [`calibration`]: camera calibration from chessboard photos (corners, Zhang, bundle adjustment);
 //! - [`eval`], [`io`]: metrics; camera files, frame sources, JSON lines;
+//! - [`link`]: the MAVLink link to ArduPilot or PX4 (LANDING_TARGET encodings, heartbeat, time sync);
 //! - [`cli`], [`error`]: the command line.
 //!
 //! Conventions (stated once, in [`geometry::transform`] and [`image`]): pixel centres at integer
@@ -58,6 +59,7 @@ pub mod geometry;
 pub mod image;
 pub mod imgproc;
 pub mod io;
+pub mod link;
 pub mod markers;
 pub mod pose;
 pub mod random;

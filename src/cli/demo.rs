@@ -61,6 +61,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             DetectorParams::default(),
         )?,
         tracker: Some(PoseTracker::new(TrackParams::default())),
+        last_track: None,
     };
     let mut keep_out = match &a.keep {
         Some(dir) => {

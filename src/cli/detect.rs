@@ -46,6 +46,8 @@ pub(crate) struct DetectArgs {
 pub(crate) struct FramePipeline {
     pub(crate) detector: Detector,
     pub(crate) tracker: Option<PoseTracker>,
+    /// The tracker's estimate after the last processed frame.
+    pub(crate) last_track: Option<crate::tracking::TrackEstimate>,
 }
 
 impl FramePipeline {
@@ -69,8 +71,10 @@ impl FramePipeline {
             .ok()
             .and_then(|r| r.detection.as_ref())
             .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
+        self.last_track = None;
         let filtered = self.tracker.as_mut().map(|t| {
             let est = t.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref())));
+            self.last_track = est;
             FilteredRecord::from_estimate(est.as_ref())
         });
         match result {
@@ -103,6 +107,7 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let mut pipeline = FramePipeline {
         detector,
         tracker: a.track.then(|| PoseTracker::new(TrackParams::default())),
+        last_track: None,
     };
     let (mut out, out_name): (Box<dyn Write>, String) = match &a.output {
         Some(p) => (

@@ -10,6 +10,7 @@ mod detect;
 mod eval;
 mod marker;
 mod progress;
+mod run;
 mod sim;
 
 use std::ffi::OsString;
@@ -51,6 +52,8 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Calibrate a camera from chessboard photos (writes camera.yaml for detect).
     Calibrate(calibrate::CalibrateArgs),
+    /// The live pipeline: camera or sim → detect → track → MAVLink to ArduPilot or PX4.
+    Run(run::RunArgs),
 }
 
 /// Runs the command line `args` (program name first).
@@ -74,6 +77,7 @@ where
         Command::Eval(a) => eval::run(&a),
         Command::Demo(a) => demo::run(&a),
         Command::Calibrate(a) => calibrate::run(&a),
+        Command::Run(a) => run::run(&a),
     }
 }
 

@@ -1,0 +1,384 @@
+//! `touchdown run`: the live pipeline. A camera thread delivers frames into a one-slot mailbox
+//! (latest frame wins: frames the vision loop has not taken when a newer one arrives are
+//! dropped and counted, never queued); the vision loop detects, tracks and sends the target to
+//! the autopilot over MAVLink; each processed frame gives one JSON line (the `detect` contract
+//! plus capture time, latency and whether a message went out).
+//!
+//! Sources: `sim:SCENARIO` flies a rendered scenario at its frame rate (frame i exposed at
+//! i/fps after the start; a renderer slower than that delivers late, which shows in the
+//! latency); image files, folders and videos are played at `--fps`.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use serde::Serialize;
+
+use super::detect::FramePipeline;
+use crate::detector::{Detector, DetectorParams};
+use crate::error::Error;
+use crate::geometry::{Camera, CameraMount};
+use crate::image::GrayImage;
+use crate::io::frames::{expand_inputs, FrameReader};
+use crate::io::latest::LatestSlot;
+use crate::io::{read_camera, DetectRecord};
+use crate::link::connection::{LinkStats, MavlinkLink};
+use crate::link::{ardupilot_fields, px4_fields, target_relative, Autopilot, TargetObservation};
+use crate::markers::Family;
+use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use crate::tracking::{PoseTracker, TrackParams};
+
+#[derive(Debug, Args)]
+pub(crate) struct RunArgs {
+    /// Marker family.
+    #[arg(long, value_enum)]
+    family: Family,
+    /// Side of the printed marker square in metres.
+    #[arg(long)]
+    side_m: f64,
+    /// Camera calibration (ROS or OpenCV YAML); not used with a sim: source, which has its own.
+    #[arg(long)]
+    camera: Option<PathBuf>,
+    /// sim:SCENARIO (landing-day, dusk, oblique, empty), an image file, a folder of frames or a
+    /// video file.
+    #[arg(long)]
+    source: String,
+    /// MAVLink link: udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or
+    /// serial:/dev/ttyX:BAUD. Without it, only the JSON lines are written.
+    #[arg(long, value_name = "URL")]
+    mavlink: Option<String>,
+    /// Which autopilot reads the messages (their LANDING_TARGET encodings differ).
+    #[arg(long, value_enum, default_value = "ardupilot")]
+    autopilot: Autopilot,
+    /// Frame rate: the sim scenario's, or the playback rate of files and videos.
+    #[arg(long, default_value_t = 10.0)]
+    fps: f64,
+    /// Frames of a sim scenario.
+    #[arg(long, default_value_t = 100)]
+    frames: usize,
+    /// Camera of a sim scenario.
+    #[arg(long, value_enum, default_value = "global640")]
+    camera_preset: CameraPreset,
+    /// Seed of a sim scenario.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Rotation of the image about the optical axis: its top points this many degrees
+    /// clockwise (seen from above) from the nose. The camera looks straight down.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    camera_yaw_deg: f64,
+    /// Camera position in body forward,right,down axes from the vehicle's origin, metres.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        default_value = "0,0,0",
+        allow_negative_numbers = true
+    )]
+    camera_offset_m: String,
+    /// The estimate is invalid (and nothing is sent) this long after the last detection.
+    #[arg(long, default_value_t = 0.5)]
+    timeout_s: f64,
+    /// MAVLink system id (usually the vehicle's).
+    #[arg(long, default_value_t = 1)]
+    sysid: u8,
+    /// MAVLink component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
+    #[arg(long, default_value_t = 191)]
+    compid: u8,
+    /// Write the JSON lines here instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+}
+
+/// A frame from the camera thread.
+struct Captured {
+    index: usize,
+    source: String,
+    time_s: f64,
+    capture: Instant,
+    image: Result<GrayImage, String>,
+}
+
+/// One JSON line of `touchdown run`.
+#[derive(Serialize)]
+struct RunRecord {
+    #[serde(flatten)]
+    detect: DetectRecord,
+    /// Capture time, seconds since the start.
+    capture_s: f64,
+    /// Capture to message sent (or to the end of processing without a link), milliseconds.
+    latency_ms: f64,
+    /// Frames dropped so far because a newer one arrived first.
+    dropped: u64,
+    /// Whether a target message went out for this frame.
+    sent: bool,
+    /// Why not, when a detection was not sent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    not_sent: Option<&'static str>,
+}
+
+/// The summary on stderr at the end.
+#[derive(Serialize)]
+struct Summary {
+    processed: usize,
+    dropped: u64,
+    detected: usize,
+    sent: usize,
+    latency_median_ms: f64,
+    latency_p95_ms: f64,
+    link: Option<LinkStats>,
+}
+
+fn mount(a: &RunArgs) -> Result<CameraMount, Error> {
+    let parts: Vec<f64> = a
+        .camera_offset_m
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            Error::Usage(format!(
+                "--camera-offset-m must be X,Y,Z in metres, got `{}`",
+                a.camera_offset_m
+            ))
+        })?;
+    if parts.len() != 3 || parts.iter().any(|v| !v.is_finite()) || !a.camera_yaw_deg.is_finite() {
+        return Err(Error::Usage(format!(
+            "--camera-offset-m must be three finite numbers X,Y,Z, got `{}`",
+            a.camera_offset_m
+        )));
+    }
+    let base = CameraMount::default();
+    let yaw = nalgebra::Rotation3::from_axis_angle(
+        &nalgebra::Vector3::z_axis(),
+        a.camera_yaw_deg.to_radians(),
+    );
+    Ok(CameraMount {
+        camera_from_body: (yaw * base.camera_from_body.inverse()).inverse(),
+        camera_offset_body_m: nalgebra::Vector3::new(parts[0], parts[1], parts[2]),
+    })
+}
+
+fn spawn_sim(
+    name: ScenarioName,
+    a: &RunArgs,
+    family: Family,
+    side: f64,
+    slot: Arc<LatestSlot<Captured>>,
+    start: Instant,
+) -> Result<Camera, Error> {
+    let camera = a.camera_preset.camera()?;
+    let scenario = Scenario::new(name, camera.clone(), a.frames, a.fps, a.seed)?;
+    let marker = family.build(side)?;
+    std::thread::spawn(move || {
+        let renderer = Renderer::new(scenario.camera.clone(), 2);
+        let scene = scenario.scene(marker.as_ref(), 1024);
+        for i in 0..scenario.poses.len() {
+            let (image, _) = scenario.render_frame(i, &renderer, &scene);
+            let capture = start + Duration::from_secs_f64(scenario.time_s(i));
+            if let Some(wait) = capture.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            slot.put(Captured {
+                index: i,
+                source: format!("sim:{}#{i}", scenario.name.name()),
+                time_s: scenario.time_s(i),
+                capture,
+                image: Ok(image),
+            });
+        }
+        slot.close();
+    });
+    Ok(camera)
+}
+
+fn spawn_files(a: &RunArgs, slot: Arc<LatestSlot<Captured>>, start: Instant) {
+    let items = expand_inputs(&[PathBuf::from(&a.source)]);
+    let fps = a.fps;
+    std::thread::spawn(move || {
+        for frame in FrameReader::from_items(items) {
+            let time_s = frame.index as f64 / fps;
+            let capture = start + Duration::from_secs_f64(time_s);
+            if let Some(wait) = capture.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            slot.put(Captured {
+                index: frame.index,
+                source: frame.source,
+                time_s,
+                capture,
+                image: frame.image.map_err(|e| e.to_string()),
+            });
+        }
+        slot.close();
+    });
+}
+
+pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
+    let side = super::positive("side-m", a.side_m)?;
+    super::positive("fps", a.fps)?;
+    super::positive("timeout-s", a.timeout_s)?;
+    let mount = mount(a)?;
+    let start = Instant::now();
+    let slot = Arc::new(LatestSlot::<Captured>::default());
+    let camera = match a.source.strip_prefix("sim:") {
+        Some(name) => {
+            if a.camera.is_some() {
+                return Err(Error::Usage(
+                    "a sim: source has its own camera; choose it with --camera-preset, not --camera".into(),
+                ));
+            }
+            let scenario = <ScenarioName as clap::ValueEnum>::from_str(name, true).map_err(|_| {
+                Error::Usage(format!(
+                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty"
+                ))
+            })?;
+            spawn_sim(scenario, a, a.family, side, slot.clone(), start)?
+        }
+        None => {
+            let path = a.camera.as_ref().ok_or_else(|| {
+                Error::Usage("--camera is required for a file, folder or video source".into())
+            })?;
+            let camera = read_camera(path)?;
+            spawn_files(a, slot.clone(), start);
+            camera
+        }
+    };
+    let link = match &a.mavlink {
+        Some(url) => Some(
+            MavlinkLink::open(url, a.autopilot, a.sysid, a.compid, start)
+                .map_err(|e| Error::Usage(e.to_string()))?,
+        ),
+        None => None,
+    };
+    let mut pipeline = FramePipeline {
+        detector: Detector::new(a.family.build(side)?, camera, DetectorParams::default())?,
+        tracker: Some(PoseTracker::new(TrackParams {
+            timeout_s: a.timeout_s,
+            ..TrackParams::default()
+        })),
+        last_track: None,
+    };
+    let (mut out, out_name): (Box<dyn Write>, String) = match &a.output {
+        Some(p) => (
+            Box::new(BufWriter::new(
+                File::create(p).map_err(|e| Error::io("cannot create", p, e))?,
+            )),
+            p.display().to_string(),
+        ),
+        None => (Box::new(std::io::stdout().lock()), "stdout".into()),
+    };
+    let mut latencies = Vec::new();
+    let (mut processed, mut detected, mut sent_count, mut failures) =
+        (0usize, 0usize, 0usize, 0usize);
+    while let Some(frame) = slot.take() {
+        let image = frame.image.as_ref().map_err(|e| e.clone());
+        let (record, result) = pipeline.process(frame.index, frame.source, frame.time_s, image);
+        processed += 1;
+        if let Some(e) = &record.error {
+            failures += 1;
+            eprintln!("touchdown: warning: frame {}: {e}", record.frame);
+        }
+        let detection = result.as_ref().and_then(|r| r.detection.as_ref());
+        let track = pipeline
+            .last_track
+            .filter(|t| t.valid && t.measurement_accepted);
+        let mut sent = false;
+        let mut not_sent = None;
+        if let Some(d) = detection {
+            detected += 1;
+            match (&link, track) {
+                (None, _) => not_sent = Some("no --mavlink link"),
+                (Some(_), None) => not_sent = Some("measurement rejected by the filter"),
+                (Some(link), Some(t)) => {
+                    let obs = TargetObservation {
+                        pose: t.marker_to_camera,
+                        position_cov_camera: d
+                            .estimate
+                            .covariance
+                            .map(|c| c.fixed_view::<3, 3>(0, 0).into_owned()),
+                        side_m: side,
+                    };
+                    match a.autopilot {
+                        Autopilot::Ardupilot => {
+                            let fields = ardupilot_fields(&obs, &mount);
+                            sent = link
+                                .send_landing_target(&fields, link.local_time_usec(frame.capture));
+                            if !sent {
+                                not_sent = Some("send failed (link down)");
+                            }
+                        }
+                        Autopilot::Px4 => match (link.vehicle_state(), link.time_offset_ns()) {
+                            (None, _) => {
+                                not_sent = Some(
+                                    "no fresh LOCAL_POSITION_NED and ATTITUDE from the autopilot",
+                                )
+                            }
+                            (_, None) => {
+                                not_sent = Some("no TIMESYNC answer from the autopilot yet")
+                            }
+                            (Some(vehicle), Some(offset)) => {
+                                let local_ns =
+                                    frame.capture.saturating_duration_since(start).as_nanos()
+                                        as i64;
+                                let usec = (local_ns.saturating_add(offset) / 1000).max(0) as u64;
+                                let fields = px4_fields(&obs, &mount, &vehicle);
+                                let (p, std, q_target, q_sensor) = target_relative(&obs, &mount);
+                                sent = link.send_landing_target(&fields, usec)
+                                    & link.send_target_relative(&p, std, q_target, q_sensor, usec);
+                                if !sent {
+                                    not_sent = Some("send failed (link down)");
+                                }
+                            }
+                        },
+                    }
+                }
+            }
+        }
+        if sent {
+            sent_count += 1;
+        }
+        let latency_ms = frame.capture.elapsed().as_secs_f64() * 1000.0;
+        latencies.push(latency_ms);
+        let line = RunRecord {
+            detect: record,
+            capture_s: frame.time_s,
+            latency_ms,
+            dropped: slot.dropped(),
+            sent,
+            not_sent,
+        };
+        serde_json::to_writer(&mut out, &line)
+            .map_err(|e| Error::io("cannot write", &out_name, e.into()))?;
+        out.write_all(b"\n")
+            .map_err(|e| Error::io("cannot write", &out_name, e))?;
+        out.flush()
+            .map_err(|e| Error::io("cannot write", &out_name, e))?;
+    }
+    latencies.sort_by(f64::total_cmp);
+    let pick = |q: f64| {
+        latencies
+            .get(((latencies.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let summary = Summary {
+        processed,
+        dropped: slot.dropped(),
+        detected,
+        sent: sent_count,
+        latency_median_ms: pick(0.5),
+        latency_p95_ms: pick(0.95),
+        link: link.as_ref().map(|l| l.stats()),
+    };
+    eprintln!(
+        "touchdown run: {}",
+        serde_json::to_string(&summary).unwrap_or_default()
+    );
+    Ok(if failures > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}

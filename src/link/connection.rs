@@ -1,0 +1,443 @@
+//! The MAVLink 2 connection to the autopilot (the `mavlink` crate, `development` dialect).
+//!
+//! touchdown is a companion-computer component (`MAV_TYPE_ONBOARD_CONTROLLER`, component 191
+//! by default) that sends HEARTBEAT at 1 Hz from its own thread, the target messages from the
+//! vision loop, and reads ATTITUDE, LOCAL_POSITION_NED and TIMESYNC from a receive thread.
+//! Everything read from the link is untrusted: a message that does not parse is skipped by the
+//! MAVLink reader, non-finite values are ignored, and nothing the receive thread does can block
+//! the vision loop (it only updates a small shared state under a mutex held for a copy).
+//!
+//! Clocks: touchdown's clock is the time since the link was opened. TIMESYNC requests from the
+//! autopilot (tc1 = 0) are answered with that clock; touchdown's own requests (sent with the
+//! heartbeat when the autopilot is PX4) give the offset to the autopilot's clock,
+//! offset = tc1 − (ts1 + now)/2 from the exchange with the shortest round trip, which stamps
+//! PX4 messages in the autopilot's time.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use mavlink::development::{
+    LandingTargetType, MavAutopilot, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
+    TargetObsFrame, HEARTBEAT_DATA, LANDING_TARGET_DATA, TARGET_RELATIVE_DATA, TIMESYNC_DATA,
+};
+use mavlink::{MavConnection, MavHeader, MavlinkVersion};
+use nalgebra::Vector3;
+
+use super::{Autopilot, LandingTargetFields, VehicleState};
+
+/// Errors opening the link.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The address is not one of the supported forms.
+    #[error("bad --mavlink address `{0}`: expected udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or serial:/dev/ttyX:BAUD")]
+    BadAddress(String),
+    /// The connection could not be opened.
+    #[error("cannot open MAVLink link {address}: {source}")]
+    Open {
+        /// The address.
+        address: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+}
+
+/// Translates touchdown's address forms into the `mavlink` crate's.
+pub fn parse_address(address: &str) -> Result<String, LinkError> {
+    let bad = || LinkError::BadAddress(address.to_owned());
+    let (scheme, rest) = address.split_once(':').ok_or_else(bad)?;
+    let host_port_ok = |r: &str| {
+        r.rsplit_once(':')
+            .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok())
+    };
+    match scheme {
+        "udpout" | "udpin" | "udpbcast" if host_port_ok(rest) => Ok(address.to_owned()),
+        "tcp" | "tcpout" if host_port_ok(rest) => Ok(format!("tcpout:{rest}")),
+        "tcpin" if host_port_ok(rest) => Ok(address.to_owned()),
+        "serial" => {
+            let (port, baud) = rest.rsplit_once(':').ok_or_else(bad)?;
+            if port.is_empty() || baud.parse::<u32>().map_or(true, |b| b == 0) {
+                return Err(bad());
+            }
+            Ok(address.to_owned())
+        }
+        _ => Err(bad()),
+    }
+}
+
+/// What the receive thread has learnt.
+#[derive(Clone, Copy, Debug, Default)]
+struct Shared {
+    attitude: Option<((f64, f64, f64), Instant)>,
+    position: Option<(Vector3<f64>, Instant)>,
+    /// Autopilot clock − touchdown clock, nanoseconds, from the exchange with the shortest
+    /// round trip (the least asymmetric), with that round trip and when it was measured.
+    time_offset_ns: Option<i64>,
+    best_rtt: Option<(i64, Instant)>,
+    /// Our TIMESYNC requests in flight (ts1 values).
+    pending: [i64; 4],
+}
+
+/// Counters for the report.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct LinkStats {
+    /// Target messages sent.
+    pub targets_sent: u64,
+    /// Sends that failed (link down): reported, retried on the next frame.
+    pub send_errors: u64,
+    /// Messages received and parsed.
+    pub received: u64,
+    /// Heartbeats sent.
+    pub heartbeats: u64,
+}
+
+/// The state older than this is not used for PX4 messages.
+pub const VEHICLE_STATE_MAX_AGE: Duration = Duration::from_millis(500);
+
+type Connection = dyn MavConnection<MavMessage> + Send + Sync;
+
+/// An open link with its heartbeat and receive threads.
+pub struct MavlinkLink {
+    conn: Arc<Connection>,
+    shared: Arc<Mutex<Shared>>,
+    sequence: Arc<AtomicU8>,
+    system_id: u8,
+    component_id: u8,
+    start: Instant,
+    stop: Arc<AtomicBool>,
+    stats_sent: Arc<AtomicU64>,
+    stats_errors: Arc<AtomicU64>,
+    stats_received: Arc<AtomicU64>,
+    stats_heartbeats: Arc<AtomicU64>,
+    threads: Vec<JoinHandle<()>>,
+    autopilot: Autopilot,
+}
+
+fn now_ns(start: Instant) -> i64 {
+    start.elapsed().as_nanos().min(i64::MAX as u128) as i64
+}
+
+fn send(
+    conn: &Connection,
+    sequence: &AtomicU8,
+    system_id: u8,
+    component_id: u8,
+    msg: &MavMessage,
+) -> bool {
+    let header = MavHeader {
+        system_id,
+        component_id,
+        sequence: sequence.fetch_add(1, Ordering::Relaxed),
+    };
+    conn.send(&header, msg).is_ok()
+}
+
+impl MavlinkLink {
+    /// Opens `address` (see [`parse_address`]) and starts the heartbeat and receive threads.
+    /// `start` is the instant touchdown's clock counts from.
+    pub fn open(
+        address: &str,
+        autopilot: Autopilot,
+        system_id: u8,
+        component_id: u8,
+        start: Instant,
+    ) -> Result<Self, LinkError> {
+        let url = parse_address(address)?;
+        let mut conn = mavlink::connect::<MavMessage>(&url).map_err(|source| LinkError::Open {
+            address: address.to_owned(),
+            source,
+        })?;
+        conn.set_protocol_version(MavlinkVersion::V2);
+        let conn: Arc<Connection> = Arc::from(conn);
+        let mut link = Self {
+            conn,
+            shared: Arc::new(Mutex::new(Shared::default())),
+            sequence: Arc::new(AtomicU8::new(0)),
+            system_id,
+            component_id,
+            start,
+            stop: Arc::new(AtomicBool::new(false)),
+            stats_sent: Arc::new(AtomicU64::new(0)),
+            stats_errors: Arc::new(AtomicU64::new(0)),
+            stats_received: Arc::new(AtomicU64::new(0)),
+            stats_heartbeats: Arc::new(AtomicU64::new(0)),
+            threads: Vec::new(),
+            autopilot,
+        };
+        link.spawn_heartbeat();
+        link.spawn_receiver();
+        Ok(link)
+    }
+
+    fn spawn_heartbeat(&mut self) {
+        let (conn, seq, stop, shared) = (
+            self.conn.clone(),
+            self.sequence.clone(),
+            self.stop.clone(),
+            self.shared.clone(),
+        );
+        let (sys, comp, start, px4) = (
+            self.system_id,
+            self.component_id,
+            self.start,
+            self.autopilot == Autopilot::Px4,
+        );
+        let beats = self.stats_heartbeats.clone();
+        self.threads.push(std::thread::spawn(move || {
+            let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            });
+            let mut next = Instant::now();
+            while !stop.load(Ordering::Relaxed) {
+                if Instant::now() >= next {
+                    if send(conn.as_ref(), &seq, sys, comp, &heartbeat) {
+                        beats.fetch_add(1, Ordering::Relaxed);
+                    }
+                    if px4 {
+                        let ts1 = now_ns(start).max(1);
+                        if let Ok(mut s) = shared.lock() {
+                            s.pending.rotate_right(1);
+                            s.pending[0] = ts1;
+                        }
+                        let request = MavMessage::TIMESYNC(TIMESYNC_DATA {
+                            tc1: 0,
+                            ts1,
+                            target_system: 0,
+                            target_component: 0,
+                        });
+                        send(conn.as_ref(), &seq, sys, comp, &request);
+                    }
+                    next += Duration::from_secs(1);
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }));
+    }
+
+    fn spawn_receiver(&mut self) {
+        let (conn, seq, stop, shared, received) = (
+            self.conn.clone(),
+            self.sequence.clone(),
+            self.stop.clone(),
+            self.shared.clone(),
+            self.stats_received.clone(),
+        );
+        let (sys, comp, start) = (self.system_id, self.component_id, self.start);
+        // Detached: a blocking read cannot be interrupted portably, and the thread holds no
+        // resource the process needs at exit.
+        std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                let (_, msg) = match conn.recv() {
+                    Ok(m) => m,
+                    Err(_) => {
+                        // Link down or garbage: never spin.
+                        std::thread::sleep(Duration::from_millis(20));
+                        continue;
+                    }
+                };
+                received.fetch_add(1, Ordering::Relaxed);
+                let now = Instant::now();
+                match msg {
+                    MavMessage::ATTITUDE(a) => {
+                        let v = (a.roll as f64, a.pitch as f64, a.yaw as f64);
+                        if [v.0, v.1, v.2].iter().all(|x| x.is_finite()) {
+                            if let Ok(mut s) = shared.lock() {
+                                s.attitude = Some((v, now));
+                            }
+                        }
+                    }
+                    MavMessage::LOCAL_POSITION_NED(p) => {
+                        let v = Vector3::new(p.x as f64, p.y as f64, p.z as f64);
+                        if v.iter().all(|x| x.is_finite()) {
+                            if let Ok(mut s) = shared.lock() {
+                                s.position = Some((v, now));
+                            }
+                        }
+                    }
+                    MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+                        // A request: answer with our clock.
+                        let reply = MavMessage::TIMESYNC(TIMESYNC_DATA {
+                            tc1: now_ns(start),
+                            ts1: t.ts1,
+                            target_system: 0,
+                            target_component: 0,
+                        });
+                        send(conn.as_ref(), &seq, sys, comp, &reply);
+                    }
+                    MavMessage::TIMESYNC(t) => {
+                        let here = now_ns(start);
+                        if let Ok(mut s) = shared.lock() {
+                            if t.ts1 > 0 && s.pending.contains(&t.ts1) && here >= t.ts1 {
+                                let rtt = here - t.ts1;
+                                // The shortest round trip has the least room for asymmetry;
+                                // an estimate older than 10 s gives way (clocks drift).
+                                let better = s.best_rtt.is_none_or(|(best, when)| {
+                                    rtt <= best || when.elapsed() > Duration::from_secs(10)
+                                });
+                                if rtt < 1_000_000_000 && better {
+                                    s.time_offset_ns =
+                                        Some(t.tc1.saturating_sub(t.ts1 / 2 + here / 2));
+                                    s.best_rtt = Some((rtt, now));
+                                }
+                            }
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        });
+    }
+
+    /// The vehicle's latest position and attitude, when both are fresh.
+    pub fn vehicle_state(&self) -> Option<VehicleState> {
+        let s = *self.shared.lock().ok()?;
+        let (att, ta) = s.attitude?;
+        let (pos, tp) = s.position?;
+        (ta.elapsed() <= VEHICLE_STATE_MAX_AGE && tp.elapsed() <= VEHICLE_STATE_MAX_AGE).then_some(
+            VehicleState {
+                position_ned: pos,
+                roll_pitch_yaw: att,
+            },
+        )
+    }
+
+    /// Autopilot clock minus touchdown clock (ns), once a TIMESYNC round trip has completed.
+    pub fn time_offset_ns(&self) -> Option<i64> {
+        self.shared.lock().ok()?.time_offset_ns
+    }
+
+    /// Microseconds of `capture` on touchdown's clock.
+    pub fn local_time_usec(&self, capture: Instant) -> u64 {
+        capture.saturating_duration_since(self.start).as_micros() as u64
+    }
+
+    /// Sends LANDING_TARGET with `fields`, stamped `time_usec`. False when the send failed.
+    pub fn send_landing_target(&self, fields: &LandingTargetFields, time_usec: u64) -> bool {
+        let f = |v: f64| v as f32;
+        let msg = MavMessage::LANDING_TARGET(LANDING_TARGET_DATA {
+            time_usec,
+            angle_x: f(fields.angle_x),
+            angle_y: f(fields.angle_y),
+            distance: f(fields.distance),
+            size_x: f(fields.size_x),
+            size_y: f(fields.size_y),
+            target_num: 0,
+            frame: if fields.frame_local_ned {
+                MavFrame::MAV_FRAME_LOCAL_NED
+            } else {
+                MavFrame::MAV_FRAME_BODY_FRD
+            },
+            x: f(fields.position.x),
+            y: f(fields.position.y),
+            z: f(fields.position.z),
+            q: fields.q.map(f),
+            mavtype: LandingTargetType::LANDING_TARGET_TYPE_VISION_FIDUCIAL,
+            position_valid: 1,
+        });
+        self.count(send(
+            self.conn.as_ref(),
+            &self.sequence,
+            self.system_id,
+            self.component_id,
+            &msg,
+        ))
+    }
+
+    /// Sends TARGET_RELATIVE (body FRD position, its standard deviation, target and sensor
+    /// quaternions), stamped `timestamp_usec`.
+    pub fn send_target_relative(
+        &self,
+        position: &Vector3<f64>,
+        std: [f64; 3],
+        q_target: [f64; 4],
+        q_sensor: [f64; 4],
+        timestamp_usec: u64,
+    ) -> bool {
+        let f = |v: f64| v as f32;
+        let msg = MavMessage::TARGET_RELATIVE(TARGET_RELATIVE_DATA {
+            timestamp: timestamp_usec,
+            x: f(position.x),
+            y: f(position.y),
+            z: f(position.z),
+            pos_std: std.map(f),
+            yaw_std: 0.0,
+            q_target: q_target.map(f),
+            q_sensor: q_sensor.map(f),
+            id: 0,
+            frame: TargetObsFrame::TARGET_OBS_FRAME_BODY_FRD,
+            mavtype: LandingTargetType::LANDING_TARGET_TYPE_VISION_FIDUCIAL,
+        });
+        self.count(send(
+            self.conn.as_ref(),
+            &self.sequence,
+            self.system_id,
+            self.component_id,
+            &msg,
+        ))
+    }
+
+    fn count(&self, ok: bool) -> bool {
+        if ok {
+            self.stats_sent.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.stats_errors.fetch_add(1, Ordering::Relaxed);
+        }
+        ok
+    }
+
+    /// Counters so far.
+    pub fn stats(&self) -> LinkStats {
+        LinkStats {
+            targets_sent: self.stats_sent.load(Ordering::Relaxed),
+            send_errors: self.stats_errors.load(Ordering::Relaxed),
+            received: self.stats_received.load(Ordering::Relaxed),
+            heartbeats: self.stats_heartbeats.load(Ordering::Relaxed),
+        }
+    }
+}
+
+impl Drop for MavlinkLink {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses_are_checked_and_translated() {
+        assert_eq!(
+            parse_address("udpout:127.0.0.1:14550").unwrap(),
+            "udpout:127.0.0.1:14550"
+        );
+        assert_eq!(
+            parse_address("tcp:192.168.1.2:5760").unwrap(),
+            "tcpout:192.168.1.2:5760"
+        );
+        assert_eq!(
+            parse_address("serial:/dev/ttyAMA0:921600").unwrap(),
+            "serial:/dev/ttyAMA0:921600"
+        );
+        for bad in [
+            "",
+            "udp:1.2.3.4:5",
+            "udpout:host",
+            "udpout::5",
+            "serial:/dev/tty:0",
+            "tcp:h:99999",
+        ] {
+            assert!(parse_address(bad).is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,292 @@
+//! `touchdown run` against a real MAVLink peer: pymavlink (tests/peer/mavlink_peer.py) plays
+//! the autopilot over UDP and records what arrives; the fields are checked against the ground
+//! truth of the rendered flight, in the ArduPilot and the PX4 encoding, and the same bytes are
+//! parsed again with the Rust `mavlink` crate.
+//!
+//! Needs Python 3 with pymavlink (`.ci/run` installs it; the test tries `pip install pymavlink`
+//! itself when it is missing). `TOUCHDOWN_PYTHON` names another interpreter.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use mavlink::development::MavMessage;
+use nalgebra::Vector3;
+use serde_json::Value;
+use touchdown::geometry::CameraMount;
+use touchdown::link::{ned_from_body, target_in_body, TargetObservation};
+use touchdown::sim::{CameraPreset, Scenario, ScenarioName};
+
+const FRAMES: usize = 30;
+const FPS: f64 = 5.0;
+
+fn python() -> String {
+    std::env::var("TOUCHDOWN_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+fn ensure_pymavlink() {
+    let has = |py: &str| {
+        Command::new(py)
+            .args(["-c", "import pymavlink"])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    let py = python();
+    if !has(&py) {
+        let _ = Command::new(&py)
+            .args(["-m", "pip", "install", "--quiet", "pymavlink"])
+            .status();
+    }
+    assert!(
+        has(&py),
+        "this test needs pymavlink: `{py} -m pip install pymavlink` (or set TOUCHDOWN_PYTHON)"
+    );
+}
+
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr")
+        .port()
+}
+
+/// Runs the peer and `touchdown run`; returns the peer's record and the run's JSON lines.
+fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
+    ensure_pymavlink();
+    let port = free_udp_port();
+    let out = dir.join(format!("peer_{autopilot}.json"));
+    let duration = FRAMES as f64 / FPS + 3.0;
+    let mut peer = Command::new(python())
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peer/mavlink_peer.py"))
+        .args([
+            "--port",
+            &port.to_string(),
+            "--duration",
+            &duration.to_string(),
+        ])
+        .args(["--out", out.to_str().expect("utf8")])
+        .args(if autopilot == "px4" {
+            vec!["--px4"]
+        } else {
+            vec![]
+        })
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("peer starts");
+    let mut ready = String::new();
+    BufReader::new(peer.stdout.take().expect("stdout"))
+        .read_line(&mut ready)
+        .expect("peer says ready");
+    assert_eq!(ready.trim(), "ready");
+    let lines = dir.join(format!("run_{autopilot}.jsonl"));
+    let run = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args(["run", "--family", "square", "--side-m", "1"])
+        .args([
+            "--source",
+            "sim:landing-day",
+            "--frames",
+            &FRAMES.to_string(),
+        ])
+        .args(["--fps", &FPS.to_string(), "--autopilot", autopilot])
+        .args(["--mavlink", &format!("udpout:127.0.0.1:{port}")])
+        .args(["-o", lines.to_str().expect("utf8")])
+        .output()
+        .expect("run");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(peer.wait().expect("peer ends").success());
+    let peer: Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).expect("peer output")).expect("json");
+    let lines = std::fs::read_to_string(&lines)
+        .expect("run output")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
+    (peer, lines)
+}
+
+fn truth_in_body(frame: usize) -> Vector3<f64> {
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario =
+        Scenario::new(ScenarioName::LandingDay, camera, FRAMES, FPS, 1).expect("scenario");
+    let obs = TargetObservation {
+        pose: scenario.poses[frame],
+        position_cov_camera: None,
+        side_m: 1.0,
+    };
+    target_in_body(&obs, &CameraMount::default()).0
+}
+
+fn messages<'a>(peer: &'a Value, name: &str) -> Vec<&'a Value> {
+    peer["records"]
+        .as_array()
+        .expect("records")
+        .iter()
+        .filter(|r| r["name"] == name)
+        .collect()
+}
+
+fn f(v: &Value, key: &str) -> f64 {
+    v["fields"][key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} in {v}"))
+}
+
+/// The raw bytes of a record, parsed by the `mavlink` crate.
+fn parse_raw(record: &Value) -> MavMessage {
+    let bytes: Vec<u8> = (0..record["raw_hex"].as_str().expect("hex").len() / 2)
+        .map(|i| {
+            u8::from_str_radix(
+                &record["raw_hex"].as_str().expect("hex")[2 * i..2 * i + 2],
+                16,
+            )
+            .expect("hex byte")
+        })
+        .collect();
+    let mut reader = mavlink::peek_reader::PeekReader::new(&bytes[..]);
+    mavlink::read_v2_msg::<MavMessage, _>(&mut reader)
+        .expect("the mavlink crate parses the bytes")
+        .1
+}
+
+fn check_heartbeats_and_rate(peer: &Value, lines: &[Value]) {
+    let beats = messages(peer, "HEARTBEAT");
+    assert!(
+        beats.len() >= (FRAMES as f64 / FPS) as usize - 1,
+        "{} heartbeats",
+        beats.len()
+    );
+    for b in &beats {
+        assert_eq!(b["sysid"], 1);
+        assert_eq!(b["compid"], 191);
+        assert_eq!(b["fields"]["type"], 18, "MAV_TYPE_ONBOARD_CONTROLLER");
+    }
+    let sent = lines.iter().filter(|l| l["sent"] == true).count();
+    let targets = messages(peer, "LANDING_TARGET");
+    assert_eq!(targets.len(), sent, "every message sent arrived");
+    assert!(sent >= FRAMES * 9 / 10, "{sent} of {FRAMES} frames sent");
+    // At the frame rate: the time stamps step by 1/fps.
+    let stamps: Vec<f64> = targets.iter().map(|t| f(t, "time_usec")).collect();
+    let span_s = (stamps[stamps.len() - 1] - stamps[0]) / 1e6;
+    let rate = (stamps.len() - 1) as f64 / span_s;
+    assert!((rate - FPS).abs() < 0.5, "LANDING_TARGET at {rate:.2} Hz");
+}
+
+#[test]
+fn ardupilot_encoding_matches_the_flight_through_pymavlink() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (peer, lines) = fly("ardupilot", dir.path());
+    check_heartbeats_and_rate(&peer, &lines);
+    for t in messages(&peer, "LANDING_TARGET") {
+        // touchdown's clock: frame i is exposed i/fps after the start.
+        let frame = (f(t, "time_usec") * FPS / 1e6).round() as usize;
+        assert!((f(t, "time_usec") - frame as f64 * 1e6 / FPS).abs() < 1.0);
+        let truth = truth_in_body(frame);
+        let got = Vector3::new(f(t, "x"), f(t, "y"), f(t, "z"));
+        let range = truth.norm();
+        assert!(
+            (got - truth).norm() < 0.01 * range + 0.01,
+            "frame {frame}: {got} vs {truth}"
+        );
+        assert_eq!(t["fields"]["frame"], 12, "MAV_FRAME_BODY_FRD");
+        assert_eq!(t["fields"]["position_valid"], 1);
+        assert!((f(t, "distance") - got.norm()).abs() < 1e-3 * range);
+        // ArduPilot's fallback line of sight agrees with x, y, z.
+        let los = Vector3::new(-f(t, "angle_y").tan(), f(t, "angle_x").tan(), 1.0).normalize();
+        assert!((los - got / got.norm()).norm() < 1e-4);
+        assert!((f(t, "size_x") - 2.0 * (0.5 / got.norm()).atan()).abs() < 1e-4);
+        match parse_raw(t) {
+            MavMessage::LANDING_TARGET(m) => {
+                assert_eq!(m.time_usec as f64, f(t, "time_usec"));
+                assert!((m.x as f64 - f(t, "x")).abs() < 1e-5);
+                assert_eq!(m.position_valid, 1);
+            }
+            other => panic!("expected LANDING_TARGET, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn px4_encoding_uses_the_vehicle_state_and_the_autopilot_clock() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (peer, lines) = fly("px4", dir.path());
+    check_heartbeats_and_rate(&peer, &lines);
+    let ned = peer["vehicle_ned"].as_array().expect("ned");
+    let rpy = peer["vehicle_rpy"].as_array().expect("rpy");
+    let g = |a: &Vec<Value>, i: usize| a[i].as_f64().expect("number");
+    let vehicle = Vector3::new(g(ned, 0), g(ned, 1), g(ned, 2));
+    let r = ned_from_body(g(rpy, 0), g(rpy, 1), g(rpy, 2));
+    // touchdown answered the peer's TIMESYNC requests.
+    assert!(!peer["timesync_replies"]
+        .as_array()
+        .expect("replies")
+        .is_empty());
+    let targets = messages(&peer, "LANDING_TARGET");
+    let t0 = f(targets[0], "time_usec");
+    for t in &targets {
+        assert_eq!(t["fields"]["frame"], 1, "MAV_FRAME_LOCAL_NED");
+        // Stamped in the peer's clock (1000 s ahead of touchdown's), before it arrived (up to
+        // the time sync's error: the peer reads its socket every 20 ms) and not long before.
+        let stamp = f(t, "time_usec");
+        let arrival = t["recv_peer_us"].as_f64().expect("arrival");
+        assert!(
+            stamp > 1e9,
+            "time_usec {stamp} is not in the autopilot's clock"
+        );
+        assert!(
+            stamp <= arrival + 25_000.0 && arrival - stamp < 500_000.0,
+            "{stamp} vs {arrival}"
+        );
+        let frame = ((stamp - t0) * FPS / 1e6).round() as usize
+            + lines
+                .iter()
+                .find(|l| l["sent"] == true)
+                .and_then(|l| l["frame"].as_u64())
+                .expect("first sent frame") as usize;
+        let expected = vehicle + r * truth_in_body(frame);
+        let got = Vector3::new(f(t, "x"), f(t, "y"), f(t, "z"));
+        let range = truth_in_body(frame).norm();
+        assert!(
+            (got - expected).norm() < 0.01 * range + 0.01,
+            "frame {frame}: {got} vs {expected}"
+        );
+    }
+    // TARGET_RELATIVE (id 511) is not in pymavlink's dialects: the Rust crate parses it.
+    let relative = messages(&peer, "UNKNOWN_511");
+    assert_eq!(relative.len(), targets.len());
+    for rec in relative {
+        match parse_raw(rec) {
+            MavMessage::TARGET_RELATIVE(m) => {
+                assert!(m.z > 0.5 && m.pos_std.iter().all(|s| s.is_finite() && *s >= 0.0));
+                let n: f32 = m.q_sensor.iter().map(|v| v * v).sum();
+                assert!((n - 1.0).abs() < 1e-4);
+            }
+            other => panic!("expected TARGET_RELATIVE, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn run_rejects_bad_links_sources_and_mounts() {
+    let bin = env!("CARGO_BIN_EXE_touchdown");
+    for args in [
+        vec!["--source", "sim:landing-day", "--mavlink", "udp:1.2.3.4"],
+        vec!["--source", "sim:moon-landing"],
+        vec!["--source", "sim:landing-day", "--camera-offset-m", "1,2"],
+        vec!["--source", "frames/"],
+    ] {
+        let out = Command::new(bin)
+            .args([
+                "run", "--family", "square", "--side-m", "1", "--frames", "2",
+            ])
+            .args(&args)
+            .output()
+            .expect("run");
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(!out.stderr.is_empty());
+    }
+}
