@@ -18,6 +18,14 @@ use touchdown::link::{ned_from_body, target_in_body, TargetObservation};
 use touchdown::sim::{CameraPreset, Scenario, ScenarioName};
 
 const FRAMES: usize = 30;
+
+/// The flights run one at a time: each renders in real time, and two at once on a small machine
+/// would measure each other's load.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
 const FPS: f64 = 5.0;
 
 fn python() -> String {
@@ -53,6 +61,7 @@ fn free_udp_port() -> u16 {
 
 /// Runs the peer and `touchdown run`; returns the peer's record and the run's JSON lines.
 fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
+    let _one = serial();
     ensure_pymavlink();
     let port = free_udp_port();
     let out = dir.join(format!("peer_{autopilot}.json"));
@@ -181,6 +190,9 @@ fn ardupilot_encoding_matches_the_flight_through_pymavlink() {
     let dir = tempfile::tempdir().expect("tmp");
     let (peer, lines) = fly("ardupilot", dir.path());
     check_heartbeats_and_rate(&peer, &lines);
+    // The descent from 10 m to 1.2 m: approach, then hover at paper 000's 1.5 m.
+    assert_eq!(lines[0]["phase"], "approach");
+    assert_eq!(lines[lines.len() - 1]["phase"], "hover");
     for t in messages(&peer, "LANDING_TARGET") {
         // touchdown's clock: frame i is exposed i/fps after the start.
         let frame = (f(t, "time_usec") * FPS / 1e6).round() as usize;
@@ -289,4 +301,96 @@ fn run_rejects_bad_links_sources_and_mounts() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(!out.stderr.is_empty());
     }
+}
+
+#[test]
+fn hostile_bytes_on_the_link_neither_crash_nor_stall_nor_fake_a_state() {
+    use mavlink::development::{ATTITUDE_DATA, LOCAL_POSITION_NED_DATA};
+    use mavlink::MavHeader;
+    let _one = serial();
+    let dir = tempfile::tempdir().expect("tmp");
+    let port = free_udp_port();
+    let lines = dir.path().join("run.jsonl");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args(["run", "--family", "square", "--side-m", "1"])
+        .args([
+            "--source",
+            "sim:landing-day",
+            "--frames",
+            "15",
+            "--fps",
+            "5",
+        ])
+        .args([
+            "--mavlink",
+            &format!("udpin:127.0.0.1:{port}"),
+            "--autopilot",
+            "px4",
+        ])
+        .args(["-o", lines.to_str().expect("utf8")])
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run starts");
+    // Well-formed packets with poisoned values: NaN attitude, infinite position.
+    let header = MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut poisoned = Vec::new();
+    for msg in [
+        MavMessage::ATTITUDE(ATTITUDE_DATA {
+            roll: f32::NAN,
+            ..ATTITUDE_DATA::DEFAULT
+        }),
+        MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            x: f32::INFINITY,
+            ..LOCAL_POSITION_NED_DATA::DEFAULT
+        }),
+    ] {
+        let mut buf = Vec::new();
+        mavlink::write_v2_msg(&mut buf, header, &msg).expect("encode");
+        poisoned.push(buf);
+    }
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+    let mut rng = touchdown::random::SplitMix64::new(7);
+    let until = std::time::Instant::now() + std::time::Duration::from_millis(3500);
+    let mut sent = 0;
+    while std::time::Instant::now() < until {
+        let len = rng.below(300);
+        let mut bytes: Vec<u8> = (0..len).map(|_| rng.below(256) as u8).collect();
+        match sent % 4 {
+            // A MAVLink 2 start byte and a plausible length, then garbage or a cut packet.
+            0 if !bytes.is_empty() => bytes[0] = 0xFD,
+            1 => bytes = poisoned[sent % 2].clone(),
+            2 => bytes = poisoned[0][..poisoned[0].len() / 2].to_vec(),
+            _ => {}
+        }
+        let _ = sock.send_to(&bytes, ("127.0.0.1", port));
+        sent += 1;
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    let status = child.wait().expect("run ends");
+    assert!(status.success(), "run failed under hostile input");
+    let text = std::fs::read_to_string(&lines).expect("lines");
+    let records: Vec<Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    assert!(
+        records.len() >= 12,
+        "the vision loop kept going: {} lines",
+        records.len()
+    );
+    for r in &records {
+        // No valid vehicle state ever arrived, so nothing may be sent.
+        assert_eq!(r["sent"], false);
+        if r["detected"] == true {
+            assert!(r["not_sent"]
+                .as_str()
+                .expect("reason")
+                .contains("LOCAL_POSITION_NED"));
+        }
+    }
+    assert!(sent > 1000);
 }

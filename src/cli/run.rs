@@ -30,6 +30,7 @@ use crate::link::connection::{LinkStats, MavlinkLink};
 use crate::link::{ardupilot_fields, px4_fields, target_relative, Autopilot, TargetObservation};
 use crate::markers::Family;
 use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use crate::tracking::landing::{LandingInput, LandingLogic, LandingPolicy, Phase};
 use crate::tracking::{PoseTracker, TrackParams};
 
 #[derive(Debug, Args)]
@@ -81,6 +82,13 @@ pub(crate) struct RunArgs {
     /// The estimate is invalid (and nothing is sent) this long after the last detection.
     #[arg(long, default_value_t = 0.5)]
     timeout_s: f64,
+    /// Landing phases: paper000 (hover at 1.5 m, descend after 10 s within 15 cm) or paper003
+    /// (altitude phases in units of --delta-m).
+    #[arg(long, value_enum, default_value = "paper000")]
+    landing: LandingRule,
+    /// Δ of the paper003 phases, metres.
+    #[arg(long, default_value_t = 1.0)]
+    delta_m: f64,
     /// MAVLink system id (usually the vehicle's).
     #[arg(long, default_value_t = 1)]
     sysid: u8,
@@ -90,6 +98,15 @@ pub(crate) struct RunArgs {
     /// Write the JSON lines here instead of stdout.
     #[arg(short, long)]
     output: Option<PathBuf>,
+}
+
+/// The landing policies on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum LandingRule {
+    /// Paper 000: hover, then descend.
+    Paper000,
+    /// Paper 003: altitude phases.
+    Paper003,
 }
 
 /// A frame from the camera thread.
@@ -112,6 +129,8 @@ struct RunRecord {
     latency_ms: f64,
     /// Frames dropped so far because a newer one arrived first.
     dropped: u64,
+    /// Landing phase after this frame.
+    phase: Phase,
     /// Whether a target message went out for this frame.
     sent: bool,
     /// Why not, when a detection was not sent.
@@ -219,6 +238,10 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     let side = super::positive("side-m", a.side_m)?;
     super::positive("fps", a.fps)?;
     super::positive("timeout-s", a.timeout_s)?;
+    let mut landing = LandingLogic::new(match a.landing {
+        LandingRule::Paper000 => LandingPolicy::paper000(),
+        LandingRule::Paper003 => LandingPolicy::paper003(super::positive("delta-m", a.delta_m)?),
+    });
     let mount = mount(a)?;
     let start = Instant::now();
     let slot = Arc::new(LatestSlot::<Captured>::default());
@@ -339,6 +362,16 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         if sent {
             sent_count += 1;
         }
+        let phase = landing.step(
+            frame.time_s,
+            pipeline.last_track.filter(|t| t.valid).map(|t| {
+                let p = t.marker_to_camera.camera_position_m();
+                LandingInput {
+                    altitude_m: p.z,
+                    horizontal_error_m: p.xy().norm(),
+                }
+            }),
+        );
         let latency_ms = frame.capture.elapsed().as_secs_f64() * 1000.0;
         latencies.push(latency_ms);
         let line = RunRecord {
@@ -346,6 +379,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             capture_s: frame.time_s,
             latency_ms,
             dropped: slot.dropped(),
+            phase,
             sent,
             not_sent,
         };

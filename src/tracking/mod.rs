@@ -14,6 +14,10 @@
 //! row the filter restarts on the new measurement. The estimate is valid only within
 //! [`TrackParams::timeout_s`] of the last accepted measurement: a stale pose is never reported
 //! as valid.
+//!
+//! [`landing`] turns the estimate into a landing phase.
+
+pub mod landing;
 
 use nalgebra::{Matrix6, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
