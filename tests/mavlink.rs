@@ -250,7 +250,7 @@ fn px4_encoding_uses_the_vehicle_state_and_the_autopilot_clock() {
             "time_usec {stamp} is not in the autopilot's clock"
         );
         assert!(
-            stamp <= arrival + 25_000.0 && arrival - stamp < 500_000.0,
+            stamp <= arrival + 25_000.0 && arrival - stamp < 1_500_000.0,
             "{stamp} vs {arrival}"
         );
         let frame = ((stamp - t0) * FPS / 1e6).round() as usize

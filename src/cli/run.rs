@@ -30,6 +30,7 @@ use crate::link::connection::{LinkStats, MavlinkLink};
 use crate::link::{ardupilot_fields, px4_fields, target_relative, Autopilot, TargetObservation};
 use crate::markers::Family;
 use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use crate::tracking::image_plane::CenterFilter;
 use crate::tracking::landing::{LandingInput, LandingLogic, LandingPolicy, Phase};
 use crate::tracking::{PoseTracker, TrackParams};
 
@@ -131,6 +132,8 @@ struct RunRecord {
     dropped: u64,
     /// Landing phase after this frame.
     phase: Phase,
+    /// The marker centre through paper 001's image-plane Kalman filter, pixels.
+    center_filtered_px: Option<[f64; 2]>,
     /// Whether a target message went out for this frame.
     sent: bool,
     /// Why not, when a detection was not sent.
@@ -292,6 +295,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         ),
         None => (Box::new(std::io::stdout().lock()), "stdout".into()),
     };
+    let mut center_filter = CenterFilter::new();
     let mut latencies = Vec::new();
     let (mut processed, mut detected, mut sent_count, mut failures) =
         (0usize, 0usize, 0usize, 0usize);
@@ -362,6 +366,9 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         if sent {
             sent_count += 1;
         }
+        let center = center_filter
+            .step(detection.map(|d| d.center_px), 0.0)
+            .map(|c| [c.x, c.y]);
         let phase = landing.step(
             frame.time_s,
             pipeline.last_track.filter(|t| t.valid).map(|t| {
@@ -380,6 +387,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             latency_ms,
             dropped: slot.dropped(),
             phase,
+            center_filtered_px: center,
             sent,
             not_sent,
         };

@@ -15,8 +15,10 @@
 //! [`TrackParams::timeout_s`] of the last accepted measurement: a stale pose is never reported
 //! as valid.
 //!
-//! [`landing`] turns the estimate into a landing phase.
+//! [`landing`] turns the estimate into a landing phase; [`image_plane`] is paper 001's 4-state
+//! filter of the marker centre in the image.
 
+pub mod image_plane;
 pub mod landing;
 
 use nalgebra::{Matrix6, Rotation3, Vector3};
