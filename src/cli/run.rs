@@ -45,7 +45,7 @@ pub(crate) struct RunArgs {
     /// Camera calibration (ROS or OpenCV YAML); not used with a sim: source, which has its own.
     #[arg(long)]
     camera: Option<PathBuf>,
-    /// sim:SCENARIO (landing-day, dusk, oblique, empty), an image file, a folder of frames or a
+    /// sim:SCENARIO (landing-day, dusk, oblique, empty, hover-moving, occlusion), an image file, a folder of frames or a
     /// video file.
     #[arg(long)]
     source: String,
@@ -257,7 +257,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             }
             let scenario = <ScenarioName as clap::ValueEnum>::from_str(name, true).map_err(|_| {
                 Error::Usage(format!(
-                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty"
+                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty, hover-moving, occlusion"
                 ))
             })?;
             spawn_sim(scenario, a, a.family, side, slot.clone(), start)?

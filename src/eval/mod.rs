@@ -114,6 +114,16 @@ pub struct EvalReport {
     pub filtered_position_err_m: Option<Stats>,
     /// Filtered rotation error, degrees.
     pub filtered_rotation_err_deg: Option<Stats>,
+    /// Per-frame jitter of the raw position: RMS of the change of the position error vector
+    /// between consecutive frames that both have one, metres.
+    pub position_jitter_m: Option<f64>,
+    /// The same for the filtered position.
+    pub filtered_position_jitter_m: Option<f64>,
+    /// Lag of the raw position behind the truth, frames: the shift L minimising the RMS of
+    /// t̂(k) − t(k − L), truth interpolated between frames.
+    pub lag_frames: Option<f64>,
+    /// The same for the filtered position.
+    pub filtered_lag_frames: Option<f64>,
     /// Processing time per frame, milliseconds.
     pub elapsed_ms: Option<Stats>,
 }
@@ -152,6 +162,15 @@ pub fn evaluate(
         (vec![], vec![], vec![], vec![], vec![]);
     let (mut fpos, mut frot, mut elapsed) = (vec![], vec![], vec![]);
     let mut filtered_valid = 0;
+    // Per frame index: truth, raw and filtered translations.
+    let mut truth_t: HashMap<usize, Vector3<f64>> = HashMap::new();
+    let mut raw_t: Vec<(usize, Vector3<f64>)> = Vec::new();
+    let mut filt_t: Vec<(usize, Vector3<f64>)> = Vec::new();
+    for g in gt {
+        if let Some(t) = pose_of(&g.rvec, &g.tvec) {
+            truth_t.insert(g.frame, t.translation);
+        }
+    }
     for p in pred {
         let g = by_frame
             .get(&p.frame)
@@ -170,6 +189,7 @@ pub fn evaluate(
             if f.valid {
                 if let Some(fp_pose) = pose_of(&f.rvec, &f.tvec) {
                     filtered_valid += 1;
+                    filt_t.push((p.frame, fp_pose.translation));
                     fpos.push((fp_pose.translation - tp_pose.translation).norm());
                     frot.push(fp_pose.rotation_error(&tp_pose).to_degrees());
                 }
@@ -197,6 +217,7 @@ pub fn evaluate(
         }
         if let (Some(pp), Some(tpose)) = (pose_of(&p.rvec, &p.tvec), truth_pose) {
             let e = (pp.translation - tpose.translation).norm();
+            raw_t.push((p.frame, pp.translation));
             pos_m.push(e);
             pos_pct.push(100.0 * e / tpose.range_m().max(1e-9));
             rot.push(pp.rotation_error(&tpose).to_degrees());
@@ -237,8 +258,64 @@ pub fn evaluate(
         filtered_valid,
         filtered_position_err_m: Stats::of(&mut fpos),
         filtered_rotation_err_deg: Stats::of(&mut frot),
+        position_jitter_m: jitter(&raw_t, &truth_t),
+        filtered_position_jitter_m: jitter(&filt_t, &truth_t),
+        lag_frames: lag(&raw_t, &truth_t),
+        filtered_lag_frames: lag(&filt_t, &truth_t),
         elapsed_ms: Stats::of(&mut elapsed),
     })
+}
+
+/// RMS of (e_k − e_{k−1}) over consecutive frames with an estimate, e = estimate − truth.
+fn jitter(est: &[(usize, Vector3<f64>)], truth: &HashMap<usize, Vector3<f64>>) -> Option<f64> {
+    let mut sorted = est.to_vec();
+    sorted.sort_by_key(|(f, _)| *f);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for w in sorted.windows(2) {
+        let ((f0, a), (f1, b)) = (w[0], w[1]);
+        if f1 != f0 + 1 {
+            continue;
+        }
+        if let (Some(ta), Some(tb)) = (truth.get(&f0), truth.get(&f1)) {
+            sum += ((b - tb) - (a - ta)).norm_squared();
+            n += 1;
+        }
+    }
+    (n > 0).then(|| (sum / n as f64).sqrt())
+}
+
+/// The shift in frames (−2 … 4, step 0.05) that best aligns the estimate with the truth.
+fn lag(est: &[(usize, Vector3<f64>)], truth: &HashMap<usize, Vector3<f64>>) -> Option<f64> {
+    let at = |x: f64| -> Option<Vector3<f64>> {
+        if x < 0.0 {
+            return None;
+        }
+        let (i, frac) = (x.floor() as usize, x - x.floor());
+        let a = truth.get(&i)?;
+        if frac == 0.0 {
+            return Some(*a);
+        }
+        let b = truth.get(&(i + 1))?;
+        Some(a + (b - a) * frac)
+    };
+    let mut best: Option<(f64, f64)> = None;
+    for step in -40..=80 {
+        let l = step as f64 * 0.05;
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (f, t) in est {
+            if let Some(tt) = at(*f as f64 - l) {
+                sum += (t - tt).norm_squared();
+                n += 1;
+            }
+        }
+        if n * 2 >= est.len() && n > 0 {
+            let rms = sum / n as f64;
+            if best.is_none_or(|(b, _)| rms < b) {
+                best = Some((rms, l));
+            }
+        }
+    }
+    best.map(|(_, l)| l)
 }
 
 fn stat_cell(s: &Option<Stats>, digits: usize) -> String {
@@ -281,6 +358,18 @@ pub fn markdown_table(reports: &[EvalReport]) -> String {
     row("filtered: valid frames", &|r| r.filtered_valid.to_string());
     row("filtered position error m", &|r| {
         stat_cell(&r.filtered_position_err_m, 3)
+    });
+    row("position jitter mm (raw / filtered)", &|r| {
+        let mm = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{:.2}", 1000.0 * v));
+        format!(
+            "{} / {}",
+            mm(r.position_jitter_m),
+            mm(r.filtered_position_jitter_m)
+        )
+    });
+    row("lag frames (raw / filtered)", &|r| {
+        let f = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.2}"));
+        format!("{} / {}", f(r.lag_frames), f(r.filtered_lag_frames))
     });
     row("filtered rotation error deg", &|r| {
         stat_cell(&r.filtered_rotation_err_deg, 2)
@@ -394,5 +483,37 @@ mod tests {
         let s = Stats::of(&mut v).unwrap();
         assert_eq!((s.median, s.p95, s.max), (10.5, 19.0, 20.0));
         assert!(Stats::of(&mut []).is_none());
+    }
+
+    #[test]
+    fn jitter_and_lag_of_a_delayed_noisy_track() {
+        // The truth moves 0.1 m per frame along x; the raw estimate is exact but alternates
+        // ±1 cm in y; the filtered one is smooth and one frame late.
+        let n = 40;
+        let truth: Vec<GtRecord> = (0..n)
+            .map(|i| GtRecord {
+                tvec: Some([0.1 * i as f64, 0.0, 5.0]),
+                ..gt(i, true, [100.0, 100.0])
+            })
+            .collect();
+        let preds: Vec<DetectRecord> = (0..n)
+            .map(|i| {
+                let mut p = pred(i, Some([100.0, 100.0]));
+                let wobble = if i % 2 == 0 { 0.01 } else { -0.01 };
+                p.tvec = Some([0.1 * i as f64, wobble, 5.0]);
+                p.filtered = Some(FilteredRecord {
+                    valid: true,
+                    tvec: Some([0.1 * (i as f64 - 1.0), 0.0, 5.0]),
+                    rvec: Some([0.0, 3.0, 0.0]),
+                    velocity_mps: None,
+                });
+                p
+            })
+            .collect();
+        let r = evaluate("t", &truth, &preds).expect("report");
+        assert!((r.position_jitter_m.expect("raw") - 0.02).abs() < 1e-9);
+        assert!(r.filtered_position_jitter_m.expect("filtered") < 1e-9);
+        assert!(r.lag_frames.expect("raw lag").abs() < 1e-9);
+        assert!((r.filtered_lag_frames.expect("lag") - 1.0).abs() < 1e-9);
     }
 }

@@ -86,6 +86,43 @@ impl Scene {
     }
 }
 
+/// A flat board held above the ground (a person, a bag, a wing): a rectangle parallel to the
+/// marker plane at `height_m`, in marker-frame coordinates, of uniform albedo.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Occluder {
+    /// Centre (x, y), metres, marker frame.
+    pub center_m: (f64, f64),
+    /// Half sizes along its own axes, metres.
+    pub half_size_m: (f64, f64),
+    /// Rotation about the vertical, radians.
+    pub angle_rad: f64,
+    /// Height above the marker plane, metres (above 0, below the camera).
+    pub height_m: f64,
+    /// Reflectance in [0, 1].
+    pub albedo: f64,
+}
+
+impl Occluder {
+    /// Whether marker-frame point (x, y) at the occluder's height is on it.
+    pub fn covers(&self, x: f64, y: f64) -> bool {
+        let (s, c) = self.angle_rad.sin_cos();
+        let (dx, dy) = (x - self.center_m.0, y - self.center_m.1);
+        let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+        u.abs() <= self.half_size_m.0 && v.abs() <= self.half_size_m.1
+    }
+}
+
+/// What changes from frame to frame besides the camera pose.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameExtras {
+    /// Where the marker lies on the ground: the ground texture is sampled at
+    /// R(yaw)·(x, y) + (dx, dy) for marker-frame point (x, y), so a moving or spinning marker
+    /// slides over a fixed ground. (0, 0, 0): the marker at the ground's origin.
+    pub marker_on_ground: (f64, f64, f64),
+    /// Boards between the camera and the ground.
+    pub occluders: Vec<Occluder>,
+}
+
 /// Renders frames for one camera.
 pub struct Renderer {
     camera: Camera,
@@ -144,6 +181,18 @@ impl Renderer {
         sensor: &SensorParams,
         seed: u64,
     ) -> GrayImage {
+        self.render_with(scene, pose, sensor, seed, &FrameExtras::default())
+    }
+
+    /// [`Self::render`] with the marker placed on the ground and occluders above it.
+    pub fn render_with(
+        &self,
+        scene: &Scene,
+        pose: &MarkerToCamera,
+        sensor: &SensorParams,
+        seed: u64,
+        extras: &FrameExtras,
+    ) -> GrayImage {
         let (w, h) = (self.camera.width(), self.camera.height());
         let mut out = GrayImage::new(w, h);
         let s = self.supersample;
@@ -160,6 +209,24 @@ impl Renderer {
         let (ifx, ify) = (1.0 / cam.fx(), 1.0 / cam.fy());
         let diag2 = (cx * cx + cy * cy).max(1.0);
         let gain = sensor.illumination * sensor.exposure * sensor.full_well_e;
+        let (gdx, gdy, gyaw) = extras.marker_on_ground;
+        let (gs, gc) = (gyaw.sin() as f32, gyaw.cos() as f32);
+        let (gdx, gdy) = (gdx as f32, gdy as f32);
+        let moved = extras.marker_on_ground != (0.0, 0.0, 0.0);
+        // Ground texture coordinates of marker-frame point (x, y).
+        let ground_at = |x: f32, y: f32| {
+            if moved {
+                (gc * x - gs * y + gdx, gs * x + gc * y + gdy)
+            } else {
+                (x, y)
+            }
+        };
+        let occluders: Vec<Occluder> = extras
+            .occluders
+            .iter()
+            .filter(|o| o.height_m > 0.0 && o.height_m < origin.z)
+            .copied()
+            .collect();
         out.as_mut_slice()
             .par_chunks_mut(w)
             .enumerate()
@@ -196,6 +263,22 @@ impl Renderer {
                         if d[2] >= -1e-6 {
                             continue;
                         }
+                        // The nearest occluder the ray crosses, if any.
+                        let mut occluded = None;
+                        for oc in &occluders {
+                            let l = (oc.height_m as f32 - o[2]) / d[2];
+                            let (px_, py_) = (o[0] + l * d[0], o[1] + l * d[1]);
+                            if l > 0.0 && oc.covers(px_ as f64, py_ as f64) {
+                                let best: Option<(f32, f32)> = occluded;
+                                if best.is_none_or(|(bl, _)| l < bl) {
+                                    occluded = Some((l, oc.albedo as f32));
+                                }
+                            }
+                        }
+                        if let Some((_, albedo)) = occluded {
+                            *hit = Hit::Flat(albedo);
+                            continue;
+                        }
                         let lambda = -o[2] / d[2];
                         if lambda <= 0.0 {
                             continue;
@@ -223,15 +306,17 @@ impl Renderer {
                             }
                         }
                         let k = (s * s) as f32;
+                        let (tx, ty) = ground_at(mx / k, my / k);
                         k * scene
                             .ground
-                            .albedo(mx / k, my / k, fp * s as f32, scene.ground_seed)
+                            .albedo(tx, ty, fp * s as f32, scene.ground_seed)
                     } else {
                         let mut acc = 0.0f32;
                         for hit in samples {
                             acc += match *hit {
                                 Hit::Outside => 0.0,
                                 Hit::Sky => SKY_ALBEDO,
+                                Hit::Flat(albedo) => albedo,
                                 Hit::Ground(gx, gy, footprint) => {
                                     let inside = gx.abs() <= half && gy.abs() <= half;
                                     match (&scene.marker, inside) {
@@ -240,12 +325,15 @@ impl Renderer {
                                             (half - gy) * inv_side,
                                             footprint * inv_side,
                                         ),
-                                        _ => scene.ground.albedo(
-                                            gx,
-                                            gy,
-                                            footprint,
-                                            scene.ground_seed,
-                                        ),
+                                        _ => {
+                                            let (tx, ty) = ground_at(gx, gy);
+                                            scene.ground.albedo(
+                                                tx,
+                                                ty,
+                                                footprint,
+                                                scene.ground_seed,
+                                            )
+                                        }
                                     }
                                 }
                             };
@@ -274,6 +362,8 @@ enum Hit {
     Sky,
     /// Ground point (x, y) in metres and the sample's footprint there.
     Ground(f32, f32, f32),
+    /// An occluder of this albedo.
+    Flat(f32),
 }
 
 /// Largest sub-pixel grid side.
@@ -312,6 +402,28 @@ pub const MIN_VISIBLE_FRACTION: f64 = 0.6;
 
 /// Computes a frame's truth for a marker of side `side_m` at `pose`.
 pub fn frame_truth(camera: &Camera, pose: &MarkerToCamera, side_m: f64) -> FrameTruth {
+    frame_truth_with(camera, pose, side_m, &[])
+}
+
+/// [`frame_truth`] with occluders: a marker point hidden behind one counts as not visible, so a
+/// covered marker is "not present" in the ground truth.
+pub fn frame_truth_with(
+    camera: &Camera,
+    pose: &MarkerToCamera,
+    side_m: f64,
+    occluders: &[Occluder],
+) -> FrameTruth {
+    let eye = pose.camera_position_m();
+    let hidden = |x: f64, y: f64| {
+        occluders.iter().any(|o| {
+            // Where the segment from the marker point to the camera crosses the board's height.
+            if !(o.height_m > 0.0 && o.height_m < eye.z) {
+                return false;
+            }
+            let t = o.height_m / eye.z;
+            o.covers(x + t * (eye.x - x), y + t * (eye.y - y))
+        })
+    };
     let h = side_m / 2.0;
     let corner = |x: f64, y: f64| camera.project(&pose.apply(&Vector3::new(x * h, y * h, 0.0)));
     let diag = match (
@@ -332,6 +444,7 @@ pub fn frame_truth(camera: &Camera, pose: &MarkerToCamera, side_m: f64) -> Frame
             if camera
                 .project(&pose.apply(&Vector3::new(x, y, 0.0)))
                 .is_some_and(|uv| camera.contains(uv))
+                && !hidden(x, y)
             {
                 visible += 1;
             }
@@ -363,6 +476,65 @@ mod tests {
             &Vector3::y(),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn occluders_hide_what_is_under_them_and_the_marker_slides_over_the_ground() {
+        let cam = Camera::from_hfov(160, 120, 90.0).unwrap();
+        let family = Family::Square.build(1.0).unwrap();
+        let scene = Scene::with_marker(family.as_ref(), 512, Ground::Grass, 3);
+        let renderer = Renderer::new(cam.clone(), 2);
+        let sensor = SensorParams::default();
+        let pose = fronto(2.0);
+        let plain = renderer.render(&scene, &pose, &sensor, 5);
+        // A 0.4 m board 1 m up, over the marker's centre.
+        let board = Occluder {
+            center_m: (0.0, 0.0),
+            half_size_m: (0.2, 0.2),
+            angle_rad: 0.0,
+            height_m: 1.0,
+            albedo: 0.5,
+        };
+        let extras = FrameExtras {
+            marker_on_ground: (0.0, 0.0, 0.0),
+            occluders: vec![board],
+        };
+        let covered = renderer.render_with(&scene, &pose, &sensor, 5, &extras);
+        // Centre pixel: the board (mid gray) instead of the black square; a corner pixel of
+        // the image (ground) unchanged.
+        let (c, r) = (80, 60);
+        assert!(plain.get(c, r).unwrap() < 90, "{:?}", plain.get(c, r));
+        assert!(
+            (140..230).contains(&covered.get(c, r).unwrap()),
+            "{:?}",
+            covered.get(c, r)
+        );
+        assert_eq!(plain.get(2, 2), covered.get(2, 2));
+        // The truth sees the marker partly hidden: the 0.4 m board halfway up hides a 0.8 m
+        // square of the marker (0.64 of it; 0.69 on the truth's 24×24 sample grid).
+        let t = frame_truth_with(&cam, &pose, 1.0, &[board]);
+        let hidden = 1.0 - t.visible_fraction;
+        assert!((0.6..0.72).contains(&hidden), "{hidden}");
+        assert!(!t.detected);
+        // Sliding the marker over the ground changes the ground, not the marker.
+        let slid = renderer.render_with(
+            &scene,
+            &pose,
+            &sensor,
+            5,
+            &FrameExtras {
+                marker_on_ground: (0.7, -0.3, 0.5),
+                occluders: Vec::new(),
+            },
+        );
+        assert_eq!(plain.get(c, r), slid.get(c, r));
+        let ground_changed = plain
+            .as_slice()
+            .iter()
+            .zip(slid.as_slice())
+            .filter(|(a, b)| a.abs_diff(**b) > 8)
+            .count();
+        assert!(ground_changed > 1000, "{ground_changed}");
     }
 
     #[test]

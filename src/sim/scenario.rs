@@ -6,7 +6,9 @@
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{frame_truth, FrameTruth, Ground, Renderer, Scene, SensorParams};
+use super::{
+    frame_truth_with, FrameExtras, FrameTruth, Ground, Occluder, Renderer, Scene, SensorParams,
+};
 use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
 use crate::markers::MarkerFamily;
@@ -41,6 +43,13 @@ pub enum ScenarioName {
     Oblique,
     /// The landing descent over ground with no marker, for false positives.
     Empty,
+    /// Hovering at about 2.5 m while the marker is slid and spun on the ground under the
+    /// vehicle (paper 001's sub-database 2).
+    HoverMoving,
+    /// A slow descent from 6 m to 2 m while a 1.8 m board carried 0.4 m above the ground crosses
+    /// the marker at 1.25 m/s: the marker is partly or wholly covered for about 2 s (30 frames
+    /// at 15 fps).
+    Occlusion,
 }
 
 impl ScenarioName {
@@ -51,6 +60,8 @@ impl ScenarioName {
             ScenarioName::Dusk => "dusk",
             ScenarioName::Oblique => "oblique",
             ScenarioName::Empty => "empty",
+            ScenarioName::HoverMoving => "hover-moving",
+            ScenarioName::Occlusion => "occlusion",
         }
     }
 }
@@ -115,6 +126,9 @@ pub struct Scenario {
     pub sensor: SensorParams,
     /// Seed for ground and noise.
     pub seed: u64,
+    /// Per frame: the marker's placement on the ground and the occluders (empty when the
+    /// scenario has neither).
+    pub extras: Vec<FrameExtras>,
 }
 
 /// Camera orientation looking down from `position`, yawed by `yaw` about the vertical and tilted
@@ -134,6 +148,18 @@ fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> Mar
         rotation,
         translation: -(rotation * position),
     }
+}
+
+/// Speed of the `occlusion` scenario's board, m/s.
+const OCCLUDER_SPEED_MPS: f64 = 1.25;
+
+/// The `hover-moving` marker's placement on the ground at time t: (x, y, spin).
+fn hover_marker_placement(t: f64, ph: &[f64; 4]) -> (f64, f64, f64) {
+    (
+        0.45 * (0.45 * t + ph[1]).sin(),
+        0.35 * (0.6 * t + ph[2]).cos(),
+        0.5 * t + 0.4 * (0.8 * t + ph[3]).sin(),
+    )
 }
 
 impl Scenario {
@@ -173,6 +199,34 @@ impl Scenario {
                     0.0
                 };
                 match name {
+                    ScenarioName::HoverMoving => {
+                        // The vehicle holds 2.5 m with a little drift; the marker slides and
+                        // spins under it.
+                        let eye = Vector3::new(
+                            0.08 * (0.7 * t + ph[0]).sin(),
+                            0.08 * (0.5 * t + ph[1]).cos(),
+                            2.5 + 0.15 * (0.3 * t + ph[2]).sin(),
+                        );
+                        let (mx, my, spin) = hover_marker_placement(t, &ph);
+                        // The camera in the marker frame: Rᵀ(spin)·(eye − marker).
+                        let (sn, cs) = spin.sin_cos();
+                        let (dx, dy) = (eye.x - mx, eye.y - my);
+                        let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
+                        let roll = 0.04 * (1.3 * t + ph[3]).sin();
+                        let pitch = 0.04 * (1.1 * t + ph[0]).cos();
+                        downward_pose(rel, yaw0 - spin, roll, pitch)
+                    }
+                    ScenarioName::Occlusion => {
+                        let alt = 6.0 + (2.0 - 6.0) * s;
+                        let drift = 0.05 * alt;
+                        let pos = Vector3::new(
+                            drift * (0.9 * t + ph[0]).sin(),
+                            drift * (0.6 * t + ph[1]).cos(),
+                            alt,
+                        );
+                        let yaw = yaw0 + 0.3 * (0.35 * t + ph[2]).sin();
+                        downward_pose(pos, yaw, 0.0, 0.0)
+                    }
                     ScenarioName::LandingDay | ScenarioName::Dusk | ScenarioName::Empty => {
                         let alt = 10.0 + (1.2 - 10.0) * s;
                         let drift = 0.12 * alt;
@@ -221,10 +275,34 @@ impl Scenario {
                 },
             ),
             ScenarioName::Oblique => (Ground::Concrete, SensorParams::default()),
-            ScenarioName::LandingDay | ScenarioName::Empty => {
+            ScenarioName::LandingDay | ScenarioName::Empty | ScenarioName::Occlusion => {
                 (Ground::Grass, SensorParams::default())
             }
+            ScenarioName::HoverMoving => (Ground::Gravel, SensorParams::default()),
         };
+        let extras = (0..frames)
+            .map(|i| {
+                let t = i as f64 / fps;
+                match name {
+                    ScenarioName::HoverMoving => FrameExtras {
+                        marker_on_ground: hover_marker_placement(t, &ph),
+                        occluders: Vec::new(),
+                    },
+                    ScenarioName::Occlusion => FrameExtras {
+                        marker_on_ground: (0.0, 0.0, 0.0),
+                        occluders: vec![Occluder {
+                            // Crosses at 1.25 m/s, centred over the marker mid-flight.
+                            center_m: (OCCLUDER_SPEED_MPS * (t - 0.5 * duration), 0.1),
+                            half_size_m: (0.9, 0.9),
+                            angle_rad: 0.2,
+                            height_m: 0.4,
+                            albedo: 0.35,
+                        }],
+                    },
+                    _ => FrameExtras::default(),
+                }
+            })
+            .collect();
         Ok(Self {
             name,
             camera,
@@ -234,6 +312,7 @@ impl Scenario {
             ground,
             sensor,
             seed,
+            extras,
         })
     }
 
@@ -266,8 +345,12 @@ impl Scenario {
     ) -> (GrayImage, FrameTruth) {
         let pose = &self.poses[i];
         let seed = self.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ i as u64;
-        let image = renderer.render(scene, pose, &self.sensor, seed);
-        (image, frame_truth(&self.camera, pose, scene.side_m))
+        let extras = self.extras.get(i).cloned().unwrap_or_default();
+        let image = renderer.render_with(scene, pose, &self.sensor, seed, &extras);
+        (
+            image,
+            frame_truth_with(&self.camera, pose, scene.side_m, &extras.occluders),
+        )
     }
 }
 

@@ -1,0 +1,94 @@
+//! The tracker on rendered flights: through the `occlusion` scenario's dropout the prediction
+//! stays close and then goes invalid; the scenario's ground truth marks the covered frames.
+
+use touchdown::detector::{Detector, DetectorParams};
+use touchdown::markers::Family;
+use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use touchdown::tracking::{PoseTracker, TrackParams};
+
+#[test]
+fn through_the_occlusion_dropout_the_prediction_holds_then_goes_invalid() {
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let fps = 15.0;
+    let scenario =
+        Scenario::new(ScenarioName::Occlusion, camera.clone(), 90, fps, 1).expect("scenario");
+    let family = Family::Square.build(1.0).expect("family");
+    let scene = scenario.scene(family.as_ref(), 1024);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let mut detector = Detector::new(family, camera, DetectorParams::default()).expect("detector");
+    let params = TrackParams::default();
+    let mut tracker = PoseTracker::new(params);
+    let mut last_detection = None;
+    let mut dropout_frames = 0;
+    let mut checked = 0;
+    let mut invalid_after = None;
+    let mut worst_pct = 0.0f64;
+    for i in 15..75 {
+        let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+        let t = scenario.time_s(i);
+        let found = detector.detect(&image.view()).expect("frame").detection;
+        let meas = found
+            .as_ref()
+            .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
+        let est = tracker
+            .step(t, meas.as_ref().map(|(p, c)| (p, c.as_ref())))
+            .expect("initialised on the first frames");
+        if found.is_some() {
+            last_detection = Some(i);
+            dropout_frames = 0;
+            continue;
+        }
+        // No detection: the marker is (partly) covered, never merely missed here.
+        assert!(
+            truth.visible_fraction < 0.999,
+            "frame {i} missed with the marker in view"
+        );
+        dropout_frames += 1;
+        let range = scenario.poses[i].range_m();
+        let err = (est.marker_to_camera.translation - scenario.poses[i].translation).norm();
+        if dropout_frames <= 10 {
+            assert!(
+                err < 0.05 * range,
+                "frame {i}: predicted {err:.3} m off at {range:.1} m"
+            );
+            worst_pct = worst_pct.max(100.0 * err / range);
+            checked += 1;
+        }
+        if !est.valid && invalid_after.is_none() {
+            invalid_after = Some(dropout_frames);
+        }
+        if dropout_frames as f64 / fps <= params.timeout_s {
+            assert!(est.valid, "frame {i}: invalid before the timeout");
+        }
+    }
+    assert_eq!(checked, 10, "a dropout of at least 10 frames");
+    eprintln!("worst prediction error over the first 10 dropout frames: {worst_pct:.2}% of range");
+    // Marked invalid once the timeout (0.5 s = 7.5 frames) has passed.
+    assert_eq!(
+        invalid_after,
+        Some((params.timeout_s * fps).floor() as usize + 1)
+    );
+    // And re-acquired after the board has passed.
+    assert!(last_detection.is_some_and(|f| f > 60), "{last_detection:?}");
+}
+
+#[test]
+fn the_occlusion_ground_truth_marks_the_covered_frames() {
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario = Scenario::new(ScenarioName::Occlusion, camera.clone(), 90, 15.0, 1).expect("s");
+    let absent: Vec<usize> = (0..90)
+        .filter(|&i| {
+            let truth = touchdown::sim::frame_truth_with(
+                &camera,
+                &scenario.poses[i],
+                1.0,
+                &scenario.extras[i].occluders,
+            );
+            !truth.detected
+        })
+        .collect();
+    // One contiguous covered stretch in the middle of the flight, 15 to 30 frames long.
+    assert!((15..=30).contains(&absent.len()), "{absent:?}");
+    assert!(absent.windows(2).all(|w| w[1] == w[0] + 1));
+    assert!(absent[0] > 20 && absent[absent.len() - 1] < 70);
+}
