@@ -394,3 +394,54 @@ fn hostile_bytes_on_the_link_neither_crash_nor_stall_nor_fake_a_state() {
     }
     assert!(sent > 1000);
 }
+
+#[test]
+fn run_without_a_link_writes_lines_and_an_overlay_per_frame() {
+    let _one = serial();
+    let dir = tempfile::tempdir().expect("tmp");
+    let overlay = dir.path().join("overlay");
+    let out = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args([
+            "run", "--family", "square", "--side-m", "1", "--frames", "8", "--fps", "8",
+        ])
+        .args(["--source", "sim:landing-day", "--landing", "paper003"])
+        .args(["--overlay", overlay.to_str().expect("utf8")])
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    let frames: Vec<u64> = lines
+        .iter()
+        .map(|l| l["frame"].as_u64().expect("frame"))
+        .collect();
+    assert!(
+        frames.windows(2).all(|w| w[0] < w[1]),
+        "in order, none twice: {frames:?}"
+    );
+    assert_eq!(
+        lines.len() as u64 + lines[lines.len() - 1]["dropped"].as_u64().expect("n"),
+        8
+    );
+    for l in &lines {
+        assert_eq!(l["sent"], false);
+        if l["detected"] == true {
+            assert_eq!(l["not_sent"], "no --mavlink link");
+            assert!(l["center_filtered_px"].is_array());
+        }
+        assert!(l["latency_ms"].as_f64().expect("latency") >= 0.0);
+    }
+    // 10 m → 1.2 m: paper 003's phases from approach (above 8 m) to descend (below 3 m).
+    assert_eq!(lines[0]["phase"], "approach");
+    assert_eq!(lines[lines.len() - 1]["phase"], "descend");
+    let pngs = std::fs::read_dir(&overlay).expect("overlay").count();
+    assert_eq!(pngs, lines.len());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("latency_median_ms"), "{stderr}");
+}

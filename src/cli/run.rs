@@ -32,7 +32,7 @@ use crate::markers::Family;
 use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 use crate::tracking::image_plane::CenterFilter;
 use crate::tracking::landing::{LandingInput, LandingLogic, LandingPolicy, Phase};
-use crate::tracking::{PoseTracker, TrackParams};
+use crate::tracking::{MissPolicy, PoseTracker, TrackParams};
 
 #[derive(Debug, Args)]
 pub(crate) struct RunArgs {
@@ -83,6 +83,11 @@ pub(crate) struct RunArgs {
     /// The estimate is invalid (and nothing is sent) this long after the last detection.
     #[arg(long, default_value_t = 0.5)]
     timeout_s: f64,
+    /// A frame without an accepted measurement: `predict` coasts on the filter's velocity,
+    /// `inflate` updates with the last (or the rejected) measurement at 100× its noise, as
+    /// paper 000 does.
+    #[arg(long, value_enum, default_value = "predict")]
+    on_miss: OnMiss,
     /// Landing phases: paper000 (hover at 1.5 m, descend after 10 s within 15 cm) or paper003
     /// (altitude phases in units of --delta-m).
     #[arg(long, value_enum, default_value = "paper000")]
@@ -99,6 +104,19 @@ pub(crate) struct RunArgs {
     /// Write the JSON lines here instead of stdout.
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Draw each processed frame with the detected marker, its axes, centre, direction, phase
+    /// and latency into this folder (frame_NNNNN.png), like paper 001's fig. 14.
+    #[arg(long, value_name = "DIR")]
+    overlay: Option<PathBuf>,
+}
+
+/// The miss policies on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum OnMiss {
+    /// Constant-velocity prediction.
+    Predict,
+    /// Paper 000: measurement noise × 100.
+    Inflate,
 }
 
 /// The landing policies on the command line.
@@ -151,6 +169,56 @@ struct Summary {
     latency_median_ms: f64,
     latency_p95_ms: f64,
     link: Option<LinkStats>,
+}
+
+/// The overlay of one frame: the frame in gray, the keypoints (green), the marker's axes from
+/// the filtered pose (x red, y green, z blue, half a side long), the centre and direction
+/// (yellow), and a status line.
+fn overlay(
+    image: &GrayImage,
+    camera: &Camera,
+    detection: Option<&crate::detector::Detection>,
+    track: Option<&crate::tracking::TrackEstimate>,
+    side: f64,
+    status: &str,
+) -> crate::image::RgbImage {
+    use crate::image::draw::{draw_circle, draw_cross, draw_line, draw_text};
+    let mut out = crate::image::RgbImage::from_fn(image.width(), image.height(), |c, r| {
+        let g = image.view().at(c, r);
+        [g, g, g]
+    });
+    if let Some(d) = detection {
+        for c in &d.correspondences {
+            draw_circle(&mut out, (c.image_px.x, c.image_px.y), 4.0, [0, 230, 0]);
+        }
+        let c = d.center_px;
+        draw_cross(&mut out, (c.x, c.y), 8.0, [255, 230, 0]);
+        let a = d.direction_deg.to_radians();
+        let len = 40.0;
+        draw_line(
+            &mut out,
+            (c.x, c.y),
+            (c.x + len * a.cos(), c.y - len * a.sin()),
+            [255, 230, 0],
+        );
+    }
+    if let Some(t) = track.filter(|t| t.valid) {
+        let p = t.marker_to_camera;
+        let origin = camera.project(&p.translation);
+        let h = 0.5 * side;
+        for (axis, color) in [
+            (nalgebra::Vector3::new(h, 0.0, 0.0), [255, 40, 40]),
+            (nalgebra::Vector3::new(0.0, h, 0.0), [40, 255, 40]),
+            (nalgebra::Vector3::new(0.0, 0.0, h), [60, 120, 255]),
+        ] {
+            if let (Some(o), Some(e)) = (origin, camera.project(&p.apply(&axis))) {
+                draw_line(&mut out, (o.x, o.y), (e.x, e.y), color);
+            }
+        }
+    }
+    let scale = (image.width() / 480).clamp(1, 4);
+    draw_text(&mut out, (6, 6), status, scale, [255, 255, 255]);
+    out
 }
 
 fn mount(a: &RunArgs) -> Result<CameraMount, Error> {
@@ -282,6 +350,10 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         detector: Detector::new(a.family.build(side)?, camera, DetectorParams::default())?,
         tracker: Some(PoseTracker::new(TrackParams {
             timeout_s: a.timeout_s,
+            on_miss: match a.on_miss {
+                OnMiss::Predict => MissPolicy::Predict,
+                OnMiss::Inflate => MissPolicy::InflateNoise { k: 100.0 },
+            },
             ..TrackParams::default()
         })),
         last_track: None,
@@ -295,6 +367,10 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         ),
         None => (Box::new(std::io::stdout().lock()), "stdout".into()),
     };
+    if let Some(dir) = &a.overlay {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
+    }
+    let overlay_camera = pipeline.detector.camera().clone();
     let mut center_filter = CenterFilter::new();
     let mut latencies = Vec::new();
     let (mut processed, mut detected, mut sent_count, mut failures) =
@@ -381,6 +457,33 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         );
         let latency_ms = frame.capture.elapsed().as_secs_f64() * 1000.0;
         latencies.push(latency_ms);
+        if let (Some(dir), Ok(image)) = (&a.overlay, &frame.image) {
+            let alt = pipeline
+                .last_track
+                .filter(|t| t.valid)
+                .map_or("-".to_string(), |t| {
+                    format!("{:.2} m", t.marker_to_camera.camera_position_m().z)
+                });
+            let status = format!(
+                "#{} {:?} alt {alt} lat {latency_ms:.1} ms drop {}{}",
+                frame.index,
+                phase,
+                slot.dropped(),
+                if sent { " sent" } else { "" }
+            );
+            let img = overlay(
+                image,
+                &overlay_camera,
+                detection,
+                pipeline.last_track.as_ref(),
+                side,
+                &status,
+            );
+            let path = dir.join(format!("frame_{:05}.png", frame.index));
+            if let Err(e) = crate::image::save_rgb(&path, &img) {
+                eprintln!("touchdown: warning: {e}");
+            }
+        }
         let line = RunRecord {
             detect: record,
             capture_s: frame.time_s,

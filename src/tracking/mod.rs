@@ -47,6 +47,24 @@ pub struct TrackParams {
     pub reacquire_after: usize,
     /// Estimate invalid this long after the last accepted measurement, seconds (default 0.5).
     pub timeout_s: f64,
+    /// What a frame without an accepted measurement does (default [`MissPolicy::Predict`]).
+    pub on_miss: MissPolicy,
+}
+
+/// What the filter does on a frame whose marker was missed or whose measurement was gated out.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissPolicy {
+    /// Constant-velocity prediction only.
+    Predict,
+    /// Paper 000's rule: update anyway with the measurement noise multiplied by `k` (100 in the
+    /// paper), using the rejected measurement, or the last accepted one when the marker was
+    /// missed. The estimate is pulled toward the last seen pose instead of coasting on its
+    /// velocity. Neither counts as an accepted measurement for the validity timeout.
+    InflateNoise {
+        /// Noise multiplier.
+        k: f64,
+    },
 }
 
 impl Default for TrackParams {
@@ -61,6 +79,7 @@ impl Default for TrackParams {
             gate_chi2: 22.46,
             reacquire_after: 3,
             timeout_s: 0.5,
+            on_miss: MissPolicy::Predict,
         }
     }
 }
@@ -117,6 +136,8 @@ impl Axis {
 
 #[derive(Clone, Debug, PartialEq)]
 struct State {
+    /// The last accepted measurement and its variances, for [`MissPolicy::InflateNoise`].
+    last: Option<(MarkerToCamera, [f64; 6])>,
     position: [Axis; 3],
     /// θ (always folded to zero between steps) and angular rate, per camera axis.
     attitude: [Axis; 3],
@@ -205,6 +226,7 @@ impl PoseTracker {
             time_s,
             last_accepted_s: time_s,
             rejected_in_row: 0,
+            last: Some((*z, *r)),
         });
     }
 
@@ -242,44 +264,40 @@ impl PoseTracker {
                 }
                 s.time_s = time_s;
                 fold_attitude(s);
+                let mut inflate_with = None;
                 if let (Some((z, _)), Some(r)) = (m, r) {
-                    let theta = rvec_from_rotation(&(z.rotation * s.reference.inverse()));
-                    let zs: [f64; 6] = [
-                        z.translation.x,
-                        z.translation.y,
-                        z.translation.z,
-                        theta.x,
-                        theta.y,
-                        theta.z,
-                    ];
-                    let axes = |k: usize, s: &State| {
-                        if k < 3 {
-                            s.position[k]
-                        } else {
-                            s.attitude[k - 3]
-                        }
-                    };
+                    let zs = measurement_vector(s, z);
                     let d2: f64 = (0..6)
                         .map(|k| {
-                            let (y, sv) = axes(k, s).innovation(zs[k], r[k]);
+                            let (y, sv) = axis(s, k).innovation(zs[k], r[k]);
                             y * y / sv
                         })
                         .sum();
                     if d2 <= params.gate_chi2 {
-                        for k in 0..3 {
-                            s.position[k].update(zs[k], r[k]);
-                            s.attitude[k].update(zs[k + 3], r[k + 3]);
-                        }
-                        fold_attitude(s);
+                        update_all(s, &zs, &r);
                         s.last_accepted_s = time_s;
                         s.rejected_in_row = 0;
+                        s.last = Some((*z, r));
                         accepted = true;
                     } else {
                         s.rejected_in_row += 1;
                         if s.rejected_in_row >= params.reacquire_after {
                             self.start(time_s, z, &r);
                             accepted = true;
+                        } else {
+                            inflate_with = Some((*z, r));
                         }
+                    }
+                } else {
+                    inflate_with = s.last;
+                }
+                if let (MissPolicy::InflateNoise { k }, Some((z, r)), false) =
+                    (params.on_miss, inflate_with, accepted)
+                {
+                    if let Some(s) = self.state.as_mut() {
+                        let zs = measurement_vector(s, &z);
+                        let k = if k.is_finite() && k >= 1.0 { k } else { 1.0 };
+                        update_all(s, &zs, &r.map(|v| v * k));
                     }
                 }
             }
@@ -296,6 +314,37 @@ impl PoseTracker {
             measurement_accepted: accepted,
         })
     }
+}
+
+/// The measurement as the filter's six measured values: the translation and the small rotation
+/// from the current reference.
+fn measurement_vector(s: &State, z: &MarkerToCamera) -> [f64; 6] {
+    let theta = rvec_from_rotation(&(z.rotation * s.reference.inverse()));
+    [
+        z.translation.x,
+        z.translation.y,
+        z.translation.z,
+        theta.x,
+        theta.y,
+        theta.z,
+    ]
+}
+
+/// Axis k of the state: 0–2 position, 3–5 attitude.
+fn axis(s: &State, k: usize) -> Axis {
+    if k < 3 {
+        s.position[k]
+    } else {
+        s.attitude[k - 3]
+    }
+}
+
+fn update_all(s: &mut State, zs: &[f64; 6], r: &[f64; 6]) {
+    for k in 0..3 {
+        s.position[k].update(zs[k], r[k]);
+        s.attitude[k].update(zs[k + 3], r[k + 3]);
+    }
+    fold_attitude(s);
 }
 
 /// Moves the estimated small rotation θ into the reference rotation.
@@ -412,5 +461,38 @@ mod tests {
         let mut tracker = PoseTracker::new(TrackParams::default());
         tracker.step(5.0, Some((&pose_at(0.0), None)));
         assert!(tracker.step(1.0, None).is_none());
+    }
+
+    #[test]
+    fn paper000_noise_inflation_holds_the_last_pose_where_prediction_coasts() {
+        let run = |on_miss: MissPolicy| {
+            let mut tracker = PoseTracker::new(TrackParams {
+                on_miss,
+                ..TrackParams::default()
+            });
+            let mut last = None;
+            for i in 0..60 {
+                let t = i as f64 / 30.0;
+                // Detections up to 1 s, then a 0.4 s dropout.
+                let z = (i < 30).then(|| pose_at(t));
+                last = tracker.step(t, z.as_ref().map(|p| (p, None)));
+                if i == 41 {
+                    break;
+                }
+            }
+            last.expect("estimate")
+        };
+        let predicted = run(MissPolicy::Predict);
+        let inflated = run(MissPolicy::InflateNoise { k: 100.0 });
+        let truth_now = pose_at(41.0 / 30.0).translation;
+        let last_seen = pose_at(29.0 / 30.0).translation;
+        // Prediction follows the motion on; inflation stays near the last pose seen.
+        assert!((predicted.marker_to_camera.translation - truth_now).norm() < 0.05);
+        let to_last = (inflated.marker_to_camera.translation - last_seen).norm();
+        assert!(to_last < (predicted.marker_to_camera.translation - last_seen).norm() / 2.0);
+        // Both still valid 0.4 s after the last measurement (timeout 0.5 s), and neither
+        // counts the inflated updates as accepted measurements.
+        assert!(predicted.valid && inflated.valid);
+        assert!(!predicted.measurement_accepted && !inflated.measurement_accepted);
     }
 }
