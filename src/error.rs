@@ -26,6 +26,9 @@ pub enum Error {
     /// Evaluation input.
     #[error(transparent)]
     Eval(#[from] crate::eval::EvalError),
+    /// An attitude file.
+    #[error(transparent)]
+    Attitude(#[from] crate::tracking::attitude::AttitudeError),
     /// Camera calibration.
     #[error(transparent)]
     Calibration(#[from] crate::calibration::CalibrationError),

@@ -92,3 +92,101 @@ fn the_occlusion_ground_truth_marks_the_covered_frames() {
     assert!(absent.windows(2).all(|w| w[1] == w[0] + 1));
     assert!(absent[0] > 20 && absent[absent.len() - 1] < 70);
 }
+
+#[test]
+fn run_with_a_recorded_attitude_gives_the_target_in_the_level_frame() {
+    use touchdown::geometry::CameraMount;
+    let frames = 12;
+    let fps = 6.0;
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario =
+        Scenario::new(ScenarioName::LandingDay, camera, frames, fps, 1).expect("scenario");
+    // The true attitude of every frame, with the yaw 25° off (the marker's heading in the
+    // autopilot's frame): the level-frame target turns by that, the offset reports it.
+    let mount = CameraMount::default();
+    let mut csv = String::from("time_s,roll_deg,pitch_deg,yaw_deg\n");
+    for (i, pose) in scenario.poses.iter().enumerate() {
+        let b = pose.body_ned(&mount);
+        csv += &format!(
+            "{},{},{},{}\n",
+            scenario.time_s(i),
+            b.roll.to_degrees(),
+            b.pitch.to_degrees(),
+            b.yaw.to_degrees() + 25.0
+        );
+    }
+    let dir = tempfile::tempdir().expect("tmp");
+    let att = dir.path().join("att.csv");
+    std::fs::write(&att, csv).expect("write");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args([
+            "run",
+            "--family",
+            "square",
+            "--side-m",
+            "1",
+            "--source",
+            "sim:landing-day",
+        ])
+        .args(["--frames", &frames.to_string(), "--fps", &fps.to_string()])
+        .args(["--attitude", att.to_str().expect("utf8")])
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    let mut checked = 0;
+    for l in &lines {
+        let Some(a) = l.get("attitude") else { continue };
+        let i = l["frame"].as_u64().expect("frame") as usize;
+        let b = scenario.poses[i].body_ned(&mount);
+        // Marker at the origin of the marker's NED: the vehicle→marker vector is −position,
+        // turned by the 25° the autopilot's north differs.
+        let (s, c) = 25f64.to_radians().sin_cos();
+        let (n, e) = (-b.north_m, -b.east_m);
+        let want = [c * n - s * e, s * n + c * e, -b.down_m];
+        let got: Vec<f64> = a["target_ned_m"]
+            .as_array()
+            .expect("ned")
+            .iter()
+            .map(|v| v.as_f64().expect("number"))
+            .collect();
+        let range = scenario.poses[i].range_m();
+        for k in 0..3 {
+            assert!(
+                (got[k] - want[k]).abs() < 0.01 * range,
+                "frame {i}: {got:?} vs {want:?}"
+            );
+        }
+        let offset = a["yaw_offset_deg"].as_f64().expect("offset");
+        assert!(
+            (offset - 25.0).abs() < 0.5,
+            "frame {i}: yaw offset {offset}"
+        );
+        assert_eq!(a["source"], "file");
+        checked += 1;
+    }
+    assert!(checked >= frames - 2, "{checked}");
+    // A malformed attitude file is refused up front.
+    std::fs::write(&att, "0,1,2\n").expect("write");
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args([
+            "run",
+            "--family",
+            "square",
+            "--side-m",
+            "1",
+            "--source",
+            "sim:landing-day",
+        ])
+        .args(["--frames", "2", "--attitude", att.to_str().expect("utf8")])
+        .output()
+        .expect("run");
+    assert_eq!(bad.status.code(), Some(2));
+}

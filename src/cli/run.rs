@@ -27,9 +27,12 @@ use crate::io::frames::{expand_inputs, FrameReader};
 use crate::io::latest::LatestSlot;
 use crate::io::{read_camera, DetectRecord};
 use crate::link::connection::{LinkStats, MavlinkLink};
-use crate::link::{ardupilot_fields, px4_fields, target_relative, Autopilot, TargetObservation};
+use crate::link::{
+    ardupilot_fields, px4_fields, target_in_body, target_relative, Autopilot, TargetObservation,
+};
 use crate::markers::Family;
 use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use crate::tracking::attitude::{target_level_ned, AttitudeTrack, YawOffsetFilter};
 use crate::tracking::image_plane::CenterFilter;
 use crate::tracking::landing::{LandingInput, LandingLogic, LandingPolicy, Phase};
 use crate::tracking::{MissPolicy, PoseTracker, TrackParams};
@@ -104,6 +107,10 @@ pub(crate) struct RunArgs {
     /// Write the JSON lines here instead of stdout.
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Vehicle attitude for replays: CSV lines time_s,roll_deg,pitch_deg,yaw_deg on the frames'
+    /// clock. Without it, the autopilot's ATTITUDE from --mavlink is used when it is fresh.
+    #[arg(long, value_name = "CSV")]
+    attitude: Option<PathBuf>,
     /// Draw each processed frame with the detected marker, its axes, centre, direction, phase
     /// and latency into this folder (frame_NNNNN.png), like paper 001's fig. 14.
     #[arg(long, value_name = "DIR")]
@@ -152,11 +159,27 @@ struct RunRecord {
     phase: Phase,
     /// The marker centre through paper 001's image-plane Kalman filter, pixels.
     center_filtered_px: Option<[f64; 2]>,
+    /// With an attitude source and a valid estimate: the level-frame target and the yaw offset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    attitude: Option<AttitudeRecord>,
     /// Whether a target message went out for this frame.
     sent: bool,
     /// Why not, when a detection was not sent.
     #[serde(skip_serializing_if = "Option::is_none")]
     not_sent: Option<&'static str>,
+}
+
+/// What the vehicle's attitude adds to a frame.
+#[derive(Serialize)]
+struct AttitudeRecord {
+    /// `file` or `mavlink`.
+    source: &'static str,
+    /// The attitude used, degrees.
+    rpy_deg: [f64; 3],
+    /// North, east, down metres from the vehicle to the marker.
+    target_ned_m: [f64; 3],
+    /// Autopilot yaw minus the vision yaw relative to the marker, filtered (paper 004).
+    yaw_offset_deg: Option<f64>,
 }
 
 /// The summary on stderr at the end.
@@ -371,6 +394,8 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
     }
     let overlay_camera = pipeline.detector.camera().clone();
+    let attitude_track = a.attitude.as_deref().map(AttitudeTrack::read).transpose()?;
+    let mut yaw_offset = YawOffsetFilter::default();
     let mut center_filter = CenterFilter::new();
     let mut latencies = Vec::new();
     let (mut processed, mut detected, mut sent_count, mut failures) =
@@ -455,6 +480,35 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                 }
             }),
         );
+        let attitude = match (&attitude_track, &link) {
+            (Some(track), _) => track.at(frame.time_s).map(|rpy| ("file", rpy)),
+            (None, Some(l)) => l.attitude().map(|rpy| ("mavlink", rpy)),
+            (None, None) => None,
+        };
+        let attitude = match (attitude, pipeline.last_track.filter(|t| t.valid)) {
+            (Some((source, rpy)), Some(t)) => {
+                let obs = TargetObservation {
+                    pose: t.marker_to_camera,
+                    position_cov_camera: None,
+                    side_m: side,
+                };
+                let (body, _) = target_in_body(&obs, &mount);
+                let ned = target_level_ned(&body, rpy);
+                let vision_yaw = t.marker_to_camera.body_ned(&mount).yaw;
+                let offset = if t.measurement_accepted {
+                    yaw_offset.step(frame.time_s, vision_yaw, rpy.2)
+                } else {
+                    yaw_offset.offset()
+                };
+                Some(AttitudeRecord {
+                    source,
+                    rpy_deg: [rpy.0.to_degrees(), rpy.1.to_degrees(), rpy.2.to_degrees()],
+                    target_ned_m: [ned.x, ned.y, ned.z],
+                    yaw_offset_deg: offset.map(f64::to_degrees),
+                })
+            }
+            _ => None,
+        };
         let latency_ms = frame.capture.elapsed().as_secs_f64() * 1000.0;
         latencies.push(latency_ms);
         if let (Some(dir), Ok(image)) = (&a.overlay, &frame.image) {
@@ -491,6 +545,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             dropped: slot.dropped(),
             phase,
             center_filtered_px: center,
+            attitude,
             sent,
             not_sent,
         };

@@ -307,6 +307,13 @@ impl MavlinkLink {
         )
     }
 
+    /// The vehicle's latest ATTITUDE (roll, pitch, yaw), when fresh.
+    pub fn attitude(&self) -> Option<(f64, f64, f64)> {
+        let s = *self.shared.lock().ok()?;
+        let (att, t) = s.attitude?;
+        (t.elapsed() <= VEHICLE_STATE_MAX_AGE).then_some(att)
+    }
+
     /// Autopilot clock minus touchdown clock (ns), once a TIMESYNC round trip has completed.
     pub fn time_offset_ns(&self) -> Option<i64> {
         self.shared.lock().ok()?.time_offset_ns

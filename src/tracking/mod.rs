@@ -16,8 +16,10 @@
 //! as valid.
 //!
 //! [`landing`] turns the estimate into a landing phase; [`image_plane`] is paper 001's 4-state
-//! filter of the marker centre in the image.
+//! filter of the marker centre in the image; [`attitude`] brings in the autopilot's attitude
+//! (level-frame target, paper 004's yaw correction).
 
+pub mod attitude;
 pub mod image_plane;
 pub mod landing;
 
