@@ -193,8 +193,64 @@ impl Renderer {
         seed: u64,
         extras: &FrameExtras,
     ) -> GrayImage {
+        let reflectance = self.reflectance(scene, pose, extras);
+        self.expose(&reflectance, sensor, seed)
+    }
+
+    /// Motion blur: the scene integrated over the exposure, one sub-frame per pose in
+    /// `exposure_poses` (evenly spaced in time), averaged in linear light before the sensor adds
+    /// its noise. One pose is [`Self::render_with`].
+    pub fn render_blurred(
+        &self,
+        scene: &Scene,
+        exposure_poses: &[MarkerToCamera],
+        sensor: &SensorParams,
+        seed: u64,
+        extras: &FrameExtras,
+    ) -> GrayImage {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        let mut sum = vec![0.0f64; w * h];
+        for pose in exposure_poses {
+            for (acc, r) in sum.iter_mut().zip(self.reflectance(scene, pose, extras)) {
+                *acc += r;
+            }
+        }
+        let k = exposure_poses.len().max(1) as f64;
+        sum.iter_mut().for_each(|v| *v /= k);
+        self.expose(&sum, sensor, seed)
+    }
+
+    /// Light, vignetting, shot and read noise, gamma and 8-bit quantisation of a reflectance
+    /// image (row-major, one value per pixel).
+    fn expose(&self, reflectance: &[f64], sensor: &SensorParams, seed: u64) -> GrayImage {
         let (w, h) = (self.camera.width(), self.camera.height());
         let mut out = GrayImage::new(w, h);
+        let (cx, cy) = (self.camera.cx(), self.camera.cy());
+        let diag2 = (cx * cx + cy * cy).max(1.0);
+        let gain = sensor.illumination * sensor.exposure * sensor.full_well_e;
+        out.as_mut_slice()
+            .par_chunks_mut(w)
+            .zip(reflectance.par_chunks(w))
+            .enumerate()
+            .for_each(|(row, (line, refl))| {
+                let mut rng =
+                    SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                for (col, (px, &reflectance)) in line.iter_mut().zip(refl).enumerate() {
+                    let (du, dv) = (col as f64 - cx, row as f64 - cy);
+                    let vig = 1.0 - sensor.vignetting * (du * du + dv * dv) / diag2;
+                    let electrons = reflectance * vig * gain;
+                    let noisy = rng.poisson(electrons) + rng.gaussian() * sensor.read_noise_e;
+                    let linear = (noisy / sensor.full_well_e).clamp(0.0, 1.0);
+                    *px = (255.0 * linear.powf(1.0 / sensor.gamma)).round() as u8;
+                }
+            });
+        out
+    }
+
+    /// The scene's reflectance seen from `pose`, averaged over each pixel's sub-samples.
+    fn reflectance(&self, scene: &Scene, pose: &MarkerToCamera, extras: &FrameExtras) -> Vec<f64> {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        let mut out = vec![0.0f64; w * h];
         let s = self.supersample;
         let cam = &self.camera;
         let marker_from_camera = pose.rotation.inverse();
@@ -207,8 +263,6 @@ impl Renderer {
         let pixel_angle = (1.0 / (cam.fx().min(cam.fy()) * s as f64)) as f32;
         let (cx, cy) = (cam.cx(), cam.cy());
         let (ifx, ify) = (1.0 / cam.fx(), 1.0 / cam.fy());
-        let diag2 = (cx * cx + cy * cy).max(1.0);
-        let gain = sensor.illumination * sensor.exposure * sensor.full_well_e;
         let (gdx, gdy, gyaw) = extras.marker_on_ground;
         let (gs, gc) = (gyaw.sin() as f32, gyaw.cos() as f32);
         let (gdx, gdy) = (gdx as f32, gdy as f32);
@@ -227,128 +281,111 @@ impl Renderer {
             .filter(|o| o.height_m > 0.0 && o.height_m < origin.z)
             .copied()
             .collect();
-        out.as_mut_slice()
-            .par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(row, line)| {
-                let mut rng =
-                    SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                // What each of one pixel's sub-samples sees.
-                let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
-                for (col, px) in line.iter_mut().enumerate() {
-                    let mut n = 0u32;
-                    let mut near_marker = false;
-                    for (k, hit) in hits.iter_mut().enumerate().take(s * s) {
-                        *hit = Hit::Outside;
-                        let [x, y] = if self.rays.is_empty() {
-                            let (du, dv) = sub_offset(k, s);
-                            [
-                                ((col as f64 + du - cx) * ifx) as f32,
-                                ((row as f64 + dv - cy) * ify) as f32,
-                            ]
-                        } else {
-                            self.rays[(row * w + col) * s * s + k]
-                        };
-                        if x.is_nan() {
-                            continue;
-                        }
-                        n += 1;
-                        *hit = Hit::Sky;
-                        // Ray direction in marker coordinates.
-                        let d = [
-                            r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)],
-                            r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)],
-                            r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)],
-                        ];
-                        if d[2] >= -1e-6 {
-                            continue;
-                        }
-                        // The nearest occluder the ray crosses, if any.
-                        let mut occluded = None;
-                        for oc in &occluders {
-                            let l = (oc.height_m as f32 - o[2]) / d[2];
-                            let (px_, py_) = (o[0] + l * d[0], o[1] + l * d[1]);
-                            if l > 0.0 && oc.covers(px_ as f64, py_ as f64) {
-                                let best: Option<(f32, f32)> = occluded;
-                                if best.is_none_or(|(bl, _)| l < bl) {
-                                    occluded = Some((l, oc.albedo as f32));
-                                }
-                            }
-                        }
-                        if let Some((_, albedo)) = occluded {
-                            *hit = Hit::Flat(albedo);
-                            continue;
-                        }
-                        let lambda = -o[2] / d[2];
-                        if lambda <= 0.0 {
-                            continue;
-                        }
-                        let gx = o[0] + lambda * d[0];
-                        let gy = o[1] + lambda * d[1];
-                        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                        let cos_incidence = -d[2] / len;
-                        let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
-                        let reach = half + s as f32 * footprint;
-                        near_marker |=
-                            scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
-                        *hit = Hit::Ground(gx, gy, footprint);
-                    }
-                    let samples = &hits[..s * s];
-                    let all_ground = samples.iter().all(|h| matches!(h, Hit::Ground(..)));
-                    let acc = if !near_marker && all_ground {
-                        // Plain ground: one band-limited lookup over the whole pixel's footprint.
-                        let (mut mx, mut my, mut fp) = (0.0f32, 0.0f32, 0.0f32);
-                        for hit in samples {
-                            if let Hit::Ground(gx, gy, f) = *hit {
-                                mx += gx;
-                                my += gy;
-                                fp = fp.max(f);
-                            }
-                        }
-                        let k = (s * s) as f32;
-                        let (tx, ty) = ground_at(mx / k, my / k);
-                        k * scene
-                            .ground
-                            .albedo(tx, ty, fp * s as f32, scene.ground_seed)
+        out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
+            // What each of one pixel's sub-samples sees.
+            let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
+            for (col, px) in line.iter_mut().enumerate() {
+                let mut n = 0u32;
+                let mut near_marker = false;
+                for (k, hit) in hits.iter_mut().enumerate().take(s * s) {
+                    *hit = Hit::Outside;
+                    let [x, y] = if self.rays.is_empty() {
+                        let (du, dv) = sub_offset(k, s);
+                        [
+                            ((col as f64 + du - cx) * ifx) as f32,
+                            ((row as f64 + dv - cy) * ify) as f32,
+                        ]
                     } else {
-                        let mut acc = 0.0f32;
-                        for hit in samples {
-                            acc += match *hit {
-                                Hit::Outside => 0.0,
-                                Hit::Sky => SKY_ALBEDO,
-                                Hit::Flat(albedo) => albedo,
-                                Hit::Ground(gx, gy, footprint) => {
-                                    let inside = gx.abs() <= half && gy.abs() <= half;
-                                    match (&scene.marker, inside) {
-                                        (Some(mip), true) => mip.sample(
-                                            (gx + half) * inv_side,
-                                            (half - gy) * inv_side,
-                                            footprint * inv_side,
-                                        ),
-                                        _ => {
-                                            let (tx, ty) = ground_at(gx, gy);
-                                            scene.ground.albedo(
-                                                tx,
-                                                ty,
-                                                footprint,
-                                                scene.ground_seed,
-                                            )
-                                        }
+                        self.rays[(row * w + col) * s * s + k]
+                    };
+                    if x.is_nan() {
+                        continue;
+                    }
+                    n += 1;
+                    *hit = Hit::Sky;
+                    // Ray direction in marker coordinates.
+                    let d = [
+                        r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)],
+                        r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)],
+                        r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)],
+                    ];
+                    if d[2] >= -1e-6 {
+                        continue;
+                    }
+                    // The nearest occluder the ray crosses, if any.
+                    let mut occluded = None;
+                    for oc in &occluders {
+                        let l = (oc.height_m as f32 - o[2]) / d[2];
+                        let (px_, py_) = (o[0] + l * d[0], o[1] + l * d[1]);
+                        if l > 0.0 && oc.covers(px_ as f64, py_ as f64) {
+                            let best: Option<(f32, f32)> = occluded;
+                            if best.is_none_or(|(bl, _)| l < bl) {
+                                occluded = Some((l, oc.albedo as f32));
+                            }
+                        }
+                    }
+                    if let Some((_, albedo)) = occluded {
+                        *hit = Hit::Flat(albedo);
+                        continue;
+                    }
+                    let lambda = -o[2] / d[2];
+                    if lambda <= 0.0 {
+                        continue;
+                    }
+                    let gx = o[0] + lambda * d[0];
+                    let gy = o[1] + lambda * d[1];
+                    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let cos_incidence = -d[2] / len;
+                    let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
+                    let reach = half + s as f32 * footprint;
+                    near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
+                    *hit = Hit::Ground(gx, gy, footprint);
+                }
+                let samples = &hits[..s * s];
+                let all_ground = samples.iter().all(|h| matches!(h, Hit::Ground(..)));
+                let acc = if !near_marker && all_ground {
+                    // Plain ground: one band-limited lookup over the whole pixel's footprint.
+                    let (mut mx, mut my, mut fp) = (0.0f32, 0.0f32, 0.0f32);
+                    for hit in samples {
+                        if let Hit::Ground(gx, gy, f) = *hit {
+                            mx += gx;
+                            my += gy;
+                            fp = fp.max(f);
+                        }
+                    }
+                    let k = (s * s) as f32;
+                    let (tx, ty) = ground_at(mx / k, my / k);
+                    k * scene
+                        .ground
+                        .albedo(tx, ty, fp * s as f32, scene.ground_seed)
+                } else {
+                    let mut acc = 0.0f32;
+                    for hit in samples {
+                        acc += match *hit {
+                            Hit::Outside => 0.0,
+                            Hit::Sky => SKY_ALBEDO,
+                            Hit::Flat(albedo) => albedo,
+                            Hit::Ground(gx, gy, footprint) => {
+                                let inside = gx.abs() <= half && gy.abs() <= half;
+                                match (&scene.marker, inside) {
+                                    (Some(mip), true) => mip.sample(
+                                        (gx + half) * inv_side,
+                                        (half - gy) * inv_side,
+                                        footprint * inv_side,
+                                    ),
+                                    _ => {
+                                        let (tx, ty) = ground_at(gx, gy);
+                                        scene.ground.albedo(tx, ty, footprint, scene.ground_seed)
                                     }
                                 }
-                            };
-                        }
-                        acc
-                    };
-                    let reflectance = if n > 0 { acc as f64 / n as f64 } else { 0.0 };
-                    let (du, dv) = (col as f64 - cx, row as f64 - cy);
-                    let vig = 1.0 - sensor.vignetting * (du * du + dv * dv) / diag2;
-                    let electrons = reflectance * vig * gain;
-                    let noisy = rng.poisson(electrons) + rng.gaussian() * sensor.read_noise_e;
-                    let linear = (noisy / sensor.full_well_e).clamp(0.0, 1.0);
-                    *px = (255.0 * linear.powf(1.0 / sensor.gamma)).round() as u8;
-                }
-            });
+                            }
+                        };
+                    }
+                    acc
+                };
+                *px = if n > 0 { acc as f64 / n as f64 } else { 0.0 };
+            }
+        });
         out
     }
 }
@@ -476,6 +513,48 @@ mod tests {
             &Vector3::y(),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn motion_blur_averages_the_exposure_and_widens_moving_edges() {
+        let cam = Camera::from_hfov(200, 150, 60.0).unwrap();
+        let family = Family::Square.build(1.0).unwrap();
+        let scene = Scene::with_marker(family.as_ref(), 512, Ground::Concrete, 1);
+        let renderer = Renderer::new(cam.clone(), 2);
+        let sensor = SensorParams {
+            read_noise_e: 0.0,
+            full_well_e: 1e9,
+            ..SensorParams::default()
+        };
+        let extras = FrameExtras::default();
+        let still = fronto(3.0);
+        let sharp = renderer.render_with(&scene, &still, &sensor, 4, &extras);
+        // One pose repeated is no blur at all.
+        let same = renderer.render_blurred(&scene, &[still; 3], &sensor, 4, &extras);
+        assert_eq!(sharp, same);
+        // Sliding 18 cm sideways during the exposure (about 10 px here: f = 173 px at 3 m).
+        let moving: Vec<MarkerToCamera> = (0..9)
+            .map(|k| {
+                let dx = 0.18 * (k as f64 / 8.0 - 0.5);
+                MarkerToCamera::look_at(
+                    &Vector3::new(dx, 0.0, 3.0),
+                    &Vector3::new(dx, 0.0, 0.0),
+                    &Vector3::y(),
+                )
+                .unwrap()
+            })
+            .collect();
+        let blurred = renderer.render_blurred(&scene, &moving, &sensor, 4, &extras);
+        // Along the middle row, inside the white margin (the marker spans 100 ± 29 px), count
+        // the pixels between dark and bright: the black square's two edges widen by the blur.
+        let ramp = |img: &GrayImage| {
+            img.view().row(75)[74..127]
+                .iter()
+                .filter(|&&v| v > 80 && v < 180)
+                .count()
+        };
+        let (a, b) = (ramp(&sharp), ramp(&blurred));
+        assert!(b >= a + 8, "edge pixels {a} sharp, {b} blurred");
     }
 
     #[test]

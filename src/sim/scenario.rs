@@ -50,6 +50,12 @@ pub enum ScenarioName {
     /// the marker at 1.25 m/s: the marker is partly or wholly covered for about 2 s (30 frames
     /// at 15 fps).
     Occlusion,
+    /// The landing descent at night, about 5 lx (paper 003): 1/200 of daylight, the exposure
+    /// raised 20×, so a white print collects 900 electrons and the read noise shows.
+    Night,
+    /// A swaying descent from 8 m to 1.5 m (up to 2 m/s sideways, 1.2 rad/s of yaw) filmed with
+    /// a 20 ms exposure: motion blur from integrating 7 sub-frames over the shutter time.
+    Blur,
 }
 
 impl ScenarioName {
@@ -62,6 +68,8 @@ impl ScenarioName {
             ScenarioName::Empty => "empty",
             ScenarioName::HoverMoving => "hover-moving",
             ScenarioName::Occlusion => "occlusion",
+            ScenarioName::Night => "night",
+            ScenarioName::Blur => "blur",
         }
     }
 }
@@ -129,6 +137,8 @@ pub struct Scenario {
     /// Per frame: the marker's placement on the ground and the occluders (empty when the
     /// scenario has neither).
     pub extras: Vec<FrameExtras>,
+    /// Per frame: the poses during the exposure, for motion blur (empty: no blur).
+    pub exposure_poses: Vec<Vec<MarkerToCamera>>,
 }
 
 /// Camera orientation looking down from `position`, yawed by `yaw` about the vertical and tilted
@@ -149,6 +159,11 @@ fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> Mar
         translation: -(rotation * position),
     }
 }
+
+/// Sub-frames integrated over the `blur` scenario's exposure.
+const BLUR_SUBFRAMES: usize = 7;
+/// Exposure time of the `blur` scenario, seconds.
+const BLUR_EXPOSURE_S: f64 = 0.02;
 
 /// Speed of the `occlusion` scenario's board, m/s.
 const OCCLUDER_SPEED_MPS: f64 = 1.25;
@@ -190,81 +205,110 @@ impl Scenario {
         let ph: [f64; 4] = std::array::from_fn(|_| rng.range(0.0, std::f64::consts::TAU));
         let yaw0 = rng.range(0.0, std::f64::consts::TAU);
         let duration = frames as f64 / fps;
-        let poses = (0..frames)
-            .map(|i| {
-                let t = i as f64 / fps;
-                let s = if frames > 1 {
-                    i as f64 / (frames - 1) as f64
-                } else {
-                    0.0
-                };
-                match name {
-                    ScenarioName::HoverMoving => {
-                        // The vehicle holds 2.5 m with a little drift; the marker slides and
-                        // spins under it.
-                        let eye = Vector3::new(
-                            0.08 * (0.7 * t + ph[0]).sin(),
-                            0.08 * (0.5 * t + ph[1]).cos(),
-                            2.5 + 0.15 * (0.3 * t + ph[2]).sin(),
-                        );
-                        let (mx, my, spin) = hover_marker_placement(t, &ph);
-                        // The camera in the marker frame: Rᵀ(spin)·(eye − marker).
-                        let (sn, cs) = spin.sin_cos();
-                        let (dx, dy) = (eye.x - mx, eye.y - my);
-                        let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
-                        let roll = 0.04 * (1.3 * t + ph[3]).sin();
-                        let pitch = 0.04 * (1.1 * t + ph[0]).cos();
-                        downward_pose(rel, yaw0 - spin, roll, pitch)
-                    }
-                    ScenarioName::Occlusion => {
-                        let alt = 6.0 + (2.0 - 6.0) * s;
-                        let drift = 0.05 * alt;
-                        let pos = Vector3::new(
-                            drift * (0.9 * t + ph[0]).sin(),
-                            drift * (0.6 * t + ph[1]).cos(),
-                            alt,
-                        );
-                        let yaw = yaw0 + 0.3 * (0.35 * t + ph[2]).sin();
-                        downward_pose(pos, yaw, 0.0, 0.0)
-                    }
-                    ScenarioName::LandingDay | ScenarioName::Dusk | ScenarioName::Empty => {
-                        let alt = 10.0 + (1.2 - 10.0) * s;
-                        let drift = 0.12 * alt;
-                        let pos = Vector3::new(
-                            drift * (0.9 * t + ph[0]).sin(),
-                            drift * (0.6 * t + ph[1]).cos(),
-                            alt,
-                        );
-                        let yaw = yaw0 + 0.7 * (0.35 * t + ph[2]).sin();
-                        let roll = 0.06 * (1.3 * t + ph[3]).sin();
-                        let pitch = 0.05 * (1.1 * t + ph[0]).cos();
-                        downward_pose(pos, yaw, roll, pitch)
-                    }
-                    ScenarioName::Oblique => {
-                        let tilt = (20.0
-                            + 30.0
-                                * (0.5
-                                    - 0.5 * (std::f64::consts::PI * t / duration.max(1e-9)).cos()))
-                        .to_radians();
-                        let range = 9.0 + (3.0 - 9.0) * s;
-                        let azimuth = yaw0 + 0.3 * (0.4 * t + ph[1]).sin();
-                        let pos = Vector3::new(
-                            range * tilt.sin() * azimuth.cos(),
-                            range * tilt.sin() * azimuth.sin(),
-                            range * tilt.cos(),
-                        );
-                        // Look at the marker, image top pointing away from it.
-                        let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
-                        MarkerToCamera::look_at(
-                            &pos,
-                            &Vector3::zeros(),
-                            &(away + Vector3::z() * 1e-3),
-                        )
-                        .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
-                    }
+        // The pose at time t (continuous, so that motion blur can sample inside a frame).
+        let pose_at = |t: f64| -> MarkerToCamera {
+            let s = if frames > 1 {
+                (t * fps / (frames - 1) as f64).min(1.0)
+            } else {
+                0.0
+            };
+            match name {
+                ScenarioName::HoverMoving => {
+                    // The vehicle holds 2.5 m with a little drift; the marker slides and
+                    // spins under it.
+                    let eye = Vector3::new(
+                        0.08 * (0.7 * t + ph[0]).sin(),
+                        0.08 * (0.5 * t + ph[1]).cos(),
+                        2.5 + 0.15 * (0.3 * t + ph[2]).sin(),
+                    );
+                    let (mx, my, spin) = hover_marker_placement(t, &ph);
+                    // The camera in the marker frame: Rᵀ(spin)·(eye − marker).
+                    let (sn, cs) = spin.sin_cos();
+                    let (dx, dy) = (eye.x - mx, eye.y - my);
+                    let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
+                    let roll = 0.04 * (1.3 * t + ph[3]).sin();
+                    let pitch = 0.04 * (1.1 * t + ph[0]).cos();
+                    downward_pose(rel, yaw0 - spin, roll, pitch)
                 }
-            })
-            .collect();
+                ScenarioName::Occlusion => {
+                    let alt = 6.0 + (2.0 - 6.0) * s;
+                    let drift = 0.05 * alt;
+                    let pos = Vector3::new(
+                        drift * (0.9 * t + ph[0]).sin(),
+                        drift * (0.6 * t + ph[1]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.3 * (0.35 * t + ph[2]).sin();
+                    downward_pose(pos, yaw, 0.0, 0.0)
+                }
+                ScenarioName::Blur => {
+                    let alt = 8.0 + (1.5 - 8.0) * s;
+                    // Sway of ±0.1·altitude (up to 2 m/s), yaw at up to 1.2 rad/s, roll
+                    // and pitch at up to 0.4 rad/s: 2–6 px of blur in 20 ms.
+                    let sway = 0.1 * alt;
+                    let pos = Vector3::new(
+                        sway * (2.5 * t + ph[0]).sin(),
+                        0.6 * sway * (2.0 * t + ph[1]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.4 * (3.0 * t + ph[2]).sin();
+                    let roll = 0.08 * (5.0 * t + ph[3]).sin();
+                    let pitch = 0.06 * (4.0 * t + ph[0]).cos();
+                    downward_pose(pos, yaw, roll, pitch)
+                }
+                ScenarioName::LandingDay
+                | ScenarioName::Dusk
+                | ScenarioName::Empty
+                | ScenarioName::Night => {
+                    let alt = 10.0 + (1.2 - 10.0) * s;
+                    let drift = 0.12 * alt;
+                    let pos = Vector3::new(
+                        drift * (0.9 * t + ph[0]).sin(),
+                        drift * (0.6 * t + ph[1]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.7 * (0.35 * t + ph[2]).sin();
+                    let roll = 0.06 * (1.3 * t + ph[3]).sin();
+                    let pitch = 0.05 * (1.1 * t + ph[0]).cos();
+                    downward_pose(pos, yaw, roll, pitch)
+                }
+                ScenarioName::Oblique => {
+                    let tilt = (20.0
+                        + 30.0
+                            * (0.5 - 0.5 * (std::f64::consts::PI * t / duration.max(1e-9)).cos()))
+                    .to_radians();
+                    let range = 9.0 + (3.0 - 9.0) * s;
+                    let azimuth = yaw0 + 0.3 * (0.4 * t + ph[1]).sin();
+                    let pos = Vector3::new(
+                        range * tilt.sin() * azimuth.cos(),
+                        range * tilt.sin() * azimuth.sin(),
+                        range * tilt.cos(),
+                    );
+                    // Look at the marker, image top pointing away from it.
+                    let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
+                    MarkerToCamera::look_at(&pos, &Vector3::zeros(), &(away + Vector3::z() * 1e-3))
+                        .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
+                }
+            }
+        };
+        let poses: Vec<MarkerToCamera> = (0..frames).map(|i| pose_at(i as f64 / fps)).collect();
+        // Motion blur: the poses the shutter sees during the exposure, sampled evenly and
+        // centred on the frame's time, so the truth (the pose at that time) is mid-exposure.
+        let exposure_poses: Vec<Vec<MarkerToCamera>> = if name == ScenarioName::Blur {
+            (0..frames)
+                .map(|i| {
+                    let t = i as f64 / fps;
+                    (0..BLUR_SUBFRAMES)
+                        .map(|k| {
+                            let f = k as f64 / (BLUR_SUBFRAMES - 1) as f64 - 0.5;
+                            pose_at(t + BLUR_EXPOSURE_S * f)
+                        })
+                        .collect()
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let (ground, sensor) = match name {
             ScenarioName::Dusk => (
                 Ground::Asphalt,
@@ -278,7 +322,18 @@ impl Scenario {
             ScenarioName::LandingDay | ScenarioName::Empty | ScenarioName::Occlusion => {
                 (Ground::Grass, SensorParams::default())
             }
-            ScenarioName::HoverMoving => (Ground::Gravel, SensorParams::default()),
+            ScenarioName::HoverMoving | ScenarioName::Blur => {
+                (Ground::Gravel, SensorParams::default())
+            }
+            ScenarioName::Night => (
+                Ground::Asphalt,
+                SensorParams {
+                    illumination: 0.005,
+                    exposure: 20.0,
+                    vignetting: 0.35,
+                    ..SensorParams::default()
+                },
+            ),
         };
         let extras = (0..frames)
             .map(|i| {
@@ -313,6 +368,7 @@ impl Scenario {
             sensor,
             seed,
             extras,
+            exposure_poses,
         })
     }
 
@@ -346,7 +402,12 @@ impl Scenario {
         let pose = &self.poses[i];
         let seed = self.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ i as u64;
         let extras = self.extras.get(i).cloned().unwrap_or_default();
-        let image = renderer.render_with(scene, pose, &self.sensor, seed, &extras);
+        let image = match self.exposure_poses.get(i) {
+            Some(sub) if sub.len() > 1 => {
+                renderer.render_blurred(scene, sub, &self.sensor, seed, &extras)
+            }
+            _ => renderer.render_with(scene, pose, &self.sensor, seed, &extras),
+        };
         (
             image,
             frame_truth_with(&self.camera, pose, scene.side_m, &extras.occluders),
