@@ -322,3 +322,37 @@ fn tracked_region_search_matches_the_full_frame_and_falls_back() {
         assert!(detector.detect_near(&small.view(), Some(&truth)).is_err());
     }
 }
+
+#[test]
+fn look_alikes_on_the_ground_are_not_taken_for_the_marker() {
+    use touchdown::sim::{Scenario, ScenarioName};
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario =
+        Scenario::new(ScenarioName::Clutter, camera.clone(), 40, 15.0, 1).expect("scenario");
+    for kind in [Family::Square, Family::Concentric] {
+        let family = kind.build(1.0).expect("family");
+        let scene = scenario.scene(family.as_ref(), 1024);
+        assert_eq!(scene.decals.len(), 6);
+        let renderer = Renderer::new(camera.clone(), 2);
+        let mut detector =
+            Detector::new(family, camera.clone(), DetectorParams::default()).expect("detector");
+        let mut found = 0;
+        // The first frames, from 10 m down to about 8 m: every look-alike in view.
+        for i in [0, 4, 8] {
+            let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+            let Some(d) = detector.detect(&image.view()).expect("frame").detection else {
+                continue;
+            };
+            let c = truth.center_px.expect("centre");
+            let off = (d.center_px - c).norm();
+            assert!(
+                off <= truth.marker_diag_px / 8.0,
+                "{kind:?} frame {i}: detection {off:.1} px from the marker (a look-alike?)"
+            );
+            found += 1;
+        }
+        if kind == Family::Square {
+            assert_eq!(found, 3);
+        }
+    }
+}

@@ -67,6 +67,38 @@ pub struct Scene {
     pub ground: Ground,
     /// Seed of the ground pattern.
     pub ground_seed: u32,
+    /// Prints lying on the ground besides the marker (look-alikes, other shapes).
+    pub decals: Vec<Decal>,
+}
+
+/// A square print on the ground: a distractor such as a partial or scaled copy of the marker,
+/// a ring or a letter.
+#[derive(Clone, Debug)]
+pub struct Decal {
+    /// Its texture (prints of the same texture share it).
+    pub texture: std::sync::Arc<MipMap>,
+    /// Centre on the ground (ground coordinates, metres).
+    pub center_m: (f64, f64),
+    /// Side, metres.
+    pub side_m: f64,
+    /// Rotation about the vertical, radians.
+    pub angle_rad: f64,
+}
+
+impl Decal {
+    /// Texture coordinates (u, v in [0, 1]) of ground point (x, y), when it is on the print.
+    fn uv(&self, x: f32, y: f32) -> Option<(f32, f32)> {
+        let (s, c) = (self.angle_rad.sin() as f32, self.angle_rad.cos() as f32);
+        let (dx, dy) = (x - self.center_m.0 as f32, y - self.center_m.1 as f32);
+        let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+        let half = 0.5 * self.side_m as f32;
+        (lx.abs() <= half && ly.abs() <= half).then(|| {
+            (
+                (lx + half) / self.side_m as f32,
+                (half - ly) / self.side_m as f32,
+            )
+        })
+    }
 }
 
 impl Scene {
@@ -82,6 +114,7 @@ impl Scene {
             side_m: family.side_m(),
             ground,
             ground_seed,
+            decals: Vec::new(),
         }
     }
 }
@@ -339,6 +372,14 @@ impl Renderer {
                     let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
                     let reach = half + s as f32 * footprint;
                     near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
+                    if !near_marker && !scene.decals.is_empty() {
+                        let (tx, ty) = ground_at(gx, gy);
+                        near_marker = scene.decals.iter().any(|d| {
+                            let r = 0.75 * d.side_m as f32 + s as f32 * footprint;
+                            (tx - d.center_m.0 as f32).abs() <= r
+                                && (ty - d.center_m.1 as f32).abs() <= r
+                        });
+                    }
                     *hit = Hit::Ground(gx, gy, footprint);
                 }
                 let samples = &hits[..s * s];
@@ -375,7 +416,19 @@ impl Renderer {
                                     ),
                                     _ => {
                                         let (tx, ty) = ground_at(gx, gy);
-                                        scene.ground.albedo(tx, ty, footprint, scene.ground_seed)
+                                        let decal = scene.decals.iter().find_map(|d| {
+                                            d.uv(tx, ty).map(|(u, v)| {
+                                                d.texture.sample(u, v, footprint / d.side_m as f32)
+                                            })
+                                        });
+                                        decal.unwrap_or_else(|| {
+                                            scene.ground.albedo(
+                                                tx,
+                                                ty,
+                                                footprint,
+                                                scene.ground_seed,
+                                            )
+                                        })
                                     }
                                 }
                             }
@@ -715,6 +768,7 @@ mod tests {
             side_m: 1.0,
             ground: Ground::Concrete,
             ground_seed: 0,
+            decals: Vec::new(),
         };
         let sensor = SensorParams {
             gamma: 1.0,

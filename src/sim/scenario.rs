@@ -6,11 +6,15 @@
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use std::sync::Arc;
+
 use super::{
-    frame_truth_with, FrameExtras, FrameTruth, Ground, Occluder, Renderer, Scene, SensorParams,
+    frame_truth_with, Decal, FrameExtras, FrameTruth, Ground, MipMap, Occluder, Renderer, Scene,
+    SensorParams,
 };
 use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
+use crate::markers::render_print;
 use crate::markers::MarkerFamily;
 
 /// Errors in scenario settings.
@@ -53,6 +57,10 @@ pub enum ScenarioName {
     /// The landing descent at night, about 5 lx (paper 003): 1/200 of daylight, the exposure
     /// raised 20×, so a white print collects 900 electrons and the read noise shows.
     Night,
+    /// The landing descent over ground strewn with look-alikes (paper 001's toy markers): a
+    /// half copy and a 0.4-scale copy of the marker, a ring, a disc, a block "H" and a checker
+    /// print, 1.2 to 2.7 m from the marker.
+    Clutter,
     /// A swaying descent from 8 m to 1.5 m (up to 2 m/s sideways, 1.2 rad/s of yaw) filmed with
     /// a 20 ms exposure: motion blur from integrating 7 sub-frames over the shutter time.
     Blur,
@@ -70,6 +78,7 @@ impl ScenarioName {
             ScenarioName::Occlusion => "occlusion",
             ScenarioName::Night => "night",
             ScenarioName::Blur => "blur",
+            ScenarioName::Clutter => "clutter",
         }
     }
 }
@@ -158,6 +167,55 @@ fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> Mar
         rotation,
         translation: -(rotation * position),
     }
+}
+
+/// The `clutter` scenario's prints: look-alikes of `family`'s marker and other shapes.
+pub fn clutter_decals(family: &dyn MarkerFamily, px: usize) -> Vec<Decal> {
+    let px = px.clamp(16, 1024);
+    let full = family.texture(px);
+    // A copy torn in half: its right half is bare paper.
+    let half = GrayImage::from_fn(px, px, |c, r| {
+        if c < px / 2 {
+            full.view().at(c, r)
+        } else {
+            255
+        }
+    });
+    let radius = |x: f64, y: f64| (x * x + y * y).sqrt();
+    let ring = render_print(px, 1.0, |x, y| !(0.3..=0.42).contains(&radius(x, y)));
+    let disc = render_print(px, 1.0, |x, y| radius(x, y) > 0.35);
+    let letter_h = render_print(px, 1.0, |x, y| {
+        let post = (0.2..=0.32).contains(&x.abs()) && y.abs() <= 0.4;
+        let bar = x.abs() <= 0.32 && y.abs() <= 0.06;
+        !(post || bar)
+    });
+    let checker = render_print(px, 1.0, |x, y| {
+        let inside = x.abs() <= 0.4 && y.abs() <= 0.4;
+        !(inside && ((4.0 * x).floor() as i64 + (4.0 * y).floor() as i64).rem_euclid(2) == 0)
+    });
+    let copy = Arc::new(MipMap::from_print(&full));
+    let side = family.side_m();
+    let mut decals = vec![
+        (Arc::new(MipMap::from_print(&half)), (2.2, 0.8), side, 0.5),
+        (copy, (-1.8, 1.5), 0.4 * side, 1.1),
+    ];
+    for (print, at, size, angle) in [
+        (ring, (1.2, -2.0), 0.8, 0.0),
+        (disc, (-2.3, -1.2), 0.6, 0.0),
+        (letter_h, (0.3, 2.6), 0.9, -0.4),
+        (checker, (-0.6, -2.6), 0.7, 0.3),
+    ] {
+        decals.push((Arc::new(MipMap::from_print(&print)), at, size * side, angle));
+    }
+    decals
+        .into_iter()
+        .map(|(texture, (x, y), side_m, angle_rad)| Decal {
+            texture,
+            center_m: (x * side, y * side),
+            side_m,
+            angle_rad,
+        })
+        .collect()
 }
 
 /// Sub-frames integrated over the `blur` scenario's exposure.
@@ -259,7 +317,8 @@ impl Scenario {
                 ScenarioName::LandingDay
                 | ScenarioName::Dusk
                 | ScenarioName::Empty
-                | ScenarioName::Night => {
+                | ScenarioName::Night
+                | ScenarioName::Clutter => {
                     let alt = 10.0 + (1.2 - 10.0) * s;
                     let drift = 0.12 * alt;
                     let pos = Vector3::new(
@@ -319,9 +378,10 @@ impl Scenario {
                 },
             ),
             ScenarioName::Oblique => (Ground::Concrete, SensorParams::default()),
-            ScenarioName::LandingDay | ScenarioName::Empty | ScenarioName::Occlusion => {
-                (Ground::Grass, SensorParams::default())
-            }
+            ScenarioName::LandingDay
+            | ScenarioName::Empty
+            | ScenarioName::Occlusion
+            | ScenarioName::Clutter => (Ground::Grass, SensorParams::default()),
             ScenarioName::HoverMoving | ScenarioName::Blur => {
                 (Ground::Gravel, SensorParams::default())
             }
@@ -380,7 +440,7 @@ impl Scenario {
     /// The scene of this scenario with `family`'s marker (or none for `empty`).
     pub fn scene(&self, family: &dyn MarkerFamily, texture_px: usize) -> Scene {
         let ground_seed = (self.seed as u32) ^ 0x00C0_FFEE;
-        if self.marker_present {
+        let mut scene = if self.marker_present {
             Scene::with_marker(family, texture_px, self.ground, ground_seed)
         } else {
             Scene {
@@ -388,8 +448,13 @@ impl Scenario {
                 side_m: family.side_m(),
                 ground: self.ground,
                 ground_seed,
+                decals: Vec::new(),
             }
+        };
+        if self.name == ScenarioName::Clutter {
+            scene.decals = clutter_decals(family, texture_px);
         }
+        scene
     }
 
     /// Renders frame `i` (which must be below `poses.len()`) and computes its truth.
