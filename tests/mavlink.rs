@@ -445,3 +445,41 @@ fn run_without_a_link_writes_lines_and_an_overlay_per_frame() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("latency_median_ms"), "{stderr}");
 }
+
+#[test]
+fn run_on_a_folder_reports_a_corrupt_frame_and_goes_on() {
+    use touchdown::image::save_gray;
+    let _one = serial();
+    let dir = tempfile::tempdir().expect("tmp");
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).expect("dir");
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario =
+        Scenario::new(ScenarioName::LandingDay, camera.clone(), 4, 10.0, 2).expect("scenario");
+    let family = touchdown::markers::Family::Square.build(1.0).expect("family");
+    let scene = scenario.scene(family.as_ref(), 512);
+    let renderer = touchdown::sim::Renderer::new(camera.clone(), 1);
+    for i in 0..4 {
+        let (img, _) = scenario.render_frame(i, &renderer, &scene);
+        save_gray(&frames.join(format!("f{i}.png")), &img).expect("png");
+    }
+    std::fs::write(frames.join("f2.png"), b"\x89PNG broken").expect("corrupt");
+    let cam_yaml = dir.path().join("cam.yaml");
+    touchdown::io::write_camera(&cam_yaml, &camera, "test").expect("yaml");
+    let out = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args(["run", "--family", "square", "--side-m", "1", "--fps", "20"])
+        .args(["--camera", cam_yaml.to_str().expect("utf8")])
+        .args(["--source", frames.to_str().expect("utf8")])
+        .output()
+        .expect("run");
+    // Status 1: a frame failed; the others were processed.
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    assert_eq!(lines.len(), 4);
+    assert!(lines[2]["error"].as_str().is_some_and(|e| e.contains("f2.png")));
+    assert_eq!(lines.iter().filter(|l| l["detected"] == true).count(), 3);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("frame 2"));
+}
