@@ -456,7 +456,9 @@ fn run_on_a_folder_reports_a_corrupt_frame_and_goes_on() {
     let camera = CameraPreset::Global640.camera().expect("camera");
     let scenario =
         Scenario::new(ScenarioName::LandingDay, camera.clone(), 4, 10.0, 2).expect("scenario");
-    let family = touchdown::markers::Family::Square.build(1.0).expect("family");
+    let family = touchdown::markers::Family::Square
+        .build(1.0)
+        .expect("family");
     let scene = scenario.scene(family.as_ref(), 512);
     let renderer = touchdown::sim::Renderer::new(camera.clone(), 1);
     for i in 0..4 {
@@ -473,13 +475,20 @@ fn run_on_a_folder_reports_a_corrupt_frame_and_goes_on() {
         .output()
         .expect("run");
     // Status 1: a frame failed; the others were processed.
-    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).expect("json"))
         .collect();
     assert_eq!(lines.len(), 4);
-    assert!(lines[2]["error"].as_str().is_some_and(|e| e.contains("f2.png")));
+    assert!(lines[2]["error"]
+        .as_str()
+        .is_some_and(|e| e.contains("f2.png")));
     assert_eq!(lines.iter().filter(|l| l["detected"] == true).count(), 3);
     assert!(String::from_utf8_lossy(&out.stderr).contains("frame 2"));
 }

@@ -48,8 +48,9 @@ pub(crate) struct RunArgs {
     /// Camera calibration (ROS or OpenCV YAML); not used with a sim: source, which has its own.
     #[arg(long)]
     camera: Option<PathBuf>,
-    /// sim:SCENARIO (landing-day, dusk, oblique, empty, hover-moving, occlusion), an image file, a folder of frames or a
-    /// video file.
+    /// sim:SCENARIO (landing-day, dusk, oblique, empty, hover-moving, occlusion, night, blur,
+    /// clutter), a V4L2 camera /dev/videoN (through ffmpeg), an image file, a folder of frames
+    /// or a video file.
     #[arg(long)]
     source: String,
     /// MAVLink link: udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or
@@ -348,7 +349,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             }
             let scenario = <ScenarioName as clap::ValueEnum>::from_str(name, true).map_err(|_| {
                 Error::Usage(format!(
-                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty, hover-moving, occlusion"
+                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty, hover-moving, occlusion, night, blur, clutter"
                 ))
             })?;
             spawn_sim(scenario, a, a.family, side, slot.clone(), start)?

@@ -88,7 +88,7 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Vec<InputItem> {
                 }
                 Err(e) => items.push(InputItem::Unreadable(input.clone(), e.to_string())),
             }
-        } else if has_ext(input, &VIDEO_EXTENSIONS) {
+        } else if has_ext(input, &VIDEO_EXTENSIONS) || is_v4l2_device(input) {
             items.push(InputItem::Video(input.clone()));
         } else {
             items.push(InputItem::Image(input.clone()));
@@ -188,14 +188,27 @@ struct VideoStream {
     count: usize,
 }
 
+/// A V4L2 capture device (`/dev/videoN`), read through ffmpeg's `v4l2` input.
+pub fn is_v4l2_device(path: &Path) -> bool {
+    path.to_str().is_some_and(|p| {
+        p.strip_prefix("/dev/video")
+            .is_some_and(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
+    })
+}
+
 /// The ffmpeg program to run.
 fn ffmpeg_program() -> String {
     std::env::var(FFMPEG_ENV).unwrap_or_else(|_| "ffmpeg".into())
 }
 
 fn open_video(path: &Path) -> Result<VideoStream, FrameError> {
-    let mut child = Command::new(ffmpeg_program())
-        .args(["-v", "error", "-nostdin", "-i"])
+    let mut command = Command::new(ffmpeg_program());
+    command.args(["-v", "error", "-nostdin"]);
+    if is_v4l2_device(path) {
+        command.args(["-f", "v4l2"]);
+    }
+    let mut child = command
+        .arg("-i")
         .arg(path)
         .args(["-f", "image2pipe", "-c:v", "pgm", "-pix_fmt", "gray", "-"])
         .stdin(Stdio::null())
@@ -418,5 +431,18 @@ mod tests {
         assert_eq!(frames.len(), 1);
         let msg = frames[0].image.as_ref().unwrap_err().to_string();
         assert!(msg.contains("needs the ffmpeg program"), "{msg}");
+    }
+
+    #[test]
+    fn v4l2_devices_are_videos() {
+        assert!(is_v4l2_device(Path::new("/dev/video0")));
+        assert!(is_v4l2_device(Path::new("/dev/video12")));
+        assert!(!is_v4l2_device(Path::new("/dev/video")));
+        assert!(!is_v4l2_device(Path::new("/dev/videoX")));
+        assert!(!is_v4l2_device(Path::new("video0")));
+        assert_eq!(
+            expand_inputs(&[PathBuf::from("/dev/video3")]),
+            vec![InputItem::Video(PathBuf::from("/dev/video3"))]
+        );
     }
 }
