@@ -99,6 +99,11 @@ fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
         ])
         .args(["--fps", &FPS.to_string(), "--autopilot", autopilot])
         .args(["--mavlink", &format!("udpout:127.0.0.1:{port}")])
+        .args(if autopilot == "ardupilot" {
+            vec!["--vision-position"]
+        } else {
+            vec![]
+        })
         .args(["-o", lines.to_str().expect("utf8")])
         .output()
         .expect("run");
@@ -190,6 +195,26 @@ fn ardupilot_encoding_matches_the_flight_through_pymavlink() {
     let dir = tempfile::tempdir().expect("tmp");
     let (peer, lines) = fly("ardupilot", dir.path());
     check_heartbeats_and_rate(&peer, &lines);
+    // VISION_POSITION_ESTIMATE with every target: the vehicle in the marker's NED frame.
+    let vision = messages(&peer, "VISION_POSITION_ESTIMATE");
+    assert_eq!(vision.len(), messages(&peer, "LANDING_TARGET").len());
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario =
+        Scenario::new(ScenarioName::LandingDay, camera, FRAMES, FPS, 1).expect("scenario");
+    for v in &vision {
+        let frame = (f(v, "usec") * FPS / 1e6).round() as usize;
+        let b = scenario.poses[frame].body_ned(&CameraMount::default());
+        let got = Vector3::new(f(v, "x"), f(v, "y"), f(v, "z"));
+        let want = Vector3::new(b.north_m, b.east_m, b.down_m);
+        // The vehicle's position in the marker's frame is −Rᵀt: the rotation's error times the
+        // range (a few tenths of a degree at 10 m, more on the first, unfiltered frame).
+        let range = want.norm();
+        assert!(
+            (got - want).norm() < 0.05 * range,
+            "frame {frame}: {got} vs {want}"
+        );
+        assert!((f(v, "yaw") - b.yaw).abs() < 0.02 || (f(v, "yaw") - b.yaw).abs() > 6.2);
+    }
     // The descent from 10 m to 1.2 m: approach, then hover at paper 000's 1.5 m.
     assert_eq!(lines[0]["phase"], "approach");
     assert_eq!(lines[lines.len() - 1]["phase"], "hover");

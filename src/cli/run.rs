@@ -108,6 +108,10 @@ pub(crate) struct RunArgs {
     /// Write the JSON lines here instead of stdout.
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Also send VISION_POSITION_ESTIMATE (the vehicle in the landing site's NED frame, from
+    /// the filtered pose) with every target message.
+    #[arg(long)]
+    vision_position: bool,
     /// Vehicle attitude for replays: CSV lines time_s,roll_deg,pitch_deg,yaw_deg on the frames'
     /// clock. Without it, the autopilot's ATTITUDE from --mavlink is used when it is fresh.
     #[arg(long, value_name = "CSV")]
@@ -429,6 +433,12 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                             .map(|c| c.fixed_view::<3, 3>(0, 0).into_owned()),
                         side_m: side,
                     };
+                    if a.vision_position {
+                        link.send_vision_position(
+                            &t.marker_to_camera.body_ned(&mount),
+                            link.local_time_usec(frame.capture),
+                        );
+                    }
                     match a.autopilot {
                         Autopilot::Ardupilot => {
                             let fields = ardupilot_fields(&obs, &mount);

@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 use mavlink::development::{
     LandingTargetType, MavAutopilot, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
     TargetObsFrame, HEARTBEAT_DATA, LANDING_TARGET_DATA, TARGET_RELATIVE_DATA, TIMESYNC_DATA,
+    VISION_POSITION_ESTIMATE_DATA,
 };
 use mavlink::{MavConnection, MavHeader, MavlinkVersion};
 use nalgebra::Vector3;
@@ -379,6 +380,32 @@ impl MavlinkLink {
             id: 0,
             frame: TargetObsFrame::TARGET_OBS_FRAME_BODY_FRD,
             mavtype: LandingTargetType::LANDING_TARGET_TYPE_VISION_FIDUCIAL,
+        });
+        self.count(send(
+            self.conn.as_ref(),
+            &self.sequence,
+            self.system_id,
+            self.component_id,
+            &msg,
+        ))
+    }
+
+    /// Sends VISION_POSITION_ESTIMATE: the vehicle in the landing site's NED frame (north = the
+    /// marker's +y, origin at its centre), attitude in that frame, stamped `usec`. The
+    /// covariance is left unknown (NaN in its first element, as the message defines).
+    pub fn send_vision_position(&self, body: &crate::geometry::BodyNed, usec: u64) -> bool {
+        let mut covariance = [0.0f32; 21];
+        covariance[0] = f32::NAN;
+        let msg = MavMessage::VISION_POSITION_ESTIMATE(VISION_POSITION_ESTIMATE_DATA {
+            usec,
+            x: body.north_m as f32,
+            y: body.east_m as f32,
+            z: body.down_m as f32,
+            roll: body.roll as f32,
+            pitch: body.pitch as f32,
+            yaw: body.yaw as f32,
+            covariance,
+            reset_counter: 0,
         });
         self.count(send(
             self.conn.as_ref(),

@@ -10,6 +10,7 @@ easy to tell from one in touchdown's.
 """
 import argparse
 import json
+import math
 import sys
 import time
 
@@ -18,6 +19,15 @@ from pymavlink import mavutil
 CLOCK_OFFSET_NS = 1_000_000_000_000
 VEHICLE_NED = (10.0, -2.0, -5.0)
 VEHICLE_RPY = (0.03, -0.02, 1.2)
+
+
+def finite(v):
+    """JSON has no NaN: non-finite floats become null."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, (list, tuple)):
+        return [finite(x) for x in v]
+    return v
 
 
 def peer_ns():
@@ -55,9 +65,7 @@ def main():
             }
             if not msg.get_type().startswith("UNKNOWN"):
                 rec["fields"] = {
-                    k: (list(v) if isinstance(v, (list, tuple)) else v)
-                    for k, v in msg.to_dict().items()
-                    if k != "mavpackettype"
+                    k: finite(v) for k, v in msg.to_dict().items() if k != "mavpackettype"
                 }
             records.append(rec)
             if a.px4 and msg.get_type() == "TIMESYNC":
