@@ -128,6 +128,25 @@ fn sim_detect_eval_round_trip() {
     let out = touchdown(&["eval", "--json", "--gt", s(&sim.join("gt.jsonl")), s(&det)]);
     let json: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(json[0]["cle_px"]["p95"].as_f64().unwrap() < 0.5);
+    assert!(json[0]["position_jitter_m"].as_f64().is_some());
+    // Plots: three PNGs a person can look at.
+    let plots = dir.path().join("plots");
+    let out = touchdown(&[
+        "eval",
+        "--gt",
+        s(&sim.join("gt.jsonl")),
+        s(&det),
+        "--plots",
+        s(&plots),
+    ]);
+    assert!(out.status.success());
+    for name in ["errors.png", "trajectory.png", "timeline.png"] {
+        let img = touchdown::image::load_rgb(&plots.join(name)).expect(name);
+        assert!(img.width() >= 800 && img.height() >= 100, "{name}");
+        // Not blank: the series and labels are drawn.
+        let distinct: std::collections::HashSet<[u8; 3]> = img.as_slice().iter().copied().collect();
+        assert!(distinct.len() >= 4, "{name}: {} colours", distinct.len());
+    }
 }
 
 #[test]
@@ -234,7 +253,15 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in ["marker", "detect", "sim", "eval", "demo"] {
+    for sub in [
+        "marker",
+        "detect",
+        "sim",
+        "eval",
+        "demo",
+        "calibrate",
+        "run",
+    ] {
         let out = touchdown(&[sub, "--help"]);
         assert!(out.status.success(), "{sub}");
         assert!(

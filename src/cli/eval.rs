@@ -19,6 +19,10 @@ pub(crate) struct EvalArgs {
     /// Print the reports as JSON instead of a markdown table.
     #[arg(long)]
     json: bool,
+    /// Draw errors.png, trajectory.png and timeline.png into this folder (one subfolder per
+    /// prediction file when there are several).
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
     /// One or more `touchdown detect` outputs to compare.
     #[arg(required = true)]
     predictions: Vec<PathBuf>,
@@ -34,6 +38,16 @@ pub(crate) fn run(a: &EvalArgs) -> Result<ExitCode, Error> {
             |n| n.to_string_lossy().into_owned(),
         );
         reports.push(evaluate(&name, &gt, &pred)?);
+        if let Some(dir) = &a.plots {
+            let dir = if a.predictions.len() > 1 {
+                dir.join(&name)
+            } else {
+                dir.clone()
+            };
+            std::fs::create_dir_all(&dir)
+                .map_err(|e| Error::io("cannot create folder", &dir, e))?;
+            crate::eval::plots::write_plots(&dir, &gt, &pred)?;
+        }
     }
     let text = if a.json {
         serde_json::to_string_pretty(&reports)

@@ -8,6 +8,8 @@
 //! of the true range; rotation error, the angle of R_pred·R_gtᵀ in degrees; the same for the
 //! filtered pose on frames where it is valid and the marker is present; and `elapsed_ms`.
 
+pub mod plots;
+
 use std::collections::HashMap;
 
 use nalgebra::Vector3;
@@ -136,6 +138,12 @@ fn pose_of(rvec: &Vec3, tvec: &Vec3) -> Option<MarkerToCamera> {
     ))
 }
 
+/// Distance between the detected and the true centre, pixels, when both exist.
+fn center_error(g: &GtRecord, p: &DetectRecord) -> Option<f64> {
+    let (pc, gc) = (p.center_px?, g.center_px?);
+    Some(((pc[0] - gc[0]).powi(2) + (pc[1] - gc[1]).powi(2)).sqrt())
+}
+
 fn angle_diff_deg(a: f64, b: f64) -> f64 {
     ((a - b + 540.0).rem_euclid(360.0) - 180.0).abs()
 }
@@ -198,13 +206,8 @@ pub fn evaluate(
         if !p.detected {
             continue;
         }
-        let hit = match (g.detected, p.center_px, g.center_px) {
-            (true, Some(pc), Some(gc)) => {
-                let d = ((pc[0] - gc[0]).powi(2) + (pc[1] - gc[1]).powi(2)).sqrt();
-                (d <= g.marker_diag_px / TP_RADIUS_DIVISOR).then_some(d)
-            }
-            _ => None,
-        };
+        let hit =
+            center_error(g, p).filter(|&d| g.detected && d <= g.marker_diag_px / TP_RADIUS_DIVISOR);
         let Some(d) = hit else {
             fp += 1;
             continue;
