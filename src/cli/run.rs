@@ -342,6 +342,11 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         LandingRule::Paper003 => LandingPolicy::paper003(super::positive("delta-m", a.delta_m)?),
     });
     let mount = mount(a)?;
+    // Everything a user can get wrong is checked before the camera thread starts.
+    let attitude_track = a.attitude.as_deref().map(AttitudeTrack::read).transpose()?;
+    if let Some(dir) = &a.overlay {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
+    }
     let start = Instant::now();
     let slot = Arc::new(LatestSlot::<Captured>::default());
     let camera = match a.source.strip_prefix("sim:") {
@@ -395,11 +400,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         ),
         None => (Box::new(std::io::stdout().lock()), "stdout".into()),
     };
-    if let Some(dir) = &a.overlay {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
-    }
     let overlay_camera = pipeline.detector.camera().clone();
-    let attitude_track = a.attitude.as_deref().map(AttitudeTrack::read).transpose()?;
     let mut yaw_offset = YawOffsetFilter::default();
     let mut center_filter = CenterFilter::new();
     let mut latencies = Vec::new();
