@@ -154,6 +154,19 @@ pub struct FrameExtras {
     pub marker_on_ground: (f64, f64, f64),
     /// Boards between the camera and the ground.
     pub occluders: Vec<Occluder>,
+    /// Sunlight for the occluders' shadows: the direction toward the sun as horizontal slopes
+    /// (dx/dz, dy/dz) in the marker frame, and the fraction of light left in the shadow.
+    /// `None`: no shadows.
+    pub sun: Option<Sun>,
+}
+
+/// Direct sunlight that occluders block.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sun {
+    /// Toward the sun: horizontal offset per metre of height, marker frame (x, y).
+    pub slope: (f64, f64),
+    /// Light left in a shadow (skylight), in [0, 1].
+    pub shadow_light: f64,
 }
 
 /// Renders frames for one camera.
@@ -314,6 +327,36 @@ impl Renderer {
             .filter(|o| o.height_m > 0.0 && o.height_m < origin.z)
             .copied()
             .collect();
+        // Shadows: a ground point (x, y) is shaded when the ray toward the sun meets a board,
+        // i.e. when (x, y) + h·slope is on it. Each shadow's centre and radius on the ground
+        // let pixels far from every shadow edge keep the fast path.
+        let shadow_casters: Vec<(Occluder, (f32, f32), f32)> = match extras.sun {
+            Some(sun) => extras
+                .occluders
+                .iter()
+                .filter(|o| o.height_m > 0.0)
+                .map(|o| {
+                    let c = (
+                        (o.center_m.0 - o.height_m * sun.slope.0) as f32,
+                        (o.center_m.1 - o.height_m * sun.slope.1) as f32,
+                    );
+                    let r = (o.half_size_m.0.hypot(o.half_size_m.1)) as f32;
+                    (*o, c, r)
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        let (sun_slope, shadow_light) = extras
+            .sun
+            .map_or(((0.0, 0.0), 1.0), |s| (s.slope, s.shadow_light as f32));
+        let shaded = |x: f32, y: f32| {
+            shadow_casters.iter().any(|(o, _, _)| {
+                o.covers(
+                    x as f64 + o.height_m * sun_slope.0,
+                    y as f64 + o.height_m * sun_slope.1,
+                )
+            })
+        };
         out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
             // What each of one pixel's sub-samples sees.
             let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
@@ -372,6 +415,13 @@ impl Renderer {
                     let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
                     let reach = half + s as f32 * footprint;
                     near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
+                    if !near_marker && !shadow_casters.is_empty() {
+                        // Near a shadow: every sub-sample gets its own light.
+                        near_marker = shadow_casters.iter().any(|(_, c, r)| {
+                            let reach = r + s as f32 * footprint;
+                            (gx - c.0).abs() <= reach && (gy - c.1).abs() <= reach
+                        });
+                    }
                     if !near_marker && !scene.decals.is_empty() {
                         let (tx, ty) = ground_at(gx, gy);
                         near_marker = scene.decals.iter().any(|d| {
@@ -408,29 +458,39 @@ impl Renderer {
                             Hit::Flat(albedo) => albedo,
                             Hit::Ground(gx, gy, footprint) => {
                                 let inside = gx.abs() <= half && gy.abs() <= half;
-                                match (&scene.marker, inside) {
-                                    (Some(mip), true) => mip.sample(
-                                        (gx + half) * inv_side,
-                                        (half - gy) * inv_side,
-                                        footprint * inv_side,
-                                    ),
-                                    _ => {
-                                        let (tx, ty) = ground_at(gx, gy);
-                                        let decal = scene.decals.iter().find_map(|d| {
-                                            d.uv(tx, ty).map(|(u, v)| {
-                                                d.texture.sample(u, v, footprint / d.side_m as f32)
+                                let light = if !shadow_casters.is_empty() && shaded(gx, gy) {
+                                    shadow_light
+                                } else {
+                                    1.0
+                                };
+                                light
+                                    * match (&scene.marker, inside) {
+                                        (Some(mip), true) => mip.sample(
+                                            (gx + half) * inv_side,
+                                            (half - gy) * inv_side,
+                                            footprint * inv_side,
+                                        ),
+                                        _ => {
+                                            let (tx, ty) = ground_at(gx, gy);
+                                            let decal = scene.decals.iter().find_map(|d| {
+                                                d.uv(tx, ty).map(|(u, v)| {
+                                                    d.texture.sample(
+                                                        u,
+                                                        v,
+                                                        footprint / d.side_m as f32,
+                                                    )
+                                                })
+                                            });
+                                            decal.unwrap_or_else(|| {
+                                                scene.ground.albedo(
+                                                    tx,
+                                                    ty,
+                                                    footprint,
+                                                    scene.ground_seed,
+                                                )
                                             })
-                                        });
-                                        decal.unwrap_or_else(|| {
-                                            scene.ground.albedo(
-                                                tx,
-                                                ty,
-                                                footprint,
-                                                scene.ground_seed,
-                                            )
-                                        })
+                                        }
                                     }
-                                }
                             }
                         };
                     }
@@ -628,8 +688,8 @@ mod tests {
             albedo: 0.5,
         };
         let extras = FrameExtras {
-            marker_on_ground: (0.0, 0.0, 0.0),
             occluders: vec![board],
+            ..FrameExtras::default()
         };
         let covered = renderer.render_with(&scene, &pose, &sensor, 5, &extras);
         // Centre pixel: the board (mid gray) instead of the black square; a corner pixel of
@@ -648,6 +708,20 @@ mod tests {
         let hidden = 1.0 - t.visible_fraction;
         assert!((0.6..0.72).contains(&hidden), "{hidden}");
         assert!(!t.detected);
+        // With the sun low in +x, the board's shadow falls on the ground at x = −1 m
+        // (40 px left of the centre here): darker there, unchanged elsewhere.
+        let sunny = FrameExtras {
+            occluders: vec![board],
+            sun: Some(Sun {
+                slope: (1.0, 0.0),
+                shadow_light: 0.3,
+            }),
+            ..FrameExtras::default()
+        };
+        let shadowed = renderer.render_with(&scene, &pose, &sensor, 5, &sunny);
+        let (a, b) = (covered.get(40, 60).unwrap(), shadowed.get(40, 60).unwrap());
+        assert!((b as f64) < 0.8 * a as f64, "shadow {b} vs lit {a}");
+        assert_eq!(covered.get(150, 60), shadowed.get(150, 60));
         // Sliding the marker over the ground changes the ground, not the marker.
         let slid = renderer.render_with(
             &scene,
@@ -656,7 +730,7 @@ mod tests {
             5,
             &FrameExtras {
                 marker_on_ground: (0.7, -0.3, 0.5),
-                occluders: Vec::new(),
+                ..FrameExtras::default()
             },
         );
         assert_eq!(plain.get(c, r), slid.get(c, r));

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use super::{
     frame_truth_with, Decal, FrameExtras, FrameTruth, Ground, MipMap, Occluder, Renderer, Scene,
-    SensorParams,
+    SensorParams, Sun,
 };
 use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
@@ -51,8 +51,8 @@ pub enum ScenarioName {
     /// vehicle (paper 001's sub-database 2).
     HoverMoving,
     /// A slow descent from 6 m to 2 m while a 1.8 m board carried 0.4 m above the ground crosses
-    /// the marker at 1.25 m/s: the marker is partly or wholly covered for about 2 s (30 frames
-    /// at 15 fps).
+    /// the marker at 1.25 m/s, its shadow (sun about 50° from the zenith) ahead of it: the
+    /// marker is partly or wholly covered for about 2 s (30 frames at 15 fps).
     Occlusion,
     /// The landing descent at night, about 5 lx (paper 003): 1/200 of daylight, the exposure
     /// raised 20×, so a white print collects 900 electrons and the read noise shows.
@@ -402,6 +402,7 @@ impl Scenario {
                     ScenarioName::HoverMoving => FrameExtras {
                         marker_on_ground: hover_marker_placement(t, &ph),
                         occluders: Vec::new(),
+                        sun: None,
                     },
                     ScenarioName::Occlusion => FrameExtras {
                         marker_on_ground: (0.0, 0.0, 0.0),
@@ -413,6 +414,12 @@ impl Scenario {
                             height_m: 0.4,
                             albedo: 0.35,
                         }],
+                        // Sun about 50° from the zenith: the board's shadow crosses the marker
+                        // before the board does.
+                        sun: Some(Sun {
+                            slope: (-1.2, -0.4),
+                            shadow_light: 0.4,
+                        }),
                     },
                     _ => FrameExtras::default(),
                 }
