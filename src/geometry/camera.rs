@@ -550,11 +550,45 @@ mod tests {
 
         #[test]
         fn fisheye_round_trip_across_the_image(fu in 0.0f64..1.0, fv in 0.0f64..1.0) {
+            // The 140° lens's image corners look more than 90° off axis, where no forward ray
+            // exists: those pixels give None. Every pixel inside that radius round-trips.
             let cam = fisheye_camera();
             let uv = Vector2::new(fu * 1280.0 - 0.5, fv * 1024.0 - 0.5);
-            let ray = cam.unproject(uv).expect("every pixel of the image unprojects");
-            let back = cam.project(&ray).unwrap();
-            prop_assert!((back - uv).norm() < 1e-6, "{uv} -> {back}");
+            let theta_d_90 = {
+                let Distortion::Equidistant { k1, k2, k3, k4 } = *cam.distortion() else {
+                    unreachable!("fisheye_camera is equidistant")
+                };
+                let t = std::f64::consts::FRAC_PI_2;
+                let t2 = t * t;
+                t * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+            };
+            let d = cam.distorted_from_pixel(uv);
+            match cam.unproject(uv) {
+                Some(ray) => {
+                    let back = cam.project(&ray).unwrap();
+                    prop_assert!((back - uv).norm() < 1e-6, "{uv} -> {back}");
+                }
+                None => prop_assert!(
+                    d.norm() > 0.999 * theta_d_90,
+                    "{uv} (θ_d = {}) does not unproject",
+                    d.norm()
+                ),
+            }
+        }
+
+        #[test]
+        fn fisheye_pixels_within_90_degrees_all_unproject(a in 0.0f64..std::f64::consts::TAU, f in 0.0f64..0.999) {
+            let cam = fisheye_camera();
+            let Distortion::Equidistant { k1, k2, k3, k4 } = *cam.distortion() else {
+                unreachable!("fisheye_camera is equidistant")
+            };
+            let t = std::f64::consts::FRAC_PI_2;
+            let t2 = t * t;
+            let theta_d_90 = t * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))));
+            let d = Vector2::new(a.cos(), a.sin()) * (f * theta_d_90);
+            let uv = cam.pixel_from_distorted(d);
+            prop_assume!(uv.x >= -0.5 && uv.y >= -0.5 && uv.x <= 1279.5 && uv.y <= 1023.5);
+            prop_assert!(cam.unproject(uv).is_some(), "{uv}");
         }
 
         #[test]
