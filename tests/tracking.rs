@@ -190,3 +190,57 @@ fn run_with_a_recorded_attitude_gives_the_target_in_the_level_frame() {
         .expect("run");
     assert_eq!(bad.status.code(), Some(2));
 }
+
+#[test]
+fn a_rendered_hover_and_land_goes_through_paper000s_phases() {
+    use touchdown::tracking::landing::{LandingInput, LandingLogic, LandingPolicy, Phase};
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let fps = 10.0;
+    let frames = 160;
+    let scenario =
+        Scenario::new(ScenarioName::HoverLand, camera.clone(), frames, fps, 1).expect("scenario");
+    // A 0.3 m marker stays whole in view down to about 0.2 m with this 75° lens.
+    let family = Family::Square.build(0.3).expect("family");
+    let scene = scenario.scene(family.as_ref(), 512);
+    let renderer = Renderer::new(camera.clone(), 1);
+    let mut detector = Detector::new(family, camera, DetectorParams::default()).expect("detector");
+    let mut tracker = PoseTracker::new(TrackParams::default());
+    let mut landing = LandingLogic::new(LandingPolicy::paper000());
+    let mut phases: Vec<(usize, Phase)> = Vec::new();
+    for i in 0..frames {
+        let (image, _) = scenario.render_frame(i, &renderer, &scene);
+        let t = scenario.time_s(i);
+        let found = detector.detect(&image.view()).expect("frame").detection;
+        let meas = found
+            .as_ref()
+            .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
+        let est = tracker.step(t, meas.as_ref().map(|(p, c)| (p, c.as_ref())));
+        let input = est.filter(|e| e.valid).map(|e| {
+            let p = e.marker_to_camera.camera_position_m();
+            LandingInput {
+                altitude_m: p.z,
+                horizontal_error_m: p.xy().norm(),
+            }
+        });
+        let phase = landing.step(t, input);
+        if phases.last().is_none_or(|(_, p)| *p != phase) {
+            phases.push((i, phase));
+        }
+    }
+    eprintln!("phases {phases:?}");
+    let order: Vec<Phase> = phases.iter().map(|(_, p)| *p).collect();
+    assert_eq!(
+        order,
+        [
+            Phase::Approach,
+            Phase::Hover,
+            Phase::Descend,
+            Phase::Touchdown
+        ],
+        "{phases:?}"
+    );
+    // The descent starts 10 s (100 frames) after the error settled below 15 cm, within the
+    // hold at 1.5 m (frames 27–133).
+    let descend_at = phases[2].0;
+    assert!((110..=134).contains(&descend_at), "{phases:?}");
+}

@@ -49,7 +49,7 @@ pub(crate) struct RunArgs {
     #[arg(long)]
     camera: Option<PathBuf>,
     /// sim:SCENARIO (landing-day, dusk, oblique, empty, hover-moving, occlusion, night, blur,
-    /// clutter), a V4L2 camera /dev/videoN (through ffmpeg), an image file, a folder of frames
+    /// clutter, hover-land), a V4L2 camera /dev/videoN (through ffmpeg), an image file, a folder of frames
     /// or a video file.
     #[arg(long)]
     source: String,
@@ -358,7 +358,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             }
             let scenario = <ScenarioName as clap::ValueEnum>::from_str(name, true).map_err(|_| {
                 Error::Usage(format!(
-                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty, hover-moving, occlusion, night, blur, clutter"
+                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty, hover-moving, occlusion, night, blur, clutter, hover-land"
                 ))
             })?;
             spawn_sim(scenario, a, a.family, side, slot.clone(), start)?

@@ -61,6 +61,10 @@ pub enum ScenarioName {
     /// half copy and a 0.4-scale copy of the marker, a ring, a disc, a block "H" and a checker
     /// print, 1.2 to 2.7 m from the marker.
     Clutter,
+    /// Paper 000's landing: down from 4 m to 1.5 m in the first sixth of the flight, a hover at
+    /// 1.5 m held within a few centimetres for the next two thirds (at least 10 s when the
+    /// flight lasts 15 s or more), then the descent to 0.2 m.
+    HoverLand,
     /// A swaying descent from 8 m to 1.5 m (up to 2 m/s sideways, 1.2 rad/s of yaw) filmed with
     /// a 20 ms exposure: motion blur from integrating 7 sub-frames over the shutter time.
     Blur,
@@ -79,6 +83,7 @@ impl ScenarioName {
             ScenarioName::Night => "night",
             ScenarioName::Blur => "blur",
             ScenarioName::Clutter => "clutter",
+            ScenarioName::HoverLand => "hover-land",
         }
     }
 }
@@ -299,6 +304,25 @@ impl Scenario {
                     let yaw = yaw0 + 0.3 * (0.35 * t + ph[2]).sin();
                     downward_pose(pos, yaw, 0.0, 0.0)
                 }
+                ScenarioName::HoverLand => {
+                    // Altitude: 4 → 1.5 m over s ∈ [0, 1/6], hold, 1.5 → 0.2 m over [5/6, 1].
+                    let alt = if s < 1.0 / 6.0 {
+                        4.0 + (1.5 - 4.0) * (6.0 * s)
+                    } else if s < 5.0 / 6.0 {
+                        1.5
+                    } else {
+                        1.5 + (0.2 - 1.5) * (6.0 * (s - 5.0 / 6.0))
+                    };
+                    // The approach starts 0.4 m off and settles within 4 cm.
+                    let off = 0.4 * (1.0 - (6.0 * s).min(1.0)) + 0.02;
+                    let pos = Vector3::new(
+                        off * (0.8 * t + ph[0]).sin(),
+                        off * (0.6 * t + ph[1]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.2 * (0.3 * t + ph[2]).sin();
+                    downward_pose(pos, yaw, 0.02 * (1.1 * t).sin(), 0.02 * (0.9 * t).cos())
+                }
                 ScenarioName::Blur => {
                     let alt = 8.0 + (1.5 - 8.0) * s;
                     // Sway of ±0.1·altitude (up to 2 m/s), yaw at up to 1.2 rad/s, roll
@@ -382,7 +406,7 @@ impl Scenario {
             | ScenarioName::Empty
             | ScenarioName::Occlusion
             | ScenarioName::Clutter => (Ground::Grass, SensorParams::default()),
-            ScenarioName::HoverMoving | ScenarioName::Blur => {
+            ScenarioName::HoverMoving | ScenarioName::Blur | ScenarioName::HoverLand => {
                 (Ground::Gravel, SensorParams::default())
             }
             ScenarioName::Night => (
