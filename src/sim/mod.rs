@@ -41,6 +41,11 @@ pub struct SensorParams {
     pub gamma: f64,
     /// Brightness lost at the image corners (0 = none, 0.3 = corners at 70%).
     pub vignetting: f64,
+    /// Uneven light across the view (a lamp or the low sun to one side): the light changes by
+    /// this fraction from the image centre to its right edge (x) and bottom edge (y), clamped at
+    /// 5% of the level. (0, 0) = even light.
+    #[serde(default)]
+    pub light_gradient: (f64, f64),
 }
 
 impl Default for SensorParams {
@@ -52,6 +57,7 @@ impl Default for SensorParams {
             read_noise_e: 6.0,
             gamma: 2.2,
             vignetting: 0.25,
+            light_gradient: (0.0, 0.0),
         }
     }
 }
@@ -284,7 +290,13 @@ impl Renderer {
                 for (col, (px, &reflectance)) in line.iter_mut().zip(refl).enumerate() {
                     let (du, dv) = (col as f64 - cx, row as f64 - cy);
                     let vig = 1.0 - sensor.vignetting * (du * du + dv * dv) / diag2;
-                    let electrons = reflectance * vig * gain;
+                    let (gx, gy) = sensor.light_gradient;
+                    let light = if gx == 0.0 && gy == 0.0 {
+                        1.0
+                    } else {
+                        (1.0 + gx * du / cx.max(1.0) + gy * dv / cy.max(1.0)).max(0.05)
+                    };
+                    let electrons = reflectance * vig * light * gain;
                     let noisy = rng.poisson(electrons) + rng.gaussian() * sensor.read_noise_e;
                     let linear = (noisy / sensor.full_well_e).clamp(0.0, 1.0);
                     *px = (255.0 * linear.powf(1.0 / sensor.gamma)).round() as u8;
@@ -831,6 +843,39 @@ mod tests {
         )
         .unwrap();
         assert!(!frame_truth(&cam, &far_off, 1.0).detected);
+    }
+
+    #[test]
+    fn a_light_gradient_brightens_one_side() {
+        let cam = Camera::from_hfov(120, 90, 40.0).unwrap();
+        let scene = Scene {
+            marker: None,
+            side_m: 1.0,
+            ground: Ground::Concrete,
+            ground_seed: 0,
+            decals: Vec::new(),
+        };
+        let even = SensorParams {
+            read_noise_e: 0.0,
+            full_well_e: 1e9,
+            vignetting: 0.0,
+            gamma: 1.0,
+            ..SensorParams::default()
+        };
+        let lamp = SensorParams {
+            light_gradient: (0.5, 0.0),
+            ..even
+        };
+        let renderer = Renderer::new(cam, 1);
+        let pose = fronto(1000.0);
+        let (a, b) = (
+            renderer.render(&scene, &pose, &even, 1),
+            renderer.render(&scene, &pose, &lamp, 1),
+        );
+        let ratio = |c: usize| b.get(c, 45).unwrap() as f64 / a.get(c, 45).unwrap() as f64;
+        assert!((ratio(119) - 1.5).abs() < 0.05, "{}", ratio(119));
+        assert!((ratio(0) - 0.5).abs() < 0.05, "{}", ratio(0));
+        assert!((ratio(60) - 1.0).abs() < 0.05, "{}", ratio(60));
     }
 
     #[test]

@@ -55,7 +55,8 @@ pub enum ScenarioName {
     /// marker is partly or wholly covered for about 2 s (30 frames at 15 fps).
     Occlusion,
     /// The landing descent at night, about 5 lx (paper 003): 1/200 of daylight, the exposure
-    /// raised 20×, so a white print collects 900 electrons and the read noise shows.
+    /// raised 20×, so a white print collects 900 electrons and the read noise shows; the light
+    /// falls off from a lamp to the right (1.5× the centre's at the right edge, 0.5× at the left).
     Night,
     /// The landing descent over ground strewn with look-alikes (paper 001's toy markers): a
     /// half copy and a 0.4-scale copy of the marker, a ring, a disc, a block "H" and a checker
@@ -415,6 +416,9 @@ impl Scenario {
                     illumination: 0.005,
                     exposure: 20.0,
                     vignetting: 0.35,
+                    // A street lamp off to the right: 1.5× the light at the right edge, 0.5× at
+                    // the left.
+                    light_gradient: (0.5, 0.15),
                     ..SensorParams::default()
                 },
             ),
