@@ -61,7 +61,6 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             DetectorParams::default(),
         )?,
         tracker: Some(PoseTracker::new(TrackParams::default())),
-        last_track: None,
     };
     let mut keep_out = match &a.keep {
         Some(dir) => {
@@ -93,7 +92,8 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             &truth,
             pose,
         ));
-        let (record, result) = pipeline.process(i, name.clone(), scenario.time_s(i), Ok(&image));
+        let super::detect::Processed { record, result, .. } =
+            pipeline.process(i, name.clone(), scenario.time_s(i), Ok(&image));
         if let Some(r) = result {
             stages.push(r.timings);
         }

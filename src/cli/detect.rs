@@ -1,7 +1,6 @@
 //! `touchdown detect`: the `detect` contract, one JSON line per input frame.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -46,8 +45,16 @@ pub(crate) struct DetectArgs {
 pub(crate) struct FramePipeline {
     pub(crate) detector: Detector,
     pub(crate) tracker: Option<PoseTracker>,
-    /// The tracker's estimate after the last processed frame.
-    pub(crate) last_track: Option<crate::tracking::TrackEstimate>,
+}
+
+/// What [`FramePipeline::process`] made of one frame.
+pub(crate) struct Processed {
+    /// The `detect` contract's line.
+    pub(crate) record: DetectRecord,
+    /// The detector's result; `None` when the frame failed.
+    pub(crate) result: Option<crate::detector::FrameResult>,
+    /// The tracker's estimate after this frame, with tracking.
+    pub(crate) track: Option<crate::tracking::TrackEstimate>,
 }
 
 impl FramePipeline {
@@ -58,7 +65,7 @@ impl FramePipeline {
         source: String,
         time_s: f64,
         image: Result<&GrayImage, String>,
-    ) -> (DetectRecord, Option<crate::detector::FrameResult>) {
+    ) -> Processed {
         // With tracking, search around the predicted pose first.
         let expected = self.tracker.as_ref().and_then(|t| t.predict(time_s));
         let result = image.and_then(|img| {
@@ -71,18 +78,25 @@ impl FramePipeline {
             .ok()
             .and_then(|r| r.detection.as_ref())
             .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
-        self.last_track = None;
-        let filtered = self.tracker.as_mut().map(|t| {
-            let est = t.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref())));
-            self.last_track = est;
-            FilteredRecord::from_estimate(est.as_ref())
-        });
+        let track = self
+            .tracker
+            .as_mut()
+            .and_then(|t| t.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref()))));
+        let filtered = self
+            .tracker
+            .is_some()
+            .then(|| FilteredRecord::from_estimate(track.as_ref()));
         match result {
-            Ok(r) => (
-                DetectRecord::from_result(index, source, &r, filtered),
-                Some(r),
-            ),
-            Err(e) => (DetectRecord::failed(index, source, e, filtered), None),
+            Ok(r) => Processed {
+                record: DetectRecord::from_result(index, source, &r, filtered),
+                result: Some(r),
+                track,
+            },
+            Err(e) => Processed {
+                record: DetectRecord::failed(index, source, e, filtered),
+                result: None,
+                track,
+            },
         }
     }
 }
@@ -107,20 +121,8 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let mut pipeline = FramePipeline {
         detector,
         tracker: a.track.then(|| PoseTracker::new(TrackParams::default())),
-        last_track: None,
     };
-    let (mut out, out_name): (Box<dyn Write>, String) = match &a.output {
-        Some(p) => (
-            Box::new(BufWriter::new(
-                File::create(p).map_err(|e| Error::io("cannot create", p, e))?,
-            )),
-            p.display().to_string(),
-        ),
-        None => (
-            Box::new(BufWriter::new(std::io::stdout().lock())),
-            "stdout".into(),
-        ),
-    };
+    let (mut out, out_name) = super::open_output(a.output.as_deref())?;
     // A frame count for the progress bar when there are no videos.
     let items = expand_inputs(&a.inputs);
     let total = (!items.iter().any(|i| matches!(i, InputItem::Video(_)))).then_some(items.len());
@@ -129,7 +131,9 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     for frame in FrameReader::from_items(items) {
         let time_s = frame.index as f64 / fps;
         let image = frame.image.as_ref().map_err(|e| e.to_string());
-        let (record, _) = pipeline.process(frame.index, frame.source, time_s, image);
+        let record = pipeline
+            .process(frame.index, frame.source, time_s, image)
+            .record;
         if let Some(e) = &record.error {
             failures += 1;
             progress.clear();

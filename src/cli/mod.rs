@@ -87,6 +87,25 @@ pub fn is_broken_pipe(e: &Error) -> bool {
     matches!(e, Error::Io { source, .. } if source.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
+/// The JSON-lines destination: the file `path` (created), or stdout; with its name for errors.
+pub(crate) fn open_output(
+    path: Option<&std::path::Path>,
+) -> Result<(Box<dyn std::io::Write>, String), Error> {
+    use std::io::BufWriter;
+    Ok(match path {
+        Some(p) => (
+            Box::new(BufWriter::new(
+                std::fs::File::create(p).map_err(|e| Error::io("cannot create", p, e))?,
+            )),
+            p.display().to_string(),
+        ),
+        None => (
+            Box::new(BufWriter::new(std::io::stdout().lock())),
+            "stdout".into(),
+        ),
+    })
+}
+
 /// Checks a user-given positive number.
 pub(crate) fn positive(name: &str, value: f64) -> Result<f64, Error> {
     if value.is_finite() && value > 0.0 {

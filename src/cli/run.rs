@@ -8,8 +8,7 @@
 //! i/fps after the start; a renderer slower than that delivers late, which shows in the
 //! latency); image files, folders and videos are played at `--fps`.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -18,7 +17,7 @@ use std::time::{Duration, Instant};
 use clap::Args;
 use serde::Serialize;
 
-use super::detect::FramePipeline;
+use super::detect::{FramePipeline, Processed};
 use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
 use crate::geometry::{Camera, CameraMount};
@@ -389,18 +388,9 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             },
             ..TrackParams::default()
         })),
-        last_track: None,
     };
-    let (mut out, out_name): (Box<dyn Write>, String) = match &a.output {
-        Some(p) => (
-            Box::new(BufWriter::new(
-                File::create(p).map_err(|e| Error::io("cannot create", p, e))?,
-            )),
-            p.display().to_string(),
-        ),
-        None => (Box::new(std::io::stdout().lock()), "stdout".into()),
-    };
-    let overlay_camera = pipeline.detector.camera().clone();
+    // Flushed after every line: a live consumer sees each frame as it is processed.
+    let (mut out, out_name) = super::open_output(a.output.as_deref())?;
     let mut yaw_offset = YawOffsetFilter::default();
     let mut center_filter = CenterFilter::new();
     let mut latencies = Vec::new();
@@ -408,32 +398,35 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         (0usize, 0usize, 0usize, 0usize);
     while let Some(frame) = slot.take() {
         let image = frame.image.as_ref().map_err(|e| e.clone());
-        let (record, result) = pipeline.process(frame.index, frame.source, frame.time_s, image);
+        let Processed {
+            record,
+            result,
+            track: estimate,
+        } = pipeline.process(frame.index, frame.source, frame.time_s, image);
+        // The valid estimate of this frame, and the observation built from it once.
+        let estimate = estimate.filter(|t| t.valid);
         processed += 1;
         if let Some(e) = &record.error {
             failures += 1;
             eprintln!("touchdown: warning: frame {}: {e}", record.frame);
         }
         let detection = result.as_ref().and_then(|r| r.detection.as_ref());
-        let track = pipeline
-            .last_track
-            .filter(|t| t.valid && t.measurement_accepted);
+        let observation = estimate.map(|t| TargetObservation {
+            pose: t.marker_to_camera,
+            position_cov_camera: detection
+                .and_then(|d| d.estimate.covariance)
+                .map(|c| c.fixed_view::<3, 3>(0, 0).into_owned()),
+            side_m: side,
+        });
+        let track = estimate.filter(|t| t.measurement_accepted);
         let mut sent = false;
         let mut not_sent = None;
-        if let Some(d) = detection {
+        if detection.is_some() {
             detected += 1;
-            match (&link, track) {
+            match (&link, track.zip(observation)) {
                 (None, _) => not_sent = Some("no --mavlink link"),
                 (Some(_), None) => not_sent = Some("measurement rejected by the filter"),
-                (Some(link), Some(t)) => {
-                    let obs = TargetObservation {
-                        pose: t.marker_to_camera,
-                        position_cov_camera: d
-                            .estimate
-                            .covariance
-                            .map(|c| c.fixed_view::<3, 3>(0, 0).into_owned()),
-                        side_m: side,
-                    };
+                (Some(link), Some((t, obs))) => {
                     if a.vision_position {
                         link.send_vision_position(
                             &t.marker_to_camera.body_ned(&mount),
@@ -449,7 +442,10 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                                 not_sent = Some("send failed (link down)");
                             }
                         }
-                        Autopilot::Px4 => match (link.vehicle_state(), link.time_offset_ns()) {
+                        Autopilot::Px4 => match (
+                            link.vehicle_state(),
+                            link.autopilot_time_usec(frame.capture),
+                        ) {
                             (None, _) => {
                                 not_sent = Some(
                                     "no fresh LOCAL_POSITION_NED and ATTITUDE from the autopilot",
@@ -458,11 +454,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                             (_, None) => {
                                 not_sent = Some("no TIMESYNC answer from the autopilot yet")
                             }
-                            (Some(vehicle), Some(offset)) => {
-                                let local_ns =
-                                    frame.capture.saturating_duration_since(start).as_nanos()
-                                        as i64;
-                                let usec = (local_ns.saturating_add(offset) / 1000).max(0) as u64;
+                            (Some(vehicle), Some(usec)) => {
                                 let fields = px4_fields(&obs, &mount, &vehicle);
                                 let (p, std, q_target, q_sensor) = target_relative(&obs, &mount);
                                 sent = link.send_landing_target(&fields, usec)
@@ -484,7 +476,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             .map(|c| [c.x, c.y]);
         let phase = landing.step(
             frame.time_s,
-            pipeline.last_track.filter(|t| t.valid).map(|t| {
+            estimate.map(|t| {
                 let p = t.marker_to_camera.camera_position_m();
                 LandingInput {
                     altitude_m: p.z,
@@ -497,13 +489,8 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             (None, Some(l)) => l.attitude().map(|rpy| ("mavlink", rpy)),
             (None, None) => None,
         };
-        let attitude = match (attitude, pipeline.last_track.filter(|t| t.valid)) {
-            (Some((source, rpy)), Some(t)) => {
-                let obs = TargetObservation {
-                    pose: t.marker_to_camera,
-                    position_cov_camera: None,
-                    side_m: side,
-                };
+        let attitude = match (attitude, estimate.zip(observation)) {
+            (Some((source, rpy)), Some((t, obs))) => {
                 let (body, _) = target_in_body(&obs, &mount);
                 let ned = target_level_ned(&body, rpy);
                 let vision_yaw = t.marker_to_camera.body_ned(&mount).yaw;
@@ -524,12 +511,9 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         let latency_ms = frame.capture.elapsed().as_secs_f64() * 1000.0;
         latencies.push(latency_ms);
         if let (Some(dir), Ok(image)) = (&a.overlay, &frame.image) {
-            let alt = pipeline
-                .last_track
-                .filter(|t| t.valid)
-                .map_or("-".to_string(), |t| {
-                    format!("{:.2} m", t.marker_to_camera.camera_position_m().z)
-                });
+            let alt = estimate.map_or("-".to_string(), |t| {
+                format!("{:.2} m", t.marker_to_camera.camera_position_m().z)
+            });
             let status = format!(
                 "#{} {:?} alt {alt} lat {latency_ms:.1} ms drop {}{}",
                 frame.index,
@@ -539,9 +523,9 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             );
             let img = overlay(
                 image,
-                &overlay_camera,
+                pipeline.detector.camera(),
                 detection,
-                pipeline.last_track.as_ref(),
+                estimate.as_ref(),
                 side,
                 &status,
             );

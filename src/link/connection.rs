@@ -320,6 +320,13 @@ impl MavlinkLink {
         self.shared.lock().ok()?.time_offset_ns
     }
 
+    /// Microseconds of `capture` on the autopilot's clock, once TIMESYNC has given the offset.
+    pub fn autopilot_time_usec(&self, capture: Instant) -> Option<u64> {
+        let local_ns = capture.saturating_duration_since(self.start).as_nanos() as i64;
+        let offset = self.time_offset_ns()?;
+        Some((local_ns.saturating_add(offset) / 1000).max(0) as u64)
+    }
+
     /// Microseconds of `capture` on touchdown's clock.
     pub fn local_time_usec(&self, capture: Instant) -> u64 {
         capture.saturating_duration_since(self.start).as_micros() as u64
@@ -348,13 +355,7 @@ impl MavlinkLink {
             mavtype: LandingTargetType::LANDING_TARGET_TYPE_VISION_FIDUCIAL,
             position_valid: 1,
         });
-        self.count(send(
-            self.conn.as_ref(),
-            &self.sequence,
-            self.system_id,
-            self.component_id,
-            &msg,
-        ))
+        self.send_counted(&msg)
     }
 
     /// Sends TARGET_RELATIVE (body FRD position, its standard deviation, target and sensor
@@ -381,13 +382,7 @@ impl MavlinkLink {
             frame: TargetObsFrame::TARGET_OBS_FRAME_BODY_FRD,
             mavtype: LandingTargetType::LANDING_TARGET_TYPE_VISION_FIDUCIAL,
         });
-        self.count(send(
-            self.conn.as_ref(),
-            &self.sequence,
-            self.system_id,
-            self.component_id,
-            &msg,
-        ))
+        self.send_counted(&msg)
     }
 
     /// Sends VISION_POSITION_ESTIMATE: the vehicle in the landing site's NED frame (north = the
@@ -407,16 +402,18 @@ impl MavlinkLink {
             covariance,
             reset_counter: 0,
         });
-        self.count(send(
+        self.send_counted(&msg)
+    }
+
+    /// Sends `msg` under this link's ids and counts the outcome.
+    fn send_counted(&self, msg: &MavMessage) -> bool {
+        let ok = send(
             self.conn.as_ref(),
             &self.sequence,
             self.system_id,
             self.component_id,
-            &msg,
-        ))
-    }
-
-    fn count(&self, ok: bool) -> bool {
+            msg,
+        );
         if ok {
             self.stats_sent.fetch_add(1, Ordering::Relaxed);
         } else {

@@ -109,6 +109,15 @@ fn quaternion(r: &Rotation3<f64>) -> [f64; 4] {
 /// LANDING_TARGET as ArduPilot reads it (body FRD).
 pub fn ardupilot_fields(obs: &TargetObservation, mount: &CameraMount) -> LandingTargetFields {
     let (p, r) = target_in_body(obs, mount);
+    body_fields(obs, p, &r)
+}
+
+/// The body-frame fields from the target `p` in body axes and R_body_from_marker `r`.
+fn body_fields(
+    obs: &TargetObservation,
+    p: Vector3<f64>,
+    r: &Rotation3<f64>,
+) -> LandingTargetFields {
     let distance = p.norm();
     let size = 2.0 * (0.5 * obs.side_m / distance.max(1e-6)).atan();
     LandingTargetFields {
@@ -119,7 +128,7 @@ pub fn ardupilot_fields(obs: &TargetObservation, mount: &CameraMount) -> Landing
         angle_y: (-p.x).atan2(p.z),
         size_x: size,
         size_y: size,
-        q: quaternion(&r),
+        q: quaternion(r),
     }
 }
 
@@ -134,15 +143,14 @@ pub fn px4_fields(
     mount: &CameraMount,
     vehicle: &VehicleState,
 ) -> LandingTargetFields {
-    let body = ardupilot_fields(obs, mount);
     let (roll, pitch, yaw) = vehicle.roll_pitch_yaw;
     let r = ned_from_body(roll, pitch, yaw);
-    let (_, body_from_marker) = target_in_body(obs, mount);
+    let (p, body_from_marker) = target_in_body(obs, mount);
     LandingTargetFields {
         frame_local_ned: true,
-        position: vehicle.position_ned + r * body.position,
+        position: vehicle.position_ned + r * p,
         q: quaternion(&(r * body_from_marker)),
-        ..body
+        ..body_fields(obs, p, &body_from_marker)
     }
 }
 

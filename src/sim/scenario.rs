@@ -501,12 +501,13 @@ impl Scenario {
     ) -> (GrayImage, FrameTruth) {
         let pose = &self.poses[i];
         let seed = self.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ i as u64;
-        let extras = self.extras.get(i).cloned().unwrap_or_default();
+        let none = FrameExtras::default();
+        let extras = self.extras.get(i).unwrap_or(&none);
         let image = match self.exposure_poses.get(i) {
             Some(sub) if sub.len() > 1 => {
-                renderer.render_blurred(scene, sub, &self.sensor, seed, &extras)
+                renderer.render_blurred(scene, sub, &self.sensor, seed, extras)
             }
-            _ => renderer.render_with(scene, pose, &self.sensor, seed, &extras),
+            _ => renderer.render_with(scene, pose, &self.sensor, seed, extras),
         };
         (
             image,
