@@ -46,7 +46,7 @@ fn family_benches(c: &mut Criterion, kind: Family) {
         family.candidates(&frame.view(), &mut scratch, &mut cands);
         let ident: Vec<_> = cands
             .iter()
-            .filter_map(|c| family.identify(&frame.view(), c))
+            .filter_map(|c| family.identify(&frame.view(), &scratch, c))
             .collect();
         assert!(!ident.is_empty());
         g.bench_with_input(
@@ -63,7 +63,7 @@ fn family_benches(c: &mut Criterion, kind: Family) {
             b.iter(|| {
                 cands
                     .iter()
-                    .filter_map(|c| family.identify(black_box(&f.view()), c))
+                    .filter_map(|c| family.identify(black_box(&f.view()), &scratch, c))
                     .count()
             })
         });

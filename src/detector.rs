@@ -14,12 +14,12 @@
 
 use std::time::Instant;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{gray_from_rgb_bt601_into, GrayImage, ImageView, Rgb};
-use crate::markers::{Candidate, Identified, MarkerFamily, Scratch};
+use crate::markers::{Candidate, FrameNotes, Identified, MarkerFamily, Scratch};
 use crate::pose::{refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate};
 
 /// The tracked search region extends the marker's bounding box by this fraction of its size on
@@ -125,6 +125,8 @@ pub struct FrameResult {
     pub candidates: usize,
     /// Candidates that passed identification.
     pub identified: usize,
+    /// How the family processed the frame (altitude phase, day or night, pose method).
+    pub notes: FrameNotes,
 }
 
 /// `center_px` and `direction_deg` of a pose (see the module docs); `None` when the origin or
@@ -204,12 +206,83 @@ impl Detector {
         &self.camera
     }
 
+    /// The camera's height above the marker plane from outside the vision system (a rangefinder,
+    /// the autopilot, `--altitude-m`), used by families that adapt to it (the helipad's altitude
+    /// phases); `None` to go back to the height of the last detection.
+    pub fn set_altitude_hint(&mut self, altitude_m: Option<f64>) {
+        self.scratch.context.altitude_hint_m = altitude_m.filter(|a| a.is_finite() && *a > 0.0);
+    }
+
     /// Detects the marker near where `expected` puts it: first in a region around the projected
     /// marker (its bounding box grown by [`ROI_MARGIN_RATIO`] on each side), then, when that
     /// finds nothing or the region would cover most of the frame, in the whole frame. Inside
     /// the region the family sees a cropped image through the matching cropped camera, so the
     /// pose is the same as in the full frame; pixel outputs are full-frame pixels.
+    ///
+    /// A marker that looks the same after a turn about its normal (the helipad's "H") is
+    /// reported in the orientation nearest `expected`.
     pub fn detect_near(
+        &mut self,
+        frame: &ImageView<'_, u8>,
+        expected: Option<&MarkerToCamera>,
+    ) -> Result<FrameResult, DetectError> {
+        let mut r = self.detect_near_any_turn(frame, expected)?;
+        if let (Some(e), Some(d)) = (expected, r.detection.as_mut()) {
+            self.align_symmetry(d, e);
+        }
+        Ok(r)
+    }
+
+    /// Of the marker's equivalent orientations (turns by 360°/n about its normal for an n-fold
+    /// symmetric marker), puts `d` in the one nearest `expected`, its keypoints' marker points
+    /// turned with it.
+    fn align_symmetry(&self, d: &mut Detection, expected: &MarkerToCamera) {
+        let n = self.family.rotational_symmetry();
+        if n < 2 {
+            return;
+        }
+        let pose = d.estimate.marker_to_camera;
+        let turn = |k: usize| {
+            Rotation3::from_axis_angle(
+                &Vector3::z_axis(),
+                std::f64::consts::TAU * k as f64 / n as f64,
+            )
+        };
+        let best = (0..n)
+            .min_by(|&a, &b| {
+                let ea = MarkerToCamera {
+                    rotation: pose.rotation * turn(a),
+                    ..pose
+                };
+                let eb = MarkerToCamera {
+                    rotation: pose.rotation * turn(b),
+                    ..pose
+                };
+                ea.rotation_error(expected)
+                    .total_cmp(&eb.rotation_error(expected))
+            })
+            .unwrap_or(0);
+        if best == 0 {
+            return;
+        }
+        let q = turn(best);
+        d.estimate.marker_to_camera.rotation = pose.rotation * q;
+        // X_cam = R·X = (R·Q)·(Q⁻¹·X): each marker point is turned back.
+        for c in &mut d.correspondences {
+            c.marker_m = q.inverse() * c.marker_m;
+        }
+        // The covariance is over a left (camera-side) perturbation of R, the same for R·Q.
+        if let Some((c, dir)) = center_and_direction(
+            &self.camera,
+            &d.estimate.marker_to_camera,
+            self.family.side_m(),
+        ) {
+            d.center_px = c;
+            d.direction_deg = dir;
+        }
+    }
+
+    fn detect_near_any_turn(
         &mut self,
         frame: &ImageView<'_, u8>,
         expected: Option<&MarkerToCamera>,
@@ -328,6 +401,8 @@ impl Detector {
             });
         }
         let mut timings = StageTimings::default();
+        self.scratch.context.focal_px = self.camera.fx().min(self.camera.fy());
+        self.scratch.notes = FrameNotes::default();
 
         // 1. Candidates.
         let t = Instant::now();
@@ -340,7 +415,7 @@ impl Detector {
         let t = Instant::now();
         self.identified.clear();
         for c in &self.candidates {
-            if let Some(id) = self.family.identify(frame, c) {
+            if let Some(id) = self.family.identify(frame, &self.scratch, c) {
                 self.identified.push(id);
             }
         }
@@ -411,12 +486,20 @@ impl Detector {
                 break;
             }
         }
+        if detection.is_none() {
+            self.scratch.notes.pose_method = None;
+        }
+        self.family.frame_done(
+            detection.as_ref().map(|d| &d.estimate.marker_to_camera),
+            &mut self.scratch,
+        );
         timings.total_ms = ms_since(start);
         Ok(FrameResult {
             detection,
             timings,
             candidates: self.candidates.len(),
             identified: self.identified.len(),
+            notes: self.scratch.notes,
         })
     }
 }

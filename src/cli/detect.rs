@@ -11,7 +11,7 @@ use crate::error::Error;
 use crate::image::GrayImage;
 use crate::io::frames::{expand_inputs, InputItem};
 use crate::io::{read_camera, DetectRecord, FilteredRecord, FrameReader};
-use crate::markers::Family;
+use crate::markers::{Family, FamilyOptions, LightMode};
 use crate::tracking::{PoseTracker, TrackParams};
 
 use super::progress::Progress;
@@ -30,6 +30,16 @@ pub(crate) struct DetectArgs {
     /// Filter the pose over time and add the `filtered` fields.
     #[arg(long)]
     track: bool,
+    /// Day or night processing (`helipad`); auto chooses by brightness with hysteresis.
+    #[arg(long, value_enum, default_value_t = LightMode::Auto)]
+    mode: LightMode,
+    /// Camera height above the pad in metres from an external source, for the altitude phases
+    /// (`helipad`); without it the height of the last detection is used.
+    #[arg(long)]
+    altitude_m: Option<f64>,
+    /// Paper 003's altitude unit Δ in metres (`helipad`).
+    #[arg(long, default_value_t = 1.0)]
+    delta_m: f64,
     /// Frame rate of the input, for the tracker's timestamps (frame i is at i / fps seconds).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
@@ -116,8 +126,15 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let side = super::positive("side-m", a.side_m)?;
     let fps = super::positive("fps", a.fps)?;
     let camera = read_camera(&a.camera)?;
-    let family = a.family.build(side)?;
-    let detector = Detector::new(family, camera, DetectorParams::default())?;
+    let options = FamilyOptions {
+        light: a.mode,
+        delta_m: super::positive("delta-m", a.delta_m)?,
+    };
+    let family = a.family.build_with(side, &options)?;
+    let mut detector = Detector::new(family, camera, DetectorParams::default())?;
+    if let Some(alt) = a.altitude_m {
+        detector.set_altitude_hint(Some(super::positive("altitude-m", alt)?));
+    }
     let mut pipeline = FramePipeline {
         detector,
         tracker: a.track.then(|| PoseTracker::new(TrackParams::default())),

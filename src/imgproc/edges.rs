@@ -1,7 +1,10 @@
 //! Sub-pixel edge location along a sampled intensity profile, shared by the families that
-//! refine straight edges (`square`) and ellipse edges (`concentric`).
+//! refine straight edges (`square`, `helipad`) and ellipse edges (`concentric`), and the
+//! straight-edge line fit they use.
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2};
+
+use crate::geometry::Camera;
 
 use crate::image::{sample_bilinear_mapped, ImageView};
 
@@ -114,9 +117,109 @@ pub fn step_edge_offset(profile: &[f64], peak: usize, step: f64, start: f64) -> 
     Some(at(peak) + frac.clamp(-0.5, 0.5) * step)
 }
 
+/// Sub-pixel straight edge from coarse corner `a` to `b` of a polygon that runs clockwise on
+/// screen (its inside on the right of a→b): dark inside and bright outside, or the other way
+/// round with `bright_inside`. Edge points are located along the edge's normal in linear light,
+/// undistorted, and fitted as a line in normalised coordinates with one outlier pass, so that
+/// straight marker edges stay straight under any lens distortion. Returns the line n·x = c,
+/// |n| = 1; `None` for an edge shorter than 2 px or with fewer than 3 usable points. `points` is
+/// a reused buffer.
+pub fn fit_straight_edge(
+    frame: &ImageView<'_, u8>,
+    camera: &Camera,
+    a: Vector2<f64>,
+    b: Vector2<f64>,
+    bright_inside: bool,
+    linear: &[f64; 256],
+    points: &mut Vec<Vector2<f64>>,
+) -> Option<(Vector2<f64>, f64)> {
+    let d = b - a;
+    let len = d.norm();
+    if len < 2.0 {
+        return None;
+    }
+    let dir = d / len;
+    // The profile runs from the dark side to the bright side: outward for a dark inside (the
+    // outward normal of a clockwise polygon on screen is (d.y, −d.x)), inward otherwise.
+    let outward = Vector2::new(dir.y, -dir.x);
+    let normal = if bright_inside { -outward } else { outward };
+    let samples = ((len / 2.0) as usize).clamp(6, 48);
+    let reach = (3.5 + 0.03 * len).min(8.0);
+    // reach ≤ 8 px gives at most 33 steps.
+    let steps = (2.0 * reach / PROFILE_STEP_PX) as usize + 1;
+    points.clear();
+    for s in 0..samples {
+        let t = 0.12 + 0.76 * (s as f64 + 0.5) / samples as f64;
+        let base = a + d * t;
+        let Some(off) = profile_edge_offset(
+            frame,
+            base,
+            normal,
+            -reach,
+            steps,
+            linear,
+            EdgePolarity::Rising,
+            2.0,
+        ) else {
+            continue;
+        };
+        let p = base + normal * off;
+        if let Some(n) = camera.normalized_from_pixel(p) {
+            points.push(n);
+        }
+    }
+    let line = fit_line(points)?;
+    // One outlier pass: drop points farther than max(0.5 px, 2.5 RMS) from the line.
+    let f = camera.fx().min(camera.fy());
+    let resid = |p: &Vector2<f64>, (n, c): (Vector2<f64>, f64)| (n.dot(p) - c).abs() * f;
+    let rms =
+        (points.iter().map(|p| resid(p, line).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
+    let limit = (2.5 * rms).max(0.5);
+    points.retain(|p| resid(p, line) <= limit);
+    fit_line(points)
+}
+
+/// Total-least-squares line through points: n·x = c with |n| = 1. Needs 3 points.
+pub fn fit_line(points: &[Vector2<f64>]) -> Option<(Vector2<f64>, f64)> {
+    if points.len() < 3 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = points.iter().sum::<Vector2<f64>>() / n;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let q = p - mean;
+        sxx += q.x * q.x;
+        sxy += q.x * q.y;
+        syy += q.y * q.y;
+    }
+    // Direction = eigenvector of the larger eigenvalue; the normal is perpendicular to it.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let normal = Vector2::new(-theta.sin(), theta.cos());
+    Some((normal, normal.dot(&mean)))
+}
+
+/// Intersection of two lines n·x = c; `None` when they are parallel.
+pub fn intersect_lines(l1: (Vector2<f64>, f64), l2: (Vector2<f64>, f64)) -> Option<Vector2<f64>> {
+    let (n1, c1) = l1;
+    let (n2, c2) = l2;
+    Matrix2::new(n1.x, n1.y, n2.x, n2.y)
+        .try_inverse()
+        .map(|inv| inv * Vector2::new(c1, c2))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn line_fit_is_exact_on_a_line() {
+        let pts: Vec<_> = (0..5)
+            .map(|i| Vector2::new(i as f64, 2.0 * i as f64 + 1.0))
+            .collect();
+        let (n, c) = fit_line(&pts).unwrap();
+        assert!(pts.iter().all(|p| (n.dot(p) - c).abs() < 1e-12));
+    }
 
     #[test]
     fn edge_offset_is_exact_for_an_area_sampled_step() {

@@ -1,6 +1,6 @@
 //! Image operations on 8-bit gray views, each a stage the marker families compose:
 //! [`integral`] images, [`threshold`] (adaptive mean, Otsu), [`canny`] edges and a binomial
-//! blur, [`contours`] (Suzuki–Abe border
+//! blur, separable smoothing [`filter`]s, paper 003's low-light [`enhance`]ment, [`contours`] (Suzuki–Abe border
 //! following with a two-level hierarchy), [`polygon`] (Douglas–Peucker), binary
 //! [`morphology`] and sub-pixel chessboard [`corners`].
 //!
@@ -11,6 +11,8 @@ pub mod canny;
 pub mod contours;
 pub mod corners;
 pub mod edges;
+pub mod enhance;
+pub mod filter;
 pub mod integral;
 pub mod morphology;
 pub mod polygon;

@@ -21,6 +21,26 @@ pub fn adaptive_threshold_mean(
     integral: &mut IntegralImage,
     out: &mut GrayImage,
 ) {
+    adaptive_threshold::<false>(view, params, integral, out);
+}
+
+/// Marks bright pixels: out(c, r) = 255 where in(c, r) > mean(window around (c, r)) + offset,
+/// else 0 (the polarity of a bright pattern on a dark ground, like the helipad).
+pub fn adaptive_threshold_mean_bright(
+    view: &ImageView<'_, u8>,
+    params: &AdaptiveThresholdParams,
+    integral: &mut IntegralImage,
+    out: &mut GrayImage,
+) {
+    adaptive_threshold::<true>(view, params, integral, out);
+}
+
+fn adaptive_threshold<const BRIGHT: bool>(
+    view: &ImageView<'_, u8>,
+    params: &AdaptiveThresholdParams,
+    integral: &mut IntegralImage,
+    out: &mut GrayImage,
+) {
     let (w, h) = (view.width(), view.height());
     out.resize(w, h);
     if w == 0 || h == 0 {
@@ -46,11 +66,13 @@ pub fn adaptive_threshold_mean(
                 .wrapping_sub(bottom[c0])
                 .wrapping_sub(top[c1])
                 .wrapping_add(top[c0]) as f64;
-            dst[col] = if (src[col] as f64 + offset) * n < sum {
-                255
+            let p = src[col] as f64;
+            let marked = if BRIGHT {
+                (p - offset) * n > sum
             } else {
-                0
+                (p + offset) * n < sum
             };
+            dst[col] = if marked { 255 } else { 0 };
         }
     }
 }
@@ -137,7 +159,9 @@ mod tests {
             let p = AdaptiveThresholdParams { window_px: win, offset: 5.0 };
             let mut ii = IntegralImage::default();
             let mut out = GrayImage::default();
+            let mut bright = GrayImage::default();
             adaptive_threshold_mean(&img.view(), &p, &mut ii, &mut out);
+            adaptive_threshold_mean_bright(&img.view(), &p, &mut ii, &mut bright);
             let half = (win | 1) / 2;
             for r in 0..h {
                 for c in 0..w {
@@ -148,8 +172,9 @@ mod tests {
                             n += 1.0;
                         }
                     }
-                    let want = (img.get(c, r).unwrap() as f64) < s / n - 5.0;
-                    prop_assert_eq!(out.get(c, r).unwrap() == 255, want);
+                    let v = img.get(c, r).unwrap() as f64;
+                    prop_assert_eq!(out.get(c, r).unwrap() == 255, v < s / n - 5.0);
+                    prop_assert_eq!(bright.get(c, r).unwrap() == 255, v > s / n + 5.0);
                 }
             }
         }

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::detector::FrameResult;
 use crate::geometry::MarkerToCamera;
+use crate::markers::{AltitudePhase, LightMode, PoseMethod};
 use crate::sim::FrameTruth;
 use crate::tracking::TrackEstimate;
 
@@ -80,6 +81,15 @@ pub struct DetectRecord {
     /// With `--track`: the filtered pose.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub filtered: Option<FilteredRecord>,
+    /// Paper 003's altitude phase the frame was processed in (`helipad`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub altitude_phase: Option<AltitudePhase>,
+    /// Day or night processing (`helipad`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub light: Option<LightMode>,
+    /// What the pose was solved from (`helipad`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_method: Option<PoseMethod>,
     /// Why the frame could not be processed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -157,6 +167,9 @@ impl DetectRecord {
                     .collect()
             }),
             filtered,
+            altitude_phase: result.notes.altitude_phase,
+            light: result.notes.light,
+            pose_method: result.notes.pose_method,
             error: None,
         }
     }
@@ -180,6 +193,9 @@ impl DetectRecord {
             elapsed_ms: 0.0,
             keypoints_px: None,
             filtered,
+            altitude_phase: None,
+            light: None,
+            pose_method: None,
             error: Some(error),
         }
     }
@@ -279,6 +295,9 @@ mod tests {
             elapsed_ms: 1.25,
             keypoints_px: None,
             filtered: None,
+            altitude_phase: None,
+            light: None,
+            pose_method: None,
             error: None,
         };
         let s = serde_json::to_string(&r).unwrap();

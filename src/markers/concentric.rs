@@ -692,7 +692,12 @@ impl MarkerFamily for ConcentricMarker {
         scratch.ellipses = ellipses;
     }
 
-    fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified> {
+    fn identify(
+        &self,
+        frame: &ImageView<'_, u8>,
+        _scratch: &Scratch,
+        candidate: &Candidate,
+    ) -> Option<Identified> {
         let Candidate::Concentric(c) = candidate else {
             return None;
         };

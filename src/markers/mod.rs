@@ -10,6 +10,7 @@
 //! A family holds no mutable state; the [`Scratch`] buffers belong to the detector.
 
 pub mod concentric;
+pub mod helipad;
 pub mod square;
 
 use nalgebra::{Vector2, Vector3};
@@ -22,6 +23,7 @@ use crate::imgproc::integral::IntegralImage;
 use crate::pose::Correspondence;
 
 pub use concentric::{ConcentricMarker, ConcentricParams};
+pub use helipad::{HelipadMarker, HelipadParams};
 pub use square::{SquareMarker, SquareParams};
 
 /// The marker families this build can detect. New families add a variant here.
@@ -34,6 +36,8 @@ pub enum Family {
     /// Paper 000's concentric circles with four asymmetric inner circles and a nested,
     /// colour-inverted replica.
     Concentric,
+    /// The international landing pad: a block letter "H" in a circle (papers 002 and 003).
+    Helipad,
 }
 
 impl Family {
@@ -42,11 +46,22 @@ impl Family {
         match self {
             Family::Square => "square",
             Family::Concentric => "concentric",
+            Family::Helipad => "helipad",
         }
     }
 
     /// The family with default parameters for a marker of side `side_m` metres.
     pub fn build(&self, side_m: f64) -> Result<Box<dyn MarkerFamily>, MarkerError> {
+        self.build_with(side_m, &FamilyOptions::default())
+    }
+
+    /// The family for a marker of side `side_m` metres with the options a user can set on the
+    /// command line (each family takes those that concern it).
+    pub fn build_with(
+        &self,
+        side_m: f64,
+        options: &FamilyOptions,
+    ) -> Result<Box<dyn MarkerFamily>, MarkerError> {
         match self {
             Family::Square => Ok(Box::new(SquareMarker::new(
                 side_m,
@@ -56,6 +71,32 @@ impl Family {
                 side_m,
                 ConcentricParams::default(),
             )?)),
+            Family::Helipad => Ok(Box::new(HelipadMarker::new(
+                side_m,
+                HelipadParams {
+                    mode: options.light,
+                    delta_m: options.delta_m,
+                    ..HelipadParams::default()
+                },
+            )?)),
+        }
+    }
+}
+
+/// Family options a user can set on the command line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FamilyOptions {
+    /// Day, night or automatic processing (`helipad`).
+    pub light: LightMode,
+    /// Paper 003's altitude unit Δ in metres (`helipad`).
+    pub delta_m: f64,
+}
+
+impl Default for FamilyOptions {
+    fn default() -> Self {
+        Self {
+            light: LightMode::Auto,
+            delta_m: 1.0,
         }
     }
 }
@@ -127,6 +168,8 @@ pub enum Candidate {
     },
     /// Nested levels of the concentric marker, the biggest first.
     Concentric(concentric::ConcentricCandidate),
+    /// The twelve corners of a helipad's "H".
+    Helipad(helipad::HelipadCandidate),
 }
 
 /// A verified candidate with its orientation.
@@ -167,6 +210,91 @@ pub struct Scratch {
     pub points: Vec<Vector2<f64>>,
     /// Edge points for sub-pixel fitting.
     pub edge_points: Vec<Vector2<f64>>,
+    /// A low-light-enhanced copy of the frame.
+    pub enhanced: GrayImage,
+    /// Work rows of the separable filters.
+    pub filter_tmp: Vec<u32>,
+    /// What the detector knows about this frame beyond its pixels.
+    pub context: FrameContext,
+    /// What the family reports about how it processed the frame.
+    pub notes: FrameNotes,
+}
+
+/// What the detector knows about a frame beyond its pixels, for families that adapt to it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameContext {
+    /// Camera height above the marker plane from an external source (`--altitude-m`, the
+    /// autopilot), metres.
+    pub altitude_hint_m: Option<f64>,
+    /// Camera height above the marker plane from the last detection, metres.
+    pub previous_altitude_m: Option<f64>,
+    /// Whether the last frame was processed as a night frame (for the day/night hysteresis).
+    pub night: bool,
+    /// Focal length of the camera the frame comes from, pixels (the smaller of fx, fy).
+    pub focal_px: f64,
+}
+
+/// How a family processed a frame, reported in the output.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct FrameNotes {
+    /// Paper 003's altitude phase the frame was processed in.
+    pub altitude_phase: Option<AltitudePhase>,
+    /// Day or night processing.
+    pub light: Option<LightMode>,
+    /// Which pose the detection reports.
+    pub pose_method: Option<PoseMethod>,
+}
+
+/// Paper 003's altitude phases (section 5.2.1), in units of Δ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AltitudePhase {
+    /// Above 8Δ.
+    Approaching,
+    /// 3Δ to 8Δ.
+    Hovering,
+    /// 1Δ to 3Δ.
+    Descending,
+    /// Below 1Δ.
+    TouchDown,
+}
+
+impl AltitudePhase {
+    /// The phase of a camera `altitude_m` above the marker, with Δ = `delta_m`.
+    pub fn of(altitude_m: f64, delta_m: f64) -> Self {
+        let a = altitude_m / delta_m;
+        if a > 8.0 {
+            AltitudePhase::Approaching
+        } else if a > 3.0 {
+            AltitudePhase::Hovering
+        } else if a > 1.0 {
+            AltitudePhase::Descending
+        } else {
+            AltitudePhase::TouchDown
+        }
+    }
+}
+
+/// Day or night processing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LightMode {
+    /// Daylight: the frame as it is.
+    Day,
+    /// Night: low-light enhancement and noise filtering first.
+    Night,
+    /// Chosen per frame from the image brightness, with hysteresis.
+    Auto,
+}
+
+/// Which measurement the reported pose comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseMethod {
+    /// PnP on the family's keypoints.
+    Keypoints,
+    /// Keypoints and the circle's conic together.
+    KeypointsAndConic,
 }
 
 /// A landing-marker family.
@@ -196,7 +324,13 @@ pub trait MarkerFamily: Send + Sync {
     );
 
     /// Stage 2: verifies a candidate and fixes its orientation; `None` when it is not the marker.
-    fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified>;
+    /// `scratch` holds what stage 1 left in it (for example a preprocessed copy of the frame).
+    fn identify(
+        &self,
+        frame: &ImageView<'_, u8>,
+        scratch: &Scratch,
+        candidate: &Candidate,
+    ) -> Option<Identified>;
 
     /// Stage 3: refined keypoints paired with marker points, appended to `out` (cleared first).
     /// Returns false when refinement fails.
@@ -208,6 +342,16 @@ pub trait MarkerFamily: Send + Sync {
         scratch: &mut Scratch,
         out: &mut Vec<Correspondence>,
     ) -> bool;
+
+    /// n when the marker looks the same after a turn of 360°/n about its normal (the pose is then
+    /// ambiguous by those turns); 1, the default, for a marker whose yaw is unambiguous.
+    fn rotational_symmetry(&self) -> usize {
+        1
+    }
+
+    /// Called once per frame after the pose stage with the detection's pose, if any; a family may
+    /// record what it learned in `scratch.notes`. The default does nothing.
+    fn frame_done(&self, _pose: Option<&MarkerToCamera>, _scratch: &mut Scratch) {}
 
     /// Stage 3b, optional: improves the keypoints in `out` once a pose is known (for example the
     /// perspective bias of circle centres) and returns true when it changed them, so that the

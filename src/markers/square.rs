@@ -18,7 +18,7 @@
 //!    straight line in normalised coordinates (total least squares with one outlier pass), so the
 //!    corners are right even under strong lens distortion; corners are the lines' intersections.
 
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
@@ -26,9 +26,7 @@ use super::{
 };
 use crate::geometry::Camera;
 use crate::image::{sample_bilinear, GrayImage, ImageView};
-use crate::imgproc::edges::{
-    linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
-};
+use crate::imgproc::edges::{fit_straight_edge, intersect_lines, linear_light_table};
 use crate::imgproc::polygon::{approx_polygon_closed, normalize_quad};
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
 use crate::pose::homography::{fit_homography, map_point};
@@ -221,7 +219,12 @@ impl MarkerFamily for SquareMarker {
         }
     }
 
-    fn identify(&self, frame: &ImageView<'_, u8>, candidate: &Candidate) -> Option<Identified> {
+    fn identify(
+        &self,
+        frame: &ImageView<'_, u8>,
+        _scratch: &Scratch,
+        candidate: &Candidate,
+    ) -> Option<Identified> {
         let Candidate::Quad { corners_px } = candidate else {
             return None;
         };
@@ -304,17 +307,22 @@ impl MarkerFamily for SquareMarker {
         for k in 0..4 {
             let a = corners_px[k];
             let b = corners_px[(k + 1) % 4];
-            match fit_edge(frame, camera, a, b, &self.linear, &mut scratch.edge_points) {
+            match fit_straight_edge(
+                frame,
+                camera,
+                a,
+                b,
+                false,
+                &self.linear,
+                &mut scratch.edge_points,
+            ) {
                 Some(line) => lines[k] = line,
                 None => return false,
             }
         }
         // Corner k lies on side k−1 (into it) and side k (out of it).
         for k in 0..4 {
-            let (n1, c1) = lines[(k + 3) % 4];
-            let (n2, c2) = lines[k];
-            let m = Matrix2::new(n1.x, n1.y, n2.x, n2.y);
-            let Some(p) = m.try_inverse().map(|inv| inv * Vector2::new(c1, c2)) else {
+            let Some(p) = intersect_lines(lines[(k + 3) % 4], lines[k]) else {
                 return false;
             };
             let px = camera.pixel_from_normalized(p);
@@ -331,82 +339,6 @@ impl MarkerFamily for SquareMarker {
         }
         true
     }
-}
-
-/// Sub-pixel straight edge from coarse corner `a` to `b` (dark inside on the right of a→b as
-/// seen on screen for a clockwise quad, bright outside). Returns the line n·x = c in undistorted
-/// normalised coordinates, |n| = 1.
-fn fit_edge(
-    frame: &ImageView<'_, u8>,
-    camera: &Camera,
-    a: Vector2<f64>,
-    b: Vector2<f64>,
-    linear: &[f64; 256],
-    points: &mut Vec<Vector2<f64>>,
-) -> Option<(Vector2<f64>, f64)> {
-    let d = b - a;
-    let len = d.norm();
-    if len < 2.0 {
-        return None;
-    }
-    let dir = d / len;
-    // Outward normal of a clockwise (on screen) polygon.
-    let normal = Vector2::new(dir.y, -dir.x);
-    let samples = ((len / 2.0) as usize).clamp(6, 48);
-    let reach = (3.5 + 0.03 * len).min(8.0);
-    // reach ≤ 8 px gives at most 33 steps.
-    let steps = (2.0 * reach / PROFILE_STEP_PX) as usize + 1;
-    points.clear();
-    for s in 0..samples {
-        let t = 0.12 + 0.76 * (s as f64 + 0.5) / samples as f64;
-        let base = a + d * t;
-        // Dark inside, bright outside: the profile along the outward normal rises.
-        let Some(off) = profile_edge_offset(
-            frame,
-            base,
-            normal,
-            -reach,
-            steps,
-            linear,
-            EdgePolarity::Rising,
-            2.0,
-        ) else {
-            continue;
-        };
-        let p = base + normal * off;
-        if let Some(n) = camera.normalized_from_pixel(p) {
-            points.push(n);
-        }
-    }
-    let line = fit_line(points)?;
-    // One outlier pass: drop points farther than max(0.5 px, 2.5 RMS) from the line.
-    let f = camera.fx().min(camera.fy());
-    let resid = |p: &Vector2<f64>, (n, c): (Vector2<f64>, f64)| (n.dot(p) - c).abs() * f;
-    let rms =
-        (points.iter().map(|p| resid(p, line).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
-    let limit = (2.5 * rms).max(0.5);
-    points.retain(|p| resid(p, line) <= limit);
-    fit_line(points)
-}
-
-/// Total-least-squares line through points: n·x = c with |n| = 1. Needs 3 points.
-fn fit_line(points: &[Vector2<f64>]) -> Option<(Vector2<f64>, f64)> {
-    if points.len() < 3 {
-        return None;
-    }
-    let n = points.len() as f64;
-    let mean = points.iter().sum::<Vector2<f64>>() / n;
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in points {
-        let q = p - mean;
-        sxx += q.x * q.x;
-        sxy += q.x * q.y;
-        syy += q.y * q.y;
-    }
-    // Direction = eigenvector of the larger eigenvalue; the normal is perpendicular to it.
-    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-    let normal = Vector2::new(-theta.sin(), theta.cos());
-    Some((normal, normal.dot(&mean)))
 }
 
 #[cfg(test)]
@@ -432,14 +364,5 @@ mod tests {
     fn rejects_a_bad_side() {
         assert!(SquareMarker::new(0.0, SquareParams::default()).is_err());
         assert!(SquareMarker::new(f64::NAN, SquareParams::default()).is_err());
-    }
-
-    #[test]
-    fn line_fit_is_exact_on_a_line() {
-        let pts: Vec<_> = (0..5)
-            .map(|i| Vector2::new(i as f64, 2.0 * i as f64 + 1.0))
-            .collect();
-        let (n, c) = fit_line(&pts).unwrap();
-        assert!(pts.iter().all(|p| (n.dot(p) - c).abs() < 1e-12));
     }
 }

@@ -16,6 +16,7 @@
 //! [`solve_planar`] is what marker families normally call: IPPE, then LM on each solution, then
 //! the one with the smaller reprojection error.
 
+pub mod circle;
 pub mod homography;
 pub mod ippe;
 pub mod lm;

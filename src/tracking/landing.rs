@@ -11,6 +11,7 @@
 //! invalid (the tracker's timeout); a marker that comes back resumes at the phase its altitude
 //! gives, except that paper 000's policy stays committed to a descent it has started.
 
+use crate::markers::AltitudePhase;
 use serde::Serialize;
 
 /// A landing phase.
@@ -119,15 +120,11 @@ impl LandingLogic {
         };
         let phase = match self.policy {
             LandingPolicy::AltitudePhases { delta_m } => {
-                let a = input.altitude_m / delta_m;
-                if a > 8.0 {
-                    Phase::Approach
-                } else if a > 3.0 {
-                    Phase::Hover
-                } else if a > 1.0 {
-                    Phase::Descend
-                } else {
-                    Phase::Touchdown
+                match AltitudePhase::of(input.altitude_m, delta_m) {
+                    AltitudePhase::Approaching => Phase::Approach,
+                    AltitudePhase::Hovering => Phase::Hover,
+                    AltitudePhase::Descending => Phase::Descend,
+                    AltitudePhase::TouchDown => Phase::Touchdown,
                 }
             }
             LandingPolicy::HoverThenDescend {

@@ -1,0 +1,1137 @@
+//! The `helipad` family: the international landing pad — a bright block letter "H" inside a
+//! bright circle on a dark square — by day (paper 002, section 4.3) and at night (paper 003,
+//! sections 4–5).
+//!
+//! Geometry (side S = 1 m by default, paper 003's pad): the dark square spans [−S/2, S/2]²; a
+//! ring of outer radius [`CIRCLE_RADIUS_RATIO`]·S (45.8 cm) and width [`RING_WIDTH_RATIO`]·S;
+//! an "H" [`H_WIDTH_RATIO`]·S wide (43.6 cm) and [`H_HEIGHT_RATIO`]·S high (50.8 cm) whose two
+//! bars are [`H_STROKE_RATIO`]·S wide and whose crossbar is [`H_CROSSBAR_RATIO`]·S high. The
+//! strokes are a fifth of the letter's height, the proportions of painted heliport letters,
+//! and wide enough to stay 6 px across at 10 m with a 94° 1280×720 camera; the ring is 6 cm so
+//! that it stays 3 px wide there. Every dimension can be changed ([`HelipadDimensions`]).
+//!
+//! The "H" looks the same after a half turn, so the pad fixes the yaw only up to 180°: the
+//! detector reports the solution whose +Y axis (the top of the letter as printed) points up in
+//! the image, and `detect --track` keeps the one nearest the previous pose.
+//!
+//! Keypoints: the twelve corners of the "H", clockwise from the top-left corner of the left bar
+//! (see [`HelipadMarker::h_corners_m`]).
+//!
+//! Detection, each stage its own function:
+//! 1. preprocess ([`preprocess`]): by day a 5×5 binomial blur; at night paper 003's low-light
+//!    enhancement ([`crate::imgproc::enhance`]) and its 5×5 mean + 7×7 Gaussian; the mode is
+//!    given or chosen from the frame's brightness with hysteresis ([`choose_light`]);
+//! 2. binarise: adaptive mean threshold through an integral image, bright pattern on the dark
+//!    pad, the window from paper 003's altitude phases ([`threshold_window_px`]);
+//! 3. components (outer borders, Suzuki–Abe) above the phase's minimum area, and paper 003's
+//!    decision tree on each ([`decision_tree`]): node 1 squareness of the box, node 2 the
+//!    ring-to-"H" and pattern-to-background area ratios, node 3 the nested holes (ring → hole →
+//!    "H"), or for an occluded ring an "H"-shaped component on its own;
+//! 4. identify: the component's outline must be a 12-gon with the "H"'s turns (convex, convex,
+//!    concave, concave, convex, convex, twice); the homography from the letter's corners must fit
+//!    all twelve, and through it the ring must be bright against the pad along at least
+//!    [`HelipadParams::min_ring_fraction`] of its length (paper 002's rule that an "H" counts
+//!    only inside a circle, occlusion-tolerant);
+//! 5. keypoints: each of the twelve edges located to sub-pixel precision and fitted as a line on
+//!    undistorted points; corners are the intersections;
+//! 6. pose: PnP on the corners (shared solver), then the ring's inner edge (undistorted, fitted
+//!    with a direct least-squares ellipse) gives paper 002's conic pose ([`crate::pose::circle`]);
+//!    when it agrees with the PnP pose, the ring's edge points join the corners in the final
+//!    refinement.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::{
+    check_positive, AltitudePhase, Candidate, Identified, LightMode, MarkerError, MarkerFamily,
+    PoseMethod, Scratch,
+};
+use crate::geometry::conic::fit_ellipse;
+use crate::geometry::{Camera, MarkerToCamera};
+use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::imgproc::canny::blur5;
+use crate::imgproc::contours::polygon_area;
+use crate::imgproc::edges::{
+    fit_straight_edge, intersect_lines, linear_light_table, profile_edge_offset, EdgePolarity,
+    PROFILE_STEP_PX,
+};
+use crate::imgproc::enhance::{enhance, EnhanceParams};
+use crate::imgproc::filter::{separable_filter, MEAN5_GAUSS7};
+use crate::imgproc::polygon::approx_polygon_closed;
+use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
+use crate::pose::circle::circle_poses;
+use crate::pose::homography::{fit_homography, map_point};
+use crate::pose::Correspondence;
+
+/// Ring outer radius as a fraction of the side (paper 003: 45.8 cm on 1 m).
+pub const CIRCLE_RADIUS_RATIO: f64 = 0.458;
+/// Ring width as a fraction of the side.
+pub const RING_WIDTH_RATIO: f64 = 0.06;
+/// Width of the "H" as a fraction of the side (paper 003: 43.6 cm).
+pub const H_WIDTH_RATIO: f64 = 0.436;
+/// Height of the "H" as a fraction of the side (paper 003: 50.8 cm).
+pub const H_HEIGHT_RATIO: f64 = 0.508;
+/// Width of each bar of the "H" as a fraction of the side.
+pub const H_STROKE_RATIO: f64 = 0.10;
+/// Height of the crossbar as a fraction of the side.
+pub const H_CROSSBAR_RATIO: f64 = 0.10;
+/// Gray level of the pad's dark square in the printable texture (the pattern is 255).
+pub const BACKGROUND_GRAY: u8 = 64;
+
+/// Paper 003's threshold windows (pixels at 1280×1024) for Approaching, Hovering, Descending
+/// (Touch Down uses the last).
+pub const PAPER_WINDOWS_PX: [f64; 3] = [29.0, 41.0, 51.0];
+/// Paper 003's minimum component areas (pixels at 1280×1024) by phase.
+pub const PAPER_MIN_AREAS_PX: [f64; 3] = [150.0, 500.0, 1200.0];
+/// The resolution paper 003's pixel sizes refer to.
+const PAPER_PIXELS: f64 = 1280.0 * 1024.0;
+
+/// Convex (true) or concave turn at each corner of the "H" outline, clockwise from the
+/// top-left corner.
+const H_TURNS: [bool; 12] = [
+    true, true, false, false, true, true, true, true, false, false, true, true,
+];
+/// Angular samples of the ring check.
+const RING_SAMPLES: usize = 32;
+/// Edge points sampled on the ring's inner edge for the conic.
+const RING_EDGE_SAMPLES: usize = 64;
+
+/// The pad's dimensions, metres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HelipadDimensions {
+    /// Side of the dark square.
+    pub side_m: f64,
+    /// Outer radius of the ring.
+    pub circle_radius_m: f64,
+    /// Width of the ring.
+    pub ring_width_m: f64,
+    /// Width of the "H".
+    pub h_width_m: f64,
+    /// Height of the "H".
+    pub h_height_m: f64,
+    /// Width of each vertical bar.
+    pub h_stroke_m: f64,
+    /// Height of the crossbar.
+    pub h_crossbar_m: f64,
+}
+
+impl HelipadDimensions {
+    /// Paper 003's proportions scaled to a square of side `side_m`.
+    pub fn scaled(side_m: f64) -> Self {
+        Self {
+            side_m,
+            circle_radius_m: CIRCLE_RADIUS_RATIO * side_m,
+            ring_width_m: RING_WIDTH_RATIO * side_m,
+            h_width_m: H_WIDTH_RATIO * side_m,
+            h_height_m: H_HEIGHT_RATIO * side_m,
+            h_stroke_m: H_STROKE_RATIO * side_m,
+            h_crossbar_m: H_CROSSBAR_RATIO * side_m,
+        }
+    }
+
+    /// Inner radius of the ring.
+    pub fn ring_inner_m(&self) -> f64 {
+        self.circle_radius_m - self.ring_width_m
+    }
+
+    /// Checks that the parts are positive and nest: the ring inside the square, the "H" inside
+    /// the ring with room between them, the bars narrower than half the letter.
+    pub fn validate(&self) -> Result<(), MarkerError> {
+        for (name, v) in [
+            ("side_m", self.side_m),
+            ("circle_radius_m", self.circle_radius_m),
+            ("ring_width_m", self.ring_width_m),
+            ("h_width_m", self.h_width_m),
+            ("h_height_m", self.h_height_m),
+            ("h_stroke_m", self.h_stroke_m),
+            ("h_crossbar_m", self.h_crossbar_m),
+        ] {
+            check_positive(name, v)?;
+        }
+        let invalid = |name, value, must| Err(MarkerError::Invalid { name, value, must });
+        if self.circle_radius_m > self.side_m / 2.0 {
+            return invalid(
+                "circle_radius_m",
+                self.circle_radius_m,
+                "at most half the side",
+            );
+        }
+        if self.ring_width_m >= self.circle_radius_m {
+            return invalid(
+                "ring_width_m",
+                self.ring_width_m,
+                "less than the circle radius",
+            );
+        }
+        let half_diag = 0.5 * self.h_width_m.hypot(self.h_height_m);
+        if half_diag >= 0.97 * self.ring_inner_m() {
+            return invalid(
+                "h_width_m",
+                self.h_width_m,
+                "small enough that the H's corners clear the ring",
+            );
+        }
+        if 2.0 * self.h_stroke_m >= 0.9 * self.h_width_m {
+            return invalid(
+                "h_stroke_m",
+                self.h_stroke_m,
+                "less than 45% of the H's width",
+            );
+        }
+        if self.h_crossbar_m >= 0.8 * self.h_height_m {
+            return invalid(
+                "h_crossbar_m",
+                self.h_crossbar_m,
+                "less than 80% of the H's height",
+            );
+        }
+        Ok(())
+    }
+
+    /// Whether marker point (x, y) is on the bright pattern.
+    pub fn is_pattern(&self, x: f64, y: f64) -> bool {
+        let r = x.hypot(y);
+        if r <= self.circle_radius_m && r >= self.ring_inner_m() {
+            return true;
+        }
+        let (ax, ay) = (x.abs(), y.abs());
+        let (w, h) = (self.h_width_m / 2.0, self.h_height_m / 2.0);
+        let inner = w - self.h_stroke_m;
+        (ax <= w && ay <= h) && (ax >= inner || ay <= self.h_crossbar_m / 2.0)
+    }
+
+    /// Area of the ring, m².
+    fn ring_area(&self) -> f64 {
+        std::f64::consts::PI * (self.circle_radius_m.powi(2) - self.ring_inner_m().powi(2))
+    }
+
+    /// Area of the "H", m².
+    fn h_area(&self) -> f64 {
+        2.0 * self.h_stroke_m * self.h_height_m
+            + (self.h_width_m - 2.0 * self.h_stroke_m) * self.h_crossbar_m
+    }
+}
+
+/// Detection parameters of the `helipad` family.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HelipadParams {
+    /// Day, night or automatic processing (default auto).
+    pub mode: LightMode,
+    /// Paper 003's altitude unit Δ, metres (default 1).
+    pub delta_m: f64,
+    /// Low-light enhancement.
+    pub enhance: EnhanceParams,
+    /// Auto mode switches to night below this mean gray level (default 40)…
+    pub night_below: f64,
+    /// …and back to day above this one (default 60).
+    pub day_above: f64,
+    /// A pixel is pattern when it is this many gray levels above its window's mean (default 6).
+    pub threshold_offset: f64,
+    /// Node 1: least ratio of the short to the long side of a component's box (default 0.45,
+    /// a circle seen 60° off axis).
+    pub min_squareness: f64,
+    /// Node 2: measured area ratios may differ from the pad's by this factor (default 2.5; the
+    /// outlines of thin strokes lose area at long range).
+    pub area_ratio_tolerance: f64,
+    /// Largest distance of an outline corner from the homography through all twelve, as a
+    /// fraction of the stroke's image width plus one pixel (default 0.35).
+    pub max_corner_residual: f64,
+    /// Least fraction of the ring that must be bright against the pad (default 0.6).
+    pub min_ring_fraction: f64,
+    /// Least gray-level difference between the pattern and the pad (default 12 by day; at night
+    /// it is measured on the enhanced frame).
+    pub min_contrast: f64,
+    /// Gamma of the camera's output, undone before sub-pixel edges (default 2.2).
+    pub edge_gamma: f64,
+    /// Refine the pose with the ring's edge when its conic agrees with the corners (default
+    /// false: located on the blurred frame, the edge moved the pose from 0.04% to 0.6% of the
+    /// range on `landing-day`).
+    pub fuse_conic: bool,
+}
+
+impl Default for HelipadParams {
+    fn default() -> Self {
+        Self {
+            mode: LightMode::Auto,
+            delta_m: 1.0,
+            enhance: EnhanceParams::default(),
+            night_below: 40.0,
+            day_above: 60.0,
+            threshold_offset: 6.0,
+            min_squareness: 0.45,
+            area_ratio_tolerance: 2.5,
+            max_corner_residual: 0.35,
+            min_ring_fraction: 0.6,
+            min_contrast: 12.0,
+            edge_gamma: 2.2,
+            fuse_conic: false,
+        }
+    }
+}
+
+/// A helipad candidate: the "H" outline's twelve corners (pixels, clockwise on screen from the
+/// letter's top-left corner once identified) and what the decision tree saw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HelipadCandidate {
+    /// Coarse corners of the "H".
+    pub corners_px: [Vector2<f64>; 12],
+    /// Whether the "H" sat in a hole of a closed ring (node 3); false for an occluded ring.
+    pub nested: bool,
+    /// Stroke width in pixels, measured by identify.
+    pub stroke_px: f64,
+    /// Pattern-minus-pad contrast on the preprocessed frame, measured by identify.
+    pub contrast: f64,
+    /// Whether the frame was processed as a night frame.
+    pub night: bool,
+}
+
+/// The `helipad` family.
+#[derive(Clone, Debug)]
+pub struct HelipadMarker {
+    dims: HelipadDimensions,
+    params: HelipadParams,
+    keypoints_m: Vec<Vector3<f64>>,
+    linear: [f64; 256],
+}
+
+impl HelipadMarker {
+    /// Paper 003's pad scaled to side `side_m`.
+    pub fn new(side_m: f64, params: HelipadParams) -> Result<Self, MarkerError> {
+        Self::with_dimensions(HelipadDimensions::scaled(side_m), params)
+    }
+
+    /// A pad of any dimensions.
+    pub fn with_dimensions(
+        dims: HelipadDimensions,
+        params: HelipadParams,
+    ) -> Result<Self, MarkerError> {
+        dims.validate()?;
+        check_positive("delta_m", params.delta_m)?;
+        check_positive("edge_gamma", params.edge_gamma)?;
+        check_positive("enhance.k", params.enhance.k)?;
+        check_positive("enhance.t0", params.enhance.t0)?;
+        if !(0.0..=1.0).contains(&params.min_ring_fraction) {
+            return Err(MarkerError::Invalid {
+                name: "min_ring_fraction",
+                value: params.min_ring_fraction,
+                must: "in [0, 1]",
+            });
+        }
+        Ok(Self {
+            dims,
+            params,
+            keypoints_m: Self::h_corners_m(&dims)
+                .iter()
+                .map(|p| Vector3::new(p.x, p.y, 0.0))
+                .collect(),
+            linear: linear_light_table(params.edge_gamma),
+        })
+    }
+
+    /// The pad's dimensions.
+    pub fn dimensions(&self) -> &HelipadDimensions {
+        &self.dims
+    }
+
+    /// The twelve corners of the "H" in the marker plane, clockwise (seen from +Z) from the
+    /// top-left corner of the left bar: along the top of the left bar, down its inner side to
+    /// the crossbar, across, up the right bar's inner side, across its top, down its outer side,
+    /// and the same way back along the bottom half.
+    pub fn h_corners_m(d: &HelipadDimensions) -> [Vector2<f64>; 12] {
+        let (w, h) = (d.h_width_m / 2.0, d.h_height_m / 2.0);
+        let i = w - d.h_stroke_m;
+        let c = d.h_crossbar_m / 2.0;
+        [
+            (-w, h),
+            (-i, h),
+            (-i, c),
+            (i, c),
+            (i, h),
+            (w, h),
+            (w, -h),
+            (i, -h),
+            (i, -c),
+            (-i, -c),
+            (-i, -h),
+            (-w, -h),
+        ]
+        .map(|(x, y)| Vector2::new(x, y))
+    }
+
+    /// The light mode this frame is processed in.
+    fn light_for(&self, frame: &ImageView<'_, u8>, was_night: bool) -> bool {
+        match self.params.mode {
+            LightMode::Day => false,
+            LightMode::Night => true,
+            LightMode::Auto => choose_light(
+                frame,
+                was_night,
+                self.params.night_below,
+                self.params.day_above,
+            ),
+        }
+    }
+
+    /// Corner-to-homography check and convexity pattern on a coarse outline; returns the
+    /// corners in the letter's order (one of the two half-turn-equivalent orders) or `None`.
+    fn match_h(&self, poly: &[Vector2<f64>]) -> Option<[Vector2<f64>; 12]> {
+        if poly.len() != 12 {
+            return None;
+        }
+        let turns: [bool; 12] = std::array::from_fn(|k| {
+            let a = poly[(k + 11) % 12];
+            let b = poly[k];
+            let c = poly[(k + 1) % 12];
+            let (d1, d2) = (b - a, c - b);
+            d1.x * d2.y - d1.y * d2.x > 0.0
+        });
+        let shift = (0..6).find(|&s| (0..12).all(|k| turns[(s + k) % 12] == H_TURNS[k]))?;
+        Some(std::array::from_fn(|k| poly[(shift + k) % 12]))
+    }
+}
+
+/// Day (false) or night (true) from the mean gray level of a sparse grid of pixels, with
+/// hysteresis: night below `night_below`, day above `day_above`, otherwise as before.
+pub fn choose_light(
+    frame: &ImageView<'_, u8>,
+    was_night: bool,
+    night_below: f64,
+    day_above: f64,
+) -> bool {
+    let (mut sum, mut n) = (0u64, 0u64);
+    for r in (0..frame.height()).step_by(8) {
+        for &v in frame.row(r).iter().step_by(8) {
+            sum += u64::from(v);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return was_night;
+    }
+    let mean = sum as f64 / n as f64;
+    if mean < night_below {
+        true
+    } else if mean > day_above {
+        false
+    } else {
+        was_night
+    }
+}
+
+/// Paper 003's preprocessing into `scratch.blurred`: by night enhancement (into
+/// `scratch.enhanced`) then the 5×5 mean and 7×7 Gaussian; by day a 5×5 binomial blur.
+pub fn preprocess(
+    frame: &ImageView<'_, u8>,
+    night: bool,
+    enhance_params: &EnhanceParams,
+    scratch: &mut Scratch,
+) {
+    if night {
+        enhance(frame, enhance_params, &mut scratch.enhanced);
+        separable_filter(
+            &scratch.enhanced.view(),
+            &MEAN5_GAUSS7,
+            &mut scratch.filter_tmp,
+            &mut scratch.blurred,
+        );
+    } else {
+        blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
+    }
+}
+
+/// The adaptive threshold's window for a frame `height_px` high: paper 003's box for the phase
+/// (scaled from its 1024 rows), and never less than three times the stroke's expected image
+/// width (a window narrower than a stroke hollows it out). With no altitude known, a quarter of
+/// the frame's height, which keeps strokes solid down to the last metre; the threshold's cost
+/// does not depend on the window.
+pub fn threshold_window_px(
+    phase: Option<AltitudePhase>,
+    altitude_m: Option<f64>,
+    stroke_m: f64,
+    focal_px: f64,
+    height_px: usize,
+) -> usize {
+    let scale = height_px as f64 / 1024.0;
+    let w = match (phase, altitude_m) {
+        (Some(p), Some(alt)) => {
+            let paper = match p {
+                AltitudePhase::Approaching => PAPER_WINDOWS_PX[0],
+                AltitudePhase::Hovering => PAPER_WINDOWS_PX[1],
+                _ => PAPER_WINDOWS_PX[2],
+            } * scale;
+            paper.max(3.0 * focal_px * stroke_m / alt.max(0.05))
+        }
+        _ => height_px as f64 / 4.0,
+    };
+    (w.min(height_px as f64) as usize).max(5) | 1
+}
+
+/// Paper 003's minimum component area for a phase, scaled from 1280×1024 to `pixels`; the
+/// Approaching area when the phase is not known.
+pub fn min_component_area_px(phase: Option<AltitudePhase>, pixels: usize) -> f64 {
+    let paper = match phase {
+        None | Some(AltitudePhase::Approaching) => PAPER_MIN_AREAS_PX[0],
+        Some(AltitudePhase::Hovering) => PAPER_MIN_AREAS_PX[1],
+        Some(_) => PAPER_MIN_AREAS_PX[2],
+    };
+    paper * pixels as f64 / PAPER_PIXELS
+}
+
+/// What paper 003's decision tree nodes 1–3 measure on a ring component and the "H" nested in
+/// it: the box's squareness and the two area ratios.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TreeMeasures {
+    /// Short over long side of the ring's bounding box.
+    pub squareness: f64,
+    /// Ring area over "H" area.
+    pub ring_to_h: f64,
+    /// Pattern area (ring and "H") over the dark pad inside the ring.
+    pub pattern_to_background: f64,
+}
+
+/// Nodes 1 and 2 of paper 003's decision tree (node 3, the nesting, is how the measures were
+/// gathered): the box is square enough and both area ratios are within `tolerance` (a factor)
+/// of the pad's.
+pub fn decision_tree(
+    m: &TreeMeasures,
+    dims: &HelipadDimensions,
+    min_squareness: f64,
+    tolerance: f64,
+) -> bool {
+    let ring = dims.ring_area();
+    let h = dims.h_area();
+    let inside = std::f64::consts::PI * dims.ring_inner_m().powi(2) - h;
+    let within = |measured: f64, expected: f64| {
+        measured.is_finite() && measured >= expected / tolerance && measured <= expected * tolerance
+    };
+    m.squareness >= min_squareness
+        && within(m.ring_to_h, ring / h)
+        && within(m.pattern_to_background, (ring + h) / inside)
+}
+
+fn bbox(points: &[(i32, i32)]) -> (f64, f64, f64, f64) {
+    let (mut c0, mut r0, mut c1, mut r1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
+    for &(c, r) in points {
+        c0 = c0.min(c);
+        r0 = r0.min(r);
+        c1 = c1.max(c);
+        r1 = r1.max(r);
+    }
+    (c0 as f64, r0 as f64, c1 as f64 + 1.0, r1 as f64 + 1.0)
+}
+
+impl MarkerFamily for HelipadMarker {
+    fn name(&self) -> &'static str {
+        "helipad"
+    }
+
+    fn side_m(&self) -> f64 {
+        self.dims.side_m
+    }
+
+    fn texture(&self, px: usize) -> GrayImage {
+        // 4×4 coverage samples per texel, as the other families' prints.
+        const SS: usize = 4;
+        let n = px as f64;
+        let s = self.dims.side_m;
+        GrayImage::from_fn(px, px, |c, r| {
+            let mut on = 0;
+            for sy in 0..SS {
+                for sx in 0..SS {
+                    let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
+                    let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
+                    on += usize::from(
+                        self.dims
+                            .is_pattern(u / n * s - s / 2.0, s / 2.0 - v / n * s),
+                    );
+                }
+            }
+            let frac = on as f64 / (SS * SS) as f64;
+            (BACKGROUND_GRAY as f64 + frac * (255.0 - BACKGROUND_GRAY as f64)).round() as u8
+        })
+    }
+
+    fn svg(&self) -> String {
+        let d = &self.dims;
+        let mm = |m: f64| m * 1000.0;
+        let s = mm(d.side_m);
+        let h = s / 2.0;
+        let corners = Self::h_corners_m(d)
+            .iter()
+            .map(|p| format!("{:.3},{:.3}", h + mm(p.x), h - mm(p.y)))
+            .collect::<Vec<_>>()
+            .join(" ");
+        let bg = BACKGROUND_GRAY;
+        format!(
+            concat!(
+                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{s}mm\" height=\"{s}mm\" ",
+                "viewBox=\"0 0 {s} {s}\">\n",
+                "  <rect width=\"{s}\" height=\"{s}\" fill=\"rgb({bg},{bg},{bg})\"/>\n",
+                "  <circle cx=\"{h}\" cy=\"{h}\" r=\"{rm:.3}\" fill=\"none\" stroke=\"#fff\" ",
+                "stroke-width=\"{rw:.3}\"/>\n",
+                "  <polygon points=\"{corners}\" fill=\"#fff\"/>\n",
+                "</svg>\n"
+            ),
+            s = s,
+            h = h,
+            bg = bg,
+            rm = mm(d.circle_radius_m - d.ring_width_m / 2.0),
+            rw = mm(d.ring_width_m),
+            corners = corners,
+        )
+    }
+
+    fn keypoints_m(&self) -> &[Vector3<f64>] {
+        &self.keypoints_m
+    }
+
+    fn rotational_symmetry(&self) -> usize {
+        2
+    }
+
+    fn candidates(
+        &self,
+        frame: &ImageView<'_, u8>,
+        scratch: &mut Scratch,
+        out: &mut Vec<Candidate>,
+    ) {
+        let (w, h) = (frame.width(), frame.height());
+        if w < 16 || h < 16 {
+            return;
+        }
+        let night = self.light_for(frame, scratch.context.night);
+        scratch.context.night = night;
+        let altitude = scratch
+            .context
+            .altitude_hint_m
+            .or(scratch.context.previous_altitude_m);
+        let phase = altitude.map(|a| AltitudePhase::of(a, self.params.delta_m));
+        scratch.notes.light = Some(if night {
+            LightMode::Night
+        } else {
+            LightMode::Day
+        });
+        scratch.notes.altitude_phase = phase;
+
+        preprocess(frame, night, &self.params.enhance, scratch);
+        // The detector tells the focal length; a 90° lens when it did not.
+        let focal = if scratch.context.focal_px > 0.0 {
+            scratch.context.focal_px
+        } else {
+            w as f64 / 2.0
+        };
+        let window = threshold_window_px(phase, altitude, self.dims.h_stroke_m, focal, h);
+        let tp = AdaptiveThresholdParams {
+            window_px: window,
+            offset: self.params.threshold_offset,
+        };
+        adaptive_threshold_mean_bright(
+            &scratch.blurred.view(),
+            &tp,
+            &mut scratch.integral,
+            &mut scratch.binary,
+        );
+        scratch.contours.find(&scratch.binary.view());
+        let min_area = min_component_area_px(phase, w * h);
+        let n = scratch.contours.contours.len();
+        for i in 0..n {
+            let info = scratch.contours.contours[i];
+            if info.is_hole {
+                continue;
+            }
+            let pts = scratch.contours.points_of(i);
+            let area = polygon_area(pts);
+            if area < min_area.clamp(8.0, 40.0) {
+                continue;
+            }
+            // Is this outline nested in a ring (outer border → hole → this)?
+            let ring = info
+                .parent
+                .filter(|&p| scratch.contours.contours[p].is_hole)
+                .and_then(|p| scratch.contours.contours[p].parent.map(|q| (q, p)));
+            let nested = match ring {
+                Some((outer, hole)) => {
+                    let ring_pts = scratch.contours.points_of(outer);
+                    let outer_area = polygon_area(ring_pts);
+                    if outer_area < min_area {
+                        false
+                    } else {
+                        let hole_area = polygon_area(scratch.contours.points_of(hole));
+                        let h_holes: f64 = (0..n)
+                            .filter(|&k| {
+                                let c = scratch.contours.contours[k];
+                                c.is_hole && c.parent == Some(i)
+                            })
+                            .map(|k| polygon_area(scratch.contours.points_of(k)))
+                            .sum();
+                        let h_area = area - h_holes;
+                        let ring_area = outer_area - hole_area;
+                        let (c0, r0, c1, r1) = bbox(ring_pts);
+                        let (bw, bh) = (c1 - c0, r1 - r0);
+                        let m = TreeMeasures {
+                            squareness: bw.min(bh) / bw.max(bh),
+                            ring_to_h: ring_area / h_area,
+                            pattern_to_background: (ring_area + h_area)
+                                / (outer_area - ring_area - h_area),
+                        };
+                        decision_tree(
+                            &m,
+                            &self.dims,
+                            self.params.min_squareness,
+                            self.params.area_ratio_tolerance,
+                        )
+                    }
+                }
+                None => false,
+            };
+            // Without a closed ring (occluded or out of frame) the "H" must be big enough on
+            // its own; identify then looks for the ring's visible part.
+            if !nested && area < min_area {
+                continue;
+            }
+            let (c0, r0, c1, r1) = bbox(pts);
+            let size = (c1 - c0).hypot(r1 - r0);
+            // Digitised and blurred corners need a tolerance that depends on the size; try a
+            // few, finest first, until the outline is an "H".
+            let mut found = None;
+            for ratio in [0.02, 0.03, 0.045, 0.065] {
+                let eps = (ratio * size).max(0.8);
+                approx_polygon_closed(pts, eps, &mut scratch.polygon_stack, &mut scratch.polygon);
+                if scratch.polygon.len() != 12 {
+                    continue;
+                }
+                let mut poly = [Vector2::zeros(); 12];
+                for (k, &idx) in scratch.polygon.iter().enumerate() {
+                    let (c, r) = pts[idx];
+                    poly[k] = Vector2::new(c as f64, r as f64);
+                }
+                // Clockwise on screen (positive shoelace with v down).
+                let signed: f64 = (0..12)
+                    .map(|k| {
+                        let (a, b) = (poly[k], poly[(k + 1) % 12]);
+                        a.x * b.y - b.x * a.y
+                    })
+                    .sum();
+                if signed < 0.0 {
+                    poly.reverse();
+                }
+                found = self.match_h(&poly);
+                if found.is_some() {
+                    break;
+                }
+            }
+            let Some(corners_px) = found else {
+                continue;
+            };
+            out.push(Candidate::Helipad(HelipadCandidate {
+                corners_px,
+                nested,
+                stroke_px: 0.0,
+                contrast: 0.0,
+                night,
+            }));
+        }
+    }
+
+    fn identify(
+        &self,
+        frame: &ImageView<'_, u8>,
+        scratch: &Scratch,
+        candidate: &Candidate,
+    ) -> Option<Identified> {
+        let Candidate::Helipad(c) = candidate else {
+            return None;
+        };
+        let model = Self::h_corners_m(&self.dims);
+        let hmg = fit_homography(&model, &c.corners_px)?;
+        // Stroke width in pixels: the top edge of the left bar.
+        let stroke_px = (c.corners_px[1] - c.corners_px[0])
+            .norm()
+            .min((c.corners_px[5] - c.corners_px[4]).norm());
+        let tol = self.params.max_corner_residual * stroke_px + 1.0;
+        for (m, p) in model.iter().zip(&c.corners_px) {
+            if (map_point(&hmg, m)? - p).norm() > tol {
+                return None;
+            }
+        }
+        let img = if scratch.blurred.width() == frame.width()
+            && scratch.blurred.height() == frame.height()
+        {
+            scratch.blurred.view()
+        } else {
+            *frame
+        };
+        let (w, h) = (img.width() as f64, img.height() as f64);
+        let sample = |x: f64, y: f64| -> Option<f64> {
+            let p = map_point(&hmg, &Vector2::new(x, y))?;
+            (p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0)
+                .then(|| sample_bilinear(&img, p.x, p.y))
+        };
+        let d = &self.dims;
+        let (hw, hh) = (d.h_width_m / 2.0, d.h_height_m / 2.0);
+        // Pattern samples on the strokes, pad samples in the notches of the letter.
+        let bar_x = hw - d.h_stroke_m / 2.0;
+        let notch_y = 0.5 * (hh + d.h_crossbar_m / 2.0);
+        let bright = [
+            (0.0, 0.0),
+            (-bar_x, notch_y),
+            (bar_x, notch_y),
+            (-bar_x, -notch_y),
+            (bar_x, -notch_y),
+        ];
+        let dark = [(0.0, notch_y), (0.0, -notch_y)];
+        let mut pattern = 0.0;
+        for &(x, y) in &bright {
+            pattern += sample(x, y)?;
+        }
+        pattern /= bright.len() as f64;
+        let mut pad = 0.0;
+        for &(x, y) in &dark {
+            pad += sample(x, y)?;
+        }
+        pad /= dark.len() as f64;
+        let contrast = pattern - pad;
+        if contrast < self.params.min_contrast {
+            return None;
+        }
+        // The ring against the pad just inside it, around the circle.
+        let ring_mid = d.circle_radius_m - d.ring_width_m / 2.0;
+        let inside_r = 0.5 * (d.ring_inner_m() + 0.5 * d.h_width_m.hypot(d.h_height_m));
+        let (mut seen, mut bright_ring) = (0, 0);
+        for k in 0..RING_SAMPLES {
+            let t = std::f64::consts::TAU * (k as f64 + 0.5) / RING_SAMPLES as f64;
+            let (s, co) = t.sin_cos();
+            let (Some(ring), Some(inside)) = (
+                sample(ring_mid * co, ring_mid * s),
+                sample(inside_r * co, inside_r * s),
+            ) else {
+                continue;
+            };
+            seen += 1;
+            if ring - inside > 0.4 * contrast {
+                bright_ring += 1;
+            }
+        }
+        // At least a third of the ring in view, and enough of what is in view bright.
+        if seen * 3 < RING_SAMPLES {
+            return None;
+        }
+        let fraction = bright_ring as f64 / seen as f64;
+        if fraction < self.params.min_ring_fraction {
+            return None;
+        }
+        // Of the two half-turn-equivalent orders, the one whose top points up in the image.
+        let top = (c.corners_px[0] + c.corners_px[5]) / 2.0;
+        let bottom = (c.corners_px[6] + c.corners_px[11]) / 2.0;
+        let corners_px = if top.y <= bottom.y {
+            c.corners_px
+        } else {
+            std::array::from_fn(|k| c.corners_px[(k + 6) % 12])
+        };
+        Some(Identified {
+            candidate: Candidate::Helipad(HelipadCandidate {
+                corners_px,
+                stroke_px,
+                contrast,
+                ..*c
+            }),
+            score: contrast * fraction * if c.nested { 1.0 } else { 0.5 },
+        })
+    }
+
+    fn keypoints(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        identified: &Identified,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.clear();
+        let Candidate::Helipad(c) = identified.candidate else {
+            return false;
+        };
+        let k = &c.corners_px;
+        // At night too the edges are located on the raw frame: on the enhanced one its tone
+        // curve biased them (night position error 0.05% → 0.43% of the range on `night`).
+        let (img, lin) = (*frame, &self.linear);
+        let mut lines = [(Vector2::zeros(), 0.0); 12];
+        for e in 0..12 {
+            match fit_straight_edge(
+                &img,
+                camera,
+                k[e],
+                k[(e + 1) % 12],
+                true,
+                lin,
+                &mut scratch.edge_points,
+            ) {
+                Some(line) => lines[e] = line,
+                None => return false,
+            }
+        }
+        for e in 0..12 {
+            let Some(p) = intersect_lines(lines[(e + 11) % 12], lines[e]) else {
+                return false;
+            };
+            let px = camera.pixel_from_normalized(p);
+            if !(px.x.is_finite() && px.y.is_finite())
+                || (px - k[e]).norm() > 2.0 + 0.5 * c.stroke_px
+            {
+                return false;
+            }
+            out.push(Correspondence {
+                marker_m: self.keypoints_m[e],
+                image_px: px,
+            });
+        }
+        scratch.notes.pose_method = Some(PoseMethod::Keypoints);
+        true
+    }
+
+    fn refine_keypoints(
+        &self,
+        camera: &Camera,
+        identified: &Identified,
+        pose: &MarkerToCamera,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        let Candidate::Helipad(c) = identified.candidate else {
+            return false;
+        };
+        if !self.params.fuse_conic || out.len() != 12 {
+            return false;
+        }
+        // The frame is not passed to this stage; the ring's edge is located on the
+        // preprocessed copy the candidates stage left (the same size as the frame).
+        let img = scratch.blurred.view();
+        let r_in = self.dims.ring_inner_m();
+        let gap = 0.5 * (r_in - 0.5 * self.dims.h_width_m.hypot(self.dims.h_height_m));
+        scratch.points.clear();
+        // By day the blurred frame is still gamma-encoded; the night image's tone curve is the
+        // enhancement's, left as it is.
+        let identity: [f64; 256] = std::array::from_fn(|v| v as f64);
+        let lin = if c.night { &identity } else { &self.linear };
+        for s in 0..RING_EDGE_SAMPLES {
+            let t = std::f64::consts::TAU * (s as f64 + 0.5) / RING_EDGE_SAMPLES as f64;
+            let (sn, cs) = t.sin_cos();
+            let on = |r: f64| camera.project(&pose.apply(&Vector3::new(r * cs, r * sn, 0.0)));
+            let (Some(p), Some(q), Some(p_in)) = (
+                on(r_in),
+                on(r_in + 0.5 * self.dims.ring_width_m),
+                on(r_in - gap),
+            ) else {
+                continue;
+            };
+            let reach_out = (q - p).norm();
+            let reach_in = (p_in - p).norm();
+            let reach = reach_out.min(reach_in).min(8.0);
+            if reach < 1.5 {
+                continue;
+            }
+            let dir = (q - p) / reach_out;
+            let steps = (2.0 * reach / PROFILE_STEP_PX) as usize + 1;
+            if !camera.contains(p + dir * reach) || !camera.contains(p - dir * reach) {
+                continue;
+            }
+            // Dark pad inside the ring, bright ring outside: the outward profile rises.
+            let Some(off) =
+                profile_edge_offset(&img, p, dir, -reach, steps, lin, EdgePolarity::Rising, 1.0)
+            else {
+                continue;
+            };
+            if let Some(n) = camera.normalized_from_pixel(p + dir * off) {
+                scratch.points.push(n);
+            }
+        }
+        if scratch.points.len() < RING_EDGE_SAMPLES / 2 {
+            return false;
+        }
+        let Some(conic) = fit_ellipse(&scratch.points) else {
+            return false;
+        };
+        let q: Matrix3<f64> = conic.q;
+        let normal = pose.rotation * Vector3::z();
+        let range = pose.translation.norm();
+        let agrees = circle_poses(&q, r_in).into_iter().any(|cp| {
+            (cp.center - pose.translation).norm() < 0.03 * range
+                && cp.normal.dot(&normal) > 5f64.to_radians().cos()
+        });
+        if !agrees {
+            return false;
+        }
+        // The ring's edge points join the corners: each paired with the circle point its ray
+        // meets under the current pose (the closest-point pairing of ICP).
+        let r = pose.rotation.matrix();
+        let n_cam = normal;
+        let d = n_cam.dot(&pose.translation);
+        for p in scratch.points.iter() {
+            let ray = Vector3::new(p.x, p.y, 1.0);
+            let denom = n_cam.dot(&ray);
+            if denom.abs() < 1e-9 {
+                continue;
+            }
+            let hit = ray * (d / denom);
+            let local = r.transpose() * (hit - pose.translation);
+            let rho = local.x.hypot(local.y);
+            if rho < 1e-9 {
+                continue;
+            }
+            out.push(Correspondence {
+                marker_m: Vector3::new(local.x / rho * r_in, local.y / rho * r_in, 0.0),
+                image_px: camera.pixel_from_normalized(*p),
+            });
+        }
+        scratch.notes.pose_method = Some(PoseMethod::KeypointsAndConic);
+        true
+    }
+
+    fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch) {
+        if let Some(p) = pose {
+            let alt = p.camera_position_m().z;
+            if alt.is_finite() && alt > 0.0 {
+                scratch.context.previous_altitude_m = Some(alt);
+                if scratch.notes.altitude_phase.is_none() {
+                    scratch.notes.altitude_phase =
+                        Some(AltitudePhase::of(alt, self.params.delta_m));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texture_layout_matches_the_documented_geometry() {
+        let m = HelipadMarker::new(1.0, HelipadParams::default()).unwrap();
+        let t = m.texture(200);
+        let at = |x: f64, y: f64| {
+            let c = ((x + 0.5) * 200.0) as usize;
+            let r = ((0.5 - y) * 200.0) as usize;
+            t.get(c, r).unwrap()
+        };
+        assert_eq!(at(0.0, 0.0), 255, "crossbar");
+        assert_eq!(at(-0.17, 0.2), 255, "left bar");
+        assert_eq!(at(0.0, 0.2), BACKGROUND_GRAY, "upper notch");
+        assert_eq!(at(0.428, 0.0), 255, "ring");
+        assert_eq!(at(0.0, 0.37), BACKGROUND_GRAY, "between the ring and the H");
+        assert_eq!(at(0.49, 0.49), BACKGROUND_GRAY, "corner");
+        assert!(m.svg().contains("<polygon"));
+    }
+
+    #[test]
+    fn corners_turn_as_the_pattern_says() {
+        let d = HelipadDimensions::scaled(1.0);
+        let c = HelipadMarker::h_corners_m(&d);
+        // Seen from +Z with +Y up on screen, v = −y: clockwise on screen.
+        let screen: Vec<_> = c.iter().map(|p| Vector2::new(p.x, -p.y)).collect();
+        let m = HelipadMarker::new(1.0, HelipadParams::default()).unwrap();
+        let got = m.match_h(&screen).unwrap();
+        assert!(got == screen[..] || got[0] == screen[6]);
+        // A rectangle-ish 12-gon without notches is not an "H".
+        let round: Vec<_> = (0..12)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 12.0;
+                Vector2::new(t.cos(), t.sin())
+            })
+            .collect();
+        assert!(m.match_h(&round).is_none());
+    }
+
+    #[test]
+    fn bad_dimensions_are_rejected() {
+        let mut d = HelipadDimensions::scaled(1.0);
+        d.h_width_m = 0.9;
+        assert!(HelipadMarker::with_dimensions(d, HelipadParams::default()).is_err());
+        let mut d = HelipadDimensions::scaled(1.0);
+        d.ring_width_m = -1.0;
+        assert!(HelipadMarker::with_dimensions(d, HelipadParams::default()).is_err());
+        assert!(HelipadMarker::new(f64::NAN, HelipadParams::default()).is_err());
+        // Paper 002's 9 cm circle scales.
+        assert!(
+            HelipadMarker::new(0.09 / CIRCLE_RADIUS_RATIO / 2.0, HelipadParams::default()).is_ok()
+        );
+    }
+
+    #[test]
+    fn windows_and_areas_follow_the_phases() {
+        // At 1280×1024 the paper's boxes, unless the strokes would be wider.
+        let w = |alt: f64| {
+            threshold_window_px(
+                Some(AltitudePhase::of(alt, 1.0)),
+                Some(alt),
+                0.01,
+                600.0,
+                1024,
+            )
+        };
+        assert_eq!((w(9.0), w(5.0), w(2.0)), (29, 41, 51));
+        // A 10 cm stroke at 1.5 m with f = 600 px is 40 px wide: the window grows to 121.
+        assert_eq!(
+            threshold_window_px(Some(AltitudePhase::Descending), Some(1.5), 0.1, 600.0, 1024),
+            121
+        );
+        assert_eq!(threshold_window_px(None, None, 0.1, 600.0, 720), 181);
+        assert_eq!(
+            min_component_area_px(Some(AltitudePhase::Hovering), 1280 * 1024),
+            500.0
+        );
+        assert!((min_component_area_px(None, 640 * 512) - 37.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_tree_accepts_the_pads_own_ratios_only() {
+        let d = HelipadDimensions::scaled(1.0);
+        let ring = d.ring_area();
+        let h = d.h_area();
+        let inside = std::f64::consts::PI * d.ring_inner_m().powi(2) - h;
+        let good = TreeMeasures {
+            squareness: 0.8,
+            ring_to_h: ring / h,
+            pattern_to_background: (ring + h) / inside,
+        };
+        assert!(decision_tree(&good, &d, 0.45, 2.5));
+        assert!(!decision_tree(
+            &TreeMeasures {
+                squareness: 0.3,
+                ..good
+            },
+            &d,
+            0.45,
+            2.5
+        ));
+        assert!(!decision_tree(
+            &TreeMeasures {
+                ring_to_h: 10.0,
+                ..good
+            },
+            &d,
+            0.45,
+            2.5
+        ));
+        assert!(!decision_tree(
+            &TreeMeasures {
+                pattern_to_background: 0.01,
+                ..good
+            },
+            &d,
+            0.45,
+            2.5
+        ));
+    }
+
+    #[test]
+    fn light_mode_has_hysteresis() {
+        let dark = GrayImage::filled(64, 64, 20);
+        let mid = GrayImage::filled(64, 64, 50);
+        let bright = GrayImage::filled(64, 64, 120);
+        assert!(choose_light(&dark.view(), false, 40.0, 60.0));
+        assert!(choose_light(&mid.view(), true, 40.0, 60.0));
+        assert!(!choose_light(&mid.view(), false, 40.0, 60.0));
+        assert!(!choose_light(&bright.view(), true, 40.0, 60.0));
+    }
+}

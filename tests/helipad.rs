@@ -1,0 +1,159 @@
+//! The `helipad` family on rendered flights: day and night descents, the oblique approach,
+//! look-alikes and empty ground. The "H" is symmetric under a half turn, so rotations and
+//! directions are compared up to 180° (with `--track` the detector keeps one of the two).
+
+use touchdown::detector::{Detector, DetectorParams};
+use touchdown::geometry::MarkerToCamera;
+use touchdown::markers::{AltitudePhase, Family, FamilyOptions, LightMode};
+use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+
+/// Rotation error up to the half turn about the marker's normal, degrees.
+fn rotation_error_deg(est: &MarkerToCamera, truth: &MarkerToCamera) -> f64 {
+    let turned = MarkerToCamera {
+        rotation: est.rotation
+            * nalgebra::Rotation3::from_axis_angle(
+                &nalgebra::Vector3::z_axis(),
+                std::f64::consts::PI,
+            ),
+        ..*est
+    };
+    est.rotation_error(truth)
+        .min(turned.rotation_error(truth))
+        .to_degrees()
+}
+
+struct Score {
+    visible: usize,
+    found: usize,
+    false_positives: usize,
+    position_pct: Vec<f64>,
+    rotation_deg: Vec<f64>,
+    center_px: Vec<f64>,
+    phases: Vec<Option<AltitudePhase>>,
+    lights: Vec<Option<LightMode>>,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn fly(name: ScenarioName, frames: &[usize], total: usize, light: LightMode) -> Score {
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario = Scenario::new(name, camera.clone(), total, 15.0, 1).expect("scenario");
+    let options = FamilyOptions {
+        light,
+        ..FamilyOptions::default()
+    };
+    let family = Family::Helipad.build_with(1.0, &options).expect("family");
+    let scene = scenario.scene(family.as_ref(), 1024);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let mut detector = Detector::new(family, camera, DetectorParams::default()).expect("detector");
+    let mut s = Score {
+        visible: 0,
+        found: 0,
+        false_positives: 0,
+        position_pct: Vec::new(),
+        rotation_deg: Vec::new(),
+        center_px: Vec::new(),
+        phases: Vec::new(),
+        lights: Vec::new(),
+    };
+    for &i in frames {
+        let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+        let r = detector.detect(&image.view()).expect("frame");
+        s.phases.push(r.notes.altitude_phase);
+        s.lights.push(r.notes.light);
+        if truth.detected {
+            s.visible += 1;
+        }
+        let Some(d) = r.detection else { continue };
+        let Some(c) = truth.center_px.filter(|_| truth.detected) else {
+            s.false_positives += 1;
+            continue;
+        };
+        let cle = (d.center_px - c).norm();
+        if cle > truth.marker_diag_px / 8.0 {
+            s.false_positives += 1;
+            continue;
+        }
+        s.found += 1;
+        let pose = &scenario.poses[i];
+        let est = d.estimate.marker_to_camera;
+        s.center_px.push(cle);
+        s.position_pct
+            .push(100.0 * (est.translation - pose.translation).norm() / pose.range_m());
+        s.rotation_deg.push(rotation_error_deg(&est, pose));
+    }
+    s
+}
+
+#[test]
+fn day_descent_is_found_and_accurate() {
+    let frames: Vec<usize> = (0..60).step_by(4).collect();
+    let mut s = fly(ScenarioName::LandingDay, &frames, 60, LightMode::Auto);
+    eprintln!(
+        "day: {}/{} found, position median {:.3}%, rotation median {:.3}°, centre median {:.3} px",
+        s.found,
+        s.visible,
+        median(&mut s.position_pct),
+        median(&mut s.rotation_deg),
+        median(&mut s.center_px)
+    );
+    assert_eq!(s.false_positives, 0);
+    assert!(s.found * 4 >= s.visible * 3, "{} of {}", s.found, s.visible);
+    assert!(median(&mut s.position_pct) < 0.5);
+    assert!(median(&mut s.rotation_deg) < 1.0);
+    assert!(median(&mut s.center_px) < 0.5);
+    assert!(s.lights.iter().all(|l| *l == Some(LightMode::Day)));
+    // Altitude phases follow the descent from 10 m once the pad has been seen.
+    assert_eq!(s.phases.last(), Some(&Some(AltitudePhase::Descending)));
+    assert!(s.phases.contains(&Some(AltitudePhase::Approaching)));
+}
+
+#[test]
+fn night_descent_is_enhanced_and_found() {
+    // The lower half of the descent (about 5 m to 1.2 m) at 5 lx.
+    let frames: Vec<usize> = (30..60).step_by(3).collect();
+    let mut s = fly(ScenarioName::Night, &frames, 60, LightMode::Auto);
+    eprintln!(
+        "night: {}/{} found, position median {:.3}%, rotation median {:.3}°",
+        s.found,
+        s.visible,
+        median(&mut s.position_pct),
+        median(&mut s.rotation_deg)
+    );
+    assert!(s.lights.iter().all(|l| *l == Some(LightMode::Night)));
+    assert_eq!(s.false_positives, 0);
+    assert!(s.found * 2 >= s.visible, "{} of {}", s.found, s.visible);
+    assert!(median(&mut s.position_pct) < 0.5);
+    assert!(median(&mut s.rotation_deg) < 1.0);
+}
+
+#[test]
+fn oblique_approach_is_found() {
+    let frames: Vec<usize> = (0..40).step_by(4).collect();
+    let mut s = fly(ScenarioName::Oblique, &frames, 40, LightMode::Day);
+    eprintln!("oblique: {}/{} found", s.found, s.visible);
+    assert_eq!(s.false_positives, 0);
+    assert!(
+        s.found * 10 >= s.visible * 8,
+        "{} of {}",
+        s.found,
+        s.visible
+    );
+    assert!(median(&mut s.position_pct) < 1.0);
+}
+
+#[test]
+fn nothing_on_empty_ground_or_among_look_alikes() {
+    let frames: Vec<usize> = (0..30).step_by(3).collect();
+    let s = fly(ScenarioName::Empty, &frames, 30, LightMode::Auto);
+    assert_eq!(s.found + s.false_positives, 0);
+    // The clutter scenario strews a half copy, a 0.4-scale copy, a ring, a disc, a block "H" and
+    // a checker around the pad: only the pad itself may be reported.
+    let s = fly(ScenarioName::Clutter, &[0, 4, 8, 12], 40, LightMode::Auto);
+    eprintln!("clutter: {} found, {} false", s.found, s.false_positives);
+    assert_eq!(s.false_positives, 0);
+    assert!(s.found >= 2, "{} found", s.found);
+}
