@@ -46,7 +46,7 @@ fn family_benches(c: &mut Criterion, kind: Family) {
         family.candidates(&frame.view(), &mut scratch, &mut cands);
         let ident: Vec<_> = cands
             .iter()
-            .filter_map(|c| family.identify(&frame.view(), &scratch, c))
+            .filter_map(|c| family.identify(&frame.view(), &mut scratch, c))
             .collect();
         assert!(!ident.is_empty());
         g.bench_with_input(
@@ -63,7 +63,7 @@ fn family_benches(c: &mut Criterion, kind: Family) {
             b.iter(|| {
                 cands
                     .iter()
-                    .filter_map(|c| family.identify(black_box(&f.view()), &scratch, c))
+                    .filter_map(|c| family.identify(black_box(&f.view()), &mut scratch, c))
                     .count()
             })
         });
@@ -101,7 +101,7 @@ fn render_bench(c: &mut Criterion) {
 }
 
 fn pipeline(c: &mut Criterion) {
-    for kind in [Family::Square, Family::Concentric] {
+    for kind in [Family::Square, Family::Concentric, Family::Helipad] {
         family_benches(c, kind);
     }
     render_bench(c);

@@ -415,7 +415,7 @@ impl Detector {
         let t = Instant::now();
         self.identified.clear();
         for c in &self.candidates {
-            if let Some(id) = self.family.identify(frame, &self.scratch, c) {
+            if let Some(id) = self.family.identify(frame, &mut self.scratch, c) {
                 self.identified.push(id);
             }
         }

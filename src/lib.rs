@@ -65,3 +65,5 @@ pub mod pose;
 pub mod random;
 pub mod sim;
 pub mod tracking;
+#[cfg(feature = "train")]
+pub mod train;

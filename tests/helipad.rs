@@ -22,6 +22,10 @@ fn rotation_error_deg(est: &MarkerToCamera, truth: &MarkerToCamera) -> f64 {
         .to_degrees()
 }
 
+/// The committed weights reached 0.927 on the trainer's own 600 held-out renders; this is the
+/// floor on another held-out set.
+const MIN_VALIDATOR_ACCURACY: f64 = 0.88;
+
 struct Score {
     visible: usize,
     found: usize,
@@ -101,7 +105,12 @@ fn day_descent_is_found_and_accurate() {
         median(&mut s.center_px)
     );
     assert_eq!(s.false_positives, 0);
-    assert!(s.found * 4 >= s.visible * 3, "{} of {}", s.found, s.visible);
+    assert!(
+        s.found * 10 >= s.visible * 9,
+        "{} of {}",
+        s.found,
+        s.visible
+    );
     assert!(median(&mut s.position_pct) < 0.5);
     assert!(median(&mut s.rotation_deg) < 1.0);
     assert!(median(&mut s.center_px) < 0.5);
@@ -125,7 +134,12 @@ fn night_descent_is_enhanced_and_found() {
     );
     assert!(s.lights.iter().all(|l| *l == Some(LightMode::Night)));
     assert_eq!(s.false_positives, 0);
-    assert!(s.found * 2 >= s.visible, "{} of {}", s.found, s.visible);
+    assert!(
+        s.found * 10 >= s.visible * 8,
+        "{} of {}",
+        s.found,
+        s.visible
+    );
     assert!(median(&mut s.position_pct) < 0.5);
     assert!(median(&mut s.rotation_deg) < 1.0);
 }
@@ -156,4 +170,32 @@ fn nothing_on_empty_ground_or_among_look_alikes() {
     eprintln!("clutter: {} found, {} false", s.found, s.false_positives);
     assert_eq!(s.false_positives, 0);
     assert!(s.found >= 2, "{} found", s.found);
+}
+
+#[test]
+fn committed_validator_classifies_held_out_renders() {
+    use touchdown::markers::helipad::cnn::{Validator, ValidatorScratch};
+    use touchdown::markers::helipad::dataset::render_samples;
+    let v = Validator::embedded().expect("committed weights load");
+    let bytes = v.to_bytes();
+    assert!(bytes.len() < 1 << 20, "{} bytes", bytes.len());
+    assert_eq!(Validator::from_bytes(&bytes).expect("round trip"), v);
+    assert!(Validator::from_bytes(&bytes[..bytes.len() - 4]).is_err());
+    // A seed the trainer never used (it renders from 3 and 3 + 1000003).
+    let samples = render_samples(200, 424_242);
+    let mut s = ValidatorScratch::default();
+    let (mut tp, mut tn, mut pos, mut neg) = (0, 0, 0, 0);
+    for x in &samples {
+        let says = v.marker_probability(&x.input, &mut s) >= 0.5;
+        if x.marker {
+            pos += 1;
+            tp += usize::from(says);
+        } else {
+            neg += 1;
+            tn += usize::from(!says);
+        }
+    }
+    let acc = (tp + tn) as f64 / samples.len() as f64;
+    eprintln!("validator: {tp}/{pos} pads, {tn}/{neg} others, accuracy {acc:.3}");
+    assert!(acc >= MIN_VALIDATOR_ACCURACY, "accuracy {acc:.3}");
 }

@@ -12,6 +12,7 @@ mod marker;
 mod progress;
 mod run;
 mod sim;
+mod train;
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -54,6 +55,8 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// The live pipeline: camera or sim → detect → track → MAVLink to ArduPilot or PX4.
     Run(run::RunArgs),
+    /// Train the helipad's CNN validator on rendered samples (needs the `train` feature).
+    TrainValidator(train::TrainArgs),
 }
 
 /// Runs the command line `args` (program name first).
@@ -76,6 +79,7 @@ where
         Command::Sim(a) => sim::run(&a),
         Command::Eval(a) => eval::run(&a),
         Command::Demo(a) => demo::run(&a),
+        Command::TrainValidator(a) => train::run(&a),
         Command::Calibrate(a) => calibrate::run(&a),
         Command::Run(a) => run::run(&a),
     }

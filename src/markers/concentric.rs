@@ -695,7 +695,7 @@ impl MarkerFamily for ConcentricMarker {
     fn identify(
         &self,
         frame: &ImageView<'_, u8>,
-        _scratch: &Scratch,
+        _scratch: &mut Scratch,
         candidate: &Candidate,
     ) -> Option<Identified> {
         let Candidate::Concentric(c) = candidate else {

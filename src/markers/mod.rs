@@ -218,6 +218,10 @@ pub struct Scratch {
     pub context: FrameContext,
     /// What the family reports about how it processed the frame.
     pub notes: FrameNotes,
+    /// The helipad validator's activations.
+    pub validator: helipad::cnn::ValidatorScratch,
+    /// A region of interest resampled for the validator.
+    pub roi: Vec<f32>,
 }
 
 /// What the detector knows about a frame beyond its pixels, for families that adapt to it.
@@ -328,7 +332,7 @@ pub trait MarkerFamily: Send + Sync {
     fn identify(
         &self,
         frame: &ImageView<'_, u8>,
-        scratch: &Scratch,
+        scratch: &mut Scratch,
         candidate: &Candidate,
     ) -> Option<Identified>;
 

@@ -222,7 +222,7 @@ impl MarkerFamily for SquareMarker {
     fn identify(
         &self,
         frame: &ImageView<'_, u8>,
-        _scratch: &Scratch,
+        _scratch: &mut Scratch,
         candidate: &Candidate,
     ) -> Option<Identified> {
         let Candidate::Quad { corners_px } = candidate else {

@@ -39,6 +39,9 @@
 //!    when it agrees with the PnP pose, the ring's edge points join the corners in the final
 //!    refinement.
 
+pub mod cnn;
+pub mod dataset;
+
 use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -62,6 +65,7 @@ use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThreshol
 use crate::pose::circle::circle_poses;
 use crate::pose::homography::{fit_homography, map_point};
 use crate::pose::Correspondence;
+use dataset::roi_input;
 
 /// Ring outer radius as a fraction of the side (paper 003: 45.8 cm on 1 m).
 pub const CIRCLE_RADIUS_RATIO: f64 = 0.458;
@@ -83,6 +87,8 @@ pub const BACKGROUND_GRAY: u8 = 64;
 pub const PAPER_WINDOWS_PX: [f64; 3] = [29.0, 41.0, 51.0];
 /// Paper 003's minimum component areas (pixels at 1280×1024) by phase.
 pub const PAPER_MIN_AREAS_PX: [f64; 3] = [150.0, 500.0, 1200.0];
+/// The threshold window is at least this many stroke widths (see [`threshold_window_px`]).
+pub const STROKE_WINDOWS: f64 = 3.0;
 /// The resolution paper 003's pixel sizes refer to.
 const PAPER_PIXELS: f64 = 1280.0 * 1024.0;
 
@@ -93,6 +99,9 @@ const H_TURNS: [bool; 12] = [
 ];
 /// Angular samples of the ring check.
 const RING_SAMPLES: usize = 32;
+/// A ring sample counts as bright when it is this fraction of the letter's contrast above the
+/// pad just inside the ring (the thin ring loses more contrast to blur than the strokes).
+const RING_CONTRAST: f64 = 0.25;
 /// Edge points sampled on the ring's inner edge for the conic.
 const RING_EDGE_SAMPLES: usize = 64;
 
@@ -234,7 +243,8 @@ pub struct HelipadParams {
     /// outlines of thin strokes lose area at long range).
     pub area_ratio_tolerance: f64,
     /// Largest distance of an outline corner from the homography through all twelve, as a
-    /// fraction of the stroke's image width plus one pixel (default 0.35).
+    /// fraction of the stroke's image width (at least 15% of the letter's diagonal) plus 1.5 px
+    /// (default 0.35).
     pub max_corner_residual: f64,
     /// Least fraction of the ring that must be bright against the pad (default 0.6).
     pub min_ring_fraction: f64,
@@ -243,6 +253,10 @@ pub struct HelipadParams {
     pub min_contrast: f64,
     /// Gamma of the camera's output, undone before sub-pixel edges (default 2.2).
     pub edge_gamma: f64,
+    /// Node 4: least probability the CNN validator must give (default 0.5; 0 accepts all).
+    pub min_validator_probability: f64,
+    /// Run the CNN validator (default true; false for the geometric tree alone).
+    pub use_validator: bool,
     /// Refine the pose with the ring's edge when its conic agrees with the corners (default
     /// false: located on the blurred frame, the edge moved the pose from 0.04% to 0.6% of the
     /// range on `landing-day`).
@@ -264,6 +278,8 @@ impl Default for HelipadParams {
             min_ring_fraction: 0.6,
             min_contrast: 12.0,
             edge_gamma: 2.2,
+            min_validator_probability: 0.5,
+            use_validator: true,
             fuse_conic: false,
         }
     }
@@ -290,6 +306,7 @@ pub struct HelipadCandidate {
 pub struct HelipadMarker {
     dims: HelipadDimensions,
     params: HelipadParams,
+    validator: Option<cnn::Validator>,
     keypoints_m: Vec<Vector3<f64>>,
     linear: [f64; 256],
 }
@@ -317,9 +334,15 @@ impl HelipadMarker {
                 must: "in [0, 1]",
             });
         }
+        let validator = if params.use_validator {
+            Some(cnn::Validator::embedded()?)
+        } else {
+            None
+        };
         Ok(Self {
             dims,
             params,
+            validator,
             keypoints_m: Self::h_corners_m(&dims)
                 .iter()
                 .map(|p| Vector3::new(p.x, p.y, 0.0))
@@ -370,6 +393,47 @@ impl HelipadMarker {
                 self.params.day_above,
             ),
         }
+    }
+
+    /// The "H" corners of an outline, clockwise on screen, or `None` when it is not an "H".
+    /// Douglas–Peucker at a few tolerances first, finest first; then, when none gives twelve
+    /// vertices with the letter's turns, a fine polygon reduced to twelve by dropping the least
+    /// significant vertices (Visvalingam & Whyatt 1993): blur rounds the letter's corners into
+    /// short chamfers that a single tolerance either keeps as extra vertices or cuts together
+    /// with the strokes' ends.
+    fn outline_corners(
+        &self,
+        pts: &[(i32, i32)],
+        size: f64,
+        stack: &mut Vec<(usize, usize)>,
+        polygon: &mut Vec<usize>,
+        points: &mut Vec<Vector2<f64>>,
+    ) -> Option<[Vector2<f64>; 12]> {
+        let as_points = |polygon: &[usize], points: &mut Vec<Vector2<f64>>| {
+            points.clear();
+            points.extend(polygon.iter().map(|&idx| {
+                let (c, r) = pts[idx];
+                Vector2::new(c as f64, r as f64)
+            }));
+        };
+        for ratio in [0.015, 0.02, 0.03, 0.045, 0.065] {
+            let eps = (ratio * size).max(0.8);
+            approx_polygon_closed(pts, eps, stack, polygon);
+            if polygon.len() == 12 {
+                as_points(polygon, points);
+                if let Some(c) = self.match_h(&clockwise(points)) {
+                    return Some(c);
+                }
+            }
+        }
+        let eps = (0.01 * size).max(0.7);
+        approx_polygon_closed(pts, eps, stack, polygon);
+        if polygon.len() < 12 {
+            return None;
+        }
+        as_points(polygon, points);
+        reduce_polygon(points, 12);
+        self.match_h(&clockwise(points))
     }
 
     /// Corner-to-homography check and convexity pattern on a coarse outline; returns the
@@ -459,7 +523,7 @@ pub fn threshold_window_px(
                 AltitudePhase::Hovering => PAPER_WINDOWS_PX[1],
                 _ => PAPER_WINDOWS_PX[2],
             } * scale;
-            paper.max(3.0 * focal_px * stroke_m / alt.max(0.05))
+            paper.max(STROKE_WINDOWS * focal_px * stroke_m / alt.max(0.05))
         }
         _ => height_px as f64 / 4.0,
     };
@@ -507,6 +571,39 @@ pub fn decision_tree(
     m.squareness >= min_squareness
         && within(m.ring_to_h, ring / h)
         && within(m.pattern_to_background, (ring + h) / inside)
+}
+
+/// The twelve vertices of `poly` in clockwise order on screen (positive shoelace sum with v
+/// down).
+fn clockwise(poly: &[Vector2<f64>]) -> [Vector2<f64>; 12] {
+    let mut p: [Vector2<f64>; 12] = std::array::from_fn(|k| poly[k % poly.len().max(1)]);
+    let signed: f64 = (0..12)
+        .map(|k| {
+            let (a, b) = (p[k], p[(k + 1) % 12]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum();
+    if signed < 0.0 {
+        p.reverse();
+    }
+    p
+}
+
+/// Drops, one at a time, the vertex whose triangle with its two neighbours has the smallest
+/// area, until `n` vertices are left (Visvalingam & Whyatt, "Line generalisation by repeated
+/// elimination of points", 1993). Quadratic in the vertex count, which is small here.
+pub fn reduce_polygon(poly: &mut Vec<Vector2<f64>>, n: usize) {
+    while poly.len() > n.max(3) {
+        let m = poly.len();
+        let area = |k: usize| {
+            let (a, b, c) = (poly[(k + m - 1) % m], poly[k], poly[(k + 1) % m]);
+            ((b - a).perp(&(c - a))).abs()
+        };
+        let Some(k) = (0..m).min_by(|&i, &j| area(i).total_cmp(&area(j))) else {
+            return;
+        };
+        poly.remove(k);
+    }
 }
 
 fn bbox(points: &[(i32, i32)]) -> (f64, f64, f64, f64) {
@@ -691,35 +788,13 @@ impl MarkerFamily for HelipadMarker {
             }
             let (c0, r0, c1, r1) = bbox(pts);
             let size = (c1 - c0).hypot(r1 - r0);
-            // Digitised and blurred corners need a tolerance that depends on the size; try a
-            // few, finest first, until the outline is an "H".
-            let mut found = None;
-            for ratio in [0.02, 0.03, 0.045, 0.065] {
-                let eps = (ratio * size).max(0.8);
-                approx_polygon_closed(pts, eps, &mut scratch.polygon_stack, &mut scratch.polygon);
-                if scratch.polygon.len() != 12 {
-                    continue;
-                }
-                let mut poly = [Vector2::zeros(); 12];
-                for (k, &idx) in scratch.polygon.iter().enumerate() {
-                    let (c, r) = pts[idx];
-                    poly[k] = Vector2::new(c as f64, r as f64);
-                }
-                // Clockwise on screen (positive shoelace with v down).
-                let signed: f64 = (0..12)
-                    .map(|k| {
-                        let (a, b) = (poly[k], poly[(k + 1) % 12]);
-                        a.x * b.y - b.x * a.y
-                    })
-                    .sum();
-                if signed < 0.0 {
-                    poly.reverse();
-                }
-                found = self.match_h(&poly);
-                if found.is_some() {
-                    break;
-                }
-            }
+            let found = self.outline_corners(
+                pts,
+                size,
+                &mut scratch.polygon_stack,
+                &mut scratch.polygon,
+                &mut scratch.points,
+            );
             let Some(corners_px) = found else {
                 continue;
             };
@@ -736,7 +811,7 @@ impl MarkerFamily for HelipadMarker {
     fn identify(
         &self,
         frame: &ImageView<'_, u8>,
-        scratch: &Scratch,
+        scratch: &mut Scratch,
         candidate: &Candidate,
     ) -> Option<Identified> {
         let Candidate::Helipad(c) = candidate else {
@@ -748,7 +823,12 @@ impl MarkerFamily for HelipadMarker {
         let stroke_px = (c.corners_px[1] - c.corners_px[0])
             .norm()
             .min((c.corners_px[5] - c.corners_px[4]).norm());
-        let tol = self.params.max_corner_residual * stroke_px + 1.0;
+        let diag = (c.corners_px[0] - c.corners_px[6])
+            .norm()
+            .max((c.corners_px[5] - c.corners_px[11]).norm());
+        // Blur rounds the outline's corners, which the coarse polygon then cuts: a pixel and a
+        // half on top of the relative tolerance.
+        let tol = self.params.max_corner_residual * stroke_px.max(0.15 * diag) + 1.5;
         for (m, p) in model.iter().zip(&c.corners_px) {
             if (map_point(&hmg, m)? - p).norm() > tol {
                 return None;
@@ -808,7 +888,7 @@ impl MarkerFamily for HelipadMarker {
                 continue;
             };
             seen += 1;
-            if ring - inside > 0.4 * contrast {
+            if ring - inside > RING_CONTRAST * contrast {
                 bright_ring += 1;
             }
         }
@@ -820,6 +900,31 @@ impl MarkerFamily for HelipadMarker {
         if fraction < self.params.min_ring_fraction {
             return None;
         }
+        // Node 4: the CNN on the pad's region (the ring's box, grown by a tenth).
+        let probability = match &self.validator {
+            Some(v) => {
+                let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+                for k in 0..RING_SAMPLES {
+                    let t = std::f64::consts::TAU * k as f64 / RING_SAMPLES as f64;
+                    let r = d.circle_radius_m;
+                    let p = map_point(&hmg, &Vector2::new(r * t.cos(), r * t.sin()))?;
+                    u0 = u0.min(p.x);
+                    v0 = v0.min(p.y);
+                    u1 = u1.max(p.x);
+                    v1 = v1.max(p.y);
+                }
+                let (cu, cv) = ((u0 + u1) / 2.0, (v0 + v1) / 2.0);
+                let (hw, hh) = (0.55 * (u1 - u0), 0.55 * (v1 - v0));
+                scratch.roi.resize(cnn::INPUT * cnn::INPUT, 0.0);
+                roi_input(&img, (cu - hw, cv - hh, cu + hw, cv + hh), &mut scratch.roi);
+                let p = v.marker_probability(&scratch.roi, &mut scratch.validator) as f64;
+                if p < self.params.min_validator_probability {
+                    return None;
+                }
+                p
+            }
+            None => 1.0,
+        };
         // Of the two half-turn-equivalent orders, the one whose top points up in the image.
         let top = (c.corners_px[0] + c.corners_px[5]) / 2.0;
         let bottom = (c.corners_px[6] + c.corners_px[11]) / 2.0;
@@ -835,7 +940,7 @@ impl MarkerFamily for HelipadMarker {
                 contrast,
                 ..*c
             }),
-            score: contrast * fraction * if c.nested { 1.0 } else { 0.5 },
+            score: contrast * fraction * probability * if c.nested { 1.0 } else { 0.5 },
         })
     }
 
@@ -854,16 +959,15 @@ impl MarkerFamily for HelipadMarker {
         let k = &c.corners_px;
         // At night too the edges are located on the raw frame: on the enhanced one its tone
         // curve biased them (night position error 0.05% → 0.43% of the range on `night`).
-        let (img, lin) = (*frame, &self.linear);
         let mut lines = [(Vector2::zeros(), 0.0); 12];
         for e in 0..12 {
             match fit_straight_edge(
-                &img,
+                frame,
                 camera,
                 k[e],
                 k[(e + 1) % 12],
                 true,
-                lin,
+                &self.linear,
                 &mut scratch.edge_points,
             ) {
                 Some(line) => lines[e] = line,
