@@ -9,7 +9,7 @@ use clap::Args;
 
 use crate::detector::{Detector, DetectorParams, StageTimings};
 use crate::error::Error;
-use crate::eval::{evaluate, markdown_table, Stats};
+use crate::eval::{evaluate_with_symmetry, markdown_table, Stats};
 use crate::image::save_gray;
 use crate::io::{write_camera, GtRecord};
 use crate::markers::Family;
@@ -52,6 +52,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
     let camera = a.camera_preset.camera()?;
     let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
     let family = a.family.build(DEMO_SIDE_M)?;
+    let symmetry = family.rotational_symmetry();
     let scene = scenario.scene(family.as_ref(), 2048);
     let renderer = Renderer::new(camera.clone(), 3);
     let mut pipeline = FramePipeline {
@@ -114,10 +115,11 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             .map_err(|e| Error::io("cannot write", &p, e.into()))?;
         std::fs::write(&p, text).map_err(|e| Error::io("cannot write", &p, e))?;
     }
-    let report = evaluate(
+    let report = evaluate_with_symmetry(
         &format!("{}, detect --track", a.family.name()),
         &gts,
         &preds,
+        symmetry,
     )?;
     let mut text = format!(
         "touchdown demo: scenario {}, {} frames at {} fps, camera {}x{} ({:.0}° horizontal), family {} of side {} m\n\n",

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::Args;
 
 use crate::error::Error;
-use crate::eval::{evaluate, markdown_table, EvalReport};
+use crate::eval::{evaluate_with_symmetry, markdown_table, EvalReport};
 use crate::io::jsonl::read_jsonl;
 use crate::io::{DetectRecord, GtRecord};
 
@@ -23,6 +23,10 @@ pub(crate) struct EvalArgs {
     /// prediction file when there are several).
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
+    /// The marker looks the same after turns of 360°/N about its normal: rotation and direction
+    /// errors are taken up to those turns (2 for `helipad`, whose "H" has a half-turn symmetry).
+    #[arg(long, default_value_t = 1)]
+    symmetry: usize,
     /// One or more `touchdown detect` outputs to compare.
     #[arg(required = true)]
     predictions: Vec<PathBuf>,
@@ -37,7 +41,7 @@ pub(crate) fn run(a: &EvalArgs) -> Result<ExitCode, Error> {
             || p.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
         );
-        reports.push(evaluate(&name, &gt, &pred)?);
+        reports.push(evaluate_with_symmetry(&name, &gt, &pred, a.symmetry)?);
         if let Some(dir) = &a.plots {
             let dir = if a.predictions.len() > 1 {
                 dir.join(&name)

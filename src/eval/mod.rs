@@ -154,6 +154,41 @@ pub fn evaluate(
     gt: &[GtRecord],
     pred: &[DetectRecord],
 ) -> Result<EvalReport, EvalError> {
+    evaluate_with_symmetry(name, gt, pred, 1)
+}
+
+/// Rotation error between `a` and `b` of a marker that looks the same after turns of 360°/n
+/// about its normal: the smallest over those turns, radians.
+pub fn symmetric_rotation_error(a: &MarkerToCamera, b: &MarkerToCamera, n: usize) -> f64 {
+    (0..n.max(1))
+        .map(|k| {
+            let turn = nalgebra::Rotation3::from_axis_angle(
+                &Vector3::z_axis(),
+                std::f64::consts::TAU * k as f64 / n.max(1) as f64,
+            );
+            let t = MarkerToCamera {
+                rotation: a.rotation * turn,
+                ..*a
+            };
+            t.rotation_error(b)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// [`evaluate`] for a marker with an n-fold rotational symmetry (the helipad's "H": 2):
+/// rotation and direction errors are taken up to turns of 360°/n.
+pub fn evaluate_with_symmetry(
+    name: &str,
+    gt: &[GtRecord],
+    pred: &[DetectRecord],
+    symmetry: usize,
+) -> Result<EvalReport, EvalError> {
+    let n = symmetry.max(1);
+    let period = 360.0 / n as f64;
+    let dir_err = |a: f64, b: f64| {
+        let d = (a - b).rem_euclid(period);
+        d.min(period - d)
+    };
     let mut by_frame: HashMap<usize, &GtRecord> = HashMap::with_capacity(gt.len());
     for g in gt {
         if by_frame.insert(g.frame, g).is_some() {
@@ -199,7 +234,7 @@ pub fn evaluate(
                     filtered_valid += 1;
                     filt_t.push((p.frame, fp_pose.translation));
                     fpos.push((fp_pose.translation - tp_pose.translation).norm());
-                    frot.push(fp_pose.rotation_error(&tp_pose).to_degrees());
+                    frot.push(symmetric_rotation_error(&fp_pose, &tp_pose, n).to_degrees());
                 }
             }
         }
@@ -216,14 +251,18 @@ pub fn evaluate(
         tp_frames += 1;
         cle.push(d);
         if let (Some(a), Some(b)) = (p.direction_deg, g.direction_deg) {
-            pde.push(angle_diff_deg(a, b));
+            pde.push(if n == 1 {
+                angle_diff_deg(a, b)
+            } else {
+                dir_err(a, b)
+            });
         }
         if let (Some(pp), Some(tpose)) = (pose_of(&p.rvec, &p.tvec), truth_pose) {
             let e = (pp.translation - tpose.translation).norm();
             raw_t.push((p.frame, pp.translation));
             pos_m.push(e);
             pos_pct.push(100.0 * e / tpose.range_m().max(1e-9));
-            rot.push(pp.rotation_error(&tpose).to_degrees());
+            rot.push(symmetric_rotation_error(&pp, &tpose, n).to_degrees());
         }
     }
     let positives = gt.iter().filter(|g| g.detected).count();
@@ -442,6 +481,29 @@ mod tests {
             pose_method: None,
             error: None,
         }
+    }
+
+    #[test]
+    fn symmetric_errors_ignore_the_markers_own_turns() {
+        let a = MarkerToCamera::from_rvec_tvec(
+            &Vector3::new(3.0, 0.1, 0.0),
+            &Vector3::new(0.0, 0.0, 5.0),
+        );
+        let half = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+        let b = MarkerToCamera {
+            rotation: a.rotation * half,
+            ..a
+        };
+        assert!((a.rotation_error(&b) - std::f64::consts::PI).abs() < 1e-9);
+        assert!(symmetric_rotation_error(&a, &b, 2) < 1e-9);
+        assert!((symmetric_rotation_error(&a, &b, 1) - std::f64::consts::PI).abs() < 1e-9);
+        let gt = vec![gt(0, true, [100.0, 100.0])];
+        let mut p = pred(0, Some([100.0, 100.0]));
+        p.direction_deg = Some(10.0 + 180.0 + 0.5);
+        let r = evaluate_with_symmetry("x", &gt, &[p.clone()], 2).unwrap();
+        assert!((r.pde_deg.unwrap().mean - 0.5).abs() < 1e-9);
+        let r = evaluate("x", &gt, &[p]).unwrap();
+        assert!((r.pde_deg.unwrap().mean - 179.5).abs() < 1e-9);
     }
 
     #[test]

@@ -222,6 +222,10 @@ pub struct Scratch {
     pub validator: helipad::cnn::ValidatorScratch,
     /// A region of interest resampled for the validator.
     pub roi: Vec<f32>,
+    /// An eroded copy of `binary`.
+    pub eroded: GrayImage,
+    /// Work image of the erosion.
+    pub morph_tmp: GrayImage,
 }
 
 /// What the detector knows about a frame beyond its pixels, for families that adapt to it.

@@ -34,10 +34,12 @@
 //!    only inside a circle, occlusion-tolerant);
 //! 5. keypoints: each of the twelve edges located to sub-pixel precision and fitted as a line on
 //!    undistorted points; corners are the intersections;
-//! 6. pose: PnP on the corners (shared solver), then the ring's inner edge (undistorted, fitted
-//!    with a direct least-squares ellipse) gives paper 002's conic pose ([`crate::pose::circle`]);
-//!    when it agrees with the PnP pose, the ring's edge points join the corners in the final
-//!    refinement.
+//! 6. pose: PnP on the corners (shared solver); the ring's inner edge, predicted through the
+//!    corners' homography and located on the frame in linear light, undistorted and fitted with
+//!    a direct least-squares ellipse, gives paper 002's conic pose ([`crate::pose::circle`]);
+//!    when one of its two solutions agrees with the PnP pose (centre within 3% of the range,
+//!    normal within 5°), the ring's edge points join the corners in the final refinement, each
+//!    paired with the circle point its ray meets (`pose_method`: `keypoints_and_conic`).
 
 pub mod cnn;
 pub mod dataset;
@@ -60,6 +62,7 @@ use crate::imgproc::edges::{
 };
 use crate::imgproc::enhance::{enhance, EnhanceParams};
 use crate::imgproc::filter::{separable_filter, MEAN5_GAUSS7};
+use crate::imgproc::morphology::erode_square;
 use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
 use crate::pose::circle::circle_poses;
@@ -257,9 +260,10 @@ pub struct HelipadParams {
     pub min_validator_probability: f64,
     /// Run the CNN validator (default true; false for the geometric tree alone).
     pub use_validator: bool,
-    /// Refine the pose with the ring's edge when its conic agrees with the corners (default
-    /// false: located on the blurred frame, the edge moved the pose from 0.04% to 0.6% of the
-    /// range on `landing-day`).
+    /// Refine the pose with the ring's inner edge when its conic pose agrees with the corners'
+    /// (default true: on `landing-day`, 40 frames, the mean position error went from 0.13% to
+    /// 0.10% of the range and the 95th percentile from 0.48% to 0.32%; at night from 0.15% to
+    /// 0.06% and 0.58% to 0.22%).
     pub fuse_conic: bool,
 }
 
@@ -280,7 +284,7 @@ impl Default for HelipadParams {
             edge_gamma: 2.2,
             min_validator_probability: 0.5,
             use_validator: true,
-            fuse_conic: false,
+            fuse_conic: true,
         }
     }
 }
@@ -434,6 +438,163 @@ impl HelipadMarker {
         as_points(polygon, points);
         reduce_polygon(points, 12);
         self.match_h(&clockwise(points))
+    }
+
+    /// Sub-pixel points of the ring's inner edge (dark pad inside, bright ring outside),
+    /// undistorted into normalised coordinates, into `points`: predicted through the exact
+    /// homography of the marker plane to normalised coordinates that the refined corners give,
+    /// then located along the ring's radial direction on the frame in linear light, as the
+    /// corners' edges are.
+    fn ring_edge_points(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        corners: &[Correspondence],
+        points: &mut Vec<Vector2<f64>>,
+    ) {
+        points.clear();
+        let mut model = [Vector2::zeros(); 12];
+        let mut norm = [Vector2::zeros(); 12];
+        for (k, c) in corners.iter().take(12).enumerate() {
+            model[k] = c.marker_m.xy();
+            match camera.normalized_from_pixel(c.image_px) {
+                Some(n) => norm[k] = n,
+                None => return,
+            }
+        }
+        let Some(hn) = fit_homography(&model, &norm) else {
+            return;
+        };
+        let r_in = self.dims.ring_inner_m();
+        let gap = 0.5 * (r_in - 0.5 * self.dims.h_width_m.hypot(self.dims.h_height_m));
+        for s in 0..RING_EDGE_SAMPLES {
+            let t = std::f64::consts::TAU * (s as f64 + 0.5) / RING_EDGE_SAMPLES as f64;
+            let (sn, cs) = t.sin_cos();
+            let on = |r: f64| {
+                map_point(&hn, &Vector2::new(r * cs, r * sn))
+                    .map(|n| camera.pixel_from_normalized(n))
+            };
+            let (Some(p), Some(q), Some(p_in)) = (
+                on(r_in),
+                on(r_in + 0.5 * self.dims.ring_width_m),
+                on(r_in - gap),
+            ) else {
+                continue;
+            };
+            let reach_out = (q - p).norm();
+            let reach = reach_out.min((p_in - p).norm()).min(8.0);
+            if reach < 1.5 {
+                continue;
+            }
+            let dir = (q - p) / reach_out;
+            if !camera.contains(p + dir * reach) || !camera.contains(p - dir * reach) {
+                continue;
+            }
+            let steps = (2.0 * reach / PROFILE_STEP_PX) as usize + 1;
+            // Dark pad inside the ring, bright ring outside: the outward profile rises.
+            let Some(off) = profile_edge_offset(
+                frame,
+                p,
+                dir,
+                -reach,
+                steps,
+                &self.linear,
+                EdgePolarity::Rising,
+                2.0,
+            ) else {
+                continue;
+            };
+            if let Some(n) = camera.normalized_from_pixel(p + dir * off) {
+                points.push(n);
+            }
+        }
+    }
+
+    /// Stage 1's last part on the contours in `scratch`: decision-tree nodes 1–3 and the
+    /// outline test on every component, candidates appended to `out`.
+    fn collect_candidates(
+        &self,
+        scratch: &mut Scratch,
+        min_area: f64,
+        night: bool,
+        out: &mut Vec<Candidate>,
+    ) {
+        let n = scratch.contours.contours.len();
+        for i in 0..n {
+            let info = scratch.contours.contours[i];
+            if info.is_hole {
+                continue;
+            }
+            let pts = scratch.contours.points_of(i);
+            let area = polygon_area(pts);
+            if area < min_area.clamp(8.0, 40.0) {
+                continue;
+            }
+            // Is this outline nested in a ring (outer border → hole → this)?
+            let ring = info
+                .parent
+                .filter(|&p| scratch.contours.contours[p].is_hole)
+                .and_then(|p| scratch.contours.contours[p].parent.map(|q| (q, p)));
+            let nested = match ring {
+                Some((outer, hole)) => {
+                    let ring_pts = scratch.contours.points_of(outer);
+                    let outer_area = polygon_area(ring_pts);
+                    if outer_area < min_area {
+                        false
+                    } else {
+                        let hole_area = polygon_area(scratch.contours.points_of(hole));
+                        let h_holes: f64 = (0..n)
+                            .filter(|&k| {
+                                let c = scratch.contours.contours[k];
+                                c.is_hole && c.parent == Some(i)
+                            })
+                            .map(|k| polygon_area(scratch.contours.points_of(k)))
+                            .sum();
+                        let h_area = area - h_holes;
+                        let ring_area = outer_area - hole_area;
+                        let (c0, r0, c1, r1) = bbox(ring_pts);
+                        let (bw, bh) = (c1 - c0, r1 - r0);
+                        let m = TreeMeasures {
+                            squareness: bw.min(bh) / bw.max(bh),
+                            ring_to_h: ring_area / h_area,
+                            pattern_to_background: (ring_area + h_area)
+                                / (outer_area - ring_area - h_area),
+                        };
+                        decision_tree(
+                            &m,
+                            &self.dims,
+                            self.params.min_squareness,
+                            self.params.area_ratio_tolerance,
+                        )
+                    }
+                }
+                None => false,
+            };
+            // Without a closed ring (occluded or out of frame) the "H" must be big enough on
+            // its own; identify then looks for the ring's visible part.
+            if !nested && area < min_area {
+                continue;
+            }
+            let (c0, r0, c1, r1) = bbox(pts);
+            let size = (c1 - c0).hypot(r1 - r0);
+            let found = self.outline_corners(
+                pts,
+                size,
+                &mut scratch.polygon_stack,
+                &mut scratch.polygon,
+                &mut scratch.points,
+            );
+            let Some(corners_px) = found else {
+                continue;
+            };
+            out.push(Candidate::Helipad(HelipadCandidate {
+                corners_px,
+                nested,
+                stroke_px: 0.0,
+                contrast: 0.0,
+                night,
+            }));
+        }
     }
 
     /// Corner-to-homography check and convexity pattern on a coarse outline; returns the
@@ -728,83 +889,21 @@ impl MarkerFamily for HelipadMarker {
             &mut scratch.integral,
             &mut scratch.binary,
         );
-        scratch.contours.find(&scratch.binary.view());
         let min_area = min_component_area_px(phase, w * h);
-        let n = scratch.contours.contours.len();
-        for i in 0..n {
-            let info = scratch.contours.contours[i];
-            if info.is_hole {
-                continue;
-            }
-            let pts = scratch.contours.points_of(i);
-            let area = polygon_area(pts);
-            if area < min_area.clamp(8.0, 40.0) {
-                continue;
-            }
-            // Is this outline nested in a ring (outer border → hole → this)?
-            let ring = info
-                .parent
-                .filter(|&p| scratch.contours.contours[p].is_hole)
-                .and_then(|p| scratch.contours.contours[p].parent.map(|q| (q, p)));
-            let nested = match ring {
-                Some((outer, hole)) => {
-                    let ring_pts = scratch.contours.points_of(outer);
-                    let outer_area = polygon_area(ring_pts);
-                    if outer_area < min_area {
-                        false
-                    } else {
-                        let hole_area = polygon_area(scratch.contours.points_of(hole));
-                        let h_holes: f64 = (0..n)
-                            .filter(|&k| {
-                                let c = scratch.contours.contours[k];
-                                c.is_hole && c.parent == Some(i)
-                            })
-                            .map(|k| polygon_area(scratch.contours.points_of(k)))
-                            .sum();
-                        let h_area = area - h_holes;
-                        let ring_area = outer_area - hole_area;
-                        let (c0, r0, c1, r1) = bbox(ring_pts);
-                        let (bw, bh) = (c1 - c0, r1 - r0);
-                        let m = TreeMeasures {
-                            squareness: bw.min(bh) / bw.max(bh),
-                            ring_to_h: ring_area / h_area,
-                            pattern_to_background: (ring_area + h_area)
-                                / (outer_area - ring_area - h_area),
-                        };
-                        decision_tree(
-                            &m,
-                            &self.dims,
-                            self.params.min_squareness,
-                            self.params.area_ratio_tolerance,
-                        )
-                    }
-                }
-                None => false,
-            };
-            // Without a closed ring (occluded or out of frame) the "H" must be big enough on
-            // its own; identify then looks for the ring's visible part.
-            if !nested && area < min_area {
-                continue;
-            }
-            let (c0, r0, c1, r1) = bbox(pts);
-            let size = (c1 - c0).hypot(r1 - r0);
-            let found = self.outline_corners(
-                pts,
-                size,
-                &mut scratch.polygon_stack,
-                &mut scratch.polygon,
-                &mut scratch.points,
+        scratch.contours.find(&scratch.binary.view());
+        self.collect_candidates(scratch, min_area, night, out);
+        if out.is_empty() {
+            // At long range the blurred "H" can touch the ring in the binary image (the gap
+            // between them is 6 cm): one erosion parts them, as the chessboard detector parts
+            // its squares.
+            erode_square(
+                &scratch.binary.view(),
+                1,
+                &mut scratch.morph_tmp,
+                &mut scratch.eroded,
             );
-            let Some(corners_px) = found else {
-                continue;
-            };
-            out.push(Candidate::Helipad(HelipadCandidate {
-                corners_px,
-                nested,
-                stroke_px: 0.0,
-                contrast: 0.0,
-                night,
-            }));
+            scratch.contours.find(&scratch.eroded.view());
+            self.collect_candidates(scratch, min_area, night, out);
         }
     }
 
@@ -990,6 +1089,9 @@ impl MarkerFamily for HelipadMarker {
             });
         }
         scratch.notes.pose_method = Some(PoseMethod::Keypoints);
+        if self.params.fuse_conic {
+            self.ring_edge_points(frame, camera, out, &mut scratch.points);
+        }
         true
     }
 
@@ -1001,53 +1103,11 @@ impl MarkerFamily for HelipadMarker {
         scratch: &mut Scratch,
         out: &mut Vec<Correspondence>,
     ) -> bool {
-        let Candidate::Helipad(c) = identified.candidate else {
+        if !matches!(identified.candidate, Candidate::Helipad(_))
+            || !self.params.fuse_conic
+            || out.len() != 12
+        {
             return false;
-        };
-        if !self.params.fuse_conic || out.len() != 12 {
-            return false;
-        }
-        // The frame is not passed to this stage; the ring's edge is located on the
-        // preprocessed copy the candidates stage left (the same size as the frame).
-        let img = scratch.blurred.view();
-        let r_in = self.dims.ring_inner_m();
-        let gap = 0.5 * (r_in - 0.5 * self.dims.h_width_m.hypot(self.dims.h_height_m));
-        scratch.points.clear();
-        // By day the blurred frame is still gamma-encoded; the night image's tone curve is the
-        // enhancement's, left as it is.
-        let identity: [f64; 256] = std::array::from_fn(|v| v as f64);
-        let lin = if c.night { &identity } else { &self.linear };
-        for s in 0..RING_EDGE_SAMPLES {
-            let t = std::f64::consts::TAU * (s as f64 + 0.5) / RING_EDGE_SAMPLES as f64;
-            let (sn, cs) = t.sin_cos();
-            let on = |r: f64| camera.project(&pose.apply(&Vector3::new(r * cs, r * sn, 0.0)));
-            let (Some(p), Some(q), Some(p_in)) = (
-                on(r_in),
-                on(r_in + 0.5 * self.dims.ring_width_m),
-                on(r_in - gap),
-            ) else {
-                continue;
-            };
-            let reach_out = (q - p).norm();
-            let reach_in = (p_in - p).norm();
-            let reach = reach_out.min(reach_in).min(8.0);
-            if reach < 1.5 {
-                continue;
-            }
-            let dir = (q - p) / reach_out;
-            let steps = (2.0 * reach / PROFILE_STEP_PX) as usize + 1;
-            if !camera.contains(p + dir * reach) || !camera.contains(p - dir * reach) {
-                continue;
-            }
-            // Dark pad inside the ring, bright ring outside: the outward profile rises.
-            let Some(off) =
-                profile_edge_offset(&img, p, dir, -reach, steps, lin, EdgePolarity::Rising, 1.0)
-            else {
-                continue;
-            };
-            if let Some(n) = camera.normalized_from_pixel(p + dir * off) {
-                scratch.points.push(n);
-            }
         }
         if scratch.points.len() < RING_EDGE_SAMPLES / 2 {
             return false;
@@ -1055,6 +1115,7 @@ impl MarkerFamily for HelipadMarker {
         let Some(conic) = fit_ellipse(&scratch.points) else {
             return false;
         };
+        let r_in = self.dims.ring_inner_m();
         let q: Matrix3<f64> = conic.q;
         let normal = pose.rotation * Vector3::z();
         let range = pose.translation.norm();
