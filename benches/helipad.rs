@@ -6,7 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use touchdown::image::GrayImage;
 use touchdown::imgproc::enhance::{enhance, enhance_reference, EnhanceParams};
-use touchdown::imgproc::filter::{separable_filter, MEAN5_GAUSS7};
+use touchdown::imgproc::filter::{mean5_gauss7, separable_filter, MEAN5_GAUSS7};
 use touchdown::markers::helipad::cnn::{Validator, ValidatorScratch, INPUT};
 use touchdown::markers::helipad::dataset::render_sample;
 use touchdown::markers::Family;
@@ -44,8 +44,11 @@ fn helipad(c: &mut Criterion) {
         bch.iter(|| enhance_reference(black_box(&frame.view()), &p, &mut b))
     });
     let mut tmp = Vec::new();
-    g.bench_function("mean5_gauss7_1280x1024", |bch| {
+    g.bench_function("mean5_gauss7_kernel_1280x1024", |bch| {
         bch.iter(|| separable_filter(black_box(&a.view()), &MEAN5_GAUSS7, &mut tmp, &mut b))
+    });
+    g.bench_function("mean5_gauss7_additions_1280x1024", |bch| {
+        bch.iter(|| mean5_gauss7(black_box(&a.view()), &mut tmp, &mut b))
     });
     let v = Validator::embedded().unwrap();
     let sample = render_sample(1, true);

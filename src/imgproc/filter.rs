@@ -8,9 +8,9 @@
 use crate::image::{GrayImage, ImageView};
 
 /// Paper 003's 5×5 mean followed by its 7×7 Gaussian (binomial, σ ≈ 1.22), as one 11-tap kernel.
-pub const MEAN5_GAUSS7: [u32; 11] = mean5_gauss7();
+pub const MEAN5_GAUSS7: [u32; 11] = mean5_gauss7_kernel();
 
-const fn mean5_gauss7() -> [u32; 11] {
+const fn mean5_gauss7_kernel() -> [u32; 11] {
     let mean = [1u32; 5];
     let gauss = [1u32, 6, 15, 20, 15, 6, 1];
     let mut k = [0u32; 11];
@@ -47,6 +47,7 @@ pub fn separable_filter(
     }
     let half = kernel.len() / 2;
     let norm = sum * sum;
+    let recip = (1u64 << 48).div_ceil(u64::from(norm));
     // Horizontal pass: clamped taps near the borders, direct ones inside.
     for r in 0..h {
         let src = view.row(r);
@@ -67,12 +68,13 @@ pub fn separable_filter(
         for c in (0..half).chain(w - half..w) {
             dst[c] = clamped(c);
         }
-        for (c, window) in src.windows(kernel.len()).enumerate() {
-            dst[c + half] = window
-                .iter()
-                .zip(kernel)
-                .map(|(&p, &wk)| wk * p as u32)
-                .sum();
+        // Interior: one multiply-add per tap over the whole row (vectorised).
+        let inner = &mut dst[half..w - half];
+        inner.fill(0);
+        for (k, &wk) in kernel.iter().enumerate() {
+            for (d, &p) in inner.iter_mut().zip(&src[k..k + w - 2 * half]) {
+                *d += wk * p as u32;
+            }
         }
     }
     // Vertical pass over whole rows.
@@ -85,8 +87,104 @@ pub fn separable_filter(
                 *a += wk * s;
             }
         }
+        // Rounded quotient as a multiply and a shift: with m = ⌈2⁴⁸/norm⌉, ⌊x·m / 2⁴⁸⌋ = ⌊x/norm⌋
+        // exactly while x·norm < 2⁴⁸ (x ≤ 255·norm + norm/2 and norm < 2²⁴), and it vectorises
+        // where a division by a run-time value does not.
         for (d, &a) in out.row_mut(r).iter_mut().zip(acc.iter()) {
-            *d = ((a + norm / 2) / norm).min(255) as u8;
+            *d = ((u64::from(a + norm / 2) * recip) >> 48).min(255) as u8;
+        }
+    }
+}
+
+/// [`MEAN5_GAUSS7`] by additions only: each direction is the 5-tap running sum and six
+/// passes of the pair sum [1 1] (whose six-fold convolution is the binomial [1 6 15 20 15 6 1])
+/// over the signal extended by five repeated border samples on each side, which equals the
+/// 11-tap kernel with repeated borders. The same output as [`separable_filter`] with that
+/// kernel, at a fraction of its cost (integer multiplications by run-time weights are slow on
+/// baseline x86-64). `tmp` and `out` are reused buffers.
+pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut GrayImage) {
+    const HALF: usize = 5;
+    let (w, h) = (view.width(), view.height());
+    out.resize(w, h);
+    if w == 0 || h == 0 {
+        return;
+    }
+    let pw = w + 2 * HALF;
+    // Layout: h + 10 padded rows of the horizontal result, then one padded row of work.
+    tmp.clear();
+    tmp.resize((h + 2 * HALF) * w + 2 * pw, 0);
+    let (rows, work) = tmp.split_at_mut((h + 2 * HALF) * w);
+    let (line, line2) = work.split_at_mut(pw);
+    // The cascade on a padded line of length n + 10, leaving n values at its start.
+    fn cascade(a: &mut [u32], b: &mut [u32], n: usize) {
+        // Running 5-sum: b[i] = a[i] + … + a[i + 4], i < n + 6.
+        let m = n + 6;
+        for (i, d) in b[..m].iter_mut().enumerate() {
+            *d = a[i] + a[i + 1] + a[i + 2] + a[i + 3] + a[i + 4];
+        }
+        // Six pair sums, each one shorter.
+        let mut len = m;
+        for pass in 0..6 {
+            let (src, dst) = if pass % 2 == 0 {
+                (&*b, &mut *a)
+            } else {
+                (&*a, &mut *b)
+            };
+            for ((d, &x), &y) in dst[..len - 1]
+                .iter_mut()
+                .zip(&src[..len - 1])
+                .zip(&src[1..len])
+            {
+                *d = x + y;
+            }
+            len -= 1;
+        }
+        // Six passes (even count): the result is back in `b`; copy it to `a`.
+        a[..n].copy_from_slice(&b[..n]);
+    }
+    for r in 0..h {
+        let src = view.row(r);
+        for (k, v) in line.iter_mut().enumerate() {
+            *v = u32::from(src[k.saturating_sub(HALF).min(w - 1)]);
+        }
+        cascade(line, line2, w);
+        let dst = &mut rows[(r + HALF) * w..(r + HALF + 1) * w];
+        dst.copy_from_slice(&line[..w]);
+    }
+    // Repeated border rows.
+    for r in 0..HALF {
+        rows.copy_within(HALF * w..(HALF + 1) * w, r * w);
+        rows.copy_within((h + HALF - 1) * w..(h + HALF) * w, (h + HALF + r) * w);
+    }
+    // Vertical: the same cascade over whole rows, in place from the top (pass row i reads
+    // rows i … i + 4 only).
+    let row = |k: usize| k * w..(k + 1) * w;
+    let n = h;
+    for i in 0..n + 6 {
+        let (head, tail) = rows.split_at_mut((i + 1) * w);
+        let (r1, rest) = tail.split_at(w);
+        let (r2, rest) = rest.split_at(w);
+        let (r3, rest) = rest.split_at(w);
+        let r4 = &rest[..w];
+        for ((((d, &a), &b), &c), &e) in head[i * w..].iter_mut().zip(r1).zip(r2).zip(r3).zip(r4) {
+            *d += a + b + c + e;
+        }
+    }
+    let mut len = n + 6;
+    for _ in 0..6 {
+        for i in 0..len - 1 {
+            let (head, tail) = rows.split_at_mut((i + 1) * w);
+            for (d, &x) in head[row(i)].iter_mut().zip(&tail[..w]) {
+                *d += x;
+            }
+        }
+        len -= 1;
+    }
+    const NORM: u32 = 320 * 320;
+    let recip = (1u64 << 48).div_ceil(u64::from(NORM));
+    for r in 0..h {
+        for (d, &a) in out.row_mut(r).iter_mut().zip(&rows[row(r)]) {
+            *d = ((u64::from(a + NORM / 2) * recip) >> 48).min(255) as u8;
         }
     }
 }
@@ -115,6 +213,19 @@ mod tests {
         assert_eq!(out.get(11, 10), Some(32));
         assert_eq!(out.get(11, 11), Some(16));
         assert_eq!(out.get(13, 10), Some(0));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn additions_only_version_equals_the_kernel(w in 1usize..40, h in 1usize..30, seed in 0u64..1000) {
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
+            let (mut tmp, mut tmp2) = (Vec::new(), Vec::new());
+            let (mut a, mut b) = (GrayImage::default(), GrayImage::default());
+            separable_filter(&img.view(), &MEAN5_GAUSS7, &mut tmp, &mut a);
+            mean5_gauss7(&img.view(), &mut tmp2, &mut b);
+            proptest::prop_assert_eq!(a.as_slice(), b.as_slice());
+        }
     }
 
     #[test]

@@ -83,6 +83,7 @@ pub struct ValidatorScratch {
     b: Vec<f32>,
     s: Vec<f32>,
     e: Vec<f32>,
+    cols: Vec<f32>,
 }
 
 impl Validator {
@@ -150,44 +151,26 @@ impl Validator {
             return 0.0;
         }
         let c = &self.convs;
-        let mut size = INPUT;
         // C1 + P1.
-        size = conv(&c[0], input, size, &mut s.a, true);
+        let mut size = conv(&c[0], input, INPUT, &mut s.cols, &mut s.a, true);
         size = maxpool(&s.a, c[0].cout, size, &mut s.b);
-        // Fire1, Fire2 (14×14), P2, Fire3 (7×7), P3, Fire4 (3×3).
-        let mut ch = fire(&c[1..4], &s.b, size, &mut s.s, &mut s.e, &mut s.a);
-        std::mem::swap(&mut s.a, &mut s.b);
-        ch = fire(
-            &c[4..7],
-            &s.b[..ch * size * size],
-            size,
-            &mut s.s,
-            &mut s.e,
-            &mut s.a,
-        );
-        size = maxpool(&s.a, ch, size, &mut s.b);
-        ch = fire(
-            &c[7..10],
-            &s.b[..ch * size * size],
-            size,
-            &mut s.s,
-            &mut s.e,
-            &mut s.a,
-        );
-        size = maxpool(&s.a, ch, size, &mut s.b);
-        ch = fire(
-            &c[10..13],
-            &s.b[..ch * size * size],
-            size,
-            &mut s.s,
-            &mut s.e,
-            &mut s.a,
-        );
+        // Fire1, Fire2 (14×14), P2, Fire3 (7×7), P3, Fire4 (3×3). `fire` reads its input from
+        // a buffer it does not write, so the activations alternate between `a` and `b`.
+        let mut a = std::mem::take(&mut s.a);
+        let mut b = std::mem::take(&mut s.b);
+        let mut ch = fire(&c[1..4], &b, size, s, &mut a);
+        ch = fire(&c[4..7], &a[..ch * size * size], size, s, &mut b);
+        size = maxpool(&b, ch, size, &mut a);
+        ch = fire(&c[7..10], &a[..ch * size * size], size, s, &mut b);
+        size = maxpool(&b, ch, size, &mut a);
+        ch = fire(&c[10..13], &a[..ch * size * size], size, s, &mut b);
         // C2 without ReLU, P4, softmax.
         debug_assert_eq!(ch, c[13].cin);
         let area = size * size;
-        conv(&c[13], &s.a[..ch * area], size, &mut s.b, false);
-        let mean = |k: usize| s.b[k * area..(k + 1) * area].iter().sum::<f32>() / area as f32;
+        conv(&c[13], &b[..ch * area], size, &mut s.cols, &mut a, false);
+        s.a = a;
+        s.b = b;
+        let mean = |k: usize| s.a[k * area..(k + 1) * area].iter().sum::<f32>() / area as f32;
         let (bg, mk) = (mean(0), mean(1));
         let m = bg.max(mk);
         let (eb, em) = ((bg - m).exp(), (mk - m).exp());
@@ -196,52 +179,60 @@ impl Validator {
 }
 
 /// A convolution with zero padding k/2 on `input` (cin × size × size) into `out`; returns the
-/// output size.
-fn conv(c: &Conv, input: &[f32], size: usize, out: &mut Vec<f32>, relu: bool) -> usize {
+/// output size. A k×k convolution first copies its input patches into `cols` (im2col: row
+/// (i, ky, kx) holds that tap's input value for every output pixel), so that every layer runs
+/// as the same multiply-add over whole contiguous planes, which the compiler vectorises.
+fn conv(
+    c: &Conv,
+    input: &[f32],
+    size: usize,
+    cols: &mut Vec<f32>,
+    out: &mut Vec<f32>,
+    relu: bool,
+) -> usize {
     let pad = c.k / 2;
     let osize = (size + 2 * pad - c.k) / c.stride + 1;
     let oarea = osize * osize;
-    out.clear();
-    out.resize(c.cout * oarea, 0.0);
-    if c.k == 1 && c.stride == 1 {
-        // out[o] = b[o] + Σ_i w[o, i]·in[i]: one saxpy per (o, i) over the whole plane.
-        for o in 0..c.cout {
-            let dst = &mut out[o * oarea..(o + 1) * oarea];
-            dst.fill(c.b[o]);
-            for i in 0..c.cin {
-                let w = c.w[o * c.cin + i];
-                let src = &input[i * oarea..(i + 1) * oarea];
-                for (d, &x) in dst.iter_mut().zip(src) {
-                    *d += w * x;
-                }
-            }
-        }
+    let taps = c.cin * c.k * c.k;
+    let src: &[f32] = if c.k == 1 && c.stride == 1 {
+        input
     } else {
-        let k = c.k;
-        for o in 0..c.cout {
-            let dst = &mut out[o * oarea..(o + 1) * oarea];
-            dst.fill(c.b[o]);
-            for i in 0..c.cin {
-                let src = &input[i * size * size..(i + 1) * size * size];
-                for ky in 0..k {
-                    for kx in 0..k {
-                        let w = c.w[((o * c.cin + i) * k + ky) * k + kx];
-                        for oy in 0..osize {
-                            let iy = (oy * c.stride + ky) as isize - pad as isize;
-                            if iy < 0 || iy >= size as isize {
-                                continue;
-                            }
-                            let row = &src[iy as usize * size..(iy as usize + 1) * size];
-                            let drow = &mut dst[oy * osize..(oy + 1) * osize];
-                            for (ox, d) in drow.iter_mut().enumerate() {
-                                let ix = (ox * c.stride + kx) as isize - pad as isize;
-                                if ix >= 0 && ix < size as isize {
-                                    *d += w * row[ix as usize];
-                                }
+        cols.clear();
+        cols.resize(taps * oarea, 0.0);
+        for i in 0..c.cin {
+            let plane = &input[i * size * size..(i + 1) * size * size];
+            for ky in 0..c.k {
+                for kx in 0..c.k {
+                    let row0 = ((i * c.k + ky) * c.k + kx) * oarea;
+                    let dst = &mut cols[row0..row0 + oarea];
+                    for oy in 0..osize {
+                        let iy = (oy * c.stride + ky) as isize - pad as isize;
+                        if iy < 0 || iy >= size as isize {
+                            continue;
+                        }
+                        let line = &plane[iy as usize * size..(iy as usize + 1) * size];
+                        for ox in 0..osize {
+                            let ix = (ox * c.stride + kx) as isize - pad as isize;
+                            if ix >= 0 && ix < size as isize {
+                                dst[oy * osize + ox] = line[ix as usize];
                             }
                         }
                     }
                 }
+            }
+        }
+        cols
+    };
+    out.clear();
+    out.resize(c.cout * oarea, 0.0);
+    // out[o] = b[o] + Σ_j w[o, j]·src[j]: one multiply-add per (o, j) over the whole plane.
+    for o in 0..c.cout {
+        let dst = &mut out[o * oarea..(o + 1) * oarea];
+        dst.fill(c.b[o]);
+        for j in 0..taps {
+            let w = c.w[o * taps + j];
+            for (d, &x) in dst.iter_mut().zip(&src[j * oarea..(j + 1) * oarea]) {
+                *d += w * x;
             }
         }
     }
@@ -275,18 +266,17 @@ fn fire(
     c: &[Conv],
     input: &[f32],
     size: usize,
-    sq: &mut Vec<f32>,
-    e: &mut Vec<f32>,
+    s: &mut ValidatorScratch,
     out: &mut Vec<f32>,
 ) -> usize {
-    conv(&c[0], input, size, sq, true);
+    conv(&c[0], input, size, &mut s.cols, &mut s.s, true);
     let area = size * size;
     let (e1, e3) = (c[1].cout, c[2].cout);
     out.clear();
     out.resize((e1 + e3) * area, 0.0);
-    conv(&c[1], sq, size, e, true);
-    out[..e1 * area].copy_from_slice(e);
-    conv(&c[2], sq, size, e, true);
-    out[e1 * area..].copy_from_slice(e);
+    conv(&c[1], &s.s, size, &mut s.cols, &mut s.e, true);
+    out[..e1 * area].copy_from_slice(&s.e);
+    conv(&c[2], &s.s, size, &mut s.cols, &mut s.e, true);
+    out[e1 * area..].copy_from_slice(&s.e);
     e1 + e3
 }

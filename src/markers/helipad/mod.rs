@@ -61,7 +61,7 @@ use crate::imgproc::edges::{
     PROFILE_STEP_PX,
 };
 use crate::imgproc::enhance::{enhance, EnhanceParams};
-use crate::imgproc::filter::{separable_filter, MEAN5_GAUSS7};
+use crate::imgproc::filter::mean5_gauss7;
 use crate::imgproc::morphology::erode_square;
 use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
@@ -653,9 +653,8 @@ pub fn preprocess(
 ) {
     if night {
         enhance(frame, enhance_params, &mut scratch.enhanced);
-        separable_filter(
+        mean5_gauss7(
             &scratch.enhanced.view(),
-            &MEAN5_GAUSS7,
             &mut scratch.filter_tmp,
             &mut scratch.blurred,
         );
