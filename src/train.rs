@@ -12,8 +12,9 @@
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Conv2d, Conv2dConfig, Module, Optimizer, ParamsAdamW};
 
+use crate::markers::helipad::ann::{LetterClassifier, HIDDEN, PATCH};
 use crate::markers::helipad::cnn::{Validator, ValidatorScratch, INPUT, LAYERS};
-use crate::markers::helipad::dataset::{render_samples, Sample};
+use crate::markers::helipad::dataset::{render_letter_samples, render_samples, Sample};
 use crate::random::SplitMix64;
 
 /// Training settings.
@@ -217,6 +218,94 @@ pub fn train_validator(
         test_accuracy: accuracy(&v, &test),
     };
     Ok((v, report))
+}
+
+/// Trains paper 002's component classifier ([`crate::markers::helipad::ann`]) on the
+/// components of `cfg.train_samples` rendered views (and tests it on `cfg.test_samples` views
+/// of another seed): Adam, cross-entropy, seeded initialisation and shuffling, no dropout.
+pub fn train_letter_classifier(
+    cfg: &TrainConfig,
+    mut progress: impl FnMut(usize, f64),
+) -> Result<(LetterClassifier, TrainReport), TrainError> {
+    let dev = Device::Cpu;
+    let train = render_letter_samples(cfg.train_samples, cfg.seed);
+    let test = render_letter_samples(cfg.test_samples, cfg.seed.wrapping_add(1_000_003));
+    let mut rng = SplitMix64::new(cfg.seed);
+    let n_in = PATCH * PATCH;
+    let mut uniform = |n: usize, fan_in: usize| -> Vec<f32> {
+        let bound = (6.0 / fan_in as f64).sqrt();
+        (0..n)
+            .map(|_| ((rng.below(1 << 24) as f64 / (1u64 << 24) as f64 * 2.0 - 1.0) * bound) as f32)
+            .collect()
+    };
+    let w1 = Var::from_tensor(&Tensor::from_vec(
+        uniform(HIDDEN * n_in, n_in),
+        (HIDDEN, n_in),
+        &dev,
+    )?)?;
+    let b1 = Var::from_tensor(&Tensor::zeros(HIDDEN, DType::F32, &dev)?)?;
+    let w2 = Var::from_tensor(&Tensor::from_vec(
+        uniform(2 * HIDDEN, HIDDEN),
+        (2, HIDDEN),
+        &dev,
+    )?)?;
+    let b2 = Var::from_tensor(&Tensor::zeros(2, DType::F32, &dev)?)?;
+    let l1 = candle_nn::Linear::new(w1.as_tensor().clone(), Some(b1.as_tensor().clone()));
+    let l2 = candle_nn::Linear::new(w2.as_tensor().clone(), Some(b2.as_tensor().clone()));
+    let vars = vec![w1, b1, w2, b2];
+    let mut opt = candle_nn::AdamW::new(
+        vars.clone(),
+        ParamsAdamW {
+            lr: cfg.learning_rate,
+            weight_decay: 0.0,
+            ..Default::default()
+        },
+    )?;
+    let mut shuffle = SplitMix64::new(cfg.seed ^ 0x5EED);
+    let mut order: Vec<usize> = (0..train.len()).collect();
+    let mut epoch_loss = Vec::new();
+    for epoch in 0..cfg.epochs {
+        for i in (1..order.len()).rev() {
+            order.swap(i, shuffle.below(i + 1));
+        }
+        let (mut sum, mut n) = (0.0, 0);
+        for chunk in order.chunks(cfg.batch.max(1)) {
+            let xs: Vec<f32> = chunk
+                .iter()
+                .flat_map(|&i| train[i].input.iter().copied())
+                .collect();
+            let ys: Vec<u32> = chunk.iter().map(|&i| u32::from(train[i].marker)).collect();
+            let x = Tensor::from_vec(xs, (chunk.len(), n_in), &dev)?;
+            let y = Tensor::from_vec(ys, chunk.len(), &dev)?;
+            let logits = l2.forward(&l1.forward(&x)?.relu()?)?;
+            let loss = candle_nn::loss::cross_entropy(&logits, &y)?;
+            opt.backward_step(&loss)?;
+            sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
+            n += chunk.len();
+        }
+        let mean = sum / n.max(1) as f64;
+        progress(epoch, mean);
+        epoch_loss.push(mean);
+    }
+    let mut values = Vec::new();
+    for v in &vars {
+        values.extend(v.as_tensor().flatten_all()?.to_vec1::<f32>()?);
+    }
+    let c =
+        LetterClassifier::from_values(&values).map_err(|e| TrainError::Export(e.to_string()))?;
+    let acc = |set: &[Sample]| {
+        let right = set
+            .iter()
+            .filter(|x| (c.letter_probability(&x.input) >= 0.5) == x.marker)
+            .count();
+        right as f64 / set.len().max(1) as f64
+    };
+    let report = TrainReport {
+        epoch_loss,
+        train_accuracy: acc(&train),
+        test_accuracy: acc(&test),
+    };
+    Ok((c, report))
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::geometry::MarkerToCamera;
-use touchdown::markers::{AltitudePhase, Family, FamilyOptions, LightMode};
+use touchdown::markers::{AltitudePhase, Family, FamilyOptions, HelipadParams, LightMode};
 use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 
 /// Rotation error up to the half turn about the marker's normal, degrees.
@@ -25,6 +25,11 @@ fn rotation_error_deg(est: &MarkerToCamera, truth: &MarkerToCamera) -> f64 {
 /// The committed weights reached 0.927 on the trainer's own 600 held-out renders; this is the
 /// floor on another held-out set.
 const MIN_VALIDATOR_ACCURACY: f64 = 0.88;
+
+/// Floors for the committed component classifier on held-out views (percent); it measured
+/// 49/53 letters and 401/411 other components at the default threshold 0.2.
+const MIN_LETTER_RECALL_PCT: usize = 88;
+const MIN_OTHER_REJECTED_PCT: usize = 95;
 
 struct Score {
     visible: usize,
@@ -198,4 +203,39 @@ fn committed_validator_classifies_held_out_renders() {
     let acc = (tp + tn) as f64 / samples.len() as f64;
     eprintln!("validator: {tp}/{pos} pads, {tn}/{neg} others, accuracy {acc:.3}");
     assert!(acc >= MIN_VALIDATOR_ACCURACY, "accuracy {acc:.3}");
+}
+
+#[test]
+fn committed_letter_classifier_tells_the_h_among_components() {
+    use touchdown::markers::helipad::ann::LetterClassifier;
+    use touchdown::markers::helipad::dataset::render_letter_samples;
+    let c = LetterClassifier::embedded().expect("committed weights load");
+    assert_eq!(
+        LetterClassifier::from_bytes(&c.to_bytes()).expect("round trip"),
+        c
+    );
+    // Views from a seed the trainer never used.
+    let samples = render_letter_samples(150, 515_151);
+    let (mut tp, mut tn, mut pos, mut neg) = (0, 0, 0, 0);
+    for x in &samples {
+        let says = c.letter_probability(&x.input) as f64
+            >= HelipadParams::default().min_letter_probability;
+        if x.marker {
+            pos += 1;
+            tp += usize::from(says);
+        } else {
+            neg += 1;
+            tn += usize::from(!says);
+        }
+    }
+    eprintln!("letter classifier: {tp}/{pos} letters, {tn}/{neg} other components");
+    assert!(pos >= 40 && neg >= 100, "{pos} letters, {neg} others");
+    assert!(
+        tp * 100 >= pos * MIN_LETTER_RECALL_PCT,
+        "{tp} of {pos} letters"
+    );
+    assert!(
+        tn * 100 >= neg * MIN_OTHER_REJECTED_PCT,
+        "{tn} of {neg} others"
+    );
 }

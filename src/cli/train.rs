@@ -8,9 +8,22 @@ use clap::Args;
 
 use crate::error::Error;
 
+/// Which network to train.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Network {
+    /// Paper 003's CNN validator (night and day, node 4): src/markers/helipad/validator.bin.
+    Cnn,
+    /// Paper 002's component classifier (day path): src/markers/helipad/letter.bin.
+    Letter,
+}
+
 #[derive(Debug, Args)]
 pub(crate) struct TrainArgs {
-    /// Rendered training samples (half of them the pad).
+    /// The CNN validator or the day path's component classifier.
+    #[arg(long, value_enum, default_value_t = Network::Cnn)]
+    network: Network,
+    /// Rendered training samples (half of them the pad; for `letter`, rendered views, each giving
+    /// up to four components).
     #[arg(long, default_value_t = 4000)]
     samples: usize,
     /// Rendered held-out samples, from another seed.
@@ -28,14 +41,15 @@ pub(crate) struct TrainArgs {
     /// Seed of the samples, the initial weights, the shuffling and the dropout.
     #[arg(long, default_value_t = 3)]
     seed: u64,
-    /// Where to write the weights (the committed file is src/markers/helipad/validator.bin).
+    /// Where to write the weights (the committed files are src/markers/helipad/validator.bin and
+    /// letter.bin).
     #[arg(short, long)]
     output: PathBuf,
 }
 
 #[cfg(feature = "train")]
 pub(crate) fn run(a: &TrainArgs) -> Result<ExitCode, Error> {
-    use crate::train::{train_validator, TrainConfig};
+    use crate::train::{train_letter_classifier, train_validator, TrainConfig};
     if a.samples < 2 || a.epochs == 0 {
         return Err(Error::Usage(
             "--samples must be at least 2 and --epochs at least 1".into(),
@@ -48,16 +62,17 @@ pub(crate) fn run(a: &TrainArgs) -> Result<ExitCode, Error> {
         batch: a.batch.max(1),
         learning_rate: a.lr,
         seed: a.seed,
-        ..TrainConfig::default()
     };
     let start = std::time::Instant::now();
-    let (v, report) = train_validator(&cfg, |e, loss| {
-        eprintln!("epoch {:>3}: loss {loss:.4}", e + 1);
-    })
+    let log = |e: usize, loss: f64| eprintln!("epoch {:>3}: loss {loss:.4}", e + 1);
+    let (bytes, report) = match a.network {
+        Network::Cnn => train_validator(&cfg, log).map(|(v, r)| (v.to_bytes(), r)),
+        Network::Letter => train_letter_classifier(&cfg, log).map(|(v, r)| (v.to_bytes(), r)),
+    }
     .map_err(|e| Error::Usage(e.to_string()))?;
-    std::fs::write(&a.output, v.to_bytes()).map_err(|e| Error::io("cannot write", &a.output, e))?;
+    std::fs::write(&a.output, bytes).map_err(|e| Error::io("cannot write", &a.output, e))?;
     println!(
-        "train accuracy {:.4}, held-out accuracy {:.4} ({} samples), {:.1} s; weights in {}",
+        "train accuracy {:.4}, held-out accuracy {:.4} ({} views), {:.1} s; weights in {}",
         report.train_accuracy,
         report.test_accuracy,
         cfg.test_samples,

@@ -15,10 +15,16 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use std::sync::Arc;
 
+use super::ann::{component_patch, PATCH};
 use super::cnn::INPUT;
-use super::{choose_light, preprocess, HelipadMarker, HelipadParams};
+use super::{
+    bbox, choose_light, preprocess, threshold_window_px, HelipadDimensions, HelipadMarker,
+    HelipadParams,
+};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::imgproc::contours::polygon_area;
+use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
 use crate::markers::{MarkerFamily, Scratch};
 use crate::random::SplitMix64;
 use crate::sim::{Decal, FrameExtras, Ground, MipMap, Occluder, Renderer, Scene, SensorParams};
@@ -106,9 +112,13 @@ fn print(pattern: impl Fn(f64, f64) -> u8) -> GrayImage {
     })
 }
 
-/// One sample from its seed.
-pub fn render_sample(seed: u64, positive: bool) -> Sample {
-    let mut rng = SplitMix64::new(seed);
+/// A rendered view of the pad or of a look-alike (see the module docs) with its pose and
+/// camera; the random draws come from `rng` in a fixed order.
+fn render_view(
+    rng: &mut SplitMix64,
+    seed: u64,
+    positive: bool,
+) -> (GrayImage, MarkerToCamera, Camera, Kind) {
     let mut uni = |a: f64, b: f64| a + (b - a) * rng.below(1 << 24) as f64 / (1u64 << 24) as f64;
     let kind = if positive {
         Kind::Pad
@@ -265,6 +275,15 @@ pub fn render_sample(seed: u64, positive: bool) -> Sample {
     } else {
         renderer.render_with(&scene, &pose, &sensor, seed, &extras)
     };
+    (img, pose, camera, kind)
+}
+
+/// One sample from its seed.
+pub fn render_sample(seed: u64, positive: bool) -> Sample {
+    let mut rng = SplitMix64::new(seed);
+    let (img, pose, camera, kind) = render_view(&mut rng, seed, positive);
+    let r_out = HelipadDimensions::scaled(1.0).circle_radius_m;
+    let mut uni = |a: f64, b: f64| a + (b - a) * rng.below(1 << 24) as f64 / (1u64 << 24) as f64;
     // The region: the ring's box as the homography puts it, jittered.
     let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for k in 0..32 {
@@ -307,6 +326,95 @@ pub fn render_sample(seed: u64, positive: bool) -> Sample {
         input,
         marker: kind == Kind::Pad,
     }
+}
+
+/// Samples for the day path's component classifier ([`super::ann`]): the same views as
+/// [`render_samples`], binarised as the detector does when it knows no altitude, and from each
+/// view the component of the pad's "H" (labelled true) and up to three other components of at
+/// least 20 px (false). Rendered in parallel from `seed`.
+pub fn render_letter_samples(views: usize, seed: u64) -> Vec<Sample> {
+    (0..views)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            letter_samples(
+                seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i as u64,
+                i % 2 == 0,
+            )
+        })
+        .collect()
+}
+
+fn letter_samples(seed: u64, positive: bool) -> Vec<Sample> {
+    let mut rng = SplitMix64::new(seed);
+    let (img, pose, camera, kind) = render_view(&mut rng, seed, positive);
+    let dims = HelipadDimensions::scaled(1.0);
+    let mut scratch = Scratch::default();
+    let night = choose_light(&img.view(), false, 40.0, 60.0);
+    preprocess(
+        &img.view(),
+        night,
+        &HelipadParams::default().enhance,
+        &mut scratch,
+    );
+    let window = threshold_window_px(None, None, dims.h_stroke_m, camera.fx(), img.height());
+    let tp = AdaptiveThresholdParams {
+        window_px: window,
+        offset: HelipadParams::default().threshold_offset,
+    };
+    adaptive_threshold_mean_bright(
+        &scratch.blurred.view(),
+        &tp,
+        &mut scratch.integral,
+        &mut scratch.binary,
+    );
+    scratch.contours.find(&scratch.binary.view());
+    // The letter's projected box.
+    let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in HelipadMarker::h_corners_m(&dims) {
+        if let Some(px) = camera.project(&pose.apply(&Vector3::new(p.x, p.y, 0.0))) {
+            u0 = u0.min(px.x);
+            v0 = v0.min(px.y);
+            u1 = u1.max(px.x);
+            v1 = v1.max(px.y);
+        }
+    }
+    let letter_size = (u1 - u0).hypot(v1 - v0);
+    let centre = ((u0 + u1) / 2.0, (v0 + v1) / 2.0);
+    let mut out = Vec::new();
+    let mut others = Vec::new();
+    for (i, info) in scratch.contours.contours.iter().enumerate() {
+        let pts = scratch.contours.points_of(i);
+        if info.is_hole || polygon_area(pts) < 20.0 {
+            continue;
+        }
+        let b = bbox(pts);
+        let size = (b.2 - b.0).hypot(b.3 - b.1);
+        let holds_centre = b.0 <= centre.0 && centre.0 <= b.2 && b.1 <= centre.1 && centre.1 <= b.3;
+        let is_letter = kind == Kind::Pad
+            && holds_centre
+            && (0.75..1.3).contains(&(size / letter_size.max(1e-9)));
+        let mut patch = vec![0.0f32; PATCH * PATCH];
+        component_patch(&scratch.binary.view(), b, &mut patch);
+        if is_letter {
+            out.push(Sample {
+                input: patch,
+                marker: true,
+            });
+        } else {
+            others.push(Sample {
+                input: patch,
+                marker: false,
+            });
+        }
+    }
+    for _ in 0..3 {
+        if others.is_empty() {
+            break;
+        }
+        let k = rng.below(others.len());
+        out.push(others.swap_remove(k));
+    }
+    out
 }
 
 /// The pad's prints, made once: the texture is 4×4-supersampled and costs more than a sample.

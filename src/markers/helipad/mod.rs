@@ -41,6 +41,7 @@
 //!    normal within 5°), the ring's edge points join the corners in the final refinement, each
 //!    paired with the circle point its ray meets (`pose_method`: `keypoints_and_conic`).
 
+pub mod ann;
 pub mod cnn;
 pub mod dataset;
 
@@ -256,6 +257,12 @@ pub struct HelipadParams {
     pub min_contrast: f64,
     /// Gamma of the camera's output, undone before sub-pixel edges (default 2.2).
     pub edge_gamma: f64,
+    /// Day path: least probability paper 002's component classifier must give a component
+    /// for it to be taken as the letter (default 0.2: a cheap first filter, the outline, ring
+    /// and CNN tests come after it).
+    pub min_letter_probability: f64,
+    /// Day path: run the component classifier (default true).
+    pub use_letter_classifier: bool,
     /// Node 4: least probability the CNN validator must give (default 0.5; 0 accepts all).
     pub min_validator_probability: f64,
     /// Run the CNN validator (default true; false for the geometric tree alone).
@@ -282,6 +289,8 @@ impl Default for HelipadParams {
             min_ring_fraction: 0.6,
             min_contrast: 12.0,
             edge_gamma: 2.2,
+            min_letter_probability: 0.2,
+            use_letter_classifier: true,
             min_validator_probability: 0.5,
             use_validator: true,
             fuse_conic: true,
@@ -311,6 +320,7 @@ pub struct HelipadMarker {
     dims: HelipadDimensions,
     params: HelipadParams,
     validator: Option<cnn::Validator>,
+    letter: Option<ann::LetterClassifier>,
     keypoints_m: Vec<Vector3<f64>>,
     linear: [f64; 256],
 }
@@ -343,10 +353,16 @@ impl HelipadMarker {
         } else {
             None
         };
+        let letter = if params.use_letter_classifier {
+            Some(ann::LetterClassifier::embedded()?)
+        } else {
+            None
+        };
         Ok(Self {
             dims,
             params,
             validator,
+            letter,
             keypoints_m: Self::h_corners_m(&dims)
                 .iter()
                 .map(|p| Vector3::new(p.x, p.y, 0.0))
@@ -510,13 +526,15 @@ impl HelipadMarker {
         }
     }
 
-    /// Stage 1's last part on the contours in `scratch`: decision-tree nodes 1–3 and the
-    /// outline test on every component, candidates appended to `out`.
+    /// Stage 1's last part on the contours in `scratch`: decision-tree nodes 1–3, by day paper
+    /// 002's component classifier (not on the eroded image, which it was not trained on), and
+    /// the outline test on every component; candidates appended to `out`.
     fn collect_candidates(
         &self,
         scratch: &mut Scratch,
         min_area: f64,
         night: bool,
+        eroded: bool,
         out: &mut Vec<Candidate>,
     ) {
         let n = scratch.contours.contours.len();
@@ -577,6 +595,15 @@ impl HelipadMarker {
             }
             let (c0, r0, c1, r1) = bbox(pts);
             let size = (c1 - c0).hypot(r1 - r0);
+            if let (Some(letter), false, false) = (&self.letter, night, eroded) {
+                scratch.roi.resize(ann::PATCH * ann::PATCH, 0.0);
+                ann::component_patch(&scratch.binary.view(), (c0, r0, c1, r1), &mut scratch.roi);
+                if (letter.letter_probability(&scratch.roi) as f64)
+                    < self.params.min_letter_probability
+                {
+                    continue;
+                }
+            }
             let found = self.outline_corners(
                 pts,
                 size,
@@ -890,7 +917,7 @@ impl MarkerFamily for HelipadMarker {
         );
         let min_area = min_component_area_px(phase, w * h);
         scratch.contours.find(&scratch.binary.view());
-        self.collect_candidates(scratch, min_area, night, out);
+        self.collect_candidates(scratch, min_area, night, false, out);
         if out.is_empty() {
             // At long range the blurred "H" can touch the ring in the binary image (the gap
             // between them is 6 cm): one erosion parts them, as the chessboard detector parts
@@ -902,7 +929,7 @@ impl MarkerFamily for HelipadMarker {
                 &mut scratch.eroded,
             );
             scratch.contours.find(&scratch.eroded.view());
-            self.collect_candidates(scratch, min_area, night, out);
+            self.collect_candidates(scratch, min_area, night, true, out);
         }
     }
 
