@@ -135,6 +135,25 @@ impl Net {
     }
 }
 
+/// Adam (candle's AdamW without weight decay) at learning rate `lr`.
+fn adam(vars: Vec<Var>, lr: f64) -> candle_core::Result<candle_nn::AdamW> {
+    candle_nn::AdamW::new(
+        vars,
+        ParamsAdamW {
+            lr,
+            weight_decay: 0.0,
+            ..Default::default()
+        },
+    )
+}
+
+/// Fisher–Yates shuffle with a seeded generator.
+fn shuffle(order: &mut [usize], rng: &mut SplitMix64) {
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+}
+
 /// Accuracy of `v` on `samples` (probability ≥ 0.5 means marker).
 pub fn accuracy(v: &Validator, samples: &[Sample]) -> f64 {
     let mut s = ValidatorScratch::default();
@@ -155,24 +174,14 @@ pub fn train_validator(
     let train = render_samples(cfg.train_samples, cfg.seed);
     let test = render_samples(cfg.test_samples, cfg.seed.wrapping_add(1_000_003));
     let net = Net::new(cfg.seed, &dev)?;
-    let mut opt = candle_nn::AdamW::new(
-        net.vars.clone(),
-        ParamsAdamW {
-            lr: cfg.learning_rate,
-            weight_decay: 0.0,
-            ..Default::default()
-        },
-    )?;
+    let mut opt = adam(net.vars.clone(), cfg.learning_rate)?;
     let mut rng = SplitMix64::new(cfg.seed ^ 0x5EED);
     let mut order: Vec<usize> = (0..train.len()).collect();
     let area = INPUT * INPUT;
     let mut epoch_loss = Vec::new();
     let batch = cfg.batch.max(1);
     for epoch in 0..cfg.epochs {
-        // Fisher–Yates with the seeded generator.
-        for i in (1..order.len()).rev() {
-            order.swap(i, rng.below(i + 1));
-        }
+        shuffle(&mut order, &mut rng);
         let (mut sum, mut n) = (0.0, 0);
         for chunk in order.chunks(batch) {
             let mut xs = Vec::with_capacity(chunk.len() * area);
@@ -253,21 +262,12 @@ pub fn train_letter_classifier(
     let l1 = candle_nn::Linear::new(w1.as_tensor().clone(), Some(b1.as_tensor().clone()));
     let l2 = candle_nn::Linear::new(w2.as_tensor().clone(), Some(b2.as_tensor().clone()));
     let vars = vec![w1, b1, w2, b2];
-    let mut opt = candle_nn::AdamW::new(
-        vars.clone(),
-        ParamsAdamW {
-            lr: cfg.learning_rate,
-            weight_decay: 0.0,
-            ..Default::default()
-        },
-    )?;
-    let mut shuffle = SplitMix64::new(cfg.seed ^ 0x5EED);
+    let mut opt = adam(vars.clone(), cfg.learning_rate)?;
+    let mut shuffle_rng = SplitMix64::new(cfg.seed ^ 0x5EED);
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut epoch_loss = Vec::new();
     for epoch in 0..cfg.epochs {
-        for i in (1..order.len()).rev() {
-            order.swap(i, shuffle.below(i + 1));
-        }
+        shuffle(&mut order, &mut shuffle_rng);
         let (mut sum, mut n) = (0.0, 0);
         for chunk in order.chunks(cfg.batch.max(1)) {
             let xs: Vec<f32> = chunk

@@ -199,6 +199,31 @@ pub fn fit_line(points: &[Vector2<f64>]) -> Option<(Vector2<f64>, f64)> {
     Some((normal, normal.dot(&mean)))
 }
 
+/// The corners of a polygon from its fitted sides: side k (a line n·x = c in normalised
+/// coordinates) runs from corner k to corner k + 1, so corner k is where side k − 1 meets side
+/// k. Each corner, in pixels, is passed to `emit(k, px)`; false as soon as two sides are
+/// parallel or a corner lands farther than `tolerance(k)` pixels from its coarse position.
+pub fn polygon_corners(
+    lines: &[(Vector2<f64>, f64)],
+    coarse: &[Vector2<f64>],
+    camera: &Camera,
+    tolerance: impl Fn(usize) -> f64,
+    mut emit: impl FnMut(usize, Vector2<f64>),
+) -> bool {
+    let n = lines.len();
+    for k in 0..n {
+        let Some(p) = intersect_lines(lines[(k + n - 1) % n], lines[k]) else {
+            return false;
+        };
+        let px = camera.pixel_from_normalized(p);
+        if !(px.x.is_finite() && px.y.is_finite()) || (px - coarse[k]).norm() > tolerance(k) {
+            return false;
+        }
+        emit(k, px);
+    }
+    true
+}
+
 /// Intersection of two lines n·x = c; `None` when they are parallel.
 pub fn intersect_lines(l1: (Vector2<f64>, f64), l2: (Vector2<f64>, f64)) -> Option<Vector2<f64>> {
     let (n1, c1) = l1;

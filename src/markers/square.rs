@@ -26,7 +26,7 @@ use super::{
 };
 use crate::geometry::Camera;
 use crate::image::{sample_bilinear, GrayImage, ImageView};
-use crate::imgproc::edges::{fit_straight_edge, intersect_lines, linear_light_table};
+use crate::imgproc::edges::{fit_straight_edge, linear_light_table, polygon_corners};
 use crate::imgproc::polygon::{approx_polygon_closed, normalize_quad};
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
 use crate::pose::homography::{fit_homography, map_point};
@@ -321,23 +321,13 @@ impl MarkerFamily for SquareMarker {
             }
         }
         // Corner k lies on side k−1 (into it) and side k (out of it).
-        for k in 0..4 {
-            let Some(p) = intersect_lines(lines[(k + 3) % 4], lines[k]) else {
-                return false;
-            };
-            let px = camera.pixel_from_normalized(p);
-            let side = (corners_px[(k + 1) % 4] - corners_px[k]).norm();
-            if !(px.x.is_finite() && px.y.is_finite())
-                || (px - corners_px[k]).norm() > 3.0 + 0.1 * side
-            {
-                return false;
-            }
+        let tolerance = |k: usize| 3.0 + 0.1 * (corners_px[(k + 1) % 4] - corners_px[k]).norm();
+        polygon_corners(&lines, &corners_px, camera, tolerance, |k, px| {
             out.push(Correspondence {
                 marker_m: self.keypoints_m[k],
                 image_px: px,
-            });
-        }
-        true
+            })
+        })
     }
 }
 

@@ -312,14 +312,7 @@ pub fn render_sample(seed: u64, positive: bool) -> Sample {
         cu + du + scale * hw,
         cv + dv + scale * hh,
     );
-    let mut scratch = Scratch::default();
-    let night = choose_light(&img.view(), false, 40.0, 60.0);
-    preprocess(
-        &img.view(),
-        night,
-        &HelipadParams::default().enhance,
-        &mut scratch,
-    );
+    let scratch = preprocessed(&img);
     let mut input = vec![0.0f32; INPUT * INPUT];
     roi_input(&scratch.blurred.view(), bbox, &mut input);
     Sample {
@@ -348,14 +341,7 @@ fn letter_samples(seed: u64, positive: bool) -> Vec<Sample> {
     let mut rng = SplitMix64::new(seed);
     let (img, pose, camera, kind) = render_view(&mut rng, seed, positive);
     let dims = HelipadDimensions::scaled(1.0);
-    let mut scratch = Scratch::default();
-    let night = choose_light(&img.view(), false, 40.0, 60.0);
-    preprocess(
-        &img.view(),
-        night,
-        &HelipadParams::default().enhance,
-        &mut scratch,
-    );
+    let mut scratch = preprocessed(&img);
     let window = threshold_window_px(None, None, dims.h_stroke_m, camera.fx(), img.height());
     let tp = AdaptiveThresholdParams {
         window_px: window,
@@ -415,6 +401,20 @@ fn letter_samples(seed: u64, positive: bool) -> Vec<Sample> {
         out.push(others.swap_remove(k));
     }
     out
+}
+
+/// A view preprocessed as the detector preprocesses it (by day or night from its brightness),
+/// in a new scratch (`blurred` holds the result).
+fn preprocessed(img: &GrayImage) -> Scratch {
+    let mut scratch = Scratch::default();
+    let night = choose_light(&img.view(), false, 40.0, 60.0);
+    preprocess(
+        &img.view(),
+        night,
+        &HelipadParams::default().enhance,
+        &mut scratch,
+    );
+    scratch
 }
 
 /// The pad's prints, made once: the texture is 4×4-supersampled and costs more than a sample.

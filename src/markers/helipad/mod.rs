@@ -58,7 +58,7 @@ use crate::image::{sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::canny::blur5;
 use crate::imgproc::contours::polygon_area;
 use crate::imgproc::edges::{
-    fit_straight_edge, intersect_lines, linear_light_table, profile_edge_offset, EdgePolarity,
+    fit_straight_edge, linear_light_table, polygon_corners, profile_edge_offset, EdgePolarity,
     PROFILE_STEP_PX,
 };
 use crate::imgproc::enhance::{enhance, EnhanceParams};
@@ -1099,20 +1099,15 @@ impl MarkerFamily for HelipadMarker {
                 None => return false,
             }
         }
-        for e in 0..12 {
-            let Some(p) = intersect_lines(lines[(e + 11) % 12], lines[e]) else {
-                return false;
-            };
-            let px = camera.pixel_from_normalized(p);
-            if !(px.x.is_finite() && px.y.is_finite())
-                || (px - k[e]).norm() > 2.0 + 0.5 * c.stroke_px
-            {
-                return false;
-            }
+        let tolerance = |_| 2.0 + 0.5 * c.stroke_px;
+        let ok = polygon_corners(&lines, k, camera, tolerance, |e, px| {
             out.push(Correspondence {
                 marker_m: self.keypoints_m[e],
                 image_px: px,
-            });
+            })
+        });
+        if !ok {
+            return false;
         }
         scratch.notes.pose_method = Some(PoseMethod::Keypoints);
         if self.params.fuse_conic {
@@ -1286,33 +1281,22 @@ mod tests {
             pattern_to_background: (ring + h) / inside,
         };
         assert!(decision_tree(&good, &d, 0.45, 2.5));
-        assert!(!decision_tree(
-            &TreeMeasures {
+        for bad in [
+            TreeMeasures {
                 squareness: 0.3,
                 ..good
             },
-            &d,
-            0.45,
-            2.5
-        ));
-        assert!(!decision_tree(
-            &TreeMeasures {
+            TreeMeasures {
                 ring_to_h: 10.0,
                 ..good
             },
-            &d,
-            0.45,
-            2.5
-        ));
-        assert!(!decision_tree(
-            &TreeMeasures {
+            TreeMeasures {
                 pattern_to_background: 0.01,
                 ..good
             },
-            &d,
-            0.45,
-            2.5
-        ));
+        ] {
+            assert!(!decision_tree(&bad, &d, 0.45, 2.5), "{bad:?}");
+        }
     }
 
     #[test]
