@@ -14,7 +14,7 @@
 
 use std::time::Instant;
 
-use nalgebra::{Rotation3, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Camera, MarkerToCamera};
@@ -242,31 +242,12 @@ impl Detector {
             return;
         }
         let pose = d.estimate.marker_to_camera;
-        let turn = |k: usize| {
-            Rotation3::from_axis_angle(
-                &Vector3::z_axis(),
-                std::f64::consts::TAU * k as f64 / n as f64,
-            )
-        };
-        let best = (0..n)
-            .min_by(|&a, &b| {
-                let ea = MarkerToCamera {
-                    rotation: pose.rotation * turn(a),
-                    ..pose
-                };
-                let eb = MarkerToCamera {
-                    rotation: pose.rotation * turn(b),
-                    ..pose
-                };
-                ea.rotation_error(expected)
-                    .total_cmp(&eb.rotation_error(expected))
-            })
-            .unwrap_or(0);
+        let best = pose.nearest_turn(expected, n);
         if best == 0 {
             return;
         }
-        let q = turn(best);
-        d.estimate.marker_to_camera.rotation = pose.rotation * q;
+        d.estimate.marker_to_camera = pose.turned(best, n);
+        let q = pose.rotation.inverse() * d.estimate.marker_to_camera.rotation;
         // X_cam = R·X = (R·Q)·(Q⁻¹·X): each marker point is turned back.
         for c in &mut d.correspondences {
             c.marker_m = q.inverse() * c.marker_m;

@@ -9,17 +9,7 @@ use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 
 /// Rotation error up to the half turn about the marker's normal, degrees.
 fn rotation_error_deg(est: &MarkerToCamera, truth: &MarkerToCamera) -> f64 {
-    let turned = MarkerToCamera {
-        rotation: est.rotation
-            * nalgebra::Rotation3::from_axis_angle(
-                &nalgebra::Vector3::z_axis(),
-                std::f64::consts::PI,
-            ),
-        ..*est
-    };
-    est.rotation_error(truth)
-        .min(turned.rotation_error(truth))
-        .to_degrees()
+    est.symmetric_rotation_error(truth, 2).to_degrees()
 }
 
 /// The committed weights reached 0.927 on the trainer's own 600 held-out renders; this is the

@@ -157,24 +157,6 @@ pub fn evaluate(
     evaluate_with_symmetry(name, gt, pred, 1)
 }
 
-/// Rotation error between `a` and `b` of a marker that looks the same after turns of 360°/n
-/// about its normal: the smallest over those turns, radians.
-pub fn symmetric_rotation_error(a: &MarkerToCamera, b: &MarkerToCamera, n: usize) -> f64 {
-    (0..n.max(1))
-        .map(|k| {
-            let turn = nalgebra::Rotation3::from_axis_angle(
-                &Vector3::z_axis(),
-                std::f64::consts::TAU * k as f64 / n.max(1) as f64,
-            );
-            let t = MarkerToCamera {
-                rotation: a.rotation * turn,
-                ..*a
-            };
-            t.rotation_error(b)
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
 /// [`evaluate`] for a marker with an n-fold rotational symmetry (the helipad's "H": 2):
 /// rotation and direction errors are taken up to turns of 360°/n.
 pub fn evaluate_with_symmetry(
@@ -234,7 +216,7 @@ pub fn evaluate_with_symmetry(
                     filtered_valid += 1;
                     filt_t.push((p.frame, fp_pose.translation));
                     fpos.push((fp_pose.translation - tp_pose.translation).norm());
-                    frot.push(symmetric_rotation_error(&fp_pose, &tp_pose, n).to_degrees());
+                    frot.push(fp_pose.symmetric_rotation_error(&tp_pose, n).to_degrees());
                 }
             }
         }
@@ -262,7 +244,7 @@ pub fn evaluate_with_symmetry(
             raw_t.push((p.frame, pp.translation));
             pos_m.push(e);
             pos_pct.push(100.0 * e / tpose.range_m().max(1e-9));
-            rot.push(symmetric_rotation_error(&pp, &tpose, n).to_degrees());
+            rot.push(pp.symmetric_rotation_error(&tpose, n).to_degrees());
         }
     }
     let positives = gt.iter().filter(|g| g.detected).count();
@@ -495,8 +477,8 @@ mod tests {
             ..a
         };
         assert!((a.rotation_error(&b) - std::f64::consts::PI).abs() < 1e-9);
-        assert!(symmetric_rotation_error(&a, &b, 2) < 1e-9);
-        assert!((symmetric_rotation_error(&a, &b, 1) - std::f64::consts::PI).abs() < 1e-9);
+        assert!(a.symmetric_rotation_error(&b, 2) < 1e-9);
+        assert!((a.symmetric_rotation_error(&b, 1) - std::f64::consts::PI).abs() < 1e-9);
         let gt = vec![gt(0, true, [100.0, 100.0])];
         let mut p = pred(0, Some([100.0, 100.0]));
         p.direction_deg = Some(10.0 + 180.0 + 0.5);

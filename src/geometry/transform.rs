@@ -122,6 +122,31 @@ impl MarkerToCamera {
         rotation_angle(&(self.rotation * other.rotation.inverse()))
     }
 
+    /// The same pose with the marker frame turned by k/n of a full turn about its normal
+    /// (R·Rz(2πk/n)): the equivalent poses of a marker with an n-fold rotational symmetry.
+    pub fn turned(&self, k: usize, n: usize) -> MarkerToCamera {
+        let angle = std::f64::consts::TAU * k as f64 / n.max(1) as f64;
+        MarkerToCamera {
+            rotation: self.rotation * Rotation3::from_axis_angle(&Vector3::z_axis(), angle),
+            translation: self.translation,
+        }
+    }
+
+    /// The turn k in 0..n for which [`Self::turned`] is nearest `other` in rotation.
+    pub fn nearest_turn(&self, other: &MarkerToCamera, n: usize) -> usize {
+        (0..n.max(1))
+            .map(|k| (k, self.turned(k, n).rotation_error(other)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(0, |(k, _)| k)
+    }
+
+    /// Rotation error to `other` of a marker that looks the same after turns of 360°/n about
+    /// its normal: the smallest over those turns, radians.
+    pub fn symmetric_rotation_error(&self, other: &MarkerToCamera, n: usize) -> f64 {
+        self.turned(self.nearest_turn(other, n), n)
+            .rotation_error(other)
+    }
+
     /// Roll, pitch, yaw (radians, Z-Y-X) of the camera axes in the marker frame,
     /// i.e. of R_marker_from_camera = Rᵀ.
     pub fn camera_rpy(&self) -> (f64, f64, f64) {

@@ -136,21 +136,33 @@ pub(crate) fn render_print(
     side_m: f64,
     is_white: impl Fn(f64, f64) -> bool,
 ) -> GrayImage {
+    render_print_levels(px, side_m, 0, 255, is_white)
+}
+
+/// [`render_print`] with the ink at gray level `dark` and the pattern at `bright`.
+pub(crate) fn render_print_levels(
+    px: usize,
+    side_m: f64,
+    dark: u8,
+    bright: u8,
+    is_bright: impl Fn(f64, f64) -> bool,
+) -> GrayImage {
     const SS: usize = 4;
     let n = px as f64;
+    let span = usize::from(bright.saturating_sub(dark));
     GrayImage::from_fn(px, px, |c, r| {
-        let mut white = 0;
+        let mut on = 0;
         for sy in 0..SS {
             for sx in 0..SS {
                 let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
                 let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
-                white += usize::from(is_white(
+                on += usize::from(is_bright(
                     u / n * side_m - side_m / 2.0,
                     side_m / 2.0 - v / n * side_m,
                 ));
             }
         }
-        ((white * 255 + SS * SS / 2) / (SS * SS)) as u8
+        dark + ((on * span + SS * SS / 2) / (SS * SS)) as u8
     })
 }
 

@@ -19,7 +19,7 @@ use crate::geometry::MarkerToCamera;
 
 /// One solution: the circle's centre and unit normal in camera coordinates (the normal points
 /// toward the camera, out of the printed side).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CirclePose {
     /// Centre, metres.
     pub center: Vector3<f64>,
@@ -27,12 +27,35 @@ pub struct CirclePose {
     pub normal: Vector3<f64>,
 }
 
+/// At most two [`CirclePose`]s, held without allocating (the solver runs per frame); reads as a
+/// slice.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CirclePoses {
+    poses: [CirclePose; 2],
+    len: usize,
+}
+
+impl CirclePoses {
+    fn push(&mut self, p: CirclePose) {
+        if self.len < 2 {
+            self.poses[self.len] = p;
+            self.len += 1;
+        }
+    }
+}
+
+impl std::ops::Deref for CirclePoses {
+    type Target = [CirclePose];
+    fn deref(&self) -> &[CirclePose] {
+        &self.poses[..self.len]
+    }
+}
+
 /// Both poses of a circle of radius `radius_m` whose image is `conic` (on normalised
-/// coordinates), best-conditioned first; empty when the conic is not a real ellipse (wrong
-/// signature) or the radius is not positive. When the circle is seen face-on the two solutions
-/// coincide.
-pub fn circle_poses(conic: &Matrix3<f64>, radius_m: f64) -> Vec<CirclePose> {
-    let mut out = Vec::with_capacity(2);
+/// coordinates); empty when the conic is not a real ellipse (wrong signature) or the radius is
+/// not positive. When the circle is seen face-on the two solutions coincide and one is given.
+pub fn circle_poses(conic: &Matrix3<f64>, radius_m: f64) -> CirclePoses {
+    let mut out = CirclePoses::default();
     if !(radius_m > 0.0 && radius_m.is_finite()) || conic.iter().any(|v| !v.is_finite()) {
         return out;
     }
@@ -42,9 +65,8 @@ pub fn circle_poses(conic: &Matrix3<f64>, radius_m: f64) -> Vec<CirclePose> {
         return out;
     }
     let eig = SymmetricEigen::new(sym / scale);
-    let mut pairs: Vec<(f64, Vector3<f64>)> = (0..3)
-        .map(|i| (eig.eigenvalues[i], eig.eigenvectors.column(i).into_owned()))
-        .collect();
+    let mut pairs: [(f64, Vector3<f64>); 3] =
+        std::array::from_fn(|i| (eig.eigenvalues[i], eig.eigenvectors.column(i).into_owned()));
     // Signature (2, 1): two positive eigenvalues and one negative; flip the sign otherwise.
     let positive = pairs.iter().filter(|(l, _)| *l > 0.0).count();
     if positive == 1 {

@@ -59,6 +59,14 @@ pub fn parameter_count() -> usize {
 /// The committed weights, trained by `touchdown train-validator`.
 const EMBEDDED: &[u8] = include_bytes!("validator.bin");
 
+fn bad_weights(value: f64) -> MarkerError {
+    MarkerError::Invalid {
+        name: "validator weights",
+        value,
+        must: "the magic TDVAL01 and the network's parameter count of finite f32",
+    }
+}
+
 /// One convolution's weights.
 #[derive(Clone, Debug, PartialEq)]
 struct Conv {
@@ -94,32 +102,37 @@ impl Validator {
 
     /// Weights from a file's bytes: [`MAGIC`], then [`parameter_count`] little-endian f32.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, MarkerError> {
-        let n = parameter_count();
-        let bad = |value: f64| MarkerError::Invalid {
-            name: "validator weights (bytes)",
-            value,
-            must: "the magic TDVAL01 and the network's parameter count in f32",
-        };
-        if bytes.len() != MAGIC.len() + 4 * n || &bytes[..MAGIC.len()] != MAGIC {
-            return Err(bad(bytes.len() as f64));
+        if bytes.len() != MAGIC.len() + 4 * parameter_count() || &bytes[..MAGIC.len()] != MAGIC {
+            return Err(bad_weights(bytes.len() as f64));
         }
-        let mut vals = bytes[MAGIC.len()..]
+        let values: Vec<f32> = bytes[MAGIC.len()..]
             .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        Self::from_values(&values)
+    }
+
+    /// Weights from flat values in file order (what the trainer exports).
+    pub fn from_values(values: &[f32]) -> Result<Self, MarkerError> {
+        if values.len() != parameter_count() {
+            return Err(bad_weights(values.len() as f64));
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(bad_weights(f64::NAN));
+        }
+        let mut rest = values;
         let mut convs = Vec::with_capacity(LAYERS.len());
         for &(_, cin, cout, k, stride) in &LAYERS {
-            let w: Vec<f32> = vals.by_ref().take(cout * cin * k * k).collect();
-            let b: Vec<f32> = vals.by_ref().take(cout).collect();
-            if w.iter().chain(&b).any(|v| !v.is_finite()) {
-                return Err(bad(f64::NAN));
-            }
+            let (w, tail) = rest.split_at(cout * cin * k * k);
+            let (b, tail) = tail.split_at(cout);
+            rest = tail;
             convs.push(Conv {
                 cin,
                 cout,
                 k,
                 stride,
-                w,
-                b,
+                w: w.to_vec(),
+                b: b.to_vec(),
             });
         }
         Ok(Self { convs })
@@ -134,15 +147,6 @@ impl Validator {
             }
         }
         out
-    }
-
-    /// Weights from flat values in file order (what the trainer exports).
-    pub fn from_values(values: &[f32]) -> Result<Self, MarkerError> {
-        let mut bytes = MAGIC.to_vec();
-        for v in values {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
-        Self::from_bytes(&bytes)
     }
 
     /// Probability that `input` (56×56, row-major, values in [0, 1]) shows the marker.

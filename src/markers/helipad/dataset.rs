@@ -126,8 +126,7 @@ fn render_view(
         NEGATIVES[(uni(0.0, NEGATIVES.len() as f64) as usize).min(NEGATIVES.len() - 1)]
     };
     let camera = Camera::from_hfov(CAMERA_PX, CAMERA_PX, 70.0).expect("valid camera");
-    let pad = HelipadMarker::new(1.0, HelipadParams::default()).expect("valid pad");
-    let dims = *pad.dimensions();
+    let dims = HelipadDimensions::scaled(1.0);
     let ground = [
         Ground::Grass,
         Ground::Asphalt,

@@ -49,8 +49,8 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_positive, AltitudePhase, Candidate, Identified, LightMode, MarkerError, MarkerFamily,
-    PoseMethod, Scratch,
+    check_positive, render_print_levels, AltitudePhase, Candidate, Identified, LightMode,
+    MarkerError, MarkerFamily, PoseMethod, Scratch,
 };
 use crate::geometry::conic::fit_ellipse;
 use crate::geometry::{Camera, MarkerToCamera};
@@ -814,24 +814,8 @@ impl MarkerFamily for HelipadMarker {
     }
 
     fn texture(&self, px: usize) -> GrayImage {
-        // 4×4 coverage samples per texel, as the other families' prints.
-        const SS: usize = 4;
-        let n = px as f64;
-        let s = self.dims.side_m;
-        GrayImage::from_fn(px, px, |c, r| {
-            let mut on = 0;
-            for sy in 0..SS {
-                for sx in 0..SS {
-                    let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
-                    let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
-                    on += usize::from(
-                        self.dims
-                            .is_pattern(u / n * s - s / 2.0, s / 2.0 - v / n * s),
-                    );
-                }
-            }
-            let frac = on as f64 / (SS * SS) as f64;
-            (BACKGROUND_GRAY as f64 + frac * (255.0 - BACKGROUND_GRAY as f64)).round() as u8
+        render_print_levels(px, self.dims.side_m, BACKGROUND_GRAY, 255, |x, y| {
+            self.dims.is_pattern(x, y)
         })
     }
 
@@ -1140,7 +1124,7 @@ impl MarkerFamily for HelipadMarker {
         let q: Matrix3<f64> = conic.q;
         let normal = pose.rotation * Vector3::z();
         let range = pose.translation.norm();
-        let agrees = circle_poses(&q, r_in).into_iter().any(|cp| {
+        let agrees = circle_poses(&q, r_in).iter().any(|cp| {
             (cp.center - pose.translation).norm() < 0.03 * range
                 && cp.normal.dot(&normal) > 5f64.to_radians().cos()
         });
