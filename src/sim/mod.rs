@@ -12,55 +12,19 @@
 //! frame seed, so the output does not depend on the number of threads.
 
 pub mod scenario;
+pub mod sensor;
 pub mod texture;
 
 use nalgebra::{Vector2, Vector3};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use crate::detector::center_and_direction;
 use crate::geometry::{Camera, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
 use crate::markers::MarkerFamily;
-use crate::random::SplitMix64;
 pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
-pub use texture::{Ground, MipMap};
-
-/// Sensor and light model.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SensorParams {
-    /// Scene illumination relative to daylight (1.0 day, ~0.1 dusk, ~0.005 night at 5 lx).
-    pub illumination: f64,
-    /// Exposure multiplier (auto-exposure would raise it at dusk).
-    pub exposure: f64,
-    /// Electrons collected from white paper at illumination 1, exposure 1.
-    pub full_well_e: f64,
-    /// Read noise, electrons RMS.
-    pub read_noise_e: f64,
-    /// Display gamma of the 8-bit output.
-    pub gamma: f64,
-    /// Brightness lost at the image corners (0 = none, 0.3 = corners at 70%).
-    pub vignetting: f64,
-    /// Uneven light across the view (a lamp or the low sun to one side): the light changes by
-    /// this fraction from the image centre to its right edge (x) and bottom edge (y), clamped at
-    /// 5% of the level. (0, 0) = even light.
-    #[serde(default)]
-    pub light_gradient: (f64, f64),
-}
-
-impl Default for SensorParams {
-    fn default() -> Self {
-        Self {
-            illumination: 1.0,
-            exposure: 1.0,
-            full_well_e: 9000.0,
-            read_noise_e: 6.0,
-            gamma: 2.2,
-            vignetting: 0.25,
-            light_gradient: (0.0, 0.0),
-        }
-    }
-}
+pub use sensor::SensorParams;
+pub use texture::{Ground, LatticeCache, MipMap};
 
 /// What is on the ground.
 #[derive(Clone, Debug)]
@@ -180,39 +144,83 @@ pub struct Renderer {
     camera: Camera,
     supersample: usize,
     /// Undistorted normalised ray (x, y) of every sub-pixel sample, row-major by pixel then
-    /// sample; empty for a distortion-free camera, whose rays are computed directly.
+    /// sample; empty for a distortion-free camera, whose rays come from `columns` and `rows`.
     rays: Vec<[f32; 2]>,
+    /// Undistorted ray of every pixel's centre; NaN where the lens model fails at the centre or
+    /// at one of the pixel's sub-samples. Empty for a distortion-free camera.
+    centres: Vec<[f32; 2]>,
+    /// Distortion-free camera: the normalised x of each column's S sub-sample columns, then of
+    /// the column's centre.
+    columns: PinholeAxis,
+    /// The same for the rows' y.
+    rows: PinholeAxis,
+}
+
+/// Normalised coordinates along one image axis of a distortion-free camera.
+#[derive(Default)]
+struct PinholeAxis {
+    /// S values per pixel: its sub-samples.
+    samples: Vec<f32>,
+    /// One per pixel: its centre.
+    centres: Vec<f32>,
+}
+
+impl PinholeAxis {
+    fn new(pixels: usize, s: usize, principal: f64, inverse_focal: f64) -> Self {
+        let at = |p: f64| ((p - principal) * inverse_focal) as f32;
+        Self {
+            samples: (0..pixels * s)
+                .map(|i| at((i / s) as f64 + sub_offset(i % s, s).0))
+                .collect(),
+            centres: (0..pixels).map(|p| at(p as f64)).collect(),
+        }
+    }
 }
 
 impl Renderer {
     /// A renderer with S×S supersampling (1 ≤ S ≤ [`MAX_SUPERSAMPLE`]; clamped).
     pub fn new(camera: Camera, supersample: usize) -> Self {
         let s = supersample.clamp(1, MAX_SUPERSAMPLE);
-        let rays = if matches!(camera.distortion(), Distortion::None) {
-            Vec::new()
-        } else {
-            let (w, h) = (camera.width(), camera.height());
-            let mut rays = vec![[f32::NAN; 2]; w * h * s * s];
-            rays.par_chunks_mut(w * s * s)
-                .enumerate()
-                .for_each(|(row, chunk)| {
-                    for col in 0..w {
-                        for k in 0..s * s {
-                            let (du, dv) = sub_offset(k, s);
-                            let uv = Vector2::new(col as f64 + du, row as f64 + dv);
-                            if let Some(n) = camera.normalized_from_pixel(uv) {
-                                chunk[col * s * s + k] = [n.x as f32, n.y as f32];
-                            }
-                        }
-                    }
-                });
-            rays
-        };
-        Self {
+        let (w, h) = (camera.width(), camera.height());
+        let mut renderer = Self {
             camera,
             supersample: s,
-            rays,
+            rays: Vec::new(),
+            centres: Vec::new(),
+            columns: PinholeAxis::default(),
+            rows: PinholeAxis::default(),
+        };
+        let camera = &renderer.camera;
+        if matches!(camera.distortion(), Distortion::None) {
+            renderer.columns = PinholeAxis::new(w, s, camera.cx(), 1.0 / camera.fx());
+            renderer.rows = PinholeAxis::new(h, s, camera.cy(), 1.0 / camera.fy());
+            return renderer;
         }
+        let ray = |u: f64, v: f64| {
+            camera
+                .normalized_from_pixel(Vector2::new(u, v))
+                .map_or([f32::NAN; 2], |n| [n.x as f32, n.y as f32])
+        };
+        let mut rays = vec![[f32::NAN; 2]; w * h * s * s];
+        let mut centres = vec![[f32::NAN; 2]; w * h];
+        rays.par_chunks_mut(w * s * s)
+            .zip(centres.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(row, (chunk, centres))| {
+                for col in 0..w {
+                    let pixel = &mut chunk[col * s * s..(col + 1) * s * s];
+                    for (k, r) in pixel.iter_mut().enumerate() {
+                        let (du, dv) = sub_offset(k, s);
+                        *r = ray(col as f64 + du, row as f64 + dv);
+                    }
+                    if pixel.iter().all(|r| !r[0].is_nan()) {
+                        centres[col] = ray(col as f64, row as f64);
+                    }
+                }
+            });
+        renderer.rays = rays;
+        renderer.centres = centres;
+        renderer
     }
 
     /// The camera.
@@ -246,7 +254,7 @@ impl Renderer {
         extras: &FrameExtras,
     ) -> GrayImage {
         let reflectance = self.reflectance(scene, pose, extras);
-        self.expose(&reflectance, sensor, seed)
+        sensor::expose(&self.camera, &reflectance, sensor, seed)
     }
 
     /// Motion blur: the scene integrated over the exposure, one sub-frame per pose in
@@ -269,71 +277,99 @@ impl Renderer {
         }
         let k = exposure_poses.len().max(1) as f64;
         sum.iter_mut().for_each(|v| *v /= k);
-        self.expose(&sum, sensor, seed)
-    }
-
-    /// Light, vignetting, shot and read noise, gamma and 8-bit quantisation of a reflectance
-    /// image (row-major, one value per pixel).
-    fn expose(&self, reflectance: &[f64], sensor: &SensorParams, seed: u64) -> GrayImage {
-        let (w, h) = (self.camera.width(), self.camera.height());
-        let mut out = GrayImage::new(w, h);
-        let (cx, cy) = (self.camera.cx(), self.camera.cy());
-        let diag2 = (cx * cx + cy * cy).max(1.0);
-        let gain = sensor.illumination * sensor.exposure * sensor.full_well_e;
-        out.as_mut_slice()
-            .par_chunks_mut(w)
-            .zip(reflectance.par_chunks(w))
-            .enumerate()
-            .for_each(|(row, (line, refl))| {
-                let mut rng =
-                    SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                for (col, (px, &reflectance)) in line.iter_mut().zip(refl).enumerate() {
-                    let (du, dv) = (col as f64 - cx, row as f64 - cy);
-                    let vig = 1.0 - sensor.vignetting * (du * du + dv * dv) / diag2;
-                    let (gx, gy) = sensor.light_gradient;
-                    let light = if gx == 0.0 && gy == 0.0 {
-                        1.0
-                    } else {
-                        (1.0 + gx * du / cx.max(1.0) + gy * dv / cy.max(1.0)).max(0.05)
-                    };
-                    let electrons = reflectance * vig * light * gain;
-                    let noisy = rng.poisson(electrons) + rng.gaussian() * sensor.read_noise_e;
-                    let linear = (noisy / sensor.full_well_e).clamp(0.0, 1.0);
-                    *px = (255.0 * linear.powf(1.0 / sensor.gamma)).round() as u8;
-                }
-            });
-        out
+        sensor::expose(&self.camera, &sum, sensor, seed)
     }
 
     /// The scene's reflectance seen from `pose`, averaged over each pixel's sub-samples.
+    ///
+    /// A pixel whose whole footprint lies on plain ground (or on one board), away from the
+    /// marker, the prints and the shadows' edges, is shaded once from its centre ray with the
+    /// ground band-limited to the pixel's footprint: the exact area filter there, since the
+    /// ground is built band-limited. Every other pixel traces its S×S sub-samples.
     fn reflectance(&self, scene: &Scene, pose: &MarkerToCamera, extras: &FrameExtras) -> Vec<f64> {
         let (w, h) = (self.camera.width(), self.camera.height());
         let mut out = vec![0.0f64; w * h];
         let s = self.supersample;
-        let cam = &self.camera;
-        let marker_from_camera = pose.rotation.inverse();
-        let origin = pose.camera_position_m();
-        let r = marker_from_camera.matrix().map(|v| v as f32);
-        let o = origin.map(|v| v as f32);
-        let half = (scene.side_m / 2.0) as f32;
-        let inv_side = 1.0 / scene.side_m as f32;
-        // Angular size of one sub-sample, radians (pixel pitch / focal length / S).
-        let pixel_angle = (1.0 / (cam.fx().min(cam.fy()) * s as f64)) as f32;
-        let (cx, cy) = (cam.cx(), cam.cy());
-        let (ifx, ify) = (1.0 / cam.fx(), 1.0 / cam.fy());
-        let (gdx, gdy, gyaw) = extras.marker_on_ground;
-        let (gs, gc) = (gyaw.sin() as f32, gyaw.cos() as f32);
-        let (gdx, gdy) = (gdx as f32, gdy as f32);
-        let moved = extras.marker_on_ground != (0.0, 0.0, 0.0);
-        // Ground texture coordinates of marker-frame point (x, y).
-        let ground_at = |x: f32, y: f32| {
-            if moved {
-                (gc * x - gs * y + gdx, gs * x + gc * y + gdy)
-            } else {
-                (x, y)
+        let shading = Shading::new(&self.camera, s, scene, pose, extras);
+        let pinhole = self.rays.is_empty();
+        out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
+            let mut rays = [[0.0f32; 2]; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
+            let mut cache = LatticeCache::new();
+            for (col, px) in line.iter_mut().enumerate() {
+                let centre = if pinhole {
+                    [self.columns.centres[col], self.rows.centres[row]]
+                } else {
+                    self.centres[row * w + col]
+                };
+                if let Some(v) = shading.whole_pixel(centre, &mut cache) {
+                    *px = v as f64;
+                    continue;
+                }
+                let rays = &mut rays[..s * s];
+                for (k, ray) in rays.iter_mut().enumerate() {
+                    *ray = if pinhole {
+                        [
+                            self.columns.samples[col * s + k % s],
+                            self.rows.samples[row * s + k / s],
+                        ]
+                    } else {
+                        self.rays[(row * w + col) * s * s + k]
+                    };
+                }
+                *px = shading.samples(rays, &mut cache);
             }
-        };
-        let occluders: Vec<Occluder> = extras
+        });
+        out
+    }
+}
+
+/// One frame's view of the scene: the pose, what lies on the ground and what hangs above it.
+struct Shading<'a> {
+    scene: &'a Scene,
+    /// Marker-from-camera rotation.
+    r: [[f32; 3]; 3],
+    /// Camera centre, marker frame.
+    o: [f32; 3],
+    /// Half the marker's side, metres, and the inverse side.
+    half: f32,
+    inv_side: f32,
+    /// Angular size of one pixel and of one sub-sample, radians.
+    pixel_angle: f32,
+    sample_angle: f32,
+    s: usize,
+    /// Marker frame → ground texture: (sin, cos) of the rotation and the offset; `None` when
+    /// the marker lies at the ground's origin.
+    on_ground: Option<(f32, f32, f32, f32)>,
+    /// Boards between the camera and the ground.
+    occluders: Vec<Occluder>,
+    /// Boards that cast a shadow, with the shadow's centre on the ground and a radius.
+    shadow_casters: Vec<(Occluder, (f32, f32), f32)>,
+    sun_slope: (f64, f64),
+    shadow_light: f32,
+}
+
+/// Where a pixel's footprint is relative to a board.
+enum Cover {
+    Inside,
+    Outside,
+    Edge,
+}
+
+impl<'a> Shading<'a> {
+    fn new(
+        cam: &Camera,
+        s: usize,
+        scene: &'a Scene,
+        pose: &MarkerToCamera,
+        extras: &FrameExtras,
+    ) -> Self {
+        let m = pose.rotation.inverse().matrix().map(|v| v as f32);
+        let origin = pose.camera_position_m();
+        let pixel_angle = 1.0 / cam.fx().min(cam.fy());
+        let (dx, dy, yaw) = extras.marker_on_ground;
+        let on_ground = (extras.marker_on_ground != (0.0, 0.0, 0.0))
+            .then(|| (yaw.sin() as f32, yaw.cos() as f32, dx as f32, dy as f32));
+        let occluders = extras
             .occluders
             .iter()
             .filter(|o| o.height_m > 0.0 && o.height_m < origin.z)
@@ -342,7 +378,7 @@ impl Renderer {
         // Shadows: a ground point (x, y) is shaded when the ray toward the sun meets a board,
         // i.e. when (x, y) + h·slope is on it. Each shadow's centre and radius on the ground
         // let pixels far from every shadow edge keep the fast path.
-        let shadow_casters: Vec<(Occluder, (f32, f32), f32)> = match extras.sun {
+        let shadow_casters = match extras.sun {
             Some(sun) => extras
                 .occluders
                 .iter()
@@ -361,157 +397,264 @@ impl Renderer {
         let (sun_slope, shadow_light) = extras
             .sun
             .map_or(((0.0, 0.0), 1.0), |s| (s.slope, s.shadow_light as f32));
-        let shaded = |x: f32, y: f32| {
-            shadow_casters.iter().any(|(o, _, _)| {
-                o.covers(
-                    x as f64 + o.height_m * sun_slope.0,
-                    y as f64 + o.height_m * sun_slope.1,
-                )
-            })
-        };
-        out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
-            // What each of one pixel's sub-samples sees.
-            let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
-            for (col, px) in line.iter_mut().enumerate() {
-                let mut n = 0u32;
-                let mut near_marker = false;
-                for (k, hit) in hits.iter_mut().enumerate().take(s * s) {
-                    *hit = Hit::Outside;
-                    let [x, y] = if self.rays.is_empty() {
-                        let (du, dv) = sub_offset(k, s);
-                        [
-                            ((col as f64 + du - cx) * ifx) as f32,
-                            ((row as f64 + dv - cy) * ify) as f32,
-                        ]
-                    } else {
-                        self.rays[(row * w + col) * s * s + k]
-                    };
-                    if x.is_nan() {
-                        continue;
-                    }
-                    n += 1;
-                    *hit = Hit::Sky;
-                    // Ray direction in marker coordinates.
-                    let d = [
-                        r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)],
-                        r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)],
-                        r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)],
-                    ];
-                    if d[2] >= -1e-6 {
-                        continue;
-                    }
-                    // The nearest occluder the ray crosses, if any.
-                    let mut occluded = None;
-                    for oc in &occluders {
-                        let l = (oc.height_m as f32 - o[2]) / d[2];
-                        let (px_, py_) = (o[0] + l * d[0], o[1] + l * d[1]);
-                        if l > 0.0 && oc.covers(px_ as f64, py_ as f64) {
-                            let best: Option<(f32, f32)> = occluded;
-                            if best.is_none_or(|(bl, _)| l < bl) {
-                                occluded = Some((l, oc.albedo as f32));
-                            }
-                        }
-                    }
-                    if let Some((_, albedo)) = occluded {
-                        *hit = Hit::Flat(albedo);
-                        continue;
-                    }
-                    let lambda = -o[2] / d[2];
-                    if lambda <= 0.0 {
-                        continue;
-                    }
-                    let gx = o[0] + lambda * d[0];
-                    let gy = o[1] + lambda * d[1];
-                    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    let cos_incidence = -d[2] / len;
-                    let footprint = lambda * len * pixel_angle / cos_incidence.max(0.05);
-                    let reach = half + s as f32 * footprint;
-                    near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
-                    if !near_marker && !shadow_casters.is_empty() {
-                        // Near a shadow: every sub-sample gets its own light.
-                        near_marker = shadow_casters.iter().any(|(_, c, r)| {
-                            let reach = r + s as f32 * footprint;
-                            (gx - c.0).abs() <= reach && (gy - c.1).abs() <= reach
-                        });
-                    }
-                    if !near_marker && !scene.decals.is_empty() {
-                        let (tx, ty) = ground_at(gx, gy);
-                        near_marker = scene.decals.iter().any(|d| {
-                            let r = 0.75 * d.side_m as f32 + s as f32 * footprint;
-                            (tx - d.center_m.0 as f32).abs() <= r
-                                && (ty - d.center_m.1 as f32).abs() <= r
-                        });
-                    }
-                    *hit = Hit::Ground(gx, gy, footprint);
+        Self {
+            scene,
+            r: [
+                [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+                [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+                [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+            ],
+            o: origin.map(|v| v as f32).into(),
+            half: (scene.side_m / 2.0) as f32,
+            inv_side: 1.0 / scene.side_m as f32,
+            pixel_angle: pixel_angle as f32,
+            sample_angle: (pixel_angle / s as f64) as f32,
+            s,
+            on_ground,
+            occluders,
+            shadow_casters,
+            sun_slope,
+            shadow_light,
+        }
+    }
+
+    /// Ground texture coordinates of marker-frame point (x, y).
+    #[inline]
+    fn ground_at(&self, x: f32, y: f32) -> (f32, f32) {
+        match self.on_ground {
+            Some((s, c, dx, dy)) => (c * x - s * y + dx, s * x + c * y + dy),
+            None => (x, y),
+        }
+    }
+
+    /// Direction in marker coordinates of the ray through normalised image point (x, y).
+    #[inline]
+    fn direction(&self, [x, y]: [f32; 2]) -> [f32; 3] {
+        let r = &self.r;
+        [
+            r[0][0] * x + r[0][1] * y + r[0][2],
+            r[1][0] * x + r[1][1] * y + r[1][2],
+            r[2][0] * x + r[2][1] * y + r[2][2],
+        ]
+    }
+
+    fn shaded(&self, x: f32, y: f32) -> bool {
+        self.shadow_casters.iter().any(|(o, _, _)| {
+            o.covers(
+                x as f64 + o.height_m * self.sun_slope.0,
+                y as f64 + o.height_m * self.sun_slope.1,
+            )
+        })
+    }
+
+    /// The reflectance of a whole pixel from its centre ray, when every sub-sample would see
+    /// the same surface (one board, or plain ground); `None` when the pixel needs its
+    /// sub-samples.
+    #[inline]
+    fn whole_pixel(&self, centre: [f32; 2], cache: &mut LatticeCache) -> Option<f32> {
+        if centre[0].is_nan() {
+            return None;
+        }
+        let d = self.direction(centre);
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let cos_incidence = -d[2] / len;
+        if cos_incidence < 0.2 {
+            // Toward the horizon: footprints stretch and sub-samples may see the sky.
+            return None;
+        }
+        // Ground size of the pixel per metre along the ray; a margin of two footprints holds
+        // every sub-sample.
+        let spread = 2.0 * len * self.pixel_angle / cos_incidence;
+        let o = self.o;
+        let mut board: Option<(f32, f32)> = None;
+        for oc in &self.occluders {
+            let l = (oc.height_m as f32 - o[2]) / d[2];
+            let at = (o[0] + l * d[0], o[1] + l * d[1]);
+            match cover(oc, at, l * spread) {
+                Cover::Edge => return None,
+                Cover::Inside if board.is_none_or(|(bl, _)| l < bl) => {
+                    board = Some((l, oc.albedo as f32))
                 }
-                let samples = &hits[..s * s];
-                let all_ground = samples.iter().all(|h| matches!(h, Hit::Ground(..)));
-                let acc = if !near_marker && all_ground {
-                    // Plain ground: one band-limited lookup over the whole pixel's footprint.
-                    let (mut mx, mut my, mut fp) = (0.0f32, 0.0f32, 0.0f32);
-                    for hit in samples {
-                        if let Hit::Ground(gx, gy, f) = *hit {
-                            mx += gx;
-                            my += gy;
-                            fp = fp.max(f);
+                _ => {}
+            }
+        }
+        if let Some((_, albedo)) = board {
+            return Some(albedo);
+        }
+        let lambda = -o[2] / d[2];
+        let (gx, gy) = (o[0] + lambda * d[0], o[1] + lambda * d[1]);
+        let footprint = 0.5 * lambda * spread;
+        let margin = 2.0 * footprint;
+        let reach = self.half + margin;
+        if self.scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach {
+            return None;
+        }
+        if self.shadow_casters.iter().any(|(_, c, r)| {
+            let reach = r + margin;
+            (gx - c.0).abs() <= reach && (gy - c.1).abs() <= reach
+        }) {
+            return None;
+        }
+        let (tx, ty) = self.ground_at(gx, gy);
+        if self.scene.decals.iter().any(|d| {
+            let r = 0.75 * d.side_m as f32 + margin;
+            (tx - d.center_m.0 as f32).abs() <= r && (ty - d.center_m.1 as f32).abs() <= r
+        }) {
+            return None;
+        }
+        Some(
+            self.scene
+                .ground
+                .albedo_cached(tx, ty, footprint, self.scene.ground_seed, cache),
+        )
+    }
+
+    /// The mean reflectance over a pixel's sub-sample rays (normalised image points; NaN
+    /// outside the lens model's domain, not counted).
+    fn samples(&self, rays: &[[f32; 2]], cache: &mut LatticeCache) -> f64 {
+        let scene = self.scene;
+        let (o, s, half) = (self.o, self.s, self.half);
+        // What each sub-sample sees.
+        let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
+        let hits = &mut hits[..rays.len()];
+        let mut n = 0u32;
+        let mut near_marker = false;
+        for (hit, &ray) in hits.iter_mut().zip(rays) {
+            if ray[0].is_nan() {
+                continue;
+            }
+            n += 1;
+            *hit = Hit::Sky;
+            let d = self.direction(ray);
+            if d[2] >= -1e-6 {
+                continue;
+            }
+            // The nearest occluder the ray crosses, if any.
+            let mut occluded: Option<(f32, f32)> = None;
+            for oc in &self.occluders {
+                let l = (oc.height_m as f32 - o[2]) / d[2];
+                let (px, py) = (o[0] + l * d[0], o[1] + l * d[1]);
+                if l > 0.0
+                    && oc.covers(px as f64, py as f64)
+                    && occluded.is_none_or(|(bl, _)| l < bl)
+                {
+                    occluded = Some((l, oc.albedo as f32));
+                }
+            }
+            if let Some((_, albedo)) = occluded {
+                *hit = Hit::Flat(albedo);
+                continue;
+            }
+            let lambda = -o[2] / d[2];
+            if lambda <= 0.0 {
+                continue;
+            }
+            let gx = o[0] + lambda * d[0];
+            let gy = o[1] + lambda * d[1];
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let cos_incidence = -d[2] / len;
+            let footprint = lambda * len * self.sample_angle / cos_incidence.max(0.05);
+            let reach = half + s as f32 * footprint;
+            near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
+            if !near_marker && !self.shadow_casters.is_empty() {
+                // Near a shadow: every sub-sample gets its own light.
+                near_marker = self.shadow_casters.iter().any(|(_, c, r)| {
+                    let reach = r + s as f32 * footprint;
+                    (gx - c.0).abs() <= reach && (gy - c.1).abs() <= reach
+                });
+            }
+            if !near_marker && !scene.decals.is_empty() {
+                let (tx, ty) = self.ground_at(gx, gy);
+                near_marker = scene.decals.iter().any(|d| {
+                    let r = 0.75 * d.side_m as f32 + s as f32 * footprint;
+                    (tx - d.center_m.0 as f32).abs() <= r && (ty - d.center_m.1 as f32).abs() <= r
+                });
+            }
+            *hit = Hit::Ground(gx, gy, footprint);
+        }
+        let all_ground = hits.iter().all(|h| matches!(h, Hit::Ground(..)));
+        let acc = if !near_marker && all_ground {
+            // Plain ground: one band-limited lookup over the whole pixel's footprint.
+            let (mut mx, mut my, mut fp) = (0.0f32, 0.0f32, 0.0f32);
+            for hit in hits.iter() {
+                if let Hit::Ground(gx, gy, f) = *hit {
+                    mx += gx;
+                    my += gy;
+                    fp = fp.max(f);
+                }
+            }
+            let k = hits.len() as f32;
+            let (tx, ty) = self.ground_at(mx / k, my / k);
+            k * scene
+                .ground
+                .albedo_cached(tx, ty, fp * s as f32, scene.ground_seed, cache)
+        } else {
+            hits.iter().map(|hit| self.sample(*hit, cache)).sum()
+        };
+        if n > 0 {
+            acc as f64 / n as f64
+        } else {
+            0.0
+        }
+    }
+
+    /// The reflectance one sub-sample sees.
+    fn sample(&self, hit: Hit, cache: &mut LatticeCache) -> f32 {
+        let (scene, half, inv_side) = (self.scene, self.half, self.inv_side);
+        match hit {
+            Hit::Outside => 0.0,
+            Hit::Sky => SKY_ALBEDO,
+            Hit::Flat(albedo) => albedo,
+            Hit::Ground(gx, gy, footprint) => {
+                let inside = gx.abs() <= half && gy.abs() <= half;
+                let light = if !self.shadow_casters.is_empty() && self.shaded(gx, gy) {
+                    self.shadow_light
+                } else {
+                    1.0
+                };
+                light
+                    * match (&scene.marker, inside) {
+                        (Some(mip), true) => mip.sample(
+                            (gx + half) * inv_side,
+                            (half - gy) * inv_side,
+                            footprint * inv_side,
+                        ),
+                        _ => {
+                            let (tx, ty) = self.ground_at(gx, gy);
+                            let decal = scene.decals.iter().find_map(|d| {
+                                d.uv(tx, ty).map(|(u, v)| {
+                                    d.texture.sample(u, v, footprint / d.side_m as f32)
+                                })
+                            });
+                            decal.unwrap_or_else(|| {
+                                scene.ground.albedo_cached(
+                                    tx,
+                                    ty,
+                                    footprint,
+                                    scene.ground_seed,
+                                    cache,
+                                )
+                            })
                         }
                     }
-                    let k = (s * s) as f32;
-                    let (tx, ty) = ground_at(mx / k, my / k);
-                    k * scene
-                        .ground
-                        .albedo(tx, ty, fp * s as f32, scene.ground_seed)
-                } else {
-                    let mut acc = 0.0f32;
-                    for hit in samples {
-                        acc += match *hit {
-                            Hit::Outside => 0.0,
-                            Hit::Sky => SKY_ALBEDO,
-                            Hit::Flat(albedo) => albedo,
-                            Hit::Ground(gx, gy, footprint) => {
-                                let inside = gx.abs() <= half && gy.abs() <= half;
-                                let light = if !shadow_casters.is_empty() && shaded(gx, gy) {
-                                    shadow_light
-                                } else {
-                                    1.0
-                                };
-                                light
-                                    * match (&scene.marker, inside) {
-                                        (Some(mip), true) => mip.sample(
-                                            (gx + half) * inv_side,
-                                            (half - gy) * inv_side,
-                                            footprint * inv_side,
-                                        ),
-                                        _ => {
-                                            let (tx, ty) = ground_at(gx, gy);
-                                            let decal = scene.decals.iter().find_map(|d| {
-                                                d.uv(tx, ty).map(|(u, v)| {
-                                                    d.texture.sample(
-                                                        u,
-                                                        v,
-                                                        footprint / d.side_m as f32,
-                                                    )
-                                                })
-                                            });
-                                            decal.unwrap_or_else(|| {
-                                                scene.ground.albedo(
-                                                    tx,
-                                                    ty,
-                                                    footprint,
-                                                    scene.ground_seed,
-                                                )
-                                            })
-                                        }
-                                    }
-                            }
-                        };
-                    }
-                    acc
-                };
-                *px = if n > 0 { acc as f64 / n as f64 } else { 0.0 };
             }
-        });
-        out
+        }
+    }
+}
+
+/// Whether a pixel whose ray meets board `oc`'s height at `at` (marker frame) with a footprint
+/// radius `margin` sees the board in full, not at all, or across its edge.
+fn cover(oc: &Occluder, at: (f32, f32), margin: f32) -> Cover {
+    let (s, c) = oc.angle_rad.sin_cos();
+    let (dx, dy) = (at.0 as f64 - oc.center_m.0, at.1 as f64 - oc.center_m.1);
+    let (u, v) = ((c * dx + s * dy).abs(), (-s * dx + c * dy).abs());
+    let (hx, hy, m) = (oc.half_size_m.0, oc.half_size_m.1, margin as f64);
+    if u > hx + m || v > hy + m {
+        Cover::Outside
+    } else if u < hx - m && v < hy - m {
+        Cover::Inside
+    } else {
+        Cover::Edge
     }
 }
 

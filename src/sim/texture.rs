@@ -145,24 +145,141 @@ impl Ground {
     /// Reflectance at ground point (x, y) metres, band-limited to a sample footprint of
     /// `footprint_m` (octaves finer than twice the footprint are replaced by their mean).
     pub fn albedo(&self, x: f32, y: f32, footprint_m: f32, seed: u32) -> f32 {
-        let look = self.look();
-        let mut value = 0.0;
-        let mut amp = 0.5;
-        let mut total = 0.0;
-        let mut wavelength = look.scale_m;
-        for o in 0..look.octaves {
-            total += amp;
-            if wavelength >= 2.0 * footprint_m {
-                value +=
-                    amp * value_noise(x / wavelength, y / wavelength, seed.wrapping_add(o * 7919));
-            } else {
-                value += amp * 0.5;
-            }
-            amp *= 0.55;
-            wavelength *= 0.5;
-        }
-        (look.albedo + look.contrast * (value / total - 0.5) * 2.0).clamp(0.01, 0.95)
+        self.albedo_cached(x, y, footprint_m, seed, &mut LatticeCache::new())
     }
+
+    /// [`Self::albedo`] reusing the lattice values of the cells that `cache` last saw: along a
+    /// row of pixels the coarse octaves stay in one cell for many pixels. The same values.
+    #[inline]
+    pub fn albedo_cached(
+        &self,
+        x: f32,
+        y: f32,
+        footprint_m: f32,
+        seed: u32,
+        cache: &mut LatticeCache,
+    ) -> f32 {
+        let look = self.look();
+        if cache.key != Some((seed, *self)) {
+            *cache = LatticeCache::new();
+            cache.key = Some((seed, *self));
+            let mut amp = 0.5;
+            let mut frequency = 1.0 / look.scale_m;
+            for o in 0..(look.octaves as usize).min(MAX_OCTAVES) {
+                cache.amplitude[o] = amp;
+                cache.frequency[o] = frequency;
+                amp *= 0.55;
+                frequency *= 2.0;
+            }
+            cache.inverse_total = 1.0 / cache.amplitude.iter().sum::<f32>();
+        }
+        // Octave o has wavelength scale_m / 2^o and weight 0.55^o; the sum of the weights
+        // normalises the noise to [0, 1). The octaves finer than the footprint contribute
+        // their mean, 0.5. Written lane-wise over all octaves (zero weight in the unused
+        // ones) so that it vectorises; only the octaves that leave their cell hash again.
+        let finest = 0.5 / footprint_m;
+        let mut px = [0.0f32; MAX_OCTAVES];
+        let mut py = [0.0f32; MAX_OCTAVES];
+        let mut weight = [0.0f32; MAX_OCTAVES];
+        let mut left_out = [0.0f32; MAX_OCTAVES];
+        let mut fx = [0.0f32; MAX_OCTAVES];
+        let mut fy = [0.0f32; MAX_OCTAVES];
+        let mut moved = [false; MAX_OCTAVES];
+        for o in 0..MAX_OCTAVES {
+            let f = cache.frequency[o];
+            let used = f <= finest;
+            weight[o] = if used { cache.amplitude[o] } else { 0.0 };
+            left_out[o] = if used { 0.0 } else { 0.5 * cache.amplitude[o] };
+            (fx[o], fy[o]) = (floor(x * f), floor(y * f));
+            (px[o], py[o]) = (x * f - fx[o], y * f - fy[o]);
+            moved[o] = used & ((fx[o] != cache.ix[o]) | (fy[o] != cache.iy[o]));
+        }
+        for o in 0..MAX_OCTAVES {
+            if moved[o] {
+                cache.refresh(o, fx[o], fy[o], seed.wrapping_add(o as u32 * 7919));
+            }
+        }
+        let mut terms = [0.0f32; MAX_OCTAVES];
+        for o in 0..MAX_OCTAVES {
+            let (tx, ty) = (px[o], py[o]);
+            let sx = tx * tx * (3.0 - 2.0 * tx);
+            let sy = ty * ty * (3.0 - 2.0 * ty);
+            let (a, b, c, d) = (cache.a[o], cache.b[o], cache.c[o], cache.d[o]);
+            let top = a + (b - a) * sx;
+            let bottom = c + (d - c) * sx;
+            terms[o] = weight[o] * (top + (bottom - top) * sy) + left_out[o];
+        }
+        let half: [f32; 4] = std::array::from_fn(|i| terms[i] + terms[i + 4]);
+        let value = (half[0] + half[2]) + (half[1] + half[3]);
+        (look.albedo + look.contrast * (value * cache.inverse_total - 0.5) * 2.0).clamp(0.01, 0.95)
+    }
+}
+
+/// Most octaves of any ground.
+const MAX_OCTAVES: usize = 8;
+
+/// Per octave, the lattice cell where its noise was last evaluated and the values at the cell's
+/// four corners (structure of arrays, so the interpolation vectorises).
+#[derive(Clone, Debug)]
+pub struct LatticeCache {
+    key: Option<(u32, Ground)>,
+    /// The ground's octaves: weight and spatial frequency (zero weight past its last).
+    amplitude: [f32; MAX_OCTAVES],
+    frequency: [f32; MAX_OCTAVES],
+    inverse_total: f32,
+    /// The cell's corner (integer-valued).
+    ix: [f32; MAX_OCTAVES],
+    iy: [f32; MAX_OCTAVES],
+    a: [f32; MAX_OCTAVES],
+    b: [f32; MAX_OCTAVES],
+    c: [f32; MAX_OCTAVES],
+    d: [f32; MAX_OCTAVES],
+}
+
+impl LatticeCache {
+    /// An empty cache.
+    pub fn new() -> Self {
+        Self {
+            key: None,
+            amplitude: [0.0; MAX_OCTAVES],
+            frequency: [0.0; MAX_OCTAVES],
+            inverse_total: 1.0,
+            ix: [f32::NAN; MAX_OCTAVES],
+            iy: [f32::NAN; MAX_OCTAVES],
+            a: [0.0; MAX_OCTAVES],
+            b: [0.0; MAX_OCTAVES],
+            c: [0.0; MAX_OCTAVES],
+            d: [0.0; MAX_OCTAVES],
+        }
+    }
+
+    /// Octave `o` enters cell (ix, iy).
+    fn refresh(&mut self, o: usize, fx: f32, fy: f32, seed: u32) {
+        self.ix[o] = fx;
+        self.iy[o] = fy;
+        let (ix, iy) = (fx as i32, fy as i32);
+        self.a[o] = lattice(ix, iy, seed);
+        self.b[o] = lattice(ix + 1, iy, seed);
+        self.c[o] = lattice(ix, iy + 1, seed);
+        self.d[o] = lattice(ix + 1, iy + 1, seed);
+    }
+}
+
+impl Default for LatticeCache {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// ⌊x⌋ for |x| < 2²², by float arithmetic only, so that it vectorises (x86-64's baseline has
+/// no rounding instruction, and a saturating cast to an integer does not vectorise): adding and
+/// subtracting 1.5·2²³ rounds to the nearest integer. Beyond 2²² the result is off by at most
+/// ½ (there the noise is far finer than any footprint and carries no weight), and finite.
+#[inline]
+fn floor(x: f32) -> f32 {
+    const MAGIC: f32 = 12_582_912.0;
+    let nearest = (x + MAGIC) - MAGIC;
+    nearest - if nearest > x { 1.0 } else { 0.0 }
 }
 
 #[inline]
@@ -174,23 +291,6 @@ fn lattice(ix: i32, iy: i32, seed: u32) -> f32 {
     h = h.wrapping_mul(0x5bd1_e995);
     h ^= h >> 15;
     (h >> 8) as f32 / (1u32 << 24) as f32
-}
-
-/// Smooth value noise in [0, 1) on a unit lattice.
-#[inline]
-fn value_noise(x: f32, y: f32, seed: u32) -> f32 {
-    let (fx, fy) = (x.floor(), y.floor());
-    let (ix, iy) = (fx as i32, fy as i32);
-    let (tx, ty) = (x - fx, y - fy);
-    let sx = tx * tx * (3.0 - 2.0 * tx);
-    let sy = ty * ty * (3.0 - 2.0 * ty);
-    let a = lattice(ix, iy, seed);
-    let b = lattice(ix + 1, iy, seed);
-    let c = lattice(ix, iy + 1, seed);
-    let d = lattice(ix + 1, iy + 1, seed);
-    let top = a + (b - a) * sx;
-    let bottom = c + (d - c) * sx;
-    top + (bottom - top) * sy
 }
 
 #[cfg(test)]
@@ -212,6 +312,40 @@ mod tests {
         // The finest level reproduces texels.
         let t = mip.sample((8.5 + 0.5) / 64.0, 0.5 / 64.0, 0.0);
         assert!((t - PAPER_ALBEDO).abs() < 1e-6);
+    }
+
+    #[test]
+    fn floor_matches_the_standard_one() {
+        for x in [
+            -3.5f32,
+            -3.0,
+            -0.2,
+            -0.0,
+            0.0,
+            0.2,
+            1.0,
+            2.999_999_8,
+            1e6 + 0.5,
+            -1e6 - 0.5,
+            4e6 + 0.5,
+        ] {
+            assert_eq!(floor(x), x.floor(), "{x}");
+        }
+    }
+
+    #[test]
+    fn the_lattice_cache_changes_nothing() {
+        let mut cache = LatticeCache::new();
+        for g in [Ground::Grass, Ground::Gravel] {
+            for i in 0..2000 {
+                let (x, y) = (i as f32 * 0.0071 - 3.0, 0.4 + (i / 7) as f32 * 0.013);
+                let fp = 0.002 * (1 + i % 5) as f32;
+                for seed in [1, 2] {
+                    let cached = g.albedo_cached(x, y, fp, seed, &mut cache);
+                    assert_eq!(cached, g.albedo(x, y, fp, seed));
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,202 @@
+//! The sensor: light, vignetting, Poisson shot noise, Gaussian read noise, gamma and 8-bit
+//! quantisation of a reflectance image.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::Camera;
+use crate::image::GrayImage;
+use crate::random::SplitMix64;
+
+/// Sensor and light model.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SensorParams {
+    /// Scene illumination relative to daylight (1.0 day, ~0.1 dusk, ~0.005 night at 5 lx).
+    pub illumination: f64,
+    /// Exposure multiplier (auto-exposure would raise it at dusk).
+    pub exposure: f64,
+    /// Electrons collected from white paper at illumination 1, exposure 1.
+    pub full_well_e: f64,
+    /// Read noise, electrons RMS.
+    pub read_noise_e: f64,
+    /// Display gamma of the 8-bit output.
+    pub gamma: f64,
+    /// Brightness lost at the image corners (0 = none, 0.3 = corners at 70%).
+    pub vignetting: f64,
+    /// Uneven light across the view (a lamp or the low sun to one side): the light changes by
+    /// this fraction from the image centre to its right edge (x) and bottom edge (y), clamped at
+    /// 5% of the level. (0, 0) = even light.
+    #[serde(default)]
+    pub light_gradient: (f64, f64),
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        Self {
+            illumination: 1.0,
+            exposure: 1.0,
+            full_well_e: 9000.0,
+            read_noise_e: 6.0,
+            gamma: 2.2,
+            vignetting: 0.25,
+            light_gradient: (0.0, 0.0),
+        }
+    }
+}
+
+/// Light, vignetting, shot and read noise, gamma and 8-bit quantisation of a reflectance image
+/// (row-major, one value per pixel of `camera`). Each row draws its noise from its own stream
+/// derived from `seed`, so the output does not depend on the number of threads.
+pub fn expose(camera: &Camera, reflectance: &[f64], sensor: &SensorParams, seed: u64) -> GrayImage {
+    let (w, h) = (camera.width(), camera.height());
+    let mut out = GrayImage::new(w, h);
+    let (cx, cy) = (camera.cx(), camera.cy());
+    let diag2 = (cx * cx + cy * cy).max(1.0);
+    let gain = sensor.illumination * sensor.exposure * sensor.full_well_e;
+    let encoder = GammaEncoder::new(sensor.gamma);
+    // Vignetting and the light gradient are sums of a row term and a column term.
+    let (gx, gy) = sensor.light_gradient;
+    let uneven = gx != 0.0 || gy != 0.0;
+    let radial = |d: f64| sensor.vignetting * d * d / diag2;
+    let column_terms: Vec<(f64, f64)> = (0..w)
+        .map(|col| {
+            let du = col as f64 - cx;
+            (radial(du), gx * du / cx.max(1.0))
+        })
+        .collect();
+    let inverse_full_well = 1.0 / sensor.full_well_e;
+    out.as_mut_slice()
+        .par_chunks_mut(w)
+        .zip(reflectance.par_chunks(w))
+        .enumerate()
+        .for_each(|(row, (line, refl))| {
+            let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let dv = row as f64 - cy;
+            let (row_radial, row_light) = (radial(dv), 1.0 + gy * dv / cy.max(1.0));
+            for ((px, &reflectance), &(col_radial, col_light)) in
+                line.iter_mut().zip(refl).zip(&column_terms)
+            {
+                let vig = 1.0 - row_radial - col_radial;
+                let light = if uneven {
+                    (row_light + col_light).max(0.05)
+                } else {
+                    1.0
+                };
+                let electrons = reflectance * vig * light * gain;
+                let shot = if electrons > 30.0 {
+                    // The normal approximation, rounded to whole electrons (by truncation of a
+                    // positive value plus ½, which avoids a libm call).
+                    let e = electrons + electrons.sqrt() * rng.normal();
+                    if e > 0.0 {
+                        (e + 0.5) as i64 as f64
+                    } else {
+                        0.0
+                    }
+                } else {
+                    rng.poisson(electrons)
+                };
+                let noisy = shot + rng.normal() * sensor.read_noise_e;
+                *px = encoder.encode(noisy * inverse_full_well);
+            }
+        });
+    out
+}
+
+/// `round(255 · l^(1/γ))` for linear values l ∈ [0, 1] without a `powf` per pixel: the 255
+/// linear thresholds where the output steps up, found once by bisection on the formula itself,
+/// so the result is the formula's (wherever `powf` is monotonic, which it is to the last bit).
+#[derive(Clone, Debug)]
+pub struct GammaEncoder {
+    /// `thresholds[k]`: the least linear value whose code is ≥ k (k = 1..=255); [0] unused,
+    /// [256] infinite.
+    thresholds: [f64; 257],
+    /// The code at `i / BUCKETS`, where the search for a value in bucket i starts.
+    start: Vec<u8>,
+    gamma: f64,
+}
+
+/// Buckets of the start table: fine enough that one step almost always finishes the search,
+/// small enough (16 KB) to stay in the first-level cache.
+const BUCKETS: usize = 16384;
+
+impl GammaEncoder {
+    /// The encoder for display gamma `gamma` (> 0; 1 is linear).
+    pub fn new(gamma: f64) -> Self {
+        let gamma = if gamma > 0.0 && gamma.is_finite() {
+            gamma
+        } else {
+            1.0
+        };
+        let mut enc = Self {
+            thresholds: [f64::INFINITY; 257],
+            start: Vec::new(),
+            gamma,
+        };
+        for k in 1..256 {
+            // Bisection on the bit patterns of [0, 1] (ordered like the values).
+            let (mut lo, mut hi) = (0u64, 1.0f64.to_bits());
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if enc.formula(f64::from_bits(mid)) >= k as u8 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            enc.thresholds[k] = f64::from_bits(hi);
+        }
+        enc.start = (0..BUCKETS)
+            .map(|i| enc.formula(i as f64 / BUCKETS as f64))
+            .collect();
+        enc
+    }
+
+    /// The definition.
+    fn formula(&self, linear: f64) -> u8 {
+        (255.0 * linear.powf(1.0 / self.gamma)).round() as u8
+    }
+
+    /// The 8-bit code of linear value `linear` (clamped to [0, 1]).
+    #[inline]
+    pub fn encode(&self, linear: f64) -> u8 {
+        let l = linear.clamp(0.0, 1.0);
+        let bucket = ((l * BUCKETS as f64) as i32 as usize).min(BUCKETS - 1);
+        let mut k = self.start[bucket] as usize;
+        // One step without a branch, then the rare further ones (near black).
+        k += (l >= self.thresholds[k + 1]) as usize;
+        while l >= self.thresholds[k + 1] {
+            k += 1;
+        }
+        k as u8
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn gamma_encoder_steps_exactly_where_the_formula_does() {
+        for gamma in [1.0, 1.8, 2.2, 2.4] {
+            let enc = GammaEncoder::new(gamma);
+            for k in 1..256 {
+                let t = enc.thresholds[k];
+                let below = f64::from_bits(t.to_bits() - 1);
+                assert_eq!(enc.encode(t), enc.formula(t), "γ {gamma} k {k}");
+                assert_eq!(enc.encode(below), enc.formula(below), "γ {gamma} k {k}");
+                assert_eq!(enc.formula(t), k as u8);
+            }
+            assert_eq!(enc.encode(0.0), 0);
+            assert_eq!(enc.encode(1.0), 255);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn gamma_encoder_equals_the_formula(l in 0.0f64..=1.0, g in 0.5f64..3.0) {
+            let enc = GammaEncoder::new(g);
+            prop_assert_eq!(enc.encode(l), enc.formula(l));
+        }
+    }
+}
