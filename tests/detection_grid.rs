@@ -36,12 +36,6 @@ fn run_grid(
     let family = kind.build(1.0).unwrap();
     let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
     let renderer = Renderer::new(camera.clone(), 3);
-    let mut detector = Detector::new(
-        kind.build(1.0).unwrap(),
-        camera.clone(),
-        DetectorParams::default(),
-    )
-    .unwrap();
     let mut worst = (0.0f64, String::new());
     let mut misses = Vec::new();
     let mut seed = 0;
@@ -52,6 +46,13 @@ fn run_grid(
                 let truth = pose(d, tilt, yaw);
                 let img = renderer.render(&scene, &truth, &SensorParams::default(), seed);
                 let ft = frame_truth(&camera, &truth, 1.0);
+                // Unrelated views: a detector of its own each, with no state from the last.
+                let mut detector = Detector::new(
+                    kind.build(1.0).unwrap(),
+                    camera.clone(),
+                    DetectorParams::default(),
+                )
+                .unwrap();
                 let res = detector.detect(&img.view()).unwrap();
                 let case = format!("d={d} tilt={tilt} yaw={yaw}");
                 let Some(det) = res.detection else {
@@ -174,9 +175,6 @@ fn perspective_correction_of_circle_centres_improves_the_pose() {
             correct_perspective_bias: correct,
             ..Default::default()
         };
-        let marker = ConcentricMarker::new(1.0, params).unwrap();
-        let mut detector =
-            Detector::new(Box::new(marker), camera.clone(), DetectorParams::default()).unwrap();
         for (i, (d, tilt, yaw)) in [
             (1.2, 45.0, 10.0),
             (2.0, 50.0, 100.0),
@@ -188,6 +186,9 @@ fn perspective_correction_of_circle_centres_improves_the_pose() {
         {
             let truth = pose(d, tilt, yaw);
             let img = renderer.render(&scene, &truth, &SensorParams::default(), i as u64);
+            let marker = ConcentricMarker::new(1.0, params).unwrap();
+            let mut detector =
+                Detector::new(Box::new(marker), camera.clone(), DetectorParams::default()).unwrap();
             let det = detector
                 .detect(&img.view())
                 .unwrap()
@@ -372,4 +373,28 @@ fn look_alikes_on_the_ground_are_not_taken_for_the_marker() {
             assert_eq!(found, 3);
         }
     }
+}
+
+#[test]
+fn a_newly_visible_level_joins_the_pose_after_ten_frames() {
+    use touchdown::markers::MarkerLevel;
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let mut detector = Detector::new(family, camera.clone(), DetectorParams::default()).unwrap();
+    let mut level_at = |d: f64, seed: u64| {
+        let img = renderer.render(&scene, &pose(d, 10.0, 30.0), &SensorParams::default(), seed);
+        let res = detector.detect(&img.view()).unwrap();
+        assert!(res.detection.is_some(), "{d} m: not detected");
+        res.notes.marker_level
+    };
+    // At 6 m the replica is too small to find: the outer level alone.
+    assert_eq!(level_at(6.0, 1), Some(MarkerLevel::Outer));
+    // At 1.2 m both are in view: nine frames stay on the outer level, the tenth takes both.
+    let levels: Vec<_> = (0..10).map(|k| level_at(1.2, 2 + k)).collect();
+    assert_eq!(levels[..9], [Some(MarkerLevel::Outer); 9]);
+    assert_eq!(levels[9], Some(MarkerLevel::Both));
+    // At 0.5 m the outer ring is out of the frame: the replica alone, at once.
+    assert_eq!(level_at(0.5, 20), Some(MarkerLevel::Inner));
 }

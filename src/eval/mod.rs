@@ -461,6 +461,7 @@ mod tests {
             altitude_phase: None,
             light: None,
             pose_method: None,
+            marker_level: None,
             error: None,
         }
     }

@@ -147,6 +147,42 @@ impl Conic {
     }
 }
 
+/// The image of the common centre of two concentric circles, from the image conics of the two
+/// circles (`None` when they are degenerate or not the images of concentric circles).
+///
+/// In the circles' plane the conics are diag(1, 1, −r₁²) and diag(1, 1, −r₂²), so Q₁⁻¹Q₂ =
+/// diag(1, 1, r₂²/r₁²): a double eigenvalue and a simple one whose eigenvector (0, 0, 1) is the
+/// centre. A homography H maps each conic to H⁻ᵀQH⁻¹, hence Q₁⁻¹Q₂ to H(Q₁⁻¹Q₂)H⁻¹: the image of
+/// the centre is the image conics' eigenvector for the simple eigenvalue. Unlike the centre of
+/// either ellipse it needs no pose, and it is exact under any perspective.
+pub fn concentric_centre(a: &Conic, b: &Conic) -> Option<Vector2<f64>> {
+    // Condition: the first ellipse's centre at the origin and its mean radius 1.
+    let e = a.ellipse()?;
+    let s = e.mean_radius();
+    if !(s > 0.0) {
+        return None;
+    }
+    let h = Matrix3::new(s, 0.0, e.center.x, 0.0, s, e.center.y, 0.0, 0.0, 1.0);
+    let qa = h.transpose() * a.q * h;
+    let qb = h.transpose() * b.q * h;
+    let m = qa.try_inverse()? * qb;
+    let eig = m.complex_eigenvalues();
+    if eig.iter().any(|l| l.im.abs() > 1e-6 * (1.0 + l.re.abs())) {
+        return None;
+    }
+    let l = [eig[0].re, eig[1].re, eig[2].re];
+    // The simple eigenvalue: the one farthest from its nearest neighbour.
+    let isolation = |i: usize| {
+        (0..3)
+            .filter(|&j| j != i)
+            .map(|j| (l[i] - l[j]).abs())
+            .fold(f64::INFINITY, f64::min)
+    };
+    let simple = (0..3).max_by(|&i, &j| isolation(i).total_cmp(&isolation(j)))?;
+    let v = h * eigenvector(&m, l[simple])?;
+    (v.z.abs() > 1e-12).then(|| Vector2::new(v.x / v.z, v.y / v.z))
+}
+
 /// Real eigenvector of a 3×3 matrix for eigenvalue `l` (cross product of two rows of M − lI).
 fn eigenvector(m: &Matrix3<f64>, l: f64) -> Option<Vector3<f64>> {
     let a = m - Matrix3::identity() * l;
@@ -245,6 +281,48 @@ pub fn fit_ellipse(points: &[Vector2<f64>]) -> Option<Conic> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The image conic of circle (centre c, radius r) of the plane z = 0 under homography h.
+    fn imaged_circle(h: &Matrix3<f64>, c: Vector2<f64>, r: f64) -> Conic {
+        let q = Matrix3::new(
+            1.0,
+            0.0,
+            -c.x,
+            0.0,
+            1.0,
+            -c.y,
+            -c.x,
+            -c.y,
+            c.norm_squared() - r * r,
+        );
+        let hi = h.try_inverse().unwrap();
+        Conic {
+            q: hi.transpose() * q * hi,
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn concentric_centre_is_the_image_of_the_centre(
+            tilt in 0.0f64..1.1, yaw in 0.0f64..6.3, dist in 1.0f64..12.0,
+            cx in -0.3f64..0.3, cy in -0.3f64..0.3, ratio in 0.5f64..0.95,
+        ) {
+            // A camera (f = 600 px) looking at the plane from `dist`, tilted and turned.
+            let (st, ct) = tilt.sin_cos();
+            let (sy, cy_) = yaw.sin_cos();
+            let r = Matrix3::new(cy_, -sy, 0.0, sy, cy_, 0.0, 0.0, 0.0, 1.0)
+                * Matrix3::new(1.0, 0.0, 0.0, 0.0, ct, -st, 0.0, st, ct);
+            let t = Vector3::new(0.1, -0.2, dist);
+            let k = Matrix3::new(600.0, 0.0, 640.0, 0.0, 600.0, 360.0, 0.0, 0.0, 1.0);
+            let h = k * Matrix3::from_columns(&[r.column(0).into(), r.column(1).into(), t]);
+            let centre = Vector2::new(cx, cy);
+            let (a, b) = (imaged_circle(&h, centre, 0.48), imaged_circle(&h, centre, 0.48 * ratio));
+            let want = h * Vector3::new(cx, cy, 1.0);
+            let want = Vector2::new(want.x / want.z, want.y / want.z);
+            let got = concentric_centre(&a, &b).unwrap();
+            proptest::prop_assert!((got - want).norm() < 1e-6, "{got} vs {want}");
+        }
+    }
 
     #[test]
     fn fit_recovers_an_ellipse_from_a_partial_arc() {

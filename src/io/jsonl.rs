@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::detector::FrameResult;
 use crate::geometry::MarkerToCamera;
-use crate::markers::{AltitudePhase, LightMode, PoseMethod};
+use crate::markers::{AltitudePhase, LightMode, MarkerLevel, PoseMethod};
 use crate::sim::FrameTruth;
 use crate::tracking::TrackEstimate;
 
@@ -90,6 +90,10 @@ pub struct DetectRecord {
     /// What the pose was solved from (`helipad`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose_method: Option<PoseMethod>,
+    /// Which levels of the nested marker the pose was solved from (`concentric`: `outer`,
+    /// `inner` or `both`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub marker_level: Option<MarkerLevel>,
     /// Why the frame could not be processed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -170,6 +174,7 @@ impl DetectRecord {
             altitude_phase: result.notes.altitude_phase,
             light: result.notes.light,
             pose_method: result.notes.pose_method,
+            marker_level: result.notes.marker_level,
             error: None,
         }
     }
@@ -196,6 +201,7 @@ impl DetectRecord {
             altitude_phase: None,
             light: None,
             pose_method: None,
+            marker_level: None,
             error: Some(error),
         }
     }
@@ -298,6 +304,7 @@ mod tests {
             altitude_phase: None,
             light: None,
             pose_method: None,
+            marker_level: None,
             error: None,
         };
         let s = serde_json::to_string(&r).unwrap();

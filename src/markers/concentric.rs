@@ -32,18 +32,25 @@
 //!    (Algorithm 3);
 //! 4. keypoints: every ellipse refitted on undistorted contour points (circles are ellipses only
 //!    without lens distortion; the frame itself is never undistorted), the four inner centres
-//!    and the ring centre of every visible level;
+//!    of the levels in use and the ring centre of the biggest. Levels in use ([`LevelSwitch`]):
+//!    a frame that sees one level uses it at once; a level that comes into view while another is
+//!    in use joins the pose only after [`LEVEL_SWITCH_FRAMES`] consecutive frames see it (paper
+//!    000 accepts a change of level after ten frames agree), so a level flickering at the edge
+//!    of its range never makes the pose jump;
 //! 5. after a first pose, each ellipse centre is corrected for the perspective bias (the image of
 //!    a circle's centre is not the centre of its image ellipse) by projecting the circle's conic
-//!    with the current pose, and the pose is solved again.
+//!    with the current pose, and the pose is solved again. Where the bias is large (a big ring
+//!    seen obliquely) the first pose starts from the ring centre given by the ring's two conics
+//!    ([`concentric_centre`]: exact under perspective, no pose needed).
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_positive, render_print, Candidate, Identified, MarkerError, MarkerFamily, Scratch,
+    check_positive, render_print, Candidate, Identified, MarkerError, MarkerFamily, MarkerLevel,
+    Scratch,
 };
-use crate::geometry::conic::{fit_ellipse, Conic, Ellipse};
+use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::canny::{blur5, canny, split_junctions, CannyParams};
@@ -131,6 +138,73 @@ pub struct LevelFits {
     pub inner: [ContourEllipse; 4],
     /// 0 for the outer marker, 1 for the replica (set by identification).
     pub level: u8,
+}
+
+/// Perspective bias of the ring's ellipse centres, pixels, above which the first pose starts
+/// from the centre given by the ring's two conics.
+const CONIC_CENTRE_MIN_BIAS_PX: f64 = 1.0;
+
+/// Least radius of the outer ring, pixels, for its conics' centre to start the pose.
+const CONIC_CENTRE_MIN_RADIUS_PX: f64 = 60.0;
+
+/// Consecutive frames that must see a newly visible level before the pose uses it.
+pub const LEVEL_SWITCH_FRAMES: u32 = 10;
+
+/// Which levels the pose is solved from, from frame to frame (bit l set: level l).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LevelSwitch {
+    /// Levels the last detection used; 0 before the first.
+    active: u8,
+    /// Consecutive detections up to the last one that saw a level they did not use yet.
+    streak: u32,
+    /// Levels visible in, and used by, the candidate whose keypoints were taken last.
+    visible: u8,
+    used: u8,
+}
+
+impl LevelSwitch {
+    /// The levels to use in a frame whose candidate shows `visible`: all of them, unless a level
+    /// in use is among them and the others have not been seen for [`LEVEL_SWITCH_FRAMES`]
+    /// frames in a row yet.
+    pub fn choose(&self, visible: u8) -> u8 {
+        let held = self.active & visible;
+        if held == 0 || held == visible || self.streak + 1 >= LEVEL_SWITCH_FRAMES {
+            visible
+        } else {
+            held
+        }
+    }
+
+    /// Records the levels of a candidate that keypoints were taken from; returns those to use.
+    fn take(&mut self, visible: u8) -> u8 {
+        self.visible = visible;
+        self.used = self.choose(visible);
+        self.used
+    }
+
+    /// Ends a frame: `detected` when the candidate last taken became the detection.
+    pub fn commit(&mut self, detected: bool) {
+        if detected {
+            self.streak = if self.used != self.visible {
+                self.streak + 1
+            } else {
+                0
+            };
+            self.active = self.used;
+        } else {
+            self.streak = 0;
+        }
+    }
+
+    /// The levels the last candidate taken uses.
+    pub fn used(&self) -> u8 {
+        self.used
+    }
+}
+
+/// The bit set of the levels present in `levels`.
+fn level_bits(levels: &[Option<LevelFits>]) -> u8 {
+    levels.iter().flatten().fold(0, |b, l| b | 1 << l.level)
 }
 
 /// Up to [`LEVELS`] concentric levels, the biggest first.
@@ -610,20 +684,14 @@ fn best_rotation(
     best.0.is_finite().then_some(best.1)
 }
 
-/// (marker centre, radius) of keypoint `k` of `level`: 0–3 inner circles, 4 the ring.
-fn keypoint_circles(side_m: f64, level: usize, k: usize) -> [(Vector2<f64>, f64); 2] {
+/// (marker centre, radius) of inner circle `k` (0–3: TL, TR, BR, BL) of `level`.
+fn inner_circle(side_m: f64, level: usize, k: usize) -> (Vector2<f64>, f64) {
     let big = level_radius_m(side_m, level);
-    if k < 4 {
-        let (sx, sy) = INNER_SIGNS[k];
-        let c = Vector2::new(sx, sy) * INNER_OFFSET_RATIO * big;
-        let r = INNER_RADIUS_RATIOS[k] * big;
-        [(c, r), (c, r)]
-    } else {
-        [
-            (Vector2::zeros(), big),
-            (Vector2::zeros(), RING_INNER_RATIO * big),
-        ]
-    }
+    let (sx, sy) = INNER_SIGNS[k];
+    (
+        Vector2::new(sx, sy) * INNER_OFFSET_RATIO * big,
+        INNER_RADIUS_RATIOS[k] * big,
+    )
 }
 
 impl MarkerFamily for ConcentricMarker {
@@ -738,11 +806,18 @@ impl MarkerFamily for ConcentricMarker {
         };
         // Raw (uncorrected) ideal-pixel centres, kept for `refine_keypoints`, in `out`'s order.
         scratch.edge_points.clear();
-        let mut ring_centre = None;
-        for fits in c.levels.iter().flatten() {
+        let used = scratch.level_switch.take(level_bits(&c.levels));
+        let mut ring_centre: Option<(Vector2<f64>, Vector2<f64>)> = None;
+        for fits in c
+            .levels
+            .iter()
+            .flatten()
+            .filter(|l| used & 1 << l.level != 0)
+        {
             let level = fits.level as usize;
             let mut centres = [Vector2::zeros(); 6];
             let mut areas = [0.0; 6];
+            let mut ring_conics = [None; 2];
             let all = [
                 fits.inner[0],
                 fits.inner[1],
@@ -751,7 +826,12 @@ impl MarkerFamily for ConcentricMarker {
                 fits.ring[0],
                 fits.ring[1],
             ];
-            for ((slot, area), fit) in centres.iter_mut().zip(areas.iter_mut()).zip(all) {
+            for (i, ((slot, area), fit)) in centres
+                .iter_mut()
+                .zip(areas.iter_mut())
+                .zip(all)
+                .enumerate()
+            {
                 scratch.points.clear();
                 subpixel_ellipse_points(
                     frame,
@@ -771,11 +851,16 @@ impl MarkerFamily for ConcentricMarker {
                         }
                     }
                 }
-                let Some(e) = fit_ellipse(&scratch.points).and_then(|k| k.ellipse()) else {
+                let Some((k, e)) =
+                    fit_ellipse(&scratch.points).and_then(|k| Some((k, k.ellipse()?)))
+                else {
                     return false;
                 };
                 *slot = e.center;
                 *area = e.area();
+                if i >= 4 {
+                    ring_conics[i - 4] = Some(k);
+                }
             }
             let Some(turn) = best_rotation(self.side_m, level, &centres, &areas) else {
                 return false;
@@ -789,17 +874,53 @@ impl MarkerFamily for ConcentricMarker {
                 });
             }
             if ring_centre.is_none() {
-                ring_centre = Some((level, (centres[4] + centres[5]) / 2.0));
+                // The pose starts from the ring centre. The ellipses' own centres are off by the
+                // perspective bias (14 px for the outer ring at 1.2 m and 10° of tilt), which the
+                // correction in `refine_keypoints` does not remove in two passes from a pose
+                // that far off. The ring's two edges are concentric circles, and their conics
+                // give the image of the centre with no pose and no bias, but noisily on a small
+                // ring (2 px at 8 m and 40°). So: the conics' centre to start from on a big ring
+                // with a real bias, the ellipses' mean otherwise; the bias grows with the radius
+                // squared, so the two edges' centres differ by 2(1 − ρ²)/(1 + ρ²) ≈ 0.3 of their
+                // mean bias (ρ the ring's ratio).
+                let mean = (centres[4] + centres[5]) / 2.0;
+                let rho2 = RING_INNER_RATIO * RING_INNER_RATIO;
+                let bias = (centres[4] - centres[5]).norm() * (1.0 + rho2) / (2.0 * (1.0 - rho2));
+                let big_ring = fits.ring[0].ellipse.mean_radius() >= CONIC_CENTRE_MIN_RADIUS_PX;
+                let conic_centre = match ring_conics {
+                    [Some(outer), Some(inner)]
+                        if self.params.correct_perspective_bias
+                            && big_ring
+                            && bias > CONIC_CENTRE_MIN_BIAS_PX =>
+                    {
+                        concentric_centre(&outer, &inner)
+                    }
+                    _ => None,
+                };
+                let centre = conic_centre.unwrap_or(mean);
+                ring_centre = Some((mean, centre));
             }
         }
-        if let Some((_, centre)) = ring_centre {
-            scratch.edge_points.push(centre);
+        if let Some((mean, centre)) = ring_centre {
+            // The raw mean is what the bias correction starts from.
+            scratch.edge_points.push(mean);
             out.push(Correspondence {
                 marker_m: Vector3::zeros(),
                 image_px: pixel_from_ideal(camera, centre),
             });
         }
         out.len() >= 5
+    }
+
+    fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch) {
+        let switch = &mut scratch.level_switch;
+        switch.commit(pose.is_some());
+        scratch.notes.marker_level = pose.and_then(|_| match switch.used() {
+            1 => Some(MarkerLevel::Outer),
+            2 => Some(MarkerLevel::Inner),
+            3 => Some(MarkerLevel::Both),
+            _ => None,
+        });
     }
 
     fn refine_keypoints(
@@ -819,25 +940,34 @@ impl MarkerFamily for ConcentricMarker {
         let h = ideal_homography(camera, pose);
         let mut levels = [0usize; LEVELS];
         let mut n_levels = 0;
-        for l in c.levels.iter().flatten() {
+        let used = scratch.level_switch.used();
+        for l in c
+            .levels
+            .iter()
+            .flatten()
+            .filter(|l| used & 1 << l.level != 0)
+        {
             levels[n_levels] = l.level as usize;
             n_levels += 1;
         }
+        // Keypoints come as 4 per level, then the ring centre of the first level.
         for (i, corr) in out.iter_mut().enumerate() {
-            // Keypoints come as 4 per level, then the ring centre of the first level.
-            let (level, k) = if i < 4 * n_levels {
-                (levels[i / 4], i % 4)
+            let bias = if i < 4 * n_levels {
+                let (centre, radius) = inner_circle(self.side_m, levels[i / 4], i % 4);
+                centre_bias(&h, centre, radius)
             } else {
-                (levels[0], 4)
-            };
-            let circles = keypoint_circles(self.side_m, level, k);
-            let mut bias = Vector2::zeros();
-            for (centre, radius) in circles {
-                match centre_bias(&h, centre, radius) {
-                    Some(b) => bias += b / 2.0,
-                    None => return false,
+                let big = level_radius_m(self.side_m, levels[0]);
+                match (
+                    centre_bias(&h, Vector2::zeros(), big),
+                    centre_bias(&h, Vector2::zeros(), RING_INNER_RATIO * big),
+                ) {
+                    (Some(a), Some(b)) => Some((a + b) / 2.0),
+                    _ => None,
                 }
-            }
+            };
+            let Some(bias) = bias else {
+                return false;
+            };
             corr.image_px = pixel_from_ideal(camera, scratch.edge_points[i] + bias);
         }
         true
@@ -867,6 +997,39 @@ mod tests {
         // The top-left circle is the biggest.
         assert!(black(-off - 0.18 * r, off) && !black(off + 0.18 * r, off));
         assert!(m.svg().contains("<circle"));
+    }
+
+    #[test]
+    fn a_new_level_joins_after_ten_frames_and_a_lone_level_is_used_at_once() {
+        let (outer, inner, both) = (1u8, 2u8, 3u8);
+        let mut switch = LevelSwitch::default();
+        let frame = |switch: &mut LevelSwitch, visible: Option<u8>| {
+            let used = visible.map(|v| switch.take(v));
+            switch.commit(visible.is_some());
+            used
+        };
+        // The first frame uses what it sees.
+        assert_eq!(frame(&mut switch, Some(outer)), Some(outer));
+        // The replica comes into view: nine frames stay on the outer level, the tenth uses both.
+        for _ in 0..LEVEL_SWITCH_FRAMES - 1 {
+            assert_eq!(frame(&mut switch, Some(both)), Some(outer));
+        }
+        assert_eq!(frame(&mut switch, Some(both)), Some(both));
+        // The outer ring leaves the frame: the replica alone at once.
+        assert_eq!(frame(&mut switch, Some(inner)), Some(inner));
+        // The outer ring flickers back for a few frames: the pose stays on the replica.
+        for visible in [both, both, inner, both, both] {
+            assert_eq!(frame(&mut switch, Some(visible)), Some(inner));
+        }
+        // A missed frame breaks the run of agreeing frames.
+        assert_eq!(frame(&mut switch, Some(inner)), Some(inner));
+        for _ in 0..LEVEL_SWITCH_FRAMES - 1 {
+            frame(&mut switch, Some(both));
+        }
+        frame(&mut switch, None);
+        assert_eq!(frame(&mut switch, Some(both)), Some(inner));
+        // Only the outer level seen: used at once, even while the replica was in use.
+        assert_eq!(frame(&mut switch, Some(outer)), Some(outer));
     }
 
     #[test]

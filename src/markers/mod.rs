@@ -218,6 +218,8 @@ pub struct Scratch {
     pub ellipses: Vec<concentric::ContourEllipse>,
     /// Levels of the concentric marker found in a frame, and whether each was merged yet.
     pub levels: Vec<(concentric::LevelFits, bool)>,
+    /// Which concentric levels the pose uses, from frame to frame.
+    pub level_switch: concentric::LevelSwitch,
     /// Work list of points.
     pub points: Vec<Vector2<f64>>,
     /// Edge points for sub-pixel fitting.
@@ -263,6 +265,20 @@ pub struct FrameNotes {
     pub light: Option<LightMode>,
     /// Which pose the detection reports.
     pub pose_method: Option<PoseMethod>,
+    /// Which levels of a nested marker the pose was solved from.
+    pub marker_level: Option<MarkerLevel>,
+}
+
+/// The levels of a nested marker (`concentric`) a pose was solved from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MarkerLevel {
+    /// The outer marker alone.
+    Outer,
+    /// The inverted replica inside it alone.
+    Inner,
+    /// Both.
+    Both,
 }
 
 /// Paper 003's altitude phases (section 5.2.1), in units of Δ.
