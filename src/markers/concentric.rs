@@ -24,8 +24,10 @@
 //! 2. [`group_levels`]: all pairs compared (Algorithm 1): an ellipse with a concentric partner at
 //!    the ring's radius ratio is a ring; the inner circles are searched in the annulus between
 //!    the central disk and the ring (the paper bounds the search by the smallest and biggest
-//!    member of the concentric set); exactly four make a level; concentric levels at the nesting
-//!    ratio form one candidate;
+//!    member of the concentric set); exactly four make a level; an ellipse with no partner may
+//!    be the ring's inner edge whose outer edge merged with the ground's texture, and stands for
+//!    the ring when four inner circles confirm it; concentric levels at the nesting ratio form
+//!    one candidate;
 //! 3. identify: the biggest inner circle, then the predicted positions of the other three
 //!    (Algorithm 2, in the ring's unit-circle frame so the prediction follows the perspective);
 //!    outer or inner level from the colour at the centre of the biggest inner circle
@@ -357,6 +359,41 @@ fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
     (a.center - b.center).norm() < tol_ratio * a.a.max(b.a) + 1.0
 }
 
+/// The four inner circles of the ring whose outer edge is `ring`, among `smaller` (ellipses
+/// smaller than the ring): in the annulus between the central disk and the ring, of the right
+/// size; `None` unless exactly four.
+fn inner_circles(smaller: &[ContourEllipse], ring: &Ellipse) -> Option<[ContourEllipse; 4]> {
+    let r = ring.mean_radius();
+    let mut inner: [Option<ContourEllipse>; 4] = [None; 4];
+    let mut count = 0;
+    for cand in smaller {
+        let ratio = cand.ellipse.mean_radius() / r;
+        if !(0.06..=0.28).contains(&ratio) {
+            continue;
+        }
+        let rho = ring.to_unit(&cand.ellipse.center).norm();
+        if !(0.40..=0.80).contains(&rho) {
+            continue;
+        }
+        let dup = inner.iter().flatten().any(|k: &ContourEllipse| {
+            (k.ellipse.center - cand.ellipse.center).norm() < 0.3 * k.ellipse.mean_radius()
+        });
+        if dup {
+            continue;
+        }
+        if count == 4 {
+            return None;
+        }
+        inner[count] = Some(*cand);
+        count += 1;
+    }
+    (count == 4).then(|| inner.map(|k| k.expect("four inner circles counted")))
+}
+
+/// The contour index of an ellipse that was not fitted to a contour of its own (a ring edge
+/// implied by the other edge).
+const NO_CONTOUR: usize = usize::MAX;
+
 /// Stage 2: rings with exactly four inner circles, concentric levels merged, appended to `out`.
 /// `levels` is a reused buffer of the levels found and whether they were merged yet.
 pub fn group_levels(
@@ -395,44 +432,51 @@ pub fn group_levels(
                 let db = (b.ellipse.mean_radius() / r - RING_INNER_RATIO).abs();
                 da.total_cmp(&db)
             });
-        let Some(partner) = partner else {
-            continue;
+        let (ring, inner) = match partner {
+            Some(partner) => match inner_circles(&ellipses[i + 1..], e) {
+                Some(inner) => ([*outer, *partner], inner),
+                None => continue,
+            },
+            None => {
+                // No partner: perhaps this is the ring's inner edge and the outer one merged
+                // with the ground's texture (grass at 10 m). The outer edge is then where the
+                // inner one would be at 1/ρ; the four inner circles must confirm it, and the
+                // keypoint stage refits it on the frame's own edge. Not inside a ring found
+                // already (its inner edge, the central disk, the replica's edges).
+                if levels
+                    .iter()
+                    .any(|(l, _)| concentric(&l.ring[0].ellipse, e, tol))
+                {
+                    continue;
+                }
+                let implied = Ellipse {
+                    a: e.a / RING_INNER_RATIO,
+                    b: e.b / RING_INNER_RATIO,
+                    ..*e
+                };
+                match inner_circles(&ellipses[i + 1..], &implied) {
+                    Some(inner) => (
+                        [
+                            ContourEllipse {
+                                ellipse: implied,
+                                contour: NO_CONTOUR,
+                            },
+                            *outer,
+                        ],
+                        inner,
+                    ),
+                    None => continue,
+                }
+            }
         };
-        // Inner circles: in the annulus between the central disk and the ring, of the right size.
-        let mut inner: [Option<ContourEllipse>; 4] = [None; 4];
-        let mut count = 0;
-        let mut too_many = false;
-        for cand in ellipses.iter().skip(i + 1) {
-            let ratio = cand.ellipse.mean_radius() / r;
-            if !(0.06..=0.28).contains(&ratio) {
-                continue;
-            }
-            let rho = e.to_unit(&cand.ellipse.center).norm();
-            if !(0.40..=0.80).contains(&rho) {
-                continue;
-            }
-            let dup = inner.iter().flatten().any(|k: &ContourEllipse| {
-                (k.ellipse.center - cand.ellipse.center).norm() < 0.3 * k.ellipse.mean_radius()
-            });
-            if dup {
-                continue;
-            }
-            if count == 4 {
-                too_many = true;
-                break;
-            }
-            inner[count] = Some(*cand);
-            count += 1;
-        }
-        if too_many || count != 4 {
-            continue;
-        }
-        let fits = LevelFits {
-            ring: [*outer, *partner],
-            inner: inner.map(|k| k.expect("four inner circles counted")),
-            level: 0,
-        };
-        levels.push((fits, false));
+        levels.push((
+            LevelFits {
+                ring,
+                inner,
+                level: 0,
+            },
+            false,
+        ));
     }
     // Merge a level with the concentric one at the nesting ratio inside it.
     for i in 0..levels.len() {
@@ -841,7 +885,11 @@ impl MarkerFamily for ConcentricMarker {
                     &mut scratch.points,
                 );
                 if scratch.points.len() < MIN_SUBPIXEL_POINTS {
-                    // Too small or too cluttered for profiles: the edge pixels themselves.
+                    // Too small or too cluttered for profiles: the edge pixels themselves
+                    // (none for an edge implied by the other one).
+                    if fit.contour == NO_CONTOUR {
+                        return false;
+                    }
                     scratch.points.clear();
                     for &(col, row) in scratch.contours.points_of(fit.contour) {
                         if let Some(q) =
@@ -1030,6 +1078,59 @@ mod tests {
         assert_eq!(frame(&mut switch, Some(both)), Some(inner));
         // Only the outer level seen: used at once, even while the replica was in use.
         assert_eq!(frame(&mut switch, Some(outer)), Some(outer));
+    }
+
+    #[test]
+    fn a_ring_whose_outer_edge_is_lost_stands_on_its_inner_edge() {
+        let circle = |x: f64, y: f64, r: f64, contour: usize| ContourEllipse {
+            ellipse: Ellipse {
+                center: Vector2::new(300.0 + x, 200.0 + y),
+                a: r,
+                b: r,
+                angle: 0.0,
+            },
+            contour,
+        };
+        let r = 100.0;
+        let off = INNER_OFFSET_RATIO * r;
+        let mut marker = vec![
+            circle(0.0, 0.0, RING_INNER_RATIO * r, 1),
+            circle(-off, -off, INNER_RADIUS_RATIOS[0] * r, 2),
+            circle(off, -off, INNER_RADIUS_RATIOS[1] * r, 3),
+            circle(off, off, INNER_RADIUS_RATIOS[2] * r, 4),
+            circle(-off, off, INNER_RADIUS_RATIOS[3] * r, 5),
+            circle(0.0, 0.0, CENTRAL_RATIO * r, 6),
+        ];
+        let params = ConcentricParams::default();
+        let mut levels = Vec::new();
+        let ring_of = |out: &[Candidate]| -> Vec<[ContourEllipse; 2]> {
+            out.iter()
+                .map(|c| match c {
+                    Candidate::Concentric(c) => c.levels[0].unwrap().ring,
+                    _ => panic!("not concentric"),
+                })
+                .collect()
+        };
+        // Without the outer edge: one level, its outer edge implied at R by the inner one.
+        let mut out = Vec::new();
+        group_levels(&mut marker.clone(), &params, &mut levels, &mut out);
+        let rings = ring_of(&out);
+        assert_eq!(rings.len(), 1, "{rings:?}");
+        assert_eq!(rings[0][0].contour, NO_CONTOUR);
+        assert!((rings[0][0].ellipse.mean_radius() - r).abs() < 1e-9);
+        assert_eq!(rings[0][1].contour, 1);
+        // With it: the real edge, and the inner edge makes no second candidate.
+        marker.push(circle(0.0, 0.0, r, 0));
+        let mut out = Vec::new();
+        group_levels(&mut marker, &params, &mut levels, &mut out);
+        let rings = ring_of(&out);
+        assert_eq!(rings.len(), 1, "{rings:?}");
+        assert_eq!((rings[0][0].contour, rings[0][1].contour), (0, 1));
+        // Three inner circles are not a marker, with or without the outer edge.
+        marker.retain(|c| c.contour != 5);
+        let mut out = Vec::new();
+        group_levels(&mut marker, &params, &mut levels, &mut out);
+        assert!(out.is_empty());
     }
 
     #[test]
