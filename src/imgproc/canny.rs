@@ -97,21 +97,36 @@ pub fn canny(
     // Non-maximum suppression with the neighbour offset looked up by direction.
     scratch.histogram.clear();
     scratch.histogram.resize(HISTOGRAM_BINS, 0);
-    let offsets = [1usize, w + 1, w, w - 1];
+    // Without branches on the data (on textured ground they mispredict about every other
+    // pixel): each pixel compares with both neighbours of all four directions and keeps the
+    // pair its direction selects; then each row's survivors are collected.
     let mag = &scratch.magnitude;
     let mut survivors = 0u32;
     scratch.survivors.clear();
     for r in 1..h - 1 {
-        for i in r * w + 1..(r + 1) * w - 1 {
-            let m = mag[i];
-            if m < floor {
-                continue;
-            }
-            let off = offsets[scratch.dirs[i] as usize];
-            if m > mag[i - off] && m >= mag[i + off] {
-                scratch.state[i] = 1;
+        let (up, mid, down) = (
+            &mag[(r - 1) * w..r * w],
+            &mag[r * w..(r + 1) * w],
+            &mag[(r + 1) * w..(r + 2) * w],
+        );
+        let dirs = &scratch.dirs[r * w..(r + 1) * w];
+        let state = &mut scratch.state[r * w..(r + 1) * w];
+        for c in 1..w - 1 {
+            let (m, d) = (mid[c], dirs[c]);
+            // Direction 0: left/right; 1: up-left/down-right (offset w + 1); 2: up/down;
+            // 3: up-right/down-left (offset w − 1). Element-wise masks, so it vectorises.
+            let peak = |before: u16, after: u16| (m > before) & (m >= after);
+            let keep = (d == 0) & peak(mid[c - 1], mid[c + 1])
+                | (d == 1) & peak(up[c - 1], down[c + 1])
+                | (d == 2) & peak(up[c], down[c])
+                | (d == 3) & peak(up[c + 1], down[c - 1]);
+            state[c] = (keep & (m >= floor)) as u8;
+        }
+        for (c, &s) in state.iter().enumerate().take(w - 1).skip(1) {
+            if s != 0 {
+                let m = mid[c];
                 scratch.histogram[(m as usize).min(HISTOGRAM_BINS - 1)] += 1;
-                scratch.survivors.push(i as u32);
+                scratch.survivors.push((r * w + c) as u32);
                 survivors += 1;
             }
         }
