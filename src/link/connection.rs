@@ -7,6 +7,11 @@
 //! MAVLink reader, non-finite values are ignored, and nothing the receive thread does can block
 //! the vision loop (it only updates a small shared state under a mutex held for a copy).
 //!
+//! Stream links (TCP, serial) come back by themselves: when a read hits the end of the stream or
+//! an I/O error, or a send fails, the link is marked down and the receive thread opens the
+//! address again (every 0.5 s, backing off to 5 s) while the vision loop goes on and counts its
+//! messages as not sent; heartbeats resume on the new connection. UDP has no connection to lose.
+//!
 //! Clocks: touchdown's clock is the time since the link was opened. TIMESYNC requests from the
 //! autopilot (tc1 = 0) are answered with that clock; touchdown's own requests (sent with the
 //! heartbeat when the autopilot is PX4) give the offset to the autopilot's clock,
@@ -91,6 +96,8 @@ pub struct LinkStats {
     pub received: u64,
     /// Heartbeats sent.
     pub heartbeats: u64,
+    /// Times a dropped stream link (TCP, serial) was opened again.
+    pub reconnects: u64,
 }
 
 /// The state older than this is not used for PX4 messages.
@@ -98,9 +105,63 @@ pub const VEHICLE_STATE_MAX_AGE: Duration = Duration::from_millis(500);
 
 type Connection = dyn MavConnection<MavMessage> + Send + Sync;
 
+/// The current connection: `None` while a dropped stream link is being opened again.
+#[derive(Clone)]
+struct Slot(Arc<Mutex<Option<Arc<Connection>>>>);
+
+impl Slot {
+    fn new(conn: Arc<Connection>) -> Self {
+        Self(Arc::new(Mutex::new(Some(conn))))
+    }
+
+    /// The connection, if up (a clone of the handle, so the lock is held only for the copy).
+    fn get(&self) -> Option<Arc<Connection>> {
+        self.0.lock().ok()?.clone()
+    }
+
+    fn set(&self, conn: Option<Arc<Connection>>) {
+        if let Ok(mut slot) = self.0.lock() {
+            *slot = conn;
+        }
+    }
+
+    /// Marks `conn` down, unless it was replaced already.
+    fn drop_if_current(&self, conn: &Arc<Connection>) {
+        if let Ok(mut slot) = self.0.lock() {
+            if slot.as_ref().is_some_and(|c| Arc::ptr_eq(c, conn)) {
+                *slot = None;
+            }
+        }
+    }
+}
+
+/// Opens the `mavlink` crate's `url` as MAVLink 2.
+fn connect(url: &str) -> std::io::Result<Arc<Connection>> {
+    let mut conn = mavlink::connect::<MavMessage>(url)?;
+    conn.set_protocol_version(MavlinkVersion::V2);
+    Ok(Arc::from(conn))
+}
+
+/// Whether a read error means the stream is gone (rather than no data yet).
+fn stream_lost(error: &mavlink::error::MessageReadError) -> bool {
+    use std::io::ErrorKind::{Interrupted, TimedOut, WouldBlock};
+    match error {
+        mavlink::error::MessageReadError::Io(e) => {
+            !matches!(e.kind(), WouldBlock | TimedOut | Interrupted)
+        }
+        _ => false,
+    }
+}
+
+/// First and longest wait between attempts to open a dropped stream link again.
+const RECONNECT_FIRST: Duration = Duration::from_millis(500);
+const RECONNECT_MAX: Duration = Duration::from_secs(5);
+
 /// An open link with its heartbeat and receive threads.
 pub struct MavlinkLink {
-    conn: Arc<Connection>,
+    conn: Slot,
+    /// TCP or serial: reopened when it drops.
+    stream: bool,
     shared: Arc<Mutex<Shared>>,
     sequence: Arc<AtomicU8>,
     system_id: u8,
@@ -111,6 +172,7 @@ pub struct MavlinkLink {
     stats_errors: Arc<AtomicU64>,
     stats_received: Arc<AtomicU64>,
     stats_heartbeats: Arc<AtomicU64>,
+    stats_reconnects: Arc<AtomicU64>,
     threads: Vec<JoinHandle<()>>,
     autopilot: Autopilot,
 }
@@ -119,19 +181,29 @@ fn now_ns(start: Instant) -> i64 {
     start.elapsed().as_nanos().min(i64::MAX as u128) as i64
 }
 
+/// Sends `msg` on the current connection; false when the link is down or the send failed (a
+/// failed send on a stream link marks it down, for the receive thread to reopen).
 fn send(
-    conn: &Connection,
+    slot: &Slot,
+    stream: bool,
     sequence: &AtomicU8,
     system_id: u8,
     component_id: u8,
     msg: &MavMessage,
 ) -> bool {
+    let Some(conn) = slot.get() else {
+        return false;
+    };
     let header = MavHeader {
         system_id,
         component_id,
         sequence: sequence.fetch_add(1, Ordering::Relaxed),
     };
-    conn.send(&header, msg).is_ok()
+    let ok = conn.send(&header, msg).is_ok();
+    if !ok && stream {
+        slot.drop_if_current(&conn);
+    }
+    ok
 }
 
 impl MavlinkLink {
@@ -145,14 +217,14 @@ impl MavlinkLink {
         start: Instant,
     ) -> Result<Self, LinkError> {
         let url = parse_address(address)?;
-        let mut conn = mavlink::connect::<MavMessage>(&url).map_err(|source| LinkError::Open {
+        let conn = connect(&url).map_err(|source| LinkError::Open {
             address: address.to_owned(),
             source,
         })?;
-        conn.set_protocol_version(MavlinkVersion::V2);
-        let conn: Arc<Connection> = Arc::from(conn);
+        let stream = !url.starts_with("udp");
         let mut link = Self {
-            conn,
+            conn: Slot::new(conn),
+            stream,
             shared: Arc::new(Mutex::new(Shared::default())),
             sequence: Arc::new(AtomicU8::new(0)),
             system_id,
@@ -163,11 +235,12 @@ impl MavlinkLink {
             stats_errors: Arc::new(AtomicU64::new(0)),
             stats_received: Arc::new(AtomicU64::new(0)),
             stats_heartbeats: Arc::new(AtomicU64::new(0)),
+            stats_reconnects: Arc::new(AtomicU64::new(0)),
             threads: Vec::new(),
             autopilot,
         };
         link.spawn_heartbeat();
-        link.spawn_receiver();
+        link.spawn_receiver(url);
         Ok(link)
     }
 
@@ -185,6 +258,7 @@ impl MavlinkLink {
             self.autopilot == Autopilot::Px4,
         );
         let beats = self.stats_heartbeats.clone();
+        let stream = self.stream;
         self.threads.push(std::thread::spawn(move || {
             let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
                 custom_mode: 0,
@@ -197,7 +271,7 @@ impl MavlinkLink {
             let mut next = Instant::now();
             while !stop.load(Ordering::Relaxed) {
                 if Instant::now() >= next {
-                    if send(conn.as_ref(), &seq, sys, comp, &heartbeat) {
+                    if send(&conn, stream, &seq, sys, comp, &heartbeat) {
                         beats.fetch_add(1, Ordering::Relaxed);
                     }
                     if px4 {
@@ -212,7 +286,7 @@ impl MavlinkLink {
                             target_system: 0,
                             target_component: 0,
                         });
-                        send(conn.as_ref(), &seq, sys, comp, &request);
+                        send(&conn, stream, &seq, sys, comp, &request);
                     }
                     next += Duration::from_secs(1);
                 }
@@ -221,24 +295,46 @@ impl MavlinkLink {
         }));
     }
 
-    fn spawn_receiver(&mut self) {
-        let (conn, seq, stop, shared, received) = (
+    fn spawn_receiver(&mut self, url: String) {
+        let (slot, seq, stop, shared, received, reconnects) = (
             self.conn.clone(),
             self.sequence.clone(),
             self.stop.clone(),
             self.shared.clone(),
             self.stats_received.clone(),
+            self.stats_reconnects.clone(),
         );
-        let (sys, comp, start) = (self.system_id, self.component_id, self.start);
-        // Detached: a blocking read cannot be interrupted portably, and the thread holds no
-        // resource the process needs at exit.
+        let (sys, comp, start, stream) =
+            (self.system_id, self.component_id, self.start, self.stream);
+        // Detached: a blocking read (or a reconnection) cannot be interrupted portably, and the
+        // thread holds no resource the process needs at exit.
         std::thread::spawn(move || {
+            let mut wait = RECONNECT_FIRST;
             while !stop.load(Ordering::Relaxed) {
+                let Some(conn) = slot.get() else {
+                    // A dropped stream link: open it again, backing off.
+                    match connect(&url) {
+                        Ok(c) => {
+                            slot.set(Some(c));
+                            reconnects.fetch_add(1, Ordering::Relaxed);
+                            wait = RECONNECT_FIRST;
+                        }
+                        Err(_) => {
+                            std::thread::sleep(wait);
+                            wait = (wait * 2).min(RECONNECT_MAX);
+                        }
+                    }
+                    continue;
+                };
                 let (_, msg) = match conn.recv() {
                     Ok(m) => m,
-                    Err(_) => {
-                        // Link down or garbage: never spin.
-                        std::thread::sleep(Duration::from_millis(20));
+                    Err(e) => {
+                        if stream && stream_lost(&e) {
+                            slot.drop_if_current(&conn);
+                        } else {
+                            // Garbage or no data yet: never spin.
+                            std::thread::sleep(Duration::from_millis(20));
+                        }
                         continue;
                     }
                 };
@@ -269,7 +365,7 @@ impl MavlinkLink {
                             target_system: 0,
                             target_component: 0,
                         });
-                        send(conn.as_ref(), &seq, sys, comp, &reply);
+                        send(&slot, stream, &seq, sys, comp, &reply);
                     }
                     MavMessage::TIMESYNC(t) => {
                         let here = now_ns(start);
@@ -408,7 +504,8 @@ impl MavlinkLink {
     /// Sends `msg` under this link's ids and counts the outcome.
     fn send_counted(&self, msg: &MavMessage) -> bool {
         let ok = send(
-            self.conn.as_ref(),
+            &self.conn,
+            self.stream,
             &self.sequence,
             self.system_id,
             self.component_id,
@@ -429,6 +526,7 @@ impl MavlinkLink {
             send_errors: self.stats_errors.load(Ordering::Relaxed),
             received: self.stats_received.load(Ordering::Relaxed),
             heartbeats: self.stats_heartbeats.load(Ordering::Relaxed),
+            reconnects: self.stats_reconnects.load(Ordering::Relaxed),
         }
     }
 }
@@ -445,6 +543,85 @@ impl Drop for MavlinkLink {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::net::{TcpListener, TcpStream};
+
+    /// Reads from `stream` until a HEARTBEAT arrives (`None` after `timeout`).
+    fn next_heartbeat(stream: &TcpStream, timeout: Duration) -> Option<HEARTBEAT_DATA> {
+        stream
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .ok()?;
+        let mut reader = mavlink::peek_reader::PeekReader::new(stream);
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if let Ok((_, MavMessage::HEARTBEAT(h))) =
+                mavlink::read_v2_msg::<MavMessage, _>(&mut reader)
+            {
+                return Some(h);
+            }
+        }
+        None
+    }
+
+    /// Accepts a connection on `listener` within `timeout`.
+    fn accept_within(listener: &TcpListener, timeout: Duration) -> Option<TcpStream> {
+        listener.set_nonblocking(true).ok()?;
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if let Ok((s, _)) = listener.accept() {
+                s.set_nonblocking(false).ok()?;
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+
+    #[test]
+    fn a_dropped_tcp_link_comes_back_without_stalling_the_sender() {
+        // The "autopilot": a TCP server that restarts (its socket and its port go away).
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let link = MavlinkLink::open(
+            &format!("tcp:127.0.0.1:{port}"),
+            Autopilot::Ardupilot,
+            1,
+            191,
+            Instant::now(),
+        )
+        .unwrap();
+        let first = accept_within(&listener, Duration::from_secs(5)).expect("connected");
+        assert!(next_heartbeat(&first, Duration::from_secs(3)).is_some());
+        drop(first);
+        drop(listener);
+        // While it is down, sending returns at once (counted as not sent), never blocks.
+        let fields = LandingTargetFields {
+            frame_local_ned: false,
+            position: Vector3::new(0.1, 0.2, 5.0),
+            distance: 5.0,
+            angle_x: 0.02,
+            angle_y: 0.04,
+            size_x: 0.1,
+            size_y: 0.1,
+            q: [1.0, 0.0, 0.0, 0.0],
+        };
+        let mut slowest = Duration::ZERO;
+        for _ in 0..20 {
+            let t = Instant::now();
+            link.send_landing_target(&fields, 0);
+            slowest = slowest.max(t.elapsed());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        assert!(
+            slowest < Duration::from_millis(200),
+            "a send took {slowest:?}"
+        );
+        // The server is back on the same port: the link reconnects and the heartbeat resumes.
+        let listener = TcpListener::bind(("127.0.0.1", port)).unwrap();
+        let second = accept_within(&listener, Duration::from_secs(15)).expect("reconnected");
+        assert!(next_heartbeat(&second, Duration::from_secs(3)).is_some());
+        assert!(link.stats().reconnects >= 1, "{:?}", link.stats());
+        assert!(link.stats().send_errors >= 1, "{:?}", link.stats());
+    }
 
     #[test]
     fn addresses_are_checked_and_translated() {
