@@ -23,7 +23,7 @@ use crate::geometry::{Camera, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
 use crate::markers::MarkerFamily;
 pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
-pub use sensor::SensorParams;
+pub use sensor::{Defocus, SensorParams};
 pub use texture::{Ground, LatticeCache, MipMap};
 
 /// What is on the ground.
@@ -253,7 +253,10 @@ impl Renderer {
         seed: u64,
         extras: &FrameExtras,
     ) -> GrayImage {
-        let reflectance = self.reflectance(scene, pose, extras);
+        let mut reflectance = self.reflectance(scene, pose, extras);
+        if let Some(d) = sensor.defocus {
+            self.defocus(&mut reflectance, pose, &d);
+        }
         sensor::expose(&self.camera, &reflectance, sensor, seed)
     }
 
@@ -277,7 +280,72 @@ impl Renderer {
         }
         let k = exposure_poses.len().max(1) as f64;
         sum.iter_mut().for_each(|v| *v /= k);
+        if let (Some(d), Some(pose)) =
+            (sensor.defocus, exposure_poses.get(exposure_poses.len() / 2))
+        {
+            self.defocus(&mut sum, pose, &d);
+        }
         sensor::expose(&self.camera, &sum, sensor, seed)
+    }
+
+    /// Defocus blur of a reflectance image seen from `pose`: each pixel becomes the mean over a
+    /// square of the same area as its blur disc (from the distance along its ray to the ground
+    /// plane; sky and the horizon stay sharp), by a summed-area table, the square's side
+    /// interpolated between odd sizes.
+    fn defocus(&self, reflectance: &mut [f64], pose: &MarkerToCamera, d: &Defocus) {
+        let cam = &self.camera;
+        let (w, h) = (cam.width(), cam.height());
+        let focal = cam.fx().min(cam.fy());
+        let m = pose.rotation.inverse().matrix().map(|v| v as f32);
+        let o = pose.camera_position_m();
+        let stride = w + 1;
+        let mut sat = vec![0.0f64; stride * (h + 1)];
+        for r in 0..h {
+            let mut run = 0.0;
+            for c in 0..w {
+                run += reflectance[r * w + c];
+                sat[(r + 1) * stride + c + 1] = sat[r * stride + c + 1] + run;
+            }
+        }
+        let box_mean = |c: usize, r: usize, k: usize| {
+            let (c0, c1) = (c.saturating_sub(k), (c + k + 1).min(w));
+            let (r0, r1) = (r.saturating_sub(k), (r + k + 1).min(h));
+            let sum = sat[r1 * stride + c1] - sat[r0 * stride + c1] - sat[r1 * stride + c0]
+                + sat[r0 * stride + c0];
+            sum / ((c1 - c0) * (r1 - r0)) as f64
+        };
+        let pinhole = self.rays.is_empty();
+        reflectance
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(r, line)| {
+                for (c, px) in line.iter_mut().enumerate() {
+                    let [x, y] = if pinhole {
+                        [self.columns.centres[c], self.rows.centres[r]]
+                    } else {
+                        self.centres[r * w + c]
+                    };
+                    let dir = [
+                        m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)],
+                        m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)],
+                        m[(2, 0)] * x + m[(2, 1)] * y + m[(2, 2)],
+                    ];
+                    if x.is_nan() || dir[2] >= -1e-6 {
+                        continue;
+                    }
+                    let len = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+                    let distance = -o.z / dir[2] as f64 * len as f64;
+                    // Square of the disc's area: side = diameter·√π/2; as 2k + 1 pixels.
+                    let side =
+                        d.blur_diameter_px(focal, distance) * std::f64::consts::PI.sqrt() / 2.0;
+                    let k = ((side - 1.0) / 2.0).clamp(0.0, 64.0);
+                    if k <= 1e-3 {
+                        continue;
+                    }
+                    let (k0, frac) = (k.floor() as usize, k - k.floor());
+                    *px = (1.0 - frac) * box_mean(c, r, k0) + frac * box_mean(c, r, k0 + 1);
+                }
+            });
     }
 
     /// The scene's reflectance seen from `pose`, averaged over each pixel's sub-samples.
@@ -1019,6 +1087,57 @@ mod tests {
         assert!((ratio(119) - 1.5).abs() < 0.05, "{}", ratio(119));
         assert!((ratio(0) - 0.5).abs() < 0.05, "{}", ratio(0));
         assert!((ratio(60) - 1.0).abs() < 0.05, "{}", ratio(60));
+    }
+
+    #[test]
+    fn defocus_blurs_away_from_the_focus_distance_only() {
+        let cam = Camera::from_hfov(200, 150, 60.0).unwrap();
+        let family = Family::Square.build(1.0).unwrap();
+        let scene = Scene::with_marker(family.as_ref(), 512, Ground::Concrete, 1);
+        let renderer = Renderer::new(cam.clone(), 2);
+        let quiet = SensorParams {
+            read_noise_e: 0.0,
+            full_well_e: 1e9,
+            ..SensorParams::default()
+        };
+        let focused_at = |focus_m: f64| SensorParams {
+            defocus: Some(Defocus {
+                aperture_m: 0.02,
+                focus_m,
+            }),
+            ..quiet
+        };
+        let pose = fronto(1.0);
+        let sharp = renderer.render(&scene, &pose, &quiet, 4);
+        // In focus: the same image.
+        assert_eq!(renderer.render(&scene, &pose, &focused_at(1.0), 4), sharp);
+        // Focused at 20 m, the marker 1 m away: f = 173 px, a disc of 173·0.02·|1/20 − 1/1|
+        // = 3.3 px.
+        let (a, b) = (sharp, renderer.render(&scene, &pose, &focused_at(20.0), 4));
+        // The steepest step along the middle row (across the black square's edges) is lower
+        // when blurred.
+        let steepest = |img: &GrayImage| {
+            let row = img.view().row(75);
+            row.windows(2)
+                .map(|p| p[0].abs_diff(p[1]))
+                .max()
+                .unwrap_or(0)
+        };
+        let (sa, sb) = (steepest(&a), steepest(&b));
+        assert!(
+            3 * u32::from(sb) < 2 * u32::from(sa),
+            "steepest step {sa} sharp, {sb} defocused"
+        );
+        assert!(
+            (Defocus {
+                aperture_m: 0.002,
+                focus_m: 5.0
+            }
+            .blur_diameter_px(600.0, 0.5)
+                - 2.16)
+                .abs()
+                < 1e-9
+        );
     }
 
     #[test]

@@ -69,6 +69,13 @@ pub enum ScenarioName {
     /// A swaying descent from 8 m to 1.5 m (up to 2 m/s sideways, 1.2 rad/s of yaw) filmed with
     /// a 20 ms exposure: motion blur from integrating 7 sub-frames over the shutter time.
     Blur,
+    /// Free flight over the landing site: 2.5 to 10.5 m up, up to 4 m and 3 m to the sides (the
+    /// marker leaves the view and comes back), a full turn of yaw every 20 s, up to 15° of
+    /// roll and pitch.
+    FreeFlight,
+    /// The last metres with a fixed-focus lens focused at 5 m (2 mm aperture, a 4 mm f/2 board
+    /// lens): down from 5 m to 0.3 m, the blur disc growing to about 2.6 px on global640.
+    Defocus,
 }
 
 impl ScenarioName {
@@ -85,6 +92,8 @@ impl ScenarioName {
             ScenarioName::Blur => "blur",
             ScenarioName::Clutter => "clutter",
             ScenarioName::HoverLand => "hover-land",
+            ScenarioName::FreeFlight => "free-flight",
+            ScenarioName::Defocus => "defocus",
         }
     }
 }
@@ -339,6 +348,29 @@ impl Scenario {
                     let pitch = 0.06 * (4.0 * t + ph[0]).cos();
                     downward_pose(pos, yaw, roll, pitch)
                 }
+                ScenarioName::FreeFlight => {
+                    let alt = 6.5 + 4.0 * (0.21 * t + ph[0]).sin();
+                    let pos = Vector3::new(
+                        4.0 * (0.17 * t + ph[1]).sin(),
+                        3.0 * (0.23 * t + ph[2]).sin(),
+                        alt,
+                    );
+                    let yaw = yaw0 + std::f64::consts::TAU / 20.0 * t;
+                    let roll = 0.26 * (0.5 * t + ph[3]).sin();
+                    let pitch = 0.22 * (0.4 * t + ph[0]).cos();
+                    downward_pose(pos, yaw, roll, pitch)
+                }
+                ScenarioName::Defocus => {
+                    let alt = 5.0 + (0.3 - 5.0) * s;
+                    let drift = 0.05 * alt;
+                    let pos = Vector3::new(
+                        drift * (0.9 * t + ph[0]).sin(),
+                        drift * (0.6 * t + ph[1]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.4 * (0.35 * t + ph[2]).sin();
+                    downward_pose(pos, yaw, 0.03 * (1.3 * t).sin(), 0.03 * (1.1 * t).cos())
+                }
                 ScenarioName::LandingDay
                 | ScenarioName::Dusk
                 | ScenarioName::Empty
@@ -402,7 +434,19 @@ impl Scenario {
                     ..SensorParams::default()
                 },
             ),
-            ScenarioName::Oblique => (Ground::Concrete, SensorParams::default()),
+            ScenarioName::Oblique | ScenarioName::FreeFlight => {
+                (Ground::Concrete, SensorParams::default())
+            }
+            ScenarioName::Defocus => (
+                Ground::Grass,
+                SensorParams {
+                    defocus: Some(super::Defocus {
+                        aperture_m: 0.002,
+                        focus_m: 5.0,
+                    }),
+                    ..SensorParams::default()
+                },
+            ),
             ScenarioName::LandingDay
             | ScenarioName::Empty
             | ScenarioName::Occlusion
@@ -530,6 +574,29 @@ mod tests {
         for p in &sc.poses {
             assert!(super::super::frame_truth(&cam, p, 1.0).detected);
         }
+    }
+
+    #[test]
+    fn free_flight_loses_the_marker_and_finds_it_again() {
+        let cam = CameraPreset::Global640.camera().unwrap();
+        let sc = Scenario::new(ScenarioName::FreeFlight, cam.clone(), 600, 10.0, 2).unwrap();
+        let seen: Vec<bool> = sc
+            .poses
+            .iter()
+            .map(|p| super::super::frame_truth(&cam, p, 1.0).detected)
+            .collect();
+        let visible = seen.iter().filter(|&&v| v).count();
+        let comebacks = seen.windows(2).filter(|w| !w[0] && w[1]).count();
+        assert!(
+            (100..500).contains(&visible),
+            "{visible} of 600 frames with the marker"
+        );
+        assert!(comebacks >= 2, "the marker comes back {comebacks} times");
+        let heights: Vec<f64> = sc.poses.iter().map(|p| p.camera_position_m().z).collect();
+        let (lo, hi) = heights
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &z| (a.min(z), b.max(z)));
+        assert!(lo >= 2.4 && hi <= 10.6 && hi - lo > 5.0, "{lo}..{hi} m");
     }
 
     #[test]

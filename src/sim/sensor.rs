@@ -28,6 +28,31 @@ pub struct SensorParams {
     /// 5% of the level. (0, 0) = even light.
     #[serde(default)]
     pub light_gradient: (f64, f64),
+    /// A fixed-focus lens's blur away from its focus distance; `None`: everything sharp.
+    #[serde(default)]
+    pub defocus: Option<Defocus>,
+}
+
+/// Thin-lens defocus: a point at distance d images as a disc of diameter
+/// f_px · aperture · |1/focus − 1/d| pixels (f_px the focal length in pixels).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Defocus {
+    /// Aperture (entrance pupil) diameter, metres: focal length / f-number (a 4 mm f/2 lens:
+    /// 0.002).
+    pub aperture_m: f64,
+    /// Distance in focus, metres.
+    pub focus_m: f64,
+}
+
+impl Defocus {
+    /// Blur-disc diameter in pixels of a point at `distance_m` for a focal length of
+    /// `focal_px` pixels.
+    pub fn blur_diameter_px(&self, focal_px: f64, distance_m: f64) -> f64 {
+        if !(distance_m > 0.0) || !(self.focus_m > 0.0) {
+            return 0.0;
+        }
+        (focal_px * self.aperture_m * (1.0 / self.focus_m - 1.0 / distance_m)).abs()
+    }
 }
 
 impl Default for SensorParams {
@@ -40,6 +65,7 @@ impl Default for SensorParams {
             gamma: 2.2,
             vignetting: 0.25,
             light_gradient: (0.0, 0.0),
+            defocus: None,
         }
     }
 }
