@@ -8,10 +8,10 @@ use std::process::ExitCode;
 use clap::Args;
 
 use crate::error::Error;
-use crate::image::save_gray;
+use crate::image::{save_gray, save_rgb};
 use crate::io::{read_camera, write_camera, GtRecord};
 use crate::markers::Family;
-use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, Scenario, ScenarioName};
 
 use super::progress::Progress;
 
@@ -47,6 +47,10 @@ pub(crate) struct SimArgs {
     /// Resolution of the marker texture, pixels per side.
     #[arg(long, default_value_t = 2048)]
     texture_px: usize,
+    /// What the sensor delivers: gray, rgb, or bayer (the raw RGGB mosaic, one 8-bit value
+    /// per photosite, R at even rows and columns).
+    #[arg(long, value_enum, default_value = "gray")]
+    color: ColorMode,
     /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml.
     #[arg(short, long)]
     output: PathBuf,
@@ -83,9 +87,12 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     let scene = scenario.scene(family.as_ref(), a.texture_px);
     let mut progress = Progress::new("sim", Some(a.frames));
     for i in 0..a.frames {
-        let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+        let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, a.color);
         let name = format!("frame_{i:05}.png");
-        save_gray(&a.output.join(&name), &image)?;
+        match &image {
+            RenderedImage::Gray(g) => save_gray(&a.output.join(&name), g)?,
+            RenderedImage::Rgb(rgb) => save_rgb(&a.output.join(&name), rgb)?,
+        }
         let pose = scenario.marker_present.then_some(&scenario.poses[i]);
         let record = GtRecord::new(i, name, scenario.time_s(i), &truth, pose);
         serde_json::to_writer(&mut gt, &record)

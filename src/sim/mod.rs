@@ -6,7 +6,12 @@
 //! marker square by the family's printed texture (mip-mapped, the level chosen from the sample's
 //! footprint on the ground so it neither aliases far away nor blurs close up), elsewhere by a
 //! band-limited procedural ground. The mean reflectance is lit, vignetted, turned into electrons
-//! with Poisson shot noise and Gaussian read noise, gamma-encoded and quantised to 8 bits.
+//! with Poisson shot noise and Gaussian read noise, gamma-encoded and quantised to 8 bits, as
+//! gray, RGB (the ground tinted, prints neutral) or the raw RGGB mosaic ([`ColorMode`]), after
+//! an optional thin-lens defocus ([`Defocus`]). A pixel whose whole footprint lies on plain
+//! ground (or on one board) is shaded once from its centre ray, the ground band-limited to the
+//! pixel's footprint, which is that pixel's exact area filter; the marker, prints and the edges
+//! of boards and shadows get every sub-sample.
 //!
 //! Rows are rendered in parallel (rayon); each row has its own noise stream derived from the
 //! frame seed, so the output does not depend on the number of threads.
@@ -20,7 +25,7 @@ use rayon::prelude::*;
 
 use crate::detector::center_and_direction;
 use crate::geometry::{Camera, Distortion, MarkerToCamera};
-use crate::image::GrayImage;
+use crate::image::{GrayImage, RgbImage};
 use crate::markers::MarkerFamily;
 pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
 pub use sensor::{Defocus, SensorParams};
@@ -253,11 +258,15 @@ impl Renderer {
         seed: u64,
         extras: &FrameExtras,
     ) -> GrayImage {
-        let mut reflectance = self.reflectance(scene, pose, extras);
-        if let Some(d) = sensor.defocus {
-            self.defocus(&mut reflectance, pose, &d);
-        }
-        sensor::expose(&self.camera, &reflectance, sensor, seed)
+        self.render_exposure(
+            scene,
+            std::slice::from_ref(pose),
+            sensor,
+            seed,
+            extras,
+            ColorMode::Gray,
+        )
+        .into_gray()
     }
 
     /// Motion blur: the scene integrated over the exposure, one sub-frame per pose in
@@ -271,21 +280,86 @@ impl Renderer {
         seed: u64,
         extras: &FrameExtras,
     ) -> GrayImage {
+        self.render_exposure(scene, exposure_poses, sensor, seed, extras, ColorMode::Gray)
+            .into_gray()
+    }
+
+    /// The general form: the scene over the exposure (one pose or several, see
+    /// [`Self::render_blurred`]) delivered as `mode` says. In colour the ground is tinted
+    /// ([`Ground::tint`], the same luminance as in gray) and prints, boards and sky are neutral;
+    /// every channel (or every photosite of the RGGB mosaic) gets its own shot and read noise.
+    pub fn render_exposure(
+        &self,
+        scene: &Scene,
+        exposure_poses: &[MarkerToCamera],
+        sensor: &SensorParams,
+        seed: u64,
+        extras: &FrameExtras,
+        mode: ColorMode,
+    ) -> RenderedImage {
         let (w, h) = (self.camera.width(), self.camera.height());
-        let mut sum = vec![0.0f64; w * h];
-        for pose in exposure_poses {
-            for (acc, r) in sum.iter_mut().zip(self.reflectance(scene, pose, extras)) {
-                *acc += r;
+        let Some(mid) = exposure_poses.get(exposure_poses.len() / 2) else {
+            return match mode {
+                ColorMode::Rgb => RenderedImage::Rgb(RgbImage::new(w, h)),
+                _ => RenderedImage::Gray(GrayImage::new(w, h)),
+            };
+        };
+        let parts = if exposure_poses.len() == 1 {
+            self.reflectance(scene, mid, extras)
+        } else {
+            let mut sum = vec![[0.0f64; 2]; w * h];
+            for pose in exposure_poses {
+                for (acc, r) in sum.iter_mut().zip(self.reflectance(scene, pose, extras)) {
+                    acc[0] += r[0];
+                    acc[1] += r[1];
+                }
+            }
+            let k = exposure_poses.len() as f64;
+            sum.iter_mut().for_each(|v| *v = [v[0] / k, v[1] / k]);
+            sum
+        };
+        // One channel: the ground's part scaled by its tint (exactly the gray image for 1).
+        let channel = |tint: f64| -> Vec<f64> {
+            let mut c: Vec<f64> = parts.iter().map(|p| p[0] + p[1] * (tint - 1.0)).collect();
+            if let Some(d) = sensor.defocus {
+                self.defocus(&mut c, mid, &d);
+            }
+            c
+        };
+        let tint = scene.ground.tint();
+        match mode {
+            ColorMode::Gray => {
+                RenderedImage::Gray(sensor::expose(&self.camera, &channel(1.0), sensor, seed))
+            }
+            ColorMode::Rgb => {
+                let planes: Vec<GrayImage> = (0..3)
+                    .map(|k| {
+                        let seed = seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F);
+                        sensor::expose(&self.camera, &channel(tint[k]), sensor, seed)
+                    })
+                    .collect();
+                let mut rgb = RgbImage::new(w, h);
+                for (i, px) in rgb.as_mut_slice().iter_mut().enumerate() {
+                    *px = [
+                        planes[0].as_slice()[i],
+                        planes[1].as_slice()[i],
+                        planes[2].as_slice()[i],
+                    ];
+                }
+                RenderedImage::Rgb(rgb)
+            }
+            ColorMode::Bayer => {
+                // RGGB: R at even rows and columns, B at odd ones, G elsewhere.
+                let planes: Vec<Vec<f64>> = (0..3).map(|k| channel(tint[k])).collect();
+                let mosaic: Vec<f64> = (0..w * h)
+                    .map(|i| {
+                        let (r, c) = (i / w, i % w);
+                        planes[bayer_channel(r, c)][i]
+                    })
+                    .collect();
+                RenderedImage::Gray(sensor::expose(&self.camera, &mosaic, sensor, seed))
             }
         }
-        let k = exposure_poses.len().max(1) as f64;
-        sum.iter_mut().for_each(|v| *v /= k);
-        if let (Some(d), Some(pose)) =
-            (sensor.defocus, exposure_poses.get(exposure_poses.len() / 2))
-        {
-            self.defocus(&mut sum, pose, &d);
-        }
-        sensor::expose(&self.camera, &sum, sensor, seed)
     }
 
     /// Defocus blur of a reflectance image seen from `pose`: each pixel becomes the mean over a
@@ -354,9 +428,17 @@ impl Renderer {
     /// marker, the prints and the shadows' edges, is shaded once from its centre ray with the
     /// ground band-limited to the pixel's footprint: the exact area filter there, since the
     /// ground is built band-limited. Every other pixel traces its S×S sub-samples.
-    fn reflectance(&self, scene: &Scene, pose: &MarkerToCamera, extras: &FrameExtras) -> Vec<f64> {
+    ///
+    /// Each pixel holds [all, ground]: the mean reflectance and the part of it that comes from
+    /// the plain ground (for colour, where only the ground is tinted).
+    fn reflectance(
+        &self,
+        scene: &Scene,
+        pose: &MarkerToCamera,
+        extras: &FrameExtras,
+    ) -> Vec<[f64; 2]> {
         let (w, h) = (self.camera.width(), self.camera.height());
-        let mut out = vec![0.0f64; w * h];
+        let mut out = vec![[0.0f64; 2]; w * h];
         let s = self.supersample;
         let shading = Shading::new(&self.camera, s, scene, pose, extras);
         let pinhole = self.rays.is_empty();
@@ -369,8 +451,8 @@ impl Renderer {
                 } else {
                     self.centres[row * w + col]
                 };
-                if let Some(v) = shading.whole_pixel(centre, &mut cache) {
-                    *px = v as f64;
+                if let Some((v, ground)) = shading.whole_pixel(centre, &mut cache) {
+                    *px = [v as f64, if ground { v as f64 } else { 0.0 }];
                     continue;
                 }
                 let rays = &mut rays[..s * s];
@@ -519,7 +601,7 @@ impl<'a> Shading<'a> {
     /// the same surface (one board, or plain ground); `None` when the pixel needs its
     /// sub-samples.
     #[inline]
-    fn whole_pixel(&self, centre: [f32; 2], cache: &mut LatticeCache) -> Option<f32> {
+    fn whole_pixel(&self, centre: [f32; 2], cache: &mut LatticeCache) -> Option<(f32, bool)> {
         if centre[0].is_nan() {
             return None;
         }
@@ -547,7 +629,7 @@ impl<'a> Shading<'a> {
             }
         }
         if let Some((_, albedo)) = board {
-            return Some(albedo);
+            return Some((albedo, false));
         }
         let lambda = -o[2] / d[2];
         let (gx, gy) = (o[0] + lambda * d[0], o[1] + lambda * d[1]);
@@ -570,16 +652,17 @@ impl<'a> Shading<'a> {
         }) {
             return None;
         }
-        Some(
+        Some((
             self.scene
                 .ground
                 .albedo_cached(tx, ty, footprint, self.scene.ground_seed, cache),
-        )
+            true,
+        ))
     }
 
     /// The mean reflectance over a pixel's sub-sample rays (normalised image points; NaN
     /// outside the lens model's domain, not counted).
-    fn samples(&self, rays: &[[f32; 2]], cache: &mut LatticeCache) -> f64 {
+    fn samples(&self, rays: &[[f32; 2]], cache: &mut LatticeCache) -> [f64; 2] {
         let scene = self.scene;
         let (o, s, half) = (self.o, self.s, self.half);
         // What each sub-sample sees.
@@ -641,7 +724,7 @@ impl<'a> Shading<'a> {
             *hit = Hit::Ground(gx, gy, footprint);
         }
         let all_ground = hits.iter().all(|h| matches!(h, Hit::Ground(..)));
-        let acc = if !near_marker && all_ground {
+        let (acc, ground) = if !near_marker && all_ground {
             // Plain ground: one band-limited lookup over the whole pixel's footprint.
             let (mut mx, mut my, mut fp) = (0.0f32, 0.0f32, 0.0f32);
             for hit in hits.iter() {
@@ -653,26 +736,30 @@ impl<'a> Shading<'a> {
             }
             let k = hits.len() as f32;
             let (tx, ty) = self.ground_at(mx / k, my / k);
-            k * scene
+            let v = k * scene
                 .ground
-                .albedo_cached(tx, ty, fp * s as f32, scene.ground_seed, cache)
+                .albedo_cached(tx, ty, fp * s as f32, scene.ground_seed, cache);
+            (v, v)
         } else {
-            hits.iter().map(|hit| self.sample(*hit, cache)).sum()
+            hits.iter().fold((0.0, 0.0), |(all, ground), hit| {
+                let (v, on_ground) = self.sample(*hit, cache);
+                (all + v, if on_ground { ground + v } else { ground })
+            })
         };
         if n > 0 {
-            acc as f64 / n as f64
+            [acc as f64 / n as f64, ground as f64 / n as f64]
         } else {
-            0.0
+            [0.0; 2]
         }
     }
 
-    /// The reflectance one sub-sample sees.
-    fn sample(&self, hit: Hit, cache: &mut LatticeCache) -> f32 {
+    /// The reflectance one sub-sample sees, and whether it is the plain ground's.
+    fn sample(&self, hit: Hit, cache: &mut LatticeCache) -> (f32, bool) {
         let (scene, half, inv_side) = (self.scene, self.half, self.inv_side);
         match hit {
-            Hit::Outside => 0.0,
-            Hit::Sky => SKY_ALBEDO,
-            Hit::Flat(albedo) => albedo,
+            Hit::Outside => (0.0, false),
+            Hit::Sky => (SKY_ALBEDO, false),
+            Hit::Flat(albedo) => (albedo, false),
             Hit::Ground(gx, gy, footprint) => {
                 let inside = gx.abs() <= half && gy.abs() <= half;
                 let light = if !self.shadow_casters.is_empty() && self.shaded(gx, gy) {
@@ -680,31 +767,37 @@ impl<'a> Shading<'a> {
                 } else {
                     1.0
                 };
-                light
-                    * match (&scene.marker, inside) {
-                        (Some(mip), true) => mip.sample(
+                let (v, on_ground) = match (&scene.marker, inside) {
+                    (Some(mip), true) => (
+                        mip.sample(
                             (gx + half) * inv_side,
                             (half - gy) * inv_side,
                             footprint * inv_side,
                         ),
-                        _ => {
-                            let (tx, ty) = self.ground_at(gx, gy);
-                            let decal = scene.decals.iter().find_map(|d| {
-                                d.uv(tx, ty).map(|(u, v)| {
-                                    d.texture.sample(u, v, footprint / d.side_m as f32)
-                                })
-                            });
-                            decal.unwrap_or_else(|| {
+                        false,
+                    ),
+                    _ => {
+                        let (tx, ty) = self.ground_at(gx, gy);
+                        let decal = scene.decals.iter().find_map(|d| {
+                            d.uv(tx, ty)
+                                .map(|(u, v)| d.texture.sample(u, v, footprint / d.side_m as f32))
+                        });
+                        match decal {
+                            Some(v) => (v, false),
+                            None => (
                                 scene.ground.albedo_cached(
                                     tx,
                                     ty,
                                     footprint,
                                     scene.ground_seed,
                                     cache,
-                                )
-                            })
+                                ),
+                                true,
+                            ),
                         }
                     }
+                };
+                (light * v, on_ground)
             }
         }
     }
@@ -737,6 +830,47 @@ enum Hit {
     Ground(f32, f32, f32),
     /// An occluder of this albedo.
     Flat(f32),
+}
+
+/// What the sensor delivers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum ColorMode {
+    /// 8-bit luminance.
+    #[default]
+    Gray,
+    /// 8-bit RGB, each channel with its own noise.
+    Rgb,
+    /// The raw RGGB mosaic of a colour sensor, 8 bits per photosite (R at even rows and
+    /// columns, B at odd rows and columns).
+    Bayer,
+}
+
+/// A rendered frame: gray (also the Bayer mosaic) or RGB.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RenderedImage {
+    /// One value per pixel.
+    Gray(GrayImage),
+    /// Three values per pixel.
+    Rgb(RgbImage),
+}
+
+impl RenderedImage {
+    /// The gray image (an RGB frame is converted with BT.601 weights).
+    pub fn into_gray(self) -> GrayImage {
+        match self {
+            RenderedImage::Gray(g) => g,
+            RenderedImage::Rgb(rgb) => crate::image::gray_from_rgb_bt601(&rgb.view()),
+        }
+    }
+}
+
+/// The colour (0 R, 1 G, 2 B) of photosite (row, col) of an RGGB mosaic.
+pub fn bayer_channel(row: usize, col: usize) -> usize {
+    match (row % 2, col % 2) {
+        (0, 0) => 0,
+        (1, 1) => 2,
+        _ => 1,
+    }
 }
 
 /// Largest sub-pixel grid side.
@@ -1138,6 +1272,63 @@ mod tests {
                 .abs()
                 < 1e-9
         );
+    }
+
+    #[test]
+    fn colour_tints_the_ground_only_and_the_mosaic_samples_the_channels() {
+        let cam = Camera::from_hfov(120, 90, 60.0).unwrap();
+        let family = Family::Square.build(1.0).unwrap();
+        let scene = Scene::with_marker(family.as_ref(), 256, Ground::Grass, 2);
+        let renderer = Renderer::new(cam, 2);
+        let sensor = SensorParams {
+            read_noise_e: 0.0,
+            full_well_e: 1e9,
+            vignetting: 0.0,
+            gamma: 1.0,
+            ..SensorParams::default()
+        };
+        let pose = fronto(2.0);
+        let frame = |mode| {
+            renderer.render_exposure(
+                &scene,
+                std::slice::from_ref(&pose),
+                &sensor,
+                3,
+                &FrameExtras::default(),
+                mode,
+            )
+        };
+        let gray = renderer.render(&scene, &pose, &sensor, 3);
+        let RenderedImage::Rgb(rgb) = frame(ColorMode::Rgb) else {
+            panic!("an RGB frame");
+        };
+        let RenderedImage::Gray(mosaic) = frame(ColorMode::Bayer) else {
+            panic!("a mosaic");
+        };
+        // The marker's white margin is neutral; the grass (corner) is green; BT.601 luminance
+        // of the colour frame is the gray frame's (within rounding).
+        let [r, g, b] = rgb.get(60, 20).unwrap();
+        assert!(
+            r.abs_diff(g) <= 1 && g.abs_diff(b) <= 1,
+            "margin {r} {g} {b}"
+        );
+        let [r, g, b] = rgb.get(2, 2).unwrap();
+        assert!(g > r && r > b, "grass {r} {g} {b}");
+        let luma = crate::image::gray_from_rgb_bt601(&rgb.view());
+        for (c, rr) in [(2, 2), (60, 20), (60, 45), (110, 80)] {
+            let (l, v) = (luma.get(c, rr).unwrap(), gray.get(c, rr).unwrap());
+            assert!(l.abs_diff(v) <= 2, "({c}, {rr}): luminance {l}, gray {v}");
+        }
+        // Each photosite of the mosaic is its own channel of the scene.
+        for (c, rr) in [(2, 2), (3, 2), (2, 3), (3, 3)] {
+            let k = bayer_channel(rr, c);
+            let want = rgb.get(c, rr).unwrap()[k];
+            let got = mosaic.get(c, rr).unwrap();
+            assert!(
+                want.abs_diff(got) <= 1,
+                "({c}, {rr}) channel {k}: {got} vs {want}"
+            );
+        }
     }
 
     #[test]

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 use super::{
-    frame_truth_with, Decal, FrameExtras, FrameTruth, Ground, MipMap, Occluder, Renderer, Scene,
-    SensorParams, Sun,
+    frame_truth_with, ColorMode, Decal, FrameExtras, FrameTruth, Ground, MipMap, Occluder,
+    RenderedImage, Renderer, Scene, SensorParams, Sun,
 };
 use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
@@ -543,16 +543,27 @@ impl Scenario {
         renderer: &Renderer,
         scene: &Scene,
     ) -> (GrayImage, FrameTruth) {
+        let (image, truth) = self.render_frame_as(i, renderer, scene, ColorMode::Gray);
+        (image.into_gray(), truth)
+    }
+
+    /// [`Self::render_frame`] delivered as `mode` says (gray, RGB or the raw Bayer mosaic).
+    pub fn render_frame_as(
+        &self,
+        i: usize,
+        renderer: &Renderer,
+        scene: &Scene,
+        mode: ColorMode,
+    ) -> (RenderedImage, FrameTruth) {
         let pose = &self.poses[i];
         let seed = self.seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ i as u64;
         let none = FrameExtras::default();
         let extras = self.extras.get(i).unwrap_or(&none);
-        let image = match self.exposure_poses.get(i) {
-            Some(sub) if sub.len() > 1 => {
-                renderer.render_blurred(scene, sub, &self.sensor, seed, extras)
-            }
-            _ => renderer.render_with(scene, pose, &self.sensor, seed, extras),
+        let poses = match self.exposure_poses.get(i) {
+            Some(sub) if sub.len() > 1 => sub.as_slice(),
+            _ => std::slice::from_ref(pose),
         };
+        let image = renderer.render_exposure(scene, poses, &self.sensor, seed, extras, mode);
         (
             image,
             frame_truth_with(&self.camera, pose, scene.side_m, &extras.occluders),

@@ -142,6 +142,19 @@ impl Ground {
         }
     }
 
+    /// Colour of the material in linear RGB, as factors on its gray reflectance with the
+    /// luminance of gray (BT.601 weights 0.299, 0.587, 0.114 sum the factors to 1).
+    pub fn tint(&self) -> [f64; 3] {
+        let rgb: [f64; 3] = match self {
+            Ground::Grass => [0.55, 1.0, 0.35],
+            Ground::Asphalt => [0.97, 1.0, 1.06],
+            Ground::Concrete => [1.05, 1.0, 0.92],
+            Ground::Gravel => [1.12, 1.0, 0.82],
+        };
+        let luminance = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2];
+        rgb.map(|c| c / luminance)
+    }
+
     /// Reflectance at ground point (x, y) metres, band-limited to a sample footprint of
     /// `footprint_m` (octaves finer than twice the footprint are replaced by their mean).
     pub fn albedo(&self, x: f32, y: f32, footprint_m: f32, seed: u32) -> f32 {
