@@ -249,6 +249,36 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
     assert_eq!(out.status.code(), Some(2));
     let out = touchdown(&["sim", "--frames", "0", "-o", s(&dir.path().join("o"))]);
     assert_eq!(out.status.code(), Some(2));
+    // A ground photo that is not there, or not an image: one line, status 2, no output folder.
+    for photo in [dir.path().join("missing.jpg"), cam.clone()] {
+        let o = dir.path().join("photo_run");
+        let out = touchdown(&[
+            "sim",
+            "--frames",
+            "2",
+            "--ground-photo",
+            s(&photo),
+            "-o",
+            s(&o),
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{photo:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(s(&photo)), "{stderr}");
+        assert!(!o.exists());
+    }
+    let out = touchdown(&[
+        "sim",
+        "--frames",
+        "2",
+        "--ground-photo",
+        s(&img),
+        "--ground-m-per-px",
+        "-1",
+        "-o",
+        s(&dir.path().join("p")),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]

@@ -8,10 +8,12 @@ use std::process::ExitCode;
 use clap::Args;
 
 use crate::error::Error;
-use crate::image::{save_gray, save_rgb};
+use crate::image::{load_gray, save_gray, save_rgb};
 use crate::io::{read_camera, write_camera, GtRecord};
 use crate::markers::Family;
-use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, Scenario, ScenarioName};
+use crate::sim::{
+    CameraPreset, ColorMode, GroundPhoto, RenderedImage, Renderer, Scenario, ScenarioName,
+};
 
 use super::progress::Progress;
 
@@ -51,6 +53,13 @@ pub(crate) struct SimArgs {
     /// per photosite, R at even rows and columns).
     #[arg(long, value_enum, default_value = "gray")]
     color: ColorMode,
+    /// A photograph of the ground (any image; its central square, as gray) tiled over the
+    /// plane instead of the scenario's procedural ground.
+    #[arg(long)]
+    ground_photo: Option<PathBuf>,
+    /// Ground size of one pixel of --ground-photo, metres.
+    #[arg(long, default_value_t = 0.005)]
+    ground_m_per_px: f64,
     /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml.
     #[arg(short, long)]
     output: PathBuf,
@@ -76,6 +85,13 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     };
     let family = a.family.build(side)?;
     let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
+    let photo = match &a.ground_photo {
+        Some(path) => {
+            let m_per_px = super::positive("ground-m-per-px", a.ground_m_per_px)?;
+            Some(GroundPhoto::new(&load_gray(path)?, m_per_px))
+        }
+        None => None,
+    };
     std::fs::create_dir_all(&a.output)
         .map_err(|e| Error::io("cannot create folder", &a.output, e))?;
     write_camera(&a.output.join("camera.yaml"), &camera, "touchdown-sim")?;
@@ -84,7 +100,8 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
         File::create(&gt_path).map_err(|e| Error::io("cannot create", &gt_path, e))?,
     );
     let renderer = Renderer::new(camera, a.supersample);
-    let scene = scenario.scene(family.as_ref(), a.texture_px);
+    let mut scene = scenario.scene(family.as_ref(), a.texture_px);
+    scene.ground_photo = photo;
     let mut progress = Progress::new("sim", Some(a.frames));
     for i in 0..a.frames {
         let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, a.color);

@@ -44,6 +44,50 @@ pub struct Scene {
     pub ground_seed: u32,
     /// Prints lying on the ground besides the marker (look-alikes, other shapes).
     pub decals: Vec<Decal>,
+    /// A photograph of the ground used instead of `ground`, tiled.
+    pub ground_photo: Option<GroundPhoto>,
+}
+
+/// A photograph of real ground (grass, tarmac, a roof), tiled over the plane at a given scale.
+#[derive(Clone, Debug)]
+pub struct GroundPhoto {
+    /// The photo as linear reflectance, mip-mapped (its central square).
+    pub texture: std::sync::Arc<MipMap>,
+    /// Ground size of one photo pixel, metres.
+    pub m_per_px: f64,
+}
+
+impl GroundPhoto {
+    /// The central square of `photo` (8-bit, sRGB-like gray) at `m_per_px` metres per pixel.
+    pub fn new(photo: &GrayImage, m_per_px: f64) -> Self {
+        Self {
+            texture: std::sync::Arc::new(MipMap::from_print(&central_square(photo))),
+            m_per_px,
+        }
+    }
+
+    /// Ground side of one tile, metres.
+    pub fn tile_m(&self) -> f64 {
+        self.texture.size() as f64 * self.m_per_px
+    }
+
+    /// Reflectance at ground point (x, y) over a sample footprint of `footprint` metres.
+    fn albedo(&self, x: f32, y: f32, footprint: f32) -> f32 {
+        let tile = self.tile_m() as f32;
+        let u = (x / tile).rem_euclid(1.0);
+        let v = (-y / tile).rem_euclid(1.0);
+        self.texture.sample(u, v, footprint / tile)
+    }
+}
+
+/// The largest centred square of `img`.
+fn central_square(img: &GrayImage) -> GrayImage {
+    let n = img.width().min(img.height()).max(1);
+    let (c0, r0) = (
+        (img.width() - n.min(img.width())) / 2,
+        (img.height() - n.min(img.height())) / 2,
+    );
+    GrayImage::from_fn(n, n, |c, r| img.get(c0 + c, r0 + r).unwrap_or(128))
 }
 
 /// A square print on the ground: a distractor such as a partial or scaled copy of the marker,
@@ -90,6 +134,7 @@ impl Scene {
             ground,
             ground_seed,
             decals: Vec::new(),
+            ground_photo: None,
         }
     }
 }
@@ -326,7 +371,10 @@ impl Renderer {
             }
             c
         };
-        let tint = scene.ground.tint();
+        let tint = match scene.ground_photo {
+            Some(_) => [1.0; 3],
+            None => scene.ground.tint(),
+        };
         match mode {
             ColorMode::Gray => {
                 RenderedImage::Gray(sensor::expose(&self.camera, &channel(1.0), sensor, seed))
@@ -588,6 +636,19 @@ impl<'a> Shading<'a> {
         ]
     }
 
+    /// The ground's reflectance at ground texture point (x, y) over `footprint` metres: the
+    /// photograph when the scene has one, else the procedural material.
+    #[inline]
+    fn ground_albedo(&self, x: f32, y: f32, footprint: f32, cache: &mut LatticeCache) -> f32 {
+        match &self.scene.ground_photo {
+            Some(photo) => photo.albedo(x, y, footprint),
+            None => self
+                .scene
+                .ground
+                .albedo_cached(x, y, footprint, self.scene.ground_seed, cache),
+        }
+    }
+
     fn shaded(&self, x: f32, y: f32) -> bool {
         self.shadow_casters.iter().any(|(o, _, _)| {
             o.covers(
@@ -652,12 +713,7 @@ impl<'a> Shading<'a> {
         }) {
             return None;
         }
-        Some((
-            self.scene
-                .ground
-                .albedo_cached(tx, ty, footprint, self.scene.ground_seed, cache),
-            true,
-        ))
+        Some((self.ground_albedo(tx, ty, footprint, cache), true))
     }
 
     /// The mean reflectance over a pixel's sub-sample rays (normalised image points; NaN
@@ -736,9 +792,7 @@ impl<'a> Shading<'a> {
             }
             let k = hits.len() as f32;
             let (tx, ty) = self.ground_at(mx / k, my / k);
-            let v = k * scene
-                .ground
-                .albedo_cached(tx, ty, fp * s as f32, scene.ground_seed, cache);
+            let v = k * self.ground_albedo(tx, ty, fp * s as f32, cache);
             (v, v)
         } else {
             hits.iter().fold((0.0, 0.0), |(all, ground), hit| {
@@ -784,16 +838,7 @@ impl<'a> Shading<'a> {
                         });
                         match decal {
                             Some(v) => (v, false),
-                            None => (
-                                scene.ground.albedo_cached(
-                                    tx,
-                                    ty,
-                                    footprint,
-                                    scene.ground_seed,
-                                    cache,
-                                ),
-                                true,
-                            ),
+                            None => (self.ground_albedo(tx, ty, footprint, cache), true),
                         }
                     }
                 };
@@ -1199,6 +1244,7 @@ mod tests {
             ground: Ground::Concrete,
             ground_seed: 0,
             decals: Vec::new(),
+            ground_photo: None,
         };
         let even = SensorParams {
             read_noise_e: 0.0,
@@ -1332,6 +1378,38 @@ mod tests {
     }
 
     #[test]
+    fn a_ground_photo_is_tiled_at_its_scale() {
+        // A 64 px photo of vertical stripes 8 px wide, at 1 cm per pixel: 16 cm stripes, tiles
+        // of 64 cm.
+        let photo = GrayImage::from_fn(64, 80, |c, _| if (c / 8) % 2 == 0 { 30 } else { 220 });
+        let ground = GroundPhoto::new(&photo, 0.01);
+        assert!((ground.tile_m() - 0.64).abs() < 1e-12);
+        let at = |x: f32| ground.albedo(x, 0.3, 0.0);
+        assert!(
+            at(0.04) < 0.1 && at(0.12) > 0.5,
+            "{} {}",
+            at(0.04),
+            at(0.12)
+        );
+        assert_eq!(at(0.04), at(0.04 + 0.64));
+        assert_eq!(at(0.12), at(0.12 - 3.0 * 0.64));
+        // Rendered from 3 m (f = 173 px: a stripe is 9 px), the ground shows the stripes.
+        let cam = Camera::from_hfov(200, 150, 60.0).unwrap();
+        let scene = Scene {
+            marker: None,
+            side_m: 1.0,
+            ground: Ground::Grass,
+            ground_seed: 0,
+            decals: Vec::new(),
+            ground_photo: Some(ground),
+        };
+        let img = Renderer::new(cam, 2).render(&scene, &fronto(3.0), &SensorParams::default(), 1);
+        let row = img.view().row(75);
+        let (lo, hi) = (row.iter().min().unwrap(), row.iter().max().unwrap());
+        assert!(*lo < 80 && *hi > 180, "stripes {lo}..{hi}");
+    }
+
+    #[test]
     fn noise_matches_the_sensor_model() {
         // A flat grey field: the variance of the linear signal is shot + read noise.
         let cam = Camera::from_hfov(200, 200, 20.0).unwrap();
@@ -1341,6 +1419,7 @@ mod tests {
             ground: Ground::Concrete,
             ground_seed: 0,
             decals: Vec::new(),
+            ground_photo: None,
         };
         let sensor = SensorParams {
             gamma: 1.0,

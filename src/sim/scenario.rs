@@ -528,6 +528,7 @@ impl Scenario {
                 ground: self.ground,
                 ground_seed,
                 decals: Vec::new(),
+                ground_photo: None,
             }
         };
         if self.name == ScenarioName::Clutter {

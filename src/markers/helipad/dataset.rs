@@ -141,6 +141,7 @@ fn render_view(
         ground,
         ground_seed,
         decals: Vec::new(),
+        ground_photo: None,
     };
     let dark = BG_GRAY;
     let bright = 255u8;
