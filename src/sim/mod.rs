@@ -371,19 +371,29 @@ impl Renderer {
             }
             c
         };
+        // Exposed straight from the parts when nothing else changes them.
+        let exposed = |tint: f64, seed: u64| -> GrayImage {
+            if sensor.defocus.is_some() {
+                sensor::expose(&self.camera, &channel(tint), sensor, seed)
+            } else {
+                sensor::expose_with(&self.camera, sensor, seed, |i| {
+                    parts[i][0] + parts[i][1] * (tint - 1.0)
+                })
+            }
+        };
         let tint = match scene.ground_photo {
             Some(_) => [1.0; 3],
             None => scene.ground.tint(),
         };
         match mode {
-            ColorMode::Gray => {
-                RenderedImage::Gray(sensor::expose(&self.camera, &channel(1.0), sensor, seed))
-            }
+            ColorMode::Gray => RenderedImage::Gray(exposed(1.0, seed)),
             ColorMode::Rgb => {
                 let planes: Vec<GrayImage> = (0..3)
                     .map(|k| {
-                        let seed = seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F);
-                        sensor::expose(&self.camera, &channel(tint[k]), sensor, seed)
+                        exposed(
+                            tint[k],
+                            seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F),
+                        )
                     })
                     .collect();
                 let mut rgb = RgbImage::new(w, h);

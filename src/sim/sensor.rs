@@ -74,6 +74,17 @@ impl Default for SensorParams {
 /// (row-major, one value per pixel of `camera`). Each row draws its noise from its own stream
 /// derived from `seed`, so the output does not depend on the number of threads.
 pub fn expose(camera: &Camera, reflectance: &[f64], sensor: &SensorParams, seed: u64) -> GrayImage {
+    expose_with(camera, sensor, seed, |i| reflectance[i])
+}
+
+/// [`expose`] of the reflectance that `reflectance_at(i)` gives for pixel i (row-major), so a
+/// channel derived from another image needs no copy of its own.
+pub fn expose_with(
+    camera: &Camera,
+    sensor: &SensorParams,
+    seed: u64,
+    reflectance_at: impl Fn(usize) -> f64 + Sync,
+) -> GrayImage {
     let (w, h) = (camera.width(), camera.height());
     let mut out = GrayImage::new(w, h);
     let (cx, cy) = (camera.cx(), camera.cy());
@@ -93,15 +104,15 @@ pub fn expose(camera: &Camera, reflectance: &[f64], sensor: &SensorParams, seed:
     let inverse_full_well = 1.0 / sensor.full_well_e;
     out.as_mut_slice()
         .par_chunks_mut(w)
-        .zip(reflectance.par_chunks(w))
         .enumerate()
-        .for_each(|(row, (line, refl))| {
+        .for_each(|(row, line)| {
             let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             let dv = row as f64 - cy;
             let (row_radial, row_light) = (radial(dv), 1.0 + gy * dv / cy.max(1.0));
-            for ((px, &reflectance), &(col_radial, col_light)) in
-                line.iter_mut().zip(refl).zip(&column_terms)
+            for (col, (px, &(col_radial, col_light))) in
+                line.iter_mut().zip(&column_terms).enumerate()
             {
+                let reflectance = reflectance_at(row * w + col);
                 let vig = 1.0 - row_radial - col_radial;
                 let light = if uneven {
                     (row_light + col_light).max(0.05)
