@@ -1040,17 +1040,34 @@ mod tests {
         .unwrap()
     }
 
-    #[test]
-    fn motion_blur_averages_the_exposure_and_widens_moving_edges() {
+    /// A sensor without noise or vignetting, linear (gamma 1): output = 255 × reflectance.
+    fn linear_quiet_sensor() -> SensorParams {
+        SensorParams {
+            read_noise_e: 0.0,
+            full_well_e: 1e9,
+            vignetting: 0.0,
+            gamma: 1.0,
+            ..SensorParams::default()
+        }
+    }
+
+    /// A 200×150, 60° camera (f = 173 px) over the 1 m square marker on concrete, and a sensor
+    /// without noise.
+    fn quiet_square_scene() -> (Renderer, Scene, SensorParams) {
         let cam = Camera::from_hfov(200, 150, 60.0).unwrap();
         let family = Family::Square.build(1.0).unwrap();
         let scene = Scene::with_marker(family.as_ref(), 512, Ground::Concrete, 1);
-        let renderer = Renderer::new(cam.clone(), 2);
-        let sensor = SensorParams {
+        let quiet = SensorParams {
             read_noise_e: 0.0,
             full_well_e: 1e9,
             ..SensorParams::default()
         };
+        (Renderer::new(cam, 2), scene, quiet)
+    }
+
+    #[test]
+    fn motion_blur_averages_the_exposure_and_widens_moving_edges() {
+        let (renderer, scene, sensor) = quiet_square_scene();
         let extras = FrameExtras::default();
         let still = fronto(3.0);
         let sharp = renderer.render_with(&scene, &still, &sensor, 4, &extras);
@@ -1185,13 +1202,7 @@ mod tests {
         let cam = Camera::from_hfov(640, 480, 70.0).unwrap();
         let family = Family::Square.build(1.0).unwrap();
         let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Concrete, 1);
-        let sensor = SensorParams {
-            read_noise_e: 0.0,
-            full_well_e: 1e9,
-            vignetting: 0.0,
-            gamma: 1.0,
-            ..Default::default()
-        };
+        let sensor = linear_quiet_sensor();
         let pose = fronto(3.0);
         let img = Renderer::new(cam.clone(), 4).render(&scene, &pose, &sensor, 0);
         let hh = crate::markers::square::BLACK_HALF_RATIO;
@@ -1256,13 +1267,7 @@ mod tests {
             decals: Vec::new(),
             ground_photo: None,
         };
-        let even = SensorParams {
-            read_noise_e: 0.0,
-            full_well_e: 1e9,
-            vignetting: 0.0,
-            gamma: 1.0,
-            ..SensorParams::default()
-        };
+        let even = linear_quiet_sensor();
         let lamp = SensorParams {
             light_gradient: (0.5, 0.0),
             ..even
@@ -1281,15 +1286,7 @@ mod tests {
 
     #[test]
     fn defocus_blurs_away_from_the_focus_distance_only() {
-        let cam = Camera::from_hfov(200, 150, 60.0).unwrap();
-        let family = Family::Square.build(1.0).unwrap();
-        let scene = Scene::with_marker(family.as_ref(), 512, Ground::Concrete, 1);
-        let renderer = Renderer::new(cam.clone(), 2);
-        let quiet = SensorParams {
-            read_noise_e: 0.0,
-            full_well_e: 1e9,
-            ..SensorParams::default()
-        };
+        let (renderer, scene, quiet) = quiet_square_scene();
         let focused_at = |focus_m: f64| SensorParams {
             defocus: Some(Defocus {
                 aperture_m: 0.02,
@@ -1336,13 +1333,7 @@ mod tests {
         let family = Family::Square.build(1.0).unwrap();
         let scene = Scene::with_marker(family.as_ref(), 256, Ground::Grass, 2);
         let renderer = Renderer::new(cam, 2);
-        let sensor = SensorParams {
-            read_noise_e: 0.0,
-            full_well_e: 1e9,
-            vignetting: 0.0,
-            gamma: 1.0,
-            ..SensorParams::default()
-        };
+        let sensor = linear_quiet_sensor();
         let pose = fronto(2.0);
         let frame = |mode| {
             renderer.render_exposure(
