@@ -157,18 +157,53 @@ fn shuffle(order: &mut [usize], rng: &mut SplitMix64) {
 /// Accuracy of `v` on `samples` (probability ≥ 0.5 means marker).
 pub fn accuracy(v: &Validator, samples: &[Sample]) -> f64 {
     let mut s = ValidatorScratch::default();
+    accuracy_of(samples, |input| v.marker_probability(input, &mut s))
+}
+
+/// The fraction of `samples` whose class `probability` (≥ 0.5: positive) gets right.
+fn accuracy_of(samples: &[Sample], mut probability: impl FnMut(&[f32]) -> f32) -> f64 {
     let right = samples
         .iter()
-        .filter(|x| (v.marker_probability(&x.input, &mut s) >= 0.5) == x.marker)
+        .filter(|x| (probability(&x.input) >= 0.5) == x.marker)
         .count();
     right as f64 / samples.len().max(1) as f64
+}
+
+/// The loop both trainers share: per epoch a seeded shuffle of the `samples` indices, then one
+/// Adam step per batch on the loss that `batch_loss` computes from the batch's indices (it gets
+/// the same generator, for augmentation and dropout). Returns each epoch's mean loss, also told
+/// to `progress`.
+fn train_epochs(
+    cfg: &TrainConfig,
+    samples: usize,
+    opt: &mut candle_nn::AdamW,
+    rng: &mut SplitMix64,
+    mut progress: impl FnMut(usize, f64),
+    mut batch_loss: impl FnMut(&[usize], &mut SplitMix64) -> Result<Tensor, TrainError>,
+) -> Result<Vec<f64>, TrainError> {
+    let mut order: Vec<usize> = (0..samples).collect();
+    let mut epoch_loss = Vec::new();
+    for epoch in 0..cfg.epochs {
+        shuffle(&mut order, rng);
+        let (mut sum, mut n) = (0.0, 0);
+        for chunk in order.chunks(cfg.batch.max(1)) {
+            let loss = batch_loss(chunk, rng)?;
+            opt.backward_step(&loss)?;
+            sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
+            n += chunk.len();
+        }
+        let mean = sum / n.max(1) as f64;
+        progress(epoch, mean);
+        epoch_loss.push(mean);
+    }
+    Ok(epoch_loss)
 }
 
 /// Renders the sets, trains, and returns the weights with what was measured; `progress` is
 /// told each epoch's mean loss.
 pub fn train_validator(
     cfg: &TrainConfig,
-    mut progress: impl FnMut(usize, f64),
+    progress: impl FnMut(usize, f64),
 ) -> Result<(Validator, TrainReport), TrainError> {
     let dev = Device::Cpu;
     let train = render_samples(cfg.train_samples, cfg.seed);
@@ -176,14 +211,14 @@ pub fn train_validator(
     let net = Net::new(cfg.seed, &dev)?;
     let mut opt = adam(net.vars.clone(), cfg.learning_rate)?;
     let mut rng = SplitMix64::new(cfg.seed ^ 0x5EED);
-    let mut order: Vec<usize> = (0..train.len()).collect();
     let area = INPUT * INPUT;
-    let mut epoch_loss = Vec::new();
-    let batch = cfg.batch.max(1);
-    for epoch in 0..cfg.epochs {
-        shuffle(&mut order, &mut rng);
-        let (mut sum, mut n) = (0.0, 0);
-        for chunk in order.chunks(batch) {
+    let epoch_loss = train_epochs(
+        cfg,
+        train.len(),
+        &mut opt,
+        &mut rng,
+        progress,
+        |chunk, rng| {
             let mut xs = Vec::with_capacity(chunk.len() * area);
             let mut ys = Vec::with_capacity(chunk.len());
             for &i in chunk {
@@ -210,15 +245,9 @@ pub fn train_validator(
                 .collect();
             let mask = Tensor::from_vec(keep, (chunk.len(), 96, 3, 3), &dev)?;
             let logits = net.forward(&x, Some(&mask))?;
-            let loss = candle_nn::loss::cross_entropy(&logits, &y)?;
-            opt.backward_step(&loss)?;
-            sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
-            n += chunk.len();
-        }
-        let mean = sum / n.max(1) as f64;
-        progress(epoch, mean);
-        epoch_loss.push(mean);
-    }
+            Ok(candle_nn::loss::cross_entropy(&logits, &y)?)
+        },
+    )?;
     let v =
         Validator::from_values(&net.export()?).map_err(|e| TrainError::Export(e.to_string()))?;
     let report = TrainReport {
@@ -234,7 +263,7 @@ pub fn train_validator(
 /// of another seed): Adam, cross-entropy, seeded initialisation and shuffling, no dropout.
 pub fn train_letter_classifier(
     cfg: &TrainConfig,
-    mut progress: impl FnMut(usize, f64),
+    progress: impl FnMut(usize, f64),
 ) -> Result<(LetterClassifier, TrainReport), TrainError> {
     let dev = Device::Cpu;
     let train = render_letter_samples(cfg.train_samples, cfg.seed);
@@ -264,12 +293,13 @@ pub fn train_letter_classifier(
     let vars = vec![w1, b1, w2, b2];
     let mut opt = adam(vars.clone(), cfg.learning_rate)?;
     let mut shuffle_rng = SplitMix64::new(cfg.seed ^ 0x5EED);
-    let mut order: Vec<usize> = (0..train.len()).collect();
-    let mut epoch_loss = Vec::new();
-    for epoch in 0..cfg.epochs {
-        shuffle(&mut order, &mut shuffle_rng);
-        let (mut sum, mut n) = (0.0, 0);
-        for chunk in order.chunks(cfg.batch.max(1)) {
+    let epoch_loss = train_epochs(
+        cfg,
+        train.len(),
+        &mut opt,
+        &mut shuffle_rng,
+        progress,
+        |chunk, _| {
             let xs: Vec<f32> = chunk
                 .iter()
                 .flat_map(|&i| train[i].input.iter().copied())
@@ -278,32 +308,19 @@ pub fn train_letter_classifier(
             let x = Tensor::from_vec(xs, (chunk.len(), n_in), &dev)?;
             let y = Tensor::from_vec(ys, chunk.len(), &dev)?;
             let logits = l2.forward(&l1.forward(&x)?.relu()?)?;
-            let loss = candle_nn::loss::cross_entropy(&logits, &y)?;
-            opt.backward_step(&loss)?;
-            sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
-            n += chunk.len();
-        }
-        let mean = sum / n.max(1) as f64;
-        progress(epoch, mean);
-        epoch_loss.push(mean);
-    }
+            Ok(candle_nn::loss::cross_entropy(&logits, &y)?)
+        },
+    )?;
     let mut values = Vec::new();
     for v in &vars {
         values.extend(v.as_tensor().flatten_all()?.to_vec1::<f32>()?);
     }
     let c =
         LetterClassifier::from_values(&values).map_err(|e| TrainError::Export(e.to_string()))?;
-    let acc = |set: &[Sample]| {
-        let right = set
-            .iter()
-            .filter(|x| (c.letter_probability(&x.input) >= 0.5) == x.marker)
-            .count();
-        right as f64 / set.len().max(1) as f64
-    };
     let report = TrainReport {
         epoch_loss,
-        train_accuracy: acc(&train),
-        test_accuracy: acc(&test),
+        train_accuracy: accuracy_of(&train, |input| c.letter_probability(input)),
+        test_accuracy: accuracy_of(&test, |input| c.letter_probability(input)),
     };
     Ok((c, report))
 }

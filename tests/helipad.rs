@@ -12,12 +12,32 @@ fn rotation_error_deg(est: &MarkerToCamera, truth: &MarkerToCamera) -> f64 {
     est.symmetric_rotation_error(truth, 2).to_degrees()
 }
 
-/// The committed weights reached 0.927 on the trainer's own 600 held-out renders; this is the
-/// floor on another held-out set.
+/// (true positives, positives, true negatives, negatives) of a classifier that `says` whether
+/// each sample's input is the positive class.
+fn confusion(
+    samples: &[touchdown::markers::helipad::dataset::Sample],
+    mut says: impl FnMut(&[f32]) -> bool,
+) -> (usize, usize, usize, usize) {
+    let (mut tp, mut pos, mut tn, mut neg) = (0, 0, 0, 0);
+    for x in samples {
+        let yes = says(&x.input);
+        if x.marker {
+            pos += 1;
+            tp += usize::from(yes);
+        } else {
+            neg += 1;
+            tn += usize::from(!yes);
+        }
+    }
+    (tp, pos, tn, neg)
+}
+
+/// The committed weights reached 0.953 on the trainer's own 600 held-out renders (0.955 on
+/// this test's set); this is the floor on another held-out set.
 const MIN_VALIDATOR_ACCURACY: f64 = 0.88;
 
 /// Floors for the committed component classifier on held-out views (percent); it measured
-/// 49/53 letters and 401/411 other components at the default threshold 0.2.
+/// 49/53 letters and 393/404 other components at the default threshold 0.2.
 const MIN_LETTER_RECALL_PCT: usize = 88;
 const MIN_OTHER_REJECTED_PCT: usize = 95;
 
@@ -179,17 +199,8 @@ fn committed_validator_classifies_held_out_renders() {
     // A seed the trainer never used (it renders from 3 and 3 + 1000003).
     let samples = render_samples(200, 424_242);
     let mut s = ValidatorScratch::default();
-    let (mut tp, mut tn, mut pos, mut neg) = (0, 0, 0, 0);
-    for x in &samples {
-        let says = v.marker_probability(&x.input, &mut s) >= 0.5;
-        if x.marker {
-            pos += 1;
-            tp += usize::from(says);
-        } else {
-            neg += 1;
-            tn += usize::from(!says);
-        }
-    }
+    let (tp, pos, tn, neg) =
+        confusion(&samples, |input| v.marker_probability(input, &mut s) >= 0.5);
     let acc = (tp + tn) as f64 / samples.len() as f64;
     eprintln!("validator: {tp}/{pos} pads, {tn}/{neg} others, accuracy {acc:.3}");
     assert!(acc >= MIN_VALIDATOR_ACCURACY, "accuracy {acc:.3}");
@@ -206,18 +217,10 @@ fn committed_letter_classifier_tells_the_h_among_components() {
     );
     // Views from a seed the trainer never used.
     let samples = render_letter_samples(150, 515_151);
-    let (mut tp, mut tn, mut pos, mut neg) = (0, 0, 0, 0);
-    for x in &samples {
-        let says = c.letter_probability(&x.input) as f64
-            >= HelipadParams::default().min_letter_probability;
-        if x.marker {
-            pos += 1;
-            tp += usize::from(says);
-        } else {
-            neg += 1;
-            tn += usize::from(!says);
-        }
-    }
+    let threshold = HelipadParams::default().min_letter_probability;
+    let (tp, pos, tn, neg) = confusion(&samples, |input| {
+        c.letter_probability(input) as f64 >= threshold
+    });
     eprintln!("letter classifier: {tp}/{pos} letters, {tn}/{neg} other components");
     assert!(pos >= 40 && neg >= 100, "{pos} letters, {neg} others");
     assert!(

@@ -407,15 +407,18 @@ impl Renderer {
                 RenderedImage::Rgb(rgb)
             }
             ColorMode::Bayer => {
-                // RGGB: R at even rows and columns, B at odd ones, G elsewhere.
-                let planes: Vec<Vec<f64>> = (0..3).map(|k| channel(tint[k])).collect();
-                let mosaic: Vec<f64> = (0..w * h)
-                    .map(|i| {
-                        let (r, c) = (i / w, i % w);
-                        planes[bayer_channel(r, c)][i]
+                // RGGB: R at even rows and columns, B at odd ones, G elsewhere. Defocus mixes
+                // neighbours, so it needs the whole planes first.
+                let site = |i: usize| bayer_channel(i / w, i % w);
+                let mosaic = if sensor.defocus.is_some() {
+                    let planes: Vec<Vec<f64>> = (0..3).map(|k| channel(tint[k])).collect();
+                    sensor::expose_with(&self.camera, sensor, seed, |i| planes[site(i)][i])
+                } else {
+                    sensor::expose_with(&self.camera, sensor, seed, |i| {
+                        parts[i][0] + parts[i][1] * (tint[site(i)] - 1.0)
                     })
-                    .collect();
-                RenderedImage::Gray(sensor::expose(&self.camera, &mosaic, sensor, seed))
+                };
+                RenderedImage::Gray(mosaic)
             }
         }
     }
@@ -668,6 +671,29 @@ impl<'a> Shading<'a> {
         })
     }
 
+    /// Whether ground point (x, y) (marker frame) is within `margin` metres of something that
+    /// is not plain ground: the marker, a shadow, a print.
+    fn near_detail(&self, x: f32, y: f32, margin: f32) -> bool {
+        let reach = self.half + margin;
+        if self.scene.marker.is_some() && x.abs() <= reach && y.abs() <= reach {
+            return true;
+        }
+        if self.shadow_casters.iter().any(|(_, c, r)| {
+            let reach = r + margin;
+            (x - c.0).abs() <= reach && (y - c.1).abs() <= reach
+        }) {
+            return true;
+        }
+        if self.scene.decals.is_empty() {
+            return false;
+        }
+        let (tx, ty) = self.ground_at(x, y);
+        self.scene.decals.iter().any(|d| {
+            let r = 0.75 * d.side_m as f32 + margin;
+            (tx - d.center_m.0 as f32).abs() <= r && (ty - d.center_m.1 as f32).abs() <= r
+        })
+    }
+
     /// The reflectance of a whole pixel from its centre ray, when every sub-sample would see
     /// the same surface (one board, or plain ground); `None` when the pixel needs its
     /// sub-samples.
@@ -706,31 +732,17 @@ impl<'a> Shading<'a> {
         let (gx, gy) = (o[0] + lambda * d[0], o[1] + lambda * d[1]);
         let footprint = 0.5 * lambda * spread;
         let margin = 2.0 * footprint;
-        let reach = self.half + margin;
-        if self.scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach {
-            return None;
-        }
-        if self.shadow_casters.iter().any(|(_, c, r)| {
-            let reach = r + margin;
-            (gx - c.0).abs() <= reach && (gy - c.1).abs() <= reach
-        }) {
+        if self.near_detail(gx, gy, margin) {
             return None;
         }
         let (tx, ty) = self.ground_at(gx, gy);
-        if self.scene.decals.iter().any(|d| {
-            let r = 0.75 * d.side_m as f32 + margin;
-            (tx - d.center_m.0 as f32).abs() <= r && (ty - d.center_m.1 as f32).abs() <= r
-        }) {
-            return None;
-        }
         Some((self.ground_albedo(tx, ty, footprint, cache), true))
     }
 
     /// The mean reflectance over a pixel's sub-sample rays (normalised image points; NaN
     /// outside the lens model's domain, not counted).
     fn samples(&self, rays: &[[f32; 2]], cache: &mut LatticeCache) -> [f64; 2] {
-        let scene = self.scene;
-        let (o, s, half) = (self.o, self.s, self.half);
+        let (o, s) = (self.o, self.s);
         // What each sub-sample sees.
         let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
         let hits = &mut hits[..rays.len()];
@@ -771,22 +783,7 @@ impl<'a> Shading<'a> {
             let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             let cos_incidence = -d[2] / len;
             let footprint = lambda * len * self.sample_angle / cos_incidence.max(0.05);
-            let reach = half + s as f32 * footprint;
-            near_marker |= scene.marker.is_some() && gx.abs() <= reach && gy.abs() <= reach;
-            if !near_marker && !self.shadow_casters.is_empty() {
-                // Near a shadow: every sub-sample gets its own light.
-                near_marker = self.shadow_casters.iter().any(|(_, c, r)| {
-                    let reach = r + s as f32 * footprint;
-                    (gx - c.0).abs() <= reach && (gy - c.1).abs() <= reach
-                });
-            }
-            if !near_marker && !scene.decals.is_empty() {
-                let (tx, ty) = self.ground_at(gx, gy);
-                near_marker = scene.decals.iter().any(|d| {
-                    let r = 0.75 * d.side_m as f32 + s as f32 * footprint;
-                    (tx - d.center_m.0 as f32).abs() <= r && (ty - d.center_m.1 as f32).abs() <= r
-                });
-            }
+            near_marker = near_marker || self.near_detail(gx, gy, s as f32 * footprint);
             *hit = Hit::Ground(gx, gy, footprint);
         }
         let all_ground = hits.iter().all(|h| matches!(h, Hit::Ground(..)));
