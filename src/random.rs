@@ -60,14 +60,22 @@ impl SplitMix64 {
     #[inline]
     pub fn normal(&mut self) -> f64 {
         let z = ziggurat();
+        let bits = self.next_u64();
+        let layer = (bits & 0x7F) as usize;
+        // The top 53 bits: u uniform in [−1, 1).
+        let u = 2.0 * ((bits >> 11) as i64 as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
+        if u.abs() < z.ratio[layer] {
+            return u * z.x[layer];
+        }
+        self.normal_rare(z, layer, u)
+    }
+
+    /// The ziggurat's 1.2% of draws that fall outside their layer's rectangle (out of line,
+    /// so that the common path inlines): the base layer's tail or a wedge test, else a new draw.
+    #[cold]
+    #[inline(never)]
+    fn normal_rare(&mut self, z: &Ziggurat, mut layer: usize, mut u: f64) -> f64 {
         loop {
-            let bits = self.next_u64();
-            let layer = (bits & 0x7F) as usize;
-            // The top 53 bits: u uniform in [−1, 1).
-            let u = 2.0 * ((bits >> 11) as i64 as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
-            if u.abs() < z.ratio[layer] {
-                return u * z.x[layer];
-            }
             if layer == 0 {
                 // The tail beyond R (Marsaglia 1964).
                 let tail = loop {
@@ -85,6 +93,12 @@ impl SplitMix64 {
             let f1 = (-0.5 * (z.x[layer + 1] * z.x[layer + 1] - x * x)).exp();
             if f1 + self.uniform() * (f0 - f1) < 1.0 {
                 return x;
+            }
+            let bits = self.next_u64();
+            layer = (bits & 0x7F) as usize;
+            u = 2.0 * ((bits >> 11) as i64 as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
+            if u.abs() < z.ratio[layer] {
+                return u * z.x[layer];
             }
         }
     }

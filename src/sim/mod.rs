@@ -349,76 +349,99 @@ impl Renderer {
                 _ => RenderedImage::Gray(GrayImage::new(w, h)),
             };
         };
-        let parts = if exposure_poses.len() == 1 {
-            self.reflectance(scene, mid, extras)
-        } else {
-            let mut sum = vec![[0.0f64; 2]; w * h];
-            for pose in exposure_poses {
-                for (acc, r) in sum.iter_mut().zip(self.reflectance(scene, pose, extras)) {
-                    acc[0] += r[0];
-                    acc[1] += r[1];
-                }
-            }
-            let k = exposure_poses.len() as f64;
-            sum.iter_mut().for_each(|v| *v = [v[0] / k, v[1] / k]);
-            sum
-        };
-        // One channel: the ground's part scaled by its tint (exactly the gray image for 1).
-        let channel = |tint: f64| -> Vec<f64> {
-            let mut c: Vec<f64> = parts.iter().map(|p| p[0] + p[1] * (tint - 1.0)).collect();
-            if let Some(d) = sensor.defocus {
-                self.defocus(&mut c, mid, &d);
-            }
-            c
-        };
-        // Exposed straight from the parts when nothing else changes them.
-        let exposed = |tint: f64, seed: u64| -> GrayImage {
-            if sensor.defocus.is_some() {
-                sensor::expose(&self.camera, &channel(tint), sensor, seed)
-            } else {
-                sensor::expose_with(&self.camera, sensor, seed, |i| {
-                    parts[i][0] + parts[i][1] * (tint - 1.0)
-                })
-            }
-        };
+        let shadings: Vec<Shading> = exposure_poses
+            .iter()
+            .map(|pose| Shading::new(&self.camera, self.supersample, scene, pose, extras))
+            .collect();
         let tint = match scene.ground_photo {
             Some(_) => [1.0; 3],
             None => scene.ground.tint(),
         };
-        match mode {
-            ColorMode::Gray => RenderedImage::Gray(exposed(1.0, seed)),
-            ColorMode::Rgb => {
-                let planes: Vec<GrayImage> = (0..3)
-                    .map(|k| {
-                        exposed(
-                            tint[k],
-                            seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F),
-                        )
-                    })
-                    .collect();
-                let mut rgb = RgbImage::new(w, h);
-                for (i, px) in rgb.as_mut_slice().iter_mut().enumerate() {
-                    *px = [
-                        planes[0].as_slice()[i],
-                        planes[1].as_slice()[i],
-                        planes[2].as_slice()[i],
-                    ];
+        // One channel of a pixel from its parts: the ground's part scaled by its tint (exactly
+        // the gray value for 1).
+        let tinted = |p: [f64; 2], tint: f64| p[0] + p[1] * (tint - 1.0);
+        let channel_seed = |k: usize| seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F);
+        if let Some(d) = sensor.defocus {
+            // Defocus mixes neighbouring pixels: the whole reflectance image first.
+            let mut parts = vec![[0.0f64; 2]; w * h];
+            parts.par_chunks_mut(w).enumerate().for_each_init(
+                RowScratch::default,
+                |scratch, (row, line)| {
+                    line.copy_from_slice(self.reflectance_row(&shadings, row, scratch));
+                },
+            );
+            let channel = |tint: f64| -> Vec<f64> {
+                let mut c: Vec<f64> = parts.iter().map(|&p| tinted(p, tint)).collect();
+                self.defocus(&mut c, mid, &d);
+                c
+            };
+            return match mode {
+                ColorMode::Gray => {
+                    RenderedImage::Gray(sensor::expose(&self.camera, &channel(1.0), sensor, seed))
                 }
-                RenderedImage::Rgb(rgb)
-            }
-            ColorMode::Bayer => {
-                // RGGB: R at even rows and columns, B at odd ones, G elsewhere. Defocus mixes
-                // neighbours, so it needs the whole planes first.
-                let site = |i: usize| bayer_channel(i / w, i % w);
-                let mosaic = if sensor.defocus.is_some() {
+                ColorMode::Rgb => {
+                    let planes: Vec<GrayImage> = (0..3)
+                        .map(|k| {
+                            sensor::expose(&self.camera, &channel(tint[k]), sensor, channel_seed(k))
+                        })
+                        .collect();
+                    let mut rgb = RgbImage::new(w, h);
+                    for (i, px) in rgb.as_mut_slice().iter_mut().enumerate() {
+                        *px = [0, 1, 2].map(|k| planes[k].as_slice()[i]);
+                    }
+                    RenderedImage::Rgb(rgb)
+                }
+                ColorMode::Bayer => {
                     let planes: Vec<Vec<f64>> = (0..3).map(|k| channel(tint[k])).collect();
-                    sensor::expose_with(&self.camera, sensor, seed, |i| planes[site(i)][i])
-                } else {
-                    sensor::expose_with(&self.camera, sensor, seed, |i| {
-                        parts[i][0] + parts[i][1] * (tint[site(i)] - 1.0)
-                    })
-                };
-                RenderedImage::Gray(mosaic)
+                    RenderedImage::Gray(sensor::expose_with(&self.camera, sensor, seed, |i| {
+                        planes[bayer_channel(i / w, i % w)][i]
+                    }))
+                }
+            };
+        }
+        // Otherwise each row is exposed as soon as it is rendered (no frame-sized buffer of
+        // reflectance; the same result, since every row has its own noise stream).
+        let exposure = sensor::Exposure::new(&self.camera, sensor);
+        match mode {
+            ColorMode::Gray | ColorMode::Bayer => {
+                let mut out = GrayImage::new(w, h);
+                let bayer = mode == ColorMode::Bayer;
+                out.as_mut_slice()
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .for_each_init(RowScratch::default, |scratch, (row, line)| {
+                        let parts = self.reflectance_row(&shadings, row, scratch);
+                        if bayer {
+                            // RGGB: R at even rows and columns, B at odd ones, G elsewhere.
+                            exposure.row(seed, row, line, |c| {
+                                tinted(parts[c], tint[bayer_channel(row, c)])
+                            });
+                        } else {
+                            exposure.row(seed, row, line, |c| tinted(parts[c], 1.0));
+                        }
+                    });
+                RenderedImage::Gray(out)
+            }
+            ColorMode::Rgb => {
+                let mut rgb = RgbImage::new(w, h);
+                rgb.as_mut_slice()
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .for_each_init(RowScratch::default, |scratch, (row, line)| {
+                        let mut bytes = std::mem::take(&mut scratch.bytes);
+                        bytes.resize(w, 0);
+                        let parts = self.reflectance_row(&shadings, row, scratch);
+                        for k in 0..3 {
+                            exposure.row(channel_seed(k), row, &mut bytes, |c| {
+                                tinted(parts[c], tint[k])
+                            });
+                            for (px, &b) in line.iter_mut().zip(&bytes) {
+                                px[k] = b;
+                            }
+                        }
+                        scratch.bytes = bytes;
+                    });
+                RenderedImage::Rgb(rgb)
             }
         }
     }
@@ -483,7 +506,8 @@ impl Renderer {
             });
     }
 
-    /// The scene's reflectance seen from `pose`, averaged over each pixel's sub-samples.
+    /// Row `row` of the scene's reflectance over the exposure (the mean over `shadings`, one
+    /// per sub-frame pose), each pixel averaged over its sub-samples.
     ///
     /// A pixel whose whole footprint lies on plain ground (or on one board), away from the
     /// marker, the prints and the shadows' edges, is shaded once from its centre ray with the
@@ -492,46 +516,88 @@ impl Renderer {
     ///
     /// Each pixel holds [all, ground]: the mean reflectance and the part of it that comes from
     /// the plain ground (for colour, where only the ground is tinted).
-    fn reflectance(
+    fn reflectance_row<'s>(
         &self,
-        scene: &Scene,
-        pose: &MarkerToCamera,
-        extras: &FrameExtras,
-    ) -> Vec<[f64; 2]> {
-        let (w, h) = (self.camera.width(), self.camera.height());
-        let mut out = vec![[0.0f64; 2]; w * h];
-        let s = self.supersample;
-        let shading = Shading::new(&self.camera, s, scene, pose, extras);
-        let pinhole = self.rays.is_empty();
-        out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
-            let mut rays = [[0.0f32; 2]; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
-            let mut cache = LatticeCache::new();
-            for (col, px) in line.iter_mut().enumerate() {
-                let centre = if pinhole {
-                    [self.columns.centres[col], self.rows.centres[row]]
-                } else {
-                    self.centres[row * w + col]
-                };
-                if let Some((v, ground)) = shading.whole_pixel(centre, &mut cache) {
-                    *px = [v as f64, if ground { v as f64 } else { 0.0 }];
-                    continue;
+        shadings: &[Shading],
+        row: usize,
+        scratch: &'s mut RowScratch,
+    ) -> &'s [[f64; 2]] {
+        let w = self.camera.width();
+        scratch.sum.clear();
+        scratch.sum.resize(w, [0.0; 2]);
+        scratch.line.resize(w, [0.0; 2]);
+        for shading in shadings {
+            let line = if shadings.len() == 1 {
+                &mut scratch.sum
+            } else {
+                &mut scratch.line
+            };
+            self.shade_row(shading, row, line, &mut scratch.cache);
+            if shadings.len() > 1 {
+                for (acc, r) in scratch.sum.iter_mut().zip(&scratch.line) {
+                    acc[0] += r[0];
+                    acc[1] += r[1];
                 }
-                let rays = &mut rays[..s * s];
-                for (k, ray) in rays.iter_mut().enumerate() {
-                    *ray = if pinhole {
-                        [
-                            self.columns.samples[col * s + k % s],
-                            self.rows.samples[row * s + k / s],
-                        ]
-                    } else {
-                        self.rays[(row * w + col) * s * s + k]
-                    };
-                }
-                *px = shading.samples(rays, &mut cache);
             }
-        });
-        out
+        }
+        if shadings.len() > 1 {
+            let k = shadings.len() as f64;
+            scratch
+                .sum
+                .iter_mut()
+                .for_each(|v| *v = [v[0] / k, v[1] / k]);
+        }
+        &scratch.sum
     }
+
+    /// One row of the reflectance that `shading` sees (see [`Self::reflectance_row`]).
+    fn shade_row(
+        &self,
+        shading: &Shading,
+        row: usize,
+        line: &mut [[f64; 2]],
+        cache: &mut LatticeCache,
+    ) {
+        let w = self.camera.width();
+        let s = self.supersample;
+        let pinhole = self.rays.is_empty();
+        let mut rays = [[0.0f32; 2]; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
+        for (col, px) in line.iter_mut().enumerate() {
+            let centre = if pinhole {
+                [self.columns.centres[col], self.rows.centres[row]]
+            } else {
+                self.centres[row * w + col]
+            };
+            if let Some((v, ground)) = shading.whole_pixel(centre, cache) {
+                *px = [v as f64, if ground { v as f64 } else { 0.0 }];
+                continue;
+            }
+            let rays = &mut rays[..s * s];
+            for (k, ray) in rays.iter_mut().enumerate() {
+                *ray = if pinhole {
+                    [
+                        self.columns.samples[col * s + k % s],
+                        self.rows.samples[row * s + k / s],
+                    ]
+                } else {
+                    self.rays[(row * w + col) * s * s + k]
+                };
+            }
+            *px = shading.samples(rays, cache);
+        }
+    }
+}
+
+/// Per-thread buffers of a row being rendered.
+#[derive(Default)]
+struct RowScratch {
+    /// The row's reflectance parts over the exposure.
+    sum: Vec<[f64; 2]>,
+    /// One sub-frame's row.
+    line: Vec<[f64; 2]>,
+    /// One exposed channel (RGB output).
+    bytes: Vec<u8>,
+    cache: LatticeCache,
 }
 
 /// One frame's view of the scene: the pose, what lies on the ground and what hangs above it.

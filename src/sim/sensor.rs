@@ -87,56 +87,100 @@ pub fn expose_with(
 ) -> GrayImage {
     let (w, h) = (camera.width(), camera.height());
     let mut out = GrayImage::new(w, h);
-    let (cx, cy) = (camera.cx(), camera.cy());
-    let diag2 = (cx * cx + cy * cy).max(1.0);
-    let gain = sensor.illumination * sensor.exposure * sensor.full_well_e;
-    let encoder = GammaEncoder::new(sensor.gamma);
-    // Vignetting and the light gradient are sums of a row term and a column term.
-    let (gx, gy) = sensor.light_gradient;
-    let uneven = gx != 0.0 || gy != 0.0;
-    let radial = |d: f64| sensor.vignetting * d * d / diag2;
-    let column_terms: Vec<(f64, f64)> = (0..w)
-        .map(|col| {
-            let du = col as f64 - cx;
-            (radial(du), gx * du / cx.max(1.0))
-        })
-        .collect();
-    let inverse_full_well = 1.0 / sensor.full_well_e;
+    let exposure = Exposure::new(camera, sensor);
     out.as_mut_slice()
         .par_chunks_mut(w)
         .enumerate()
-        .for_each(|(row, line)| {
-            let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let dv = row as f64 - cy;
-            let (row_radial, row_light) = (radial(dv), 1.0 + gy * dv / cy.max(1.0));
-            for (col, (px, &(col_radial, col_light))) in
-                line.iter_mut().zip(&column_terms).enumerate()
-            {
-                let reflectance = reflectance_at(row * w + col);
-                let vig = 1.0 - row_radial - col_radial;
-                let light = if uneven {
-                    (row_light + col_light).max(0.05)
-                } else {
-                    1.0
-                };
-                let electrons = reflectance * vig * light * gain;
-                let shot = if electrons > 30.0 {
-                    // The normal approximation, rounded to whole electrons (by truncation of a
-                    // positive value plus ½, which avoids a libm call).
-                    let e = electrons + electrons.sqrt() * rng.normal();
-                    if e > 0.0 {
-                        (e + 0.5) as i64 as f64
-                    } else {
-                        0.0
-                    }
-                } else {
-                    rng.poisson(electrons)
-                };
-                let noisy = shot + rng.normal() * sensor.read_noise_e;
-                *px = encoder.encode(noisy * inverse_full_well);
-            }
-        });
+        .for_each(|(row, line)| exposure.row(seed, row, line, |col| reflectance_at(row * w + col)));
     out
+}
+
+/// One frame's sensor constants (light, vignetting, gain, the gamma table), so that a frame can
+/// be exposed row by row as its reflectance is rendered, with the same result as [`expose`].
+#[derive(Clone, Debug)]
+pub struct Exposure {
+    /// Per column: its vignetting term and its light-gradient term.
+    column_terms: Vec<(f64, f64)>,
+    cy: f64,
+    diag2: f64,
+    vignetting: f64,
+    gradient_y: f64,
+    uneven: bool,
+    gain: f64,
+    read_noise_e: f64,
+    inverse_full_well: f64,
+    encoder: GammaEncoder,
+}
+
+impl Exposure {
+    /// The constants of `sensor` on `camera`.
+    pub fn new(camera: &Camera, sensor: &SensorParams) -> Self {
+        let (cx, cy) = (camera.cx(), camera.cy());
+        let diag2 = (cx * cx + cy * cy).max(1.0);
+        // Vignetting and the light gradient are sums of a row term and a column term.
+        let (gx, gy) = sensor.light_gradient;
+        let column_terms = (0..camera.width())
+            .map(|col| {
+                let du = col as f64 - cx;
+                (sensor.vignetting * du * du / diag2, gx * du / cx.max(1.0))
+            })
+            .collect();
+        Self {
+            column_terms,
+            cy,
+            diag2,
+            vignetting: sensor.vignetting,
+            gradient_y: gy,
+            uneven: gx != 0.0 || gy != 0.0,
+            gain: sensor.illumination * sensor.exposure * sensor.full_well_e,
+            read_noise_e: sensor.read_noise_e,
+            inverse_full_well: 1.0 / sensor.full_well_e,
+            encoder: GammaEncoder::new(sensor.gamma),
+        }
+    }
+
+    /// Exposes image row `row` into `line` (one byte per column) from the reflectance that
+    /// `reflectance_at(col)` gives. Each row draws its noise from its own stream derived from
+    /// `seed`, so the output depends neither on the number of threads nor on the order of rows.
+    #[inline]
+    pub fn row(
+        &self,
+        seed: u64,
+        row: usize,
+        line: &mut [u8],
+        reflectance_at: impl Fn(usize) -> f64,
+    ) {
+        let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let dv = row as f64 - self.cy;
+        let row_radial = self.vignetting * dv * dv / self.diag2;
+        let row_light = 1.0 + self.gradient_y * dv / self.cy.max(1.0);
+        for (col, (px, &(col_radial, col_light))) in
+            line.iter_mut().zip(&self.column_terms).enumerate()
+        {
+            let reflectance = reflectance_at(col);
+            let vig = 1.0 - row_radial - col_radial;
+            let light = if self.uneven {
+                (row_light + col_light).max(0.05)
+            } else {
+                1.0
+            };
+            let electrons = reflectance * vig * light * self.gain;
+            let shot = if electrons > 30.0 {
+                // The normal approximation, rounded to whole electrons (by truncation of a
+                // positive value plus ½, which avoids a libm call).
+                let e = electrons + electrons.sqrt() * rng.normal();
+                if e > 0.0 {
+                    (e + 0.5) as i64 as f64
+                } else {
+                    0.0
+                }
+            } else {
+                rng.poisson(electrons)
+            };
+            let noisy = shot + rng.normal() * self.read_noise_e;
+            *px = self.encoder.encode(noisy * self.inverse_full_well);
+        }
+    }
 }
 
 /// `round(255 · l^(1/γ))` for linear values l ∈ [0, 1] without a `powf` per pixel: the 255
@@ -169,21 +213,44 @@ impl GammaEncoder {
             start: Vec::new(),
             gamma,
         };
-        for k in 1..256 {
-            // Bisection on the bit patterns of [0, 1] (ordered like the values).
-            let (mut lo, mut hi) = (0u64, 1.0f64.to_bits());
+        // Each threshold lies within a few ulps of ((k − ½)/255)^γ: bracket it from there by
+        // doubling steps on the bit patterns (ordered like the values on [0, 1]), then bisect.
+        let one = 1.0f64.to_bits();
+        for k in 1..256u32 {
+            let code = |bits: u64| enc.formula(f64::from_bits(bits)) as u32;
+            let guess = ((k as f64 - 0.5) / 255.0).powf(gamma).to_bits().min(one);
+            let (mut lo, mut hi) = (guess, guess);
+            let mut step = 1u64;
+            while lo > 0 && code(lo) >= k {
+                lo = lo.saturating_sub(step);
+                step *= 2;
+            }
+            step = 1;
+            while hi < one && code(hi) < k {
+                hi = (hi + step).min(one);
+                step *= 2;
+            }
+            // Now code(lo) < k ≤ code(hi) (or lo = 0, whose code is 0 < k).
             while hi - lo > 1 {
                 let mid = lo + (hi - lo) / 2;
-                if enc.formula(f64::from_bits(mid)) >= k as u8 {
+                if code(mid) >= k {
                     hi = mid;
                 } else {
                     lo = mid;
                 }
             }
-            enc.thresholds[k] = f64::from_bits(hi);
+            enc.thresholds[k as usize] = f64::from_bits(hi);
         }
+        // The code at each bucket's start: how many thresholds lie at or below it.
+        let mut k = 0usize;
         enc.start = (0..BUCKETS)
-            .map(|i| enc.formula(i as f64 / BUCKETS as f64))
+            .map(|i| {
+                let v = i as f64 / BUCKETS as f64;
+                while enc.thresholds[k + 1] <= v {
+                    k += 1;
+                }
+                k as u8
+            })
             .collect();
         enc
     }
@@ -226,6 +293,13 @@ mod tests {
             }
             assert_eq!(enc.encode(0.0), 0);
             assert_eq!(enc.encode(1.0), 255);
+            for (i, &code) in enc.start.iter().enumerate() {
+                assert_eq!(
+                    code,
+                    enc.formula(i as f64 / BUCKETS as f64),
+                    "γ {gamma} bucket {i}"
+                );
+            }
         }
     }
 
