@@ -188,6 +188,7 @@ fn rendered_boards_give_sub_pixel_corners_at_steep_angles_and_blur_and_calibrate
         ground_seed: 3,
         decals: Vec::new(),
         ground_photo: None,
+        points: Default::default(),
     };
     let renderer = Renderer::new(truth.clone(), 3);
     let corners_m = board_corners_marker_frame();

@@ -282,6 +282,46 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
 }
 
 #[test]
+fn sim_renders_point_patterns_with_their_boards_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut diags = Vec::new();
+    for (pattern, color) in [
+        (None, "gray"),
+        (Some("dots"), "rgb"),
+        (Some("ir-leds"), "gray"),
+    ] {
+        let o = dir.path().join(pattern.unwrap_or("marker"));
+        let mut args = vec![
+            "sim",
+            "--scenario",
+            "hover-moving",
+            "--frames",
+            "2",
+            "--color",
+            color,
+        ];
+        if let Some(p) = pattern {
+            args.extend(["--points", p]);
+        }
+        args.extend(["-o", s(&o)]);
+        assert_ok(&touchdown(&args));
+        let gt = lines(&o.join("gt.jsonl"));
+        assert_eq!(gt.len(), 2);
+        diags.push(gt[0]["marker_diag_px"].as_f64().unwrap());
+        let img = image::open(o.join("frame_00000.png")).unwrap();
+        assert_eq!(
+            img.color().channel_count(),
+            if color == "rgb" { 3 } else { 1 }
+        );
+    }
+    // The truth measures the pattern's board (0.30 m and 0.46 m), not a 1 m marker.
+    assert!((diags[1] / diags[0] - 0.30).abs() < 0.01, "{diags:?}");
+    assert!((diags[2] / diags[0] - 0.46).abs() < 0.01, "{diags:?}");
+    let out = touchdown(&["sim", "--points", "stars", "-o", s(&dir.path().join("x"))]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
 fn every_subcommand_has_help() {
     for sub in [
         "marker",

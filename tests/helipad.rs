@@ -32,12 +32,12 @@ fn confusion(
     (tp, pos, tn, neg)
 }
 
-/// The committed weights reached 0.953 on the trainer's own 600 held-out renders (0.955 on
+/// The committed weights reached 0.940 on the trainer's own 600 held-out renders (0.950 on
 /// this test's set); this is the floor on another held-out set.
 const MIN_VALIDATOR_ACCURACY: f64 = 0.88;
 
 /// Floors for the committed component classifier on held-out views (percent); it measured
-/// 49/53 letters and 393/404 other components at the default threshold 0.2.
+/// 48/53 letters and 397/408 other components at the default threshold 0.2.
 const MIN_LETTER_RECALL_PCT: usize = 88;
 const MIN_OTHER_REJECTED_PCT: usize = 95;
 

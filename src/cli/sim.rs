@@ -12,7 +12,8 @@ use crate::image::{load_gray, save_gray, save_rgb};
 use crate::io::{read_camera, write_camera, GtRecord};
 use crate::markers::Family;
 use crate::sim::{
-    CameraPreset, ColorMode, GroundPhoto, RenderedImage, Renderer, Scenario, ScenarioName,
+    CameraPreset, ColorMode, GroundPhoto, PointPattern, RenderedImage, Renderer, Scenario,
+    ScenarioName, Scene,
 };
 
 use super::progress::Progress;
@@ -28,6 +29,13 @@ pub(crate) struct SimArgs {
     /// Marker side in metres.
     #[arg(long, default_value_t = 1.0)]
     side_m: f64,
+    /// Render a point pattern instead of the family's marker: `ir-leds` (paper 002's four
+    /// infrared LEDs on a black board, self-luminous, with bloom), `balls` (its four orange
+    /// table-tennis balls on black cardboard) or `dots` (paper 004's red, green, blue and
+    /// yellow circles on white paper). The truth is then the pattern's frame, its side the
+    /// board's (see `touchdown::sim::points`).
+    #[arg(long, value_enum)]
+    points: Option<PointPattern>,
     /// Camera preset (ignored when --camera is given).
     #[arg(long, value_enum, default_value = "global640")]
     camera_preset: CameraPreset,
@@ -101,6 +109,20 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     );
     let renderer = Renderer::new(camera, a.supersample);
     let mut scene = scenario.scene(family.as_ref(), a.texture_px);
+    if let Some(pattern) = a.points {
+        scene = if scenario.marker_present {
+            Scene {
+                decals: scene.decals,
+                ..Scene::with_points(pattern, scene.ground, scene.ground_seed)
+            }
+        } else {
+            // `empty`: no pattern either, the board's side for the truth.
+            Scene {
+                side_m: pattern.board_side_m(),
+                ..scene
+            }
+        };
+    }
     scene.ground_photo = photo;
     let mut progress = Progress::new("sim", Some(a.frames));
     for i in 0..a.frames {

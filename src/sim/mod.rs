@@ -16,6 +16,7 @@
 //! Rows are rendered in parallel (rayon); each row has its own noise stream derived from the
 //! frame seed, so the output does not depend on the number of threads.
 
+pub mod points;
 pub mod scenario;
 pub mod sensor;
 pub mod texture;
@@ -27,6 +28,7 @@ use crate::detector::center_and_direction;
 use crate::geometry::{Camera, Distortion, MarkerToCamera};
 use crate::image::{GrayImage, RgbImage};
 use crate::markers::MarkerFamily;
+pub use points::{Ball, Bloom, Dot, Led, PointObjects, PointPattern};
 pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
 pub use sensor::{Defocus, SensorParams};
 pub use texture::{Ground, LatticeCache, MipMap};
@@ -46,6 +48,8 @@ pub struct Scene {
     pub decals: Vec<Decal>,
     /// A photograph of the ground used instead of `ground`, tiled.
     pub ground_photo: Option<GroundPhoto>,
+    /// LEDs, balls and dots of a point pattern (marker frame).
+    pub points: PointObjects,
 }
 
 /// A photograph of real ground (grass, tarmac, a roof), tiled over the plane at a given scale.
@@ -135,6 +139,21 @@ impl Scene {
             ground_seed,
             decals: Vec::new(),
             ground_photo: None,
+            points: PointObjects::default(),
+        }
+    }
+
+    /// A scene with `pattern`'s board as the print and its LEDs, balls or dots on it.
+    pub fn with_points(pattern: PointPattern, ground: Ground, ground_seed: u32) -> Self {
+        let board = GrayImage::from_fn(16, 16, |_, _| pattern.board_level());
+        Self {
+            marker: Some(MipMap::from_print(&board)),
+            side_m: pattern.board_side_m(),
+            ground,
+            ground_seed,
+            decals: Vec::new(),
+            ground_photo: None,
+            points: pattern.objects(),
         }
     }
 }
@@ -357,32 +376,52 @@ impl Renderer {
             Some(_) => [1.0; 3],
             None => scene.ground.tint(),
         };
-        // One channel of a pixel from its parts: the ground's part scaled by its tint (exactly
-        // the gray value for 1).
-        let tinted = |p: [f64; 2], tint: f64| p[0] + p[1] * (tint - 1.0);
         let channel_seed = |k: usize| seed ^ (k as u64 + 1).wrapping_mul(0xA076_1D64_78BD_642F);
+        let kinds = RowKinds {
+            coloured: !scene.points.balls.is_empty() || !scene.points.dots.is_empty(),
+            emitting: !scene.points.leds.is_empty(),
+        };
         if let Some(d) = sensor.defocus {
-            // Defocus mixes neighbouring pixels: the whole reflectance image first.
-            let mut parts = vec![[0.0f64; 2]; w * h];
-            parts.par_chunks_mut(w).enumerate().for_each_init(
+            // Defocus mixes neighbouring pixels: the whole image first, each channel's
+            // reflected and emitted light blurred on its own.
+            let mut rows: Vec<RowLight> = (0..h).map(|_| RowLight::default()).collect();
+            rows.par_iter_mut().enumerate().for_each_init(
                 RowScratch::default,
-                |scratch, (row, line)| {
-                    line.copy_from_slice(self.reflectance_row(&shadings, row, scratch));
+                |scratch, (row, out)| {
+                    self.reflectance_row(&shadings, row, kinds, scratch);
+                    std::mem::swap(out, &mut scratch.sum);
                 },
             );
-            let channel = |tint: f64| -> Vec<f64> {
-                let mut c: Vec<f64> = parts.iter().map(|&p| tinted(p, tint)).collect();
+            let plane = |f: &dyn Fn(&RowLight, usize) -> f64| -> Vec<f64> {
+                let mut c: Vec<f64> = rows.iter().flat_map(|r| (0..w).map(|i| f(r, i))).collect();
                 self.defocus(&mut c, mid, &d);
                 c
             };
+            let channel = |k: Option<usize>| -> (Vec<f64>, Vec<f64>) {
+                let reflected = plane(&|r, i| r.reflected(i, k, &tint));
+                let emitted = if kinds.emitting {
+                    plane(&|r, i| r.emitted(i, k))
+                } else {
+                    Vec::new()
+                };
+                (reflected, emitted)
+            };
+            let at =
+                |(r, e): &(Vec<f64>, Vec<f64>), i: usize| [r[i], e.get(i).copied().unwrap_or(0.0)];
             return match mode {
                 ColorMode::Gray => {
-                    RenderedImage::Gray(sensor::expose(&self.camera, &channel(1.0), sensor, seed))
+                    let c = channel(None);
+                    RenderedImage::Gray(sensor::expose_light(&self.camera, sensor, seed, |i| {
+                        at(&c, i)
+                    }))
                 }
                 ColorMode::Rgb => {
                     let planes: Vec<GrayImage> = (0..3)
                         .map(|k| {
-                            sensor::expose(&self.camera, &channel(tint[k]), sensor, channel_seed(k))
+                            let c = channel(Some(k));
+                            sensor::expose_light(&self.camera, sensor, channel_seed(k), |i| {
+                                at(&c, i)
+                            })
                         })
                         .collect();
                     let mut rgb = RgbImage::new(w, h);
@@ -392,9 +431,9 @@ impl Renderer {
                     RenderedImage::Rgb(rgb)
                 }
                 ColorMode::Bayer => {
-                    let planes: Vec<Vec<f64>> = (0..3).map(|k| channel(tint[k])).collect();
-                    RenderedImage::Gray(sensor::expose_with(&self.camera, sensor, seed, |i| {
-                        planes[bayer_channel(i / w, i % w)][i]
+                    let planes: Vec<_> = (0..3).map(|k| channel(Some(k))).collect();
+                    RenderedImage::Gray(sensor::expose_light(&self.camera, sensor, seed, |i| {
+                        at(&planes[bayer_channel(i / w, i % w)], i)
                     }))
                 }
             };
@@ -410,14 +449,17 @@ impl Renderer {
                     .par_chunks_mut(w)
                     .enumerate()
                     .for_each_init(RowScratch::default, |scratch, (row, line)| {
-                        let parts = self.reflectance_row(&shadings, row, scratch);
+                        let light = self.reflectance_row(&shadings, row, kinds, scratch);
                         if bayer {
                             // RGGB: R at even rows and columns, B at odd ones, G elsewhere.
                             exposure.row(seed, row, line, |c| {
-                                tinted(parts[c], tint[bayer_channel(row, c)])
+                                let k = Some(bayer_channel(row, c));
+                                [light.reflected(c, k, &tint), light.emitted(c, k)]
                             });
                         } else {
-                            exposure.row(seed, row, line, |c| tinted(parts[c], 1.0));
+                            exposure.row(seed, row, line, |c| {
+                                [light.reflected(c, None, &tint), light.emitted(c, None)]
+                            });
                         }
                     });
                 RenderedImage::Gray(out)
@@ -430,10 +472,13 @@ impl Renderer {
                     .for_each_init(RowScratch::default, |scratch, (row, line)| {
                         let mut bytes = std::mem::take(&mut scratch.bytes);
                         bytes.resize(w, 0);
-                        let parts = self.reflectance_row(&shadings, row, scratch);
+                        let light = self.reflectance_row(&shadings, row, kinds, scratch);
                         for k in 0..3 {
                             exposure.row(channel_seed(k), row, &mut bytes, |c| {
-                                tinted(parts[c], tint[k])
+                                [
+                                    light.reflected(c, Some(k), &tint),
+                                    light.emitted(c, Some(k)),
+                                ]
                             });
                             for (px, &b) in line.iter_mut().zip(&bytes) {
                                 px[k] = b;
@@ -506,63 +551,50 @@ impl Renderer {
             });
     }
 
-    /// Row `row` of the scene's reflectance over the exposure (the mean over `shadings`, one
-    /// per sub-frame pose), each pixel averaged over its sub-samples.
+    /// Row `row` of the scene's light over the exposure (the mean over `shadings`, one per
+    /// sub-frame pose), each pixel averaged over its sub-samples.
     ///
     /// A pixel whose whole footprint lies on plain ground (or on one board), away from the
-    /// marker, the prints and the shadows' edges, is shaded once from its centre ray with the
-    /// ground band-limited to the pixel's footprint: the exact area filter there, since the
-    /// ground is built band-limited. Every other pixel traces its S×S sub-samples.
-    ///
-    /// Each pixel holds [all, ground]: the mean reflectance and the part of it that comes from
-    /// the plain ground (for colour, where only the ground is tinted).
+    /// marker, the prints, the points and the shadows' edges, is shaded once from its centre
+    /// ray with the ground band-limited to the pixel's footprint: the exact area filter there,
+    /// since the ground is built band-limited. Every other pixel traces its S×S sub-samples.
     fn reflectance_row<'s>(
         &self,
         shadings: &[Shading],
         row: usize,
+        kinds: RowKinds,
         scratch: &'s mut RowScratch,
-    ) -> &'s [[f64; 2]] {
+    ) -> &'s RowLight {
         let w = self.camera.width();
-        scratch.sum.clear();
-        scratch.sum.resize(w, [0.0; 2]);
-        scratch.line.resize(w, [0.0; 2]);
+        scratch.sum.reset(w, kinds);
+        if let [shading] = shadings {
+            self.shade_row(shading, row, &mut scratch.sum, &mut scratch.cache);
+            return &scratch.sum;
+        }
         for shading in shadings {
-            let line = if shadings.len() == 1 {
-                &mut scratch.sum
-            } else {
-                &mut scratch.line
-            };
-            self.shade_row(shading, row, line, &mut scratch.cache);
-            if shadings.len() > 1 {
-                for (acc, r) in scratch.sum.iter_mut().zip(&scratch.line) {
-                    acc[0] += r[0];
-                    acc[1] += r[1];
-                }
-            }
+            scratch.line.reset(w, kinds);
+            self.shade_row(shading, row, &mut scratch.line, &mut scratch.cache);
+            scratch.sum.add(&scratch.line);
         }
-        if shadings.len() > 1 {
-            let k = shadings.len() as f64;
-            scratch
-                .sum
-                .iter_mut()
-                .for_each(|v| *v = [v[0] / k, v[1] / k]);
-        }
+        scratch.sum.divide(shadings.len() as f64);
         &scratch.sum
     }
 
-    /// One row of the reflectance that `shading` sees (see [`Self::reflectance_row`]).
+    /// One row of the light that `shading` sees (see [`Self::reflectance_row`]), into `out`
+    /// (reset for this row).
     fn shade_row(
         &self,
         shading: &Shading,
         row: usize,
-        line: &mut [[f64; 2]],
+        out: &mut RowLight,
         cache: &mut LatticeCache,
     ) {
         let w = self.camera.width();
         let s = self.supersample;
         let pinhole = self.rays.is_empty();
         let mut rays = [[0.0f32; 2]; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
-        for (col, px) in line.iter_mut().enumerate() {
+        let coloured = !out.chroma.is_empty();
+        for (col, px) in out.parts.iter_mut().enumerate() {
             let centre = if pinhole {
                 [self.columns.centres[col], self.rows.centres[row]]
             } else {
@@ -583,18 +615,102 @@ impl Renderer {
                     self.rays[(row * w + col) * s * s + k]
                 };
             }
-            *px = shading.samples(rays, cache);
+            let (parts, chroma) = shading.samples(rays, cache);
+            *px = parts;
+            if coloured {
+                out.chroma[col] = chroma;
+            }
         }
+        if !out.emitted.is_empty() {
+            shading.emit_row(row, &mut out.emitted);
+        }
+    }
+}
+
+/// Which of a row's optional parts a scene needs.
+#[derive(Clone, Copy, Debug)]
+struct RowKinds {
+    /// Balls or dots: colour beyond the ground's tint.
+    coloured: bool,
+    /// LEDs: light of their own.
+    emitting: bool,
+}
+
+/// One row of light. Per pixel: [all, ground] — the mean reflectance and the part of it
+/// that comes from the plain ground (for colour, where the ground is tinted); the coloured
+/// surfaces' part per channel (what each channel has above or below the gray value); and
+/// the light emitted toward the camera, [gray, its part per channel], in units of white
+/// paper in daylight (so independent of the scene's illumination). The last two are empty
+/// when the scene has no coloured points or no LEDs.
+#[derive(Clone, Debug, Default)]
+struct RowLight {
+    parts: Vec<[f64; 2]>,
+    chroma: Vec<[f64; 3]>,
+    emitted: Vec<[f64; 4]>,
+}
+
+impl RowLight {
+    fn reset(&mut self, w: usize, kinds: RowKinds) {
+        self.parts.clear();
+        self.parts.resize(w, [0.0; 2]);
+        self.chroma.clear();
+        if kinds.coloured {
+            self.chroma.resize(w, [0.0; 3]);
+        }
+        self.emitted.clear();
+        if kinds.emitting {
+            self.emitted.resize(w, [0.0; 4]);
+        }
+    }
+
+    fn add(&mut self, other: &RowLight) {
+        for (a, b) in self.parts.iter_mut().zip(&other.parts) {
+            a[0] += b[0];
+            a[1] += b[1];
+        }
+        for (a, b) in self.chroma.iter_mut().zip(&other.chroma) {
+            (0..3).for_each(|k| a[k] += b[k]);
+        }
+        for (a, b) in self.emitted.iter_mut().zip(&other.emitted) {
+            (0..4).for_each(|k| a[k] += b[k]);
+        }
+    }
+
+    fn divide(&mut self, k: f64) {
+        self.parts
+            .iter_mut()
+            .for_each(|v| *v = [v[0] / k, v[1] / k]);
+        self.chroma.iter_mut().for_each(|v| *v = v.map(|x| x / k));
+        self.emitted.iter_mut().for_each(|v| *v = v.map(|x| x / k));
+    }
+
+    /// Reflected light of pixel `c` in channel `k` (`None`: gray), the ground tinted by
+    /// `tint` (exactly the gray value for a neutral tint).
+    #[inline]
+    fn reflected(&self, c: usize, k: Option<usize>, tint: &[f64; 3]) -> f64 {
+        let p = self.parts[c];
+        match k {
+            None => p[0],
+            Some(k) => p[0] + p[1] * (tint[k] - 1.0) + self.chroma.get(c).map_or(0.0, |ch| ch[k]),
+        }
+    }
+
+    /// Emitted light of pixel `c` in channel `k` (`None`: gray).
+    #[inline]
+    fn emitted(&self, c: usize, k: Option<usize>) -> f64 {
+        self.emitted
+            .get(c)
+            .map_or(0.0, |e| e[0] + k.map_or(0.0, |k| e[1 + k]))
     }
 }
 
 /// Per-thread buffers of a row being rendered.
 #[derive(Default)]
 struct RowScratch {
-    /// The row's reflectance parts over the exposure.
-    sum: Vec<[f64; 2]>,
+    /// The row over the exposure.
+    sum: RowLight,
     /// One sub-frame's row.
-    line: Vec<[f64; 2]>,
+    line: RowLight,
     /// One exposed channel (RGB output).
     bytes: Vec<u8>,
     cache: LatticeCache,
@@ -623,7 +739,89 @@ struct Shading<'a> {
     shadow_casters: Vec<(Occluder, (f32, f32), f32)>,
     sun_slope: (f64, f64),
     shadow_light: f32,
+    /// The point pattern's balls and dots, and its LEDs as seen in this frame.
+    balls: Vec<BallShade>,
+    dots: Vec<DotShade>,
+    leds: Vec<LedImage>,
+    /// Toward the light that shades the balls (the sun, else the sky straight above), and
+    /// the share of light they get on their dark side.
+    light_dir: [f32; 3],
+    ambient: f32,
 }
+
+/// A ball as the renderer uses it: its centre (z = its radius), the radius and its square,
+/// its gray reflectance and colour factors (luminance 1).
+struct BallShade {
+    c: [f32; 3],
+    r: f32,
+    r2: f32,
+    gray: f32,
+    factors: [f32; 3],
+    /// Where its shadow falls on the ground (the centre's shadow) and a radius holding it.
+    shadow: (f32, f32, f32),
+}
+
+impl BallShade {
+    /// The ray parameter where the ray o + t·d first meets the ball, if it does.
+    #[inline]
+    fn hit(&self, o: [f32; 3], d: [f32; 3]) -> Option<f32> {
+        let oc = [o[0] - self.c[0], o[1] - self.c[1], o[2] - self.c[2]];
+        let a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let b = oc[0] * d[0] + oc[1] * d[1] + oc[2] * d[2];
+        let cc = oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2] - self.r2;
+        let disc = b * b - a * cc;
+        if disc < 0.0 {
+            return None;
+        }
+        let t = (-b - disc.sqrt()) / a;
+        (t > 0.0).then_some(t)
+    }
+
+    /// Whether the ray o + t·d passes within `margin(t)` of the ball, t > 0: the distance of
+    /// the ball's centre to the ray's line against its radius plus the pixel's spread there.
+    #[inline]
+    fn near_ray(&self, o: [f32; 3], d: [f32; 3], spread: f32) -> bool {
+        let w = [self.c[0] - o[0], self.c[1] - o[1], self.c[2] - o[2]];
+        let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let wd = w[0] * d[0] + w[1] * d[1] + w[2] * d[2];
+        if wd <= 0.0 {
+            return false;
+        }
+        let t = wd / dd;
+        let dist2 = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) - wd * t;
+        let reach = self.r + 2.0 * t * spread;
+        dist2 <= reach * reach
+    }
+}
+
+/// A dot: centre, radius squared, gray reflectance and colour factors.
+struct DotShade {
+    c: (f32, f32),
+    r: f32,
+    r2: f32,
+    gray: f32,
+    factors: [f32; 3],
+}
+
+/// An LED as it images in this frame: centre (pixels), radius of its disc (pixels), the
+/// light its core puts on a fully covered pixel and its halo's peak, the halo's spread, the
+/// pixel window it touches and its colour factors.
+struct LedImage {
+    u: f64,
+    v: f64,
+    r_px: f64,
+    core: f64,
+    halo: f64,
+    sigma_px: f64,
+    cols: (usize, usize),
+    rows: (usize, usize),
+    factors: [f64; 3],
+    /// Too small for the coverage grid to see: its core is splatted bilinearly.
+    splat: bool,
+}
+
+/// Side of the grid an LED's core coverage is sampled on, per pixel.
+const LED_GRID: usize = 8;
 
 /// Where a pixel's footprint is relative to a board.
 enum Cover {
@@ -674,6 +872,63 @@ impl<'a> Shading<'a> {
         let (sun_slope, shadow_light) = extras
             .sun
             .map_or(((0.0, 0.0), 1.0), |s| (s.slope, s.shadow_light as f32));
+        let points = &scene.points;
+        let factors = |rgb: [f64; 3]| {
+            let l = points::luminance(rgb).max(1e-9);
+            rgb.map(|c| (c / l) as f32)
+        };
+        let slope_len = sun_slope.0.hypot(sun_slope.1);
+        let balls = points
+            .balls
+            .iter()
+            .map(|b| {
+                let (r, (x, y)) = (b.radius_m, b.center_m);
+                BallShade {
+                    c: [x as f32, y as f32, r as f32],
+                    r: r as f32,
+                    r2: (r * r) as f32,
+                    gray: points::luminance(b.albedo) as f32,
+                    factors: factors(b.albedo),
+                    shadow: (
+                        (x - r * sun_slope.0) as f32,
+                        (y - r * sun_slope.1) as f32,
+                        (r * (1.0 + slope_len)) as f32,
+                    ),
+                }
+            })
+            .collect();
+        let dots = points
+            .dots
+            .iter()
+            .map(|d| DotShade {
+                c: (d.center_m.0 as f32, d.center_m.1 as f32),
+                r: d.radius_m as f32,
+                r2: (d.radius_m * d.radius_m) as f32,
+                gray: points::luminance(d.albedo) as f32,
+                factors: factors(d.albedo),
+            })
+            .collect();
+        let light_dir = match extras.sun {
+            Some(_) => {
+                let n = (1.0 + slope_len * slope_len).sqrt();
+                [
+                    (sun_slope.0 / n) as f32,
+                    (sun_slope.1 / n) as f32,
+                    (1.0 / n) as f32,
+                ]
+            }
+            None => [0.0, 0.0, 1.0],
+        };
+        let ambient = if extras.sun.is_some() {
+            shadow_light
+        } else {
+            BALL_SKY_AMBIENT
+        };
+        let leds = points
+            .leds
+            .iter()
+            .filter_map(|led| led_image(cam, pose, &origin, led, &points.bloom, &extras.occluders))
+            .collect();
         Self {
             scene,
             r: [
@@ -692,6 +947,47 @@ impl<'a> Shading<'a> {
             shadow_casters,
             sun_slope,
             shadow_light,
+            balls,
+            dots,
+            leds,
+            light_dir,
+            ambient,
+        }
+    }
+
+    /// Adds the LEDs' light on image row `row` to `emitted` ([gray, per channel] per pixel):
+    /// each core's share over the pixels its disc covers, each halo's as a Gaussian.
+    fn emit_row(&self, row: usize, emitted: &mut [[f64; 4]]) {
+        let g = LED_GRID as f64;
+        for led in &self.leds {
+            if row < led.rows.0 || row > led.rows.1 {
+                continue;
+            }
+            let dv = row as f64 - led.v;
+            let halo_row = (-0.5 * dv * dv / (led.sigma_px * led.sigma_px)).exp();
+            for (col, e) in emitted
+                .iter_mut()
+                .enumerate()
+                .take(led.cols.1 + 1)
+                .skip(led.cols.0)
+            {
+                let du = col as f64 - led.u;
+                let mut light =
+                    led.halo * halo_row * (-0.5 * du * du / (led.sigma_px * led.sigma_px)).exp();
+                if led.splat {
+                    // Bilinear share of the core between the four pixels around its centre.
+                    let (wx, wy) = (1.0 - du.abs(), 1.0 - dv.abs());
+                    if wx > 0.0 && wy > 0.0 {
+                        light += led.core * wx * wy;
+                    }
+                } else {
+                    light += led.core * disc_coverage(du, dv, led.r_px, LED_GRID) / (g * g);
+                }
+                e[0] += light;
+                for k in 0..3 {
+                    e[1 + k] += light * (led.factors[k] - 1.0);
+                }
+            }
         }
     }
 
@@ -734,6 +1030,12 @@ impl<'a> Shading<'a> {
                 x as f64 + o.height_m * self.sun_slope.0,
                 y as f64 + o.height_m * self.sun_slope.1,
             )
+        }) || (!self.balls.is_empty() && {
+            // The ray from the ground point toward the sun meets a ball.
+            let toward = self.light_dir;
+            self.balls
+                .iter()
+                .any(|b| b.hit([x, y, 0.0], toward).is_some())
         })
     }
 
@@ -748,6 +1050,19 @@ impl<'a> Shading<'a> {
             let reach = r + margin;
             (x - c.0).abs() <= reach && (y - c.1).abs() <= reach
         }) {
+            return true;
+        }
+        let sun = self.light_dir[2] < 1.0;
+        if self.balls.iter().any(|b| {
+            let near = |(cx, cy): (f32, f32), r: f32| {
+                (x - cx).abs() <= r + margin && (y - cy).abs() <= r + margin
+            };
+            near((b.c[0], b.c[1]), b.r) || (sun && near((b.shadow.0, b.shadow.1), b.shadow.2))
+        }) || self
+            .dots
+            .iter()
+            .any(|d| (x - d.c.0).abs() <= d.r + margin && (y - d.c.1).abs() <= d.r + margin)
+        {
             return true;
         }
         if self.scene.decals.is_empty() {
@@ -769,15 +1084,15 @@ impl<'a> Shading<'a> {
             return None;
         }
         let d = self.direction(centre);
-        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let cos_incidence = -d[2] / len;
-        if cos_incidence < 0.2 {
-            // Toward the horizon: footprints stretch and sub-samples may see the sky.
+        let len2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        // Toward the horizon (incidence cosine −d_z/|d| below 0.2), footprints stretch and
+        // sub-samples may see the sky.
+        if -d[2] < 0.0 || d[2] * d[2] < 0.04 * len2 {
             return None;
         }
-        // Ground size of the pixel per metre along the ray; a margin of two footprints holds
-        // every sub-sample.
-        let spread = 2.0 * len * self.pixel_angle / cos_incidence;
+        // Ground size of the pixel per metre along the ray (|d|·angle / cos, = angle·|d|²/−d_z);
+        // a margin of two footprints holds every sub-sample.
+        let spread = 2.0 * self.pixel_angle * len2 / -d[2];
         let o = self.o;
         let mut board: Option<(f32, f32)> = None;
         for oc in &self.occluders {
@@ -790,6 +1105,9 @@ impl<'a> Shading<'a> {
                 }
                 _ => {}
             }
+        }
+        if self.balls.iter().any(|b| b.near_ray(o, d, spread)) {
+            return None;
         }
         if let Some((_, albedo)) = board {
             return Some((albedo, false));
@@ -806,8 +1124,10 @@ impl<'a> Shading<'a> {
     }
 
     /// The mean reflectance over a pixel's sub-sample rays (normalised image points; NaN
-    /// outside the lens model's domain, not counted).
-    fn samples(&self, rays: &[[f32; 2]], cache: &mut LatticeCache) -> [f64; 2] {
+    /// outside the lens model's domain, not counted): [all, ground] as in
+    /// [`Renderer::reflectance_row`], and the coloured surfaces' part per channel (what
+    /// each channel has above or below the gray value; zero without balls or dots).
+    fn samples(&self, rays: &[[f32; 2]], cache: &mut LatticeCache) -> ([f64; 2], [f64; 3]) {
         let (o, s) = (self.o, self.s);
         // What each sub-sample sees.
         let mut hits = [Hit::Outside; MAX_SUPERSAMPLE * MAX_SUPERSAMPLE];
@@ -824,7 +1144,7 @@ impl<'a> Shading<'a> {
             if d[2] >= -1e-6 {
                 continue;
             }
-            // The nearest occluder the ray crosses, if any.
+            // The nearest occluder the ray crosses, if any, then the nearest ball.
             let mut occluded: Option<(f32, f32)> = None;
             for oc in &self.occluders {
                 let l = (oc.height_m as f32 - o[2]) / d[2];
@@ -835,6 +1155,24 @@ impl<'a> Shading<'a> {
                 {
                     occluded = Some((l, oc.albedo as f32));
                 }
+            }
+            let mut ball: Option<(f32, usize)> = None;
+            for (i, b) in self.balls.iter().enumerate() {
+                if let Some(t) = b.hit(o, d) {
+                    if ball.is_none_or(|(bt, _)| t < bt) && occluded.is_none_or(|(l, _)| t < l) {
+                        ball = Some((t, i));
+                    }
+                }
+            }
+            if let Some((t, i)) = ball {
+                // Lambertian: the light's share by the cosine on the lit side, the sky's
+                // (or the shadow's) everywhere.
+                let b = &self.balls[i];
+                let n = [0, 1, 2].map(|k| (o[k] + t * d[k] - b.c[k]) / b.r);
+                let l = self.light_dir;
+                let lit = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
+                *hit = Hit::Ball(i as u32, self.ambient + (1.0 - self.ambient) * lit);
+                continue;
             }
             if let Some((_, albedo)) = occluded {
                 *hit = Hit::Flat(albedo);
@@ -853,6 +1191,7 @@ impl<'a> Shading<'a> {
             *hit = Hit::Ground(gx, gy, footprint);
         }
         let all_ground = hits.iter().all(|h| matches!(h, Hit::Ground(..)));
+        let mut chroma = [0.0f32; 3];
         let (acc, ground) = if !near_marker && all_ground {
             // Plain ground: one band-limited lookup over the whole pixel's footprint.
             let (mut mx, mut my, mut fp) = (0.0f32, 0.0f32, 0.0f32);
@@ -869,39 +1208,64 @@ impl<'a> Shading<'a> {
             (v, v)
         } else {
             hits.iter().fold((0.0, 0.0), |(all, ground), hit| {
-                let (v, on_ground) = self.sample(*hit, cache);
-                (all + v, if on_ground { ground + v } else { ground })
+                let (v, surface) = self.sample(*hit, cache);
+                match surface {
+                    Surface::Ground => (all + v, ground + v),
+                    Surface::Neutral => (all + v, ground),
+                    Surface::Coloured(f) => {
+                        for (c, f) in chroma.iter_mut().zip(f) {
+                            *c += v * (f - 1.0);
+                        }
+                        (all + v, ground)
+                    }
+                }
             })
         };
         if n > 0 {
-            [acc as f64 / n as f64, ground as f64 / n as f64]
+            let n = n as f64;
+            (
+                [acc as f64 / n, ground as f64 / n],
+                chroma.map(|c| c as f64 / n),
+            )
         } else {
-            [0.0; 2]
+            ([0.0; 2], [0.0; 3])
         }
     }
 
-    /// The reflectance one sub-sample sees, and whether it is the plain ground's.
-    fn sample(&self, hit: Hit, cache: &mut LatticeCache) -> (f32, bool) {
+    /// The reflectance one sub-sample sees, and what kind of surface it is.
+    fn sample(&self, hit: Hit, cache: &mut LatticeCache) -> (f32, Surface) {
         let (scene, half, inv_side) = (self.scene, self.half, self.inv_side);
         match hit {
-            Hit::Outside => (0.0, false),
-            Hit::Sky => (SKY_ALBEDO, false),
-            Hit::Flat(albedo) => (albedo, false),
+            Hit::Outside => (0.0, Surface::Neutral),
+            Hit::Sky => (SKY_ALBEDO, Surface::Neutral),
+            Hit::Flat(albedo) => (albedo, Surface::Neutral),
+            Hit::Ball(i, shade) => {
+                let b = &self.balls[i as usize];
+                (b.gray * shade, Surface::Coloured(b.factors))
+            }
             Hit::Ground(gx, gy, footprint) => {
                 let inside = gx.abs() <= half && gy.abs() <= half;
-                let light = if !self.shadow_casters.is_empty() && self.shaded(gx, gy) {
+                let light = if (!self.shadow_casters.is_empty() || !self.balls.is_empty())
+                    && self.shaded(gx, gy)
+                {
                     self.shadow_light
                 } else {
                     1.0
                 };
-                let (v, on_ground) = match (&scene.marker, inside) {
+                if let Some(dot) = self.dots.iter().find(|d| {
+                    let (dx, dy) = (gx - d.c.0, gy - d.c.1);
+                    dx * dx + dy * dy <= d.r2
+                }) {
+                    return (light * dot.gray, Surface::Coloured(dot.factors));
+                }
+                let (v, surface) = match (&scene.marker, inside) {
                     (Some(mip), true) => (
                         mip.sample(
                             (gx + half) * inv_side,
                             (half - gy) * inv_side,
                             footprint * inv_side,
                         ),
-                        false,
+                        Surface::Neutral,
                     ),
                     _ => {
                         let (tx, ty) = self.ground_at(gx, gy);
@@ -910,15 +1274,131 @@ impl<'a> Shading<'a> {
                                 .map(|(u, v)| d.texture.sample(u, v, footprint / d.side_m as f32))
                         });
                         match decal {
-                            Some(v) => (v, false),
-                            None => (self.ground_albedo(tx, ty, footprint, cache), true),
+                            Some(v) => (v, Surface::Neutral),
+                            None => (
+                                self.ground_albedo(tx, ty, footprint, cache),
+                                Surface::Ground,
+                            ),
                         }
                     }
                 };
-                (light * v, on_ground)
+                (light * v, surface)
             }
         }
     }
+}
+
+/// How many points of a `grid`×`grid` lattice over the pixel whose centre is (du, dv) pixels
+/// from a disc's centre lie on the disc of radius `r` pixels.
+fn disc_coverage(du: f64, dv: f64, r: f64, grid: usize) -> f64 {
+    // Whole pixels first: entirely off or on the disc.
+    let far = (du.abs() + 0.5).hypot(dv.abs() + 0.5);
+    let near = (du.abs() - 0.5).max(0.0).hypot((dv.abs() - 0.5).max(0.0));
+    if near > r {
+        return 0.0;
+    }
+    if far <= r {
+        return (grid * grid) as f64;
+    }
+    let mut n = 0usize;
+    for j in 0..grid {
+        let y = dv + (j as f64 + 0.5) / grid as f64 - 0.5;
+        for i in 0..grid {
+            let x = du + (i as f64 + 0.5) / grid as f64 - 0.5;
+            n += (x * x + y * y <= r * r) as usize;
+        }
+    }
+    n as f64
+}
+
+/// How `led` images from `pose`: `None` when it faces away, lies behind the camera or off
+/// the image, or a board hides it. The disc's image keeps its area (shrinking with the
+/// cosine of the view angle); its light, radiance × area, is split between the core and
+/// the halo, each normalised over its pixels so that the frame receives all of it (but what
+/// falls outside the image).
+fn led_image(
+    cam: &Camera,
+    pose: &MarkerToCamera,
+    camera_m: &Vector3<f64>,
+    led: &Led,
+    bloom: &Bloom,
+    occluders: &[Occluder],
+) -> Option<LedImage> {
+    let p = Vector3::from(led.position_m);
+    let to_camera = camera_m - p;
+    let distance = to_camera.norm();
+    let cos = to_camera.z / distance;
+    if !(cos > 0.0) || !(led.radius_m > 0.0) || !(led.radiance > 0.0) {
+        return None;
+    }
+    let hidden = occluders.iter().any(|oc| {
+        oc.height_m > p.z && oc.height_m < camera_m.z && {
+            let at = p + to_camera * ((oc.height_m - p.z) / to_camera.z);
+            oc.covers(at.x, at.y)
+        }
+    });
+    if hidden {
+        return None;
+    }
+    let pc = pose.apply(&p);
+    if pc.z <= 0.0 {
+        return None;
+    }
+    let uv = cam.project(&pc)?;
+    let r_px = cam.fx().min(cam.fy()) * led.radius_m / pc.z * cos.sqrt();
+    let sigma_px = bloom.sigma_px.max(0.3);
+    let fraction = if bloom.fraction.is_finite() {
+        bloom.fraction.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let reach = r_px.max(if fraction > 0.0 { 4.0 * sigma_px } else { 0.0 }) + 1.0;
+    let (w, h) = (cam.width() as f64, cam.height() as f64);
+    let (c0, c1) = ((uv.x - reach).floor(), (uv.x + reach).ceil());
+    let (r0, r1) = ((uv.y - reach).floor(), (uv.y + reach).ceil());
+    if c1 < 0.0 || r1 < 0.0 || c0 > w - 1.0 || r0 > h - 1.0 {
+        return None;
+    }
+    let energy = led.radiance * std::f64::consts::PI * r_px * r_px;
+    // The halo over the whole window (in or out of the image): Σ of the Gaussian's samples.
+    let gauss_sum = |a: f64, b: f64, centre: f64| -> f64 {
+        (a as i64..=b as i64)
+            .map(|k| (-0.5 * (k as f64 - centre).powi(2) / (sigma_px * sigma_px)).exp())
+            .sum()
+    };
+    let halo = fraction * energy / (gauss_sum(c0, c1, uv.x) * gauss_sum(r0, r1, uv.y));
+    // The core: coverage on the lattice, normalised to the disc's area (exact for small
+    // discs, where the lattice is coarse); a disc too small to touch the lattice splats.
+    let g = (LED_GRID * LED_GRID) as f64;
+    let covered: f64 = if r_px < 8.0 {
+        let mut sum = 0.0;
+        for r in r0 as i64..=r1 as i64 {
+            for c in c0 as i64..=c1 as i64 {
+                sum += disc_coverage(c as f64 - uv.x, r as f64 - uv.y, r_px, LED_GRID) / g;
+            }
+        }
+        sum
+    } else {
+        std::f64::consts::PI * r_px * r_px
+    };
+    let splat = covered <= 0.0;
+    let core = (1.0 - fraction) * if splat { energy } else { energy / covered };
+    let clip = |a: f64, max: f64| a.clamp(0.0, max) as usize;
+    Some(LedImage {
+        u: uv.x,
+        v: uv.y,
+        r_px,
+        core,
+        halo,
+        sigma_px,
+        cols: (clip(c0, w - 1.0), clip(c1, w - 1.0)),
+        rows: (clip(r0, h - 1.0), clip(r1, h - 1.0)),
+        factors: {
+            let l = points::luminance(led.colour).max(1e-9);
+            led.colour.map(|c| c / l)
+        },
+        splat,
+    })
 }
 
 /// Whether a pixel whose ray meets board `oc`'s height at `at` (marker frame) with a footprint
@@ -937,6 +1417,18 @@ fn cover(oc: &Occluder, at: (f32, f32), margin: f32) -> Cover {
     }
 }
 
+/// What kind of surface a sub-sample sees, for colour: plain ground (tinted by the ground's
+/// colour), neutral (prints, boards, sky) or coloured by these factors on its gray value.
+#[derive(Clone, Copy, Debug)]
+enum Surface {
+    Ground,
+    Neutral,
+    Coloured([f32; 3]),
+}
+
+/// Share of light a ball gets on its dark side under an overcast sky.
+const BALL_SKY_AMBIENT: f32 = 0.35;
+
 /// What one sub-pixel ray sees.
 #[derive(Clone, Copy, Debug)]
 enum Hit {
@@ -948,6 +1440,8 @@ enum Hit {
     Ground(f32, f32, f32),
     /// An occluder of this albedo.
     Flat(f32),
+    /// Ball number i, and the share of light where the ray meets it.
+    Ball(u32, f32),
 }
 
 /// What the sensor delivers.
@@ -1101,6 +1595,11 @@ mod tests {
             &Vector3::y(),
         )
         .unwrap()
+    }
+
+    /// The camera at (x, y, z) looking at the marker's centre, image top toward +y.
+    fn look(x: f64, y: f64, z: f64) -> MarkerToCamera {
+        MarkerToCamera::look_at(&Vector3::new(x, y, z), &Vector3::zeros(), &Vector3::y()).unwrap()
     }
 
     /// A sensor without noise or vignetting, linear (gamma 1): output = 255 × reflectance.
@@ -1329,6 +1828,7 @@ mod tests {
             ground_seed: 0,
             decals: Vec::new(),
             ground_photo: None,
+            points: Default::default(),
         };
         let even = linear_quiet_sensor();
         let lamp = SensorParams {
@@ -1466,6 +1966,7 @@ mod tests {
             ground_seed: 0,
             decals: Vec::new(),
             ground_photo: Some(ground),
+            points: Default::default(),
         };
         let img = Renderer::new(cam, 2).render(&scene, &fronto(3.0), &SensorParams::default(), 1);
         let row = img.view().row(75);
@@ -1484,6 +1985,7 @@ mod tests {
             ground_seed: 0,
             decals: Vec::new(),
             ground_photo: None,
+            points: Default::default(),
         };
         let sensor = SensorParams {
             gamma: 1.0,
@@ -1505,6 +2007,258 @@ mod tests {
         assert!(
             (var / expected - 1.0).abs() < 0.1,
             "variance {var}, model {expected}"
+        );
+    }
+
+    /// A frame of `scene` from `pose` through a 320×240, 60° camera (f = 277 px), as RGB.
+    fn rgb_frame(scene: &Scene, pose: &MarkerToCamera, sensor: &SensorParams) -> RgbImage {
+        let cam = Camera::from_hfov(320, 240, 60.0).unwrap();
+        match Renderer::new(cam, 3).render_exposure(
+            scene,
+            std::slice::from_ref(pose),
+            sensor,
+            3,
+            &FrameExtras::default(),
+            ColorMode::Rgb,
+        ) {
+            RenderedImage::Rgb(rgb) => rgb,
+            RenderedImage::Gray(_) => unreachable!("asked for RGB"),
+        }
+    }
+
+    #[test]
+    fn an_led_shines_by_its_own_light_conserved_centred_and_blooming() {
+        // One LED of radius 1 cm at 2 m (1.4 px), not bright enough to saturate, over a
+        // black board; the frame without it is the background.
+        let cam = Camera::from_hfov(320, 240, 60.0).unwrap();
+        let renderer = Renderer::new(cam.clone(), 3);
+        let mut scene = Scene::with_points(PointPattern::IrLeds, Ground::Concrete, 1);
+        let led = Led {
+            position_m: [0.05, -0.03, 0.01],
+            radius_m: 0.01,
+            radiance: 0.5,
+            colour: [1.0; 3],
+        };
+        scene.points.leds = vec![led];
+        scene.points.bloom = Bloom {
+            fraction: 0.2,
+            sigma_px: 2.0,
+        };
+        let mut dark = scene.clone();
+        dark.points.leds.clear();
+        let pose = fronto(2.0);
+        let expected = cam
+            .project(&pose.apply(&Vector3::from(led.position_m)))
+            .unwrap();
+        let r_px = cam.fx() * led.radius_m / (2.0 - 0.01);
+        let mut peaks = Vec::new();
+        for illumination in [1.0, 0.005] {
+            let sensor = SensorParams {
+                illumination,
+                ..linear_quiet_sensor()
+            };
+            let lit = renderer.render(&scene, &pose, &sensor, 1);
+            let unlit = renderer.render(&dark, &pose, &sensor, 1);
+            let (mut sum, mut mx, mut my) = (0.0, 0.0, 0.0);
+            let mut at_radius = [0.0f64; 2];
+            for r in 0..240 {
+                for c in 0..320 {
+                    let d = lit.get(c, r).unwrap() as f64 - unlit.get(c, r).unwrap() as f64;
+                    sum += d;
+                    mx += d * c as f64;
+                    my += d * r as f64;
+                    let dist = (c as f64 - expected.x).hypot(r as f64 - expected.y);
+                    for (k, radius) in [3.0, 6.0].iter().enumerate() {
+                        if (dist - radius).abs() < 0.5 {
+                            at_radius[k] = at_radius[k].max(d);
+                        }
+                    }
+                }
+            }
+            // Its light, radiance × image area, arrives whole (up to the halo's faint tail,
+            // rounded away), where it projects, and the halo falls off with the distance.
+            let energy = 255.0 * led.radiance * std::f64::consts::PI * r_px * r_px;
+            assert!(
+                (sum / energy - 1.0).abs() < 0.04,
+                "{sum} DN, expected {energy}"
+            );
+            let centroid = Vector2::new(mx / sum, my / sum);
+            assert!(
+                (centroid - expected).norm() < 0.1,
+                "centroid {centroid:?}, projection {expected:?}"
+            );
+            assert!(
+                at_radius[0] >= 2.0 && at_radius[0] > at_radius[1],
+                "halo {at_radius:?}"
+            );
+            let peak = lit.get(expected.x.round() as usize, expected.y.round() as usize);
+            peaks.push(
+                peak.unwrap() as i32
+                    - unlit
+                        .get(expected.x.round() as usize, expected.y.round() as usize)
+                        .unwrap() as i32,
+            );
+        }
+        // The same light by day and by night (up to the rounding of what lies under it).
+        assert!((peaks[0] - peaks[1]).abs() <= 1, "{peaks:?}");
+    }
+
+    #[test]
+    fn ir_leds_saturate_and_bloom_in_the_night() {
+        let cam = Camera::from_hfov(640, 480, 75.0).unwrap();
+        let scene = Scene::with_points(PointPattern::IrLeds, Ground::Grass, 2);
+        let pose = fronto(3.0);
+        let night = SensorParams {
+            illumination: 0.005,
+            exposure: 4.0,
+            ..SensorParams::default()
+        };
+        let img = Renderer::new(cam.clone(), 3).render(&scene, &pose, &night, 4);
+        let sigma = scene.points.bloom.sigma_px;
+        for p in PointPattern::IrLeds.keypoints_m() {
+            let uv = cam.project(&pose.apply(&Vector3::from(p))).unwrap();
+            let at = |dx: f64| img.get((uv.x + dx).round() as usize, uv.y.round() as usize);
+            assert_eq!(at(0.0), Some(255), "the LED at {uv:?} saturates");
+            // The halo two spreads out stands above the dark board eight spreads out.
+            let (halo, board) = (at(2.0 * sigma).unwrap(), at(8.0 * sigma).unwrap());
+            assert!(
+                halo as i32 > board as i32 + 20,
+                "halo {halo}, board {board}"
+            );
+            assert!(board < 40, "board {board}");
+        }
+    }
+
+    #[test]
+    fn balls_are_orange_lit_from_above_and_hide_what_is_behind_them() {
+        let scene = Scene::with_points(PointPattern::Balls, Ground::Grass, 3);
+        let cam = Camera::from_hfov(320, 240, 60.0).unwrap();
+        let sensor = linear_quiet_sensor();
+        for (pose, oblique) in [(fronto(1.5), false), (look(1.0, 0.0, 1.2), true)] {
+            let rgb = rgb_frame(&scene, &pose, &sensor);
+            for (b, key) in scene
+                .points
+                .balls
+                .iter()
+                .zip(PointPattern::Balls.keypoints_m())
+            {
+                let centre = pose.apply(&Vector3::from(key));
+                let uv = cam.project(&centre).unwrap();
+                let px = rgb
+                    .get(uv.x.round() as usize, uv.y.round() as usize)
+                    .unwrap();
+                let [r, g, bl] = px.map(|v| v as f64);
+                assert!(r > g && g > bl, "{px:?} at {uv:?}");
+                let want = b.albedo[0] / b.albedo[1];
+                assert!((r / g / want - 1.0).abs() < 0.08, "{px:?}: r/g {}", r / g);
+                // Orange pixels cover the sphere's silhouette (a disc of angular radius
+                // asin(r / distance)).
+                let radius_px = cam.fx() * (b.radius_m / centre.norm()).asin().tan();
+                let win = (2.0 * radius_px).ceil() as i64 + 2;
+                let mut orange = 0;
+                for dr in -win..=win {
+                    for dc in -win..=win {
+                        let (c, r) = (uv.x.round() as i64 + dc, uv.y.round() as i64 + dr);
+                        if let Some([r, g, b]) = rgb.get(c as usize, r as usize) {
+                            orange += (r as i32 > 2 * g as i32 && g > b && r > 30) as usize;
+                        }
+                    }
+                }
+                let area = std::f64::consts::PI * radius_px * radius_px;
+                assert!(
+                    (orange as f64 / area - 1.0).abs() < 0.25,
+                    "{orange} orange pixels, silhouette {area:.1} (oblique {oblique})"
+                );
+                if !oblique {
+                    // Seen from above its top faces the light: brighter than its rim.
+                    let rim = rgb
+                        .get(
+                            (uv.x + 0.75 * radius_px).round() as usize,
+                            uv.y.round() as usize,
+                        )
+                        .unwrap();
+                    assert!(px[0] > rim[0], "top {px:?}, rim {rim:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_ball_in_the_sun_casts_its_shadow() {
+        // A 10 cm ball on white paper, the sun 45° toward +x: the shadow falls toward −x.
+        let mut scene = Scene::with_points(PointPattern::Dots, Ground::Concrete, 1);
+        scene.points.dots.clear();
+        scene.points.balls = vec![Ball {
+            center_m: (0.0, 0.0),
+            radius_m: 0.05,
+            albedo: [0.8, 0.8, 0.8],
+        }];
+        let extras = FrameExtras {
+            sun: Some(Sun {
+                slope: (1.0, 0.0),
+                shadow_light: 0.3,
+            }),
+            ..Default::default()
+        };
+        let cam = Camera::from_hfov(320, 240, 60.0).unwrap();
+        let pose = fronto(1.5);
+        let img = Renderer::new(cam.clone(), 3).render_with(
+            &scene,
+            &pose,
+            &linear_quiet_sensor(),
+            1,
+            &extras,
+        );
+        let at = |x: f64| {
+            let uv = cam
+                .project(&pose.apply(&Vector3::new(x, 0.0, 0.0)))
+                .unwrap();
+            img.get(uv.x.round() as usize, uv.y.round() as usize)
+                .unwrap()
+        };
+        // The ball's centre shadows the ground 5 cm beyond its rim toward −x; +x is lit.
+        let (shadow, lit) = (at(-0.1), at(0.1));
+        assert!(
+            (shadow as f64) < 0.5 * lit as f64,
+            "shadow {shadow}, lit {lit}"
+        );
+    }
+
+    #[test]
+    fn dots_have_their_colours_and_their_luminance_in_gray() {
+        let scene = Scene::with_points(PointPattern::Dots, Ground::Grass, 1);
+        let cam = Camera::from_hfov(320, 240, 60.0).unwrap();
+        let pose = fronto(1.0);
+        let sensor = linear_quiet_sensor();
+        let rgb = rgb_frame(&scene, &pose, &sensor);
+        let gray = Renderer::new(cam.clone(), 3).render(&scene, &pose, &sensor, 3);
+        for (d, key) in scene
+            .points
+            .dots
+            .iter()
+            .zip(PointPattern::Dots.keypoints_m())
+        {
+            let uv = cam.project(&pose.apply(&Vector3::from(key))).unwrap();
+            let (c, r) = (uv.x.round() as usize, uv.y.round() as usize);
+            let px = rgb.get(c, r).unwrap();
+            for k in 0..3 {
+                let want = 255.0 * d.albedo[k];
+                assert!(
+                    (px[k] as f64 - want).abs() <= 1.5,
+                    "{px:?} vs {:?}",
+                    d.albedo
+                );
+            }
+            let lum = 255.0 * points::luminance(d.albedo);
+            let g = gray.get(c, r).unwrap() as f64;
+            assert!((g - lum).abs() <= 1.0, "gray {g}, luminance {lum}");
+        }
+        // Around the dots: white paper, neutral.
+        let uv = cam.project(&pose.apply(&Vector3::zeros())).unwrap();
+        let paper = rgb.get(uv.x as usize, uv.y as usize).unwrap();
+        assert!(
+            paper[0] == paper[1] && paper[1] == paper[2] && paper[0] > 150,
+            "{paper:?}"
         );
     }
 }

@@ -529,6 +529,7 @@ impl Scenario {
                 ground_seed,
                 decals: Vec::new(),
                 ground_photo: None,
+                points: Default::default(),
             }
         };
         if self.name == ScenarioName::Clutter {

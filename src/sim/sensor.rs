@@ -85,13 +85,25 @@ pub fn expose_with(
     seed: u64,
     reflectance_at: impl Fn(usize) -> f64 + Sync,
 ) -> GrayImage {
+    expose_light(camera, sensor, seed, |i| [reflectance_at(i), 0.0])
+}
+
+/// [`expose_with`] of reflected and emitted light, `[reflected, emitted](i)` for pixel i:
+/// emitted light (an LED's) is in units of white paper in daylight and does not scale with
+/// the scene's illumination or its light gradient.
+pub fn expose_light(
+    camera: &Camera,
+    sensor: &SensorParams,
+    seed: u64,
+    light_at: impl Fn(usize) -> [f64; 2] + Sync,
+) -> GrayImage {
     let (w, h) = (camera.width(), camera.height());
     let mut out = GrayImage::new(w, h);
     let exposure = Exposure::new(camera, sensor);
     out.as_mut_slice()
         .par_chunks_mut(w)
         .enumerate()
-        .for_each(|(row, line)| exposure.row(seed, row, line, |col| reflectance_at(row * w + col)));
+        .for_each(|(row, line)| exposure.row(seed, row, line, |col| light_at(row * w + col)));
     out
 }
 
@@ -107,7 +119,10 @@ pub struct Exposure {
     gradient_y: f64,
     uneven: bool,
     gain: f64,
+    /// Electrons per unit of emitted light (the exposure, not the illumination).
+    emission_gain: f64,
     read_noise_e: f64,
+    read_variance: f64,
     inverse_full_well: f64,
     encoder: GammaEncoder,
 }
@@ -133,14 +148,16 @@ impl Exposure {
             gradient_y: gy,
             uneven: gx != 0.0 || gy != 0.0,
             gain: sensor.illumination * sensor.exposure * sensor.full_well_e,
+            emission_gain: sensor.exposure * sensor.full_well_e,
             read_noise_e: sensor.read_noise_e,
+            read_variance: sensor.read_noise_e * sensor.read_noise_e,
             inverse_full_well: 1.0 / sensor.full_well_e,
             encoder: GammaEncoder::new(sensor.gamma),
         }
     }
 
-    /// Exposes image row `row` into `line` (one byte per column) from the reflectance that
-    /// `reflectance_at(col)` gives. Each row draws its noise from its own stream derived from
+    /// Exposes image row `row` into `line` (one byte per column) from the light that
+    /// `light_at(col)` gives: [reflected, emitted] as in [`expose_light`]. Each row draws its noise from its own stream derived from
     /// `seed`, so the output depends neither on the number of threads nor on the order of rows.
     #[inline]
     pub fn row(
@@ -148,7 +165,7 @@ impl Exposure {
         seed: u64,
         row: usize,
         line: &mut [u8],
-        reflectance_at: impl Fn(usize) -> f64,
+        light_at: impl Fn(usize) -> [f64; 2],
     ) {
         let mut rng = SplitMix64::new(seed ^ (row as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let dv = row as f64 - self.cy;
@@ -157,27 +174,22 @@ impl Exposure {
         for (col, (px, &(col_radial, col_light))) in
             line.iter_mut().zip(&self.column_terms).enumerate()
         {
-            let reflectance = reflectance_at(col);
+            let [reflectance, emitted] = light_at(col);
             let vig = 1.0 - row_radial - col_radial;
             let light = if self.uneven {
                 (row_light + col_light).max(0.05)
             } else {
                 1.0
             };
-            let electrons = reflectance * vig * light * self.gain;
-            let shot = if electrons > 30.0 {
-                // The normal approximation, rounded to whole electrons (by truncation of a
-                // positive value plus ½, which avoids a libm call).
-                let e = electrons + electrons.sqrt() * rng.normal();
-                if e > 0.0 {
-                    (e + 0.5) as i64 as f64
-                } else {
-                    0.0
-                }
+            let electrons =
+                reflectance * vig * light * self.gain + emitted * vig * self.emission_gain;
+            let noisy = if electrons > 30.0 {
+                // Shot noise by its normal approximation; with the independent read noise
+                // that is one normal draw of variance electrons + read².
+                electrons + (electrons + self.read_variance).sqrt() * rng.normal()
             } else {
-                rng.poisson(electrons)
+                rng.poisson(electrons) + rng.normal() * self.read_noise_e
             };
-            let noisy = shot + rng.normal() * self.read_noise_e;
             *px = self.encoder.encode(noisy * self.inverse_full_well);
         }
     }

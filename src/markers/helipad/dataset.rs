@@ -142,6 +142,7 @@ fn render_view(
         ground_seed,
         decals: Vec::new(),
         ground_photo: None,
+        points: Default::default(),
     };
     let dark = BG_GRAY;
     let bright = 255u8;
