@@ -30,8 +30,11 @@ pub const ROI_MARGIN_PX: f64 = 16.0;
 /// A region covering more than this fraction of the frame is not worth cropping.
 pub const ROI_MAX_AREA_RATIO: f64 = 0.6;
 
-/// Rounds of pose-dependent keypoint refinement (each one re-solves the pose).
-const REFINE_PASSES: usize = 2;
+/// Rounds of pose-dependent keypoint refinement (each one re-solves the pose). Three: the
+/// concentric family's edge points are paired with their circles anew each round (ICP), and
+/// the median rotation error on 60 `hover-moving` frames still fell from 0.24° (two rounds)
+/// to 0.16° (three; 0.11° with four, at a third more cost).
+const REFINE_PASSES: usize = 3;
 
 /// Detector parameters shared by every family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -411,3 +411,71 @@ fn a_newly_visible_level_joins_the_pose_after_ten_frames() {
     // At 0.5 m the outer ring is out of the frame: the replica alone, at once.
     assert_eq!(level_at(0.5, 20), Some(MarkerLevel::Inner));
 }
+
+#[test]
+fn circle_edges_make_the_far_rotation_accurate() {
+    // From 6 to 9.5 m with small tilts the four centres leave the tilt loose (the table of
+    // issue 4: a median of 1.5° on landing-day); the circles' whole outlines pin it.
+    use touchdown::markers::{ConcentricMarker, ConcentricParams};
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 5);
+    let renderer = Renderer::new(camera.clone(), 3);
+    let mut rotation = [Vec::new(), Vec::new()];
+    let mut position = [Vec::new(), Vec::new()];
+    for (k, edges) in [false, true].into_iter().enumerate() {
+        let params = ConcentricParams {
+            fit_circle_edges: edges,
+            ..Default::default()
+        };
+        let mut seed = 0;
+        for d in [6.0, 8.0, 9.5] {
+            for tilt in [5.0, 15.0] {
+                for yaw in [20.0, 140.0, 260.0] {
+                    seed += 1;
+                    let truth = pose(d, tilt, yaw);
+                    let img = renderer.render(&scene, &truth, &SensorParams::default(), seed);
+                    let marker = ConcentricMarker::new(1.0, params).unwrap();
+                    let mut detector =
+                        Detector::new(Box::new(marker), camera.clone(), DetectorParams::default())
+                            .unwrap();
+                    let Some(det) = detector.detect(&img.view()).unwrap().detection else {
+                        eprintln!("missed d={d} tilt={tilt} yaw={yaw} (edges {edges})");
+                        continue;
+                    };
+                    let e = det.estimate.marker_to_camera;
+                    rotation[k].push(e.rotation_error(&truth).to_degrees());
+                    position[k].push(
+                        (e.translation - truth.translation).norm() / truth.translation.norm()
+                            * 100.0,
+                    );
+                }
+            }
+        }
+    }
+    // At 9.5 m a view may go undetected (the family's range, issue 4), but not many.
+    assert!(
+        rotation.iter().all(|r| r.len() >= 15),
+        "found {} and {} of 18",
+        rotation[0].len(),
+        rotation[1].len()
+    );
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (rot_centres, rot_edges) = (median(&mut rotation[0]), median(&mut rotation[1]));
+    let (pos_centres, pos_edges) = (median(&mut position[0]), median(&mut position[1]));
+    eprintln!(
+        "median rotation {rot_centres:.2}° from the centres, {rot_edges:.2}° with the edges; \
+         position {pos_centres:.3}% / {pos_edges:.3}% of range"
+    );
+    // Measured: 3.64° → 1.12°, 0.40% → 0.16% (the landing-day sequence, from 10 m down, has
+    // a median of 0.35° with the edges).
+    assert!(rot_edges <= 1.5, "rotation {rot_edges}°");
+    assert!(
+        rot_edges < 0.5 * rot_centres,
+        "rotation {rot_centres}° -> {rot_edges}°"
+    );
+    assert!(pos_edges <= 0.5, "position {pos_edges}% of range");
+}

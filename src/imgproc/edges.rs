@@ -87,18 +87,34 @@ pub fn step_edge_offset(profile: &[f64], peak: usize, step: f64, start: f64) -> 
             let n = (r.end() - r.start() + 1) as f64;
             profile[r].iter().sum::<f64>() / n
         };
-        let dark = mean(peak - m - p..=peak - m);
-        let bright = mean(peak + m..=peak + m + p);
+        let (lo, hi) = (peak - m - p, peak + m + p);
+        // The darkest and brightest samples within reach; a side whose profile turns back
+        // beyond its extreme (by a tenth of the step) holds another edge: a thin bar or a
+        // neighbour closer than the window. There the window ends at the extreme, which
+        // stands for the plateau.
+        let a = (lo..=peak).min_by(|&i, &j| profile[i].total_cmp(&profile[j]))?;
+        let b = (peak..=hi).max_by(|&i, &j| profile[i].total_cmp(&profile[j]))?;
+        let tol = 0.1 * (profile[b] - profile[a]);
+        let (first, dark) = if profile[lo..a].iter().any(|&v| v > profile[a] + tol) {
+            (a, profile[a])
+        } else {
+            (peak - m, mean(peak - m - p..=peak - m))
+        };
+        let (last, bright) = if profile[b + 1..=hi].iter().any(|&v| v < profile[b] - tol) {
+            (b, profile[b])
+        } else {
+            (peak + m, mean(peak + m..=peak + m + p))
+        };
         if bright - dark < 1.0 {
             return None;
         }
-        let window = &profile[peak - m..=peak + m];
+        let window = &profile[first..=last];
         let area: f64 = window
             .windows(2)
             .map(|w| 0.5 * (w[0] + w[1] - 2.0 * dark) * step)
             .sum();
-        let e = at(peak + m) - area / (bright - dark);
-        return (e >= at(peak - m) && e <= at(peak + m)).then_some(e);
+        let e = at(last) - area / (bright - dark);
+        return (e >= at(first) && e <= at(last)).then_some(e);
     }
     if peak == 0 || peak + 1 >= profile.len() {
         return None;
@@ -263,6 +279,30 @@ mod tests {
                 .max_by(|&a, &b| {
                     (profile[a + 1] - profile[a - 1]).total_cmp(&(profile[b + 1] - profile[b - 1]))
                 })
+                .unwrap();
+            let got = step_edge_offset(&profile, peak, 0.5, start).unwrap();
+            assert!((got - e).abs() < 1e-9, "edge {e}: got {got}");
+        }
+    }
+
+    #[test]
+    fn edge_offset_is_exact_beside_a_thin_bar() {
+        // The rising edge at e ends a dark bar 2.6 px wide, bright before it: a fixed window
+        // (plateau 2–3 px from the edge) would take part of the bar's other edge for dark.
+        for e in [0.0, 0.12, 0.37, 0.5, 0.81] {
+            let cover = |a: f64, b: f64, c: f64| (b.min(c + 0.5) - a.max(c - 0.5)).max(0.0);
+            let pixel = |c: f64| 210.0 - 200.0 * cover(e - 2.6, e, c);
+            let start = -4.0;
+            let profile: Vec<f64> = (0..17)
+                .map(|k| {
+                    let s = start + k as f64 * 0.5;
+                    let (c0, f) = (s.floor(), s - s.floor());
+                    pixel(c0) * (1.0 - f) + pixel(c0 + 1.0) * f
+                })
+                .collect();
+            let rise = |k: usize| profile[k + 1] - profile[k - 1];
+            let peak = (1..16)
+                .max_by(|&a, &b| rise(a).total_cmp(&rise(b)))
                 .unwrap();
             let got = step_edge_offset(&profile, peak, 0.5, start).unwrap();
             assert!((got - e).abs() < 1e-9, "edge {e}: got {got}");

@@ -43,7 +43,14 @@
 //!    a circle's centre is not the centre of its image ellipse) by projecting the circle's conic
 //!    with the current pose, and the pose is solved again. Where the bias is large (a big ring
 //!    seen obliquely) the first pose starts from the ring centre given by the ring's two conics
-//!    ([`concentric_centre`]: exact under perspective, no pose needed).
+//!    ([`concentric_centre`]: exact under perspective, no pose needed);
+//! 6. with that pose, every circle's sub-pixel edge points (up to 32 per circle) join the
+//!    centres, each paired with the nearest point of its printed circle (ICP, re-paired on each
+//!    of the detector's refinement rounds): four centres leave the tilt loose at range, the
+//!    outlines do not (landing-day rotation median 1.95° → 0.34°). Points off their circle's
+//!    consensus, a circle whose points scatter, a ring edge off the scale of the inner
+//!    centres, and the apparent thinning of a ring a few pixels wide are handled in
+//!    [`pair_circle_points`] and [`ring_edges_ok`].
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -84,6 +91,7 @@ const INNER_SIGNS: [(f64, f64); 4] = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.
 
 /// Detection parameters of the `concentric` family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct ConcentricParams {
     /// Canny thresholds.
     pub canny: CannyParams,
@@ -105,6 +113,9 @@ pub struct ConcentricParams {
     /// Correct ellipse centres for the perspective bias once a pose is known (default true;
     /// false only to measure what the correction brings).
     pub correct_perspective_bias: bool,
+    /// Once a pose is known, solve it again from the circles' sub-pixel edge points as well as
+    /// their centres (default true; false only to measure what the edges bring).
+    pub fit_circle_edges: bool,
 }
 
 impl Default for ConcentricParams {
@@ -118,8 +129,22 @@ impl Default for ConcentricParams {
             min_contrast: 15.0,
             edge_gamma: 2.2,
             correct_perspective_bias: true,
+            fit_circle_edges: true,
         }
     }
+}
+
+/// A sub-pixel edge point of one of the marker's circles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CirclePoint {
+    /// Where the edge is, ideal (undistorted) pixels.
+    pub ideal_px: Vector2<f64>,
+    /// The same point in the frame's (distorted) pixels.
+    pub image_px: Vector2<f64>,
+    /// Centre of the circle on the marker, metres.
+    pub centre_m: Vector2<f64>,
+    /// Radius of the circle, metres.
+    pub radius_m: f64,
 }
 
 /// An ellipse fitted to contour `contour` of the frame's [`Scratch::contours`].
@@ -728,6 +753,189 @@ fn best_rotation(
     best.0.is_finite().then_some(best.1)
 }
 
+/// Largest deviation of a ring edge's radius from the one that the inner circles' spacing
+/// predicts, relative, before the edge is taken for another circle's.
+const RING_EDGE_RADIUS_TOL: f64 = 0.05;
+
+/// Whether each of the ring's two edges found by profiles (outer, inner) is the ring's: where
+/// the black band between the replica's ring and the central disk's edge is a pixel or two
+/// wide, the profiles of the replica's ring lock on the disk's edge (10% out) as consistently
+/// as on their own. The four inner centres span the image of a square of side 2·k·R (k =
+/// [`INNER_OFFSET_RATIO`]); under the affine approximation its area and the ring's ellipses'
+/// areas scale alike, so each edge's mean radius must be near ρ·√area / 2k (ρ = 1 and
+/// [`RING_INNER_RATIO`]). `centres` are in image order (slots 0–3 round the square), `radii`
+/// the ellipses' mean radii.
+fn ring_edges_ok(centres: &[Vector2<f64>; 6], radii: &[f64; 6]) -> [bool; 2] {
+    let cross = |a: Vector2<f64>, b: Vector2<f64>| a.x * b.y - a.y * b.x;
+    let area = 0.5 * cross(centres[2] - centres[0], centres[3] - centres[1]).abs();
+    let scale = area.sqrt() / (2.0 * INNER_OFFSET_RATIO);
+    let ok = |r: f64, ratio: f64| (r / (ratio * scale)).ln().abs() <= RING_EDGE_RADIUS_TOL;
+    [ok(radii[4], 1.0), ok(radii[5], RING_INNER_RATIO)]
+}
+
+/// An edge point is left out when its signed distance from its circle's image differs from
+/// the circle's median by more than this many robust standard deviations (1.4826 × MAD)...
+const EDGE_OUTLIER_SIGMAS: f64 = 4.0;
+/// ... and by more than this many pixels.
+const MIN_EDGE_OUTLIER_PX: f64 = 0.3;
+
+/// A circle whose points scatter more than this about their consensus (1.4826 × MAD, pixels)
+/// is left out whole.
+const MAX_EDGE_SIGMA_PX: f64 = 0.4;
+
+/// Most edge points of one circle that the pose uses.
+const MAX_EDGE_POINTS_PER_CIRCLE: usize = 32;
+
+/// Most circles whose edge points one pose uses: six per level.
+const MAX_CIRCLES: usize = 6 * LEVELS;
+
+/// Largest correction of the ring's width from its edges, as a fraction of the printed width.
+const MAX_RING_WIDTH_CORRECTION: f64 = 0.4;
+
+/// One circle's edge points in a [`pair_circle_points`] pass.
+#[derive(Clone, Copy, Debug, Default)]
+struct CircleEdge {
+    /// The circle's points are `points[start..end]`.
+    start: usize,
+    end: usize,
+    /// Median signed image distance of the points from the circle's image, pixels.
+    median_px: f64,
+    /// Points farther than this from the median are left out, pixels.
+    tol_px: f64,
+    /// Median distance of the points from the circle on the marker plane, outward, metres.
+    offset_m: f64,
+    /// Radius the points are paired with (the printed one, or corrected for the ring's width).
+    radius_m: f64,
+}
+
+/// Appends each circle edge point to `out`, paired with the point of its circle nearest to
+/// where its ray meets the marker plane under `pose` (the closest-point pairing of ICP; solved
+/// again, the pose then fits the whole outline of every circle, not only its centre).
+///
+/// - Points far from their circle's consensus are left out: where the ring's outer edge runs
+///   within a pixel or two of the print's border (at the marker's axes) its profile may lock on
+///   the border instead, 1–2 px out, and an occluder's or a shadow's edge is anywhere.
+/// - A ring a few pixels wide looks thinner than it is: the blur of each edge reaches the
+///   other, and both edges are found a few tenths of a pixel inside the ring. Symmetrically so
+///   for a symmetric blur, which leaves the ring's centre line where it is: so the two edges
+///   are paired with circles of the observed width about the printed centre line. The scale
+///   then comes from the centre line and the centres, the outline's shape gives the tilt.
+///
+/// `pairs` is a reused buffer of (radial vector on the plane, signed image distance) per point
+/// and `spread` of its distances.
+fn pair_circle_points(
+    camera: &Camera,
+    pose: &MarkerToCamera,
+    h: &Matrix3<f64>,
+    points: &[CirclePoint],
+    pairs: &mut Vec<(Vector2<f64>, f64)>,
+    spread: &mut Vec<f64>,
+    out: &mut Vec<Correspondence>,
+) {
+    let r = pose.rotation.matrix();
+    let normal = r.column(2).into_owned();
+    let d = normal.dot(&pose.translation);
+    let (fx, fy, cx, cy) = (camera.fx(), camera.fy(), camera.cx(), camera.cy());
+    let project = |m: Vector2<f64>| {
+        let q = h * Vector3::new(m.x, m.y, 1.0);
+        (q.z > 0.0).then(|| Vector2::new(q.x / q.z, q.y / q.z))
+    };
+    pairs.clear();
+    for p in points {
+        // Where the point's ray meets the marker plane, relative to its circle's centre.
+        let ray = Vector3::new((p.ideal_px.x - cx) / fx, (p.ideal_px.y - cy) / fy, 1.0);
+        let denom = normal.dot(&ray);
+        let local = r.transpose() * (ray * (d / denom) - pose.translation);
+        let v = Vector2::new(local.x, local.y) - p.centre_m;
+        let rho = v.norm();
+        let signed = match project(p.centre_m + v * (p.radius_m / rho)) {
+            Some(q) if denom.abs() > 1e-9 && rho > 1e-9 && rho.is_finite() => {
+                (q - p.ideal_px).norm().copysign(rho - p.radius_m)
+            }
+            _ => f64::NAN,
+        };
+        pairs.push((v, signed));
+    }
+    // Each circle's consensus. The points of one circle are consecutive.
+    let mut circles = [CircleEdge::default(); MAX_CIRCLES];
+    let mut n = 0;
+    let mut start = 0;
+    for circle in points.chunk_by(|a, b| a.centre_m == b.centre_m && a.radius_m == b.radius_m) {
+        let (first, end) = (start, start + circle.len());
+        start = end;
+        // A radius of zero: left out by `ring_edges_ok`.
+        if circle[0].radius_m <= 0.0 || n == MAX_CIRCLES {
+            continue;
+        }
+        let part = &pairs[first..end];
+        spread.clear();
+        spread.extend(part.iter().map(|&(_, e)| e).filter(|e| e.is_finite()));
+        if spread.len() < MIN_SUBPIXEL_POINTS {
+            continue;
+        }
+        let median_px = median_in_place(spread);
+        for e in spread.iter_mut() {
+            *e = (*e - median_px).abs();
+        }
+        let sigma_px = 1.4826 * median_in_place(spread);
+        if sigma_px > MAX_EDGE_SIGMA_PX {
+            // Half the points or more on something else: not this circle's edge.
+            continue;
+        }
+        let tol_px = (EDGE_OUTLIER_SIGMAS * sigma_px).max(MIN_EDGE_OUTLIER_PX);
+        spread.clear();
+        spread.extend(
+            part.iter()
+                .filter(|&&(_, e)| (e - median_px).abs() <= tol_px)
+                .map(|&(v, _)| v.norm() - circle[0].radius_m),
+        );
+        let offset_m = median_in_place(spread);
+        circles[n] = CircleEdge {
+            start: first,
+            end,
+            median_px,
+            tol_px,
+            offset_m,
+            radius_m: circle[0].radius_m,
+        };
+        n += 1;
+    }
+    // A ring's two edges come one after the other (outer, inner). (A lone ring edge keeps its
+    // printed radius: taking its own instead was worse on landing-day, 0.37 → 0.85% of range
+    // at p95.)
+    for k in 1..n {
+        let (outer, inner) = (circles[k - 1], circles[k]);
+        let on_ring = |c: &CircleEdge| points[c.start].centre_m == Vector2::zeros();
+        if on_ring(&outer)
+            && on_ring(&inner)
+            && (inner.radius_m / outer.radius_m - RING_INNER_RATIO).abs() < 1e-9
+        {
+            let limit = MAX_RING_WIDTH_CORRECTION * (outer.radius_m - inner.radius_m);
+            let half = (0.5 * (outer.offset_m - inner.offset_m)).clamp(-limit, limit);
+            circles[k - 1].radius_m += half;
+            circles[k].radius_m -= half;
+        }
+    }
+    for c in &circles[..n] {
+        for (p, &(v, e)) in points[c.start..c.end].iter().zip(&pairs[c.start..c.end]) {
+            if (e - c.median_px).abs() <= c.tol_px {
+                let on_circle = p.centre_m + v * (c.radius_m / v.norm());
+                out.push(Correspondence {
+                    marker_m: Vector3::new(on_circle.x, on_circle.y, 0.0),
+                    image_px: p.image_px,
+                });
+            }
+        }
+    }
+}
+
+/// The median of `values` (non-empty, all finite), reordering them.
+fn median_in_place(values: &mut [f64]) -> f64 {
+    let mid = values.len() / 2;
+    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    *m
+}
+
 /// (marker centre, radius) of inner circle `k` (0–3: TL, TR, BR, BL) of `level`.
 fn inner_circle(side_m: f64, level: usize, k: usize) -> (Vector2<f64>, f64) {
     let big = level_radius_m(side_m, level);
@@ -850,6 +1058,7 @@ impl MarkerFamily for ConcentricMarker {
         };
         // Raw (uncorrected) ideal-pixel centres, kept for `refine_keypoints`, in `out`'s order.
         scratch.edge_points.clear();
+        scratch.circle_points.clear();
         let used = scratch.level_switch.take(level_bits(&c.levels));
         let mut ring_centre: Option<(Vector2<f64>, Vector2<f64>)> = None;
         for fits in c
@@ -861,7 +1070,11 @@ impl MarkerFamily for ConcentricMarker {
             let level = fits.level as usize;
             let mut centres = [Vector2::zeros(); 6];
             let mut areas = [0.0; 6];
+            let mut radii = [0.0; 6];
             let mut ring_conics = [None; 2];
+            // Where each ellipse's edge points start in `scratch.circle_points` (the inner
+            // circles' labels are known only once the turn is).
+            let mut starts = [0usize; 7];
             let all = [
                 fits.inner[0],
                 fits.inner[1],
@@ -876,6 +1089,7 @@ impl MarkerFamily for ConcentricMarker {
                 .zip(all)
                 .enumerate()
             {
+                starts[i] = scratch.circle_points.len();
                 scratch.points.clear();
                 subpixel_ellipse_points(
                     frame,
@@ -898,6 +1112,18 @@ impl MarkerFamily for ConcentricMarker {
                             scratch.points.push(q);
                         }
                     }
+                } else if self.params.fit_circle_edges {
+                    // Evenly thinned: the pose's cost grows with the points, its accuracy
+                    // hardly beyond this many.
+                    let every = scratch.points.len().div_ceil(MAX_EDGE_POINTS_PER_CIRCLE);
+                    for &q in scratch.points.iter().step_by(every) {
+                        scratch.circle_points.push(CirclePoint {
+                            ideal_px: q,
+                            image_px: pixel_from_ideal(camera, q),
+                            centre_m: Vector2::zeros(),
+                            radius_m: 0.0,
+                        });
+                    }
                 }
                 let Some((k, e)) =
                     fit_ellipse(&scratch.points).and_then(|k| Some((k, k.ellipse()?)))
@@ -906,6 +1132,7 @@ impl MarkerFamily for ConcentricMarker {
                 };
                 *slot = e.center;
                 *area = e.area();
+                radii[i] = e.mean_radius();
                 if i >= 4 {
                     ring_conics[i - 4] = Some(k);
                 }
@@ -914,6 +1141,21 @@ impl MarkerFamily for ConcentricMarker {
                 return false;
             };
             centres[..4].rotate_left(turn);
+            starts[6] = scratch.circle_points.len();
+            let big = level_radius_m(self.side_m, level);
+            let ring_ok = ring_edges_ok(&centres, &radii);
+            for slot in 0..6 {
+                let (centre_m, radius_m) = match slot {
+                    4 | 5 if !ring_ok[slot - 4] => (Vector2::zeros(), 0.0),
+                    0..4 => inner_circle(self.side_m, level, (slot + 4 - turn) % 4),
+                    4 => (Vector2::zeros(), big),
+                    _ => (Vector2::zeros(), RING_INNER_RATIO * big),
+                };
+                for p in &mut scratch.circle_points[starts[slot]..starts[slot + 1]] {
+                    p.centre_m = centre_m;
+                    p.radius_m = radius_m;
+                }
+            }
             for (k, centre) in centres.iter().take(4).enumerate() {
                 scratch.edge_points.push(*centre);
                 out.push(Correspondence {
@@ -982,9 +1224,12 @@ impl MarkerFamily for ConcentricMarker {
         let Candidate::Concentric(c) = identified.candidate else {
             return false;
         };
-        if !self.params.correct_perspective_bias || scratch.edge_points.len() != out.len() {
+        let n_keypoints = scratch.edge_points.len();
+        if !self.params.correct_perspective_bias || out.len() < n_keypoints {
             return false;
         }
+        // The edge points paired on an earlier pass give way to this pass's pairing.
+        out.truncate(n_keypoints);
         let h = ideal_homography(camera, pose);
         let mut levels = [0usize; LEVELS];
         let mut n_levels = 0;
@@ -1017,6 +1262,17 @@ impl MarkerFamily for ConcentricMarker {
                 return false;
             };
             corr.image_px = pixel_from_ideal(camera, scratch.edge_points[i] + bias);
+        }
+        if self.params.fit_circle_edges {
+            pair_circle_points(
+                camera,
+                pose,
+                &h,
+                &scratch.circle_points,
+                &mut scratch.circle_pairs,
+                &mut scratch.residuals,
+                out,
+            );
         }
         true
     }
@@ -1131,6 +1387,32 @@ mod tests {
         let mut out = Vec::new();
         group_levels(&mut marker, &params, &mut levels, &mut out);
         assert!(out.is_empty());
+    }
+
+    #[test]
+    fn a_ring_edge_off_the_inner_circles_scale_is_left_out() {
+        // Inner centres round a square of side 2·k·R about (100, 80), R = 50 px, slightly
+        // foreshortened along y (the affine scale is the geometric mean).
+        let (r, squash) = (50.0, 0.8f64);
+        let a = INNER_OFFSET_RATIO * r;
+        let mut centres = [Vector2::new(100.0, 80.0); 6];
+        for (c, (sx, sy)) in centres.iter_mut().zip(INNER_SIGNS) {
+            *c += Vector2::new(sx * a, sy * a * squash);
+        }
+        let mean_r = r * squash.sqrt();
+        let radii = |outer: f64, inner: f64| [0.0, 0.0, 0.0, 0.0, outer, inner];
+        let inner = RING_INNER_RATIO * mean_r;
+        assert_eq!(ring_edges_ok(&centres, &radii(mean_r, inner)), [true, true]);
+        // The replica's outer edge taken for the central disk's (0.33 / 0.30).
+        assert_eq!(
+            ring_edges_ok(&centres, &radii(1.1 * mean_r, inner)),
+            [false, true]
+        );
+        // Both edges on the same one.
+        assert_eq!(
+            ring_edges_ok(&centres, &radii(mean_r, mean_r)),
+            [true, false]
+        );
     }
 
     #[test]

@@ -224,6 +224,12 @@ pub struct Scratch {
     pub points: Vec<Vector2<f64>>,
     /// Edge points for sub-pixel fitting.
     pub edge_points: Vec<Vector2<f64>>,
+    /// Sub-pixel edge points of the concentric marker's circles, with the circle each lies on.
+    pub circle_points: Vec<concentric::CirclePoint>,
+    /// Those points paired with their circles: (marker point, signed image distance).
+    pub circle_pairs: Vec<(Vector2<f64>, f64)>,
+    /// Work list of residuals.
+    pub residuals: Vec<f64>,
     /// A low-light-enhanced copy of the frame.
     pub enhanced: GrayImage,
     /// Work rows of the separable filters.

@@ -15,12 +15,16 @@ use nalgebra::{Matrix6, Rotation3, Vector6};
 use super::{reprojection_rms_px, Correspondence, PoseEstimate};
 use crate::geometry::{skew, Camera, MarkerToCamera};
 
+/// A step that lowers the squared error by less than this fraction of it ends the refinement.
+const RELATIVE_TOLERANCE: f64 = 1e-12;
+
 /// Parameters of [`refine_lm`].
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LmParams {
     /// Most iterations (default 30); each costs one pass over the points.
     pub max_iterations: usize,
-    /// Stop when the update's norm falls below this (default 1e-12, metres/radians).
+    /// Stop when the update's norm falls below this (default 1e-10, metres/radians: a tenth
+    /// of a nanometre, a nanopixel at any range a camera sees).
     pub min_step: f64,
     /// Floor on the pixel noise σ used for the covariance (default 0.05 px).
     pub min_sigma_px: f64,
@@ -30,7 +34,7 @@ impl Default for LmParams {
     fn default() -> Self {
         Self {
             max_iterations: 30,
-            min_step: 1e-12,
+            min_step: 1e-10,
             min_sigma_px: 0.05,
         }
     }
@@ -103,10 +107,15 @@ pub fn refine_lm(
             lambda *= 10.0;
             continue;
         };
+        if delta.norm() < params.min_step {
+            // Converged: a step this small changes no pixel (whether or not it would lower the
+            // error, which at this point is rounding).
+            break;
+        }
         let candidate = apply_update(&pose, &delta);
         match linearize(corrs, camera, &candidate) {
             Some((new_sse, new_jtj, new_jtr)) if new_sse <= sse => {
-                let converged = delta.norm() < params.min_step || sse - new_sse <= 1e-18 * sse;
+                let converged = sse - new_sse <= RELATIVE_TOLERANCE * sse;
                 pose = candidate;
                 sse = new_sse;
                 jtj = new_jtj;
