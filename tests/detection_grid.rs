@@ -479,3 +479,30 @@ fn circle_edges_make_the_far_rotation_accurate() {
     );
     assert!(pos_edges <= 0.5, "position {pos_edges}% of range");
 }
+
+#[test]
+fn the_far_landing_frames_are_all_found() {
+    // The first frames of the demo's landing (10 m down to 9.4 m on global640): in frame 2 the
+    // smallest inner circle's edge touches the ring's inner edge and the two make one outer
+    // border; the circle's hole border stands in for it (that frame was missed before).
+    use touchdown::sim::{Scenario, ScenarioName};
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let landing = Scenario::new(ScenarioName::LandingDay, camera.clone(), 90, 15.0, 1).unwrap();
+    let scene = landing.scene(family.as_ref(), 2048);
+    let renderer = Renderer::new(camera.clone(), 3);
+    let mut missed = Vec::new();
+    for i in 0..6 {
+        let (img, _) = landing.render_frame(i, &renderer, &scene);
+        let mut detector = Detector::new(
+            Family::Concentric.build(1.0).unwrap(),
+            camera.clone(),
+            DetectorParams::default(),
+        )
+        .unwrap();
+        if detector.detect(&img.view()).unwrap().detection.is_none() {
+            missed.push(i);
+        }
+    }
+    assert!(missed.is_empty(), "missed frames {missed:?}");
+}

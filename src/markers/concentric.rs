@@ -19,7 +19,8 @@
 //! Detection, each stage its own function (the paper's pipeline, section 4):
 //! 1. [`find_ellipses`]: 5×5 binomial blur, Canny with thresholds adapted to the frame's
 //!    contrast, Suzuki–Abe outer borders of the edge map (the paper's `RETR_CCOMP`
-//!    hierarchy-1 contours) with at least 6 points, and a direct least-squares ellipse per
+//!    hierarchy-1 contours; a hole border stands in where its outer border, twice its size,
+//!    gave no ellipse) with at least 6 points, and a direct least-squares ellipse per
 //!    contour with a Sampson-distance quality check;
 //! 2. [`group_levels`]: all pairs compared (Algorithm 1): an ellipse with a concentric partner at
 //!    the ring's radius ratio is a ring; the inner circles are searched in the annulus between
@@ -328,9 +329,13 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
     split_junctions(&mut scratch.binary, &mut scratch.junctions);
     scratch.contours.find(&scratch.binary.view());
     let min_extent = (2.0 * params.min_radius_px) as i32;
+    scratch.contour_extents.clear();
+    scratch
+        .contour_extents
+        .resize(scratch.contours.contours.len(), (0, 0));
     for i in 0..scratch.contours.contours.len() {
         let info = scratch.contours.contours[i];
-        if info.is_hole || info.end - info.start < 6 {
+        if info.end - info.start < 6 {
             continue;
         }
         let pts = scratch.contours.points_of(i);
@@ -341,8 +346,29 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
             r0 = r0.min(r);
             r1 = r1.max(r);
         }
+        scratch.contour_extents[i] = (c1 - c0, r1 - r0);
         if c1 - c0 < min_extent || r1 - r0 < min_extent {
             continue;
+        }
+        // Outer borders (the paper's hierarchy level 1). A hole border only inside an outer
+        // border that gave no ellipse and is at least twice its size: a small circle whose
+        // edge touches the ring's inner edge (a pixel away at 10 m) merges with it into one
+        // outer border, but its hole stays apart (an edge loop of the ground's own has its
+        // outer border a pixel or two round its hole).
+        if info.is_hole {
+            let Some(parent) = info.parent else {
+                continue;
+            };
+            let (pw, ph) = scratch.contour_extents[parent];
+            if pw < 2 * (c1 - c0)
+                || ph < 2 * (r1 - r0)
+                || scratch
+                    .ellipses
+                    .binary_search_by_key(&parent, |e| e.contour)
+                    .is_ok()
+            {
+                continue;
+            }
         }
         scratch.points.clear();
         scratch
