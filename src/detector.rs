@@ -111,10 +111,51 @@ pub struct Detection {
     pub center_px: Vector2<f64>,
     /// See the module docs, degrees in [0, 360).
     pub direction_deg: f64,
-    /// The pose and its quality.
+    /// The pose and its quality (`estimate.inliers` counts every point the pose was solved
+    /// from: the keypoints and any outline points a family adds).
     pub estimate: PoseEstimate,
-    /// The keypoints the pose was solved from.
-    pub correspondences: Vec<Correspondence>,
+    /// The family's keypoints the pose was solved from, in the family's order, refined.
+    pub keypoints: Keypoints,
+}
+
+/// Most keypoints a [`Detection`] keeps (the families have 4, 9 and 12).
+pub const MAX_KEYPOINTS: usize = 16;
+
+/// A detection's keypoints, held without a heap allocation (a frame's result allocates
+/// nothing); reads as a slice.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Keypoints {
+    points: [Correspondence; MAX_KEYPOINTS],
+    len: usize,
+}
+
+impl Keypoints {
+    /// The first [`MAX_KEYPOINTS`] of `points`.
+    pub fn from_slice(points: &[Correspondence]) -> Self {
+        let none = Correspondence {
+            marker_m: Vector3::zeros(),
+            image_px: Vector2::zeros(),
+        };
+        let mut out = Self {
+            points: [none; MAX_KEYPOINTS],
+            len: points.len().min(MAX_KEYPOINTS),
+        };
+        out.points[..out.len].copy_from_slice(&points[..out.len]);
+        out
+    }
+}
+
+impl std::ops::Deref for Keypoints {
+    type Target = [Correspondence];
+    fn deref(&self) -> &[Correspondence] {
+        &self.points[..self.len]
+    }
+}
+
+impl std::ops::DerefMut for Keypoints {
+    fn deref_mut(&mut self) -> &mut [Correspondence] {
+        &mut self.points[..self.len]
+    }
 }
 
 /// What one frame gave.
@@ -252,7 +293,7 @@ impl Detector {
         d.estimate.marker_to_camera = pose.turned(best, n);
         let q = pose.rotation.inverse() * d.estimate.marker_to_camera.rotation;
         // X_cam = R·X = (R·Q)·(Q⁻¹·X): each marker point is turned back.
-        for c in &mut d.correspondences {
+        for c in d.keypoints.iter_mut() {
             c.marker_m = q.inverse() * c.marker_m;
         }
         // The covariance is over a left (camera-side) perturbation of R, the same for R·Q.
@@ -288,25 +329,19 @@ impl Detector {
                 let result = self.detect(&view);
                 self.camera = full;
                 if let Ok(mut r) = result {
-                    if let Some(d) = r.detection.take() {
+                    if let Some(mut d) = r.detection.take() {
                         let offset = Vector2::new(col as f64, row as f64);
                         if let Some((center_px, direction_deg)) = center_and_direction(
                             &self.camera,
                             &d.estimate.marker_to_camera,
                             self.family.side_m(),
                         ) {
-                            let correspondences = d
-                                .correspondences
-                                .iter()
-                                .map(|c| Correspondence {
-                                    marker_m: c.marker_m,
-                                    image_px: c.image_px + offset,
-                                })
-                                .collect();
+                            for c in d.keypoints.iter_mut() {
+                                c.image_px += offset;
+                            }
                             r.detection = Some(Detection {
                                 center_px,
                                 direction_deg,
-                                correspondences,
                                 ..d
                             });
                             r.timings.total_ms = ms_since(start);
@@ -403,7 +438,15 @@ impl Detector {
                 self.identified.push(id);
             }
         }
-        self.identified.sort_by(|a, b| b.score.total_cmp(&a.score));
+        // Best first, ties in candidate order: an insertion sort (a handful of entries; the
+        // library's stable sort may take a buffer from the heap).
+        for i in 1..self.identified.len() {
+            let mut j = i;
+            while j > 0 && self.identified[j - 1].score < self.identified[j].score {
+                self.identified.swap(j - 1, j);
+                j -= 1;
+            }
+        }
         timings.identify_ms = ms_since(t);
 
         // 3–4. Keypoints and pose, until one passes the reprojection check.
@@ -427,7 +470,7 @@ impl Detector {
             // Each planar solution, with its keypoints refined for it where the family depends on
             // the pose (circle centres under perspective): the smaller final error wins.
             let mut best: Option<PoseEstimate> = None;
-            for solution in &solutions {
+            for solution in solutions.iter() {
                 self.trial.clear();
                 self.trial.extend_from_slice(&self.correspondences);
                 let mut estimate = *solution;
@@ -465,7 +508,10 @@ impl Detector {
                     center_px,
                     direction_deg,
                     estimate,
-                    correspondences: self.chosen.clone(),
+                    // The keypoints come first; a family's outline points follow them.
+                    keypoints: Keypoints::from_slice(
+                        &self.chosen[..self.correspondences.len().min(self.chosen.len())],
+                    ),
                 });
                 break;
             }

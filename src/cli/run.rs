@@ -215,7 +215,7 @@ fn overlay(
         [g, g, g]
     });
     if let Some(d) = detection {
-        for c in &d.correspondences {
+        for c in d.keypoints.iter() {
             draw_circle(&mut out, (c.image_px.x, c.image_px.y), 4.0, [0, 230, 0]);
         }
         let c = d.center_px;

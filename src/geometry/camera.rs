@@ -71,7 +71,15 @@ impl Distortion {
     }
 
     fn is_finite(&self) -> bool {
-        self.coefficients().iter().all(|c| c.is_finite())
+        match *self {
+            Distortion::None => true,
+            Distortion::PlumbBob { k1, k2, p1, p2, k3 } => {
+                [k1, k2, p1, p2, k3].iter().all(|c| c.is_finite())
+            }
+            Distortion::Equidistant { k1, k2, k3, k4 } => {
+                [k1, k2, k3, k4].iter().all(|c| c.is_finite())
+            }
+        }
     }
 
     /// Distorts normalised coordinates and returns the 2×2 Jacobian ∂(x_d, y_d)/∂(x, y).

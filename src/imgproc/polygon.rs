@@ -120,7 +120,8 @@ fn simplify_chain(
     }
     // Kept vertices were pushed depth-first; sort this chain's share into contour order.
     let key = |k: usize| if k < first % n { k + n } else { k };
-    out[begin..].sort_by_key(|&k| key(k));
+    // (Distinct indices: an unstable sort gives the same order, without a buffer.)
+    out[begin..].sort_unstable_by_key(|&k| key(k));
 }
 
 /// Convex, clockwise-on-screen corners with every side at least `min_side`; reorders in place.

@@ -165,7 +165,7 @@ impl DetectRecord {
             reproj_err_px: finite(det.map(|d| d.estimate.reproj_err_px)),
             elapsed_ms: result.timings.total_ms,
             keypoints_px: det.map(|d| {
-                d.correspondences
+                d.keypoints
                     .iter()
                     .map(|c| [c.image_px.x, c.image_px.y])
                     .collect()

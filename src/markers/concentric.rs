@@ -453,7 +453,13 @@ pub fn group_levels(
     levels: &mut Vec<(LevelFits, bool)>,
     out: &mut Vec<Candidate>,
 ) {
-    ellipses.sort_by(|x, y| y.ellipse.area().total_cmp(&x.ellipse.area()));
+    // Biggest first, ties in contour order (the order of a stable sort, without its buffer).
+    ellipses.sort_unstable_by(|x, y| {
+        y.ellipse
+            .area()
+            .total_cmp(&x.ellipse.area())
+            .then(x.contour.cmp(&y.contour))
+    });
     let tol = params.concentric_tol_ratio;
     levels.clear();
     for (i, outer) in ellipses.iter().enumerate() {

@@ -276,8 +276,9 @@ impl MarkerFamily for SquareMarker {
         if dark_ok + 1 < dark.len() || bright_ok + 2 < bright.len() {
             return None;
         }
-        let lit: Vec<usize> = (0..4).filter(|&k| quad[k] > mid).collect();
-        let [q] = lit[..] else {
+        // Exactly one quadrant lit.
+        let mut lit = (0..4).filter(|&k| quad[k] > mid);
+        let (Some(q), None) = (lit.next(), lit.next()) else {
             return None;
         };
         // The lit quadrant is nearest the candidate's corner q, which is the marker's top-left.

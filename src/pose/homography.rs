@@ -70,8 +70,8 @@ pub fn fit_homography(src: &[Vector2<f64>], dst: &[Vector2<f64>]) -> Option<Matr
         ata += r1 * r1.transpose() + r2 * r2.transpose();
     }
     let eig = SymmetricEigen::new(ata);
-    let mut order: Vec<usize> = (0..9).collect();
-    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let mut order: [usize; 9] = std::array::from_fn(|i| i);
+    order.sort_unstable_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
     let largest = eig.eigenvalues[order[8]];
     // A unique solution needs a one-dimensional null space.
     if !(eig.eigenvalues[order[1]] > 1e-10 * largest) {

@@ -75,20 +75,88 @@ pub fn ippe_rotations(v: Vector2<f64>, j: Matrix2<f64>) -> Option<[Rotation3<f64
     Some([r1, r2])
 }
 
+/// At most two poses (IPPE's two, or the two planar solutions), without a heap allocation;
+/// reads as a slice.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoPoses<T: Copy> {
+    poses: [Option<T>; 2],
+    len: usize,
+}
+
+impl<T: Copy> Default for TwoPoses<T> {
+    fn default() -> Self {
+        Self {
+            poses: [None; 2],
+            len: 0,
+        }
+    }
+}
+
+impl<T: Copy> TwoPoses<T> {
+    /// Adds `pose` when there is room.
+    pub fn push(&mut self, pose: T) {
+        if self.len < 2 {
+            self.poses[self.len] = Some(pose);
+            self.len += 1;
+        }
+    }
+
+    /// The poses, in the order they were pushed.
+    pub fn iter(&self) -> impl Iterator<Item = &T> {
+        self.poses[..self.len].iter().flatten()
+    }
+
+    /// How many there are.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The poses sorted by `key`, smallest first.
+    pub fn sorted_by(mut self, key: impl Fn(&T) -> f64) -> Self {
+        if let [Some(a), Some(b)] = self.poses {
+            if key(&b) < key(&a) {
+                self.poses = [Some(b), Some(a)];
+            }
+        }
+        self
+    }
+}
+
+impl<T: Copy> std::ops::Index<usize> for TwoPoses<T> {
+    type Output = T;
+    fn index(&self, i: usize) -> &T {
+        assert!(i < self.len, "pose {i} of {}", self.len);
+        self.poses[i]
+            .as_ref()
+            .expect("the first len slots are filled")
+    }
+}
+
 /// Both IPPE poses from marker points on Z = 0 (`model_xy`, metres) and their undistorted
 /// normalised image coordinates. Poses that put the marker behind the camera are dropped; the
 /// result is empty when the homography is degenerate.
-pub fn solve_ippe(model_xy: &[Vector2<f64>], normalized: &[Vector2<f64>]) -> Vec<MarkerToCamera> {
+pub fn solve_ippe(
+    model_xy: &[Vector2<f64>],
+    normalized: &[Vector2<f64>],
+) -> TwoPoses<MarkerToCamera> {
+    let mut out = TwoPoses::default();
     if model_xy.len() < 4 || model_xy.len() != normalized.len() {
-        return Vec::new();
+        return out;
     }
     let centroid = model_xy.iter().sum::<Vector2<f64>>() / model_xy.len() as f64;
-    let centred: Vec<Vector2<f64>> = model_xy.iter().map(|p| p - centroid).collect();
-    let Some(h) = fit_homography(&centred, normalized) else {
-        return Vec::new();
+    let Some(h) = fit_homography(model_xy, normalized) else {
+        return out;
     };
+    // The homography of the centred model: H · (p + centroid).
+    let shift = Matrix3::new(1.0, 0.0, centroid.x, 0.0, 1.0, centroid.y, 0.0, 0.0, 1.0);
+    let h = h * shift;
     if h[(2, 2)].abs() < 1e-12 {
-        return Vec::new();
+        return out;
     }
     let hn = h / h[(2, 2)];
     let v = Vector2::new(hn[(0, 2)], hn[(1, 2)]);
@@ -99,9 +167,8 @@ pub fn solve_ippe(model_xy: &[Vector2<f64>], normalized: &[Vector2<f64>]) -> Vec
         hn[(1, 1)] - hn[(2, 1)] * v.y,
     );
     let Some(rotations) = ippe_rotations(v, j) else {
-        return Vec::new();
+        return out;
     };
-    let mut out = Vec::with_capacity(2);
     for rotation in rotations {
         let Some(t) = translation_for_rotation(
             &rotation,

@@ -27,6 +27,7 @@ use nalgebra::{Matrix6, Vector2, Vector3};
 
 use crate::geometry::{Camera, MarkerToCamera};
 
+pub use ippe::TwoPoses;
 pub use lm::{refine_lm, LmParams};
 pub use ransac::{solve_ransac, RansacParams};
 
@@ -96,7 +97,7 @@ pub fn solve_planar(
     corrs: &[Correspondence],
     camera: &Camera,
     lm_params: &LmParams,
-) -> Result<Vec<PoseEstimate>, PoseError> {
+) -> Result<TwoPoses<PoseEstimate>, PoseError> {
     if corrs.len() < 4 {
         return Err(PoseError::TooFewPoints {
             needed: 4,
@@ -106,21 +107,35 @@ pub fn solve_planar(
     if corrs.iter().any(|c| c.marker_m.z.abs() > 1e-12) {
         return Err(PoseError::NotPlanar);
     }
-    let mut model = Vec::with_capacity(corrs.len());
-    let mut normalized = Vec::with_capacity(corrs.len());
-    for c in corrs {
+    // On the stack for the keypoint counts of the families (a frame allocates nothing), on the
+    // heap beyond.
+    const ON_STACK: usize = 64;
+    let mut model_buf = [Vector2::zeros(); ON_STACK];
+    let mut normalized_buf = [Vector2::zeros(); ON_STACK];
+    let (mut model_vec, mut normalized_vec) = (Vec::new(), Vec::new());
+    let (model, normalized): (&mut [Vector2<f64>], &mut [Vector2<f64>]) = if corrs.len() <= ON_STACK
+    {
+        (
+            &mut model_buf[..corrs.len()],
+            &mut normalized_buf[..corrs.len()],
+        )
+    } else {
+        model_vec.resize(corrs.len(), Vector2::zeros());
+        normalized_vec.resize(corrs.len(), Vector2::zeros());
+        (&mut model_vec[..], &mut normalized_vec[..])
+    };
+    for (k, c) in corrs.iter().enumerate() {
         let Some(n) = camera.normalized_from_pixel(c.image_px) else {
-            return Ok(Vec::new());
+            return Ok(TwoPoses::default());
         };
-        model.push(Vector2::new(c.marker_m.x, c.marker_m.y));
-        normalized.push(n);
+        model[k] = Vector2::new(c.marker_m.x, c.marker_m.y);
+        normalized[k] = n;
     }
-    let mut out: Vec<PoseEstimate> = ippe::solve_ippe(&model, &normalized)
-        .into_iter()
-        .map(|pose| refine_lm(corrs, camera, &pose, lm_params))
-        .collect();
-    out.sort_by(|a, b| a.reproj_err_px.total_cmp(&b.reproj_err_px));
-    Ok(out)
+    let mut out = TwoPoses::default();
+    for pose in ippe::solve_ippe(model, normalized).iter() {
+        out.push(refine_lm(corrs, camera, pose, lm_params));
+    }
+    Ok(out.sorted_by(|e| e.reproj_err_px))
 }
 
 /// Least-squares translation for a known rotation from normalised image points:
