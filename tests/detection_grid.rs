@@ -506,3 +506,54 @@ fn the_far_landing_frames_are_all_found() {
     }
     assert!(missed.is_empty(), "missed frames {missed:?}");
 }
+
+#[test]
+fn concentric_lands_from_10_m_to_0_3_m() {
+    // The whole landing (`touchdown`): the outer level far away, both between about 1.5 m and
+    // 0.8 m, the replica alone below, where less than 60% of the marker is in view.
+    use touchdown::markers::MarkerLevel;
+    use touchdown::sim::{Scenario, ScenarioName};
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let flight = Scenario::new(ScenarioName::Touchdown, camera.clone(), 30, 5.0, 2).unwrap();
+    let scene = flight.scene(family.as_ref(), 2048);
+    let renderer = Renderer::new(camera.clone(), 3);
+    let mut detector = Detector::new(
+        Family::Concentric.build(1.0).unwrap(),
+        camera.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let mut last = None;
+    let (mut missed, mut errors, mut inner_only) = (Vec::new(), Vec::new(), 0);
+    for i in 0..flight.poses.len() {
+        let (img, truth) = flight.render_frame(i, &renderer, &scene);
+        let pose = flight.poses[i];
+        let res = detector.detect_near(&img.view(), last.as_ref()).unwrap();
+        last = res.detection.as_ref().map(|d| d.estimate.marker_to_camera);
+        let Some(det) = res.detection else {
+            if truth.center_px.is_some() {
+                missed.push(i);
+            }
+            continue;
+        };
+        let e = det.estimate.marker_to_camera;
+        errors.push((e.translation - pose.translation).norm() / pose.translation.norm() * 100.0);
+        if res.notes.marker_level == Some(MarkerLevel::Inner) && !truth.detected {
+            inner_only += 1;
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
+    eprintln!(
+        "missed {missed:?}; position error median {median:.3}%, worst {worst:.3}% of range; \
+         {inner_only} frames on the replica alone"
+    );
+    // Measured: none missed, median 0.02%, worst 0.96% (at 10 m).
+    assert!(missed.is_empty(), "missed frames {missed:?}");
+    assert!(
+        median < 0.2 && worst < 2.0,
+        "median {median}%, worst {worst}%"
+    );
+    assert!(inner_only >= 3, "{inner_only} frames on the replica alone");
+}

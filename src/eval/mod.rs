@@ -3,7 +3,10 @@
 //! Detection (paper 003's rule): a detection is a true positive when its centre is within
 //! `marker_diag_px` / [`TP_RADIUS_DIVISOR`] of the true centre; a detection on a frame without a
 //! marker, or farther than that, is a false positive; a frame with a marker and no true positive
-//! is a false negative. Accuracy over true positives: centre location error (CLE, pixels) and
+//! is a false negative. A frame whose truth has part of the marker in view but too little to
+//! count as "with the marker" (under 60%: a nested marker's replica may still be seen whole)
+//! scores neither way: a detection there within the radius is counted as `partial`, one
+//! farther away is a false positive. Accuracy over true positives: centre location error (CLE, pixels) and
 //! direction error (PDE, degrees) as in paper 001; position error in metres and as a percentage
 //! of the true range; rotation error, the angle of R_pred·R_gtᵀ in degrees; the same for the
 //! filtered pose on frames where it is valid and the marker is present; and `elapsed_ms`.
@@ -94,6 +97,9 @@ pub struct EvalReport {
     pub fp: usize,
     /// False negatives.
     pub fn_: usize,
+    /// Detections at the marker on frames with part of it in view, too little to count as
+    /// with the marker (neither true nor false positives).
+    pub partial: usize,
     /// TP / (TP + FP); 1 when nothing was detected.
     pub precision: f64,
     /// TP / (TP + FN); 1 when nothing was there.
@@ -181,7 +187,7 @@ pub fn evaluate_with_symmetry(
         }
     }
     let mut seen = HashMap::with_capacity(pred.len());
-    let (mut tp, mut fp) = (0, 0);
+    let (mut tp, mut fp, mut partial) = (0, 0, 0);
     let mut tp_frames = 0;
     let (mut cle, mut pde, mut pos_m, mut pos_pct, mut rot) =
         (vec![], vec![], vec![], vec![], vec![]);
@@ -223,11 +229,17 @@ pub fn evaluate_with_symmetry(
         if !p.detected {
             continue;
         }
-        let hit =
-            center_error(g, p).filter(|&d| g.detected && d <= g.marker_diag_px / TP_RADIUS_DIVISOR);
-        let Some(d) = hit else {
-            fp += 1;
-            continue;
+        let within = center_error(g, p).filter(|&d| d <= g.marker_diag_px / TP_RADIUS_DIVISOR);
+        let d = match within {
+            Some(d) if g.detected => d,
+            Some(_) if g.visible_fraction > 0.0 => {
+                partial += 1;
+                continue;
+            }
+            _ => {
+                fp += 1;
+                continue;
+            }
         };
         tp += 1;
         tp_frames += 1;
@@ -271,6 +283,7 @@ pub fn evaluate_with_symmetry(
         tp,
         fp,
         fn_,
+        partial,
         precision,
         recall,
         f1,
@@ -367,6 +380,9 @@ pub fn markdown_table(reports: &[EvalReport]) -> String {
     row("TP / FP / FN", &|r| {
         format!("{} / {} / {}", r.tp, r.fp, r.fn_)
     });
+    if reports.iter().any(|r| r.partial > 0) {
+        row("found with under 60% in view", &|r| r.partial.to_string());
+    }
     row("precision / recall / F1", &|r| {
         format!("{:.3} / {:.3} / {:.3}", r.precision, r.recall, r.f1)
     });
@@ -487,6 +503,25 @@ mod tests {
         assert!((r.pde_deg.unwrap().mean - 0.5).abs() < 1e-9);
         let r = evaluate("x", &gt, &[p]).unwrap();
         assert!((r.pde_deg.unwrap().mean - 179.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_marker_too_little_in_view_scores_neither_way() {
+        // 40% of the marker in view: a detection where it is counts as neither true nor false,
+        // one elsewhere is false, a miss is no false negative.
+        let mut g = vec![gt(0, false, [100.0, 100.0]), gt(1, false, [100.0, 100.0])];
+        for r in &mut g {
+            r.visible_fraction = 0.4;
+        }
+        g.push(gt(2, false, [100.0, 100.0]));
+        let p = vec![
+            pred(0, Some([103.0, 100.0])),
+            pred(1, Some([150.0, 100.0])),
+            pred(2, None),
+        ];
+        let r = evaluate("p", &g, &p).unwrap();
+        assert_eq!((r.tp, r.fp, r.fn_, r.partial), (0, 1, 0, 1));
+        assert!(markdown_table(&[r]).contains("| found with under 60% in view | 1 |"));
     }
 
     #[test]

@@ -413,6 +413,9 @@ fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
 /// The four inner circles of the ring whose outer edge is `ring`, among `smaller` (ellipses
 /// smaller than the ring): in the annulus between the central disk and the ring, of the right
 /// size; `None` unless exactly four.
+/// Least axis ratio of an inner circle's ellipse, as a fraction of the ring's.
+const INNER_MIN_ROUNDNESS: f64 = 0.5;
+
 fn inner_circles(smaller: &[ContourEllipse], ring: &Ellipse) -> Option<[ContourEllipse; 4]> {
     let r = ring.mean_radius();
     let mut inner: [Option<ContourEllipse>; 4] = [None; 4];
@@ -424,6 +427,11 @@ fn inner_circles(smaller: &[ContourEllipse], ring: &Ellipse) -> Option<[ContourE
         }
         let rho = ring.to_unit(&cand.ellipse.center).norm();
         if !(0.40..=0.80).contains(&rho) {
+            continue;
+        }
+        // A circle of the marker's plane looks about as round as the ring (the same view):
+        // not a sliver (a piece of the ring's inner edge closed on its own at 8 m).
+        if cand.ellipse.b / cand.ellipse.a < INNER_MIN_ROUNDNESS * (ring.b / ring.a) {
             continue;
         }
         let dup = inner.iter().flatten().any(|k: &ContourEllipse| {

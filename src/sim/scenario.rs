@@ -76,6 +76,10 @@ pub enum ScenarioName {
     /// The last metres with a fixed-focus lens focused at 5 m (2 mm aperture, a 4 mm f/2 board
     /// lens): down from 5 m to 0.3 m, the blur disc growing to about 2.6 px on global640.
     Defocus,
+    /// The whole landing by day, 10 m down to 0.3 m: the landing-day flight (drift, yaw
+    /// changes, small tilts) carried on to touchdown, the altitude falling geometrically (as
+    /// much time from 10 m to 1.7 m as from 1.7 m to 0.3 m) and the drift with it.
+    Touchdown,
 }
 
 impl ScenarioName {
@@ -94,6 +98,7 @@ impl ScenarioName {
             ScenarioName::HoverLand => "hover-land",
             ScenarioName::FreeFlight => "free-flight",
             ScenarioName::Defocus => "defocus",
+            ScenarioName::Touchdown => "touchdown",
         }
     }
 }
@@ -360,6 +365,19 @@ impl Scenario {
                     let pitch = 0.22 * (0.4 * t + ph[0]).cos();
                     downward_pose(pos, yaw, roll, pitch)
                 }
+                ScenarioName::Touchdown => {
+                    let alt = 10.0 * (0.3f64 / 10.0).powf(s);
+                    let drift = 0.12 * alt;
+                    let pos = Vector3::new(
+                        drift * (0.9 * t + ph[0]).sin(),
+                        drift * (0.6 * t + ph[1]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.7 * (0.35 * t + ph[2]).sin();
+                    let roll = 0.06 * (1.3 * t + ph[3]).sin();
+                    let pitch = 0.05 * (1.1 * t + ph[0]).cos();
+                    downward_pose(pos, yaw, roll, pitch)
+                }
                 ScenarioName::Defocus => {
                     let alt = 5.0 + (0.3 - 5.0) * s;
                     let drift = 0.05 * alt;
@@ -450,7 +468,8 @@ impl Scenario {
             ScenarioName::LandingDay
             | ScenarioName::Empty
             | ScenarioName::Occlusion
-            | ScenarioName::Clutter => (Ground::Grass, SensorParams::default()),
+            | ScenarioName::Clutter
+            | ScenarioName::Touchdown => (Ground::Grass, SensorParams::default()),
             ScenarioName::HoverMoving | ScenarioName::Blur | ScenarioName::HoverLand => {
                 (Ground::Gravel, SensorParams::default())
             }
