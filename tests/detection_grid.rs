@@ -4,7 +4,9 @@ use nalgebra::Vector3;
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::geometry::{Camera, MarkerToCamera};
 use touchdown::markers::Family;
-use touchdown::sim::{frame_truth, CameraPreset, Ground, Renderer, Scene, SensorParams};
+use touchdown::sim::{
+    frame_truth, CameraPreset, Ground, Renderer, Scenario, ScenarioName, Scene, SensorParams,
+};
 
 const CENTER_TOL_PX: f64 = 0.5;
 const DIRECTION_TOL_DEG: f64 = 1.0;
@@ -134,7 +136,6 @@ fn detects_concentric_through_a_140_degree_fisheye() {
 
 #[test]
 fn concentric_finds_nothing_on_empty_ground_or_a_square_marker() {
-    use touchdown::sim::{Scenario, ScenarioName};
     let camera = CameraPreset::Phantom720.camera().unwrap();
     let concentric = Family::Concentric.build(1.0).unwrap();
     let mut detector = Detector::new(
@@ -356,7 +357,6 @@ fn tracked_region_search_matches_the_full_frame_and_falls_back() {
 
 #[test]
 fn look_alikes_on_the_ground_are_not_taken_for_the_marker() {
-    use touchdown::sim::{Scenario, ScenarioName};
     let camera = CameraPreset::Global640.camera().expect("camera");
     let scenario =
         Scenario::new(ScenarioName::Clutter, camera.clone(), 40, 15.0, 1).expect("scenario");
@@ -480,26 +480,39 @@ fn circle_edges_make_the_far_rotation_accurate() {
     assert!(pos_edges <= 0.5, "position {pos_edges}% of range");
 }
 
+/// A rendered flight of the concentric marker on global640: scenario, scene and renderer.
+fn concentric_flight(
+    name: ScenarioName,
+    frames: usize,
+    fps: f64,
+    seed: u64,
+) -> (Scenario, Scene, Renderer) {
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let family = Family::Concentric.build(1.0).unwrap();
+    let flight = Scenario::new(name, camera.clone(), frames, fps, seed).unwrap();
+    let scene = flight.scene(family.as_ref(), 2048);
+    (flight, scene, Renderer::new(camera, 3))
+}
+
+fn concentric_detector(camera: &Camera) -> Detector {
+    Detector::new(
+        Family::Concentric.build(1.0).unwrap(),
+        camera.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap()
+}
+
 #[test]
 fn the_far_landing_frames_are_all_found() {
     // The first frames of the demo's landing (10 m down to 9.4 m on global640): in frame 2 the
     // smallest inner circle's edge touches the ring's inner edge and the two make one outer
     // border; the circle's hole border stands in for it (that frame was missed before).
-    use touchdown::sim::{Scenario, ScenarioName};
-    let camera = CameraPreset::Global640.camera().unwrap();
-    let family = Family::Concentric.build(1.0).unwrap();
-    let landing = Scenario::new(ScenarioName::LandingDay, camera.clone(), 90, 15.0, 1).unwrap();
-    let scene = landing.scene(family.as_ref(), 2048);
-    let renderer = Renderer::new(camera.clone(), 3);
+    let (landing, scene, renderer) = concentric_flight(ScenarioName::LandingDay, 90, 15.0, 1);
     let mut missed = Vec::new();
     for i in 0..6 {
         let (img, _) = landing.render_frame(i, &renderer, &scene);
-        let mut detector = Detector::new(
-            Family::Concentric.build(1.0).unwrap(),
-            camera.clone(),
-            DetectorParams::default(),
-        )
-        .unwrap();
+        let mut detector = concentric_detector(&landing.camera);
         if detector.detect(&img.view()).unwrap().detection.is_none() {
             missed.push(i);
         }
@@ -512,18 +525,8 @@ fn concentric_lands_from_10_m_to_0_3_m() {
     // The whole landing (`touchdown`): the outer level far away, both between about 1.5 m and
     // 0.8 m, the replica alone below, where less than 60% of the marker is in view.
     use touchdown::markers::MarkerLevel;
-    use touchdown::sim::{Scenario, ScenarioName};
-    let camera = CameraPreset::Global640.camera().unwrap();
-    let family = Family::Concentric.build(1.0).unwrap();
-    let flight = Scenario::new(ScenarioName::Touchdown, camera.clone(), 30, 5.0, 2).unwrap();
-    let scene = flight.scene(family.as_ref(), 2048);
-    let renderer = Renderer::new(camera.clone(), 3);
-    let mut detector = Detector::new(
-        Family::Concentric.build(1.0).unwrap(),
-        camera.clone(),
-        DetectorParams::default(),
-    )
-    .unwrap();
+    let (flight, scene, renderer) = concentric_flight(ScenarioName::Touchdown, 30, 5.0, 2);
+    let mut detector = concentric_detector(&flight.camera);
     let mut last = None;
     let (mut missed, mut errors, mut inner_only) = (Vec::new(), Vec::new(), 0);
     for i in 0..flight.poses.len() {

@@ -262,25 +262,29 @@ mod tests {
         assert!(pts.iter().all(|p| (n.dot(p) - c).abs() < 1e-12));
     }
 
+    /// The edge that [`step_edge_offset`] places in the profile from −4 to 4 px (every 0.5 px)
+    /// of pixels at integers with values `pixel`, linearly interpolated, about its steepest rise.
+    fn located_edge(pixel: impl Fn(f64) -> f64) -> f64 {
+        let start = -4.0;
+        let profile: Vec<f64> = (0..17)
+            .map(|k| {
+                let s = start + k as f64 * 0.5;
+                let (c0, f) = (s.floor(), s - s.floor());
+                pixel(c0) * (1.0 - f) + pixel(c0 + 1.0) * f
+            })
+            .collect();
+        let rise = |k: usize| profile[k + 1] - profile[k - 1];
+        let peak = (1..16)
+            .max_by(|&a, &b| rise(a).total_cmp(&rise(b)))
+            .unwrap();
+        step_edge_offset(&profile, peak, 0.5, start).unwrap()
+    }
+
     #[test]
     fn edge_offset_is_exact_for_an_area_sampled_step() {
-        // Pixels at integers integrate a step at e; the profile is their linear interpolation.
+        // Pixels at integers integrate a step at e.
         for e in [0.0, 0.12, 0.37, 0.5, 0.81] {
-            let pixel = |c: f64| 10.0 + 200.0 * (c + 0.5 - e).clamp(0.0, 1.0);
-            let start = -4.0;
-            let profile: Vec<f64> = (0..17)
-                .map(|k| {
-                    let s = start + k as f64 * 0.5;
-                    let (c0, f) = (s.floor(), s - s.floor());
-                    pixel(c0) * (1.0 - f) + pixel(c0 + 1.0) * f
-                })
-                .collect();
-            let peak = (1..16)
-                .max_by(|&a, &b| {
-                    (profile[a + 1] - profile[a - 1]).total_cmp(&(profile[b + 1] - profile[b - 1]))
-                })
-                .unwrap();
-            let got = step_edge_offset(&profile, peak, 0.5, start).unwrap();
+            let got = located_edge(|c| 10.0 + 200.0 * (c + 0.5 - e).clamp(0.0, 1.0));
             assert!((got - e).abs() < 1e-9, "edge {e}: got {got}");
         }
     }
@@ -291,20 +295,7 @@ mod tests {
         // (plateau 2–3 px from the edge) would take part of the bar's other edge for dark.
         for e in [0.0, 0.12, 0.37, 0.5, 0.81] {
             let cover = |a: f64, b: f64, c: f64| (b.min(c + 0.5) - a.max(c - 0.5)).max(0.0);
-            let pixel = |c: f64| 210.0 - 200.0 * cover(e - 2.6, e, c);
-            let start = -4.0;
-            let profile: Vec<f64> = (0..17)
-                .map(|k| {
-                    let s = start + k as f64 * 0.5;
-                    let (c0, f) = (s.floor(), s - s.floor());
-                    pixel(c0) * (1.0 - f) + pixel(c0 + 1.0) * f
-                })
-                .collect();
-            let rise = |k: usize| profile[k + 1] - profile[k - 1];
-            let peak = (1..16)
-                .max_by(|&a, &b| rise(a).total_cmp(&rise(b)))
-                .unwrap();
-            let got = step_edge_offset(&profile, peak, 0.5, start).unwrap();
+            let got = located_edge(|c| 210.0 - 200.0 * cover(e - 2.6, e, c));
             assert!((got - e).abs() < 1e-9, "edge {e}: got {got}");
         }
     }

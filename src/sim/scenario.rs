@@ -365,19 +365,6 @@ impl Scenario {
                     let pitch = 0.22 * (0.4 * t + ph[0]).cos();
                     downward_pose(pos, yaw, roll, pitch)
                 }
-                ScenarioName::Touchdown => {
-                    let alt = 10.0 * (0.3f64 / 10.0).powf(s);
-                    let drift = 0.12 * alt;
-                    let pos = Vector3::new(
-                        drift * (0.9 * t + ph[0]).sin(),
-                        drift * (0.6 * t + ph[1]).cos(),
-                        alt,
-                    );
-                    let yaw = yaw0 + 0.7 * (0.35 * t + ph[2]).sin();
-                    let roll = 0.06 * (1.3 * t + ph[3]).sin();
-                    let pitch = 0.05 * (1.1 * t + ph[0]).cos();
-                    downward_pose(pos, yaw, roll, pitch)
-                }
                 ScenarioName::Defocus => {
                     let alt = 5.0 + (0.3 - 5.0) * s;
                     let drift = 0.05 * alt;
@@ -393,8 +380,14 @@ impl Scenario {
                 | ScenarioName::Dusk
                 | ScenarioName::Empty
                 | ScenarioName::Night
-                | ScenarioName::Clutter => {
-                    let alt = 10.0 + (1.2 - 10.0) * s;
+                | ScenarioName::Clutter
+                | ScenarioName::Touchdown => {
+                    let alt = if name == ScenarioName::Touchdown {
+                        // Geometric: as long from 10 m to 1.7 m as from 1.7 m to 0.3 m.
+                        10.0 * (0.3f64 / 10.0).powf(s)
+                    } else {
+                        10.0 + (1.2 - 10.0) * s
+                    };
                     let drift = 0.12 * alt;
                     let pos = Vector3::new(
                         drift * (0.9 * t + ph[0]).sin(),
