@@ -76,7 +76,7 @@ pub fn ippe_rotations(v: Vector2<f64>, j: Matrix2<f64>) -> Option<[Rotation3<f64
 }
 
 /// At most two poses (IPPE's two, or the two planar solutions), without a heap allocation;
-/// reads as a slice.
+/// iterated and indexed in order.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TwoPoses<T: Copy> {
     poses: [Option<T>; 2],
