@@ -26,9 +26,9 @@
 //!    the ring's radius ratio is a ring; the inner circles are searched in the annulus between
 //!    the central disk and the ring (the paper bounds the search by the smallest and biggest
 //!    member of the concentric set); exactly four make a level; an ellipse with no partner may
-//!    be the ring's inner edge whose outer edge merged with the ground's texture, and stands for
-//!    the ring when four inner circles confirm it; concentric levels at the nesting ratio form
-//!    one candidate;
+//!    be the ring's inner edge whose outer edge merged with the ground's texture, or the
+//!    central disk when an occluder broke both ring edges, and stands for the ring when four
+//!    inner circles confirm it; concentric levels at the nesting ratio form one candidate;
 //! 3. identify: the biggest inner circle, then the predicted positions of the other three
 //!    (Algorithm 2, in the ring's unit-circle frame so the prediction follows the perspective);
 //!    outer or inner level from the colour at the centre of the biggest inner circle
@@ -514,23 +514,28 @@ pub fn group_levels(
                 {
                     continue;
                 }
-                let implied = Ellipse {
-                    a: e.a / RING_INNER_RATIO,
-                    b: e.b / RING_INNER_RATIO,
-                    ..*e
+                let scaled = |k: f64| ContourEllipse {
+                    ellipse: Ellipse {
+                        a: e.a * k,
+                        b: e.b * k,
+                        ..*e
+                    },
+                    contour: NO_CONTOUR,
                 };
-                match inner_circles(&ellipses[i + 1..], &implied) {
-                    Some(inner) => (
-                        [
-                            ContourEllipse {
-                                ellipse: implied,
-                                contour: NO_CONTOUR,
-                            },
-                            *outer,
-                        ],
-                        inner,
-                    ),
-                    None => continue,
+                let implied = scaled(1.0 / RING_INNER_RATIO);
+                if let Some(inner) = inner_circles(&ellipses[i + 1..], &implied.ellipse) {
+                    ([implied, *outer], inner)
+                } else {
+                    // Or the central disk, the ring's two edges both lost (an occluder across
+                    // them breaks both contours): the ring is then at 1/c of it (c =
+                    // [`CENTRAL_RATIO`]), again confirmed by the four inner circles and refitted
+                    // on the frame's edges where they are in view.
+                    let ring = scaled(1.0 / CENTRAL_RATIO);
+                    let ring_inner = scaled(RING_INNER_RATIO / CENTRAL_RATIO);
+                    match inner_circles(&ellipses[i + 1..], &ring.ellipse) {
+                        Some(inner) => ([ring, ring_inner], inner),
+                        None => continue,
+                    }
                 }
             }
         };
@@ -1377,7 +1382,7 @@ mod tests {
     }
 
     #[test]
-    fn a_ring_whose_outer_edge_is_lost_stands_on_its_inner_edge() {
+    fn a_ring_whose_edges_are_lost_stands_on_its_inner_edge_or_the_central_disk() {
         let circle = |x: f64, y: f64, r: f64, contour: usize| ContourEllipse {
             ellipse: Ellipse {
                 center: Vector2::new(300.0 + x, 200.0 + y),
@@ -1415,6 +1420,19 @@ mod tests {
         assert_eq!(rings[0][0].contour, NO_CONTOUR);
         assert!((rings[0][0].ellipse.mean_radius() - r).abs() < 1e-9);
         assert_eq!(rings[0][1].contour, 1);
+        // Without either ring edge (an occluder across both): the central disk stands for the
+        // ring, both edges implied.
+        let no_ring: Vec<_> = marker.iter().filter(|c| c.contour != 1).copied().collect();
+        let mut out = Vec::new();
+        group_levels(&mut no_ring.clone(), &params, &mut levels, &mut out);
+        let rings = ring_of(&out);
+        assert_eq!(rings.len(), 1, "{rings:?}");
+        assert_eq!(
+            (rings[0][0].contour, rings[0][1].contour),
+            (NO_CONTOUR, NO_CONTOUR)
+        );
+        assert!((rings[0][0].ellipse.mean_radius() - r).abs() < 1e-9);
+        assert!((rings[0][1].ellipse.mean_radius() - RING_INNER_RATIO * r).abs() < 1e-9);
         // With it: the real edge, and the inner edge makes no second candidate.
         marker.push(circle(0.0, 0.0, r, 0));
         let mut out = Vec::new();
