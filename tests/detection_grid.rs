@@ -163,13 +163,33 @@ fn concentric_finds_nothing_on_empty_ground_or_a_square_marker() {
     }
 }
 
+/// The concentric marker on grass (texture seed `seed`) and a 3×3 renderer of `preset`.
+fn concentric_scene(preset: CameraPreset, seed: u32) -> (Scene, Renderer) {
+    let family = Family::Concentric.build(1.0).unwrap();
+    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, seed);
+    (scene, Renderer::new(preset.camera().unwrap(), 3))
+}
+
+/// The concentric marker with `params`, detected by a fresh detector on the view `truth` of
+/// `scene` (noise draw `seed`).
+fn detect_view(
+    renderer: &Renderer,
+    scene: &Scene,
+    truth: &MarkerToCamera,
+    seed: u64,
+    params: touchdown::markers::ConcentricParams,
+) -> Option<touchdown::detector::Detection> {
+    let img = renderer.render(scene, truth, &SensorParams::default(), seed);
+    let marker = touchdown::markers::ConcentricMarker::new(1.0, params).unwrap();
+    let camera = renderer.camera().clone();
+    let mut detector = Detector::new(Box::new(marker), camera, DetectorParams::default()).unwrap();
+    detector.detect(&img.view()).unwrap().detection
+}
+
 #[test]
 fn perspective_correction_of_circle_centres_improves_the_pose() {
-    use touchdown::markers::{ConcentricMarker, ConcentricParams};
-    let camera = CameraPreset::Phantom720.camera().unwrap();
-    let family = Family::Concentric.build(1.0).unwrap();
-    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 4);
-    let renderer = Renderer::new(camera.clone(), 3);
+    use touchdown::markers::ConcentricParams;
+    let (scene, renderer) = concentric_scene(CameraPreset::Phantom720, 4);
     let mut errors = [Vec::new(), Vec::new()];
     for (k, correct) in [false, true].into_iter().enumerate() {
         let params = ConcentricParams {
@@ -186,15 +206,7 @@ fn perspective_correction_of_circle_centres_improves_the_pose() {
         .enumerate()
         {
             let truth = pose(d, tilt, yaw);
-            let img = renderer.render(&scene, &truth, &SensorParams::default(), i as u64);
-            let marker = ConcentricMarker::new(1.0, params).unwrap();
-            let mut detector =
-                Detector::new(Box::new(marker), camera.clone(), DetectorParams::default()).unwrap();
-            let det = detector
-                .detect(&img.view())
-                .unwrap()
-                .detection
-                .expect("found");
+            let det = detect_view(&renderer, &scene, &truth, i as u64, params).expect("found");
             let e = det.estimate.marker_to_camera;
             errors[k].push((
                 (e.translation - truth.translation).norm() / truth.translation.norm() * 100.0,
@@ -416,11 +428,8 @@ fn a_newly_visible_level_joins_the_pose_after_ten_frames() {
 fn circle_edges_make_the_far_rotation_accurate() {
     // From 6 to 9.5 m with small tilts the four centres leave the tilt loose (the table of
     // issue 4: a median of 1.5° on landing-day); the circles' whole outlines pin it.
-    use touchdown::markers::{ConcentricMarker, ConcentricParams};
-    let camera = CameraPreset::Global640.camera().unwrap();
-    let family = Family::Concentric.build(1.0).unwrap();
-    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 5);
-    let renderer = Renderer::new(camera.clone(), 3);
+    use touchdown::markers::ConcentricParams;
+    let (scene, renderer) = concentric_scene(CameraPreset::Global640, 5);
     let mut rotation = [Vec::new(), Vec::new()];
     let mut position = [Vec::new(), Vec::new()];
     for (k, edges) in [false, true].into_iter().enumerate() {
@@ -434,12 +443,7 @@ fn circle_edges_make_the_far_rotation_accurate() {
                 for yaw in [20.0, 140.0, 260.0] {
                     seed += 1;
                     let truth = pose(d, tilt, yaw);
-                    let img = renderer.render(&scene, &truth, &SensorParams::default(), seed);
-                    let marker = ConcentricMarker::new(1.0, params).unwrap();
-                    let mut detector =
-                        Detector::new(Box::new(marker), camera.clone(), DetectorParams::default())
-                            .unwrap();
-                    let Some(det) = detector.detect(&img.view()).unwrap().detection else {
+                    let Some(det) = detect_view(&renderer, &scene, &truth, seed, params) else {
                         eprintln!("missed d={d} tilt={tilt} yaw={yaw} (edges {edges})");
                         continue;
                     };

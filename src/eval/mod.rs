@@ -4,12 +4,13 @@
 //! `marker_diag_px` / [`TP_RADIUS_DIVISOR`] of the true centre; a detection on a frame without a
 //! marker, or farther than that, is a false positive; a frame with a marker and no true positive
 //! is a false negative. A frame whose truth has part of the marker in view but too little to
-//! count as "with the marker" (under 60%: a nested marker's replica may still be seen whole)
-//! scores neither way: a detection there within the radius is counted as `partial`, one
-//! farther away is a false positive. Accuracy over true positives: centre location error (CLE, pixels) and
-//! direction error (PDE, degrees) as in paper 001; position error in metres and as a percentage
-//! of the true range; rotation error, the angle of R_pred·R_gtᵀ in degrees; the same for the
-//! filtered pose on frames where it is valid and the marker is present; and `elapsed_ms`.
+//! count as "with the marker" (under [`MIN_VISIBLE_FRACTION`]: a nested marker's replica may
+//! still be seen whole) scores neither way: a detection there within the radius is counted as
+//! `partial`, one farther away is a false positive. Accuracy over true positives: centre
+//! location error (CLE, pixels) and direction error (PDE, degrees) as in paper 001; position
+//! error in metres and as a percentage of the true range; rotation error, the angle of
+//! R_pred·R_gtᵀ in degrees; the same for the filtered pose on frames where it is valid and the
+//! marker is present; and `elapsed_ms`.
 
 pub mod plots;
 
@@ -20,6 +21,7 @@ use serde::Serialize;
 
 use crate::geometry::MarkerToCamera;
 use crate::io::jsonl::{DetectRecord, GtRecord, Vec3};
+use crate::sim::MIN_VISIBLE_FRACTION;
 
 /// The true-positive radius is the marker diagonal divided by this.
 pub const TP_RADIUS_DIVISOR: f64 = 8.0;
@@ -381,7 +383,11 @@ pub fn markdown_table(reports: &[EvalReport]) -> String {
         format!("{} / {} / {}", r.tp, r.fp, r.fn_)
     });
     if reports.iter().any(|r| r.partial > 0) {
-        row("found with under 60% in view", &|r| r.partial.to_string());
+        let label = format!(
+            "found with under {:.0}% in view",
+            MIN_VISIBLE_FRACTION * 100.0
+        );
+        row(&label, &|r| r.partial.to_string());
     }
     row("precision / recall / F1", &|r| {
         format!("{:.3} / {:.3} / {:.3}", r.precision, r.recall, r.f1)

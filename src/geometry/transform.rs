@@ -9,7 +9,7 @@
 //! Down = −marker z. The vehicle body is forward-right-down; by default the camera looks straight
 //! down with the image top toward the nose (body forward = −y_cam, right = +x_cam, down = +z_cam).
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
 
 /// Rotation of a Rodrigues vector (axis × angle in radians).
 pub fn rotation_from_rvec(rvec: &Vector3<f64>) -> Rotation3<f64> {
@@ -105,6 +105,21 @@ impl MarkerToCamera {
     /// Maps a marker point into camera coordinates.
     pub fn apply(&self, p_marker: &Vector3<f64>) -> Vector3<f64> {
         self.rotation * p_marker + self.translation
+    }
+
+    /// Where the ray through normalised image point `n` meets the marker plane z = 0, in marker
+    /// coordinates (metres); `None` when the ray runs along the plane.
+    pub fn marker_plane_point(&self, n: &Vector2<f64>) -> Option<Vector2<f64>> {
+        let r = self.rotation.matrix();
+        let normal = r.column(2);
+        let ray = Vector3::new(n.x, n.y, 1.0);
+        let denom = normal.dot(&ray);
+        if denom.abs() < 1e-9 {
+            return None;
+        }
+        let hit = ray * (normal.dot(&self.translation) / denom);
+        let local = r.transpose() * (hit - self.translation);
+        Some(Vector2::new(local.x, local.y))
     }
 
     /// The camera centre in marker coordinates, −Rᵀt.

@@ -410,12 +410,12 @@ fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
     (a.center - b.center).norm() < tol_ratio * a.a.max(b.a) + 1.0
 }
 
-/// The four inner circles of the ring whose outer edge is `ring`, among `smaller` (ellipses
-/// smaller than the ring): in the annulus between the central disk and the ring, of the right
-/// size; `None` unless exactly four.
 /// Least axis ratio of an inner circle's ellipse, as a fraction of the ring's.
 const INNER_MIN_ROUNDNESS: f64 = 0.5;
 
+/// The four inner circles of the ring whose outer edge is `ring`, among `smaller` (ellipses
+/// smaller than the ring): in the annulus between the central disk and the ring, of the right
+/// size and about as round as the ring; `None` unless exactly four.
 fn inner_circles(smaller: &[ContourEllipse], ring: &Ellipse) -> Option<[ContourEllipse; 4]> {
     let r = ring.mean_radius();
     let mut inner: [Option<ContourEllipse>; 4] = [None; 4];
@@ -877,9 +877,6 @@ fn pair_circle_points(
     spread: &mut Vec<f64>,
     out: &mut Vec<Correspondence>,
 ) {
-    let r = pose.rotation.matrix();
-    let normal = r.column(2).into_owned();
-    let d = normal.dot(&pose.translation);
     let (fx, fy, cx, cy) = (camera.fx(), camera.fy(), camera.cx(), camera.cy());
     let project = |m: Vector2<f64>| {
         let q = h * Vector3::new(m.x, m.y, 1.0);
@@ -888,13 +885,13 @@ fn pair_circle_points(
     pairs.clear();
     for p in points {
         // Where the point's ray meets the marker plane, relative to its circle's centre.
-        let ray = Vector3::new((p.ideal_px.x - cx) / fx, (p.ideal_px.y - cy) / fy, 1.0);
-        let denom = normal.dot(&ray);
-        let local = r.transpose() * (ray * (d / denom) - pose.translation);
-        let v = Vector2::new(local.x, local.y) - p.centre_m;
+        let normalized = Vector2::new((p.ideal_px.x - cx) / fx, (p.ideal_px.y - cy) / fy);
+        let v = pose
+            .marker_plane_point(&normalized)
+            .map_or(Vector2::repeat(f64::NAN), |m| m - p.centre_m);
         let rho = v.norm();
         let signed = match project(p.centre_m + v * (p.radius_m / rho)) {
-            Some(q) if denom.abs() > 1e-9 && rho > 1e-9 && rho.is_finite() => {
+            Some(q) if rho > 1e-9 && rho.is_finite() => {
                 (q - p.ideal_px).norm().copysign(rho - p.radius_m)
             }
             _ => f64::NAN,

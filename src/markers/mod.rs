@@ -228,9 +228,10 @@ pub struct Scratch {
     pub edge_points: Vec<Vector2<f64>>,
     /// Sub-pixel edge points of the concentric marker's circles, with the circle each lies on.
     pub circle_points: Vec<concentric::CirclePoint>,
-    /// Those points paired with their circles: (marker point, signed image distance).
+    /// Per circle point under the current pose: (its plane point relative to its circle's
+    /// centre, metres; signed image distance from the circle, pixels).
     pub circle_pairs: Vec<(Vector2<f64>, f64)>,
-    /// Work list of residuals.
+    /// Work list of residuals (for medians).
     pub residuals: Vec<f64>,
     /// A low-light-enhanced copy of the frame.
     pub enhanced: GrayImage,

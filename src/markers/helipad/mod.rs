@@ -1133,17 +1133,10 @@ impl MarkerFamily for HelipadMarker {
         }
         // The ring's edge points join the corners: each paired with the circle point its ray
         // meets under the current pose (the closest-point pairing of ICP).
-        let r = pose.rotation.matrix();
-        let n_cam = normal;
-        let d = n_cam.dot(&pose.translation);
         for p in scratch.points.iter() {
-            let ray = Vector3::new(p.x, p.y, 1.0);
-            let denom = n_cam.dot(&ray);
-            if denom.abs() < 1e-9 {
+            let Some(local) = pose.marker_plane_point(p) else {
                 continue;
-            }
-            let hit = ray * (d / denom);
-            let local = r.transpose() * (hit - pose.translation);
+            };
             let rho = local.x.hypot(local.y);
             if rho < 1e-9 {
                 continue;
