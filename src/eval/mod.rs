@@ -127,12 +127,14 @@ pub struct EvalReport {
     /// Per-frame jitter of the raw position: RMS of the change of the position error vector
     /// between consecutive frames that both have one, metres.
     pub position_jitter_m: Option<f64>,
-    /// The same for the filtered position.
+    /// The same for the filtered position, over the same pairs of frames (both detected): the
+    /// two numbers compare the filter with its input. Its coasting through misses is measured
+    /// by the filtered position error instead.
     pub filtered_position_jitter_m: Option<f64>,
     /// Lag of the raw position behind the truth, frames: the shift L minimising the RMS of
     /// t̂(k) − t(k − L), truth interpolated between frames.
     pub lag_frames: Option<f64>,
-    /// The same for the filtered position.
+    /// The same for the filtered position, on the frames that have a raw one.
     pub filtered_lag_frames: Option<f64>,
     /// Processing time per frame, milliseconds.
     pub elapsed_ms: Option<Stats>,
@@ -278,6 +280,7 @@ pub fn evaluate_with_symmetry(
     } else {
         0.0
     };
+    let filt_detected = filtered_where_detected(&filt_t, &raw_t);
     Ok(EvalReport {
         name: name.to_owned(),
         frames: gt.len(),
@@ -298,11 +301,24 @@ pub fn evaluate_with_symmetry(
         filtered_position_err_m: Stats::of(&mut fpos),
         filtered_rotation_err_deg: Stats::of(&mut frot),
         position_jitter_m: jitter(&raw_t, &truth_t),
-        filtered_position_jitter_m: jitter(&filt_t, &truth_t),
+        filtered_position_jitter_m: jitter(&filt_detected, &truth_t),
         lag_frames: lag(&raw_t, &truth_t),
-        filtered_lag_frames: lag(&filt_t, &truth_t),
+        filtered_lag_frames: lag(&filt_detected, &truth_t),
         elapsed_ms: Stats::of(&mut elapsed),
     })
+}
+
+/// The filtered estimates of the frames that also have a raw one.
+fn filtered_where_detected(
+    filtered: &[(usize, Vector3<f64>)],
+    raw: &[(usize, Vector3<f64>)],
+) -> Vec<(usize, Vector3<f64>)> {
+    let detected: std::collections::HashSet<usize> = raw.iter().map(|(f, _)| *f).collect();
+    filtered
+        .iter()
+        .filter(|(f, _)| detected.contains(f))
+        .copied()
+        .collect()
 }
 
 /// RMS of (e_k − e_{k−1}) over consecutive frames with an estimate, e = estimate − truth.
@@ -588,14 +604,17 @@ mod tests {
                 ..gt(i, true, [100.0, 100.0])
             })
             .collect();
+        // Frame 20 is missed, and the filter's prediction there is 1 m off: jitter compares
+        // the filter with its input on the frames both have, so it does not count.
         let preds: Vec<DetectRecord> = (0..n)
             .map(|i| {
-                let mut p = pred(i, Some([100.0, 100.0]));
+                let mut p = pred(i, (i != 20).then_some([100.0, 100.0]));
                 let wobble = if i % 2 == 0 { 0.01 } else { -0.01 };
-                p.tvec = Some([0.1 * i as f64, wobble, 5.0]);
+                let coast = if i == 20 { 1.0 } else { 0.0 };
+                p.tvec = (i != 20).then_some([0.1 * i as f64, wobble, 5.0]);
                 p.filtered = Some(FilteredRecord {
                     valid: true,
-                    tvec: Some([0.1 * (i as f64 - 1.0), 0.0, 5.0]),
+                    tvec: Some([0.1 * (i as f64 - 1.0) + coast, 0.0, 5.0]),
                     rvec: Some([0.0, 3.0, 0.0]),
                     velocity_mps: None,
                 });

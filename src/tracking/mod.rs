@@ -7,13 +7,18 @@
 //! the same tangent space as [`crate::pose::PoseEstimate::covariance`]); after every step θ is
 //! folded into the reference. With the constant-velocity model, per-axis white acceleration
 //! noise and per-axis measurement noise, the 12-state filter splits exactly into six
-//! independent 2-state filters (value, rate), which is how it is computed.
+//! independent 2-state filters (value, rate), which is how it is computed. The position's
+//! acceleration noise includes the camera's angular acceleration times the range: when the
+//! vehicle rolls, the marker swings sideways in camera axes by that much.
 //!
-//! Measurements far from the prediction (Mahalanobis distance above
-//! [`TrackParams::gate_chi2`]) are rejected; after [`TrackParams::reacquire_after`] rejections in a
-//! row the filter restarts on the new measurement. The estimate is valid only within
-//! [`TrackParams::timeout_s`] of the last accepted measurement: a stale pose is never reported
-//! as valid.
+//! Position and rotation are gated apart (Mahalanobis distance above their share of
+//! [`TrackParams::gate_chi2`]): a rejected rotation alone (the planar ambiguity's flipped
+//! pose) still lets the position in. Rejected measurements build a candidate track of their
+//! own; when [`TrackParams::reacquire_after`] of them in a row agree with one another it
+//! replaces the filter (the target really moved), while outliers that scatter never do. The
+//! estimate is valid only within [`TrackParams::timeout_s`] of the last accepted measurement,
+//! and a prediction needs two accepted measurements (one gives no rate): a stale or blind pose
+//! is never reported as valid.
 //!
 //! [`landing`] turns the estimate into a landing phase; [`image_plane`] is paper 001's 4-state
 //! filter of the marker centre in the image; [`attitude`] brings in the autopilot's attitude
@@ -27,6 +32,17 @@ use nalgebra::{Matrix6, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{rvec_from_rotation, MarkerToCamera};
+
+/// χ²₃ over χ²₆ at 99.9% (16.27 / 22.46): the share of the 6-dof gate that each of position
+/// and rotation, gated apart, gets.
+const CHI2_3_OVER_6: f64 = 16.266 / 22.458;
+
+/// Variance of a velocity the filter has not seen yet, (m/s)²: 10 m/s, a fast descent, or a
+/// camera turning at 1 rad/s 10 m above the marker.
+const START_VELOCITY_VARIANCE: f64 = 100.0;
+
+/// Variance of an angular rate the filter has not seen yet, (rad/s)²: 2 rad/s.
+const START_ANGULAR_RATE_VARIANCE: f64 = 4.0;
 
 /// Parameters of [`PoseTracker`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -43,9 +59,11 @@ pub struct TrackParams {
     pub min_position_sigma_m: f64,
     /// Floor on a measurement's rotation noise, radians (default 0.002).
     pub min_rotation_sigma_rad: f64,
-    /// Mahalanobis gate on the 6-dof innovation (default 22.46, χ²₆ at 99.9%).
+    /// Mahalanobis gate on the 6-dof innovation (default 22.46, χ²₆ at 99.9%); position and
+    /// rotation are each gated at the matching χ²₃ (16.27 for the default).
     pub gate_chi2: f64,
-    /// Restart on the measurement after this many gated measurements in a row (default 3).
+    /// Restart when this many gated measurements in a row agree with one another (default 3);
+    /// a rotation gated out this many times in a row, its position accepted, starts again.
     pub reacquire_after: usize,
     /// Estimate invalid this long after the last accepted measurement, seconds (default 0.5).
     pub timeout_s: f64,
@@ -146,7 +164,104 @@ struct State {
     reference: Rotation3<f64>,
     time_s: f64,
     last_accepted_s: f64,
-    rejected_in_row: usize,
+    /// Measurements accepted since the (re)start: one alone leaves the rates unknown.
+    accepted: usize,
+    /// Rotations gated out in a row while their positions were accepted.
+    rotation_rejected_in_row: usize,
+}
+
+impl State {
+    /// A track on one measurement: rates zero, with a large variance.
+    fn start(time_s: f64, z: &MarkerToCamera, r: &[f64; 6]) -> Self {
+        Self {
+            position: std::array::from_fn(|i| {
+                Axis::new(z.translation[i], r[i], START_VELOCITY_VARIANCE)
+            }),
+            attitude: std::array::from_fn(|i| {
+                Axis::new(0.0, r[i + 3], START_ANGULAR_RATE_VARIANCE)
+            }),
+            reference: z.rotation,
+            time_s,
+            last_accepted_s: time_s,
+            accepted: 1,
+            rotation_rejected_in_row: 0,
+            last: Some((*z, *r)),
+        }
+    }
+
+    /// Starts the rotation again on `z` (rate zero, with a large variance), the position kept.
+    fn restart_rotation(&mut self, z: &MarkerToCamera, r: &[f64; 6]) {
+        self.attitude =
+            std::array::from_fn(|i| Axis::new(0.0, r[i + 3], START_ANGULAR_RATE_VARIANCE));
+        self.reference = z.rotation;
+        self.rotation_rejected_in_row = 0;
+    }
+
+    /// Constant-velocity prediction to `time_s`.
+    fn predict_to(&mut self, time_s: f64, params: &TrackParams) {
+        let dt = time_s - self.time_s;
+        let qw = params.angular_accel_sigma_radps2.powi(2);
+        // The marker's position in camera axes also moves when the camera turns: an angular
+        // acceleration α swings it sideways by α·range.
+        let range_sq: f64 = self.position.iter().map(|a| a.x * a.x).sum();
+        let qa = params.accel_sigma_mps2.powi(2) + qw * range_sq;
+        for a in &mut self.position {
+            a.predict(dt, qa);
+        }
+        for a in &mut self.attitude {
+            a.predict(dt, qw);
+        }
+        self.time_s = time_s;
+        fold_attitude(self);
+    }
+
+    /// Folds in `z`, its position and its rotation each if it passes its Mahalanobis gate
+    /// (`gate_chi2` on the six degrees of freedom, split evenly between the two); whether each
+    /// did. A rotation gated out alone (a pose flipped by the planar ambiguity, with the
+    /// position still right) leaves the rotation to coast on its rate, for at most
+    /// `reacquire_after − 1` frames: then the rotation starts again on the measurement.
+    fn gated_update(
+        &mut self,
+        z: &MarkerToCamera,
+        r: &[f64; 6],
+        gate_chi2: f64,
+        reacquire_after: usize,
+    ) -> (bool, bool) {
+        let zs = measurement_vector(self, z);
+        let d2 = |range: std::ops::Range<usize>| -> f64 {
+            range
+                .map(|k| {
+                    let (y, sv) = axis(self, k).innovation(zs[k], r[k]);
+                    y * y / sv
+                })
+                .sum()
+        };
+        let gate = gate_chi2 * CHI2_3_OVER_6;
+        let (position_ok, rotation_ok) = (d2(0..3) <= gate, d2(3..6) <= gate);
+        for k in 0..3 {
+            if position_ok {
+                self.position[k].update(zs[k], r[k]);
+            }
+            if rotation_ok {
+                self.attitude[k].update(zs[k + 3], r[k + 3]);
+            }
+        }
+        fold_attitude(self);
+        if position_ok {
+            self.last_accepted_s = self.time_s;
+            self.accepted += 1;
+            self.last = Some((*z, *r));
+            if rotation_ok {
+                self.rotation_rejected_in_row = 0;
+            } else {
+                self.rotation_rejected_in_row += 1;
+                if self.rotation_rejected_in_row >= reacquire_after {
+                    self.restart_rotation(z, r);
+                }
+            }
+        }
+        (position_ok, rotation_ok)
+    }
 }
 
 /// The filtered pose of one frame.
@@ -169,6 +284,11 @@ pub struct TrackEstimate {
 pub struct PoseTracker {
     params: TrackParams,
     state: Option<State>,
+    /// A track of its own on the measurements the gate has been rejecting in a row: when
+    /// [`TrackParams::reacquire_after`] of them agree with one another, the target has really
+    /// moved and this track replaces the old one; measurements that scatter (a detector's
+    /// outliers) never build one.
+    candidate: Option<State>,
 }
 
 impl PoseTracker {
@@ -177,6 +297,7 @@ impl PoseTracker {
         Self {
             params,
             state: None,
+            candidate: None,
         }
     }
 
@@ -185,7 +306,7 @@ impl PoseTracker {
     pub fn predict(&self, time_s: f64) -> Option<MarkerToCamera> {
         let s = self.state.as_ref()?;
         let dt = time_s - s.time_s;
-        if !(dt >= 0.0) || time_s - s.last_accepted_s > self.params.timeout_s {
+        if !(dt >= 0.0) || time_s - s.last_accepted_s > self.params.timeout_s || s.accepted < 2 {
             return None;
         }
         let v = Vector3::new(s.position[0].v, s.position[1].v, s.position[2].v);
@@ -199,6 +320,7 @@ impl PoseTracker {
     /// Forgets everything.
     pub fn reset(&mut self) {
         self.state = None;
+        self.candidate = None;
     }
 
     fn measurement_variances(&self, covariance: Option<&Matrix6<f64>>) -> [f64; 6] {
@@ -219,19 +341,6 @@ impl PoseTracker {
         r
     }
 
-    fn start(&mut self, time_s: f64, z: &MarkerToCamera, r: &[f64; 6]) {
-        let big_rate = 4.0;
-        self.state = Some(State {
-            position: std::array::from_fn(|i| Axis::new(z.translation[i], r[i], big_rate)),
-            attitude: std::array::from_fn(|i| Axis::new(0.0, r[i + 3], big_rate)),
-            reference: z.rotation,
-            time_s,
-            last_accepted_s: time_s,
-            rejected_in_row: 0,
-            last: Some((*z, *r)),
-        });
-    }
-
     /// Advances the filter to `time_s` and folds in this frame's measurement, if any
     /// (`covariance` from [`crate::pose::PoseEstimate`]). Returns `None` before the first
     /// measurement. Timestamps that go backwards restart the filter.
@@ -242,71 +351,68 @@ impl PoseTracker {
     ) -> Option<TrackEstimate> {
         let params = self.params;
         if self.state.as_ref().is_some_and(|s| !(time_s >= s.time_s)) {
-            self.state = None;
+            self.reset();
         }
         let mut accepted = false;
         let r = measurement.map(|(_, cov)| self.measurement_variances(cov));
-        match (self.state.is_some(), measurement) {
-            (false, None) => return None,
-            (false, Some((z, _))) => {
-                let r = r.expect("measurement present");
-                self.start(time_s, z, &r);
-                accepted = true;
-            }
-            (true, m) => {
-                let s = self.state.as_mut().expect("state present");
-                let dt = time_s - s.time_s;
-                let qa = params.accel_sigma_mps2.powi(2);
-                let qw = params.angular_accel_sigma_radps2.powi(2);
-                for a in &mut s.position {
-                    a.predict(dt, qa);
+        let Some(s) = self.state.as_mut() else {
+            let (z, _) = measurement?;
+            self.state = Some(State::start(time_s, z, &r.expect("measurement present")));
+            return self.estimate(time_s, true);
+        };
+        s.predict_to(time_s, &params);
+        let mut inflate_with = s.last;
+        if let (Some((z, _)), Some(r)) = (measurement, r) {
+            let (position_ok, rotation_ok) =
+                s.gated_update(z, &r, params.gate_chi2, params.reacquire_after);
+            accepted = position_ok;
+            if position_ok && rotation_ok {
+                self.candidate = None;
+            } else {
+                if !position_ok {
+                    inflate_with = Some((*z, r));
                 }
-                for a in &mut s.attitude {
-                    a.predict(dt, qw);
-                }
-                s.time_s = time_s;
-                fold_attitude(s);
-                let mut inflate_with = None;
-                if let (Some((z, _)), Some(r)) = (m, r) {
-                    let zs = measurement_vector(s, z);
-                    let d2: f64 = (0..6)
-                        .map(|k| {
-                            let (y, sv) = axis(s, k).innovation(zs[k], r[k]);
-                            y * y / sv
-                        })
-                        .sum();
-                    if d2 <= params.gate_chi2 {
-                        update_all(s, &zs, &r);
-                        s.last_accepted_s = time_s;
-                        s.rejected_in_row = 0;
-                        s.last = Some((*z, r));
-                        accepted = true;
-                    } else {
-                        s.rejected_in_row += 1;
-                        if s.rejected_in_row >= params.reacquire_after {
-                            self.start(time_s, z, &r);
-                            accepted = true;
-                        } else {
-                            inflate_with = Some((*z, r));
-                        }
+                let joined = match self.candidate.as_mut() {
+                    Some(c)
+                        if time_s >= c.time_s && time_s - c.last_accepted_s <= params.timeout_s =>
+                    {
+                        c.predict_to(time_s, &params);
+                        c.gated_update(z, &r, params.gate_chi2, params.reacquire_after)
+                            == (true, true)
                     }
-                } else {
-                    inflate_with = s.last;
+                    _ => false,
+                };
+                if !joined {
+                    self.candidate = Some(State::start(time_s, z, &r));
                 }
-                if let (MissPolicy::InflateNoise { k }, Some((z, r)), false) =
-                    (params.on_miss, inflate_with, accepted)
+                if self
+                    .candidate
+                    .as_ref()
+                    .is_some_and(|c| c.accepted >= params.reacquire_after)
                 {
-                    if let Some(s) = self.state.as_mut() {
-                        let zs = measurement_vector(s, &z);
-                        let k = if k.is_finite() && k >= 1.0 { k } else { 1.0 };
-                        update_all(s, &zs, &r.map(|v| v * k));
-                    }
+                    self.state = self.candidate.take();
+                    accepted = true;
                 }
             }
         }
+        if let (MissPolicy::InflateNoise { k }, Some((z, r)), false) =
+            (params.on_miss, inflate_with, accepted)
+        {
+            if let Some(s) = self.state.as_mut() {
+                let zs = measurement_vector(s, &z);
+                let k = if k.is_finite() && k >= 1.0 { k } else { 1.0 };
+                update_all(s, &zs, &r.map(|v| v * k));
+            }
+        }
+        self.estimate(time_s, accepted)
+    }
+
+    fn estimate(&self, time_s: f64, accepted: bool) -> Option<TrackEstimate> {
+        let params = self.params;
         let s = self.state.as_ref()?;
         Some(TrackEstimate {
-            valid: time_s - s.last_accepted_s <= params.timeout_s,
+            // A prediction from a single measurement coasts on rates it has not seen.
+            valid: time_s - s.last_accepted_s <= params.timeout_s && (accepted || s.accepted >= 2),
             marker_to_camera: MarkerToCamera {
                 rotation: s.reference,
                 translation: Vector3::new(s.position[0].x, s.position[1].x, s.position[2].x),
@@ -372,7 +478,12 @@ mod tests {
 
     #[test]
     fn smooths_noise_and_estimates_velocity() {
-        let mut tracker = PoseTracker::new(TrackParams::default());
+        // A steady turn (no angular acceleration): the default 3 rad/s² would also let the
+        // marker swing sideways by 3 rad/s² × 5 m, which this motion never does.
+        let mut tracker = PoseTracker::new(TrackParams {
+            angular_accel_sigma_radps2: 0.5,
+            ..TrackParams::default()
+        });
         let mut rng = SplitMix64::new(1);
         let (mut raw_err, mut filt_err) = (0.0, 0.0);
         let mut last = None;
@@ -434,9 +545,107 @@ mod tests {
             let e = tracker.step(t, Some((&moved, None))).unwrap();
             if k + 1 == p.reacquire_after {
                 assert!(e.measurement_accepted);
-                assert!((e.marker_to_camera.translation - moved.translation).norm() < 1e-9);
+                assert!((e.marker_to_camera.translation - moved.translation).norm() < 0.01);
+            } else {
+                assert!(!e.measurement_accepted);
             }
         }
+    }
+
+    #[test]
+    fn outliers_that_scatter_never_take_over() {
+        let p = TrackParams::default();
+        let mut tracker = PoseTracker::new(p);
+        let mut rng = SplitMix64::new(7);
+        let fps = 15.0;
+        for i in 0..15 {
+            let t = i as f64 / fps;
+            tracker.step(t, Some((&pose_at(t), None)));
+        }
+        // Four wild measurements in a row, each 3–5 m off in its own direction (a detector
+        // locking on look-alikes around the pad): more than `reacquire_after`, but no two agree.
+        for i in 15..19 {
+            let t = i as f64 / fps;
+            let mut wild = pose_at(t);
+            let dir = Vector3::new(rng.gaussian(), rng.gaussian(), 0.0).normalize();
+            wild.translation += dir * rng.range(3.0, 5.0);
+            let e = tracker.step(t, Some((&wild, None))).unwrap();
+            assert!(!e.measurement_accepted, "frame {i}");
+            assert!(
+                (e.marker_to_camera.translation - pose_at(t).translation).norm() < 0.05,
+                "frame {i}: {}",
+                e.marker_to_camera.translation
+            );
+        }
+        // The true pose is taken again at once.
+        let t = 19.0 / fps;
+        let e = tracker.step(t, Some((&pose_at(t), None))).unwrap();
+        assert!(e.measurement_accepted && e.valid);
+    }
+
+    #[test]
+    fn a_flipped_rotation_keeps_the_position() {
+        let p = TrackParams::default();
+        let mut tracker = PoseTracker::new(p);
+        for i in 0..10 {
+            let t = i as f64 * 0.1;
+            tracker.step(t, Some((&pose_at(t), None)));
+        }
+        // The planar ambiguity's other pose: right position, rotation 40° off.
+        let mut flipped = pose_at(1.0);
+        flipped.rotation =
+            Rotation3::from_scaled_axis(Vector3::new(0.7, 0.0, 0.0)) * flipped.rotation;
+        let e = tracker.step(1.0, Some((&flipped, None))).unwrap();
+        assert!(e.measurement_accepted, "the position is used");
+        let rot_err = (e.marker_to_camera.rotation * pose_at(1.0).rotation.inverse()).angle();
+        assert!(rot_err < 0.01, "rotation {rot_err} rad off");
+        // A rotation that stays different is believed after `reacquire_after` frames.
+        let mut last = e;
+        for k in 1..p.reacquire_after {
+            let t = 1.0 + k as f64 * 0.1;
+            let mut z = pose_at(t);
+            z.rotation = Rotation3::from_scaled_axis(Vector3::new(0.7, 0.0, 0.0)) * z.rotation;
+            last = tracker.step(t, Some((&z, None))).unwrap();
+        }
+        let t = 1.0 + (p.reacquire_after - 1) as f64 * 0.1;
+        let mut z = pose_at(t);
+        z.rotation = Rotation3::from_scaled_axis(Vector3::new(0.7, 0.0, 0.0)) * z.rotation;
+        assert!((last.marker_to_camera.rotation * z.rotation.inverse()).angle() < 0.01);
+    }
+
+    #[test]
+    fn follows_the_sideways_swing_of_a_rolling_camera_far_away() {
+        // The camera 8 m up rolls ±0.08 rad at 5 rad/s (2 rad/s² of angular acceleration):
+        // the marker swings sideways in camera axes at up to 16 m/s², far beyond the 3 m/s²
+        // of linear acceleration. Every measurement is exact and must be followed.
+        let mut tracker = PoseTracker::new(TrackParams::default());
+        let fps = 15.0;
+        let mut worst: f64 = 0.0;
+        for i in 0..60 {
+            let t = i as f64 / fps;
+            let roll = 0.08 * (5.0 * t).sin();
+            let turn = Rotation3::from_scaled_axis(Vector3::new(0.0, roll, 0.0));
+            let z = MarkerToCamera {
+                rotation: turn,
+                translation: turn * Vector3::new(0.0, 0.0, 8.0),
+            };
+            let e = tracker.step(t, Some((&z, None))).unwrap();
+            assert!(e.measurement_accepted, "frame {i}");
+            worst = worst.max((e.marker_to_camera.translation - z.translation).norm());
+        }
+        assert!(worst < 0.01, "{worst} m behind");
+    }
+
+    #[test]
+    fn a_prediction_from_one_measurement_is_not_valid() {
+        let mut tracker = PoseTracker::new(TrackParams::default());
+        let first = tracker.step(0.0, Some((&pose_at(0.0), None))).unwrap();
+        assert!(first.valid, "the measurement itself");
+        assert!(tracker.predict(0.05).is_none());
+        let coasting = tracker.step(0.1, None).unwrap();
+        assert!(!coasting.valid, "no rate seen yet");
+        tracker.step(0.2, Some((&pose_at(0.2), None)));
+        assert!(tracker.step(0.3, None).unwrap().valid);
     }
 
     #[test]
