@@ -49,8 +49,16 @@ const START_ANGULAR_RATE_VARIANCE: f64 = 4.0;
 pub struct TrackParams {
     /// White-noise acceleration of the marker in the camera, m/s² RMS (default 3).
     pub accel_sigma_mps2: f64,
-    /// White-noise angular acceleration, rad/s² RMS (default 3).
+    /// White-noise angular acceleration of an agile camera, rad/s² RMS (default 3): gusts,
+    /// attitude corrections, a swaying descent.
     pub angular_accel_sigma_radps2: f64,
+    /// The same for a camera flying steadily, rad/s² RMS (default 0.3). The filter runs on it
+    /// until a measurement is better explained by the agile value (passes a gate it fails, or
+    /// a higher likelihood); it then runs agile until [`TrackParams::agile_hold_s`] have
+    /// passed without such a measurement.
+    pub calm_angular_accel_sigma_radps2: f64,
+    /// How long the filter stays agile after a measurement needed it, seconds (default 2).
+    pub agile_hold_s: f64,
     /// Position noise of a measurement without covariance, metres (default 0.02).
     pub position_sigma_m: f64,
     /// Rotation noise of a measurement without covariance, radians (default 0.02).
@@ -92,6 +100,8 @@ impl Default for TrackParams {
         Self {
             accel_sigma_mps2: 3.0,
             angular_accel_sigma_radps2: 3.0,
+            calm_angular_accel_sigma_radps2: 0.3,
+            agile_hold_s: 2.0,
             position_sigma_m: 0.02,
             rotation_sigma_rad: 0.02,
             min_position_sigma_m: 0.002,
@@ -168,10 +178,13 @@ struct State {
     accepted: usize,
     /// Rotations gated out in a row while their positions were accepted.
     rotation_rejected_in_row: usize,
+    /// The filter runs with the agile angular acceleration until this time.
+    agile_until_s: f64,
 }
 
 impl State {
-    /// A track on one measurement: rates zero, with a large variance.
+    /// A track on one measurement: rates zero, with a large variance. It starts calm: with
+    /// its rates unknown, any motion passes the gate until the second measurement.
     fn start(time_s: f64, z: &MarkerToCamera, r: &[f64; 6]) -> Self {
         Self {
             position: std::array::from_fn(|i| {
@@ -185,6 +198,7 @@ impl State {
             last_accepted_s: time_s,
             accepted: 1,
             rotation_rejected_in_row: 0,
+            agile_until_s: f64::NEG_INFINITY,
             last: Some((*z, *r)),
         }
     }
@@ -197,16 +211,24 @@ impl State {
         self.rotation_rejected_in_row = 0;
     }
 
-    /// Constant-velocity prediction to `time_s`.
-    fn predict_to(&mut self, time_s: f64, params: &TrackParams) {
+    /// Constant-velocity prediction to `time_s`, with the calm or the agile angular
+    /// acceleration.
+    fn predict_to(&mut self, time_s: f64, params: &TrackParams, agile: bool) {
         let dt = time_s - self.time_s;
-        let qw = params.angular_accel_sigma_radps2.powi(2);
+        let qw = if agile {
+            params.angular_accel_sigma_radps2
+        } else {
+            params.calm_angular_accel_sigma_radps2
+        }
+        .powi(2);
         // The marker's position in camera axes also moves when the camera turns: an angular
-        // acceleration α swings it sideways by α·range.
+        // acceleration α swings it across the line of sight by α × t, whose covariance for
+        // isotropic α is σ_α²·(|t|²·I − t·tᵀ) — nothing along the ray, so the depth (where
+        // a detector's outliers lie) keeps its gate.
         let range_sq: f64 = self.position.iter().map(|a| a.x * a.x).sum();
-        let qa = params.accel_sigma_mps2.powi(2) + qw * range_sq;
+        let qa = params.accel_sigma_mps2.powi(2);
         for a in &mut self.position {
-            a.predict(dt, qa);
+            a.predict(dt, qa + qw * (range_sq - a.x * a.x));
         }
         for a in &mut self.attitude {
             a.predict(dt, qw);
@@ -215,29 +237,65 @@ impl State {
         fold_attitude(self);
     }
 
-    /// Folds in `z`, its position and its rotation each if it passes its Mahalanobis gate
-    /// (`gate_chi2` on the six degrees of freedom, split evenly between the two); whether each
-    /// did. A rotation gated out alone (a pose flipped by the planar ambiguity, with the
+    /// Whether `z`'s position and its rotation each pass their Mahalanobis gate (`gate_chi2`
+    /// on the six degrees of freedom, split evenly between the two), and the log-likelihood
+    /// of its position (up to a constant).
+    fn gate(&self, z: &MarkerToCamera, r: &[f64; 6], gate_chi2: f64) -> Gated {
+        let zs = measurement_vector(self, z);
+        let (mut d2, mut log_det) = ([0.0; 2], 0.0);
+        for k in 0..6 {
+            let (y, sv) = axis(self, k).innovation(zs[k], r[k]);
+            d2[k / 3] += y * y / sv;
+            if k < 3 {
+                log_det += sv.ln();
+            }
+        }
+        let gate = gate_chi2 * CHI2_3_OVER_6;
+        Gated {
+            position_ok: d2[0] <= gate,
+            rotation_ok: d2[1] <= gate,
+            position_log_likelihood: -0.5 * (d2[0] + log_det),
+        }
+    }
+
+    /// Predicts to `time_s` and folds in `z`, its position and its rotation each if it passes
+    /// its gate; whether each did. The prediction is made both calm and agile: when the agile
+    /// one lets more of the measurement in, or explains its position better (likelihood), the
+    /// filter runs agile for the next `agile_hold_s` (from this frame on). A rotation gated out alone (a pose flipped by the planar ambiguity, with the
     /// position still right) leaves the rotation to coast on its rate, for at most
     /// `reacquire_after − 1` frames: then the rotation starts again on the measurement.
-    fn gated_update(
+    fn step_measured(
         &mut self,
+        time_s: f64,
         z: &MarkerToCamera,
         r: &[f64; 6],
-        gate_chi2: f64,
-        reacquire_after: usize,
+        params: &TrackParams,
     ) -> (bool, bool) {
-        let zs = measurement_vector(self, z);
-        let d2 = |range: std::ops::Range<usize>| -> f64 {
-            range
-                .map(|k| {
-                    let (y, sv) = axis(self, k).innovation(zs[k], r[k]);
-                    y * y / sv
-                })
-                .sum()
+        let prior = self.clone();
+        self.predict_to(time_s, params, false);
+        let calm = self.gate(z, r, params.gate_chi2);
+        let mut agile = prior;
+        agile.predict_to(time_s, params, true);
+        let fast = agile.gate(z, r, params.gate_chi2);
+        let count = |g: &Gated| u8::from(g.position_ok) + u8::from(g.rotation_ok);
+        if count(&fast) > count(&calm)
+            || (count(&fast) == count(&calm)
+                && fast.position_log_likelihood > calm.position_log_likelihood)
+        {
+            self.agile_until_s = time_s + params.agile_hold_s;
+        }
+        let Gated {
+            position_ok,
+            rotation_ok,
+            ..
+        } = if time_s < self.agile_until_s {
+            agile.agile_until_s = self.agile_until_s;
+            *self = agile;
+            fast
+        } else {
+            calm
         };
-        let gate = gate_chi2 * CHI2_3_OVER_6;
-        let (position_ok, rotation_ok) = (d2(0..3) <= gate, d2(3..6) <= gate);
+        let zs = measurement_vector(self, z);
         for k in 0..3 {
             if position_ok {
                 self.position[k].update(zs[k], r[k]);
@@ -255,13 +313,20 @@ impl State {
                 self.rotation_rejected_in_row = 0;
             } else {
                 self.rotation_rejected_in_row += 1;
-                if self.rotation_rejected_in_row >= reacquire_after {
+                if self.rotation_rejected_in_row >= params.reacquire_after {
                     self.restart_rotation(z, r);
                 }
             }
         }
         (position_ok, rotation_ok)
     }
+}
+
+/// A measurement against one prediction.
+struct Gated {
+    position_ok: bool,
+    rotation_ok: bool,
+    position_log_likelihood: f64,
 }
 
 /// The filtered pose of one frame.
@@ -360,11 +425,13 @@ impl PoseTracker {
             self.state = Some(State::start(time_s, z, &r.expect("measurement present")));
             return self.estimate(time_s, true);
         };
-        s.predict_to(time_s, &params);
         let mut inflate_with = s.last;
+        if measurement.is_none() {
+            let agile = time_s < s.agile_until_s;
+            s.predict_to(time_s, &params, agile);
+        }
         if let (Some((z, _)), Some(r)) = (measurement, r) {
-            let (position_ok, rotation_ok) =
-                s.gated_update(z, &r, params.gate_chi2, params.reacquire_after);
+            let (position_ok, rotation_ok) = s.step_measured(time_s, z, &r, &params);
             accepted = position_ok;
             if position_ok && rotation_ok {
                 self.candidate = None;
@@ -376,9 +443,7 @@ impl PoseTracker {
                     Some(c)
                         if time_s >= c.time_s && time_s - c.last_accepted_s <= params.timeout_s =>
                     {
-                        c.predict_to(time_s, &params);
-                        c.gated_update(z, &r, params.gate_chi2, params.reacquire_after)
-                            == (true, true)
+                        c.step_measured(time_s, z, &r, &params) == (true, true)
                     }
                     _ => false,
                 };
@@ -617,10 +682,11 @@ mod tests {
     fn follows_the_sideways_swing_of_a_rolling_camera_far_away() {
         // The camera 8 m up rolls ±0.08 rad at 5 rad/s (2 rad/s² of angular acceleration):
         // the marker swings sideways in camera axes at up to 16 m/s², far beyond the 3 m/s²
-        // of linear acceleration. Every measurement is exact and must be followed.
+        // of linear acceleration. Every measurement is exact and must be followed: the calm
+        // filter lags until the first swing fails its gate (within 5 cm), then runs agile.
         let mut tracker = PoseTracker::new(TrackParams::default());
         let fps = 15.0;
-        let mut worst: f64 = 0.0;
+        let (mut first_second, mut worst): (f64, f64) = (0.0, 0.0);
         for i in 0..60 {
             let t = i as f64 / fps;
             let roll = 0.08 * (5.0 * t).sin();
@@ -631,9 +697,18 @@ mod tests {
             };
             let e = tracker.step(t, Some((&z, None))).unwrap();
             assert!(e.measurement_accepted, "frame {i}");
-            worst = worst.max((e.marker_to_camera.translation - z.translation).norm());
+            let err = (e.marker_to_camera.translation - z.translation).norm();
+            if i < 15 {
+                first_second = first_second.max(err);
+            } else {
+                worst = worst.max(err);
+            }
         }
-        assert!(worst < 0.01, "{worst} m behind");
+        assert!(
+            first_second < 0.05,
+            "{first_second} m behind in the first second"
+        );
+        assert!(worst < 0.01, "{worst} m behind after it");
     }
 
     #[test]
