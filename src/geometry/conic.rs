@@ -183,6 +183,55 @@ pub fn concentric_centre(a: &Conic, b: &Conic) -> Option<Vector2<f64>> {
     (v.z.abs() > 1e-12).then(|| Vector2::new(v.x / v.z, v.y / v.z))
 }
 
+/// The real eigenvalues of a 3×3 matrix (the first `count` of the array), from its
+/// characteristic cubic in closed form, each polished by Newton steps. A fixed-size solve for
+/// the ellipse fit, run on every contour of a frame: a general eigensolver (Schur) cost more
+/// than the fit's sums.
+fn real_eigenvalues(m: &Matrix3<f64>) -> ([f64; 3], usize) {
+    // λ³ + a·λ² + b·λ + c = 0.
+    let a = -m.trace();
+    let b = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)] + m[(0, 0)] * m[(2, 2)]
+        - m[(0, 2)] * m[(2, 0)]
+        + m[(1, 1)] * m[(2, 2)]
+        - m[(1, 2)] * m[(2, 1)];
+    let c = -m.determinant();
+    let poly = |l: f64| ((l + a) * l + b) * l + c;
+    let slope = |l: f64| (3.0 * l + 2.0 * a) * l + b;
+    // λ = t − a/3: t³ + p·t + q = 0.
+    let p = b - a * a / 3.0;
+    let q = 2.0 * a * a * a / 27.0 - a * b / 3.0 + c;
+    let disc = q * q / 4.0 + p * p * p / 27.0;
+    let mut roots = [0.0; 3];
+    let count = if disc > 0.0 {
+        let sq = disc.sqrt();
+        roots[0] = (-q / 2.0 + sq).cbrt() + (-q / 2.0 - sq).cbrt() - a / 3.0;
+        1
+    } else if p < 0.0 {
+        let r = 2.0 * (-p / 3.0).sqrt();
+        let phi = (3.0 * q / (p * r)).clamp(-1.0, 1.0).acos() / 3.0;
+        for (k, root) in roots.iter_mut().enumerate() {
+            *root = r * (phi - 2.0 * std::f64::consts::PI * k as f64 / 3.0).cos() - a / 3.0;
+        }
+        3
+    } else {
+        // p = q = 0: a triple root.
+        roots[0] = -a / 3.0;
+        1
+    };
+    for root in &mut roots[..count] {
+        for _ in 0..2 {
+            let d = slope(*root);
+            if d.abs() > 1e-300 {
+                let next = *root - poly(*root) / d;
+                if next.is_finite() {
+                    *root = next;
+                }
+            }
+        }
+    }
+    (roots, count)
+}
+
 /// Real eigenvector of a 3×3 matrix for eigenvalue `l` (cross product of two rows of M − lI).
 fn eigenvector(m: &Matrix3<f64>, l: f64) -> Option<Vector3<f64>> {
     let a = m - Matrix3::identity() * l;
@@ -248,11 +297,9 @@ pub fn fit_ellipse(points: &[Vector2<f64>]) -> Option<Conic> {
         m[(0, 2)] / 2.0,
     );
     let mut best: Option<Vector3<f64>> = None;
-    for l in m.complex_eigenvalues().iter() {
-        if l.im.abs() > 1e-9 * (1.0 + l.re.abs()) {
-            continue;
-        }
-        if let Some(v) = eigenvector(&m, l.re) {
+    let (roots, count) = real_eigenvalues(&m);
+    for &l in &roots[..count] {
+        if let Some(v) = eigenvector(&m, l) {
             if 4.0 * v.x * v.z - v.y * v.y > 0.0 {
                 best = Some(v);
                 break;
@@ -321,6 +368,33 @@ mod tests {
             let want = Vector2::new(want.x / want.z, want.y / want.z);
             let got = concentric_centre(&a, &b).unwrap();
             proptest::prop_assert!((got - want).norm() < 1e-6, "{got} vs {want}");
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn closed_form_eigenvalues_match_the_general_solver(v in proptest::collection::vec(-10.0f64..10.0, 9)) {
+            let m = Matrix3::from_row_slice(&v);
+            let (roots, count) = real_eigenvalues(&m);
+            let scale = 1.0 + m.norm();
+            let general: Vec<f64> = m
+                .complex_eigenvalues()
+                .iter()
+                .filter(|l| l.im.abs() <= 1e-9 * scale)
+                .map(|l| l.re)
+                .collect();
+            // Every real eigenvalue found by the Schur solver is among the closed form's roots,
+            // and every root is an eigenvalue (det(M − λI) ≈ 0).
+            for g in &general {
+                proptest::prop_assert!(
+                    roots[..count].iter().any(|r| (r - g).abs() <= 1e-6 * scale),
+                    "{g} not in {:?}", &roots[..count]
+                );
+            }
+            for r in &roots[..count] {
+                let det = (m - Matrix3::identity() * *r).determinant();
+                proptest::prop_assert!(det.abs() <= 1e-7 * scale.powi(3), "det {det} at {r}");
+            }
         }
     }
 

@@ -42,8 +42,10 @@ pub struct CannyScratch {
     state: Vec<u8>,
     /// Quantised gradient direction per pixel.
     dirs: Vec<u8>,
-    /// Pixels that survived suppression.
+    /// Pixels that survived suppression (the first ones; one slot per pixel).
     survivors: Vec<u32>,
+    /// The frame size the buffers were zeroed for.
+    size: (usize, usize),
     stack: Vec<u32>,
     histogram: Vec<u32>,
 }
@@ -62,12 +64,20 @@ pub fn canny(
         return;
     }
     let n = w * h;
-    scratch.magnitude.clear();
-    scratch.magnitude.resize(n, 0);
-    scratch.state.clear();
-    scratch.state.resize(n, 0);
-    scratch.dirs.clear();
-    scratch.dirs.resize(n, 0);
+    // The passes below write every interior pixel of these each frame and never a border
+    // one, so the buffers are zeroed only when the frame size changes (a frame's memsets were
+    // a tenth of the time).
+    if scratch.size != (w, h) {
+        scratch.size = (w, h);
+        for buffer in [&mut scratch.state, &mut scratch.dirs] {
+            buffer.clear();
+            buffer.resize(n, 0);
+        }
+        scratch.magnitude.clear();
+        scratch.magnitude.resize(n, 0);
+        scratch.survivors.clear();
+        scratch.survivors.resize(n, 0);
+    }
     // Below the lowest possible low threshold nothing can become an edge.
     let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
     // Sobel with |Gx| + |Gy| and the gradient direction quantised to 4 (see `canny_reference`).
@@ -101,8 +111,8 @@ pub fn canny(
     // pixel): each pixel compares with both neighbours of all four directions and keeps the
     // pair its direction selects; then each row's survivors are collected.
     let mag = &scratch.magnitude;
-    let mut survivors = 0u32;
-    scratch.survivors.clear();
+    // `survivors` has room for every pixel: they are written without a branch (below).
+    let mut survivors = 0usize;
     for r in 1..h - 1 {
         let (up, mid, down) = (
             &mag[(r - 1) * w..r * w],
@@ -122,21 +132,23 @@ pub fn canny(
                 | (d == 3) & peak(up[c + 1], down[c - 1]);
             state[c] = (keep & (m >= floor)) as u8;
         }
+        // Stream compaction without branches (which textured ground mispredicts): every pixel
+        // writes its index and advances the count by its 0/1 state.
+        let out = &mut scratch.survivors;
         for (c, &s) in state.iter().enumerate().take(w - 1).skip(1) {
-            if s != 0 {
-                let m = mid[c];
-                scratch.histogram[(m as usize).min(HISTOGRAM_BINS - 1)] += 1;
-                scratch.survivors.push((r * w + c) as u32);
-                survivors += 1;
-            }
+            out[survivors] = (r * w + c) as u32;
+            survivors += s as usize;
         }
     }
-    let (low, high) = thresholds(&scratch.histogram, survivors, params);
+    for &i in &scratch.survivors[..survivors] {
+        scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
+    }
+    let (low, high) = thresholds(&scratch.histogram, survivors as u32, params);
     // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
     let stack = &mut scratch.stack;
     stack.clear();
     let edges = out.as_mut_slice();
-    for &i in &scratch.survivors {
+    for &i in &scratch.survivors[..survivors] {
         let i = i as usize;
         if mag[i] as f64 >= high {
             scratch.state[i] = 2;
@@ -293,6 +305,26 @@ fn canny_reference(
     scratch.stack = std::mem::take(stack);
 }
 
+/// For each 8-neighbourhood (bit k = neighbour k in cyclic order is on): whether going round
+/// it crosses from off to on three times or more, i.e. three or more branches meet.
+const JUNCTION: [bool; 256] = {
+    let mut table = [false; 256];
+    let mut code = 0;
+    while code < 256 {
+        let mut crossings = 0;
+        let mut k = 0;
+        while k < 8 {
+            if (code >> k) & 1 == 0 && (code >> ((k + 1) % 8)) & 1 == 1 {
+                crossings += 1;
+            }
+            k += 1;
+        }
+        table[code] = crossings >= 3;
+        code += 1;
+    }
+    table
+};
+
 /// Clears the branch points of an edge map (255 = edge), so that touching curves come apart
 /// into arcs: a pixel is a branch point when going round its 8 neighbours crosses from
 /// background to edge three times or more. Simple curves, including diagonal staircases,
@@ -305,27 +337,36 @@ pub fn split_junctions(edges: &mut GrayImage, marks: &mut Vec<u32>) {
     }
     let px = edges.as_slice();
     for r in 1..h - 1 {
-        for c in 1..w - 1 {
-            let i = r * w + c;
-            if px[i] == 0 {
+        let row = &px[r * w..(r + 1) * w];
+        let mut c = 1;
+        while c < w - 1 {
+            // Most of a frame is not edge: skip eight empty pixels at a time.
+            if c + 8 < w && row[c..c + 8].iter().all(|&v| v == 0) {
+                c += 8;
                 continue;
             }
-            // Neighbours in cyclic order E, NE, N, NW, W, SW, S, SE.
-            let ring = [
-                i + 1,
-                i + 1 - w,
-                i - w,
-                i - w - 1,
-                i - 1,
-                i + w - 1,
-                i + w,
-                i + w + 1,
-            ];
-            let on = ring.map(|j| px[j] != 0);
-            let crossings = (0..8).filter(|&k| !on[k] && on[(k + 1) % 8]).count();
-            if crossings >= 3 {
-                marks.push(i as u32);
+            if row[c] != 0 {
+                let i = r * w + c;
+                // Neighbours in cyclic order E, NE, N, NW, W, SW, S, SE, as bits 0–7.
+                let ring = [
+                    i + 1,
+                    i + 1 - w,
+                    i - w,
+                    i - w - 1,
+                    i - 1,
+                    i + w - 1,
+                    i + w,
+                    i + w + 1,
+                ];
+                let code = ring
+                    .iter()
+                    .enumerate()
+                    .fold(0usize, |acc, (k, &j)| acc | (usize::from(px[j] != 0) << k));
+                if JUNCTION[code] {
+                    marks.push(i as u32);
+                }
             }
+            c += 1;
         }
     }
     let px = edges.as_mut_slice();
@@ -493,9 +534,40 @@ mod tests {
             });
             let p = CannyParams::default();
             let (mut a, mut b) = (GrayImage::default(), GrayImage::default());
-            canny(&img.view(), &p, &mut CannyScratch::default(), &mut a);
+            // The fast one's buffers come from an earlier frame of the same size, as in a
+            // detector's loop (they are not cleared between frames of one size).
+            let mut warm = CannyScratch::default();
+            let other = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
+            canny(&other.view(), &p, &mut warm, &mut a);
+            canny(&img.view(), &p, &mut warm, &mut a);
             canny_reference(&img.view(), &p, &mut CannyScratch::default(), &mut b);
             proptest::prop_assert_eq!(a, b);
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn junction_table_matches_counting_the_crossings(w in 3usize..40, h in 3usize..20, seed in 0u64..400, density in 0.05f64..0.6) {
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let mut img = GrayImage::from_fn(w, h, |_, _| if rng.range(0.0, 1.0) < density { 255 } else { 0 });
+            // The reference: count the off-to-on crossings round each interior edge pixel.
+            let mut expected = img.clone();
+            for r in 1..h - 1 {
+                for c in 1..w - 1 {
+                    if img.get(c, r) != Some(255) {
+                        continue;
+                    }
+                    let ring = [(1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1)];
+                    let on = ring.map(|(dc, dr): (i64, i64)| {
+                        img.get((c as i64 + dc) as usize, (r as i64 + dr) as usize) == Some(255)
+                    });
+                    if (0..8).filter(|&k| !on[k] && on[(k + 1) % 8]).count() >= 3 {
+                        expected.set(c, r, 0);
+                    }
+                }
+            }
+            split_junctions(&mut img, &mut Vec::new());
+            proptest::prop_assert_eq!(img, expected);
         }
     }
 

@@ -93,12 +93,21 @@ impl Contours {
         let mut nbd: i32 = 1;
         for i in 1..(ph - 1) as i32 {
             let mut lnbd: i32 = 1;
-            for j in 1..(pw - 1) as i32 {
-                let idx = (i * stride + j) as usize;
-                let f = self.labels[idx];
-                if f == 0 {
+            // Labels are zero exactly where the binary image is (tracing relabels foreground
+            // only), so runs of background are skipped on the bytes, eight at a time.
+            let src = binary.row(i as usize - 1);
+            let mut j = 0i32;
+            while j + 1 < (pw - 1) as i32 {
+                j += 1;
+                let col = j as usize - 1;
+                if src[col] == 0 {
+                    if col + 9 <= w && src[col + 1..col + 9].iter().all(|&v| v == 0) {
+                        j += 8;
+                    }
                     continue;
                 }
+                let idx = (i * stride + j) as usize;
+                let f = self.labels[idx];
                 let start = if f == 1 && self.labels[idx - 1] == 0 {
                     Some((false, (0, -1)))
                 } else if f >= 1 && self.labels[idx + 1] == 0 {
@@ -275,6 +284,35 @@ mod tests {
         assert_eq!(c.points_of(2), &[(3, 3)]);
         assert_eq!(c.ccomp_parent(1), Some(0));
         assert_eq!(c.ccomp_parent(2), None);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn every_border_pixel_lies_on_a_traced_border(w in 1usize..40, h in 1usize..20, seed in 0u64..500, density in 0.02f64..0.7) {
+            // Sparse and dense random images, with runs of background longer than the
+            // scan's eight-pixel skip: every foreground pixel with a background 4-neighbour
+            // (or on the image edge) is on some border, and every traced point is foreground.
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let img = GrayImage::from_fn(w, h, |_, _| if rng.range(0.0, 1.0) < density { 255 } else { 0 });
+            let mut c = Contours::default();
+            c.find(&img.view());
+            let on = |x: i64, y: i64| x >= 0 && y >= 0 && img.get(x as usize, y as usize) == Some(255);
+            let mut traced = std::collections::HashSet::new();
+            for k in 0..c.contours.len() {
+                for &(x, y) in c.points_of(k) {
+                    proptest::prop_assert!(on(x as i64, y as i64));
+                    traced.insert((x, y));
+                }
+            }
+            for y in 0..h as i64 {
+                for x in 0..w as i64 {
+                    let border = on(x, y) && [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|&(dx, dy)| !on(x + dx, y + dy));
+                    if border {
+                        proptest::prop_assert!(traced.contains(&(x as i32, y as i32)), "({x}, {y}) not traced");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
