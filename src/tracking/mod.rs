@@ -367,11 +367,13 @@ impl PoseTracker {
     }
 
     /// The pose extrapolated to `time_s` with the current rates, without changing the state;
-    /// `None` before the first measurement or once the estimate is stale.
+    /// `None` before the first measurement or once the estimate is stale. After a single
+    /// measurement the rates are zero: the pose seen, a search hint for the detector rather
+    /// than an estimate ([`TrackEstimate::valid`] is false there).
     pub fn predict(&self, time_s: f64) -> Option<MarkerToCamera> {
         let s = self.state.as_ref()?;
         let dt = time_s - s.time_s;
-        if !(dt >= 0.0) || time_s - s.last_accepted_s > self.params.timeout_s || s.accepted < 2 {
+        if !(dt >= 0.0) || time_s - s.last_accepted_s > self.params.timeout_s {
             return None;
         }
         let v = Vector3::new(s.position[0].v, s.position[1].v, s.position[2].v);
@@ -716,7 +718,9 @@ mod tests {
         let mut tracker = PoseTracker::new(TrackParams::default());
         let first = tracker.step(0.0, Some((&pose_at(0.0), None))).unwrap();
         assert!(first.valid, "the measurement itself");
-        assert!(tracker.predict(0.05).is_none());
+        // Still a search hint for the detector: the pose seen, with no motion.
+        let hint = tracker.predict(0.05).expect("hint");
+        assert!((hint.translation - pose_at(0.0).translation).norm() < 1e-12);
         let coasting = tracker.step(0.1, None).unwrap();
         assert!(!coasting.valid, "no rate seen yet");
         tracker.step(0.2, Some((&pose_at(0.2), None)));
