@@ -65,8 +65,7 @@ pub fn canny(
     }
     let n = w * h;
     // The passes below write every interior pixel of these each frame and never a border
-    // one, so the buffers are zeroed only when the frame size changes (a frame's memsets were
-    // a tenth of the time).
+    // one, so the buffers are zeroed only when the frame size changes.
     if scratch.size != (w, h) {
         scratch.size = (w, h);
         for buffer in [&mut scratch.state, &mut scratch.dirs] {
@@ -213,6 +212,8 @@ fn canny_reference(
     if w < 3 || h < 3 {
         return;
     }
+    // The fast one's buffers are not valid after this.
+    scratch.size = (0, 0);
     let n = w * h;
     scratch.magnitude.clear();
     scratch.magnitude.resize(n, 0);

@@ -293,10 +293,14 @@ mod tests {
             // scan's eight-pixel skip: every foreground pixel with a background 4-neighbour
             // (or on the image edge) is on some border, and every traced point is foreground.
             let mut rng = crate::random::SplitMix64::new(seed);
-            let img = GrayImage::from_fn(w, h, |_, _| if rng.range(0.0, 1.0) < density { 255 } else { 0 });
+            let img = GrayImage::from_fn(w, h, |_, _| {
+                if rng.range(0.0, 1.0) < density { 255 } else { 0 }
+            });
             let mut c = Contours::default();
             c.find(&img.view());
-            let on = |x: i64, y: i64| x >= 0 && y >= 0 && img.get(x as usize, y as usize) == Some(255);
+            let on = |x: i64, y: i64| {
+                x >= 0 && y >= 0 && img.get(x as usize, y as usize) == Some(255)
+            };
             let mut traced = std::collections::HashSet::new();
             for k in 0..c.contours.len() {
                 for &(x, y) in c.points_of(k) {
@@ -306,9 +310,15 @@ mod tests {
             }
             for y in 0..h as i64 {
                 for x in 0..w as i64 {
-                    let border = on(x, y) && [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|&(dx, dy)| !on(x + dx, y + dy));
+                    let border = on(x, y)
+                        && [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                            .iter()
+                            .any(|&(dx, dy)| !on(x + dx, y + dy));
                     if border {
-                        proptest::prop_assert!(traced.contains(&(x as i32, y as i32)), "({x}, {y}) not traced");
+                        proptest::prop_assert!(
+                            traced.contains(&(x as i32, y as i32)),
+                            "({x}, {y}) not traced"
+                        );
                     }
                 }
             }

@@ -261,9 +261,10 @@ impl State {
     /// Predicts to `time_s` and folds in `z`, its position and its rotation each if it passes
     /// its gate; whether each did. The prediction is made both calm and agile: when the agile
     /// one lets more of the measurement in, or explains its position better (likelihood), the
-    /// filter runs agile for the next `agile_hold_s` (from this frame on). A rotation gated out alone (a pose flipped by the planar ambiguity, with the
-    /// position still right) leaves the rotation to coast on its rate, for at most
-    /// `reacquire_after − 1` frames: then the rotation starts again on the measurement.
+    /// filter runs agile for the next `agile_hold_s` (from this frame on). A rotation gated
+    /// out alone (a pose flipped by the planar ambiguity, with the position still right)
+    /// leaves the rotation to coast on its rate, for at most `reacquire_after − 1` frames:
+    /// then the rotation starts again on the measurement.
     fn step_measured(
         &mut self,
         time_s: f64,
