@@ -1419,9 +1419,9 @@ mod tests {
         assert_eq!(rings[0][1].contour, 1);
         // Without either ring edge (an occluder across both): the central disk stands for the
         // ring, both edges implied.
-        let no_ring: Vec<_> = marker.iter().filter(|c| c.contour != 1).copied().collect();
+        let mut no_ring: Vec<_> = marker.iter().filter(|c| c.contour != 1).copied().collect();
         let mut out = Vec::new();
-        group_levels(&mut no_ring.clone(), &params, &mut levels, &mut out);
+        group_levels(&mut no_ring, &params, &mut levels, &mut out);
         let rings = ring_of(&out);
         assert_eq!(rings.len(), 1, "{rings:?}");
         assert_eq!(

@@ -79,41 +79,37 @@ pub fn ippe_rotations(v: Vector2<f64>, j: Matrix2<f64>) -> Option<[Rotation3<f64
 /// iterated and indexed in order.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TwoPoses<T: Copy> {
+    /// Filled from the front.
     poses: [Option<T>; 2],
-    len: usize,
 }
 
 impl<T: Copy> Default for TwoPoses<T> {
     fn default() -> Self {
-        Self {
-            poses: [None; 2],
-            len: 0,
-        }
+        Self { poses: [None; 2] }
     }
 }
 
 impl<T: Copy> TwoPoses<T> {
     /// Adds `pose` when there is room.
     pub fn push(&mut self, pose: T) {
-        if self.len < 2 {
-            self.poses[self.len] = Some(pose);
-            self.len += 1;
+        if let Some(slot) = self.poses.iter_mut().find(|p| p.is_none()) {
+            *slot = Some(pose);
         }
     }
 
     /// The poses, in the order they were pushed.
     pub fn iter(&self) -> impl Iterator<Item = &T> {
-        self.poses[..self.len].iter().flatten()
+        self.poses.iter().flatten()
     }
 
     /// How many there are.
     pub fn len(&self) -> usize {
-        self.len
+        self.iter().count()
     }
 
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.poses[0].is_none()
     }
 
     /// The poses sorted by `key`, smallest first.
@@ -130,10 +126,10 @@ impl<T: Copy> TwoPoses<T> {
 impl<T: Copy> std::ops::Index<usize> for TwoPoses<T> {
     type Output = T;
     fn index(&self, i: usize) -> &T {
-        assert!(i < self.len, "pose {i} of {}", self.len);
-        self.poses[i]
-            .as_ref()
-            .expect("the first len slots are filled")
+        self.poses
+            .get(i)
+            .and_then(Option::as_ref)
+            .unwrap_or_else(|| panic!("pose {i} of {}", self.len()))
     }
 }
 

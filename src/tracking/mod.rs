@@ -237,9 +237,9 @@ impl State {
         fold_attitude(self);
     }
 
-    /// Whether `z`'s position and its rotation each pass their Mahalanobis gate (`gate_chi2`
-    /// on the six degrees of freedom, split evenly between the two), and the log-likelihood
-    /// of its position (up to a constant).
+    /// `z` as measured values against this state, whether its position and its rotation each
+    /// pass their Mahalanobis gate (`gate_chi2` on the six degrees of freedom, split evenly
+    /// between the two), and the log-likelihood of its position (up to a constant).
     fn gate(&self, z: &MarkerToCamera, r: &[f64; 6], gate_chi2: f64) -> Gated {
         let zs = measurement_vector(self, z);
         let (mut d2, mut log_det) = ([0.0; 2], 0.0);
@@ -252,6 +252,7 @@ impl State {
         }
         let gate = gate_chi2 * CHI2_3_OVER_6;
         Gated {
+            zs,
             position_ok: d2[0] <= gate,
             rotation_ok: d2[1] <= gate,
             position_log_likelihood: -0.5 * (d2[0] + log_det),
@@ -286,6 +287,7 @@ impl State {
             self.agile_until_s = time_s + params.agile_hold_s;
         }
         let Gated {
+            zs,
             position_ok,
             rotation_ok,
             ..
@@ -296,16 +298,7 @@ impl State {
         } else {
             calm
         };
-        let zs = measurement_vector(self, z);
-        for k in 0..3 {
-            if position_ok {
-                self.position[k].update(zs[k], r[k]);
-            }
-            if rotation_ok {
-                self.attitude[k].update(zs[k + 3], r[k + 3]);
-            }
-        }
-        fold_attitude(self);
+        update(self, &zs, r, position_ok, rotation_ok);
         if position_ok {
             self.last_accepted_s = self.time_s;
             self.accepted += 1;
@@ -325,6 +318,8 @@ impl State {
 
 /// A measurement against one prediction.
 struct Gated {
+    /// The measurement as the filter's six values (see [`measurement_vector`]).
+    zs: [f64; 6],
     position_ok: bool,
     rotation_ok: bool,
     position_log_likelihood: f64,
@@ -469,7 +464,7 @@ impl PoseTracker {
             if let Some(s) = self.state.as_mut() {
                 let zs = measurement_vector(s, &z);
                 let k = if k.is_finite() && k >= 1.0 { k } else { 1.0 };
-                update_all(s, &zs, &r.map(|v| v * k));
+                update(s, &zs, &r.map(|v| v * k), true, true);
             }
         }
         self.estimate(time_s, accepted)
@@ -515,10 +510,16 @@ fn axis(s: &State, k: usize) -> Axis {
     }
 }
 
-fn update_all(s: &mut State, zs: &[f64; 6], r: &[f64; 6]) {
+/// Folds the measured values `zs` (variances `r`) into the position and the rotation, each
+/// where asked.
+fn update(s: &mut State, zs: &[f64; 6], r: &[f64; 6], position: bool, rotation: bool) {
     for k in 0..3 {
-        s.position[k].update(zs[k], r[k]);
-        s.attitude[k].update(zs[k + 3], r[k + 3]);
+        if position {
+            s.position[k].update(zs[k], r[k]);
+        }
+        if rotation {
+            s.attitude[k].update(zs[k + 3], r[k + 3]);
+        }
     }
     fold_attitude(s);
 }
