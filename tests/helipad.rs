@@ -137,8 +137,9 @@ fn day_descent_is_found_and_accurate() {
 
 #[test]
 fn night_descent_is_enhanced_and_found() {
-    // The lower half of the descent (about 5 m to 1.2 m) at 5 lx.
-    let frames: Vec<usize> = (30..60).step_by(3).collect();
+    // The whole descent (10 m to 1.2 m) at 5 lx: at 10 m the ring is 2.4 px wide on this camera,
+    // and paper 003's smoothing, which the detector keeps for nearer frames, smears it away.
+    let frames: Vec<usize> = (0..60).step_by(3).collect();
     let mut s = fly(ScenarioName::Night, &frames, 60, LightMode::Auto);
     eprintln!(
         "night: {}/{} found, position median {:.3}%, rotation median {:.3}°",
@@ -150,7 +151,7 @@ fn night_descent_is_enhanced_and_found() {
     assert!(s.lights.iter().all(|l| *l == Some(LightMode::Night)));
     assert_eq!(s.false_positives, 0);
     assert!(
-        s.found * 10 >= s.visible * 8,
+        s.found * 20 >= s.visible * 19,
         "{} of {}",
         s.found,
         s.visible

@@ -404,14 +404,16 @@ fn letter_samples(seed: u64, positive: bool) -> Vec<Sample> {
     out
 }
 
-/// A view preprocessed as the detector preprocesses it (by day or night from its brightness),
-/// in a new scratch (`blurred` holds the result).
+/// A view preprocessed as the detector preprocesses it near the pad (by day or night from its
+/// brightness; at night paper 003's smoothing, which the committed weights were trained on), in
+/// a new scratch (`blurred` holds the result).
 fn preprocessed(img: &GrayImage) -> Scratch {
     let mut scratch = Scratch::default();
     let night = choose_light(&img.view(), false, 40.0, 60.0);
     preprocess(
         &img.view(),
         night,
+        true,
         &HelipadParams::default().enhance,
         &mut scratch,
     );

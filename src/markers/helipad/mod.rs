@@ -93,6 +93,9 @@ pub const PAPER_WINDOWS_PX: [f64; 3] = [29.0, 41.0, 51.0];
 pub const PAPER_MIN_AREAS_PX: [f64; 3] = [150.0, 500.0, 1200.0];
 /// The threshold window is at least this many stroke widths (see [`threshold_window_px`]).
 pub const STROKE_WINDOWS: f64 = 3.0;
+/// The ring's expected image width (px) from which a night frame gets paper 003's smoothing
+/// (twice its σ; see [`night_smoothing_is_papers`]).
+pub const PAPER_SMOOTHING_MIN_RING_PX: f64 = 4.0;
 /// The resolution paper 003's pixel sizes refer to.
 const PAPER_PIXELS: f64 = 1280.0 * 1024.0;
 
@@ -671,23 +674,43 @@ pub fn choose_light(
 }
 
 /// Paper 003's preprocessing into `scratch.blurred`: by night enhancement (into
-/// `scratch.enhanced`) then the 5×5 mean and 7×7 Gaussian; by day a 5×5 binomial blur.
+/// `scratch.enhanced`) then, where `paper_smoothing`, its 5×5 mean and 7×7 Gaussian, else the
+/// day's 5×5 binomial blur (see [`night_smoothing_is_papers`]); by day the 5×5 binomial blur.
 pub fn preprocess(
     frame: &ImageView<'_, u8>,
     night: bool,
+    paper_smoothing: bool,
     enhance_params: &EnhanceParams,
     scratch: &mut Scratch,
 ) {
     if night {
         enhance(frame, enhance_params, &mut scratch.enhanced);
-        mean5_gauss7(
-            &scratch.enhanced.view(),
-            &mut scratch.filter_tmp,
-            &mut scratch.blurred,
-        );
+        if paper_smoothing {
+            mean5_gauss7(
+                &scratch.enhanced.view(),
+                &mut scratch.filter_tmp,
+                &mut scratch.blurred,
+            );
+        } else {
+            blur5(
+                &scratch.enhanced.view(),
+                &mut scratch.blur_tmp,
+                &mut scratch.blurred,
+            );
+        }
     } else {
         blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
     }
+}
+
+/// Whether a night frame is smoothed with paper 003's 5×5 mean and 7×7 Gaussian (together
+/// σ ≈ 1.87 px): only where the ring, `ring_m` wide, is expected at least
+/// [`PAPER_SMOOTHING_MIN_RING_PX`] wide at `altitude_m`; farther, or with the altitude unknown,
+/// the day's 5×5 binomial (σ = 1 px). The paper's filter was sized for its camera and
+/// altitudes: on a 640×480 camera at 10 m the ring is 2.4 px wide, the paper's filter smears it
+/// into the background and the letter into the ring, and the binary pad no longer nests.
+pub fn night_smoothing_is_papers(altitude_m: Option<f64>, ring_m: f64, focal_px: f64) -> bool {
+    altitude_m.is_some_and(|alt| focal_px * ring_m / alt.max(0.05) >= PAPER_SMOOTHING_MIN_RING_PX)
 }
 
 /// The adaptive threshold's window for a frame `height_px` high: paper 003's box for the phase
@@ -881,13 +904,14 @@ impl MarkerFamily for HelipadMarker {
         });
         scratch.notes.altitude_phase = phase;
 
-        preprocess(frame, night, &self.params.enhance, scratch);
         // The detector tells the focal length; a 90° lens when it did not.
         let focal = if scratch.context.focal_px > 0.0 {
             scratch.context.focal_px
         } else {
             w as f64 / 2.0
         };
+        let paper_smoothing = night_smoothing_is_papers(altitude, self.dims.ring_width_m, focal);
+        preprocess(frame, night, paper_smoothing, &self.params.enhance, scratch);
         let window = threshold_window_px(phase, altitude, self.dims.h_stroke_m, focal, h);
         let tp = AdaptiveThresholdParams {
             window_px: window,
@@ -1244,6 +1268,23 @@ mod tests {
             500.0
         );
         assert!((min_component_area_px(None, 640 * 512) - 37.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn night_smoothing_is_the_papers_where_the_ring_is_wide_enough() {
+        // A 6 cm ring with f = 400 px: 4 px wide at 6 m.
+        assert!(night_smoothing_is_papers(Some(5.9), 0.06, 400.0));
+        assert!(night_smoothing_is_papers(Some(1.0), 0.06, 400.0));
+        assert!(!night_smoothing_is_papers(Some(6.1), 0.06, 400.0));
+        assert!(!night_smoothing_is_papers(None, 0.06, 400.0));
+        // Both smooth; the paper's more (σ ≈ 1.87 px against 1): a 3 px bar keeps less peak.
+        let bar = GrayImage::from_fn(40, 20, |c, _| if (18..21).contains(&c) { 255 } else { 0 });
+        let peak = |paper: bool| {
+            let mut s = Scratch::default();
+            preprocess(&bar.view(), true, paper, &EnhanceParams::default(), &mut s);
+            s.blurred.row(10)[19]
+        };
+        assert!(peak(true) < peak(false), "{} {}", peak(true), peak(false));
     }
 
     #[test]
