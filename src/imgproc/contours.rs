@@ -79,12 +79,16 @@ impl Contours {
         // Padded label image: a one-pixel frame of background around the image.
         let pw = w + 2;
         let ph = h + 2;
-        self.labels.clear();
+        // Every label is written here, the frame included, so the buffer is not cleared first.
         self.labels.resize(pw * ph, 0);
+        self.labels[..pw].fill(0);
+        self.labels[(ph - 1) * pw..].fill(0);
         for row in 0..h {
             let src = binary.row(row);
-            let dst = &mut self.labels[(row + 1) * pw + 1..(row + 1) * pw + 1 + w];
-            for (d, &s) in dst.iter_mut().zip(src) {
+            let dst = &mut self.labels[(row + 1) * pw..(row + 2) * pw];
+            dst[0] = 0;
+            dst[pw - 1] = 0;
+            for (d, &s) in dst[1..=w].iter_mut().zip(src) {
                 *d = i32::from(s != 0);
             }
         }
@@ -94,7 +98,8 @@ impl Contours {
         for i in 1..(ph - 1) as i32 {
             let mut lnbd: i32 = 1;
             // Labels are zero exactly where the binary image is (tracing relabels foreground
-            // only), so runs of background are skipped on the bytes, eight at a time.
+            // only), so runs of background are skipped on the bytes, eight at a time; runs of
+            // untraced foreground on the labels, eight at a time.
             let src = binary.row(i as usize - 1);
             let mut j = 0i32;
             while j + 1 < (pw - 1) as i32 {
@@ -107,6 +112,15 @@ impl Contours {
                     continue;
                 }
                 let idx = (i * stride + j) as usize;
+                // Inside a run of untraced foreground nothing starts and nothing is last met:
+                // eight such pixels (and the right neighbour of the last) are skipped at once.
+                if j + 9 <= pw as i32
+                    && self.labels[idx - 1] != 0
+                    && self.labels[idx..idx + 9].iter().all(|&l| l == 1)
+                {
+                    j += 7;
+                    continue;
+                }
                 let f = self.labels[idx];
                 let start = if f == 1 && self.labels[idx - 1] == 0 {
                     Some((false, (0, -1)))
@@ -155,38 +169,35 @@ impl Contours {
     }
 
     /// Steps 3.1–3.5 of the algorithm from (i, j) with the background neighbour (i+dr, j+dc).
+    /// The tracer walks linear label indices and carries the direction back to the previous
+    /// pixel (the opposite of the step just taken) instead of recovering it from coordinates.
     fn follow(&mut self, i: i32, j: i32, dr: i32, dc: i32, nbd: i32, stride: i32) {
-        let at = |r: i32, c: i32| (r * stride + c) as usize;
+        let step: [isize; 8] = DIRS.map(|(r, c)| (r * stride + c) as isize);
+        let start = (i * stride + j) as usize;
+        let at = |p: usize, d: usize| p.wrapping_add_signed(step[d]);
         // 3.1: clockwise from the start neighbour for a non-zero pixel.
         let d0 = dir_of(dr, dc);
-        let mut found = None;
-        for k in 0..8 {
-            let d = (d0 + 8 - k) % 8;
-            let (r, c) = (i + DIRS[d].0, j + DIRS[d].1);
-            if self.labels[at(r, c)] != 0 {
-                found = Some((r, c));
-                break;
-            }
-        }
-        let Some((i1, j1)) = found else {
+        let Some(d1) = (0..8)
+            .map(|k| (d0 + 8 - k) % 8)
+            .find(|&d| self.labels[at(start, d)] != 0)
+        else {
             // An isolated pixel.
-            self.labels[at(i, j)] = -nbd;
+            self.labels[start] = -nbd;
             self.points.push((j - 1, i - 1));
             return;
         };
-        let (mut i2, mut j2) = (i1, j1);
-        let (mut i3, mut j3) = (i, j);
+        let first = at(start, d1);
+        // (i3, j3) at index `here`; `back` is the direction from it to the previous pixel.
+        let (mut i3, mut j3, mut here, mut back) = (i, j, start, d1);
         loop {
             self.points.push((j3 - 1, i3 - 1));
-            // 3.3: counter-clockwise from the neighbour after (i2, j2).
-            let d_prev = dir_of(i2 - i3, j2 - j3);
+            // 3.3: counter-clockwise from the neighbour after the previous pixel; the previous
+            // pixel itself (k = 8) is foreground, so the search always ends.
             let mut east_examined_zero = false;
-            let mut next = (i3, j3);
-            for k in 1..=8 {
-                let d = (d_prev + k) % 8;
-                let (r, c) = (i3 + DIRS[d].0, j3 + DIRS[d].1);
-                if self.labels[at(r, c)] != 0 {
-                    next = (r, c);
+            let mut d = back;
+            for _ in 0..8 {
+                d = (d + 1) % 8;
+                if self.labels[at(here, d)] != 0 {
                     break;
                 }
                 if d == 0 {
@@ -194,21 +205,20 @@ impl Contours {
                 }
             }
             // 3.4: mark the border pixel.
-            let here = at(i3, j3);
             if east_examined_zero {
                 self.labels[here] = -nbd;
             } else if self.labels[here] == 1 {
                 self.labels[here] = nbd;
             }
             // 3.5: back at the start with the same first step: done.
-            let (i4, j4) = next;
-            if (i4, j4) == (i, j) && (i3, j3) == (i1, j1) {
+            let next = at(here, d);
+            if next == start && here == first {
                 break;
             }
-            i2 = i3;
-            j2 = j3;
-            i3 = i4;
-            j3 = j4;
+            i3 += DIRS[d].0;
+            j3 += DIRS[d].1;
+            here = next;
+            back = (d + 4) % 8;
         }
     }
 }
@@ -298,6 +308,12 @@ mod tests {
             });
             let mut c = Contours::default();
             c.find(&img.view());
+            // A warm tracer, its labels left by a frame of another size, traces the same.
+            let mut warm = Contours::default();
+            warm.find(&GrayImage::filled(h + 3, w + 1, 255).view());
+            warm.find(&img.view());
+            proptest::prop_assert_eq!(&warm.points, &c.points);
+            proptest::prop_assert_eq!(&warm.contours, &c.contours);
             let on = |x: i64, y: i64| {
                 x >= 0 && y >= 0 && img.get(x as usize, y as usize) == Some(255)
             };

@@ -21,17 +21,25 @@ impl IntegralImage {
         let (w, h) = (view.width(), view.height());
         self.width = w;
         self.height = h;
-        self.sums.clear();
-        self.sums.resize((w + 1) * (h + 1), 0);
+        // Every entry but the first row and column is written below, so the buffer is not
+        // cleared (at 1280×720 zeroing it cost as much as a third of the table).
         let stride = w + 1;
+        self.sums.resize(stride * (h + 1), 0);
+        self.sums[..stride].fill(0);
         for row in 0..h {
-            let mut run: u32 = 0;
             let src = view.row(row);
             let (prev, cur) = self.sums.split_at_mut((row + 1) * stride);
             let prev = &prev[row * stride..];
-            for col in 0..w {
-                run = run.wrapping_add(src[col] as u32);
-                cur[col + 1] = prev[col + 1].wrapping_add(run);
+            let cur = &mut cur[..stride];
+            // The row's running sum (a serial chain), then the row above added (vectorised).
+            let mut run: u32 = 0;
+            cur[0] = 0;
+            for (d, &p) in cur[1..].iter_mut().zip(src) {
+                run = run.wrapping_add(p as u32);
+                *d = run;
+            }
+            for (d, &a) in cur[1..].iter_mut().zip(&prev[1..]) {
+                *d = d.wrapping_add(a);
             }
         }
     }
@@ -76,10 +84,13 @@ mod tests {
     proptest! {
         #[test]
         fn box_sums_match_brute_force(w in 1usize..12, h in 1usize..12, seed in 0u64..1000,
-                                      a in 0usize..12, b in 0usize..12, c in 0usize..12, d in 0usize..12) {
+                                      a in 0usize..12, b in 0usize..12, c in 0usize..12, d in 0usize..12,
+                                      w2 in 1usize..14, h2 in 1usize..14) {
             let mut rng = crate::random::SplitMix64::new(seed);
             let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
+            // A warm table, left by a frame of another size, must not leak into this one.
             let mut ii = IntegralImage::default();
+            ii.compute(&GrayImage::filled(w2, h2, 255).view());
             ii.compute(&img.view());
             let (c0, c1) = (a.min(b).min(w), a.max(b).min(w));
             let (r0, r1) = (c.min(d).min(h), c.max(d).min(h));

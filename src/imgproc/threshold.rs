@@ -48,7 +48,10 @@ fn adaptive_threshold<const BRIGHT: bool>(
     }
     integral.compute(view);
     let half = (params.window_px.max(3) | 1) / 2;
+    let side = 2 * half + 1;
     let offset = params.offset;
+    // Columns whose window is not clipped by the left or right border.
+    let interior = if w > 2 * half { half..w - half } else { 0..0 };
     for row in 0..h {
         let r0 = row.saturating_sub(half);
         let r1 = (row + half + 1).min(h);
@@ -58,7 +61,7 @@ fn adaptive_threshold<const BRIGHT: bool>(
         let bottom = integral.row(r1);
         let rows = (r1 - r0) as f64;
         // p < sum/n − offset  ⟺  (p + offset)·n < sum: no division per pixel.
-        for col in 0..w {
+        let clipped = |col: usize| {
             let c0 = col.saturating_sub(half);
             let c1 = (col + half + 1).min(w);
             let n = (c1 - c0) as f64 * rows;
@@ -72,7 +75,40 @@ fn adaptive_threshold<const BRIGHT: bool>(
             } else {
                 (p + offset) * n < sum
             };
-            dst[col] = if marked { 255 } else { 0 };
+            if marked {
+                255
+            } else {
+                0
+            }
+        };
+        // Inside, the window holds n = side·rows pixels and the test is on integers:
+        // p·n − sum > offset·n (bright; sum − p·n for dark) ⟺ p·n − sum > ⌊offset·n⌋, in i32
+        // whenever (255 + |offset| + 1)·n < 2³¹ (any window of this side under ~2800 px).
+        let n = side * (r1 - r0);
+        let floor = (offset * n as f64).floor();
+        let fits = offset.is_finite() && (256.0 + offset.abs()) * (n as f64) < 2_147_483_648.0;
+        if !fits || interior.is_empty() {
+            for (col, d) in dst.iter_mut().enumerate() {
+                *d = clipped(col);
+            }
+            continue;
+        }
+        for col in (0..interior.start).chain(interior.end..w) {
+            dst[col] = clipped(col);
+        }
+        let (n, floor) = (n as i32, floor as i32);
+        let m = interior.len();
+        let (tl, tr) = (&top[..m], &top[side..side + m]);
+        let (bl, br) = (&bottom[..m], &bottom[side..side + m]);
+        let (src, dst) = (&src[interior.clone()], &mut dst[interior.clone()]);
+        for k in 0..m {
+            let sum = br[k]
+                .wrapping_sub(bl[k])
+                .wrapping_sub(tr[k])
+                .wrapping_add(tl[k]) as i32;
+            let pn = i32::from(src[k]) * n;
+            let d = if BRIGHT { pn - sum } else { sum - pn };
+            dst[k] = if d > floor { 255 } else { 0 };
         }
     }
 }
@@ -153,10 +189,18 @@ mod tests {
 
     proptest! {
         #[test]
-        fn adaptive_matches_brute_force_box_mean(w in 1usize..10, h in 1usize..10, seed in 0u64..500, win in 3usize..8) {
+        fn adaptive_matches_brute_force_box_mean(
+            w in 1usize..40,
+            h in 1usize..12,
+            seed in 0u64..500,
+            win in 3usize..16,
+            offset in prop_oneof![Just(5.0), -8.0f64..8.0, (-16i32..16).prop_map(|k| k as f64 / 2.0)],
+        ) {
             let mut rng = crate::random::SplitMix64::new(seed);
-            let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
-            let p = AdaptiveThresholdParams { window_px: win, offset: 5.0 };
+            // Small level ranges as well, so that pixels fall on the threshold exactly.
+            let levels = [2, 5, 256][(seed % 3) as usize];
+            let img = GrayImage::from_fn(w, h, |_, _| (rng.below(levels) * (255 / (levels - 1))) as u8);
+            let p = AdaptiveThresholdParams { window_px: win, offset };
             let mut ii = IntegralImage::default();
             let mut out = GrayImage::default();
             let mut bright = GrayImage::default();
@@ -173,8 +217,9 @@ mod tests {
                         }
                     }
                     let v = img.get(c, r).unwrap() as f64;
-                    prop_assert_eq!(out.get(c, r).unwrap() == 255, v < s / n - 5.0);
-                    prop_assert_eq!(bright.get(c, r).unwrap() == 255, v > s / n + 5.0);
+                    // The definition without division: (v + offset)·n < s, (v − offset)·n > s.
+                    prop_assert_eq!(out.get(c, r).unwrap() == 255, (v + offset) * n < s, "dark ({}, {})", c, r);
+                    prop_assert_eq!(bright.get(c, r).unwrap() == 255, (v - offset) * n > s, "bright ({}, {})", c, r);
                 }
             }
         }
