@@ -380,7 +380,7 @@ pub fn split_junctions(edges: &mut GrayImage, marks: &mut Vec<u32>) {
 pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) {
     let (w, h) = (view.width(), view.height());
     out.resize(w, h);
-    tmp.clear();
+    // Every entry is written by the horizontal pass: no clearing.
     tmp.resize(w * h, 0);
     if w == 0 || h == 0 {
         return;
@@ -411,16 +411,20 @@ pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) 
             *d = p(0) + 4 * p(1) + 6 * p(2) + 4 * p(3) + p(4);
         }
     }
-    // Vertical pass over whole rows.
+    // Vertical pass over whole rows (slices of equal length, so the loop has no bounds checks).
     for r in 0..h {
-        let rows = [0usize, 1, 2, 3, 4].map(|k| (r + k).saturating_sub(2).min(h - 1) * w);
+        let [t0, t1, t2, t3, t4] = [0usize, 1, 2, 3, 4].map(|k| {
+            let row = (r + k).saturating_sub(2).min(h - 1);
+            &tmp[row * w..(row + 1) * w]
+        });
         let dst = out.row_mut(r);
-        for (c, d) in dst.iter_mut().enumerate() {
-            let s = tmp[rows[0] + c] as u32
-                + 4 * tmp[rows[1] + c] as u32
-                + 6 * tmp[rows[2] + c] as u32
-                + 4 * tmp[rows[3] + c] as u32
-                + tmp[rows[4] + c] as u32;
+        let (t0, t1, t2, t3, t4) = (&t0[..w], &t1[..w], &t2[..w], &t3[..w], &t4[..w]);
+        for (c, d) in dst.iter_mut().enumerate().take(w) {
+            let s = t0[c] as u32
+                + 4 * t1[c] as u32
+                + 6 * t2[c] as u32
+                + 4 * t3[c] as u32
+                + t4[c] as u32;
             *d = ((s + 128) >> 8) as u8;
         }
     }
@@ -578,7 +582,9 @@ mod tests {
             let mut rng = crate::random::SplitMix64::new(seed);
             let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
             let mut out = GrayImage::default();
-            blur5(&img.view(), &mut Vec::new(), &mut out);
+            // A work buffer left by a frame of another size, which is not cleared.
+            let mut tmp = vec![u16::MAX; (seed % 150) as usize];
+            blur5(&img.view(), &mut tmp, &mut out);
             let k = [1u32, 4, 6, 4, 1];
             for r in 0..h {
                 for c in 0..w {

@@ -98,7 +98,7 @@ impl Contours {
         for i in 1..(ph - 1) as i32 {
             let mut lnbd: i32 = 1;
             // Labels are zero exactly where the binary image is (tracing relabels foreground
-            // only), so runs of background are skipped on the bytes, eight at a time; runs of
+            // only), so runs of background are skipped on the bytes, a word at a time; runs of
             // untraced foreground on the labels, eight at a time.
             let src = binary.row(i as usize - 1);
             let mut j = 0i32;
@@ -106,9 +106,8 @@ impl Contours {
                 j += 1;
                 let col = j as usize - 1;
                 if src[col] == 0 {
-                    if col + 9 <= w && src[col + 1..col + 9].iter().all(|&v| v == 0) {
-                        j += 8;
-                    }
+                    // On to the pixel before the next foreground one (the loop steps onto it).
+                    j = next_nonzero(src, col + 1) as i32;
                     continue;
                 }
                 let idx = (i * stride + j) as usize;
@@ -221,6 +220,23 @@ impl Contours {
             back = (d + 4) % 8;
         }
     }
+}
+
+/// Index of the first non-zero byte of `row` at or after `from`; `row.len()` when there is none.
+/// Eight bytes are tested at a time.
+fn next_nonzero(row: &[u8], from: usize) -> usize {
+    let mut k = from;
+    while let Some(chunk) = row.get(k..k + 8) {
+        let word = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
+        if word != 0 {
+            return k + (word.trailing_zeros() / 8) as usize;
+        }
+        k += 8;
+    }
+    while k < row.len() && row[k] == 0 {
+        k += 1;
+    }
+    k.min(row.len())
 }
 
 /// Area enclosed by a closed polygon of pixel positions (shoelace, the m00 moment of OpenCV's

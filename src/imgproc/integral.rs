@@ -21,25 +21,50 @@ impl IntegralImage {
         let (w, h) = (view.width(), view.height());
         self.width = w;
         self.height = h;
-        // Every entry but the first row and column is written below, so the buffer is not
-        // cleared (at 1280×720 zeroing it cost as much as a third of the table).
+        // Every entry but the first row is written below, so the buffer is not cleared.
         let stride = w + 1;
         self.sums.resize(stride * (h + 1), 0);
         self.sums[..stride].fill(0);
-        for row in 0..h {
-            let src = view.row(row);
-            let (prev, cur) = self.sums.split_at_mut((row + 1) * stride);
-            let prev = &prev[row * stride..];
-            let cur = &mut cur[..stride];
-            // The row's running sum (a serial chain), then the row above added (vectorised).
-            let mut run: u32 = 0;
+        // Two rows at a time: their running sums are two independent serial chains in one loop;
+        // then the row above is added to each (vectorised).
+        let mut row = 0;
+        while row < h {
+            let pair = row + 1 < h;
+            let (done, rest) = self.sums.split_at_mut((row + 1) * stride);
+            let prev = &done[row * stride..];
+            let (cur, next) = rest.split_at_mut(stride);
             cur[0] = 0;
-            for (d, &p) in cur[1..].iter_mut().zip(src) {
-                run = run.wrapping_add(p as u32);
-                *d = run;
-            }
-            for (d, &a) in cur[1..].iter_mut().zip(&prev[1..]) {
-                *d = d.wrapping_add(a);
+            let a = view.row(row);
+            if pair {
+                let next = &mut next[..stride];
+                next[0] = 0;
+                let b = view.row(row + 1);
+                let (mut run_a, mut run_b) = (0u32, 0u32);
+                for (((da, db), &pa), &pb) in
+                    cur[1..].iter_mut().zip(next[1..].iter_mut()).zip(a).zip(b)
+                {
+                    run_a = run_a.wrapping_add(pa as u32);
+                    run_b = run_b.wrapping_add(pb as u32);
+                    *da = run_a;
+                    *db = run_b;
+                }
+                for (d, &p) in cur[1..].iter_mut().zip(&prev[1..]) {
+                    *d = d.wrapping_add(p);
+                }
+                for (d, &p) in next[1..].iter_mut().zip(&cur[1..]) {
+                    *d = d.wrapping_add(p);
+                }
+                row += 2;
+            } else {
+                let mut run = 0u32;
+                for (d, &p) in cur[1..].iter_mut().zip(a) {
+                    run = run.wrapping_add(p as u32);
+                    *d = run;
+                }
+                for (d, &p) in cur[1..].iter_mut().zip(&prev[1..]) {
+                    *d = d.wrapping_add(p);
+                }
+                row += 1;
             }
         }
     }

@@ -61,15 +61,8 @@ fn adaptive_threshold<const BRIGHT: bool>(
         let bottom = integral.row(r1);
         let rows = (r1 - r0) as f64;
         // p < sum/n − offset  ⟺  (p + offset)·n < sum: no division per pixel.
-        let clipped = |col: usize| {
-            let c0 = col.saturating_sub(half);
-            let c1 = (col + half + 1).min(w);
-            let n = (c1 - c0) as f64 * rows;
-            let sum = bottom[c1]
-                .wrapping_sub(bottom[c0])
-                .wrapping_sub(top[c1])
-                .wrapping_add(top[c0]) as f64;
-            let p = src[col] as f64;
+        let mark = |p: u8, n: f64, sum: f64| {
+            let p = p as f64;
             let marked = if BRIGHT {
                 (p - offset) * n > sum
             } else {
@@ -80,6 +73,15 @@ fn adaptive_threshold<const BRIGHT: bool>(
             } else {
                 0
             }
+        };
+        let clipped = |col: usize| {
+            let c0 = col.saturating_sub(half);
+            let c1 = (col + half + 1).min(w);
+            let sum = bottom[c1]
+                .wrapping_sub(bottom[c0])
+                .wrapping_sub(top[c1])
+                .wrapping_add(top[c0]) as f64;
+            mark(src[col], (c1 - c0) as f64 * rows, sum)
         };
         // Inside, the window holds n = side·rows pixels and the test is on integers:
         // p·n − sum > offset·n (bright; sum − p·n for dark) ⟺ p·n − sum > ⌊offset·n⌋, in i32
@@ -93,8 +95,22 @@ fn adaptive_threshold<const BRIGHT: bool>(
             }
             continue;
         }
-        for col in (0..interior.start).chain(interior.end..w) {
-            dst[col] = clipped(col);
+        // The clipped columns beside the interior (the first integral column is zero, the last
+        // is the row's total).
+        let left = interior.start;
+        for (col, (d, &p)) in dst[..left].iter_mut().zip(&src[..left]).enumerate() {
+            let c1 = col + half + 1;
+            let sum = bottom[c1].wrapping_sub(top[c1]) as f64;
+            *d = mark(p, c1 as f64 * rows, sum);
+        }
+        let (bw, tw) = (bottom[w], top[w]);
+        for col in interior.end..w {
+            let c0 = col - half;
+            let sum = bw
+                .wrapping_sub(bottom[c0])
+                .wrapping_sub(tw)
+                .wrapping_add(top[c0]) as f64;
+            dst[col] = mark(src[col], (w - c0) as f64 * rows, sum);
         }
         let (n, floor) = (n as i32, floor as i32);
         let m = interior.len();
