@@ -100,8 +100,7 @@ impl LetterClassifier {
         let mut hidden = [0.0f32; HIDDEN];
         for (j, h) in hidden.iter_mut().enumerate() {
             let w = &self.w1[j * PATCH * PATCH..(j + 1) * PATCH * PATCH];
-            let s: f32 = w.iter().zip(patch).map(|(a, b)| a * b).sum();
-            *h = (s + self.b1[j]).max(0.0);
+            *h = (dot(w, patch) + self.b1[j]).max(0.0);
         }
         let logit = |k: usize| {
             self.b2[k]
@@ -116,6 +115,31 @@ impl LetterClassifier {
         let (eo, el) = ((other - m).exp(), (letter - m).exp());
         el / (eo + el)
     }
+}
+
+/// The dot product of two equally long slices in eight running sums (one serial sum of 256
+/// products waits on each addition; eight lanes vectorise), added pairwise at the end.
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let quad = [
+        acc[0] + acc[4],
+        acc[1] + acc[5],
+        acc[2] + acc[6],
+        acc[3] + acc[7],
+    ];
+    (quad[0] + quad[2]) + (quad[1] + quad[3]) + tail
 }
 
 /// The classifier's input for the component whose bounding box is (c0, r0, c1, r1) (pixels,
@@ -157,6 +181,16 @@ mod tests {
         assert!(LetterClassifier::from_values(&v[1..]).is_err());
         let p = c.letter_probability(&[0.5; PATCH * PATCH]);
         assert!((0.0..=1.0).contains(&p));
+    }
+
+    #[test]
+    fn dot_in_eight_lanes_is_the_dot_product() {
+        let a: Vec<f32> = (0..259).map(|i| ((i * 37) % 11) as f32 - 5.0).collect();
+        let b: Vec<f32> = (0..259).map(|i| ((i * 13) % 7) as f32 * 0.5).collect();
+        for n in [0, 3, 8, 256, 259] {
+            let serial: f32 = a[..n].iter().zip(&b[..n]).map(|(x, y)| x * y).sum();
+            assert_eq!(dot(&a[..n], &b[..n]), serial, "{n}");
+        }
     }
 
     #[test]
