@@ -1,15 +1,17 @@
-//! The helipad's night path (paper 003) on a rendered 1280×1024 night frame: low-light
-//! enhancement by lookup table against the per-pixel formula, the 5×5 mean + 7×7 Gaussian, and
-//! one inference of the CNN validator on a 56×56 region.
+//! The helipad's night path (paper 003) on a rendered 1280×1024 night frame: the whole night
+//! detection (the altitude known, so with paper 003's smoothing), low-light enhancement by
+//! lookup table against the per-pixel formula, the 5×5 mean + 7×7 Gaussian, and one inference
+//! of the CNN validator on a 56×56 region.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
+use touchdown::detector::{Detector, DetectorParams};
 use touchdown::image::GrayImage;
 use touchdown::imgproc::enhance::{enhance, enhance_reference, EnhanceParams};
 use touchdown::imgproc::filter::{mean5_gauss7, separable_filter, MEAN5_GAUSS7};
 use touchdown::markers::helipad::cnn::{Validator, ValidatorScratch, INPUT};
 use touchdown::markers::helipad::dataset::render_sample;
-use touchdown::markers::Family;
+use touchdown::markers::{Family, FamilyOptions, LightMode};
 use touchdown::sim::{CameraPreset, Ground, Renderer, Scene, SensorParams};
 
 #[path = "common/mod.rs"]
@@ -28,6 +30,30 @@ fn helipad(c: &mut Criterion) {
     };
     let frame = Renderer::new(cam.clone(), 1).render(&scene, &common::pose(), &night, 5);
     assert_eq!((frame.width(), frame.height()), (1280, 1024));
+    let options = FamilyOptions {
+        light: LightMode::Night,
+        ..FamilyOptions::default()
+    };
+    let mut det = Detector::new(
+        Family::Helipad.build_with(1.0, &options).unwrap(),
+        cam.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap();
+    // 3.6 m up (told, as by a rangefinder): the ring is about 9 px wide on this lens, so paper
+    // 003's smoothing applies.
+    let truth = common::pose();
+    det.set_altitude_hint(Some(3.6));
+    let found = det
+        .detect(&frame.view())
+        .unwrap()
+        .detection
+        .expect("pad found at night");
+    let err = (found.estimate.marker_to_camera.translation - truth.translation).norm();
+    assert!(err < 0.03 * truth.translation.norm(), "night: {err} m");
+    g.bench_function("night_detect_1280x1024", |bch| {
+        bch.iter(|| det.detect(black_box(&frame.view())).unwrap())
+    });
     let p = EnhanceParams::default();
     let (mut a, mut b) = (GrayImage::default(), GrayImage::default());
     enhance(&frame.view(), &p, &mut a);

@@ -96,12 +96,13 @@ pub fn separable_filter(
     }
 }
 
-/// [`MEAN5_GAUSS7`] by additions only: each direction is the 5-tap running sum and six
-/// passes of the pair sum [1 1] (whose six-fold convolution is the binomial [1 6 15 20 15 6 1])
-/// over the signal extended by five repeated border samples on each side, which equals the
-/// 11-tap kernel with repeated borders. The same output as [`separable_filter`] with that
-/// kernel, at a fraction of its cost (integer multiplications by run-time weights are slow on
-/// baseline x86-64). `tmp` and `out` are reused buffers.
+/// [`MEAN5_GAUSS7`] without run-time weights: each row is the 5-tap running sum and six passes
+/// of the pair sum [1 1] (whose six-fold convolution is the binomial [1 6 15 20 15 6 1]) over
+/// the row extended by five repeated border samples on each side, which equals the 11-tap kernel
+/// with repeated borders; the columns get the kernel itself, its weights compile-time constants.
+/// The same output as [`separable_filter`] with that kernel, at a fraction of its cost (integer
+/// multiplications by run-time weights are slow on baseline x86-64). `tmp` and `out` are
+/// reused buffers.
 pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut GrayImage) {
     const HALF: usize = 5;
     let (w, h) = (view.width(), view.height());
@@ -111,7 +112,7 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
     }
     let pw = w + 2 * HALF;
     // Layout: h + 10 padded rows of the horizontal result, then one padded row of work.
-    tmp.clear();
+    // Every entry is written before it is read: no clearing.
     tmp.resize((h + 2 * HALF) * w + 2 * pw, 0);
     let (rows, work) = tmp.split_at_mut((h + 2 * HALF) * w);
     let (line, line2) = work.split_at_mut(pw);
@@ -144,9 +145,12 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
     }
     for r in 0..h {
         let src = view.row(r);
-        for (k, v) in line.iter_mut().enumerate() {
-            *v = u32::from(src[k.saturating_sub(HALF).min(w - 1)]);
+        // The row with five repeated border samples on each side.
+        for (v, &p) in line[HALF..HALF + w].iter_mut().zip(src) {
+            *v = u32::from(p);
         }
+        line[..HALF].fill(u32::from(src[0]));
+        line[HALF + w..].fill(u32::from(src[w - 1]));
         cascade(line, line2, w);
         let dst = &mut rows[(r + HALF) * w..(r + HALF + 1) * w];
         dst.copy_from_slice(&line[..w]);
@@ -156,37 +160,38 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
         rows.copy_within(HALF * w..(HALF + 1) * w, r * w);
         rows.copy_within((h + HALF - 1) * w..(h + HALF) * w, (h + HALF + r) * w);
     }
-    // Vertical: the same cascade over whole rows, in place from the top (pass row i reads
-    // rows i … i + 4 only).
-    let row = |k: usize| k * w..(k + 1) * w;
-    let n = h;
-    for i in 0..n + 6 {
-        let (head, tail) = rows.split_at_mut((i + 1) * w);
-        let (r1, rest) = tail.split_at(w);
-        let (r2, rest) = rest.split_at(w);
-        let (r3, rest) = rest.split_at(w);
-        let r4 = &rest[..w];
-        for ((((d, &a), &b), &c), &e) in head[i * w..].iter_mut().zip(r1).zip(r2).zip(r3).zip(r4) {
-            *d += a + b + c + e;
-        }
-    }
-    let mut len = n + 6;
-    for _ in 0..6 {
-        for i in 0..len - 1 {
-            let (head, tail) = rows.split_at_mut((i + 1) * w);
-            for (d, &x) in head[row(i)].iter_mut().zip(&tail[..w]) {
-                *d += x;
-            }
-        }
-        len -= 1;
-    }
-    const NORM: u32 = 320 * 320;
-    let recip = (1u64 << 48).div_ceil(u64::from(NORM));
+    // Vertical: the kernel's six symmetric weights applied to the eleven rows around each output
+    // row, one output row at a time. (The cascade over whole rows, in place, made seven passes
+    // over the full buffer and was bound by memory; here the eleven rows stay in cache and the
+    // constant weights compile to shifts and adds.)
+    const K: [u32; 11] = MEAN5_GAUSS7;
     for r in 0..h {
-        for (d, &a) in out.row_mut(r).iter_mut().zip(&rows[row(r)]) {
-            *d = ((u64::from(a + NORM / 2) * recip) >> 48).min(255) as u8;
+        let t: [&[u32]; 11] = std::array::from_fn(|k| &rows[(r + k) * w..(r + k + 1) * w]);
+        let dst = &mut out.row_mut(r)[..w];
+        for c in 0..w {
+            let s = K[0] * (t[0][c] + t[10][c])
+                + K[1] * (t[1][c] + t[9][c])
+                + K[2] * (t[2][c] + t[8][c])
+                + K[3] * (t[3][c] + t[7][c])
+                + K[4] * (t[4][c] + t[6][c])
+                + K[5] * t[5][c];
+            dst[c] = normalise(s);
         }
     }
+}
+
+/// The kernel's total weight in two dimensions, 320² = 2¹² · 25.
+const NORM: u32 = 320 * 320;
+
+/// A two-dimensional sum of [`MEAN5_GAUSS7`] over 8-bit pixels (at most 255 · 320²) divided by
+/// 320² and rounded to nearest, as 8 bits: ⌊(s + 320²/2) / 2¹²⌋ / 25 (nested floor divisions
+/// compose), the division by 25 of a number below 6,400 as a multiplication by ⌈2¹⁸/25⌉ and a
+/// shift (exact there; tested for every value), so that the loop stays in 32-bit lanes.
+#[inline]
+fn normalise(s: u32) -> u8 {
+    let x = (s + NORM / 2) >> 12;
+    // At most 255 for a sum of 8-bit pixels (255 · 320² gives x = 6,387).
+    ((x * 10_486) >> 18) as u8
 }
 
 #[cfg(test)]
@@ -197,6 +202,14 @@ mod tests {
     fn combined_kernel_is_the_convolution_of_mean5_and_gauss7() {
         assert_eq!(MEAN5_GAUSS7, [1, 7, 22, 42, 57, 62, 57, 42, 22, 7, 1]);
         assert_eq!(MEAN5_GAUSS7.iter().sum::<u32>(), 320);
+    }
+
+    #[test]
+    fn normalisation_is_the_rounded_division_by_the_kernels_weight() {
+        for s in 0..=255 * NORM {
+            let exact = (u64::from(s) + u64::from(NORM) / 2) / u64::from(NORM);
+            assert_eq!(u64::from(normalise(s)), exact, "{s}");
+        }
     }
 
     #[test]
