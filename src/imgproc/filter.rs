@@ -116,21 +116,15 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
     tmp.resize((h + 2 * HALF) * w + 2 * pw, 0);
     let (rows, work) = tmp.split_at_mut((h + 2 * HALF) * w);
     let (line, line2) = work.split_at_mut(pw);
-    // The cascade on a padded line of length n + 10, leaving n values at its start.
-    fn cascade(a: &mut [u32], b: &mut [u32], n: usize) {
+    // The cascade on a padded line of length n + 10 (`a`, overwritten), its n values into `out`.
+    fn cascade(a: &mut [u32], b: &mut [u32], n: usize, out: &mut [u32]) {
         // Running 5-sum: b[i] = a[i] + … + a[i + 4], i < n + 6.
         let m = n + 6;
         for (i, d) in b[..m].iter_mut().enumerate() {
             *d = a[i] + a[i + 1] + a[i + 2] + a[i + 3] + a[i + 4];
         }
-        // Six pair sums, each one shorter.
-        let mut len = m;
-        for pass in 0..6 {
-            let (src, dst) = if pass % 2 == 0 {
-                (&*b, &mut *a)
-            } else {
-                (&*a, &mut *b)
-            };
+        // Six pair sums, each one shorter, between `b` and `a`; the last into `out`.
+        let pair = |src: &[u32], dst: &mut [u32], len: usize| {
             for ((d, &x), &y) in dst[..len - 1]
                 .iter_mut()
                 .zip(&src[..len - 1])
@@ -138,10 +132,18 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
             {
                 *d = x + y;
             }
+        };
+        let mut len = m;
+        for pass in 0..5 {
+            if pass % 2 == 0 {
+                pair(b, a, len);
+            } else {
+                pair(a, b, len);
+            }
             len -= 1;
         }
-        // Six passes (even count): the result is back in `b`; copy it to `a`.
-        a[..n].copy_from_slice(&b[..n]);
+        // Five passes (odd count): the last result is in `a`.
+        pair(a, out, len);
     }
     for r in 0..h {
         let src = view.row(r);
@@ -151,9 +153,7 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
         }
         line[..HALF].fill(u32::from(src[0]));
         line[HALF + w..].fill(u32::from(src[w - 1]));
-        cascade(line, line2, w);
-        let dst = &mut rows[(r + HALF) * w..(r + HALF + 1) * w];
-        dst.copy_from_slice(&line[..w]);
+        cascade(line, line2, w, &mut rows[(r + HALF) * w..(r + HALF + 1) * w]);
     }
     // Repeated border rows.
     for r in 0..HALF {
