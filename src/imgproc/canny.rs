@@ -411,7 +411,7 @@ pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) 
             *d = p(0) + 4 * p(1) + 6 * p(2) + 4 * p(3) + p(4);
         }
     }
-    // Vertical pass over whole rows (slices of equal length, so the loop has no bounds checks).
+    // Vertical pass over whole rows, as slices of the five rows of equal length.
     for r in 0..h {
         let [t0, t1, t2, t3, t4] = [0usize, 1, 2, 3, 4].map(|k| {
             let row = (r + k).saturating_sub(2).min(h - 1);

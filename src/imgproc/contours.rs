@@ -190,8 +190,8 @@ impl Contours {
         let (mut i3, mut j3, mut here, mut back) = (i, j, start, d1);
         loop {
             self.points.push((j3 - 1, i3 - 1));
-            // 3.3: counter-clockwise from the neighbour after the previous pixel; the previous
-            // pixel itself (k = 8) is foreground, so the search always ends.
+            // 3.3: counter-clockwise from the neighbour after the previous pixel; the eighth
+            // probe is the previous pixel itself, foreground, so the search always ends.
             let mut east_examined_zero = false;
             let mut d = back;
             for _ in 0..8 {

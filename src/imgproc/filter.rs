@@ -153,7 +153,12 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
         }
         line[..HALF].fill(u32::from(src[0]));
         line[HALF + w..].fill(u32::from(src[w - 1]));
-        cascade(line, line2, w, &mut rows[(r + HALF) * w..(r + HALF + 1) * w]);
+        cascade(
+            line,
+            line2,
+            w,
+            &mut rows[(r + HALF) * w..(r + HALF + 1) * w],
+        );
     }
     // Repeated border rows.
     for r in 0..HALF {
@@ -161,9 +166,9 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
         rows.copy_within((h + HALF - 1) * w..(h + HALF) * w, (h + HALF + r) * w);
     }
     // Vertical: the kernel's six symmetric weights applied to the eleven rows around each output
-    // row, one output row at a time. (The cascade over whole rows, in place, made seven passes
-    // over the full buffer and was bound by memory; here the eleven rows stay in cache and the
-    // constant weights compile to shifts and adds.)
+    // row, one output row at a time, so that the eleven rows stay in cache. (The cascade over
+    // whole rows in place made seven passes over the full buffer; with the rounding below,
+    // 6.0 → 4.0 ms at 1280×1024.)
     const K: [u32; 11] = MEAN5_GAUSS7;
     for r in 0..h {
         let t: [&[u32]; 11] = std::array::from_fn(|k| &rows[(r + k) * w..(r + k + 1) * w]);

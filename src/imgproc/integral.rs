@@ -27,15 +27,19 @@ impl IntegralImage {
         self.sums[..stride].fill(0);
         // Two rows at a time: their running sums are two independent serial chains in one loop;
         // then the row above is added to each (vectorised).
+        fn add_above(row: &mut [u32], above: &[u32]) {
+            for (d, &p) in row[1..].iter_mut().zip(&above[1..]) {
+                *d = d.wrapping_add(p);
+            }
+        }
         let mut row = 0;
         while row < h {
-            let pair = row + 1 < h;
             let (done, rest) = self.sums.split_at_mut((row + 1) * stride);
             let prev = &done[row * stride..];
             let (cur, next) = rest.split_at_mut(stride);
             cur[0] = 0;
             let a = view.row(row);
-            if pair {
+            if row + 1 < h {
                 let next = &mut next[..stride];
                 next[0] = 0;
                 let b = view.row(row + 1);
@@ -48,12 +52,8 @@ impl IntegralImage {
                     *da = run_a;
                     *db = run_b;
                 }
-                for (d, &p) in cur[1..].iter_mut().zip(&prev[1..]) {
-                    *d = d.wrapping_add(p);
-                }
-                for (d, &p) in next[1..].iter_mut().zip(&cur[1..]) {
-                    *d = d.wrapping_add(p);
-                }
+                add_above(cur, prev);
+                add_above(next, cur);
                 row += 2;
             } else {
                 let mut run = 0u32;
@@ -61,9 +61,7 @@ impl IntegralImage {
                     run = run.wrapping_add(p as u32);
                     *d = run;
                 }
-                for (d, &p) in cur[1..].iter_mut().zip(&prev[1..]) {
-                    *d = d.wrapping_add(p);
-                }
+                add_above(cur, prev);
                 row += 1;
             }
         }
