@@ -267,7 +267,9 @@ fn px4_encoding_uses_the_vehicle_state_and_the_autopilot_clock() {
     for t in &targets {
         assert_eq!(t["fields"]["frame"], 1, "MAV_FRAME_LOCAL_NED");
         // Stamped in the peer's clock (1000 s ahead of touchdown's), before it arrived (up to
-        // the time sync's error: the peer reads its socket every 20 ms) and not long before.
+        // the time sync's error: the peer, a Python process, reads its socket every 20 ms, and
+        // later when the machine is loaded: 26.6 ms was seen with the suite's renders running
+        // beside it) and not long before.
         let stamp = f(t, "time_usec");
         let arrival = t["recv_peer_us"].as_f64().expect("arrival");
         assert!(
@@ -275,7 +277,7 @@ fn px4_encoding_uses_the_vehicle_state_and_the_autopilot_clock() {
             "time_usec {stamp} is not in the autopilot's clock"
         );
         assert!(
-            stamp <= arrival + 25_000.0 && arrival - stamp < 1_500_000.0,
+            stamp <= arrival + 60_000.0 && arrival - stamp < 1_500_000.0,
             "{stamp} vs {arrival}"
         );
         let frame = ((stamp - t0) * FPS / 1e6).round() as usize
