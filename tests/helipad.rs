@@ -136,6 +136,17 @@ fn day_descent_is_found_and_accurate() {
 }
 
 #[test]
+fn the_first_frames_at_10_m_are_found() {
+    // 9.9 m down to 9.6 m of the 90-frame descent: after the first frame the altitude is known,
+    // and the Approaching phase's narrow threshold window rounds off a corner of the letter by
+    // pixels (5 px at frame 2 of the demo's render); the corners are then placed by the
+    // letter's homography.
+    let s = fly(ScenarioName::LandingDay, &[1, 2, 3, 4], 90, LightMode::Day);
+    assert_eq!(s.false_positives, 0);
+    assert_eq!((s.found, s.visible), (4, 4));
+}
+
+#[test]
 fn night_descent_is_enhanced_and_found() {
     // The whole descent (10 m to 1.2 m) at 5 lx: at 10 m the ring is 2.4 px wide on this camera,
     // and paper 003's smoothing, which the detector keeps for nearer frames, smears it away.

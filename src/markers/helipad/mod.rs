@@ -459,6 +459,45 @@ impl HelipadMarker {
         self.match_h(&clockwise(points))
     }
 
+    /// The twelve "H" corners refined from the coarse ones `k`: a straight edge fitted between
+    /// each pair of neighbours, the corners where neighbouring edges meet, each within a pixel
+    /// tolerance of its coarse corner; into `out` (cleared), false when any step fails.
+    fn refine_corners(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        k: &[Vector2<f64>; 12],
+        stroke_px: f64,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.clear();
+        // At night too the edges are located on the raw frame: on the enhanced one its tone
+        // curve biased them (night position error 0.05% → 0.43% of the range on `night`).
+        let mut lines = [(Vector2::zeros(), 0.0); 12];
+        for e in 0..12 {
+            match fit_straight_edge(
+                frame,
+                camera,
+                k[e],
+                k[(e + 1) % 12],
+                true,
+                &self.linear,
+                &mut scratch.edge_points,
+            ) {
+                Some(line) => lines[e] = line,
+                None => return false,
+            }
+        }
+        let tolerance = |_| 2.0 + 0.5 * stroke_px;
+        polygon_corners(&lines, k, camera, tolerance, |e, px| {
+            out.push(Correspondence {
+                marker_m: self.keypoints_m[e],
+                image_px: px,
+            })
+        })
+    }
+
     /// Sub-pixel points of the ring's inner edge (dark pad inside, bright ring outside),
     /// undistorted into normalised coordinates, into `points`: predicted through the exact
     /// homography of the marker plane to normalised coordinates that the refined corners give,
@@ -1089,33 +1128,24 @@ impl MarkerFamily for HelipadMarker {
         let Candidate::Helipad(c) = identified.candidate else {
             return false;
         };
-        let k = &c.corners_px;
-        // At night too the edges are located on the raw frame: on the enhanced one its tone
-        // curve biased them (night position error 0.05% → 0.43% of the range on `night`).
-        let mut lines = [(Vector2::zeros(), 0.0); 12];
-        for e in 0..12 {
-            match fit_straight_edge(
-                frame,
-                camera,
-                k[e],
-                k[(e + 1) % 12],
-                true,
-                &self.linear,
-                &mut scratch.edge_points,
-            ) {
-                Some(line) => lines[e] = line,
-                None => return false,
+        // The outline's own corners first; where one of them is off (at long range a corner of
+        // the thresholded letter can be rounded off by pixels), the twelve as the homography
+        // fitted to all of them places them.
+        if !self.refine_corners(frame, camera, &c.corners_px, c.stroke_px, scratch, out) {
+            let model = Self::h_corners_m(&self.dims);
+            let Some(hmg) = fit_homography(&model, &c.corners_px) else {
+                return false;
+            };
+            let mut placed = [Vector2::zeros(); 12];
+            for (p, m) in placed.iter_mut().zip(&model) {
+                match map_point(&hmg, m) {
+                    Some(q) => *p = q,
+                    None => return false,
+                }
             }
-        }
-        let tolerance = |_| 2.0 + 0.5 * c.stroke_px;
-        let ok = polygon_corners(&lines, k, camera, tolerance, |e, px| {
-            out.push(Correspondence {
-                marker_m: self.keypoints_m[e],
-                image_px: px,
-            })
-        });
-        if !ok {
-            return false;
+            if !self.refine_corners(frame, camera, &placed, c.stroke_px, scratch, out) {
+                return false;
+            }
         }
         scratch.notes.pose_method = Some(PoseMethod::Keypoints);
         if self.params.fuse_conic {
