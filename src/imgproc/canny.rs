@@ -9,6 +9,7 @@
 //! quantile, which halves the work on textured ground. A frame with twice the contrast gets twice the thresholds, so the
 //! same edges come out.
 
+use super::next_nonzero;
 use crate::image::{GrayImage, ImageView};
 
 /// Parameters of [`canny`].
@@ -339,35 +340,30 @@ pub fn split_junctions(edges: &mut GrayImage, marks: &mut Vec<u32>) {
     let px = edges.as_slice();
     for r in 1..h - 1 {
         let row = &px[r * w..(r + 1) * w];
-        let mut c = 1;
+        // Most of a frame is not edge: on from one edge pixel to the next, a word at a time.
+        let inner = &row[..w - 1];
+        let mut c = next_nonzero(inner, 1);
         while c < w - 1 {
-            // Most of a frame is not edge: skip eight empty pixels at a time.
-            if c + 8 < w && row[c..c + 8].iter().all(|&v| v == 0) {
-                c += 8;
-                continue;
+            let i = r * w + c;
+            // Neighbours in cyclic order E, NE, N, NW, W, SW, S, SE, as bits 0–7.
+            let ring = [
+                i + 1,
+                i + 1 - w,
+                i - w,
+                i - w - 1,
+                i - 1,
+                i + w - 1,
+                i + w,
+                i + w + 1,
+            ];
+            let code = ring
+                .iter()
+                .enumerate()
+                .fold(0usize, |acc, (k, &j)| acc | (usize::from(px[j] != 0) << k));
+            if JUNCTION[code] {
+                marks.push(i as u32);
             }
-            if row[c] != 0 {
-                let i = r * w + c;
-                // Neighbours in cyclic order E, NE, N, NW, W, SW, S, SE, as bits 0–7.
-                let ring = [
-                    i + 1,
-                    i + 1 - w,
-                    i - w,
-                    i - w - 1,
-                    i - 1,
-                    i + w - 1,
-                    i + w,
-                    i + w + 1,
-                ];
-                let code = ring
-                    .iter()
-                    .enumerate()
-                    .fold(0usize, |acc, (k, &j)| acc | (usize::from(px[j] != 0) << k));
-                if JUNCTION[code] {
-                    marks.push(i as u32);
-                }
-            }
-            c += 1;
+            c = next_nonzero(inner, c + 1);
         }
     }
     let px = edges.as_mut_slice();

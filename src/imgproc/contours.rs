@@ -7,6 +7,7 @@
 //! pixel, each with its parent border, which is what OpenCV's `findContours` computes; the
 //! two-level view of `RETR_CCOMP` (outer borders and their holes) is [`Contours::ccomp_parent`].
 
+use super::next_nonzero;
 use crate::image::ImageView;
 
 /// One traced border.
@@ -220,23 +221,6 @@ impl Contours {
             back = (d + 4) % 8;
         }
     }
-}
-
-/// Index of the first non-zero byte of `row` at or after `from`; `row.len()` when there is none.
-/// Eight bytes are tested at a time.
-fn next_nonzero(row: &[u8], from: usize) -> usize {
-    let mut k = from;
-    while let Some(chunk) = row.get(k..k + 8) {
-        let word = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
-        if word != 0 {
-            return k + (word.trailing_zeros() / 8) as usize;
-        }
-        k += 8;
-    }
-    while k < row.len() && row[k] == 0 {
-        k += 1;
-    }
-    k.min(row.len())
 }
 
 /// Area enclosed by a closed polygon of pixel positions (shoelace, the m00 moment of OpenCV's

@@ -111,10 +111,10 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
         return;
     }
     let pw = w + 2 * HALF;
-    // Layout: h + 10 padded rows of the horizontal result, then one padded row of work.
-    // Every entry is written before it is read: no clearing.
-    tmp.resize((h + 2 * HALF) * w + 2 * pw, 0);
-    let (rows, work) = tmp.split_at_mut((h + 2 * HALF) * w);
+    // Layout: the h rows of the horizontal result, then two padded rows of work. Every entry is
+    // written before it is read: no clearing.
+    tmp.resize(h * w + 2 * pw, 0);
+    let (rows, work) = tmp.split_at_mut(h * w);
     let (line, line2) = work.split_at_mut(pw);
     // The cascade on a padded line of length n + 10 (`a`, overwritten), its n values into `out`.
     fn cascade(a: &mut [u32], b: &mut [u32], n: usize, out: &mut [u32]) {
@@ -153,25 +153,18 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
         }
         line[..HALF].fill(u32::from(src[0]));
         line[HALF + w..].fill(u32::from(src[w - 1]));
-        cascade(
-            line,
-            line2,
-            w,
-            &mut rows[(r + HALF) * w..(r + HALF + 1) * w],
-        );
-    }
-    // Repeated border rows.
-    for r in 0..HALF {
-        rows.copy_within(HALF * w..(HALF + 1) * w, r * w);
-        rows.copy_within((h + HALF - 1) * w..(h + HALF) * w, (h + HALF + r) * w);
+        cascade(line, line2, w, &mut rows[r * w..(r + 1) * w]);
     }
     // Vertical: the kernel's six symmetric weights applied to the eleven rows around each output
-    // row, one output row at a time, so that the eleven rows stay in cache. (The cascade over
-    // whole rows in place made seven passes over the full buffer; with the rounding below,
-    // 6.0 → 4.0 ms at 1280×1024.)
+    // row (the border rows repeated), one output row at a time, so that the eleven rows stay in
+    // cache. (The cascade over whole rows in place made seven passes over the full buffer; with
+    // the rounding below, 6.0 → 4.0 ms at 1280×1024.)
     const K: [u32; 11] = MEAN5_GAUSS7;
     for r in 0..h {
-        let t: [&[u32]; 11] = std::array::from_fn(|k| &rows[(r + k) * w..(r + k + 1) * w]);
+        let t: [&[u32]; 11] = std::array::from_fn(|k| {
+            let row = (r + k).saturating_sub(HALF).min(h - 1);
+            &rows[row * w..(row + 1) * w]
+        });
         let dst = &mut out.row_mut(r)[..w];
         for c in 0..w {
             let s = K[0] * (t[0][c] + t[10][c])

@@ -17,3 +17,38 @@ pub mod integral;
 pub mod morphology;
 pub mod polygon;
 pub mod threshold;
+
+/// Index of the first non-zero byte of `row` at or after `from`; `row.len()` when there is none.
+/// Eight bytes are tested at a time.
+pub(crate) fn next_nonzero(row: &[u8], from: usize) -> usize {
+    let mut k = from;
+    while let Some(chunk) = row.get(k..k + 8) {
+        let word = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
+        if word != 0 {
+            return k + (word.trailing_zeros() / 8) as usize;
+        }
+        k += 8;
+    }
+    while k < row.len() && row[k] == 0 {
+        k += 1;
+    }
+    k.min(row.len())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_nonzero;
+
+    #[test]
+    fn next_nonzero_finds_the_first_set_byte_across_words() {
+        let mut row = [0u8; 27];
+        assert_eq!(next_nonzero(&row, 0), 27);
+        row[19] = 3;
+        row[25] = 1;
+        assert_eq!(next_nonzero(&row, 0), 19);
+        assert_eq!(next_nonzero(&row, 19), 19);
+        assert_eq!(next_nonzero(&row, 20), 25);
+        assert_eq!(next_nonzero(&row, 26), 27);
+        assert_eq!(next_nonzero(&row, 27), 27);
+    }
+}
