@@ -7,7 +7,6 @@
 //! pixel, each with its parent border, which is what OpenCV's `findContours` computes; the
 //! two-level view of `RETR_CCOMP` (outer borders and their holes) is [`Contours::ccomp_parent`].
 
-use super::next_nonzero;
 use crate::image::ImageView;
 
 /// One traced border.
@@ -30,8 +29,22 @@ pub struct Contours {
     pub points: Vec<(i32, i32)>,
     /// The contours.
     pub contours: Vec<ContourInfo>,
-    labels: Vec<i32>,
+    /// Padded state of every pixel: [`BACKGROUND`], [`UNTRACED`], [`TRACED`] or
+    /// [`TRACED_EAST`].
+    codes: Vec<u8>,
+    /// Suzuki–Abe's border number (NBD) of each traced pixel. Read only where `codes` says the
+    /// pixel was traced in this frame, so it is never cleared: stale entries are never read.
+    border: Vec<i32>,
 }
+
+/// Not foreground.
+const BACKGROUND: u8 = 0;
+/// Foreground no border has passed yet (Suzuki–Abe's label 1).
+const UNTRACED: u8 = 1;
+/// On a border, its east neighbour not examined as background (the paper's label +NBD).
+const TRACED: u8 = 2;
+/// On a border whose east neighbour was examined and is background (the paper's label −NBD).
+const TRACED_EAST: u8 = 3;
 
 /// Neighbour offsets (drow, dcol), counter-clockwise on screen starting east.
 const DIRS: [(i32, i32); 8] = [
@@ -77,20 +90,23 @@ impl Contours {
         if w == 0 || h == 0 {
             return;
         }
-        // Padded label image: a one-pixel frame of background around the image.
+        // Padded codes: a one-pixel frame of background around the image. The paper's signed
+        // labels are split into a byte per pixel, written for the whole frame, and the border
+        // number, written only where a border passes (a quarter of the bytes to write and scan).
         let pw = w + 2;
         let ph = h + 2;
-        // Every label is written here, the frame included, so the buffer is not cleared first.
-        self.labels.resize(pw * ph, 0);
-        self.labels[..pw].fill(0);
-        self.labels[(ph - 1) * pw..].fill(0);
+        // Every code is written here, the frame included, so the buffer is not cleared first.
+        self.codes.resize(pw * ph, BACKGROUND);
+        self.border.resize(pw * ph, 0);
+        self.codes[..pw].fill(BACKGROUND);
+        self.codes[(ph - 1) * pw..].fill(BACKGROUND);
         for row in 0..h {
             let src = binary.row(row);
-            let dst = &mut self.labels[(row + 1) * pw..(row + 2) * pw];
-            dst[0] = 0;
-            dst[pw - 1] = 0;
+            let dst = &mut self.codes[(row + 1) * pw..(row + 2) * pw];
+            dst[0] = BACKGROUND;
+            dst[pw - 1] = BACKGROUND;
             for (d, &s) in dst[1..=w].iter_mut().zip(src) {
-                *d = i32::from(s != 0);
+                *d = s.min(UNTRACED);
             }
         }
         let stride = pw as i32;
@@ -98,35 +114,20 @@ impl Contours {
         let mut nbd: i32 = 1;
         for i in 1..(ph - 1) as i32 {
             let mut lnbd: i32 = 1;
-            // Labels are zero exactly where the binary image is (tracing relabels foreground
-            // only), so runs of background are skipped on the bytes, a word at a time; runs of
-            // untraced foreground on the labels, eight at a time.
-            let src = binary.row(i as usize - 1);
-            let mut j = 0i32;
-            while j + 1 < (pw - 1) as i32 {
-                j += 1;
-                let col = j as usize - 1;
-                if src[col] == 0 {
-                    // On to the pixel before the next foreground one (the loop steps onto it).
-                    j = next_nonzero(src, col + 1) as i32;
-                    continue;
+            let row_start = i as usize * pw;
+            let mut j = 0usize;
+            loop {
+                j = next_event(&self.codes[row_start..row_start + pw], j + 1);
+                if j + 1 >= pw {
+                    break;
                 }
-                let idx = (i * stride + j) as usize;
-                // Inside a run of untraced foreground nothing starts and nothing is last met:
-                // eight such pixels (and the right neighbour of the last) are skipped at once.
-                if j + 9 <= pw as i32
-                    && self.labels[idx - 1] != 0
-                    && self.labels[idx..idx + 9].iter().all(|&l| l == 1)
-                {
-                    j += 7;
-                    continue;
-                }
-                let f = self.labels[idx];
-                let start = if f == 1 && self.labels[idx - 1] == 0 {
+                let idx = row_start + j;
+                let f = self.codes[idx];
+                let start = if f == UNTRACED && self.codes[idx - 1] == BACKGROUND {
                     Some((false, (0, -1)))
-                } else if f >= 1 && self.labels[idx + 1] == 0 {
-                    if f > 1 {
-                        lnbd = f;
+                } else if f != TRACED_EAST && self.codes[idx + 1] == BACKGROUND {
+                    if f == TRACED {
+                        lnbd = self.border[idx];
                     }
                     Some((true, (0, 1)))
                 } else {
@@ -136,7 +137,7 @@ impl Contours {
                     nbd += 1;
                     let parent = self.parent_for(is_hole, lnbd);
                     let first = self.points.len();
-                    self.follow(i, j, dr, dc, nbd, stride);
+                    self.follow(i, j as i32, dr, dc, nbd, stride);
                     self.contours.push(ContourInfo {
                         start: first,
                         end: self.points.len(),
@@ -144,9 +145,8 @@ impl Contours {
                         parent,
                     });
                 }
-                let f = self.labels[idx];
-                if f != 1 {
-                    lnbd = f.abs();
+                if self.codes[idx] != UNTRACED {
+                    lnbd = self.border[idx];
                 }
             }
         }
@@ -169,8 +169,8 @@ impl Contours {
     }
 
     /// Steps 3.1–3.5 of the algorithm from (i, j) with the background neighbour (i+dr, j+dc).
-    /// The tracer walks linear label indices and carries the direction back to the previous
-    /// pixel (the opposite of the step just taken) instead of recovering it from coordinates.
+    /// The tracer walks linear indices and carries the direction back to the previous pixel
+    /// (the opposite of the step just taken) instead of recovering it from coordinates.
     fn follow(&mut self, i: i32, j: i32, dr: i32, dc: i32, nbd: i32, stride: i32) {
         let step: [isize; 8] = DIRS.map(|(r, c)| (r * stride + c) as isize);
         let start = (i * stride + j) as usize;
@@ -179,10 +179,11 @@ impl Contours {
         let d0 = dir_of(dr, dc);
         let Some(d1) = (0..8)
             .map(|k| (d0 + 8 - k) % 8)
-            .find(|&d| self.labels[at(start, d)] != 0)
+            .find(|&d| self.codes[at(start, d)] != BACKGROUND)
         else {
             // An isolated pixel.
-            self.labels[start] = -nbd;
+            self.codes[start] = TRACED_EAST;
+            self.border[start] = nbd;
             self.points.push((j - 1, i - 1));
             return;
         };
@@ -197,7 +198,7 @@ impl Contours {
             let mut d = back;
             for _ in 0..8 {
                 d = (d + 1) % 8;
-                if self.labels[at(here, d)] != 0 {
+                if self.codes[at(here, d)] != BACKGROUND {
                     break;
                 }
                 if d == 0 {
@@ -206,9 +207,11 @@ impl Contours {
             }
             // 3.4: mark the border pixel.
             if east_examined_zero {
-                self.labels[here] = -nbd;
-            } else if self.labels[here] == 1 {
-                self.labels[here] = nbd;
+                self.codes[here] = TRACED_EAST;
+                self.border[here] = nbd;
+            } else if self.codes[here] == UNTRACED {
+                self.codes[here] = TRACED;
+                self.border[here] = nbd;
             }
             // 3.5: back at the start with the same first step: done.
             let next = at(here, d);
@@ -221,6 +224,39 @@ impl Contours {
             back = (d + 4) % 8;
         }
     }
+}
+
+/// The first pixel at or after `from` (≥ 1) of a padded code row where the raster scan has
+/// something to do: a traced pixel (its border is met), or untraced foreground beside
+/// background (a border starts). Background, and untraced foreground between foreground, is
+/// passed eight pixels at a time. `row.len() − 1` (the frame's column) when there is none.
+fn next_event(row: &[u8], from: usize) -> usize {
+    const LOW: u64 = u64::from_le_bytes([1; 8]);
+    let word = |k: usize| u64::from_le_bytes(row[k..k + 8].try_into().expect("eight bytes"));
+    // Codes are 0..=3: per byte, bit 0 of (x | x >> 1) says non-zero, bit 1 of x traced.
+    let events = |here: u64, left: u64, right: u64| {
+        let nonzero = |x: u64| (x | x >> 1) & LOW;
+        let traced = (here >> 1) & LOW;
+        let untraced = here & !(here >> 1) & LOW;
+        traced | (untraced & !(nonzero(left) & nonzero(right)))
+    };
+    let mut k = from;
+    while k + 9 <= row.len() {
+        let found = events(word(k), word(k - 1), word(k + 1));
+        if found != 0 {
+            return k + (found.trailing_zeros() / 8) as usize;
+        }
+        k += 8;
+    }
+    let last = row.len() - 1;
+    while k < last {
+        let byte = |x: u8| u64::from(x);
+        if events(byte(row[k]), byte(row[k - 1]), byte(row[k + 1])) != 0 {
+            return k;
+        }
+        k += 1;
+    }
+    last
 }
 
 /// Area enclosed by a closed polygon of pixel positions (shoelace, the m00 moment of OpenCV's
