@@ -4,7 +4,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 use touchdown::image::GrayImage;
 use touchdown::imgproc::contours::Contours;
-use touchdown::imgproc::integral::IntegralImage;
+use touchdown::imgproc::integral::{IntegralImage, RowBand};
 use touchdown::imgproc::threshold::{
     adaptive_threshold_mean, otsu_threshold, AdaptiveThresholdParams,
 };
@@ -23,8 +23,9 @@ fn imgproc(c: &mut Criterion) {
             offset: 6.0,
         };
         let mut ii = IntegralImage::default();
+        let mut band = RowBand::default();
         let mut bin = GrayImage::default();
-        adaptive_threshold_mean(&frame.view(), &params, &mut ii, &mut bin);
+        adaptive_threshold_mean(&frame.view(), &params, &mut band, &mut bin);
         let mut contours = Contours::default();
         contours.find(&bin.view());
         assert!(
@@ -39,7 +40,9 @@ fn imgproc(c: &mut Criterion) {
             BenchmarkId::new("adaptive_threshold", &size),
             &frame,
             |b, f| {
-                b.iter(|| adaptive_threshold_mean(black_box(&f.view()), &params, &mut ii, &mut bin))
+                b.iter(|| {
+                    adaptive_threshold_mean(black_box(&f.view()), &params, &mut band, &mut bin)
+                })
             },
         );
         g.bench_with_input(BenchmarkId::new("contours", &size), &bin, |b, bin| {

@@ -30,7 +30,7 @@ use nalgebra::Vector2;
 use crate::image::{GrayImage, ImageView};
 use crate::imgproc::contours::{polygon_area, Contours};
 use crate::imgproc::corners::{refine_corner, SubpixParams};
-use crate::imgproc::integral::IntegralImage;
+use crate::imgproc::integral::RowBand;
 use crate::imgproc::morphology::erode_square;
 use crate::imgproc::polygon::{approx_polygon_closed, normalize_quad};
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
@@ -131,7 +131,7 @@ struct Link {
 #[derive(Debug)]
 pub struct ChessboardDetector {
     size: BoardSize,
-    integral: IntegralImage,
+    band: RowBand,
     binary: GrayImage,
     tmp: GrayImage,
     eroded: GrayImage,
@@ -156,7 +156,7 @@ impl ChessboardDetector {
     pub fn new(size: BoardSize) -> Self {
         Self {
             size,
-            integral: IntegralImage::default(),
+            band: RowBand::default(),
             binary: GrayImage::new(0, 0),
             tmp: GrayImage::new(0, 0),
             eroded: GrayImage::new(0, 0),
@@ -191,7 +191,7 @@ impl ChessboardDetector {
                 window_px: window,
                 offset: THRESHOLD_OFFSET,
             };
-            adaptive_threshold_mean(image, &params, &mut self.integral, &mut self.binary);
+            adaptive_threshold_mean(image, &params, &mut self.band, &mut self.binary);
             for &erosion in &EROSIONS {
                 erode_square(
                     &self.binary.view(),

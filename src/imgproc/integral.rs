@@ -1,7 +1,11 @@
 //! Summed-area tables (Crow 1984; Viola & Jones 2001).
 //!
-//! `sums` has (width + 1) × (height + 1) entries: entry (c, r) is the sum of all pixels with
-//! col < c and row < r, so any box sum is four lookups.
+//! [`IntegralImage`] stores the whole table: (width + 1) × (height + 1) entries, entry (c, r)
+//! the sum of all pixels with col < c and row < r, so any box sum is four lookups.
+//! [`RowBand`] holds only the difference of two of its rows, I(·, r1) − I(·, r0), for a band
+//! of rows that slides down the image: all that box sums over that band need, in two rows'
+//! worth of memory instead of the frame's four bytes per pixel (a 1280×720 table is 3.7 MB,
+//! written once and read twice by a threshold).
 
 use crate::image::ImageView;
 
@@ -98,6 +102,86 @@ impl IntegralImage {
     }
 }
 
+/// The integral image's row difference I(·, r1) − I(·, r0) for rows [r0, r1) of an image, slid
+/// down it one band after another; reusable across frames.
+#[derive(Clone, Debug, Default)]
+pub struct RowBand {
+    /// Per column, the sum over the band's rows.
+    columns: Vec<u32>,
+    /// `width + 1` entries: entry c is the sum over the band's rows and cols < c.
+    sums: Vec<u32>,
+    rows: (usize, usize),
+}
+
+impl RowBand {
+    /// Empties the band (rows 0..0) for an image `width` wide.
+    pub fn reset(&mut self, width: usize) {
+        self.columns.clear();
+        self.columns.resize(width, 0);
+        self.sums.clear();
+        self.sums.resize(width + 1, 0);
+        self.rows = (0, 0);
+    }
+
+    /// Moves the band to rows [r0, r1) of `view`, whose width is the one given to
+    /// [`Self::reset`]: rows that enter are added to the column sums and rows that leave are
+    /// subtracted, so a band only moves down (r0 and r1 never less than before, r0 ≤ r1 ≤
+    /// the view's height). Entries wrap modulo 2³² as the integral image's do, and a box of
+    /// fewer than 16.8 million pixels sums exactly.
+    pub fn slide(&mut self, view: &ImageView<'_, u8>, r0: usize, r1: usize) {
+        let (old0, old1) = self.rows;
+        assert!(
+            old0 <= r0 && old1 <= r1 && r0 <= r1 && r1 <= view.height(),
+            "a band slides down: rows {old0}..{old1} to {r0}..{r1}"
+        );
+        assert_eq!(view.width(), self.columns.len(), "the band's width");
+        // Rows both left and entered (a jump past the old band) cancel: skip them.
+        for r in old1.max(r0)..r1 {
+            for (c, &p) in self.columns.iter_mut().zip(view.row(r)) {
+                *c = c.wrapping_add(u32::from(p));
+            }
+        }
+        for r in old0..r0.min(old1) {
+            for (c, &p) in self.columns.iter_mut().zip(view.row(r)) {
+                *c = c.wrapping_sub(u32::from(p));
+            }
+        }
+        self.rows = (r0, r1);
+        // The running sum is a serial chain: the row's two halves are summed as two chains in
+        // one loop, then the left half's total is added to the right half (vectorised).
+        let w = self.columns.len();
+        let half = w / 2;
+        let (left, right) = self.sums[1..].split_at_mut(half);
+        let (cl, cr) = self.columns.split_at(half);
+        let (mut run_l, mut run_r) = (0u32, 0u32);
+        for (((sl, sr), &a), &b) in left.iter_mut().zip(right.iter_mut()).zip(cl).zip(cr) {
+            run_l = run_l.wrapping_add(a);
+            run_r = run_r.wrapping_add(b);
+            *sl = run_l;
+            *sr = run_r;
+        }
+        if w % 2 == 1 {
+            run_r = run_r.wrapping_add(cr[w - 1 - half]);
+            right[w - 1 - half] = run_r;
+        }
+        for s in right.iter_mut() {
+            *s = s.wrapping_add(run_l);
+        }
+    }
+
+    /// The band's rows, [r0, r1).
+    pub fn rows(&self) -> (usize, usize) {
+        self.rows
+    }
+
+    /// `width + 1` entries: entry c is the sum over the band's rows of the pixels with col < c,
+    /// so the sum over cols [c0, c1) is `sums[c1] − sums[c0]` (wrapping).
+    #[inline]
+    pub fn sums(&self) -> &[u32] {
+        &self.sums
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,6 +204,32 @@ mod tests {
             let mut brute = 0u32;
             for r in r0..r1 { for col in c0..c1 { brute += img.get(col, r).unwrap() as u32; } }
             prop_assert_eq!(ii.box_sum(c0, r0, c1, r1), brute);
+        }
+
+        #[test]
+        fn a_sliding_band_is_the_tables_row_difference(w in 1usize..12, h in 1usize..14,
+                                                       seed in 0u64..1000, w2 in 1usize..14,
+                                                       steps in proptest::collection::vec((0usize..4, 0usize..6), 1..12)) {
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
+            let mut ii = IntegralImage::default();
+            ii.compute(&img.view());
+            // Warm from an image of another width, then slid by random steps, jumps included.
+            let mut band = RowBand::default();
+            band.reset(w2);
+            band.slide(&GrayImage::filled(w2, 2, 255).view(), 1, 2);
+            band.reset(w);
+            let (mut r0, mut r1) = (0, 0);
+            for (grow, shrink) in steps {
+                r1 = (r1 + grow).min(h);
+                r0 = (r0 + shrink).min(r1);
+                band.slide(&img.view(), r0, r1);
+                prop_assert_eq!(band.rows(), (r0, r1));
+                for c in 0..=w {
+                    let want = ii.row(r1)[c].wrapping_sub(ii.row(r0)[c]);
+                    prop_assert_eq!(band.sums()[c], want, "col {} rows {}..{}", c, r0, r1);
+                }
+            }
         }
     }
 }

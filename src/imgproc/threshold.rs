@@ -1,6 +1,7 @@
-//! Thresholds: adaptive local mean (with an integral image) and Otsu's global threshold.
+//! Thresholds: adaptive local mean (box sums from the integral image's rows, slid down the
+//! frame as a [`RowBand`]) and Otsu's global threshold.
 
-use super::integral::IntegralImage;
+use super::integral::RowBand;
 use crate::image::{GrayImage, ImageView};
 
 /// Parameters of [`adaptive_threshold_mean`].
@@ -13,15 +14,15 @@ pub struct AdaptiveThresholdParams {
 }
 
 /// Marks dark pixels: out(c, r) = 255 where in(c, r) < mean(window around (c, r)) − offset, else 0.
-/// The window is clipped at the image border (the mean is over the pixels inside). `integral`
+/// The window is clipped at the image border (the mean is over the pixels inside). `band`
 /// and `out` are reused buffers.
 pub fn adaptive_threshold_mean(
     view: &ImageView<'_, u8>,
     params: &AdaptiveThresholdParams,
-    integral: &mut IntegralImage,
+    band: &mut RowBand,
     out: &mut GrayImage,
 ) {
-    adaptive_threshold::<false>(view, params, integral, out);
+    adaptive_threshold::<false>(view, params, band, out);
 }
 
 /// Marks bright pixels: out(c, r) = 255 where in(c, r) > mean(window around (c, r)) + offset,
@@ -29,16 +30,16 @@ pub fn adaptive_threshold_mean(
 pub fn adaptive_threshold_mean_bright(
     view: &ImageView<'_, u8>,
     params: &AdaptiveThresholdParams,
-    integral: &mut IntegralImage,
+    band: &mut RowBand,
     out: &mut GrayImage,
 ) {
-    adaptive_threshold::<true>(view, params, integral, out);
+    adaptive_threshold::<true>(view, params, band, out);
 }
 
 fn adaptive_threshold<const BRIGHT: bool>(
     view: &ImageView<'_, u8>,
     params: &AdaptiveThresholdParams,
-    integral: &mut IntegralImage,
+    band: &mut RowBand,
     out: &mut GrayImage,
 ) {
     let (w, h) = (view.width(), view.height());
@@ -46,7 +47,7 @@ fn adaptive_threshold<const BRIGHT: bool>(
     if w == 0 || h == 0 {
         return;
     }
-    integral.compute(view);
+    band.reset(w);
     let half = (params.window_px.max(3) | 1) / 2;
     let side = 2 * half + 1;
     let offset = params.offset;
@@ -57,8 +58,8 @@ fn adaptive_threshold<const BRIGHT: bool>(
         let r1 = (row + half + 1).min(h);
         let src = view.row(row);
         let dst = out.row_mut(row);
-        let top = integral.row(r0);
-        let bottom = integral.row(r1);
+        band.slide(view, r0, r1);
+        let sums = band.sums();
         let rows = (r1 - r0) as f64;
         // p < sum/n − offset  ⟺  (p + offset)·n < sum: no division per pixel.
         let mark = |p: u8, n: f64, sum: f64| {
@@ -77,10 +78,7 @@ fn adaptive_threshold<const BRIGHT: bool>(
         let clipped = |col: usize| {
             let c0 = col.saturating_sub(half);
             let c1 = (col + half + 1).min(w);
-            let sum = bottom[c1]
-                .wrapping_sub(bottom[c0])
-                .wrapping_sub(top[c1])
-                .wrapping_add(top[c0]) as f64;
+            let sum = sums[c1].wrapping_sub(sums[c0]) as f64;
             mark(src[col], (c1 - c0) as f64 * rows, sum)
         };
         // Inside, the window holds n = side·rows pixels and the test is on integers:
@@ -95,33 +93,25 @@ fn adaptive_threshold<const BRIGHT: bool>(
             }
             continue;
         }
-        // The clipped columns beside the interior (the first integral column is zero, the last
-        // is the row's total).
+        // The clipped columns beside the interior (the first band sum is zero, the last is
+        // the band's total).
         let left = interior.start;
         for (col, (d, &p)) in dst[..left].iter_mut().zip(&src[..left]).enumerate() {
             let c1 = col + half + 1;
-            let sum = bottom[c1].wrapping_sub(top[c1]) as f64;
-            *d = mark(p, c1 as f64 * rows, sum);
+            *d = mark(p, c1 as f64 * rows, sums[c1] as f64);
         }
-        let (bw, tw) = (bottom[w], top[w]);
+        let total = sums[w];
         for col in interior.end..w {
             let c0 = col - half;
-            let sum = bw
-                .wrapping_sub(bottom[c0])
-                .wrapping_sub(tw)
-                .wrapping_add(top[c0]) as f64;
+            let sum = total.wrapping_sub(sums[c0]) as f64;
             dst[col] = mark(src[col], (w - c0) as f64 * rows, sum);
         }
         let (n, floor) = (n as i32, floor as i32);
         let m = interior.len();
-        let (tl, tr) = (&top[..m], &top[side..side + m]);
-        let (bl, br) = (&bottom[..m], &bottom[side..side + m]);
+        let (sl, sr) = (&sums[..m], &sums[side..side + m]);
         let (src, dst) = (&src[interior.clone()], &mut dst[interior.clone()]);
         for k in 0..m {
-            let sum = br[k]
-                .wrapping_sub(bl[k])
-                .wrapping_sub(tr[k])
-                .wrapping_add(tl[k]) as i32;
+            let sum = sr[k].wrapping_sub(sl[k]) as i32;
             let pn = i32::from(src[k]) * n;
             let d = if BRIGHT { pn - sum } else { sum - pn };
             dst[k] = if d > floor { 255 } else { 0 };
@@ -181,7 +171,7 @@ mod tests {
                 200
             }
         });
-        let mut ii = IntegralImage::default();
+        let mut ii = RowBand::default();
         let mut out = GrayImage::default();
         let p = AdaptiveThresholdParams {
             window_px: 7,
@@ -217,7 +207,7 @@ mod tests {
             let levels = [2, 5, 256][(seed % 3) as usize];
             let img = GrayImage::from_fn(w, h, |_, _| (rng.below(levels) * (255 / (levels - 1))) as u8);
             let p = AdaptiveThresholdParams { window_px: win, offset };
-            let mut ii = IntegralImage::default();
+            let mut ii = RowBand::default();
             let mut out = GrayImage::default();
             let mut bright = GrayImage::default();
             adaptive_threshold_mean(&img.view(), &p, &mut ii, &mut out);

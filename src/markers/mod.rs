@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{GrayImage, ImageView};
 use crate::imgproc::contours::Contours;
-use crate::imgproc::integral::IntegralImage;
+use crate::imgproc::integral::RowBand;
 use crate::pose::Correspondence;
 
 pub use concentric::{ConcentricMarker, ConcentricParams};
@@ -196,8 +196,8 @@ pub struct Identified {
 /// Reusable buffers the detector owns and lends to the family's stages.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
-    /// Summed-area table of the frame.
-    pub integral: IntegralImage,
+    /// The adaptive threshold's box sums (a band of the frame's integral image).
+    pub threshold_band: RowBand,
     /// A binary image (255 = foreground).
     pub binary: GrayImage,
     /// Traced contours.

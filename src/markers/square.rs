@@ -186,7 +186,7 @@ impl MarkerFamily for SquareMarker {
             window_px: window,
             offset: self.params.threshold_offset,
         };
-        adaptive_threshold_mean(frame, &tp, &mut scratch.integral, &mut scratch.binary);
+        adaptive_threshold_mean(frame, &tp, &mut scratch.threshold_band, &mut scratch.binary);
         scratch.contours.find(&scratch.binary.view());
         let min_len = (2.0 * self.params.min_side_px) as usize;
         for i in 0..scratch.contours.contours.len() {

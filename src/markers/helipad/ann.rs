@@ -151,17 +151,33 @@ pub fn component_patch(binary: &ImageView<'_, u8>, bbox: (f64, f64, f64, f64), o
     let (u0, v0) = ((c0 + c1 - side) / 2.0, (r0 + r1 - side) / 2.0);
     let (w, h) = (binary.width() as i64, binary.height() as i64);
     let cell = side / PATCH as f64;
-    for (k, o) in out.iter_mut().enumerate().take(PATCH * PATCH) {
-        let (cx, cy) = ((k % PATCH) as f64, (k / PATCH) as f64);
-        let mut on = 0u32;
-        for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
-            let u = (u0 + (cx + sx) * cell).floor() as i64;
-            let v = (v0 + (cy + sy) * cell).floor() as i64;
-            if u >= 0 && v >= 0 && u < w && v < h && binary.at(u as usize, v as usize) > 0 {
-                on += 1;
-            }
+    // Two samples per cell along each axis, at a quarter and three quarters of it: the
+    // columns (and rows) sampled are the same for every row (and column) of cells, so each
+    // is floored once (−1 outside the image).
+    let at = |origin: f64, k: usize, limit: i64| {
+        let (cell_k, sub) = ((k / 2) as f64, [0.25, 0.75][k % 2]);
+        let i = (origin + (cell_k + sub) * cell).floor() as i64;
+        if (0..limit).contains(&i) {
+            i as isize
+        } else {
+            -1
         }
-        *o = on as f32 / 4.0;
+    };
+    let cols: [isize; 2 * PATCH] = std::array::from_fn(|k| at(u0, k, w));
+    let rows: [isize; 2 * PATCH] = std::array::from_fn(|k| at(v0, k, h));
+    for (cy, out_row) in out.chunks_exact_mut(PATCH).take(PATCH).enumerate() {
+        let pair = [rows[2 * cy], rows[2 * cy + 1]];
+        for (cx, o) in out_row.iter_mut().enumerate() {
+            let mut on = 0u32;
+            for &v in &pair {
+                for &u in &cols[2 * cx..2 * cx + 2] {
+                    if u >= 0 && v >= 0 && binary.at(u as usize, v as usize) > 0 {
+                        on += 1;
+                    }
+                }
+            }
+            *o = on as f32 / 4.0;
+        }
     }
 }
 

@@ -351,7 +351,7 @@ fn letter_samples(seed: u64, positive: bool) -> Vec<Sample> {
     adaptive_threshold_mean_bright(
         &scratch.blurred.view(),
         &tp,
-        &mut scratch.integral,
+        &mut scratch.threshold_band,
         &mut scratch.binary,
     );
     scratch.contours.find(&scratch.binary.view());

@@ -959,7 +959,7 @@ impl MarkerFamily for HelipadMarker {
         adaptive_threshold_mean_bright(
             &scratch.blurred.view(),
             &tp,
-            &mut scratch.integral,
+            &mut scratch.threshold_band,
             &mut scratch.binary,
         );
         let min_area = min_component_area_px(phase, w * h);
