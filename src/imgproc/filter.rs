@@ -96,26 +96,31 @@ pub fn separable_filter(
     }
 }
 
-/// [`MEAN5_GAUSS7`] without run-time weights: each row is the 5-tap running sum and six passes
-/// of the pair sum [1 1] (whose six-fold convolution is the binomial [1 6 15 20 15 6 1]) over
-/// the row extended by five repeated border samples on each side, which equals the 11-tap kernel
-/// with repeated borders; the columns get the kernel itself, its weights compile-time constants.
-/// The same output as [`separable_filter`] with that kernel, at a fraction of its cost (integer
-/// multiplications by run-time weights are slow on baseline x86-64). `tmp` and `out` are
-/// reused buffers.
+/// [`MEAN5_GAUSS7`] without run-time weights, in two halves whose sums fit their lanes. The
+/// 11-tap kernel is the 10-tap [`MEAN5_BINOMIAL5`] (sum 160) convolved with [1 1]: each
+/// column first gets the 10-tap kernel in 16-bit lanes (255 · 160 fits), its weights
+/// compile-time constants (eight lanes per instruction, where 32-bit multiplications are slow
+/// on baseline x86-64); each such row then gets the whole 11-tap kernel along the row as the
+/// 5-tap running sum and six passes of the pair sum [1 1] (whose six-fold convolution is the
+/// binomial [1 6 15 20 15 6 1]) over the row extended by five repeated border samples on each
+/// side; and each output row is the sum of two consecutive such rows, the column's remaining
+/// [1 1]. With repeated border rows and columns this is exactly [`separable_filter`] with
+/// [`MEAN5_GAUSS7`], and no row of the frame is stored. `tmp` and `out` are reused buffers.
 pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut GrayImage) {
     const HALF: usize = 5;
+    const CHUNK: usize = 64;
     let (w, h) = (view.width(), view.height());
     out.resize(w, h);
     if w == 0 || h == 0 {
         return;
     }
     let pw = w + 2 * HALF;
-    // Layout: the h rows of the horizontal result, then two padded rows of work. Every entry is
-    // written before it is read: no clearing.
-    tmp.resize(h * w + 2 * pw, 0);
-    let (rows, work) = tmp.split_at_mut(h * w);
-    let (line, line2) = work.split_at_mut(pw);
+    // Layout: two padded lines of work, then two rows of the row pass (the previous and this
+    // one). Every entry is written before it is read: no clearing.
+    tmp.resize(2 * pw + 2 * w, 0);
+    let (line, rest) = tmp.split_at_mut(pw);
+    let (line2, rest) = rest.split_at_mut(pw);
+    let (mut previous, mut current) = rest.split_at_mut(w);
     // The cascade on a padded line of length n + 10 (`a`, overwritten), its n values into `out`.
     fn cascade(a: &mut [u32], b: &mut [u32], n: usize, out: &mut [u32]) {
         // Running 5-sum: b[i] = a[i] + … + a[i + 4], i < n + 6.
@@ -145,38 +150,44 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
         // Five passes (odd count): the last result is in `a`.
         pair(a, out, len);
     }
-    for r in 0..h {
-        let src = view.row(r);
-        // The row with five repeated border samples on each side.
-        for (v, &p) in line[HALF..HALF + w].iter_mut().zip(src) {
-            *v = u32::from(p);
+    const K: [u16; 10] = MEAN5_BINOMIAL5;
+    // Row s of the column pass is the 10-tap kernel over frame rows s − 5 … s + 4 (clamped);
+    // output row r is the sum of the row pass of rows r and r + 1.
+    for s in 0..=h {
+        let t: [&[u8]; 10] =
+            std::array::from_fn(|j| view.row((s + j).saturating_sub(HALF).min(h - 1)));
+        for c0 in (0..w).step_by(CHUNK) {
+            let n = CHUNK.min(w - c0);
+            let r: [&[u8]; 10] = std::array::from_fn(|j| &t[j][c0..c0 + n]);
+            let mut v = [0u16; CHUNK];
+            for (k, d) in v[..n].iter_mut().enumerate() {
+                let p = |j: usize| u16::from(r[j][k]);
+                *d = K[0] * (p(0) + p(9))
+                    + K[1] * (p(1) + p(8))
+                    + K[2] * (p(2) + p(7))
+                    + K[3] * (p(3) + p(6))
+                    + K[4] * (p(4) + p(5));
+            }
+            for (d, &x) in line[HALF + c0..HALF + c0 + n].iter_mut().zip(&v[..n]) {
+                *d = u32::from(x);
+            }
         }
-        line[..HALF].fill(u32::from(src[0]));
-        line[HALF + w..].fill(u32::from(src[w - 1]));
-        cascade(line, line2, w, &mut rows[r * w..(r + 1) * w]);
-    }
-    // Vertical: the kernel's six symmetric weights applied to the eleven rows around each output
-    // row (the border rows repeated), one output row at a time, so that the eleven rows stay in
-    // cache. (The cascade over whole rows in place made seven passes over the full buffer; with
-    // the rounding below, 6.0 → 4.0 ms at 1280×1024.)
-    const K: [u32; 11] = MEAN5_GAUSS7;
-    for r in 0..h {
-        let t: [&[u32]; 11] = std::array::from_fn(|k| {
-            let row = (r + k).saturating_sub(HALF).min(h - 1);
-            &rows[row * w..(row + 1) * w]
-        });
-        let dst = &mut out.row_mut(r)[..w];
-        for c in 0..w {
-            let s = K[0] * (t[0][c] + t[10][c])
-                + K[1] * (t[1][c] + t[9][c])
-                + K[2] * (t[2][c] + t[8][c])
-                + K[3] * (t[3][c] + t[7][c])
-                + K[4] * (t[4][c] + t[6][c])
-                + K[5] * t[5][c];
-            dst[c] = normalise(s);
+        let (first, last) = (line[HALF], line[HALF + w - 1]);
+        line[..HALF].fill(first);
+        line[HALF + w..].fill(last);
+        cascade(line, line2, w, current);
+        if s > 0 {
+            for ((d, &a), &b) in out.row_mut(s - 1).iter_mut().zip(&*previous).zip(&*current) {
+                *d = normalise(a + b);
+            }
         }
+        std::mem::swap(&mut previous, &mut current);
     }
 }
+
+/// Paper 003's 5×5 mean convolved with the binomial [1 5 10 10 5 1]: [`MEAN5_GAUSS7`] is this
+/// convolved with [1 1].
+pub const MEAN5_BINOMIAL5: [u16; 10] = [1, 6, 16, 26, 31, 31, 26, 16, 6, 1];
 
 /// The kernel's total weight in two dimensions, 320² = 2¹² · 25.
 const NORM: u32 = 320 * 320;
@@ -200,6 +211,13 @@ mod tests {
     fn combined_kernel_is_the_convolution_of_mean5_and_gauss7() {
         assert_eq!(MEAN5_GAUSS7, [1, 7, 22, 42, 57, 62, 57, 42, 22, 7, 1]);
         assert_eq!(MEAN5_GAUSS7.iter().sum::<u32>(), 320);
+        // The column pass's half: convolved with [1 1] it is the whole kernel, and 255 times
+        // its sum fits 16 bits.
+        for (k, &w) in MEAN5_GAUSS7.iter().enumerate() {
+            let at = |i: usize| MEAN5_BINOMIAL5.get(i).map_or(0, |&x| u32::from(x));
+            assert_eq!(w, at(k) + k.checked_sub(1).map_or(0, at), "{k}");
+        }
+        assert!(255 * MEAN5_BINOMIAL5.iter().map(|&x| u32::from(x)).sum::<u32>() <= 65_535);
     }
 
     #[test]
@@ -228,7 +246,7 @@ mod tests {
 
     proptest::proptest! {
         #[test]
-        fn additions_only_version_equals_the_kernel(w in 1usize..40, h in 1usize..30, seed in 0u64..1000) {
+        fn additions_only_version_equals_the_kernel(w in 1usize..150, h in 1usize..30, seed in 0u64..1000) {
             let mut rng = crate::random::SplitMix64::new(seed);
             let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
             let (mut tmp, mut tmp2) = (Vec::new(), Vec::new());
