@@ -101,9 +101,8 @@ pub fn separable_filter(
 /// column first gets the 10-tap kernel in 16-bit lanes (255 · 160 fits), its weights
 /// compile-time constants (eight lanes per instruction, where 32-bit multiplications are slow
 /// on baseline x86-64); each such row then gets the whole 11-tap kernel along the row as the
-/// 5-tap running sum and six passes of the pair sum [1 1] (whose six-fold convolution is the
-/// binomial [1 6 15 20 15 6 1]) over the row extended by five repeated border samples on each
-/// side; and each output row is the sum of two consecutive such rows, the column's remaining
+/// 5-tap sum and then the binomial [1 6 15 20 15 6 1], each in one pass, over the row extended
+/// by five repeated border samples on each side; and each output row is the sum of two consecutive such rows, the column's remaining
 /// [1 1]. With repeated border rows and columns this is exactly [`separable_filter`] with
 /// [`MEAN5_GAUSS7`], and no row of the frame is stored. `tmp` and `out` are reused buffers.
 pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut GrayImage) {
@@ -121,34 +120,23 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
     let (line, rest) = tmp.split_at_mut(pw);
     let (line2, rest) = rest.split_at_mut(pw);
     let (mut previous, mut current) = rest.split_at_mut(w);
-    // The cascade on a padded line of length n + 10 (`a`, overwritten), its n values into `out`.
-    fn cascade(a: &mut [u32], b: &mut [u32], n: usize, out: &mut [u32]) {
-        // Running 5-sum: b[i] = a[i] + … + a[i + 4], i < n + 6.
+    // The row pass on a padded line of length n + 10 (`a`), its n values into `out`: the
+    // 5-sum into `b`, then the binomial over it, its weights written as shifts and additions
+    // (6 = 4 + 2, 15 = 16 − 1, 20 = 16 + 4). Each tap is its own slice, so both loops
+    // vectorise (indexing one slice at i + k kept the bounds checks and the loop scalar).
+    fn cascade(a: &[u32], b: &mut [u32], n: usize, out: &mut [u32]) {
+        // b[i] = a[i] + … + a[i + 4], i < n + 6.
         let m = n + 6;
+        let f: [&[u32]; 5] = std::array::from_fn(|k| &a[k..k + m]);
         for (i, d) in b[..m].iter_mut().enumerate() {
-            *d = a[i] + a[i + 1] + a[i + 2] + a[i + 3] + a[i + 4];
+            *d = f[0][i] + f[1][i] + f[2][i] + f[3][i] + f[4][i];
         }
-        // Six pair sums, each one shorter, between `b` and `a`; the last into `out`.
-        let pair = |src: &[u32], dst: &mut [u32], len: usize| {
-            for ((d, &x), &y) in dst[..len - 1]
-                .iter_mut()
-                .zip(&src[..len - 1])
-                .zip(&src[1..len])
-            {
-                *d = x + y;
-            }
-        };
-        let mut len = m;
-        for pass in 0..5 {
-            if pass % 2 == 0 {
-                pair(b, a, len);
-            } else {
-                pair(a, b, len);
-            }
-            len -= 1;
+        let t: [&[u32]; 7] = std::array::from_fn(|k| &b[k..k + n]);
+        for (i, d) in out[..n].iter_mut().enumerate() {
+            let (x, y) = (t[0][i] + t[6][i], t[1][i] + t[5][i]);
+            let (z, c) = (t[2][i] + t[4][i], t[3][i]);
+            *d = x + (y << 2) + (y << 1) + (z << 4) - z + (c << 4) + (c << 2);
         }
-        // Five passes (odd count): the last result is in `a`.
-        pair(a, out, len);
     }
     const K: [u16; 10] = MEAN5_BINOMIAL5;
     // Row s of the column pass is the 10-tap kernel over frame rows s − 5 … s + 4 (clamped);
@@ -158,15 +146,13 @@ pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut Gray
             std::array::from_fn(|j| view.row((s + j).saturating_sub(HALF).min(h - 1)));
         for c0 in (0..w).step_by(CHUNK) {
             let n = CHUNK.min(w - c0);
-            let r: [&[u8]; 10] = std::array::from_fn(|j| &t[j][c0..c0 + n]);
+            // One symmetric pair of rows at a time over the chunk (vectorised).
             let mut v = [0u16; CHUNK];
-            for (k, d) in v[..n].iter_mut().enumerate() {
-                let p = |j: usize| u16::from(r[j][k]);
-                *d = K[0] * (p(0) + p(9))
-                    + K[1] * (p(1) + p(8))
-                    + K[2] * (p(2) + p(7))
-                    + K[3] * (p(3) + p(6))
-                    + K[4] * (p(4) + p(5));
+            for j in 0..5 {
+                let (upper, lower) = (&t[j][c0..c0 + n], &t[9 - j][c0..c0 + n]);
+                for ((d, &a), &b) in v[..n].iter_mut().zip(upper).zip(lower) {
+                    *d += K[j] * (u16::from(a) + u16::from(b));
+                }
             }
             for (d, &x) in line[HALF + c0..HALF + c0 + n].iter_mut().zip(&v[..n]) {
                 *d = u32::from(x);
@@ -202,7 +188,6 @@ fn normalise(s: u32) -> u8 {
     // At most 255 for a sum of 8-bit pixels (255 · 320² gives x = 6,387).
     ((x * 10_486) >> 18) as u8
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
