@@ -373,25 +373,37 @@ pub fn split_junctions(edges: &mut GrayImage, marks: &mut Vec<u32>) {
 }
 
 /// 5×5 binomial blur ([1 4 6 4 1]/16 separably, a close Gaussian with σ ≈ 1), border replicated.
+/// Each output row is the column pass over the five rows around it, then the row pass over
+/// that, both in 16-bit lanes (the whole sum is at most 255 · 256, and 128 more for rounding);
+/// `tmp` holds one row.
 pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) {
     let (w, h) = (view.width(), view.height());
     out.resize(w, h);
-    // Every entry is written by the horizontal pass: no clearing.
-    tmp.resize(w * h, 0);
+    // Every entry is written by the column pass: no clearing.
+    tmp.resize(w, 0);
     if w == 0 || h == 0 {
         return;
     }
     const K: [u16; 5] = [1, 4, 6, 4, 1];
-    // Horizontal pass: clamped taps near the left and right edges, direct ones inside.
+    let column = &mut tmp[..w];
     for r in 0..h {
-        let src = view.row(r);
-        let dst = &mut tmp[r * w..(r + 1) * w];
+        // Column pass into `column`, the five rows as slices of equal length (vectorised).
+        let t: [&[u8]; 5] =
+            std::array::from_fn(|k| &view.row((r + k).saturating_sub(2).min(h - 1))[..w]);
+        for (c, d) in column.iter_mut().enumerate() {
+            let p = |k: usize| u16::from(t[k][c]);
+            *d = p(0) + p(4) + 4 * (p(1) + p(3)) + 6 * p(2);
+        }
+        let column = &*column;
+        let dst = out.row_mut(r);
+        let round = |s: u16| ((s + 128) >> 8) as u8;
+        // Row pass: clamped taps near the left and right edges, direct ones inside.
         let clamped = |c: usize| {
             let mut s = 0u16;
             for (k, &wk) in K.iter().enumerate() {
-                s += wk * src[(c + k).saturating_sub(2).min(w - 1)] as u16;
+                s += wk * column[(c + k).saturating_sub(2).min(w - 1)];
             }
-            s
+            round(s)
         };
         if w < 5 {
             for (c, d) in dst.iter_mut().enumerate() {
@@ -402,26 +414,10 @@ pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) 
         for c in [0, 1, w - 2, w - 1] {
             dst[c] = clamped(c);
         }
-        for (c, d) in dst.iter_mut().enumerate().take(w - 2).skip(2) {
-            let p = |k: usize| src[c + k - 2] as u16;
-            *d = p(0) + 4 * p(1) + 6 * p(2) + 4 * p(3) + p(4);
-        }
-    }
-    // Vertical pass over whole rows, as slices of the five rows of equal length.
-    for r in 0..h {
-        let [t0, t1, t2, t3, t4] = [0usize, 1, 2, 3, 4].map(|k| {
-            let row = (r + k).saturating_sub(2).min(h - 1);
-            &tmp[row * w..(row + 1) * w]
-        });
-        let dst = out.row_mut(r);
-        let (t0, t1, t2, t3, t4) = (&t0[..w], &t1[..w], &t2[..w], &t3[..w], &t4[..w]);
-        for (c, d) in dst.iter_mut().enumerate().take(w) {
-            let s = t0[c] as u32
-                + 4 * t1[c] as u32
-                + 6 * t2[c] as u32
-                + 4 * t3[c] as u32
-                + t4[c] as u32;
-            *d = ((s + 128) >> 8) as u8;
+        let n = w - 4;
+        let q: [&[u16]; 5] = std::array::from_fn(|k| &column[k..k + n]);
+        for (i, d) in dst[2..w - 2].iter_mut().enumerate() {
+            *d = round(q[0][i] + q[4][i] + 4 * (q[1][i] + q[3][i]) + 6 * q[2][i]);
         }
     }
 }
@@ -574,7 +570,7 @@ mod tests {
 
     proptest::proptest! {
         #[test]
-        fn blur_matches_direct_2d_convolution(w in 1usize..12, h in 1usize..12, seed in 0u64..300) {
+        fn blur_matches_direct_2d_convolution(w in 1usize..40, h in 1usize..12, seed in 0u64..300) {
             let mut rng = crate::random::SplitMix64::new(seed);
             let img = GrayImage::from_fn(w, h, |_, _| rng.below(256) as u8);
             let mut out = GrayImage::default();
