@@ -147,25 +147,12 @@ impl RowBand {
             }
         }
         self.rows = (r0, r1);
-        // The running sum is a serial chain: the row's two halves are summed as two chains in
-        // one loop, then the left half's total is added to the right half (vectorised).
-        let w = self.columns.len();
-        let half = w / 2;
-        let (left, right) = self.sums[1..].split_at_mut(half);
-        let (cl, cr) = self.columns.split_at(half);
-        let (mut run_l, mut run_r) = (0u32, 0u32);
-        for (((sl, sr), &a), &b) in left.iter_mut().zip(right.iter_mut()).zip(cl).zip(cr) {
-            run_l = run_l.wrapping_add(a);
-            run_r = run_r.wrapping_add(b);
-            *sl = run_l;
-            *sr = run_r;
-        }
-        if w % 2 == 1 {
-            run_r = run_r.wrapping_add(cr[w - 1 - half]);
-            right[w - 1 - half] = run_r;
-        }
-        for s in right.iter_mut() {
-            *s = s.wrapping_add(run_l);
+        // One chain: two chains over the row's halves, or four columns at a time with a carry,
+        // were no faster in interleaved runs on the bench frame.
+        let mut run = 0u32;
+        for (s, &c) in self.sums[1..].iter_mut().zip(&self.columns) {
+            run = run.wrapping_add(c);
+            *s = run;
         }
     }
 
