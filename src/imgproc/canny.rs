@@ -111,7 +111,10 @@ pub fn canny(
     // pixel): each pixel compares with both neighbours of all four directions and keeps the
     // pair its direction selects; then each row's survivors are collected.
     let mag = &scratch.magnitude;
-    // `survivors` has room for every pixel: they are written without a branch (below).
+    // `survivors` has room for every pixel: they are written without a branch (below). A
+    // slice, not the Vec: through the Vec the compaction loop reloaded its pointer and length
+    // from memory after every store.
+    let kept = &mut scratch.survivors[..];
     let mut survivors = 0usize;
     for r in 1..h - 1 {
         let (up, mid, down) = (
@@ -134,9 +137,8 @@ pub fn canny(
         }
         // Stream compaction without branches (which textured ground mispredicts): every pixel
         // writes its index and advances the count by its 0/1 state.
-        let out = &mut scratch.survivors;
         for (c, &s) in state.iter().enumerate().take(w - 1).skip(1) {
-            out[survivors] = (r * w + c) as u32;
+            kept[survivors] = (r * w + c) as u32;
             survivors += s as usize;
         }
     }
