@@ -21,8 +21,9 @@
 //! 1. preprocess ([`preprocess`]): by day a 5×5 binomial blur; at night paper 003's low-light
 //!    enhancement ([`crate::imgproc::enhance`]) and its 5×5 mean + 7×7 Gaussian; the mode is
 //!    given or chosen from the frame's brightness with hysteresis ([`choose_light`]);
-//! 2. binarise: adaptive mean threshold through an integral image, bright pattern on the dark
-//!    pad, the window from paper 003's altitude phases ([`threshold_window_px`]);
+//! 2. binarise: adaptive mean threshold, box sums from a band of the integral image slid down
+//!    the frame ([`crate::imgproc::integral::RowBand`]), bright pattern on the dark pad, the
+//!    window from paper 003's altitude phases ([`threshold_window_px`]);
 //! 3. components (outer borders, Suzuki–Abe) above the phase's minimum area, and paper 003's
 //!    decision tree on each ([`decision_tree`]): node 1 squareness of the box, node 2 the
 //!    ring-to-"H" and pattern-to-background area ratios, node 3 the nested holes (ring → hole →
