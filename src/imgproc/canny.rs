@@ -135,10 +135,22 @@ pub fn canny(
                 | (d == 3) & peak(up[c + 1], down[c - 1]);
             state[c] = (keep & (m >= floor)) as u8;
         }
-        // Stream compaction without branches (which textured ground mispredicts): every pixel
-        // writes its index and advances the count by its 0/1 state.
-        for (c, &s) in state.iter().enumerate().take(w - 1).skip(1) {
-            kept[survivors] = (r * w + c) as u32;
+        // Stream compaction without branches inside a word (which textured ground
+        // mispredicts): every pixel writes its index and advances the count by its 0/1 state;
+        // eight states that are all zero are passed with one compare.
+        let mut c = 1;
+        while c + 8 < w {
+            let word = u64::from_le_bytes(state[c..c + 8].try_into().expect("eight bytes"));
+            if word != 0 {
+                for (k, &s) in state[c..c + 8].iter().enumerate() {
+                    kept[survivors] = (r * w + c + k) as u32;
+                    survivors += s as usize;
+                }
+            }
+            c += 8;
+        }
+        for (k, &s) in state[c..w - 1].iter().enumerate() {
+            kept[survivors] = (r * w + c + k) as u32;
             survivors += s as usize;
         }
     }
