@@ -229,7 +229,7 @@ impl Contours {
 /// The first pixel at or after `from` (≥ 1) of a padded code row where the raster scan has
 /// something to do: a traced pixel (its border is met), or untraced foreground beside
 /// background (a border starts). Background, and untraced foreground between foreground, is
-/// passed sixteen or eight pixels at a time. `row.len() − 1` (the frame's column) when there is none.
+/// passed sixteen pixels at a time where it can be, else eight. `row.len() − 1` (the frame's column) when there is none.
 fn next_event(row: &[u8], from: usize) -> usize {
     const LOW: u64 = u64::from_le_bytes([1; 8]);
     let word = |k: usize| u64::from_le_bytes(row[k..k + 8].try_into().expect("eight bytes"));
@@ -240,35 +240,20 @@ fn next_event(row: &[u8], from: usize) -> usize {
         let untraced = here & !(here >> 1) & LOW;
         traced | (untraced & !(nonzero(left) & nonzero(right)))
     };
-    const RUN: u64 = u64::from_le_bytes([UNTRACED; 8]);
     const RUN16: u128 = u128::from_le_bytes([UNTRACED; 16]);
     let mut k = from;
     while k + 9 <= row.len() {
-        // Background, sixteen pixels at a time where there are: nothing to do, without
-        // looking at the neighbours.
+        // Sixteen background pixels, or sixteen untraced ones between foreground, with one
+        // compare and without the neighbours' words (`events` would find nothing there).
         if let Some(wide) = row.get(k..k + 17) {
             let wide = u128::from_le_bytes(wide[..16].try_into().expect("sixteen bytes"));
-            if wide == 0 {
-                k += 16;
-                continue;
-            }
-            // Sixteen untraced pixels between foreground: nothing either.
-            if wide == RUN16 && row[k - 1] != BACKGROUND && row[k + 16] != BACKGROUND {
+            if wide == 0 || (wide == RUN16 && row[k - 1] != BACKGROUND && row[k + 16] != BACKGROUND)
+            {
                 k += 16;
                 continue;
             }
         }
-        let here = word(k);
-        if here == 0 {
-            k += 8;
-            continue;
-        }
-        // Eight untraced pixels between foreground: nothing either.
-        if here == RUN && row[k - 1] != BACKGROUND && row[k + 8] != BACKGROUND {
-            k += 8;
-            continue;
-        }
-        let found = events(here, word(k - 1), word(k + 1));
+        let found = events(word(k), word(k - 1), word(k + 1));
         if found != 0 {
             return k + (found.trailing_zeros() / 8) as usize;
         }
