@@ -20,7 +20,9 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{gray_from_rgb_bt601_into, GrayImage, ImageView, Rgb};
 use crate::markers::{Candidate, FrameNotes, Identified, MarkerFamily, Scratch};
-use crate::pose::{refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate};
+use crate::pose::{
+    better_planar_pose, refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate,
+};
 
 /// The tracked search region extends the marker's bounding box by this fraction of its size on
 /// each side, plus [`ROI_MARGIN_PX`] (for motion between frames).
@@ -257,6 +259,18 @@ impl Detector {
         self.scratch.context.altitude_hint_m = altitude_m.filter(|a| a.is_finite() && *a > 0.0);
     }
 
+    /// The marker plane's expected normal in camera coordinates ("up" for a level marker, from
+    /// the vehicle's attitude and the camera's mount; see
+    /// [`crate::geometry::CameraMount::up_in_camera`]), which settles the
+    /// plane's two-fold pose ambiguity when the image does not (see
+    /// [`crate::pose::better_planar_pose`]) and the helipad ring's; `None` (or a vector that
+    /// is not finite and non-zero) to go without.
+    pub fn set_up_hint(&mut self, up_camera: Option<Vector3<f64>>) {
+        self.scratch.context.up_camera = up_camera
+            .filter(|u| u.iter().all(|v| v.is_finite()) && u.norm() > 0.0)
+            .map(|u| u.normalize());
+    }
+
     /// Detects the marker near where `expected` puts it: first in a region around the projected
     /// marker (its bounding box grown by [`ROI_MARGIN_RATIO`] on each side), then, when that
     /// finds nothing or the region would cover most of the frame, in the whole frame. Inside
@@ -461,12 +475,14 @@ impl Detector {
                 &mut self.correspondences,
             );
             timings.keypoints_ms += ms_since(t);
-            if !ok {
-                continue;
-            }
             let t = Instant::now();
-            let solutions = solve_planar(&self.correspondences, &self.camera, &self.params.lm)
-                .unwrap_or_default();
+            let solutions = if ok {
+                solve_planar(&self.correspondences, &self.camera, &self.params.lm)
+                    .unwrap_or_default()
+            } else {
+                Default::default()
+            };
+            let up = self.scratch.context.up_camera;
             // Each planar solution, with its keypoints refined for it where the family depends on
             // the pose (circle centres under perspective): the smaller final error wins.
             let mut best: Option<PoseEstimate> = None;
@@ -491,27 +507,55 @@ impl Detector {
                         &self.params.lm,
                     );
                 }
-                if best.is_none_or(|b| estimate.reproj_err_px < b.reproj_err_px) {
+                if best.is_none_or(|b| {
+                    better_planar_pose(&estimate, &b, up.as_ref(), self.params.max_reproj_err_px)
+                }) {
                     best = Some(estimate);
                     std::mem::swap(&mut self.chosen, &mut self.trial);
                 }
             }
-            let found = best
+            if let Some(b) = best.as_mut() {
+                b.covariance =
+                    self.family
+                        .covariance(&self.camera, &self.chosen, b, &mut self.scratch);
+            }
+            let mut found = best
                 .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
                 .and_then(|e| {
                     center_and_direction(&self.camera, &e.marker_to_camera, self.family.side_m())
                         .map(|(c, d)| (e, c, d))
                 });
+            // The keypoints come first; a family's outline points follow them.
+            let mut keypoints_from = self.correspondences.len().min(self.chosen.len());
+            if found.is_none() {
+                // No keypoint pose: a pose measured another way, if the family has one.
+                let direct = self.family.direct_pose(
+                    frame,
+                    &self.camera,
+                    id,
+                    &mut self.scratch,
+                    &mut self.correspondences,
+                );
+                found = direct
+                    .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
+                    .and_then(|e| {
+                        let side = self.family.side_m();
+                        center_and_direction(&self.camera, &e.marker_to_camera, side)
+                            .map(|(c, d)| (e, c, d))
+                    });
+                if found.is_some() {
+                    self.chosen.clear();
+                    self.chosen.extend_from_slice(&self.correspondences);
+                    keypoints_from = self.chosen.len();
+                }
+            }
             timings.pose_ms += ms_since(t);
             if let Some((estimate, center_px, direction_deg)) = found {
                 detection = Some(Detection {
                     center_px,
                     direction_deg,
                     estimate,
-                    // The keypoints come first; a family's outline points follow them.
-                    keypoints: Keypoints::from_slice(
-                        &self.chosen[..self.correspondences.len().min(self.chosen.len())],
-                    ),
+                    keypoints: Keypoints::from_slice(&self.chosen[..keypoints_from]),
                 });
                 break;
             }

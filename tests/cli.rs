@@ -125,6 +125,28 @@ fn sim_detect_eval_round_trip() {
     assert!(out.status.success());
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("| TP / FP / FN | 8 / 0 / 0 |"), "{table}");
+    // The flight's attitude, a header and a line per frame, read back by `detect`.
+    let attitude = sim.join("attitude.csv");
+    let text = std::fs::read_to_string(&attitude).unwrap();
+    assert_eq!(text.lines().count(), 9, "{text}");
+    assert!(text.starts_with("time_s,roll_deg,pitch_deg,yaw_deg\n"));
+    let det_up = dir.path().join("det_up.jsonl");
+    let out = detect_square(
+        &cam,
+        &[
+            "--attitude",
+            s(&attitude),
+            "--fps",
+            "10",
+            s(&sim),
+            "-o",
+            s(&det_up),
+        ],
+    );
+    assert_ok(&out);
+    let recs = lines(&det_up);
+    assert_eq!(recs.len(), 8);
+    assert!(recs.iter().all(|r| r["detected"] == true));
     let out = touchdown(&["eval", "--json", "--gt", s(&sim.join("gt.jsonl")), s(&det)]);
     let json: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(json[0]["cle_px"]["p95"].as_f64().unwrap() < 0.5);
@@ -249,6 +271,28 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
     assert_eq!(out.status.code(), Some(2));
     let out = touchdown(&["sim", "--frames", "0", "-o", s(&dir.path().join("o"))]);
     assert_eq!(out.status.code(), Some(2));
+    // An attitude file that is not there, or not attitude lines: one line naming it, status 2.
+    let sub = dir.path().join("good");
+    std::fs::create_dir(&sub).unwrap();
+    let good_cam = small_camera(&sub);
+    for attitude in [dir.path().join("missing.csv"), cam.clone()] {
+        let out = touchdown(&[
+            "detect",
+            "--family",
+            "square",
+            "--side-m",
+            "1",
+            "--camera",
+            s(&good_cam),
+            "--attitude",
+            s(&attitude),
+            s(&img),
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{attitude:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(s(&attitude)), "{stderr}");
+    }
     // A ground photo that is not there, or not an image: one line, status 2, no output folder.
     for photo in [dir.path().join("missing.jpg"), cam.clone()] {
         let o = dir.path().join("photo_run");

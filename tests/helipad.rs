@@ -2,9 +2,12 @@
 //! look-alikes and empty ground. The "H" is symmetric under a half turn, so rotations and
 //! directions are compared up to 180° (with `--track` the detector keeps one of the two).
 
+use nalgebra::Vector3;
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::geometry::MarkerToCamera;
-use touchdown::markers::{AltitudePhase, Family, FamilyOptions, HelipadParams, LightMode};
+use touchdown::markers::{
+    AltitudePhase, Family, FamilyOptions, HelipadMarker, HelipadParams, LightMode, PoseMethod,
+};
 use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 
 /// Rotation error up to the half turn about the marker's normal, degrees.
@@ -50,6 +53,9 @@ struct Score {
     center_px: Vec<f64>,
     phases: Vec<Option<AltitudePhase>>,
     lights: Vec<Option<LightMode>>,
+    methods: Vec<Option<PoseMethod>>,
+    /// Angle between the found and the true marker normal, degrees.
+    normal_deg: Vec<f64>,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -58,13 +64,34 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 fn fly(name: ScenarioName, frames: &[usize], total: usize, light: LightMode) -> Score {
-    let camera = CameraPreset::Global640.camera().expect("camera");
-    let scenario = Scenario::new(name, camera.clone(), total, 15.0, 1).expect("scenario");
     let options = FamilyOptions {
         light,
         ..FamilyOptions::default()
     };
     let family = Family::Helipad.build_with(1.0, &options).expect("family");
+    fly_family(name, frames, total, family, Up::Unknown)
+}
+
+/// What the detector is told of "up" (the marker's normal in the camera) on each frame.
+#[derive(Clone, Copy, PartialEq)]
+enum Up {
+    /// Nothing.
+    Unknown,
+    /// The true normal, as a perfect attitude source would give it.
+    Truth,
+    /// The true normal mirrored about the line of sight: the planar ambiguity's other normal.
+    Mirrored,
+}
+
+fn fly_family(
+    name: ScenarioName,
+    frames: &[usize],
+    total: usize,
+    family: Box<dyn touchdown::markers::MarkerFamily>,
+    up: Up,
+) -> Score {
+    let camera = CameraPreset::Global640.camera().expect("camera");
+    let scenario = Scenario::new(name, camera.clone(), total, 15.0, 1).expect("scenario");
     let scene = scenario.scene(family.as_ref(), 1024);
     let renderer = Renderer::new(camera.clone(), 2);
     let mut detector = Detector::new(family, camera, DetectorParams::default()).expect("detector");
@@ -77,11 +104,21 @@ fn fly(name: ScenarioName, frames: &[usize], total: usize, light: LightMode) -> 
         center_px: Vec::new(),
         phases: Vec::new(),
         lights: Vec::new(),
+        methods: Vec::new(),
+        normal_deg: Vec::new(),
     };
     for &i in frames {
         let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+        let normal = scenario.poses[i].rotation * Vector3::z();
+        let sight = scenario.poses[i].translation.normalize();
+        detector.set_up_hint(match up {
+            Up::Unknown => None,
+            Up::Truth => Some(normal),
+            Up::Mirrored => Some(2.0 * sight * sight.dot(&normal) - normal),
+        });
         let r = detector.detect(&image.view()).expect("frame");
         s.phases.push(r.notes.altitude_phase);
+        s.methods.push(r.notes.pose_method);
         s.lights.push(r.notes.light);
         if truth.detected {
             s.visible += 1;
@@ -103,6 +140,8 @@ fn fly(name: ScenarioName, frames: &[usize], total: usize, light: LightMode) -> 
         s.position_pct
             .push(100.0 * (est.translation - pose.translation).norm() / pose.range_m());
         s.rotation_deg.push(rotation_error_deg(&est, pose));
+        s.normal_deg
+            .push((est.rotation * Vector3::z()).angle(&normal).to_degrees());
     }
     s
 }
@@ -133,6 +172,64 @@ fn day_descent_is_found_and_accurate() {
     // Altitude phases follow the descent from 10 m once the pad has been seen.
     assert_eq!(s.phases.last(), Some(&Some(AltitudePhase::Descending)));
     assert!(s.phases.contains(&Some(AltitudePhase::Approaching)));
+}
+
+#[test]
+fn the_rings_conic_alone_gives_the_pose() {
+    // Paper 002's pose: the ring's conic for the centre and the normal, the letter for the
+    // yaw, the normal's sign from "up". On 90 frames it measured 90 found, median position
+    // error 0.11% of the range, rotation 1.44° (the conic's normal is the weak part: nearly
+    // face-on, the ellipse's small eccentricity sets the tilt).
+    let params = HelipadParams {
+        conic_only: true,
+        ..HelipadParams::default()
+    };
+    let family = Box::new(HelipadMarker::new(1.0, params).expect("family"));
+    let frames: Vec<usize> = (0..60).step_by(4).collect();
+    let mut s = fly_family(ScenarioName::LandingDay, &frames, 60, family, Up::Truth);
+    let (pos, rot) = (median(&mut s.position_pct), median(&mut s.rotation_deg));
+    eprintln!(
+        "conic: {}/{} found, position median {pos:.3}%, rotation median {rot:.2}°",
+        s.found, s.visible
+    );
+    assert_eq!(s.false_positives, 0);
+    assert!(
+        s.found * 10 >= s.visible * 9,
+        "{} of {}",
+        s.found,
+        s.visible
+    );
+    assert!(s.methods.iter().flatten().all(|m| *m == PoseMethod::Conic));
+    // Issue 5's day accuracy target.
+    assert!(pos < 1.5, "{pos}");
+    assert!(rot < 4.0, "{rot}");
+}
+
+#[test]
+fn up_from_the_attitude_settles_the_planar_ambiguity() {
+    // 10 m to 7 m, where the "H" is 30–45 px high and the two poses of the plane can fit its
+    // corners about as well: told the true "up", the detector takes the right one; told the
+    // mirrored one, the wrong one where they are ambiguous, which shows that the hint decides.
+    // Measured (29 of 30 found each time), normals more than 12° off: 1 without a hint
+    // (21.7°), none with the true one (worst 10.3°, the corners' own noise at 10 m), 11 with
+    // the mirrored one.
+    let frames: Vec<usize> = (0..30).collect();
+    let worst = |up: Up| {
+        let family = Family::Helipad.build(1.0).expect("family");
+        let s = fly_family(ScenarioName::LandingDay, &frames, 90, family, up);
+        let over = s.normal_deg.iter().filter(|a| **a > 12.0).count();
+        (
+            s.found,
+            over,
+            s.normal_deg.iter().copied().fold(0.0, f64::max),
+        )
+    };
+    let (unknown, truth, mirrored) = (worst(Up::Unknown), worst(Up::Truth), worst(Up::Mirrored));
+    eprintln!("found, normals over 12°, worst normal: unknown {unknown:?}, truth {truth:?}, mirrored {mirrored:?}");
+    assert!(truth.0 >= 28 && unknown.0 >= 28);
+    assert!(truth.1 <= unknown.1, "{truth:?} vs {unknown:?}");
+    assert_eq!(truth.1, 0, "{truth:?}");
+    assert!(mirrored.1 >= truth.1 + 3, "{mirrored:?} vs {truth:?}");
 }
 
 #[test]

@@ -8,10 +8,12 @@ use clap::Args;
 
 use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
+use crate::geometry::CameraMount;
 use crate::image::GrayImage;
 use crate::io::frames::{expand_inputs, InputItem};
 use crate::io::{read_camera, DetectRecord, FilteredRecord, FrameReader};
 use crate::markers::{Family, FamilyOptions, LightMode};
+use crate::tracking::attitude::AttitudeTrack;
 use crate::tracking::{PoseTracker, TrackParams};
 
 use super::progress::Progress;
@@ -40,6 +42,12 @@ pub(crate) struct DetectArgs {
     /// Paper 003's altitude unit Δ in metres (`helipad`).
     #[arg(long, default_value_t = 1.0)]
     delta_m: f64,
+    /// Vehicle attitude: CSV lines time_s,roll_deg,pitch_deg,yaw_deg on the frames' clock
+    /// (frame i at i / fps seconds; `touchdown sim` writes one as attitude.csv). The camera is
+    /// taken as looking straight down, image top toward the nose; "up" from the attitude
+    /// settles the pose's two-fold ambiguity of a level marker (paper 002).
+    #[arg(long, value_name = "CSV")]
+    attitude: Option<PathBuf>,
     /// Frame rate of the input, for the tracker's timestamps (frame i is at i / fps seconds).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
@@ -139,6 +147,8 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
         detector,
         tracker: a.track.then(|| PoseTracker::new(TrackParams::default())),
     };
+    let attitude = a.attitude.as_deref().map(AttitudeTrack::read).transpose()?;
+    let mount = CameraMount::default();
     let (mut out, out_name) = super::open_output(a.output.as_deref())?;
     // A frame count for the progress bar when there are no videos.
     let items = expand_inputs(&a.inputs);
@@ -147,6 +157,12 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let mut failures = 0usize;
     for frame in FrameReader::from_items(items) {
         let time_s = frame.index as f64 / fps;
+        if let Some(track) = &attitude {
+            let up = track
+                .at(time_s)
+                .map(|(roll, pitch, yaw)| mount.up_in_camera(roll, pitch, yaw));
+            pipeline.detector.set_up_hint(up);
+        }
         let image = frame.image.as_ref().map_err(|e| e.to_string());
         let record = pipeline
             .process(frame.index, frame.source, time_s, image)

@@ -113,6 +113,8 @@ pub(crate) struct RunArgs {
     vision_position: bool,
     /// Vehicle attitude for replays: CSV lines time_s,roll_deg,pitch_deg,yaw_deg on the frames'
     /// clock. Without it, the autopilot's ATTITUDE from --mavlink is used when it is fresh.
+    /// Either also tells the detector which way is up (through the camera mount), settling
+    /// the pose's two-fold ambiguity of a level marker (paper 002).
     #[arg(long, value_name = "CSV")]
     attitude: Option<PathBuf>,
     /// Draw each processed frame with the detected marker, its axes, centre, direction, phase
@@ -398,6 +400,16 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         (0usize, 0usize, 0usize, 0usize);
     while let Some(frame) = slot.take() {
         let image = frame.image.as_ref().map_err(|e| e.clone());
+        // The vehicle's attitude at this frame, from the replay's file or the autopilot.
+        let attitude = match (&attitude_track, &link) {
+            (Some(track), _) => track.at(frame.time_s).map(|rpy| ("file", rpy)),
+            (None, Some(l)) => l.attitude().map(|rpy| ("mavlink", rpy)),
+            (None, None) => None,
+        };
+        // "Up" in the camera settles the pose's two-fold ambiguities (paper 002).
+        pipeline.detector.set_up_hint(
+            attitude.map(|(_, (roll, pitch, yaw))| mount.up_in_camera(roll, pitch, yaw)),
+        );
         let Processed {
             record,
             result,
@@ -484,11 +496,6 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                 }
             }),
         );
-        let attitude = match (&attitude_track, &link) {
-            (Some(track), _) => track.at(frame.time_s).map(|rpy| ("file", rpy)),
-            (None, Some(l)) => l.attitude().map(|rpy| ("mavlink", rpy)),
-            (None, None) => None,
-        };
         let attitude = match (attitude, estimate.zip(observation)) {
             (Some((source, rpy)), Some((t, obs))) => {
                 let (body, _) = target_in_body(&obs, &mount);

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use clap::Args;
 
 use crate::error::Error;
+use crate::geometry::CameraMount;
 use crate::image::{load_gray, save_gray, save_rgb};
 use crate::io::{read_camera, write_camera, GtRecord};
 use crate::markers::Family;
@@ -68,7 +69,9 @@ pub(crate) struct SimArgs {
     /// Ground size of one pixel of --ground-photo, metres.
     #[arg(long, default_value_t = 0.005)]
     ground_m_per_px: f64,
-    /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml.
+    /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml, and
+    /// attitude.csv (the vehicle's roll, pitch and yaw for a camera looking straight down,
+    /// image top toward the nose, as `detect --attitude` and `run --attitude` read it).
     #[arg(short, long)]
     output: PathBuf,
 }
@@ -107,6 +110,13 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     let mut gt = BufWriter::new(
         File::create(&gt_path).map_err(|e| Error::io("cannot create", &gt_path, e))?,
     );
+    let att_path = a.output.join("attitude.csv");
+    let mut att = BufWriter::new(
+        File::create(&att_path).map_err(|e| Error::io("cannot create", &att_path, e))?,
+    );
+    writeln!(att, "time_s,roll_deg,pitch_deg,yaw_deg")
+        .map_err(|e| Error::io("cannot write", &att_path, e))?;
+    let mount = CameraMount::default();
     let renderer = Renderer::new(camera, a.supersample);
     let mut scene = scenario.scene(family.as_ref(), a.texture_px);
     if let Some(pattern) = a.points {
@@ -138,9 +148,23 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
             .map_err(|e| Error::io("cannot write", &gt_path, e.into()))?;
         gt.write_all(b"\n")
             .map_err(|e| Error::io("cannot write", &gt_path, e))?;
+        // The flight is over level ground with or without the marker: its frame is the
+        // landing site's.
+        let ned = scenario.poses[i].body_ned(&mount);
+        writeln!(
+            att,
+            "{},{},{},{}",
+            scenario.time_s(i),
+            ned.roll.to_degrees(),
+            ned.pitch.to_degrees(),
+            ned.yaw.to_degrees()
+        )
+        .map_err(|e| Error::io("cannot write", &att_path, e))?;
         progress.tick(i + 1);
     }
     gt.flush()
         .map_err(|e| Error::io("cannot write", &gt_path, e))?;
+    att.flush()
+        .map_err(|e| Error::io("cannot write", &att_path, e))?;
     Ok(ExitCode::SUCCESS)
 }

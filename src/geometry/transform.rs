@@ -223,6 +223,16 @@ impl Default for CameraMount {
     }
 }
 
+impl CameraMount {
+    /// "Up" (NED −Down) in camera coordinates for the vehicle's Z-Y-X roll, pitch, yaw in
+    /// radians: the normal of a level marker, pointing out of its printed side, as the camera
+    /// should see it (see [`MarkerToCamera`]'s +z). Yaw does not change it.
+    pub fn up_in_camera(&self, roll: f64, pitch: f64, yaw: f64) -> Vector3<f64> {
+        let body_from_ned = rotation_from_rpy(roll, pitch, yaw).inverse();
+        self.camera_from_body * (body_from_ned * Vector3::new(0.0, 0.0, -1.0))
+    }
+}
+
 /// A vehicle pose in the landing site's NED frame (paper 000): position in metres, attitude as
 /// Z-Y-X roll, pitch, yaw in radians.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -264,6 +274,29 @@ mod tests {
         fn rpy_round_trip(roll in -3.1f64..3.1, pitch in -1.5f64..1.5, yaw in -3.1f64..3.1) {
             let (r, p, y) = rpy_from_rotation(&rotation_from_rpy(roll, pitch, yaw));
             prop_assert!((r - roll).abs() < 1e-9 && (p - pitch).abs() < 1e-9 && (y - yaw).abs() < 1e-9);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn up_from_the_attitude_is_the_level_markers_normal(
+            rx in -0.8f64..0.8, ry in -0.8f64..0.8, rz in -3.0f64..3.0,
+            mx in -0.5f64..0.5, my in -0.5f64..0.5, mz in -3.0f64..3.0,
+        ) {
+            // A camera over the level marker at any attitude, on a mount tilted off straight
+            // down: the attitude the vehicle reports gives back the marker's +z in the camera.
+            let mount = CameraMount {
+                camera_from_body: rotation_from_rpy(mx, my, mz)
+                    * CameraMount::default().camera_from_body,
+                camera_offset_body_m: Vector3::new(0.1, 0.0, 0.05),
+            };
+            let pose = MarkerToCamera {
+                rotation: rotation_from_rpy(PI + rx, ry, rz),
+                translation: Vector3::new(0.2, -0.1, 4.0),
+            };
+            let ned = pose.body_ned(&mount);
+            let up = mount.up_in_camera(ned.roll, ned.pitch, ned.yaw);
+            prop_assert!((up - pose.rotation * Vector3::z()).norm() < 1e-9);
         }
     }
 

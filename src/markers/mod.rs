@@ -20,7 +20,7 @@ use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{GrayImage, ImageView};
 use crate::imgproc::contours::Contours;
 use crate::imgproc::integral::RowBand;
-use crate::pose::Correspondence;
+use crate::pose::{Correspondence, PoseEstimate};
 
 pub use concentric::{ConcentricMarker, ConcentricParams};
 pub use helipad::{HelipadMarker, HelipadParams};
@@ -263,6 +263,11 @@ pub struct FrameContext {
     pub night: bool,
     /// Focal length of the camera the frame comes from, pixels (the smaller of fx, fy).
     pub focal_px: f64,
+    /// The marker plane's expected normal in camera coordinates (a unit vector toward the
+    /// camera, out of the printed side): "up" from the vehicle's attitude and the camera's
+    /// mount, for a marker lying level. It settles the two-fold ambiguities of a plane's pose
+    /// (paper 002 takes gravity from the IMU for the circle's).
+    pub up_camera: Option<Vector3<f64>>,
 }
 
 /// How a family processed a frame, reported in the output.
@@ -340,6 +345,10 @@ pub enum PoseMethod {
     Keypoints,
     /// Keypoints and the circle's conic together.
     KeypointsAndConic,
+    /// The circle's conic alone for the position and the plane's normal (paper 002, eq. 5–8),
+    /// the family's axis for the yaw: the keypoints could not be refined or their pose failed
+    /// the reprojection check.
+    Conic,
 }
 
 /// A landing-marker family.
@@ -397,6 +406,37 @@ pub trait MarkerFamily: Send + Sync {
     /// Called once per frame after the pose stage with the detection's pose, if any; a family may
     /// record what it learned in `scratch.notes`. The default does nothing.
     fn frame_done(&self, _pose: Option<&MarkerToCamera>, _scratch: &mut Scratch) {}
+
+    /// Instead of stages 3–4, optional: a pose measured without PnP on the keypoints (the helipad's, from
+    /// its ring's conic), tried for a candidate whose keypoints failed or whose keypoint pose
+    /// failed the reprojection check. The keypoints as the family saw them go into `out`
+    /// (cleared first; the detection reports them); the estimate's `reproj_err_px` is the RMS
+    /// image residual of the evidence the pose was measured from, which the detector's
+    /// reprojection check applies to. The default has none.
+    fn direct_pose(
+        &self,
+        _frame: &ImageView<'_, u8>,
+        _camera: &Camera,
+        _identified: &Identified,
+        _scratch: &mut Scratch,
+        _out: &mut Vec<Correspondence>,
+    ) -> Option<PoseEstimate> {
+        None
+    }
+
+    /// The covariance of the final pose `estimate`, solved from `corrs` (the keypoints, then
+    /// any outline points the family added); the default keeps the solver's, which counts
+    /// every point's full image residual. A family whose outline points lie on curves, and so
+    /// fix the pose only across them, gives its own.
+    fn covariance(
+        &self,
+        _camera: &Camera,
+        _corrs: &[Correspondence],
+        estimate: &PoseEstimate,
+        _scratch: &mut Scratch,
+    ) -> Option<nalgebra::Matrix6<f64>> {
+        estimate.covariance
+    }
 
     /// Stage 3b, optional: improves the keypoints in `out` once a pose is known (for example the
     /// perspective bias of circle centres) and returns true when it changed them, so that the

@@ -10,7 +10,7 @@
 //! Covariance: Σ = σ²(JᵀJ)⁻¹ at the optimum, with σ² the residual variance SSE/(2n − 6), floored
 //! at [`LmParams::min_sigma_px`]² so that exact data does not claim zero uncertainty.
 
-use nalgebra::{Matrix6, Rotation3, Vector6};
+use nalgebra::{Matrix6, Rotation3, Vector2, Vector6};
 
 use super::{reprojection_rms_px, Correspondence, PoseEstimate};
 use crate::geometry::{skew, Camera, MarkerToCamera};
@@ -64,6 +64,44 @@ fn linearize(
         jtr += j.transpose() * r;
     }
     Some((sse, jtj, jtr))
+}
+
+/// The information matrix Σ⁻¹ = Σᵢ JᵢᵀJᵢ / σ² that image measurements of noise `sigma_px`
+/// give about `pose` (in the tangent space of [`PoseEstimate::covariance`]), added to `info`.
+/// With `normals`, measurement i is the residual along the unit image direction `normals[i]`
+/// only: a point found on a curve (an edge) fixes the pose across the curve, not along it.
+/// False when a point does not project or the lengths differ.
+pub fn add_information(
+    info: &mut Matrix6<f64>,
+    corrs: &[Correspondence],
+    normals: Option<&[Vector2<f64>]>,
+    camera: &Camera,
+    pose: &MarkerToCamera,
+    sigma_px: f64,
+) -> bool {
+    if normals.is_some_and(|n| n.len() != corrs.len()) || !(sigma_px > 0.0) {
+        return false;
+    }
+    let w = 1.0 / (sigma_px * sigma_px);
+    for (i, c) in corrs.iter().enumerate() {
+        let rx = pose.rotation * c.marker_m;
+        let Some((_, jp)) = camera.project_with_jacobian(&(rx + pose.translation)) else {
+            return false;
+        };
+        let mut dp = nalgebra::Matrix3x6::zeros();
+        dp.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&nalgebra::Matrix3::identity());
+        dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&rx)));
+        let j = jp * dp;
+        match normals {
+            Some(n) => {
+                let jn = n[i].transpose() * j;
+                *info += jn.transpose() * jn * w;
+            }
+            None => *info += j.transpose() * j * w,
+        }
+    }
+    true
 }
 
 fn apply_update(pose: &MarkerToCamera, delta: &Vector6<f64>) -> MarkerToCamera {
@@ -177,6 +215,58 @@ mod tests {
         assert!((est.marker_to_camera.translation - truth.translation).norm() < 1e-9);
         assert!(est.marker_to_camera.rotation_error(&truth) < 1e-9);
         assert!(est.reproj_err_px < 1e-9);
+    }
+
+    #[test]
+    fn information_matches_the_refinements_covariance() {
+        // The same points and noise: the information's inverse is LM's covariance; counted
+        // along one image direction per point, a point gives less of it.
+        let cam = Camera::from_hfov(640, 480, 60.0).unwrap();
+        let pts: Vec<_> = [
+            (-0.3, 0.3),
+            (0.3, 0.3),
+            (0.3, -0.3),
+            (-0.3, -0.3),
+            (0.1, 0.0),
+        ]
+        .iter()
+        .map(|&(x, y)| Vector3::new(x, y, 0.0))
+        .collect();
+        let truth = pose(3.0, 20.0, 30.0, Vector2::new(0.1, -0.1));
+        let corrs = project_all(&pts, &cam, &truth);
+        let params = LmParams::default();
+        let est = refine_lm(&corrs, &cam, &truth, &params);
+        let mut info = Matrix6::zeros();
+        assert!(add_information(
+            &mut info,
+            &corrs,
+            None,
+            &cam,
+            &truth,
+            params.min_sigma_px
+        ));
+        let cov = info.try_inverse().unwrap();
+        let lm = est.covariance.unwrap();
+        assert!((cov - lm).norm() < 1e-9 * lm.norm(), "{cov} vs {lm}");
+        let mut along = Matrix6::zeros();
+        let dirs = vec![Vector2::new(0.6, 0.8); corrs.len()];
+        assert!(add_information(
+            &mut along,
+            &corrs,
+            Some(&dirs),
+            &cam,
+            &truth,
+            0.05
+        ));
+        assert!(along.trace() < info.trace());
+        assert!(!add_information(
+            &mut along,
+            &corrs,
+            Some(&dirs[1..]),
+            &cam,
+            &truth,
+            0.05
+        ));
     }
 
     #[test]

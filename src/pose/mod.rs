@@ -138,6 +138,35 @@ pub fn solve_planar(
     Ok(out.sorted_by(|e| e.reproj_err_px))
 }
 
+/// Two poses of a plane whose reprojection errors are within this factor of each other are
+/// taken as the plane's two-fold ambiguity (a small or distant marker seen nearly face-on),
+/// which the image alone does not settle.
+pub const AMBIGUITY_RATIO: f64 = 2.0;
+
+/// Whether `a` is a better pose of a planar marker than `b`: the smaller reprojection error;
+/// but when `up` (the plane's expected normal in camera coordinates, from the vehicle's
+/// attitude) is given and both errors are at most `max_err_px` and within [`AMBIGUITY_RATIO`]
+/// of each other, the one whose normal (the marker's +Z) is nearer `up`.
+pub fn better_planar_pose(
+    a: &PoseEstimate,
+    b: &PoseEstimate,
+    up: Option<&Vector3<f64>>,
+    max_err_px: f64,
+) -> bool {
+    let (ea, eb) = (a.reproj_err_px, b.reproj_err_px);
+    if let Some(up) = up {
+        let both_pass = ea <= max_err_px && eb <= max_err_px;
+        if both_pass && ea.max(eb) <= AMBIGUITY_RATIO * ea.min(eb) {
+            let normal = |e: &PoseEstimate| e.marker_to_camera.rotation * Vector3::z();
+            let (da, db) = (normal(a).dot(up), normal(b).dot(up));
+            if da != db {
+                return da > db;
+            }
+        }
+    }
+    ea < eb
+}
+
 /// Least-squares translation for a known rotation from normalised image points:
 /// for each point, (R·P + t) must be parallel to (x, y, 1). `None` when degenerate.
 pub(crate) fn translation_for_rotation(
@@ -327,5 +356,28 @@ mod tests {
             .collect();
         let sols = solve_planar(&line, &cam, &LmParams::default()).unwrap();
         assert!(sols.iter().all(|s| s.reproj_err_px.is_finite()));
+    }
+
+    #[test]
+    fn gravity_picks_between_ambiguous_planar_poses_only() {
+        let estimate = |tilt_deg: f64, err: f64| PoseEstimate {
+            marker_to_camera: pose(8.0, tilt_deg, 0.0, Vector2::zeros()),
+            reproj_err_px: err,
+            covariance: None,
+            inliers: 12,
+        };
+        let (a, b) = (estimate(5.0, 0.30), estimate(-15.0, 0.25));
+        let up_a = a.marker_to_camera.rotation * Vector3::z();
+        let up_b = b.marker_to_camera.rotation * Vector3::z();
+        // Without "up", or when "up" agrees: the smaller error.
+        assert!(!better_planar_pose(&a, &b, None, 1.5));
+        assert!(better_planar_pose(&b, &a, Some(&up_b), 1.5));
+        // Errors within the ambiguity ratio: the normal nearer "up" wins either way round.
+        assert!(better_planar_pose(&a, &b, Some(&up_a), 1.5));
+        assert!(!better_planar_pose(&b, &a, Some(&up_a), 1.5));
+        // An error more than AMBIGUITY_RATIO times the other's, or over the check: the image.
+        let clear = estimate(-15.0, 0.30 / (AMBIGUITY_RATIO + 0.5));
+        assert!(!better_planar_pose(&a, &clear, Some(&up_a), 1.5));
+        assert!(!better_planar_pose(&a, &b, Some(&up_a), 0.28));
     }
 }

@@ -36,17 +36,26 @@
 //! 5. keypoints: each of the twelve edges located to sub-pixel precision and fitted as a line on
 //!    undistorted points; corners are the intersections;
 //! 6. pose: PnP on the corners (shared solver); the ring's inner edge, predicted through the
-//!    corners' homography and located on the frame in linear light, undistorted and fitted with
-//!    a direct least-squares ellipse, gives paper 002's conic pose ([`crate::pose::circle`]);
-//!    when one of its two solutions agrees with the PnP pose (centre within 3% of the range,
-//!    normal within 5°), the ring's edge points join the corners in the final refinement, each
-//!    paired with the circle point its ray meets (`pose_method`: `keypoints_and_conic`).
+//!    corners' homography and located on the frame in linear light (a point counts only where
+//!    the ring's outer edge follows it), undistorted and fitted with a direct least-squares
+//!    ellipse, again without the points far off it (`fit_ring`), gives paper 002's conic
+//!    pose ([`crate::pose::circle`]); when one of its two solutions agrees with the PnP pose
+//!    (centre within 3% of the range, normal within 5°), the ring's edge points join the
+//!    corners in the final refinement, each paired with the circle point its ray meets
+//!    (`pose_method`: `keypoints_and_conic`); the covariance counts those points across the
+//!    circle only (`ring_and_corners_covariance`);
+//! 7. when the corners cannot be refined or their pose fails the reprojection check, the
+//!    conic's pose alone (`pose_method`: `conic`, [`MarkerFamily::direct_pose`]): centre and
+//!    normal from the ellipse, the solution nearer "up" when the vehicle's attitude gives it
+//!    ([`crate::markers::FrameContext::up_camera`]; paper 002 uses the IMU's gravity), else
+//!    the one the outline's corners fit best; the yaw from those corners laid onto the plane
+//!    ([`yaw_from_corners`]).
 
 pub mod ann;
 pub mod cnn;
 pub mod dataset;
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
@@ -55,7 +64,7 @@ use super::{
 };
 use crate::geometry::conic::fit_ellipse;
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
 use crate::imgproc::canny::blur5;
 use crate::imgproc::contours::polygon_area;
 use crate::imgproc::edges::{
@@ -67,9 +76,10 @@ use crate::imgproc::filter::mean5_gauss7;
 use crate::imgproc::morphology::erode_square;
 use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
-use crate::pose::circle::circle_poses;
+use crate::pose::circle::{circle_poses, CirclePose};
 use crate::pose::homography::{fit_homography, map_point};
-use crate::pose::Correspondence;
+use crate::pose::lm::add_information;
+use crate::pose::{Correspondence, PoseEstimate};
 use dataset::roi_input;
 
 /// Ring outer radius as a fraction of the side (paper 003: 45.8 cm on 1 m).
@@ -105,6 +115,22 @@ const PAPER_PIXELS: f64 = 1280.0 * 1024.0;
 const H_TURNS: [bool; 12] = [
     true, true, false, false, true, true, true, true, false, false, true, true,
 ];
+/// The conic pose's yaw comes from the outline's corners, which must fit it to this many
+/// pixels RMS plus half the stroke's image width (the corner refinement's tolerance).
+const CONIC_CORNER_TOLERANCE_PX: f64 = 2.0;
+/// Noise floor of the conic pose's covariance, pixels (the shared solver's default).
+const MIN_SIGMA_PX: f64 = 0.05;
+/// The outline's corners count with at least this noise in the conic pose's covariance, pixels.
+const CONIC_MIN_CORNER_SIGMA_PX: f64 = 0.5;
+/// Relative radial step for the circle's image normal.
+const RING_NORMAL_STEP: f64 = 1e-3;
+/// The ring edge check samples this far inside the edge and beyond the ring's outer edge,
+/// pixels.
+const RING_CHECK_PX: f64 = 1.5;
+/// Past a ring edge point the frame must fall back by this fraction of the rise at the edge.
+const RING_FALL: f64 = 0.5;
+/// Ring edge points within this many pixels of the first ellipse fit are always kept.
+const RING_OUTLIER_FLOOR_PX: f64 = 0.3;
 /// Angular samples of the ring check.
 const RING_SAMPLES: usize = 32;
 /// A ring sample counts as bright when it is this fraction of the letter's contrast above the
@@ -276,6 +302,11 @@ pub struct HelipadParams {
     /// 0.10% of the range and the 95th percentile from 0.48% to 0.32%; at night from 0.15% to
     /// 0.06% and 0.58% to 0.22%).
     pub fuse_conic: bool,
+    /// Skip the keypoint pose and report the ring's conic pose alone (paper 002's, with the
+    /// yaw from the letter; `pose_method`: `conic`) wherever it passes its checks (default
+    /// false: it is the fallback when the corners cannot be refined or their pose is refused;
+    /// true compares the two).
+    pub conic_only: bool,
 }
 
 impl Default for HelipadParams {
@@ -298,6 +329,7 @@ impl Default for HelipadParams {
             min_validator_probability: 0.5,
             use_validator: true,
             fuse_conic: true,
+            conic_only: false,
         }
     }
 }
@@ -540,11 +572,15 @@ impl HelipadMarker {
             ) else {
                 continue;
             };
+            // Searched across half the ring's width outward and as far inward, at most 8 px
+            // and at least 2 px, so that a ring 2.5 px wide (the 1 m pad at 10 m on a 640×480
+            // 75° camera) is searched across it; the check below drops what the longer
+            // search catches that is not the ring's edge. A ring under 1.5 px is not searched.
             let reach_out = (q - p).norm();
-            let reach = reach_out.min((p_in - p).norm()).min(8.0);
-            if reach < 1.5 {
+            if reach_out < 0.75 {
                 continue;
             }
+            let reach = reach_out.min((p_in - p).norm()).clamp(2.0, 8.0);
             let dir = (q - p) / reach_out;
             if !camera.contains(p + dir * reach) || !camera.contains(p - dir * reach) {
                 continue;
@@ -563,7 +599,28 @@ impl HelipadMarker {
             ) else {
                 continue;
             };
-            if let Some(n) = camera.normalized_from_pixel(p + dir * off) {
+            // A ring edge has the ring's outer edge behind it: past the ring's width the frame
+            // falls back toward the pad's level. An occluder's or a shadow's edge crossing the
+            // search has no such fall and is dropped.
+            let edge = p + dir * off;
+            let width = 2.0 * reach_out;
+            let at = |d: f64| {
+                let x = edge + dir * d;
+                camera
+                    .contains(x)
+                    .then(|| sample_bilinear_mapped(frame, x.x, x.y, |v| self.linear[v as usize]))
+            };
+            let (Some(inside), Some(ring), Some(outside)) = (
+                at(-RING_CHECK_PX),
+                at(0.5 * width),
+                at(width + RING_CHECK_PX),
+            ) else {
+                continue;
+            };
+            if !(ring - outside > RING_FALL * (ring - inside)) {
+                continue;
+            }
+            if let Some(n) = camera.normalized_from_pixel(edge) {
                 points.push(n);
             }
         }
@@ -856,6 +913,148 @@ pub fn reduce_polygon(poly: &mut Vec<Vector2<f64>>, n: usize) {
     }
 }
 
+/// The ellipse of the ring's inner edge from its sub-pixel points (normalised coordinates):
+/// a direct least-squares fit, then again without the points farther from it than three
+/// times the median distance (and 0.3 px) — an occluder's edge or a shadow's that the search
+/// along the ring caught. `None` when fewer than half of [`RING_EDGE_SAMPLES`] points are left
+/// or the fit fails; `points` keeps the points fitted, `distances` is a work list.
+fn fit_ring(
+    points: &mut Vec<Vector2<f64>>,
+    distances: &mut Vec<f64>,
+    camera: &Camera,
+) -> Option<crate::geometry::conic::Conic> {
+    let enough = RING_EDGE_SAMPLES / 2;
+    if points.len() < enough {
+        return None;
+    }
+    let conic = fit_ellipse(points)?;
+    // Sampson distances in pixels (the points are on focal length 1).
+    let focal = camera.fx().min(camera.fy());
+    distances.clear();
+    distances.extend(points.iter().map(|p| conic.sampson_distance(p) * focal));
+    let mid = distances.len() / 2;
+    let (_, median, _) = distances.select_nth_unstable_by(mid, f64::total_cmp);
+    if !median.is_finite() {
+        return None;
+    }
+    let limit = (3.0 * *median).max(RING_OUTLIER_FLOOR_PX);
+    let before = points.len();
+    points.retain(|p| conic.sampson_distance(p) * focal <= limit);
+    if points.len() == before {
+        return Some(conic);
+    }
+    if points.len() < enough {
+        return None;
+    }
+    fit_ellipse(points)
+}
+
+/// The covariance of a pose from the letter's twelve corners (`corrs[..12]`, full image
+/// residuals) and the ring's edge points after them (each paired with a point of the ring's
+/// inner circle): an edge point fixes the pose across the circle only, so it counts along the
+/// circle's image normal, and the ring alone leaves the yaw to the corners. Each group's noise
+/// is its RMS residual under `pose`, at least [`MIN_SIGMA_PX`] for the ring and
+/// `corner_floor_px` for the corners. `normals` is a work list. `None` when it is singular
+/// or a point does not project.
+fn ring_and_corners_covariance(
+    camera: &Camera,
+    corrs: &[Correspondence],
+    pose: &MarkerToCamera,
+    corner_floor_px: f64,
+    normals: &mut Vec<Vector2<f64>>,
+) -> Option<nalgebra::Matrix6<f64>> {
+    if corrs.len() <= 12 {
+        return None;
+    }
+    let (corners, ring) = corrs.split_at(12);
+    let mut corner_sse = 0.0;
+    for c in corners {
+        corner_sse += (camera.project(&pose.apply(&c.marker_m))? - c.image_px).norm_squared();
+    }
+    normals.clear();
+    let mut ring_sse = 0.0;
+    for c in ring {
+        let q = camera.project(&pose.apply(&c.marker_m))?;
+        let q_out = camera.project(&pose.apply(&(c.marker_m * (1.0 + RING_NORMAL_STEP))))?;
+        let normal = (q_out - q).try_normalize(1e-12)?;
+        ring_sse += normal.dot(&(c.image_px - q)).powi(2);
+        normals.push(normal);
+    }
+    let corner_sigma = (corner_sse / 12.0).sqrt().max(corner_floor_px);
+    let ring_sigma = (ring_sse / ring.len() as f64).sqrt().max(MIN_SIGMA_PX);
+    let mut info = nalgebra::Matrix6::zeros();
+    let informed = add_information(&mut info, ring, Some(normals), camera, pose, ring_sigma)
+        && add_information(&mut info, corners, None, camera, pose, corner_sigma);
+    if !informed {
+        return None;
+    }
+    info.try_inverse()
+        .filter(|c| c.iter().all(|v| v.is_finite()) && (0..6).all(|i| c[(i, i)] > 0.0))
+}
+
+/// The full pose from a circle's 5-DoF pose and the letter's corners: each corner's ray
+/// (normalised coordinates) meets the circle's plane, and the turn about the normal that best
+/// lays the model's corners onto those points (least squares, the centre held) gives the
+/// marker's axes; paper 002 takes the yaw from the "H" axis. `None` when a ray misses the plane
+/// in front of the camera.
+pub fn yaw_from_corners(
+    circle: &CirclePose,
+    model: &[Vector2<f64>; 12],
+    corners_n: &[Vector2<f64>; 12],
+) -> Option<MarkerToCamera> {
+    let n = circle.normal;
+    // Any axes in the plane: the camera's x projected onto it, and n × that.
+    let seed = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = (seed - n * n.dot(&seed)).normalize();
+    let e2 = n.cross(&e1);
+    let (mut dot, mut cross) = (0.0, 0.0);
+    for (m, c) in model.iter().zip(corners_n) {
+        let ray = Vector3::new(c.x, c.y, 1.0);
+        let denom = n.dot(&ray);
+        if denom.abs() < 1e-12 {
+            return None;
+        }
+        let s = n.dot(&circle.center) / denom;
+        if s <= 0.0 {
+            return None;
+        }
+        let x = ray * s - circle.center;
+        let l = Vector2::new(x.dot(&e1), x.dot(&e2));
+        dot += m.dot(&l);
+        cross += m.x * l.y - m.y * l.x;
+    }
+    let theta = cross.atan2(dot);
+    let (sn, cs) = theta.sin_cos();
+    let x_axis = e1 * cs + e2 * sn;
+    let y_axis = n.cross(&x_axis);
+    Some(MarkerToCamera {
+        rotation: Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x_axis, y_axis, n])),
+        translation: circle.center,
+    })
+}
+
+/// RMS pixel distance of the model's corners under `pose` from the observed `corners_px`;
+/// infinite when one does not project.
+fn corner_rms_px(
+    camera: &Camera,
+    pose: &MarkerToCamera,
+    model: &[Vector2<f64>; 12],
+    corners_px: &[Vector2<f64>; 12],
+) -> f64 {
+    let mut sum = 0.0;
+    for (m, p) in model.iter().zip(corners_px) {
+        match camera.project(&pose.apply(&Vector3::new(m.x, m.y, 0.0))) {
+            Some(q) => sum += (q - p).norm_squared(),
+            None => return f64::INFINITY,
+        }
+    }
+    (sum / 12.0).sqrt()
+}
+
 fn bbox(points: &[(i32, i32)]) -> (f64, f64, f64, f64) {
     let (mut c0, mut r0, mut c1, mut r1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
     for &(c, r) in points {
@@ -1129,6 +1328,9 @@ impl MarkerFamily for HelipadMarker {
         let Candidate::Helipad(c) = identified.candidate else {
             return false;
         };
+        if self.params.conic_only {
+            return false;
+        }
         // The outline's own corners first; where one of them is off (at long range a corner of
         // the thresholded letter can be rounded off by pixels), the twelve as the homography
         // fitted to all of them places them.
@@ -1155,6 +1357,114 @@ impl MarkerFamily for HelipadMarker {
         true
     }
 
+    fn direct_pose(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        identified: &Identified,
+        scratch: &mut Scratch,
+        out: &mut Vec<Correspondence>,
+    ) -> Option<PoseEstimate> {
+        out.clear();
+        let Candidate::Helipad(c) = identified.candidate else {
+            return None;
+        };
+        // The outline's corners are the keypoints reported; through their homography the
+        // ring's inner edge is predicted and then located on the frame.
+        for (p, m) in c.corners_px.iter().zip(&self.keypoints_m) {
+            out.push(Correspondence {
+                marker_m: *m,
+                image_px: *p,
+            });
+        }
+        self.ring_edge_points(frame, camera, out, &mut scratch.points);
+        let conic = fit_ring(&mut scratch.points, &mut scratch.residuals, camera)?;
+        let r_in = self.dims.ring_inner_m();
+        let model = Self::h_corners_m(&self.dims);
+        let mut corners_n = [Vector2::zeros(); 12];
+        for (n, p) in corners_n.iter_mut().zip(&c.corners_px) {
+            *n = camera.normalized_from_pixel(*p)?;
+        }
+        // Of the conic's two solutions: the one whose normal is nearer "up" when the attitude
+        // gives it (paper 002), else the one under which the letter's corners fit best.
+        let up = scratch.context.up_camera;
+        let mut best: Option<(MarkerToCamera, f64, f64)> = None;
+        for cp in circle_poses(&conic.q, r_in).iter() {
+            let Some(pose) = yaw_from_corners(cp, &model, &corners_n) else {
+                continue;
+            };
+            let residual = corner_rms_px(camera, &pose, &model, &c.corners_px);
+            let along_up = up.map_or(0.0, |u| cp.normal.dot(&u));
+            let better = best.is_none_or(|(_, r, a)| match up {
+                Some(_) => along_up > a,
+                None => residual < r,
+            });
+            if better {
+                best = Some((pose, residual, along_up));
+            }
+        }
+        let (pose, corner_rms, _) = best?;
+        // The yaw rests on the outline's corners: they must lie where the pose puts them
+        // within the corner refinement's tolerance.
+        if !(corner_rms <= CONIC_CORNER_TOLERANCE_PX + 0.5 * c.stroke_px) {
+            return None;
+        }
+        // The pose's own residual: each ring point's distance from the circle, in pixels,
+        // the ring points paired with the circle's points their rays meet after the twelve
+        // corners in `out`.
+        let mut sum = 0.0;
+        for p in scratch.points.iter() {
+            let local = pose.marker_plane_point(p)?;
+            let rho = local.norm();
+            if rho < 1e-9 {
+                return None;
+            }
+            let on = Vector3::new(local.x / rho * r_in, local.y / rho * r_in, 0.0);
+            let q = camera.project(&pose.apply(&on))?;
+            let px = camera.pixel_from_normalized(*p);
+            sum += (q - px).norm_squared();
+            out.push(Correspondence {
+                marker_m: on,
+                image_px: px,
+            });
+        }
+        let n = scratch.points.len();
+        let covariance = ring_and_corners_covariance(
+            camera,
+            out,
+            &pose,
+            CONIC_MIN_CORNER_SIGMA_PX,
+            &mut scratch.edge_points,
+        );
+        out.truncate(12);
+        scratch.notes.pose_method = Some(PoseMethod::Conic);
+        Some(PoseEstimate {
+            marker_to_camera: pose,
+            reproj_err_px: (sum / n as f64).sqrt(),
+            covariance,
+            inliers: n + 12,
+        })
+    }
+
+    fn covariance(
+        &self,
+        camera: &Camera,
+        corrs: &[Correspondence],
+        estimate: &PoseEstimate,
+        scratch: &mut Scratch,
+    ) -> Option<nalgebra::Matrix6<f64>> {
+        if corrs.len() <= 12 {
+            return estimate.covariance;
+        }
+        ring_and_corners_covariance(
+            camera,
+            corrs,
+            &estimate.marker_to_camera,
+            MIN_SIGMA_PX,
+            &mut scratch.edge_points,
+        )
+    }
+
     fn refine_keypoints(
         &self,
         camera: &Camera,
@@ -1169,10 +1479,7 @@ impl MarkerFamily for HelipadMarker {
         {
             return false;
         }
-        if scratch.points.len() < RING_EDGE_SAMPLES / 2 {
-            return false;
-        }
-        let Some(conic) = fit_ellipse(&scratch.points) else {
+        let Some(conic) = fit_ring(&mut scratch.points, &mut scratch.residuals, camera) else {
             return false;
         };
         let r_in = self.dims.ring_inner_m();
@@ -1357,5 +1664,53 @@ mod tests {
         assert!(choose_light(&mid.view(), true, 40.0, 60.0));
         assert!(!choose_light(&mid.view(), false, 40.0, 60.0));
         assert!(!choose_light(&bright.view(), true, 40.0, 60.0));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn yaw_from_corners_gives_back_the_pose(
+            roll in -0.6f64..0.6, pitch in -0.6f64..0.6, yaw in -3.1f64..3.1,
+            x in -1.0f64..1.0, y in -1.0f64..1.0, z in 1.0f64..10.0,
+        ) {
+            let pose = MarkerToCamera {
+                rotation: crate::geometry::rotation_from_rpy(std::f64::consts::PI + roll, pitch, yaw),
+                translation: Vector3::new(x, y, z),
+            };
+            let model = HelipadMarker::h_corners_m(&HelipadDimensions::scaled(1.0));
+            let corners = model.map(|m| {
+                let p = pose.apply(&Vector3::new(m.x, m.y, 0.0));
+                Vector2::new(p.x / p.z, p.y / p.z)
+            });
+            let circle = CirclePose {
+                center: pose.translation,
+                normal: pose.rotation * Vector3::z(),
+            };
+            let back = yaw_from_corners(&circle, &model, &corners).unwrap();
+            proptest::prop_assert!(back.rotation_error(&pose) < 1e-9);
+            proptest::prop_assert!((back.translation - pose.translation).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn ring_fit_drops_what_is_not_on_the_ellipse() {
+        let camera = Camera::from_hfov(640, 480, 75.0).unwrap();
+        let f = camera.fx().min(camera.fy());
+        let (c, a, b) = (Vector2::new(0.1, -0.05), 0.2, 0.15);
+        let mut points: Vec<_> = (0..RING_EDGE_SAMPLES)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / RING_EDGE_SAMPLES as f64;
+                // Every eighth point 4 px off, as an occluder's edge would put it.
+                let off = if k % 8 == 3 { 4.0 / f } else { 0.0 };
+                c + Vector2::new((a + off) * t.cos(), (b + off) * t.sin())
+            })
+            .collect();
+        let mut work = Vec::new();
+        let conic = fit_ring(&mut points, &mut work, &camera).unwrap();
+        assert_eq!(points.len(), RING_EDGE_SAMPLES - RING_EDGE_SAMPLES / 8);
+        let e = conic.ellipse().unwrap();
+        assert!((e.center - c).norm() < 1e-9, "{:?}", e.center);
+        // Too few points left: no fit.
+        points.truncate(RING_EDGE_SAMPLES / 2 - 1);
+        assert!(fit_ring(&mut points, &mut work, &camera).is_none());
     }
 }
