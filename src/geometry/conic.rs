@@ -250,6 +250,41 @@ fn eigenvector(m: &Matrix3<f64>, l: f64) -> Option<Vector3<f64>> {
     best.try_normalize(1e-300)
 }
 
+/// [`fit_ellipse`], then again without the points farther from the first fit than three times
+/// the median distance (and `floor`): an occluder's or a shadow's edge that an edge search
+/// caught. Distances are Sampson's times `scale` (the pixels per unit of the points, 1 for
+/// pixels). `None` when fewer than `min_points` are given or left, or a fit fails; `points`
+/// keeps the points fitted, `distances` is a work list.
+pub fn fit_ellipse_trimmed(
+    points: &mut Vec<Vector2<f64>>,
+    distances: &mut Vec<f64>,
+    scale: f64,
+    floor: f64,
+    min_points: usize,
+) -> Option<Conic> {
+    if points.len() < min_points {
+        return None;
+    }
+    let conic = fit_ellipse(points)?;
+    distances.clear();
+    distances.extend(points.iter().map(|p| conic.sampson_distance(p) * scale));
+    let mid = distances.len() / 2;
+    let (_, median, _) = distances.select_nth_unstable_by(mid, f64::total_cmp);
+    if !median.is_finite() {
+        return None;
+    }
+    let limit = (3.0 * *median).max(floor);
+    let before = points.len();
+    points.retain(|p| conic.sampson_distance(p) * scale <= limit);
+    if points.len() == before {
+        return Some(conic);
+    }
+    if points.len() < min_points {
+        return None;
+    }
+    fit_ellipse(points)
+}
+
 /// The direct least-squares ellipse through points (at least 6, for a meaningful fit);
 /// `None` for degenerate sets (collinear, coincident).
 pub fn fit_ellipse(points: &[Vector2<f64>]) -> Option<Conic> {

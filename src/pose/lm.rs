@@ -104,6 +104,60 @@ pub fn add_information(
     true
 }
 
+/// The covariance of a pose solved from `corrs`: the first `n_points` are points (full image
+/// residuals), the rest lie on curves of the marker (circles' edges), each counting only along
+/// the curve's image normal, since a point found on an edge fixes the pose across the edge and
+/// not along it. `outward(m)` is the curve's outward direction in the marker plane at marker
+/// point m (for a circle of centre c, m − c). Each group's noise is its RMS residual under
+/// `pose` (along the normal for the curve points), floored at `floors_px` (points, curve
+/// points). `normals` is a work list. `None` when there are no curve points, a point
+/// does not project, or the information is singular.
+pub fn covariance_with_curve_points(
+    camera: &Camera,
+    corrs: &[Correspondence],
+    n_points: usize,
+    pose: &MarkerToCamera,
+    floors_px: (f64, f64),
+    outward: impl Fn(&nalgebra::Vector3<f64>) -> Option<nalgebra::Vector3<f64>>,
+    normals: &mut Vec<Vector2<f64>>,
+) -> Option<Matrix6<f64>> {
+    if corrs.len() <= n_points {
+        return None;
+    }
+    let (points, curve) = corrs.split_at(n_points);
+    let mut point_sse = 0.0;
+    for c in points {
+        point_sse += (camera.project(&pose.apply(&c.marker_m))? - c.image_px).norm_squared();
+    }
+    normals.clear();
+    let mut curve_sse = 0.0;
+    for c in curve {
+        let out = outward(&c.marker_m)?.try_normalize(1e-12)?;
+        let q = camera.project(&pose.apply(&c.marker_m))?;
+        // A step of a micrometre per metre of range along the outward direction.
+        let step = 1e-6 * pose.translation.norm().max(1e-3);
+        let q_out = camera.project(&pose.apply(&(c.marker_m + out * step)))?;
+        let normal = (q_out - q).try_normalize(1e-12)?;
+        curve_sse += normal.dot(&(c.image_px - q)).powi(2);
+        normals.push(normal);
+    }
+    let (point_floor_px, curve_floor_px) = floors_px;
+    let point_sigma = if points.is_empty() {
+        point_floor_px
+    } else {
+        (point_sse / points.len() as f64).sqrt().max(point_floor_px)
+    };
+    let curve_sigma = (curve_sse / curve.len() as f64).sqrt().max(curve_floor_px);
+    let mut info = Matrix6::zeros();
+    let informed = add_information(&mut info, curve, Some(normals), camera, pose, curve_sigma)
+        && add_information(&mut info, points, None, camera, pose, point_sigma);
+    if !informed {
+        return None;
+    }
+    info.try_inverse()
+        .filter(|c| c.iter().all(|v| v.is_finite()) && (0..6).all(|i| c[(i, i)] > 0.0))
+}
+
 fn apply_update(pose: &MarkerToCamera, delta: &Vector6<f64>) -> MarkerToCamera {
     let dt = delta.fixed_rows::<3>(0).into_owned();
     let w = delta.fixed_rows::<3>(3).into_owned();
@@ -267,6 +321,58 @@ mod tests {
             &truth,
             0.05
         ));
+    }
+
+    #[test]
+    fn points_on_a_circle_count_across_it_only() {
+        // Four corners and 32 points of a circle round the marker's origin, each paired with
+        // its own circle point: counted in full (the solver's covariance) the circle's points
+        // pin the turn about the normal; counted across the circle they leave it to the
+        // corners, and tell about the rest at most what the full residuals do.
+        let cam = Camera::from_hfov(640, 480, 60.0).unwrap();
+        let mut pts: Vec<_> = [(-0.1, 0.1), (0.1, 0.1), (0.1, -0.1), (-0.1, -0.1)]
+            .iter()
+            .map(|&(x, y)| Vector3::new(x, y, 0.0))
+            .collect();
+        pts.extend((0..32).map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / 32.0;
+            Vector3::new(0.4 * t.cos(), 0.4 * t.sin(), 0.0)
+        }));
+        let truth = pose(4.0, 15.0, 30.0, Vector2::new(0.05, 0.0));
+        let corrs = project_all(&pts, &cam, &truth);
+        let full = refine_lm(&corrs, &cam, &truth, &LmParams::default())
+            .covariance
+            .unwrap();
+        let mut normals = Vec::new();
+        let curve = covariance_with_curve_points(
+            &cam,
+            &corrs,
+            4,
+            &truth,
+            (0.05, 0.05),
+            |m| Some(*m),
+            &mut normals,
+        )
+        .unwrap();
+        assert_eq!(normals.len(), 32);
+        let n = truth.rotation * Vector3::z();
+        let about_normal =
+            |c: &Matrix6<f64>| (n.transpose() * c.fixed_view::<3, 3>(3, 3) * n)[(0, 0)];
+        assert!(about_normal(&curve) > 4.0 * about_normal(&full));
+        for i in 0..3 {
+            assert!(curve[(i, i)] >= full[(i, i)] * (1.0 - 1e-9));
+        }
+        // Nothing on a curve: no such covariance.
+        assert!(covariance_with_curve_points(
+            &cam,
+            &corrs[..4],
+            4,
+            &truth,
+            (0.05, 0.05),
+            |m| Some(*m),
+            &mut normals
+        )
+        .is_none());
     }
 
     #[test]

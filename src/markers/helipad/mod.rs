@@ -62,7 +62,7 @@ use super::{
     check_positive, render_print_levels, AltitudePhase, Candidate, Identified, LightMode,
     MarkerError, MarkerFamily, PoseMethod, Scratch,
 };
-use crate::geometry::conic::fit_ellipse;
+use crate::geometry::conic::fit_ellipse_trimmed;
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
 use crate::imgproc::canny::blur5;
@@ -78,7 +78,7 @@ use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
 use crate::pose::circle::{circle_poses, CirclePose};
 use crate::pose::homography::{fit_homography, map_point};
-use crate::pose::lm::add_information;
+use crate::pose::lm::covariance_with_curve_points;
 use crate::pose::{Correspondence, PoseEstimate};
 use dataset::roi_input;
 
@@ -122,8 +122,6 @@ const CONIC_CORNER_TOLERANCE_PX: f64 = 2.0;
 const MIN_SIGMA_PX: f64 = 0.05;
 /// The outline's corners count with at least this noise in the conic pose's covariance, pixels.
 const CONIC_MIN_CORNER_SIGMA_PX: f64 = 0.5;
-/// Relative radial step for the circle's image normal.
-const RING_NORMAL_STEP: f64 = 1e-3;
 /// The ring edge check samples this far inside the edge and beyond the ring's outer edge,
 /// pixels.
 const RING_CHECK_PX: f64 = 1.5;
@@ -913,49 +911,32 @@ pub fn reduce_polygon(poly: &mut Vec<Vector2<f64>>, n: usize) {
     }
 }
 
-/// The ellipse of the ring's inner edge from its sub-pixel points (normalised coordinates):
-/// a direct least-squares fit, then again without the points farther from it than three
-/// times the median distance (and 0.3 px) — an occluder's edge or a shadow's that the search
-/// along the ring caught. `None` when fewer than half of [`RING_EDGE_SAMPLES`] points are left
-/// or the fit fails; `points` keeps the points fitted, `distances` is a work list.
+/// The ellipse of the ring's inner edge from its sub-pixel points (normalised coordinates),
+/// without the points far off it ([`fit_ellipse_trimmed`], distances in pixels, always keeping
+/// those within [`RING_OUTLIER_FLOOR_PX`]). `None` when fewer than half of
+/// [`RING_EDGE_SAMPLES`] points are left or the fit fails; `points` keeps the points fitted,
+/// `distances` is a work list.
 fn fit_ring(
     points: &mut Vec<Vector2<f64>>,
     distances: &mut Vec<f64>,
     camera: &Camera,
 ) -> Option<crate::geometry::conic::Conic> {
-    let enough = RING_EDGE_SAMPLES / 2;
-    if points.len() < enough {
-        return None;
-    }
-    let conic = fit_ellipse(points)?;
-    // Sampson distances in pixels (the points are on focal length 1).
+    // The points are on focal length 1.
     let focal = camera.fx().min(camera.fy());
-    distances.clear();
-    distances.extend(points.iter().map(|p| conic.sampson_distance(p) * focal));
-    let mid = distances.len() / 2;
-    let (_, median, _) = distances.select_nth_unstable_by(mid, f64::total_cmp);
-    if !median.is_finite() {
-        return None;
-    }
-    let limit = (3.0 * *median).max(RING_OUTLIER_FLOOR_PX);
-    let before = points.len();
-    points.retain(|p| conic.sampson_distance(p) * focal <= limit);
-    if points.len() == before {
-        return Some(conic);
-    }
-    if points.len() < enough {
-        return None;
-    }
-    fit_ellipse(points)
+    fit_ellipse_trimmed(
+        points,
+        distances,
+        focal,
+        RING_OUTLIER_FLOOR_PX,
+        RING_EDGE_SAMPLES / 2,
+    )
 }
 
-/// The covariance of a pose from the letter's twelve corners (`corrs[..12]`, full image
-/// residuals) and the ring's edge points after them (each paired with a point of the ring's
-/// inner circle): an edge point fixes the pose across the circle only, so it counts along the
-/// circle's image normal, and the ring alone leaves the yaw to the corners. Each group's noise
-/// is its RMS residual under `pose`, at least [`MIN_SIGMA_PX`] for the ring and
-/// `corner_floor_px` for the corners. `normals` is a work list. `None` when it is singular
-/// or a point does not project.
+/// The covariance of a pose from the letter's twelve corners (`corrs[..12]`) and the ring's
+/// edge points after them, each paired with a point of the ring's inner circle (centred on the
+/// marker's origin): the ring's points count across the circle only, so the ring alone leaves
+/// the yaw to the corners ([`covariance_with_curve_points`]); the corners' noise at least
+/// `corner_floor_px`, the ring's at least [`MIN_SIGMA_PX`].
 fn ring_and_corners_covariance(
     camera: &Camera,
     corrs: &[Correspondence],
@@ -963,33 +944,15 @@ fn ring_and_corners_covariance(
     corner_floor_px: f64,
     normals: &mut Vec<Vector2<f64>>,
 ) -> Option<nalgebra::Matrix6<f64>> {
-    if corrs.len() <= 12 {
-        return None;
-    }
-    let (corners, ring) = corrs.split_at(12);
-    let mut corner_sse = 0.0;
-    for c in corners {
-        corner_sse += (camera.project(&pose.apply(&c.marker_m))? - c.image_px).norm_squared();
-    }
-    normals.clear();
-    let mut ring_sse = 0.0;
-    for c in ring {
-        let q = camera.project(&pose.apply(&c.marker_m))?;
-        let q_out = camera.project(&pose.apply(&(c.marker_m * (1.0 + RING_NORMAL_STEP))))?;
-        let normal = (q_out - q).try_normalize(1e-12)?;
-        ring_sse += normal.dot(&(c.image_px - q)).powi(2);
-        normals.push(normal);
-    }
-    let corner_sigma = (corner_sse / 12.0).sqrt().max(corner_floor_px);
-    let ring_sigma = (ring_sse / ring.len() as f64).sqrt().max(MIN_SIGMA_PX);
-    let mut info = nalgebra::Matrix6::zeros();
-    let informed = add_information(&mut info, ring, Some(normals), camera, pose, ring_sigma)
-        && add_information(&mut info, corners, None, camera, pose, corner_sigma);
-    if !informed {
-        return None;
-    }
-    info.try_inverse()
-        .filter(|c| c.iter().all(|v| v.is_finite()) && (0..6).all(|i| c[(i, i)] > 0.0))
+    covariance_with_curve_points(
+        camera,
+        corrs,
+        12,
+        pose,
+        (corner_floor_px, MIN_SIGMA_PX),
+        |m| Some(*m),
+        normals,
+    )
 }
 
 /// The full pose from a circle's 5-DoF pose and the letter's corners: each corner's ray
