@@ -276,18 +276,7 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
     std::fs::create_dir(&sub).unwrap();
     let good_cam = small_camera(&sub);
     for attitude in [dir.path().join("missing.csv"), cam.clone()] {
-        let out = touchdown(&[
-            "detect",
-            "--family",
-            "square",
-            "--side-m",
-            "1",
-            "--camera",
-            s(&good_cam),
-            "--attitude",
-            s(&attitude),
-            s(&img),
-        ]);
+        let out = detect_square(&good_cam, &["--attitude", s(&attitude), s(&img)]);
         assert_eq!(out.status.code(), Some(2), "{attitude:?}");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(stderr.lines().count(), 1, "{stderr}");

@@ -58,6 +58,17 @@ struct Score {
     normal_deg: Vec<f64>,
 }
 
+/// No false positive, and at least 90% of the frames that show the marker found.
+fn assert_most_found_none_false(s: &Score) {
+    assert_eq!(s.false_positives, 0);
+    assert!(
+        s.found * 10 >= s.visible * 9,
+        "{} of {}",
+        s.found,
+        s.visible
+    );
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -158,13 +169,7 @@ fn day_descent_is_found_and_accurate() {
         median(&mut s.rotation_deg),
         median(&mut s.center_px)
     );
-    assert_eq!(s.false_positives, 0);
-    assert!(
-        s.found * 10 >= s.visible * 9,
-        "{} of {}",
-        s.found,
-        s.visible
-    );
+    assert_most_found_none_false(&s);
     assert!(median(&mut s.position_pct) < 0.5);
     assert!(median(&mut s.rotation_deg) < 1.0);
     assert!(median(&mut s.center_px) < 0.5);
@@ -192,13 +197,7 @@ fn the_rings_conic_alone_gives_the_pose() {
         "conic: {}/{} found, position median {pos:.3}%, rotation median {rot:.2}°",
         s.found, s.visible
     );
-    assert_eq!(s.false_positives, 0);
-    assert!(
-        s.found * 10 >= s.visible * 9,
-        "{} of {}",
-        s.found,
-        s.visible
-    );
+    assert_most_found_none_false(&s);
     assert!(s.methods.iter().flatten().all(|m| *m == PoseMethod::Conic));
     // Issue 5's day accuracy target.
     assert!(pos < 1.5, "{pos}");
