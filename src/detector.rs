@@ -261,10 +261,10 @@ impl Detector {
 
     /// The marker plane's expected normal in camera coordinates ("up" for a level marker, from
     /// the vehicle's attitude and the camera's mount; see
-    /// [`crate::geometry::CameraMount::up_in_camera`]), which settles the
-    /// plane's two-fold pose ambiguity when the image does not (see
-    /// [`crate::pose::better_planar_pose`]) and the helipad ring's; `None` (or a vector that
-    /// is not finite and non-zero) to go without.
+    /// [`crate::geometry::CameraMount::up_in_camera`]), which settles the plane's two-fold
+    /// pose ambiguity when the image does not ([`crate::pose::better_planar_pose`]) and the
+    /// helipad ring's; `None` (or a vector that is not finite and non-zero) to go without.
+    /// It holds until set again.
     pub fn set_up_hint(&mut self, up_camera: Option<Vector3<f64>>) {
         self.scratch.context.up_camera = up_camera
             .filter(|u| u.iter().all(|v| v.is_finite()) && u.norm() > 0.0)

@@ -407,9 +407,9 @@ pub trait MarkerFamily: Send + Sync {
     /// record what it learned in `scratch.notes`. The default does nothing.
     fn frame_done(&self, _pose: Option<&MarkerToCamera>, _scratch: &mut Scratch) {}
 
-    /// Instead of stages 3–4, optional: a pose measured without PnP on the keypoints (the helipad's, from
-    /// its ring's conic), tried for a candidate whose keypoints failed or whose keypoint pose
-    /// failed the reprojection check. The keypoints as the family saw them go into `out`
+    /// Instead of stages 3–4, optional: a pose measured without PnP on the keypoints (the
+    /// helipad's, from its ring's conic), tried for a candidate whose keypoints failed or whose
+    /// keypoint pose failed the reprojection check. The keypoints as the family saw them go into `out`
     /// (cleared first; the detection reports them); the estimate's `reproj_err_px` is the RMS
     /// image residual of the evidence the pose was measured from, which the detector's
     /// reprojection check applies to. The default has none.

@@ -255,6 +255,7 @@ impl HelipadDimensions {
 
 /// Detection parameters of the `helipad` family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct HelipadParams {
     /// Day, night or automatic processing (default auto).
     pub mode: LightMode,
