@@ -436,6 +436,17 @@ impl HelipadMarker {
         .map(|(x, y)| Vector2::new(x, y))
     }
 
+    /// Paper 003's keypoints (section 5.2.4) from the twelve corners in
+    /// [`Self::h_corners_m`]'s order: the four outer vertices of the "H" (its bounding
+    /// parallelogram's: top-left, top-right, bottom-right, bottom-left, corners 0, 5, 6 and 11)
+    /// and their mean, the paper's image of the centre (off the true one by the perspective
+    /// bias; the detection's `center_px` is the pose's projection of the marker origin).
+    pub fn paper_keypoints(corners: &[Vector2<f64>; 12]) -> ([Vector2<f64>; 4], Vector2<f64>) {
+        let outer = [corners[0], corners[5], corners[6], corners[11]];
+        let centre = outer.iter().sum::<Vector2<f64>>() / 4.0;
+        (outer, centre)
+    }
+
     /// The light mode this frame is processed in.
     fn light_for(&self, frame: &ImageView<'_, u8>, was_night: bool) -> bool {
         match self.params.mode {
@@ -1653,6 +1664,16 @@ mod tests {
             proptest::prop_assert!(back.rotation_error(&pose) < 1e-9);
             proptest::prop_assert!((back.translation - pose.translation).norm() < 1e-12);
         }
+    }
+
+    #[test]
+    fn papers_keypoints_are_the_outer_vertices_and_their_mean() {
+        let d = HelipadDimensions::scaled(1.0);
+        let (outer, centre) = HelipadMarker::paper_keypoints(&HelipadMarker::h_corners_m(&d));
+        let (w, h) = (d.h_width_m / 2.0, d.h_height_m / 2.0);
+        let want = [(-w, h), (w, h), (w, -h), (-w, -h)].map(|(x, y)| Vector2::new(x, y));
+        assert_eq!(outer, want);
+        assert!(centre.norm() < 1e-15);
     }
 
     #[test]
