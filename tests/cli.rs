@@ -271,6 +271,11 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
     assert_eq!(out.status.code(), Some(2));
     let out = touchdown(&["sim", "--frames", "0", "-o", s(&dir.path().join("o"))]);
     assert_eq!(out.status.code(), Some(2));
+    // A negative attitude noise for the demo: status 2 before anything is rendered.
+    let out = touchdown(&["demo", "--frames", "2", "--attitude", "-1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = touchdown(&["demo", "--frames", "2", "--attitude", "1"]);
+    assert_ok(&out);
     // An attitude file that is not there, or not attitude lines: one line naming it, status 2.
     let sub = dir.path().join("good");
     std::fs::create_dir(&sub).unwrap();

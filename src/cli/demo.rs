@@ -10,9 +10,11 @@ use clap::Args;
 use crate::detector::{Detector, DetectorParams, StageTimings};
 use crate::error::Error;
 use crate::eval::{evaluate_with_symmetry, markdown_table, Stats};
+use crate::geometry::CameraMount;
 use crate::image::save_gray;
 use crate::io::{write_camera, GtRecord};
 use crate::markers::Family;
+use crate::random::SplitMix64;
 use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 use crate::tracking::{PoseTracker, TrackParams};
 
@@ -42,6 +44,10 @@ pub(crate) struct DemoArgs {
     /// Also write the frames, gt.jsonl, detections.jsonl and camera.yaml to this folder.
     #[arg(long)]
     keep: Option<PathBuf>,
+    /// Tell the detector the flight's attitude, as `run` does from the autopilot (here exact,
+    /// with this many degrees of Gaussian noise per axis added, as a real one has).
+    #[arg(long, value_name = "NOISE_DEG")]
+    attitude: Option<f64>,
 }
 
 /// Marker size of the demo.
@@ -80,7 +86,26 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
     let mut stages: Vec<StageTimings> = Vec::with_capacity(a.frames);
     let mut progress = Progress::new("demo", Some(a.frames));
     let mut render_s = 0.0;
+    let attitude_noise = match a.attitude {
+        Some(deg) if !(deg.is_finite() && deg >= 0.0) => {
+            return Err(Error::Usage(format!(
+                "--attitude must be a noise of 0 degrees or more, got {deg}"
+            )))
+        }
+        other => other.map(f64::to_radians),
+    };
+    let mount = CameraMount::default();
+    let mut noise = SplitMix64::new(a.seed ^ 0xa771_7d0e);
     for i in 0..a.frames {
+        if let Some(sigma) = attitude_noise {
+            // The flight is over level ground: its attitude is the camera's against the marker.
+            let ned = scenario.poses[i].body_ned(&mount);
+            let mut jitter = || noise.gaussian() * sigma;
+            let (roll, pitch, yaw) = (ned.roll + jitter(), ned.pitch + jitter(), ned.yaw);
+            pipeline
+                .detector
+                .set_up_hint(Some(mount.up_in_camera(roll, pitch, yaw)));
+        }
         let t = Instant::now();
         let (image, truth) = scenario.render_frame(i, &renderer, &scene);
         render_s += t.elapsed().as_secs_f64();
