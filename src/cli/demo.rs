@@ -44,8 +44,8 @@ pub(crate) struct DemoArgs {
     /// Also write the frames, gt.jsonl, detections.jsonl and camera.yaml to this folder.
     #[arg(long)]
     keep: Option<PathBuf>,
-    /// Tell the detector the flight's attitude, as `run` does from the autopilot (here exact,
-    /// with this many degrees of Gaussian noise per axis added, as a real one has).
+    /// Tell the detector the flight's attitude, as `run` does from the autopilot: the true one
+    /// with this many degrees of Gaussian noise added to roll and pitch, as a real one has.
     #[arg(long, value_name = "NOISE_DEG")]
     attitude: Option<f64>,
 }
