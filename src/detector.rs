@@ -528,13 +528,14 @@ impl Detector {
             // The keypoints come first; a family's outline points follow them.
             let mut keypoints_from = self.correspondences.len().min(self.chosen.len());
             if found.is_none() {
-                // No keypoint pose: a pose measured another way, if the family has one.
+                // No keypoint pose: a pose measured another way, if the family has one; its
+                // keypoints are all it leaves in `chosen`.
                 let direct = self.family.direct_pose(
                     frame,
                     &self.camera,
                     id,
                     &mut self.scratch,
-                    &mut self.correspondences,
+                    &mut self.chosen,
                 );
                 found = direct
                     .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
@@ -543,11 +544,7 @@ impl Detector {
                         center_and_direction(&self.camera, &e.marker_to_camera, side)
                             .map(|(c, d)| (e, c, d))
                     });
-                if found.is_some() {
-                    self.chosen.clear();
-                    self.chosen.extend_from_slice(&self.correspondences);
-                    keypoints_from = self.chosen.len();
-                }
+                keypoints_from = self.chosen.len();
             }
             timings.pose_ms += ms_since(t);
             if let Some((estimate, center_px, direction_deg)) = found {

@@ -229,7 +229,8 @@ impl Contours {
 /// The first pixel at or after `from` (≥ 1) of a padded code row where the raster scan has
 /// something to do: a traced pixel (its border is met), or untraced foreground beside
 /// background (a border starts). Background, and untraced foreground between foreground, is
-/// passed sixteen pixels at a time where it can be, else eight. `row.len() − 1` (the frame's column) when there is none.
+/// passed sixteen pixels at a time where it can be, else eight. `row.len() − 1` (the frame's
+/// column) when there is none.
 fn next_event(row: &[u8], from: usize) -> usize {
     const LOW: u64 = u64::from_le_bytes([1; 8]);
     let word = |k: usize| u64::from_le_bytes(row[k..k + 8].try_into().expect("eight bytes"));

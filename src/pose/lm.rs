@@ -18,6 +18,9 @@ use crate::geometry::{skew, Camera, MarkerToCamera};
 /// A step that lowers the squared error by less than this fraction of it ends the refinement.
 const RELATIVE_TOLERANCE: f64 = 1e-12;
 
+/// The default floor on the pixel noise of a covariance ([`LmParams::min_sigma_px`]).
+pub const DEFAULT_MIN_SIGMA_PX: f64 = 0.05;
+
 /// Parameters of [`refine_lm`].
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LmParams {
@@ -35,9 +38,25 @@ impl Default for LmParams {
         Self {
             max_iterations: 30,
             min_step: 1e-10,
-            min_sigma_px: 0.05,
+            min_sigma_px: DEFAULT_MIN_SIGMA_PX,
         }
     }
+}
+
+/// Where marker point `marker_m` projects under `pose`, and the projection's Jacobian with
+/// respect to the pose update [δt; δω]: ∂π/∂P · [I₃ | −[R·X]×]. `None` behind the camera.
+fn point_jacobian(
+    camera: &Camera,
+    pose: &MarkerToCamera,
+    marker_m: &nalgebra::Vector3<f64>,
+) -> Option<(Vector2<f64>, nalgebra::Matrix2x6<f64>)> {
+    let rx = pose.rotation * marker_m;
+    let (uv, jp) = camera.project_with_jacobian(&(rx + pose.translation))?;
+    let mut dp = nalgebra::Matrix3x6::zeros();
+    dp.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&nalgebra::Matrix3::identity());
+    dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&rx)));
+    Some((uv, jp * dp))
 }
 
 /// Sum of squared residuals, JᵀJ and Jᵀr at `pose`; `None` when a point is behind the camera.
@@ -50,16 +69,9 @@ fn linearize(
     let mut jtr = Vector6::zeros();
     let mut sse = 0.0;
     for c in corrs {
-        let rx = pose.rotation * c.marker_m;
-        let p = rx + pose.translation;
-        let (uv, jp) = camera.project_with_jacobian(&p)?;
+        let (uv, j) = point_jacobian(camera, pose, &c.marker_m)?;
         let r = c.image_px - uv;
         sse += r.norm_squared();
-        let mut dp = nalgebra::Matrix3x6::zeros();
-        dp.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&nalgebra::Matrix3::identity());
-        dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&rx)));
-        let j = jp * dp;
         jtj += j.transpose() * j;
         jtr += j.transpose() * r;
     }
@@ -84,15 +96,9 @@ pub fn add_information(
     }
     let w = 1.0 / (sigma_px * sigma_px);
     for (i, c) in corrs.iter().enumerate() {
-        let rx = pose.rotation * c.marker_m;
-        let Some((_, jp)) = camera.project_with_jacobian(&(rx + pose.translation)) else {
+        let Some((_, j)) = point_jacobian(camera, pose, &c.marker_m) else {
             return false;
         };
-        let mut dp = nalgebra::Matrix3x6::zeros();
-        dp.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&nalgebra::Matrix3::identity());
-        dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&rx)));
-        let j = jp * dp;
         match normals {
             Some(n) => {
                 let jn = n[i].transpose() * j;

@@ -78,8 +78,8 @@ use crate::imgproc::polygon::approx_polygon_closed;
 use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
 use crate::pose::circle::{circle_poses, CirclePose};
 use crate::pose::homography::{fit_homography, map_point};
-use crate::pose::lm::covariance_with_curve_points;
-use crate::pose::{Correspondence, PoseEstimate};
+use crate::pose::lm::{covariance_with_curve_points, DEFAULT_MIN_SIGMA_PX};
+use crate::pose::{reprojection_rms_px, Correspondence, PoseEstimate};
 use dataset::roi_input;
 
 /// Ring outer radius as a fraction of the side (paper 003: 45.8 cm on 1 m).
@@ -118,8 +118,6 @@ const H_TURNS: [bool; 12] = [
 /// The conic pose's yaw comes from the outline's corners, which must fit it to this many
 /// pixels RMS plus half the stroke's image width (the corner refinement's tolerance).
 const CONIC_CORNER_TOLERANCE_PX: f64 = 2.0;
-/// Noise floor of the conic pose's covariance, pixels (the shared solver's default).
-const MIN_SIGMA_PX: f64 = 0.05;
 /// The outline's corners count with at least this noise in the conic pose's covariance, pixels.
 const CONIC_MIN_CORNER_SIGMA_PX: f64 = 0.5;
 /// The ring edge check samples this far inside the edge and beyond the ring's outer edge,
@@ -445,6 +443,33 @@ impl HelipadMarker {
         let outer = [corners[0], corners[5], corners[6], corners[11]];
         let centre = outer.iter().sum::<Vector2<f64>>() / 4.0;
         (outer, centre)
+    }
+
+    /// The ring's edge points (normalised coordinates) as correspondences appended to `out`:
+    /// each paired with the point of the ring's inner circle that its ray meets under `pose`
+    /// (the closest-point pairing of ICP); a point whose ray runs along the plane or meets it
+    /// at the centre is left out.
+    fn push_ring_pairs(
+        &self,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        points: &[Vector2<f64>],
+        out: &mut Vec<Correspondence>,
+    ) {
+        let r_in = self.dims.ring_inner_m();
+        for p in points {
+            let Some(local) = pose.marker_plane_point(p) else {
+                continue;
+            };
+            let rho = local.x.hypot(local.y);
+            if rho < 1e-9 {
+                continue;
+            }
+            out.push(Correspondence {
+                marker_m: Vector3::new(local.x / rho * r_in, local.y / rho * r_in, 0.0),
+                image_px: camera.pixel_from_normalized(*p),
+            });
+        }
     }
 
     /// The light mode this frame is processed in.
@@ -948,7 +973,7 @@ fn fit_ring(
 /// edge points after them, each paired with a point of the ring's inner circle (centred on the
 /// marker's origin): the ring's points count across the circle only, so the ring alone leaves
 /// the yaw to the corners ([`covariance_with_curve_points`]); the corners' noise at least
-/// `corner_floor_px`, the ring's at least [`MIN_SIGMA_PX`].
+/// `corner_floor_px`, the ring's at least the shared solver's default floor.
 fn ring_and_corners_covariance(
     camera: &Camera,
     corrs: &[Correspondence],
@@ -961,7 +986,7 @@ fn ring_and_corners_covariance(
         corrs,
         12,
         pose,
-        (corner_floor_px, MIN_SIGMA_PX),
+        (corner_floor_px, DEFAULT_MIN_SIGMA_PX),
         |m| Some(*m),
         normals,
     )
@@ -1010,24 +1035,6 @@ pub fn yaw_from_corners(
         rotation: Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x_axis, y_axis, n])),
         translation: circle.center,
     })
-}
-
-/// RMS pixel distance of the model's corners under `pose` from the observed `corners_px`;
-/// infinite when one does not project.
-fn corner_rms_px(
-    camera: &Camera,
-    pose: &MarkerToCamera,
-    model: &[Vector2<f64>; 12],
-    corners_px: &[Vector2<f64>; 12],
-) -> f64 {
-    let mut sum = 0.0;
-    for (m, p) in model.iter().zip(corners_px) {
-        match camera.project(&pose.apply(&Vector3::new(m.x, m.y, 0.0))) {
-            Some(q) => sum += (q - p).norm_squared(),
-            None => return f64::INFINITY,
-        }
-    }
-    (sum / 12.0).sqrt()
 }
 
 fn bbox(points: &[(i32, i32)]) -> (f64, f64, f64, f64) {
@@ -1368,7 +1375,7 @@ impl MarkerFamily for HelipadMarker {
             let Some(pose) = yaw_from_corners(cp, &model, &corners_n) else {
                 continue;
             };
-            let residual = corner_rms_px(camera, &pose, &model, &c.corners_px);
+            let residual = reprojection_rms_px(&out[..12], camera, &pose);
             let along_up = up.map_or(0.0, |u| cp.normal.dot(&u));
             let better = best.is_none_or(|(_, r, a)| match up {
                 Some(_) => along_up > a,
@@ -1385,25 +1392,10 @@ impl MarkerFamily for HelipadMarker {
             return None;
         }
         // The pose's own residual: each ring point's distance from the circle, in pixels,
-        // the ring points paired with the circle's points their rays meet after the twelve
-        // corners in `out`.
-        let mut sum = 0.0;
-        for p in scratch.points.iter() {
-            let local = pose.marker_plane_point(p)?;
-            let rho = local.norm();
-            if rho < 1e-9 {
-                return None;
-            }
-            let on = Vector3::new(local.x / rho * r_in, local.y / rho * r_in, 0.0);
-            let q = camera.project(&pose.apply(&on))?;
-            let px = camera.pixel_from_normalized(*p);
-            sum += (q - px).norm_squared();
-            out.push(Correspondence {
-                marker_m: on,
-                image_px: px,
-            });
-        }
-        let n = scratch.points.len();
+        // the ring points paired after the twelve corners in `out`.
+        self.push_ring_pairs(camera, &pose, &scratch.points, out);
+        let ring_err_px = reprojection_rms_px(&out[12..], camera, &pose);
+        let inliers = out.len();
         let covariance = ring_and_corners_covariance(
             camera,
             out,
@@ -1415,9 +1407,9 @@ impl MarkerFamily for HelipadMarker {
         scratch.notes.pose_method = Some(PoseMethod::Conic);
         Some(PoseEstimate {
             marker_to_camera: pose,
-            reproj_err_px: (sum / n as f64).sqrt(),
+            reproj_err_px: ring_err_px,
             covariance,
-            inliers: n + 12,
+            inliers,
         })
     }
 
@@ -1435,7 +1427,7 @@ impl MarkerFamily for HelipadMarker {
             camera,
             corrs,
             &estimate.marker_to_camera,
-            MIN_SIGMA_PX,
+            DEFAULT_MIN_SIGMA_PX,
             &mut scratch.edge_points,
         )
     }
@@ -1468,21 +1460,8 @@ impl MarkerFamily for HelipadMarker {
         if !agrees {
             return false;
         }
-        // The ring's edge points join the corners: each paired with the circle point its ray
-        // meets under the current pose (the closest-point pairing of ICP).
-        for p in scratch.points.iter() {
-            let Some(local) = pose.marker_plane_point(p) else {
-                continue;
-            };
-            let rho = local.x.hypot(local.y);
-            if rho < 1e-9 {
-                continue;
-            }
-            out.push(Correspondence {
-                marker_m: Vector3::new(local.x / rho * r_in, local.y / rho * r_in, 0.0),
-                image_px: camera.pixel_from_normalized(*p),
-            });
-        }
+        // The ring's edge points join the corners.
+        self.push_ring_pairs(camera, pose, &scratch.points, out);
         scratch.notes.pose_method = Some(PoseMethod::KeypointsAndConic);
         true
     }
