@@ -10,8 +10,8 @@
 //! ```
 //!
 //! Module map, bottom layer first (a module imports only from the layers before it):
-//! - [`image`], [`geometry`], [`random`]: buffers and views, camera model and transforms,
-//!   deterministic random numbers;
+//! - [`image`], [`geometry`], [`random`], [`cpu`]: buffers and views, camera model and
+//!   transforms, deterministic random numbers, the hot loops' dispatch to AVX2;
 //! - [`imgproc`], [`pose`], [`tracking`]: image operations, pose solvers, the pose filter;
 //! - [`markers`]: the marker families;
 //! - [`detector`], [`sim`]: the per-frame pipeline; the renderer with ground truth;
@@ -52,6 +52,7 @@
 
 pub mod calibration;
 pub mod cli;
+pub mod cpu;
 pub mod detector;
 pub mod error;
 pub mod eval;

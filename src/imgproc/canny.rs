@@ -10,6 +10,7 @@
 //! same edges come out.
 
 use super::next_nonzero;
+use crate::cpu::vectorised;
 use crate::image::{GrayImage, ImageView};
 
 /// Parameters of [`canny`].
@@ -386,52 +387,54 @@ pub fn split_junctions(edges: &mut GrayImage, marks: &mut Vec<u32>) {
     }
 }
 
-/// 5×5 binomial blur ([1 4 6 4 1]/16 separably, a close Gaussian with σ ≈ 1), border replicated.
-/// Each output row is the column pass over the five rows around it, then the row pass over
-/// that, both in 16-bit lanes (the whole sum is at most 255 · 256, and 128 more for rounding);
-/// `tmp` holds one row.
-pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) {
-    let (w, h) = (view.width(), view.height());
-    out.resize(w, h);
-    // Every entry is written by the column pass: no clearing.
-    tmp.resize(w, 0);
-    if w == 0 || h == 0 {
-        return;
-    }
-    const K: [u16; 5] = [1, 4, 6, 4, 1];
-    let column = &mut tmp[..w];
-    for r in 0..h {
-        // Column pass into `column`, the five rows as slices of equal length (vectorised).
-        let t: [&[u8]; 5] =
-            std::array::from_fn(|k| &view.row((r + k).saturating_sub(2).min(h - 1))[..w]);
-        for (c, d) in column.iter_mut().enumerate() {
-            let p = |k: usize| u16::from(t[k][c]);
-            *d = p(0) + p(4) + 4 * (p(1) + p(3)) + 6 * p(2);
+vectorised! {
+    /// 5×5 binomial blur ([1 4 6 4 1]/16 separably, a close Gaussian with σ ≈ 1), border
+    /// replicated. Each output row is the column pass over the five rows around it, then the
+    /// row pass over that, both in 16-bit lanes (the whole sum is at most 255 · 256, and 128
+    /// more for rounding); `tmp` holds one row. Compiled for AVX2 too ([`crate::cpu`]).
+    pub fn blur5(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) {
+        let (w, h) = (view.width(), view.height());
+        out.resize(w, h);
+        // Every entry is written by the column pass: no clearing.
+        tmp.resize(w, 0);
+        if w == 0 || h == 0 {
+            return;
         }
-        let column = &*column;
-        let dst = out.row_mut(r);
-        let round = |s: u16| ((s + 128) >> 8) as u8;
-        // Row pass: clamped taps near the left and right edges, direct ones inside.
-        let clamped = |c: usize| {
-            let mut s = 0u16;
-            for (k, &wk) in K.iter().enumerate() {
-                s += wk * column[(c + k).saturating_sub(2).min(w - 1)];
+        const K: [u16; 5] = [1, 4, 6, 4, 1];
+        let column = &mut tmp[..w];
+        for r in 0..h {
+            // Column pass into `column`, the five rows as slices of equal length (vectorised).
+            let t: [&[u8]; 5] =
+                std::array::from_fn(|k| &view.row((r + k).saturating_sub(2).min(h - 1))[..w]);
+            for (c, d) in column.iter_mut().enumerate() {
+                let p = |k: usize| u16::from(t[k][c]);
+                *d = p(0) + p(4) + 4 * (p(1) + p(3)) + 6 * p(2);
             }
-            round(s)
-        };
-        if w < 5 {
-            for (c, d) in dst.iter_mut().enumerate() {
-                *d = clamped(c);
+            let column = &*column;
+            let dst = out.row_mut(r);
+            let round = |s: u16| ((s + 128) >> 8) as u8;
+            // Row pass: clamped taps near the left and right edges, direct ones inside.
+            let clamped = |c: usize| {
+                let mut s = 0u16;
+                for (k, &wk) in K.iter().enumerate() {
+                    s += wk * column[(c + k).saturating_sub(2).min(w - 1)];
+                }
+                round(s)
+            };
+            if w < 5 {
+                for (c, d) in dst.iter_mut().enumerate() {
+                    *d = clamped(c);
+                }
+                continue;
             }
-            continue;
-        }
-        for c in [0, 1, w - 2, w - 1] {
-            dst[c] = clamped(c);
-        }
-        let n = w - 4;
-        let q: [&[u16]; 5] = std::array::from_fn(|k| &column[k..k + n]);
-        for (i, d) in dst[2..w - 2].iter_mut().enumerate() {
-            *d = round(q[0][i] + q[4][i] + 4 * (q[1][i] + q[3][i]) + 6 * q[2][i]);
+            for c in [0, 1, w - 2, w - 1] {
+                dst[c] = clamped(c);
+            }
+            let n = w - 4;
+            let q: [&[u16]; 5] = std::array::from_fn(|k| &column[k..k + n]);
+            for (i, d) in dst[2..w - 2].iter_mut().enumerate() {
+                *d = round(q[0][i] + q[4][i] + 4 * (q[1][i] + q[3][i]) + 6 * q[2][i]);
+            }
         }
     }
 }

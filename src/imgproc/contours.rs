@@ -117,7 +117,12 @@ impl Contours {
             let row_start = i as usize * pw;
             let mut j = 0usize;
             loop {
-                j = next_event(&self.codes[row_start..row_start + pw], j + 1);
+                j = next_start(
+                    &self.codes[row_start..row_start + pw],
+                    &self.border[row_start..row_start + pw],
+                    j + 1,
+                    &mut lnbd,
+                );
                 if j + 1 >= pw {
                     break;
                 }
@@ -226,20 +231,37 @@ impl Contours {
     }
 }
 
-/// The first pixel at or after `from` (≥ 1) of a padded code row where the raster scan has
-/// something to do: a traced pixel (its border is met), or untraced foreground beside
-/// background (a border starts). Background, and untraced foreground between foreground, is
-/// passed sixteen pixels at a time where it can be, else eight. `row.len() − 1` (the frame's
-/// column) when there is none.
-fn next_event(row: &[u8], from: usize) -> usize {
+/// The first pixel at or after `from` (≥ 1) of a padded code row where a border starts:
+/// untraced foreground beside background, or a traced pixel whose east neighbour is background
+/// and was not examined (a hole border). `lnbd` becomes the border number of the last traced
+/// pixel before it (Suzuki–Abe's LNBD), read from `border`, the row's border numbers; the
+/// codes cannot change between two starts, so each word is read once. Background, and
+/// untraced foreground between foreground, is passed sixteen pixels at a time where it can be,
+/// else eight. `row.len() − 1` (the frame's column) when there is none.
+fn next_start(row: &[u8], border: &[i32], from: usize, lnbd: &mut i32) -> usize {
     const LOW: u64 = u64::from_le_bytes([1; 8]);
     let word = |k: usize| u64::from_le_bytes(row[k..k + 8].try_into().expect("eight bytes"));
-    // Codes are 0..=3: per byte, bit 0 of (x | x >> 1) says non-zero, bit 1 of x traced.
+    // Codes are 0..=3: per byte, bit 0 of (x | x >> 1) says non-zero, bit 1 of x traced, and
+    // a traced byte with bit 0 clear is `TRACED`. Returns (starts, traced).
     let events = |here: u64, left: u64, right: u64| {
         let nonzero = |x: u64| (x | x >> 1) & LOW;
         let traced = (here >> 1) & LOW;
         let untraced = here & !(here >> 1) & LOW;
-        traced | (untraced & !(nonzero(left) & nonzero(right)))
+        let open = traced & !here;
+        let starts = (untraced & !(nonzero(left) & nonzero(right))) | (open & !nonzero(right));
+        (starts, traced)
+    };
+    // The traced pixels before the first start (all of them when there is none) set LNBD;
+    // `at` is the first pixel of the bytes' lanes.
+    let mut met = |at: usize, starts: u64, traced: u64| {
+        let before = if starts == 0 {
+            traced
+        } else {
+            traced & ((starts & starts.wrapping_neg()) - 1)
+        };
+        if before != 0 {
+            *lnbd = border[at + (63 - before.leading_zeros() as usize) / 8];
+        }
     };
     const RUN16: u128 = u128::from_le_bytes([UNTRACED; 16]);
     let mut k = from;
@@ -254,16 +276,19 @@ fn next_event(row: &[u8], from: usize) -> usize {
                 continue;
             }
         }
-        let found = events(word(k), word(k - 1), word(k + 1));
-        if found != 0 {
-            return k + (found.trailing_zeros() / 8) as usize;
+        let (starts, traced) = events(word(k), word(k - 1), word(k + 1));
+        met(k, starts, traced);
+        if starts != 0 {
+            return k + (starts.trailing_zeros() / 8) as usize;
         }
         k += 8;
     }
     let last = row.len() - 1;
     while k < last {
         let byte = |x: u8| u64::from(x);
-        if events(byte(row[k]), byte(row[k - 1]), byte(row[k + 1])) != 0 {
+        let (starts, traced) = events(byte(row[k]), byte(row[k - 1]), byte(row[k + 1]));
+        met(k, starts, traced);
+        if starts != 0 {
             return k;
         }
         k += 1;

@@ -128,6 +128,7 @@ impl RowBand {
     /// subtracted, so a band only moves down (r0 and r1 never less than before, r0 ≤ r1 ≤
     /// the view's height). Entries wrap modulo 2³² as the integral image's do, and a box of
     /// fewer than 16.8 million pixels sums exactly.
+    #[inline(always)] // into the callers' AVX2 versions ([`crate::cpu`])
     pub fn slide(&mut self, view: &ImageView<'_, u8>, r0: usize, r1: usize) {
         let (old0, old1) = self.rows;
         assert!(
@@ -135,25 +136,30 @@ impl RowBand {
             "a band slides down: rows {old0}..{old1} to {r0}..{r1}"
         );
         assert_eq!(view.width(), self.columns.len(), "the band's width");
-        // Rows both left and entered (a jump past the old band) cancel: skip them.
-        for r in old1.max(r0)..r1 {
+        // Rows both left and entered (a jump past the old band) cancel: skip them. A row that
+        // enters and one that leaves are taken in one pass over the columns.
+        let (mut enter, enter_end) = (old1.max(r0), r1);
+        let (mut leave, leave_end) = (old0, r0.min(old1));
+        while enter < enter_end && leave < leave_end {
+            let (pe, pl) = (view.row(enter), view.row(leave));
+            for ((c, &pe), &pl) in self.columns.iter_mut().zip(pe).zip(pl) {
+                *c = c.wrapping_add(u32::from(pe)).wrapping_sub(u32::from(pl));
+            }
+            enter += 1;
+            leave += 1;
+        }
+        for r in enter..enter_end {
             for (c, &p) in self.columns.iter_mut().zip(view.row(r)) {
                 *c = c.wrapping_add(u32::from(p));
             }
         }
-        for r in old0..r0.min(old1) {
+        for r in leave..leave_end {
             for (c, &p) in self.columns.iter_mut().zip(view.row(r)) {
                 *c = c.wrapping_sub(u32::from(p));
             }
         }
         self.rows = (r0, r1);
-        // One chain: two chains over the row's halves, or four columns at a time with a carry,
-        // were no faster in interleaved runs on the bench frame.
-        let mut run = 0u32;
-        for (s, &c) in self.sums[1..].iter_mut().zip(&self.columns) {
-            run = run.wrapping_add(c);
-            *s = run;
-        }
+        prefix_sums(&self.columns, &mut self.sums);
     }
 
     /// The band's rows, [r0, r1).
@@ -169,6 +175,54 @@ impl RowBand {
     }
 }
 
+/// sums[0] = 0 and sums[c + 1] = values[0] + … + values[c], wrapping; `sums` is one longer
+/// than `values`. A running sum is one serial chain of adds; on x86-64 the SSE2 version sums
+/// four values at a time inside a register (two shifted adds) and carries the total from one
+/// four to the next, which took the threshold's row sums from about 0.55 to 0.33 µs per
+/// 1280-pixel row (`examples/prefix_timing`).
+#[inline(always)]
+pub fn prefix_sums(values: &[u32], sums: &mut [u32]) {
+    assert_eq!(sums.len(), values.len() + 1, "one more sum than values");
+    sums[0] = 0;
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE2 is part of every x86-64 CPU.
+    let done = unsafe { prefix_sums_sse2(values, sums) };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = 0;
+    let mut run = sums[done];
+    for (s, &v) in sums[done + 1..].iter_mut().zip(&values[done..]) {
+        run = run.wrapping_add(v);
+        *s = run;
+    }
+}
+
+/// [`prefix_sums`]' vector part: sums[1..=n] for the first n = 4⌊len/4⌋ values; returns n.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn prefix_sums_sse2(values: &[u32], sums: &mut [u32]) -> usize {
+    use std::arch::x86_64::{
+        __m128i, _mm_add_epi32, _mm_loadu_si128, _mm_setzero_si128, _mm_shuffle_epi32,
+        _mm_slli_si128, _mm_storeu_si128,
+    };
+    let n = values.len() / 4 * 4;
+    let mut carry = _mm_setzero_si128();
+    for (four, dst) in values[..n]
+        .chunks_exact(4)
+        .zip(sums[1..=n].chunks_exact_mut(4))
+    {
+        // SAFETY: `four` and `dst` are four u32 each, the sixteen bytes read and written
+        // (unaligned accesses).
+        let mut x = unsafe { _mm_loadu_si128(four.as_ptr().cast::<__m128i>()) };
+        x = _mm_add_epi32(x, _mm_slli_si128::<4>(x));
+        x = _mm_add_epi32(x, _mm_slli_si128::<8>(x));
+        x = _mm_add_epi32(x, carry);
+        carry = _mm_shuffle_epi32::<0xFF>(x);
+        // SAFETY: as above.
+        unsafe { _mm_storeu_si128(dst.as_mut_ptr().cast::<__m128i>(), x) };
+    }
+    n
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -176,6 +230,18 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        #[test]
+        fn prefix_sums_are_the_running_sums(values in proptest::collection::vec(any::<u32>(), 0..40)) {
+            let mut sums = vec![7; values.len() + 1];
+            prefix_sums(&values, &mut sums);
+            let mut run = 0u32;
+            prop_assert_eq!(sums[0], 0);
+            for (k, &v) in values.iter().enumerate() {
+                run = run.wrapping_add(v);
+                prop_assert_eq!(sums[k + 1], run, "at {}", k);
+            }
+        }
+
         #[test]
         fn box_sums_match_brute_force(w in 1usize..12, h in 1usize..12, seed in 0u64..1000,
                                       a in 0usize..12, b in 0usize..12, c in 0usize..12, d in 0usize..12,

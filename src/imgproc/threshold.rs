@@ -2,6 +2,7 @@
 //! frame as a [`RowBand`]) and Otsu's global threshold.
 
 use super::integral::RowBand;
+use crate::cpu::vectorised;
 use crate::image::{GrayImage, ImageView};
 
 /// Parameters of [`adaptive_threshold_mean`].
@@ -13,29 +14,35 @@ pub struct AdaptiveThresholdParams {
     pub offset: f64,
 }
 
-/// Marks dark pixels: out(c, r) = 255 where in(c, r) < mean(window around (c, r)) − offset, else 0.
-/// The window is clipped at the image border (the mean is over the pixels inside). `band`
-/// and `out` are reused buffers.
-pub fn adaptive_threshold_mean(
-    view: &ImageView<'_, u8>,
-    params: &AdaptiveThresholdParams,
-    band: &mut RowBand,
-    out: &mut GrayImage,
-) {
-    adaptive_threshold::<false>(view, params, band, out);
+vectorised! {
+    /// Marks dark pixels: out(c, r) = 255 where in(c, r) < mean(window around (c, r)) −
+    /// offset, else 0. The window is clipped at the image border (the mean is over the pixels
+    /// inside). `band` and `out` are reused buffers. Compiled for AVX2 too ([`crate::cpu`]).
+    pub fn adaptive_threshold_mean(
+        view: &ImageView<'_, u8>,
+        params: &AdaptiveThresholdParams,
+        band: &mut RowBand,
+        out: &mut GrayImage,
+    ) {
+        adaptive_threshold::<false>(view, params, band, out);
+    }
 }
 
-/// Marks bright pixels: out(c, r) = 255 where in(c, r) > mean(window around (c, r)) + offset,
-/// else 0 (the polarity of a bright pattern on a dark ground, like the helipad).
-pub fn adaptive_threshold_mean_bright(
-    view: &ImageView<'_, u8>,
-    params: &AdaptiveThresholdParams,
-    band: &mut RowBand,
-    out: &mut GrayImage,
-) {
-    adaptive_threshold::<true>(view, params, band, out);
+vectorised! {
+    /// Marks bright pixels: out(c, r) = 255 where in(c, r) > mean(window around (c, r)) +
+    /// offset, else 0 (the polarity of a bright pattern on a dark ground, like the helipad).
+    /// Compiled for AVX2 too ([`crate::cpu`]).
+    pub fn adaptive_threshold_mean_bright(
+        view: &ImageView<'_, u8>,
+        params: &AdaptiveThresholdParams,
+        band: &mut RowBand,
+        out: &mut GrayImage,
+    ) {
+        adaptive_threshold::<true>(view, params, band, out);
+    }
 }
 
+#[inline(always)]
 fn adaptive_threshold<const BRIGHT: bool>(
     view: &ImageView<'_, u8>,
     params: &AdaptiveThresholdParams,

@@ -21,6 +21,7 @@
 //! candle's layout; [`Validator::embedded`] loads the committed file.
 
 use super::super::MarkerError;
+use crate::cpu::vectorised;
 
 /// Input side, pixels.
 pub const INPUT: usize = 56;
@@ -78,6 +79,13 @@ struct Conv {
     b: Vec<f32>,
 }
 
+impl Conv {
+    /// Output side for an input `size` pixels square (zero padding k/2).
+    fn out_size(&self, size: usize) -> usize {
+        (size + 2 * (self.k / 2) - self.k) / self.stride + 1
+    }
+}
+
 /// The trained validator.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Validator {
@@ -90,7 +98,6 @@ pub struct ValidatorScratch {
     a: Vec<f32>,
     b: Vec<f32>,
     s: Vec<f32>,
-    e: Vec<f32>,
     cols: Vec<f32>,
 }
 
@@ -156,6 +163,7 @@ impl Validator {
         }
         let c = &self.convs;
         // C1 + P1.
+        s.a.resize(c[0].cout * c[0].out_size(INPUT).pow(2), 0.0);
         let mut size = conv(&c[0], input, INPUT, &mut s.cols, &mut s.a, true);
         size = maxpool(&s.a, c[0].cout, size, &mut s.b);
         // Fire1, Fire2 (14×14), P2, Fire3 (7×7), P3, Fire4 (3×3). `fire` reads its input from
@@ -171,6 +179,7 @@ impl Validator {
         // C2 without ReLU, P4, softmax.
         debug_assert_eq!(ch, c[13].cin);
         let area = size * size;
+        a.resize(c[13].cout * area, 0.0);
         conv(&c[13], &b[..ch * area], size, &mut s.cols, &mut a, false);
         s.a = a;
         s.b = b;
@@ -182,68 +191,136 @@ impl Validator {
     }
 }
 
-/// A convolution with zero padding k/2 on `input` (cin × size × size) into `out`; returns the
-/// output size. A k×k convolution first copies its input patches into `cols` (im2col: row
-/// (i, ky, kx) holds that tap's input value for every output pixel), so that every layer runs
-/// as the same multiply-add over whole contiguous planes, which the compiler vectorises.
-fn conv(
-    c: &Conv,
-    input: &[f32],
-    size: usize,
-    cols: &mut Vec<f32>,
-    out: &mut Vec<f32>,
-    relu: bool,
-) -> usize {
-    let pad = c.k / 2;
-    let osize = (size + 2 * pad - c.k) / c.stride + 1;
-    let oarea = osize * osize;
-    let taps = c.cin * c.k * c.k;
-    let src: &[f32] = if c.k == 1 && c.stride == 1 {
-        input
-    } else {
-        cols.clear();
-        cols.resize(taps * oarea, 0.0);
-        for i in 0..c.cin {
-            let plane = &input[i * size * size..(i + 1) * size * size];
-            for ky in 0..c.k {
-                for kx in 0..c.k {
-                    let row0 = ((i * c.k + ky) * c.k + kx) * oarea;
-                    let dst = &mut cols[row0..row0 + oarea];
-                    for oy in 0..osize {
-                        let iy = (oy * c.stride + ky) as isize - pad as isize;
-                        if iy < 0 || iy >= size as isize {
-                            continue;
-                        }
-                        let line = &plane[iy as usize * size..(iy as usize + 1) * size];
-                        for ox in 0..osize {
-                            let ix = (ox * c.stride + kx) as isize - pad as isize;
-                            if ix >= 0 && ix < size as isize {
-                                dst[oy * osize + ox] = line[ix as usize];
+vectorised! {
+    /// A convolution with zero padding k/2 on `input` (cin × size × size) into the first
+    /// cout × osize² values of `out`; returns the output size osize. A k×k convolution first
+    /// copies its input patches into `cols` (im2col: row (i, ky, kx) holds that tap's input
+    /// value for every output pixel), so that every layer runs as the same multiply-add over
+    /// whole contiguous planes ([`multiply_planes`]), which the compiler vectorises (compiled
+    /// for AVX2 too, [`crate::cpu`]).
+    fn conv(
+        c: &Conv,
+        input: &[f32],
+        size: usize,
+        cols: &mut Vec<f32>,
+        out: &mut [f32],
+        relu: bool,
+    ) -> usize {
+        let pad = c.k / 2;
+        let osize = c.out_size(size);
+        let oarea = osize * osize;
+        let taps = c.cin * c.k * c.k;
+        let src: &[f32] = if c.k == 1 && c.stride == 1 {
+            input
+        } else {
+            cols.clear();
+            cols.resize(taps * oarea, 0.0);
+            // Output columns ox whose input column ox·stride + kx − pad is inside: [lo, hi).
+            let inside = |kx: usize| {
+                let lo = pad.saturating_sub(kx).div_ceil(c.stride);
+                let hi = ((size + pad - kx).div_ceil(c.stride)).min(osize);
+                (lo, hi.max(lo))
+            };
+            for i in 0..c.cin {
+                let plane = &input[i * size * size..(i + 1) * size * size];
+                for ky in 0..c.k {
+                    for kx in 0..c.k {
+                        let row0 = ((i * c.k + ky) * c.k + kx) * oarea;
+                        let dst = &mut cols[row0..row0 + oarea];
+                        let (lo, hi) = inside(kx);
+                        for oy in 0..osize {
+                            let iy = (oy * c.stride + ky) as isize - pad as isize;
+                            if iy < 0 || iy >= size as isize {
+                                continue;
+                            }
+                            let line = &plane[iy as usize * size..(iy as usize + 1) * size];
+                            let out_row = &mut dst[oy * osize + lo..oy * osize + hi];
+                            let first = lo * c.stride + kx - pad;
+                            for (d, &v) in out_row
+                                .iter_mut()
+                                .zip(line[first..].iter().step_by(c.stride))
+                            {
+                                *d = v;
                             }
                         }
                     }
                 }
             }
+            cols
+        };
+        let out = &mut out[..c.cout * oarea];
+        multiply_planes(&c.w, &c.b, src, taps, oarea, out);
+        if relu {
+            out.iter_mut().for_each(|v| *v = v.max(0.0));
         }
-        cols
-    };
-    out.clear();
-    out.resize(c.cout * oarea, 0.0);
-    // out[o] = b[o] + Σ_j w[o, j]·src[j]: one multiply-add per (o, j) over the whole plane.
-    for o in 0..c.cout {
-        let dst = &mut out[o * oarea..(o + 1) * oarea];
-        dst.fill(c.b[o]);
-        for j in 0..taps {
-            let w = c.w[o * taps + j];
-            for (d, &x) in dst.iter_mut().zip(&src[j * oarea..(j + 1) * oarea]) {
-                *d += w * x;
+        osize
+    }
+}
+
+/// Output channels [`multiply_planes`] computes together.
+const BLOCK_CHANNELS: usize = 4;
+/// Output pixels [`multiply_planes`] computes together (one AVX2 register of f32).
+const BLOCK_PIXELS: usize = 8;
+
+/// out[o] = b[o] + Σ_j w[o, j]·src[j] over planes of `area` pixels, `taps` of them in `src`:
+/// four channels and eight pixels at a time, their sums in registers, so that each input value
+/// loaded serves four channels and no partial sum goes through memory. Each sum is taken in the
+/// same order (bias, then taps 0, 1, …), so the result does not depend on the blocking.
+#[inline(always)]
+fn multiply_planes(w: &[f32], b: &[f32], src: &[f32], taps: usize, area: usize, out: &mut [f32]) {
+    let cout = b.len();
+    for o in (0..cout).step_by(BLOCK_CHANNELS) {
+        let rows = (cout - o).min(BLOCK_CHANNELS);
+        // Past the last channel the block repeats it, and those sums are not stored.
+        let ch = |r: usize| o + r.min(rows - 1);
+        let wr: [&[f32]; BLOCK_CHANNELS] = std::array::from_fn(|r| &w[ch(r) * taps..][..taps]);
+        let bias: [f32; BLOCK_CHANNELS] = std::array::from_fn(|r| b[ch(r)]);
+        for p in (0..area).step_by(BLOCK_PIXELS) {
+            let n = (area - p).min(BLOCK_PIXELS);
+            // A block past the end of its plane reads the next plane's first pixels, whose
+            // sums are not stored; only the last plane's is copied out and padded.
+            let acc = pixel_block(wr, bias, taps, |j| match src.get(j * area + p..) {
+                Some(rest) if rest.len() >= BLOCK_PIXELS => {
+                    rest[..BLOCK_PIXELS].try_into().expect("a full block")
+                }
+                _ => {
+                    let mut x = [0.0; BLOCK_PIXELS];
+                    x[..n].copy_from_slice(&src[j * area + p..][..n]);
+                    x
+                }
+            });
+            for (r, a) in acc.iter().enumerate().take(rows) {
+                let dst = &mut out[(o + r) * area + p..][..n];
+                if let Ok(full) = <&mut [f32; BLOCK_PIXELS]>::try_from(&mut *dst) {
+                    *full = *a; // a fixed-size copy, not a call to memcpy
+                } else {
+                    dst.copy_from_slice(&a[..n]);
+                }
             }
         }
     }
-    if relu {
-        out.iter_mut().for_each(|v| *v = v.max(0.0));
+}
+
+/// One block of [`multiply_planes`]: the sums of four channels over eight pixels, tap `j`'s
+/// pixels from `x(j)`.
+#[inline(always)]
+fn pixel_block(
+    wr: [&[f32]; BLOCK_CHANNELS],
+    bias: [f32; BLOCK_CHANNELS],
+    taps: usize,
+    x: impl Fn(usize) -> [f32; BLOCK_PIXELS],
+) -> [[f32; BLOCK_PIXELS]; BLOCK_CHANNELS] {
+    let mut acc = bias.map(|v| [v; BLOCK_PIXELS]);
+    for j in 0..taps {
+        let x = x(j);
+        for (a, wr) in acc.iter_mut().zip(&wr) {
+            let wv = wr[j];
+            for (s, &v) in a.iter_mut().zip(&x) {
+                *s += wv * v;
+            }
+        }
     }
-    osize
+    acc
 }
 
 /// 2×2 max-pooling with stride 2 (the last odd row and column dropped, as PyTorch and candle
@@ -273,14 +350,14 @@ fn fire(
     s: &mut ValidatorScratch,
     out: &mut Vec<f32>,
 ) -> usize {
-    conv(&c[0], input, size, &mut s.cols, &mut s.s, true);
     let area = size * size;
+    s.s.resize(c[0].cout * area, 0.0);
+    conv(&c[0], input, size, &mut s.cols, &mut s.s, true);
+    // The two expansions straight into their halves of the concatenation.
     let (e1, e3) = (c[1].cout, c[2].cout);
-    out.clear();
     out.resize((e1 + e3) * area, 0.0);
-    conv(&c[1], &s.s, size, &mut s.cols, &mut s.e, true);
-    out[..e1 * area].copy_from_slice(&s.e);
-    conv(&c[2], &s.s, size, &mut s.cols, &mut s.e, true);
-    out[e1 * area..].copy_from_slice(&s.e);
+    let (first, second) = out[..(e1 + e3) * area].split_at_mut(e1 * area);
+    conv(&c[1], &s.s, size, &mut s.cols, first, true);
+    conv(&c[2], &s.s, size, &mut s.cols, second, true);
     e1 + e3
 }
