@@ -45,6 +45,17 @@ fn imgproc(c: &mut Criterion) {
                 })
             },
         );
+        g.bench_with_input(
+            BenchmarkId::new("adaptive_threshold_portable", &size),
+            &frame,
+            |b, f| {
+                b.iter(|| {
+                    touchdown::cpu::portable(|| {
+                        adaptive_threshold_mean(black_box(&f.view()), &params, &mut band, &mut bin)
+                    })
+                })
+            },
+        );
         g.bench_with_input(BenchmarkId::new("contours", &size), &bin, |b, bin| {
             b.iter(|| contours.find(black_box(&bin.view())))
         });

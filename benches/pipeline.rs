@@ -39,6 +39,15 @@ fn family_benches(c: &mut Criterion, kind: Family) {
             &frame,
             |b, f| b.iter(|| det.detect(black_box(&f.view())).unwrap()),
         );
+        // The same with the hot loops' baseline versions only (`touchdown::cpu`): the gain
+        // from AVX2, measured in the same run.
+        g.bench_with_input(
+            BenchmarkId::new("detect_end_to_end_portable", &size),
+            &frame,
+            |b, f| {
+                b.iter(|| touchdown::cpu::portable(|| det.detect(black_box(&f.view())).unwrap()))
+            },
+        );
 
         let family = kind.build(1.0).unwrap();
         let mut scratch = Scratch::default();

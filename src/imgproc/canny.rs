@@ -52,144 +52,147 @@ pub struct CannyScratch {
     histogram: Vec<u32>,
 }
 
-/// Edge map of `view` into `out` (255 = edge). Pixels on the image border are never edges.
-pub fn canny(
-    view: &ImageView<'_, u8>,
-    params: &CannyParams,
-    scratch: &mut CannyScratch,
-    out: &mut GrayImage,
-) {
-    let (w, h) = (view.width(), view.height());
-    out.resize(w, h);
-    out.as_mut_slice().fill(0);
-    if w < 3 || h < 3 {
-        return;
-    }
-    let n = w * h;
-    // The passes below write every interior pixel of these each frame and never a border
-    // one, so the buffers are zeroed only when the frame size changes.
-    if scratch.size != (w, h) {
-        scratch.size = (w, h);
-        for buffer in [&mut scratch.state, &mut scratch.dirs] {
-            buffer.clear();
-            buffer.resize(n, 0);
+vectorised! {
+    /// Edge map of `view` into `out` (255 = edge). Pixels on the image border are never edges.
+    /// Compiled for AVX2 too ([`crate::cpu`]).
+    pub fn canny(
+        view: &ImageView<'_, u8>,
+        params: &CannyParams,
+        scratch: &mut CannyScratch,
+        out: &mut GrayImage,
+    ) {
+        let (w, h) = (view.width(), view.height());
+        out.resize(w, h);
+        out.as_mut_slice().fill(0);
+        if w < 3 || h < 3 {
+            return;
         }
-        scratch.magnitude.clear();
-        scratch.magnitude.resize(n, 0);
-        scratch.survivors.clear();
-        scratch.survivors.resize(n, 0);
-    }
-    // Below the lowest possible low threshold nothing can become an edge.
-    let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
-    // Sobel with |Gx| + |Gy| and the gradient direction quantised to 4 (see `canny_reference`).
-    for r in 1..h - 1 {
-        let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
-        let mag = &mut scratch.magnitude[r * w..(r + 1) * w];
-        let dir = &mut scratch.dirs[r * w..(r + 1) * w];
-        for c in 1..w - 1 {
-            let (ul, uc, ur) = (up[c - 1] as i32, up[c] as i32, up[c + 1] as i32);
-            let (ml, mr) = (mid[c - 1] as i32, mid[c + 1] as i32);
-            let (dl, dc, dr) = (down[c - 1] as i32, down[c] as i32, down[c + 1] as i32);
-            let gx = (ur + 2 * mr + dr) - (ul + 2 * ml + dl);
-            let gy = (dl + 2 * dc + dr) - (ul + 2 * uc + ur);
-            let (ax, ay) = (gx.abs(), gy.abs());
-            mag[c] = (ax + ay).min(u16::MAX as i32) as u16;
-            dir[c] = if ay * 128 <= ax * 53 {
-                0
-            } else if ax * 128 <= ay * 53 {
-                2
-            } else if (gx > 0) == (gy > 0) {
-                1
-            } else {
-                3
-            };
-        }
-    }
-    // Non-maximum suppression with the neighbour offset looked up by direction.
-    scratch.histogram.clear();
-    scratch.histogram.resize(HISTOGRAM_BINS, 0);
-    // Without branches on the data (on textured ground they mispredict about every other
-    // pixel): each pixel compares with both neighbours of all four directions and keeps the
-    // pair its direction selects; then each row's survivors are collected.
-    let mag = &scratch.magnitude;
-    // `survivors` has room for every pixel: they are written without a branch (below). A
-    // slice, not the Vec: through the Vec the compaction loop reloaded its pointer and length
-    // from memory after every store.
-    let kept = &mut scratch.survivors[..];
-    let mut survivors = 0usize;
-    for r in 1..h - 1 {
-        let (up, mid, down) = (
-            &mag[(r - 1) * w..r * w],
-            &mag[r * w..(r + 1) * w],
-            &mag[(r + 1) * w..(r + 2) * w],
-        );
-        let dirs = &scratch.dirs[r * w..(r + 1) * w];
-        let state = &mut scratch.state[r * w..(r + 1) * w];
-        for c in 1..w - 1 {
-            let (m, d) = (mid[c], dirs[c]);
-            // Direction 0: left/right; 1: up-left/down-right (offset w + 1); 2: up/down;
-            // 3: up-right/down-left (offset w − 1). Element-wise masks, so it vectorises.
-            let peak = |before: u16, after: u16| (m > before) & (m >= after);
-            let keep = (d == 0) & peak(mid[c - 1], mid[c + 1])
-                | (d == 1) & peak(up[c - 1], down[c + 1])
-                | (d == 2) & peak(up[c], down[c])
-                | (d == 3) & peak(up[c + 1], down[c - 1]);
-            state[c] = (keep & (m >= floor)) as u8;
-        }
-        // Stream compaction without branches inside a word (which textured ground
-        // mispredicts): every pixel writes its index and advances the count by its 0/1 state;
-        // eight states that are all zero are passed with one compare.
-        let mut c = 1;
-        while c + 8 < w {
-            let word = u64::from_le_bytes(state[c..c + 8].try_into().expect("eight bytes"));
-            if word != 0 {
-                for (k, &s) in state[c..c + 8].iter().enumerate() {
-                    kept[survivors] = (r * w + c + k) as u32;
-                    survivors += s as usize;
-                }
+        let n = w * h;
+        // The passes below write every interior pixel of these each frame and never a border
+        // one, so the buffers are zeroed only when the frame size changes.
+        if scratch.size != (w, h) {
+            scratch.size = (w, h);
+            for buffer in [&mut scratch.state, &mut scratch.dirs] {
+                buffer.clear();
+                buffer.resize(n, 0);
             }
-            c += 8;
+            scratch.magnitude.clear();
+            scratch.magnitude.resize(n, 0);
+            scratch.survivors.clear();
+            scratch.survivors.resize(n, 0);
         }
-        for (k, &s) in state[c..w - 1].iter().enumerate() {
-            kept[survivors] = (r * w + c + k) as u32;
-            survivors += s as usize;
+        // Below the lowest possible low threshold nothing can become an edge.
+        let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
+        // Sobel with |Gx| + |Gy| and the gradient direction quantised to 4 (see `canny_reference`).
+        for r in 1..h - 1 {
+            let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
+            let mag = &mut scratch.magnitude[r * w..(r + 1) * w];
+            let dir = &mut scratch.dirs[r * w..(r + 1) * w];
+            for c in 1..w - 1 {
+                let (ul, uc, ur) = (up[c - 1] as i32, up[c] as i32, up[c + 1] as i32);
+                let (ml, mr) = (mid[c - 1] as i32, mid[c + 1] as i32);
+                let (dl, dc, dr) = (down[c - 1] as i32, down[c] as i32, down[c + 1] as i32);
+                let gx = (ur + 2 * mr + dr) - (ul + 2 * ml + dl);
+                let gy = (dl + 2 * dc + dr) - (ul + 2 * uc + ur);
+                let (ax, ay) = (gx.abs(), gy.abs());
+                mag[c] = (ax + ay).min(u16::MAX as i32) as u16;
+                dir[c] = if ay * 128 <= ax * 53 {
+                    0
+                } else if ax * 128 <= ay * 53 {
+                    2
+                } else if (gx > 0) == (gy > 0) {
+                    1
+                } else {
+                    3
+                };
+            }
         }
-    }
-    for &i in &scratch.survivors[..survivors] {
-        scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
-    }
-    let (low, high) = thresholds(&scratch.histogram, survivors as u32, params);
-    // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
-    let stack = &mut scratch.stack;
-    stack.clear();
-    let edges = out.as_mut_slice();
-    for &i in &scratch.survivors[..survivors] {
-        let i = i as usize;
-        if mag[i] as f64 >= high {
-            scratch.state[i] = 2;
-            edges[i] = 255;
-            stack.push(i as u32);
+        // Non-maximum suppression with the neighbour offset looked up by direction.
+        scratch.histogram.clear();
+        scratch.histogram.resize(HISTOGRAM_BINS, 0);
+        // Without branches on the data (on textured ground they mispredict about every other
+        // pixel): each pixel compares with both neighbours of all four directions and keeps the
+        // pair its direction selects; then each row's survivors are collected.
+        let mag = &scratch.magnitude;
+        // `survivors` has room for every pixel: they are written without a branch (below). A
+        // slice, not the Vec: through the Vec the compaction loop reloaded its pointer and length
+        // from memory after every store.
+        let kept = &mut scratch.survivors[..];
+        let mut survivors = 0usize;
+        for r in 1..h - 1 {
+            let (up, mid, down) = (
+                &mag[(r - 1) * w..r * w],
+                &mag[r * w..(r + 1) * w],
+                &mag[(r + 1) * w..(r + 2) * w],
+            );
+            let dirs = &scratch.dirs[r * w..(r + 1) * w];
+            let state = &mut scratch.state[r * w..(r + 1) * w];
+            for c in 1..w - 1 {
+                let (m, d) = (mid[c], dirs[c]);
+                // Direction 0: left/right; 1: up-left/down-right (offset w + 1); 2: up/down;
+                // 3: up-right/down-left (offset w − 1). Element-wise masks, so it vectorises.
+                let peak = |before: u16, after: u16| (m > before) & (m >= after);
+                let keep = (d == 0) & peak(mid[c - 1], mid[c + 1])
+                    | (d == 1) & peak(up[c - 1], down[c + 1])
+                    | (d == 2) & peak(up[c], down[c])
+                    | (d == 3) & peak(up[c + 1], down[c - 1]);
+                state[c] = (keep & (m >= floor)) as u8;
+            }
+            // Stream compaction without branches inside a word (which textured ground
+            // mispredicts): every pixel writes its index and advances the count by its 0/1 state;
+            // eight states that are all zero are passed with one compare.
+            let mut c = 1;
+            while c + 8 < w {
+                let word = u64::from_le_bytes(state[c..c + 8].try_into().expect("eight bytes"));
+                if word != 0 {
+                    for (k, &s) in state[c..c + 8].iter().enumerate() {
+                        kept[survivors] = (r * w + c + k) as u32;
+                        survivors += s as usize;
+                    }
+                }
+                c += 8;
+            }
+            for (k, &s) in state[c..w - 1].iter().enumerate() {
+                kept[survivors] = (r * w + c + k) as u32;
+                survivors += s as usize;
+            }
         }
-    }
-    let neighbours = [
-        1isize,
-        -1,
-        w as isize,
-        -(w as isize),
-        w as isize + 1,
-        w as isize - 1,
-        1 - w as isize,
-        -1 - w as isize,
-    ];
-    while let Some(i) = stack.pop() {
-        let i = i as usize;
-        // Suppression only marks interior pixels, so every neighbour index is in range.
-        for d in neighbours {
-            let j = (i as isize + d) as usize;
-            if scratch.state[j] == 1 && mag[j] as f64 >= low {
-                scratch.state[j] = 2;
-                edges[j] = 255;
-                stack.push(j as u32);
+        for &i in &scratch.survivors[..survivors] {
+            scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
+        }
+        let (low, high) = thresholds(&scratch.histogram, survivors as u32, params);
+        // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
+        let stack = &mut scratch.stack;
+        stack.clear();
+        let edges = out.as_mut_slice();
+        for &i in &scratch.survivors[..survivors] {
+            let i = i as usize;
+            if mag[i] as f64 >= high {
+                scratch.state[i] = 2;
+                edges[i] = 255;
+                stack.push(i as u32);
+            }
+        }
+        let neighbours = [
+            1isize,
+            -1,
+            w as isize,
+            -(w as isize),
+            w as isize + 1,
+            w as isize - 1,
+            1 - w as isize,
+            -1 - w as isize,
+        ];
+        while let Some(i) = stack.pop() {
+            let i = i as usize;
+            // Suppression only marks interior pixels, so every neighbour index is in range.
+            for d in neighbours {
+                let j = (i as isize + d) as usize;
+                if scratch.state[j] == 1 && mag[j] as f64 >= low {
+                    scratch.state[j] = 2;
+                    edges[j] = 255;
+                    stack.push(j as u32);
+                }
             }
         }
     }

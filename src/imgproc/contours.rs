@@ -7,6 +7,7 @@
 //! pixel, each with its parent border, which is what OpenCV's `findContours` computes; the
 //! two-level view of `RETR_CCOMP` (outer borders and their holes) is [`Contours::ccomp_parent`].
 
+use crate::cpu::vectorised;
 use crate::image::ImageView;
 
 /// One traced border.
@@ -84,6 +85,11 @@ impl Contours {
 
     /// Traces every border of `binary` (non-zero = foreground), replacing previous contents.
     pub fn find(&mut self, binary: &ImageView<'_, u8>) {
+        find_borders(self, binary)
+    }
+
+    #[inline(always)]
+    fn find_inline(&mut self, binary: &ImageView<'_, u8>) {
         self.points.clear();
         self.contours.clear();
         let (w, h) = (binary.width(), binary.height());
@@ -176,6 +182,7 @@ impl Contours {
     /// Steps 3.1–3.5 of the algorithm from (i, j) with the background neighbour (i+dr, j+dc).
     /// The tracer walks linear indices and carries the direction back to the previous pixel
     /// (the opposite of the step just taken) instead of recovering it from coordinates.
+    #[inline(always)]
     fn follow(&mut self, i: i32, j: i32, dr: i32, dc: i32, nbd: i32, stride: i32) {
         let step: [isize; 8] = DIRS.map(|(r, c)| (r * stride + c) as isize);
         let start = (i * stride + j) as usize;
@@ -231,6 +238,12 @@ impl Contours {
     }
 }
 
+vectorised! {
+    fn find_borders(contours: &mut Contours, binary: &ImageView<'_, u8>) {
+        contours.find_inline(binary)
+    }
+}
+
 /// The first pixel at or after `from` (≥ 1) of a padded code row where a border starts:
 /// untraced foreground beside background, or a traced pixel whose east neighbour is background
 /// and was not examined (a hole border). `lnbd` becomes the border number of the last traced
@@ -238,6 +251,7 @@ impl Contours {
 /// codes cannot change between two starts, so each word is read once. Background, and
 /// untraced foreground between foreground, is passed sixteen pixels at a time where it can be,
 /// else eight. `row.len() − 1` (the frame's column) when there is none.
+#[inline(always)]
 fn next_start(row: &[u8], border: &[i32], from: usize, lnbd: &mut i32) -> usize {
     const LOW: u64 = u64::from_le_bytes([1; 8]);
     let word = |k: usize| u64::from_le_bytes(row[k..k + 8].try_into().expect("eight bytes"));

@@ -5,6 +5,7 @@
 //! convolution of [1 1 1 1 1] and the binomial [1 6 15 20 15 6 1] (sum 320). Applying it once
 //! costs one pass instead of two and rounds once instead of twice.
 
+use crate::cpu::vectorised;
 use crate::image::{GrayImage, ImageView};
 
 /// Paper 003's 5×5 mean followed by its 7×7 Gaussian (binomial, σ ≈ 1.22), as one 11-tap kernel.
@@ -96,78 +97,83 @@ pub fn separable_filter(
     }
 }
 
-/// [`MEAN5_GAUSS7`] without run-time weights, in two halves whose sums fit their lanes. The
-/// 11-tap kernel is the 10-tap [`MEAN5_BINOMIAL5`] (sum 160) convolved with [1 1]: each
-/// column first gets the 10-tap kernel in 16-bit lanes (255 · 160 fits), its weights
-/// compile-time constants (eight lanes per instruction, where 32-bit multiplications are slow
-/// on baseline x86-64); each such row then gets the whole 11-tap kernel along the row as the
-/// 5-tap sum and then the binomial [1 6 15 20 15 6 1], each in one pass, over the row extended
-/// by five repeated border samples on each side; and each output row is the sum of two consecutive such rows, the column's remaining
-/// [1 1]. With repeated border rows and columns this is exactly [`separable_filter`] with
-/// [`MEAN5_GAUSS7`], and no row of the frame is stored. `tmp` and `out` are reused buffers.
-pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut GrayImage) {
-    const HALF: usize = 5;
-    const CHUNK: usize = 64;
-    let (w, h) = (view.width(), view.height());
-    out.resize(w, h);
-    if w == 0 || h == 0 {
-        return;
-    }
-    let pw = w + 2 * HALF;
-    // Layout: two padded lines of work, then two rows of the row pass (the previous and this
-    // one). Every entry is written before it is read: no clearing.
-    tmp.resize(2 * pw + 2 * w, 0);
-    let (line, rest) = tmp.split_at_mut(pw);
-    let (line2, rest) = rest.split_at_mut(pw);
-    let (mut previous, mut current) = rest.split_at_mut(w);
-    // The row pass on a padded line of length n + 10 (`a`), its n values into `out`: the
-    // 5-sum into `b`, then the binomial over it, its weights written as shifts and additions
-    // (6 = 4 + 2, 15 = 16 − 1, 20 = 16 + 4). Each tap is its own slice, so both loops
-    // vectorise (indexing one slice at i + k kept the bounds checks and the loop scalar).
-    fn cascade(a: &[u32], b: &mut [u32], n: usize, out: &mut [u32]) {
-        // b[i] = a[i] + … + a[i + 4], i < n + 6.
-        let m = n + 6;
-        let f: [&[u32]; 5] = std::array::from_fn(|k| &a[k..k + m]);
-        for (i, d) in b[..m].iter_mut().enumerate() {
-            *d = f[0][i] + f[1][i] + f[2][i] + f[3][i] + f[4][i];
+vectorised! {
+    /// [`MEAN5_GAUSS7`] without run-time weights, in two halves whose sums fit their lanes.
+    /// The 11-tap kernel is the 10-tap [`MEAN5_BINOMIAL5`] (sum 160) convolved with [1 1]:
+    /// each column first gets the 10-tap kernel in 16-bit lanes (255 · 160 fits), its weights
+    /// compile-time constants (eight lanes per instruction, where 32-bit multiplications are
+    /// slow on baseline x86-64); each such row then gets the whole 11-tap kernel along the row
+    /// as the 5-tap sum and then the binomial [1 6 15 20 15 6 1], each in one pass, over the
+    /// row extended by five repeated border samples on each side; and each output row is the
+    /// sum of two consecutive such rows, the column's remaining [1 1]. With repeated border
+    /// rows and columns this is exactly [`separable_filter`] with [`MEAN5_GAUSS7`], and no row
+    /// of the frame is stored. `tmp` and `out` are reused buffers. Compiled for AVX2 too
+    /// ([`crate::cpu`]).
+    pub fn mean5_gauss7(view: &ImageView<'_, u8>, tmp: &mut Vec<u32>, out: &mut GrayImage) {
+        const HALF: usize = 5;
+        const CHUNK: usize = 64;
+        let (w, h) = (view.width(), view.height());
+        out.resize(w, h);
+        if w == 0 || h == 0 {
+            return;
         }
-        let t: [&[u32]; 7] = std::array::from_fn(|k| &b[k..k + n]);
-        for (i, d) in out[..n].iter_mut().enumerate() {
-            let (x, y) = (t[0][i] + t[6][i], t[1][i] + t[5][i]);
-            let (z, c) = (t[2][i] + t[4][i], t[3][i]);
-            *d = x + (y << 2) + (y << 1) + (z << 4) - z + (c << 4) + (c << 2);
+        let pw = w + 2 * HALF;
+        // Layout: two padded lines of work, then two rows of the row pass (the previous and this
+        // one). Every entry is written before it is read: no clearing.
+        tmp.resize(2 * pw + 2 * w, 0);
+        let (line, rest) = tmp.split_at_mut(pw);
+        let (line2, rest) = rest.split_at_mut(pw);
+        let (mut previous, mut current) = rest.split_at_mut(w);
+        // The row pass on a padded line of length n + 10 (`a`), its n values into `out`: the
+        // 5-sum into `b`, then the binomial over it, its weights written as shifts and additions
+        // (6 = 4 + 2, 15 = 16 − 1, 20 = 16 + 4). Each tap is its own slice, so both loops
+        // vectorise (indexing one slice at i + k kept the bounds checks and the loop scalar).
+        #[inline(always)]
+        fn cascade(a: &[u32], b: &mut [u32], n: usize, out: &mut [u32]) {
+            // b[i] = a[i] + … + a[i + 4], i < n + 6.
+            let m = n + 6;
+            let f: [&[u32]; 5] = std::array::from_fn(|k| &a[k..k + m]);
+            for (i, d) in b[..m].iter_mut().enumerate() {
+                *d = f[0][i] + f[1][i] + f[2][i] + f[3][i] + f[4][i];
+            }
+            let t: [&[u32]; 7] = std::array::from_fn(|k| &b[k..k + n]);
+            for (i, d) in out[..n].iter_mut().enumerate() {
+                let (x, y) = (t[0][i] + t[6][i], t[1][i] + t[5][i]);
+                let (z, c) = (t[2][i] + t[4][i], t[3][i]);
+                *d = x + (y << 2) + (y << 1) + (z << 4) - z + (c << 4) + (c << 2);
+            }
         }
-    }
-    const K: [u16; 10] = MEAN5_BINOMIAL5;
-    // Row s of the column pass is the 10-tap kernel over frame rows s − 5 … s + 4 (clamped);
-    // output row r is the sum of the row pass of rows r and r + 1.
-    for s in 0..=h {
-        let t: [&[u8]; 10] =
-            std::array::from_fn(|j| view.row((s + j).saturating_sub(HALF).min(h - 1)));
-        for c0 in (0..w).step_by(CHUNK) {
-            let n = CHUNK.min(w - c0);
-            // One symmetric pair of rows at a time over the chunk (vectorised).
-            let mut v = [0u16; CHUNK];
-            for j in 0..5 {
-                let (upper, lower) = (&t[j][c0..c0 + n], &t[9 - j][c0..c0 + n]);
-                for ((d, &a), &b) in v[..n].iter_mut().zip(upper).zip(lower) {
-                    *d += K[j] * (u16::from(a) + u16::from(b));
+        const K: [u16; 10] = MEAN5_BINOMIAL5;
+        // Row s of the column pass is the 10-tap kernel over frame rows s − 5 … s + 4 (clamped);
+        // output row r is the sum of the row pass of rows r and r + 1.
+        for s in 0..=h {
+            let t: [&[u8]; 10] =
+                std::array::from_fn(|j| view.row((s + j).saturating_sub(HALF).min(h - 1)));
+            for c0 in (0..w).step_by(CHUNK) {
+                let n = CHUNK.min(w - c0);
+                // One symmetric pair of rows at a time over the chunk (vectorised).
+                let mut v = [0u16; CHUNK];
+                for j in 0..5 {
+                    let (upper, lower) = (&t[j][c0..c0 + n], &t[9 - j][c0..c0 + n]);
+                    for ((d, &a), &b) in v[..n].iter_mut().zip(upper).zip(lower) {
+                        *d += K[j] * (u16::from(a) + u16::from(b));
+                    }
+                }
+                for (d, &x) in line[HALF + c0..HALF + c0 + n].iter_mut().zip(&v[..n]) {
+                    *d = u32::from(x);
                 }
             }
-            for (d, &x) in line[HALF + c0..HALF + c0 + n].iter_mut().zip(&v[..n]) {
-                *d = u32::from(x);
+            let (first, last) = (line[HALF], line[HALF + w - 1]);
+            line[..HALF].fill(first);
+            line[HALF + w..].fill(last);
+            cascade(line, line2, w, current);
+            if s > 0 {
+                for ((d, &a), &b) in out.row_mut(s - 1).iter_mut().zip(&*previous).zip(&*current) {
+                    *d = normalise(a + b);
+                }
             }
+            std::mem::swap(&mut previous, &mut current);
         }
-        let (first, last) = (line[HALF], line[HALF + w - 1]);
-        line[..HALF].fill(first);
-        line[HALF + w..].fill(last);
-        cascade(line, line2, w, current);
-        if s > 0 {
-            for ((d, &a), &b) in out.row_mut(s - 1).iter_mut().zip(&*previous).zip(&*current) {
-                *d = normalise(a + b);
-            }
-        }
-        std::mem::swap(&mut previous, &mut current);
     }
 }
 
@@ -182,7 +188,7 @@ const NORM: u32 = 320 * 320;
 /// 320² and rounded to nearest, as 8 bits: ⌊(s + 320²/2) / 2¹²⌋ / 25 (nested floor divisions
 /// compose), the division by 25 of a number below 6,400 as a multiplication by ⌈2¹⁸/25⌉ and a
 /// shift (exact there; tested for every value), so that the loop stays in 32-bit lanes.
-#[inline]
+#[inline(always)]
 fn normalise(s: u32) -> u8 {
     let x = (s + NORM / 2) >> 12;
     // At most 255 for a sum of 8-bit pixels (255 · 320² gives x = 6,387).

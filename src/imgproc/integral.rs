@@ -178,8 +178,7 @@ impl RowBand {
 /// sums[0] = 0 and sums[c + 1] = values[0] + … + values[c], wrapping; `sums` is one longer
 /// than `values`. A running sum is one serial chain of adds; on x86-64 the SSE2 version sums
 /// four values at a time inside a register (two shifted adds) and carries the total from one
-/// four to the next, which took the threshold's row sums from about 0.55 to 0.33 µs per
-/// 1280-pixel row (`examples/prefix_timing`).
+/// four to the next: half the chain's length (BENCHMARKS.md, 2026-12-18 evening).
 #[inline(always)]
 pub fn prefix_sums(values: &[u32], sums: &mut [u32]) {
     assert_eq!(sums.len(), values.len() + 1, "one more sum than values");

@@ -37,7 +37,41 @@ pub(crate) fn next_nonzero(row: &[u8], from: usize) -> usize {
 
 #[cfg(test)]
 mod tests {
-    use super::next_nonzero;
+    use super::{canny, filter, integral, next_nonzero, threshold};
+    use crate::image::GrayImage;
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(40))]
+        #[test]
+        fn the_avx2_versions_give_what_the_portable_ones_give(
+            w in 1usize..90, h in 1usize..40, seed in 0u64..1000, window in 3usize..31,
+        ) {
+            // Smooth blobs and noise, so that every branch of the edge and threshold loops
+            // is taken; sizes off the vector widths, so the tails are too.
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let img = GrayImage::from_fn(w, h, |c, r| {
+                let blob = 128.0 + 90.0 * ((c as f64 * 0.31).sin() * (r as f64 * 0.23).cos());
+                (blob + rng.range(-30.0, 30.0)).clamp(0.0, 255.0) as u8
+            });
+            let run = || {
+                let (mut blurred, mut tmp16) = (GrayImage::default(), Vec::new());
+                canny::blur5(&img.view(), &mut tmp16, &mut blurred);
+                let (mut edges, mut cs) = (GrayImage::default(), canny::CannyScratch::default());
+                canny::canny(&img.view(), &canny::CannyParams::default(), &mut cs, &mut edges);
+                let (mut smooth, mut tmp32) = (GrayImage::default(), Vec::new());
+                filter::mean5_gauss7(&img.view(), &mut tmp32, &mut smooth);
+                let params = threshold::AdaptiveThresholdParams { window_px: window, offset: 4.5 };
+                let (mut dark, mut bright) = (GrayImage::default(), GrayImage::default());
+                let mut band = integral::RowBand::default();
+                threshold::adaptive_threshold_mean(&img.view(), &params, &mut band, &mut dark);
+                threshold::adaptive_threshold_mean_bright(&img.view(), &params, &mut band, &mut bright);
+                [blurred, edges, smooth, dark, bright].map(|i| i.as_slice().to_vec())
+            };
+            let wide = run();
+            let narrow = crate::cpu::portable(run);
+            proptest::prop_assert_eq!(wide, narrow);
+        }
+    }
 
     #[test]
     fn next_nonzero_finds_the_first_set_byte_across_words() {

@@ -9,6 +9,7 @@
 //! (w1 as 24×256, b1, w2 as 2×24, b2), committed as `letter.bin`.
 
 use super::super::MarkerError;
+use crate::cpu::vectorised;
 use crate::image::ImageView;
 
 /// Cells per side of the input.
@@ -92,19 +93,27 @@ impl LetterClassifier {
         out
     }
 
-    /// Probability that the patch (16×16 values in [0, 1]) is the letter.
+    /// Probability that the patch (16×16 values in [0, 1]) is the letter. Compiled for AVX2
+    /// too ([`crate::cpu`]).
     pub fn letter_probability(&self, patch: &[f32]) -> f32 {
+        forward(self, patch)
+    }
+}
+
+vectorised! {
+    /// [`LetterClassifier::letter_probability`].
+    fn forward(net: &LetterClassifier, patch: &[f32]) -> f32 {
         if patch.len() != PATCH * PATCH {
             return 0.0;
         }
         let mut hidden = [0.0f32; HIDDEN];
         for (j, h) in hidden.iter_mut().enumerate() {
-            let w = &self.w1[j * PATCH * PATCH..(j + 1) * PATCH * PATCH];
-            *h = (dot(w, patch) + self.b1[j]).max(0.0);
+            let w = &net.w1[j * PATCH * PATCH..(j + 1) * PATCH * PATCH];
+            *h = (dot(w, patch) + net.b1[j]).max(0.0);
         }
         let logit = |k: usize| {
-            self.b2[k]
-                + self.w2[k * HIDDEN..(k + 1) * HIDDEN]
+            net.b2[k]
+                + net.w2[k * HIDDEN..(k + 1) * HIDDEN]
                     .iter()
                     .zip(&hidden)
                     .map(|(a, b)| a * b)
@@ -119,6 +128,7 @@ impl LetterClassifier {
 
 /// The dot product of two equally long slices in eight running sums (one serial sum of 256
 /// products waits on each addition; eight lanes vectorise), added pairwise at the end.
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0.0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));

@@ -361,3 +361,95 @@ fn fire(
     conv(&c[2], &s.s, size, &mut s.cols, second, true);
     e1 + e3
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The convolution as its definition: every output pixel's sum over taps, zero outside.
+    fn direct(c: &Conv, input: &[f32], size: usize) -> Vec<f32> {
+        let (pad, osize) = (c.k as isize / 2, c.out_size(size));
+        let mut out = vec![0.0; c.cout * osize * osize];
+        for o in 0..c.cout {
+            for oy in 0..osize {
+                for ox in 0..osize {
+                    let mut sum = c.b[o];
+                    for i in 0..c.cin {
+                        for ky in 0..c.k {
+                            for kx in 0..c.k {
+                                let iy = (oy * c.stride + ky) as isize - pad;
+                                let ix = (ox * c.stride + kx) as isize - pad;
+                                let inside = (0..size as isize).contains(&iy)
+                                    && (0..size as isize).contains(&ix);
+                                let x = if inside {
+                                    input[(i * size + iy as usize) * size + ix as usize]
+                                } else {
+                                    0.0
+                                };
+                                sum += c.w[((o * c.cin + i) * c.k + ky) * c.k + kx] * x;
+                            }
+                        }
+                    }
+                    out[(o * osize + oy) * osize + ox] = sum;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn convolutions_match_their_definition_in_both_versions() {
+        let mut rng = crate::random::SplitMix64::new(3);
+        for &(cin, cout, k, stride, size) in &[
+            (1, 16, 3, 2, 13),
+            (3, 6, 1, 1, 7),
+            (5, 9, 3, 1, 7),
+            (4, 2, 1, 1, 3),
+            (2, 5, 3, 1, 3),
+            (2, 3, 3, 2, 14),
+        ] {
+            let mut values =
+                |n: usize| -> Vec<f32> { (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect() };
+            let c = Conv {
+                cin,
+                cout,
+                k,
+                stride,
+                w: values(cout * cin * k * k),
+                b: values(cout),
+            };
+            let input = values(cin * size * size);
+            let want = direct(&c, &input, size);
+            for portable in [false, true] {
+                let mut out = vec![0.0; want.len()];
+                let mut cols = Vec::new();
+                let mut run = || conv(&c, &input, size, &mut cols, &mut out, false);
+                let osize = if portable {
+                    crate::cpu::portable(run)
+                } else {
+                    run()
+                };
+                assert_eq!(osize, c.out_size(size));
+                for (a, b) in out.iter().zip(&want) {
+                    // The same products, summed in another order by the im2col layout.
+                    assert!((a - b).abs() < 1e-5, "{a} vs {b}, k {k} stride {stride}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_validator_gives_the_same_in_both_versions() {
+        let v = Validator::embedded().unwrap();
+        let mut s = ValidatorScratch::default();
+        let mut rng = crate::random::SplitMix64::new(9);
+        for _ in 0..4 {
+            let input: Vec<f32> = (0..INPUT * INPUT)
+                .map(|_| rng.range(0.0, 1.0) as f32)
+                .collect();
+            let wide = v.marker_probability(&input, &mut s);
+            let narrow = crate::cpu::portable(|| v.marker_probability(&input, &mut s));
+            assert_eq!(wide.to_bits(), narrow.to_bits());
+        }
+    }
+}
