@@ -79,7 +79,8 @@ vectorised! {
             scratch.magnitude.clear();
             scratch.magnitude.resize(n, 0);
             scratch.survivors.clear();
-            scratch.survivors.resize(n, 0);
+            // Eight more: the compaction writes a whole word's eight slots at a time.
+            scratch.survivors.resize(n + 8, 0);
         }
         // Below the lowest possible low threshold nothing can become an edge.
         let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
@@ -139,16 +140,22 @@ vectorised! {
                 state[c] = (keep & (m >= floor)) as u8;
             }
             // Stream compaction without branches inside a word (which textured ground
-            // mispredicts): every pixel writes its index and advances the count by its 0/1 state;
-            // eight states that are all zero are passed with one compare.
+            // mispredicts): the eight states of a word as a bit mask, whose set bits' offsets
+            // come from a table and are written as one eight-slot block (the count then
+            // advances by the mask's population); eight states that are all zero are passed
+            // with one compare.
             let mut c = 1;
             while c + 8 < w {
                 let word = u64::from_le_bytes(state[c..c + 8].try_into().expect("eight bytes"));
                 if word != 0 {
-                    for (k, &s) in state[c..c + 8].iter().enumerate() {
-                        kept[survivors] = (r * w + c + k) as u32;
-                        survivors += s as usize;
+                    // States are 0 or 1: gather bit 0 of each byte into one byte.
+                    let mask = (word.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8;
+                    let base = (r * w + c) as u32;
+                    let offsets = &SET_BIT_OFFSETS[mask as usize];
+                    for (slot, &o) in kept[survivors..survivors + 8].iter_mut().zip(offsets) {
+                        *slot = base + u32::from(o);
                     }
+                    survivors += mask.count_ones() as usize;
                 }
                 c += 8;
             }
@@ -161,13 +168,15 @@ vectorised! {
             scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
         }
         let (low, high) = thresholds(&scratch.histogram, survivors as u32, params);
+        // Magnitudes are integers: m ≥ t exactly when m ≥ ⌈t⌉ (both thresholds are ≥ 0).
+        let (low, high) = (low.ceil().min(f64::from(u16::MAX) + 1.0) as u32, high.ceil().min(f64::from(u16::MAX) + 1.0) as u32);
         // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
         let stack = &mut scratch.stack;
         stack.clear();
         let edges = out.as_mut_slice();
         for &i in &scratch.survivors[..survivors] {
             let i = i as usize;
-            if mag[i] as f64 >= high {
+            if u32::from(mag[i]) >= high {
                 scratch.state[i] = 2;
                 edges[i] = 255;
                 stack.push(i as u32);
@@ -188,7 +197,7 @@ vectorised! {
             // Suppression only marks interior pixels, so every neighbour index is in range.
             for d in neighbours {
                 let j = (i as isize + d) as usize;
-                if scratch.state[j] == 1 && mag[j] as f64 >= low {
+                if scratch.state[j] == 1 && u32::from(mag[j]) >= low {
                     scratch.state[j] = 2;
                     edges[j] = 255;
                     stack.push(j as u32);
@@ -197,6 +206,24 @@ vectorised! {
         }
     }
 }
+
+/// For each 8-bit mask, the positions of its set bits, lowest first (the rest 0).
+const SET_BIT_OFFSETS: [[u8; 8]; 256] = {
+    let mut table = [[0u8; 8]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut bit, mut n) = (0, 0);
+        while bit < 8 {
+            if m & (1 << bit) != 0 {
+                table[m][n] = bit as u8;
+                n += 1;
+            }
+            bit += 1;
+        }
+        m += 1;
+    }
+    table
+};
 
 /// Histogram bins of gradient magnitude (|Gx| + |Gy| of 8-bit images stays below 2040).
 const HISTOGRAM_BINS: usize = 1 << 12;

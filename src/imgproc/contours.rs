@@ -84,10 +84,12 @@ impl Contours {
     }
 
     /// Traces every border of `binary` (non-zero = foreground), replacing previous contents.
+    /// Compiled for AVX2 too ([`crate::cpu`]).
     pub fn find(&mut self, binary: &ImageView<'_, u8>) {
         find_borders(self, binary)
     }
 
+    /// [`Self::find`]'s body, inlined into both of its versions.
     #[inline(always)]
     fn find_inline(&mut self, binary: &ImageView<'_, u8>) {
         self.points.clear();
@@ -134,28 +136,25 @@ impl Contours {
                 }
                 let idx = row_start + j;
                 let f = self.codes[idx];
-                let start = if f == UNTRACED && self.codes[idx - 1] == BACKGROUND {
-                    Some((false, (0, -1)))
-                } else if f != TRACED_EAST && self.codes[idx + 1] == BACKGROUND {
-                    if f == TRACED {
-                        lnbd = self.border[idx];
-                    }
-                    Some((true, (0, 1)))
-                } else {
-                    None
-                };
-                if let Some((is_hole, (dr, dc))) = start {
-                    nbd += 1;
-                    let parent = self.parent_for(is_hole, lnbd);
-                    let first = self.points.len();
-                    self.follow(i, j as i32, dr, dc, nbd, stride);
-                    self.contours.push(ContourInfo {
-                        start: first,
-                        end: self.points.len(),
-                        is_hole,
-                        parent,
-                    });
+                // `next_start` stops only where a border starts: an outer border at untraced
+                // foreground with background to the west, else a hole border (background to
+                // the east, not yet examined).
+                let is_hole = !(f == UNTRACED && self.codes[idx - 1] == BACKGROUND);
+                debug_assert!(!is_hole || (f != TRACED_EAST && self.codes[idx + 1] == BACKGROUND));
+                if is_hole && f == TRACED {
+                    lnbd = self.border[idx];
                 }
+                let (dr, dc) = if is_hole { (0, 1) } else { (0, -1) };
+                nbd += 1;
+                let parent = self.parent_for(is_hole, lnbd);
+                let first = self.points.len();
+                self.follow(i, j as i32, dr, dc, nbd, stride);
+                self.contours.push(ContourInfo {
+                    start: first,
+                    end: self.points.len(),
+                    is_hole,
+                    parent,
+                });
                 if self.codes[idx] != UNTRACED {
                     lnbd = self.border[idx];
                 }
