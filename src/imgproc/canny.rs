@@ -89,17 +89,18 @@ vectorised! {
             let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
             let mag = &mut scratch.magnitude[r * w..(r + 1) * w];
             let dir = &mut scratch.dirs[r * w..(r + 1) * w];
+            // In 16-bit lanes (twice as many per instruction as 32-bit ones): |Gx|, |Gy| ≤ 1020.
             for c in 1..w - 1 {
-                let (ul, uc, ur) = (up[c - 1] as i32, up[c] as i32, up[c + 1] as i32);
-                let (ml, mr) = (mid[c - 1] as i32, mid[c + 1] as i32);
-                let (dl, dc, dr) = (down[c - 1] as i32, down[c] as i32, down[c + 1] as i32);
+                let (ul, uc, ur) = (up[c - 1] as i16, up[c] as i16, up[c + 1] as i16);
+                let (ml, mr) = (mid[c - 1] as i16, mid[c + 1] as i16);
+                let (dl, dc, dr) = (down[c - 1] as i16, down[c] as i16, down[c + 1] as i16);
                 let gx = (ur + 2 * mr + dr) - (ul + 2 * ml + dl);
                 let gy = (dl + 2 * dc + dr) - (ul + 2 * uc + ur);
-                let (ax, ay) = (gx.abs(), gy.abs());
-                mag[c] = (ax + ay).min(u16::MAX as i32) as u16;
-                dir[c] = if ay * 128 <= ax * 53 {
+                let (ax, ay) = (gx.unsigned_abs(), gy.unsigned_abs());
+                mag[c] = ax + ay;
+                dir[c] = if below_22_5_degrees(ay, ax) {
                     0
-                } else if ax * 128 <= ay * 53 {
+                } else if below_22_5_degrees(ax, ay) {
                     2
                 } else if (gx > 0) == (gy > 0) {
                     1
@@ -205,6 +206,13 @@ vectorised! {
             }
         }
     }
+}
+
+/// a ≤ b · 53/128 (tan 22.5° ≈ 0.4142, 53/128 ≈ 0.4141) for magnitudes a, b ≤ 1020, in 16 bits:
+/// a·128 ≤ b·53 is a·64 ≤ ⌊b·53 / 2⌋ since a·64 is an integer, and both sides stay below 2¹⁶.
+#[inline(always)]
+fn below_22_5_degrees(a: u16, b: u16) -> bool {
+    a << 6 <= (b * 53) >> 1
 }
 
 /// For each 8-bit mask, the positions of its set bits, lowest first (the rest 0).
@@ -558,6 +566,16 @@ mod tests {
         let n = lone.as_slice().iter().filter(|&&v| v != 0).count();
         split_junctions(&mut lone, &mut Vec::new());
         assert_eq!(lone.as_slice().iter().filter(|&&v| v != 0).count(), n);
+    }
+
+    #[test]
+    fn the_16_bit_direction_test_is_the_32_bit_one() {
+        for a in 0..=1020u16 {
+            for b in 0..=1020u16 {
+                let wide = u32::from(a) * 128 <= u32::from(b) * 53;
+                assert_eq!(below_22_5_degrees(a, b), wide, "{a} {b}");
+            }
+        }
     }
 
     proptest::proptest! {
