@@ -169,8 +169,10 @@ vectorised! {
             scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
         }
         let (low, high) = thresholds(&scratch.histogram, survivors as u32, params);
-        // Magnitudes are integers: m ≥ t exactly when m ≥ ⌈t⌉ (both thresholds are ≥ 0).
-        let (low, high) = (low.ceil().min(f64::from(u16::MAX) + 1.0) as u32, high.ceil().min(f64::from(u16::MAX) + 1.0) as u32);
+        // Magnitudes are integers: m ≥ t exactly when m ≥ ⌈t⌉ (both thresholds are ≥ 0; one
+        // past the largest magnitude stands for any higher one).
+        let at_least = |t: f64| t.ceil().min(f64::from(u16::MAX) + 1.0) as u32;
+        let (low, high) = (at_least(low), at_least(high));
         // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
         let stack = &mut scratch.stack;
         stack.clear();

@@ -230,7 +230,9 @@ mod tests {
 
     proptest! {
         #[test]
-        fn prefix_sums_are_the_running_sums(values in proptest::collection::vec(any::<u32>(), 0..40)) {
+        fn prefix_sums_are_the_running_sums(
+            values in proptest::collection::vec(any::<u32>(), 0..40),
+        ) {
             let mut sums = vec![7; values.len() + 1];
             prefix_sums(&values, &mut sums);
             let mut run = 0u32;

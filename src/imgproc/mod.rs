@@ -54,17 +54,18 @@ mod tests {
                 (blob + rng.range(-30.0, 30.0)).clamp(0.0, 255.0) as u8
             });
             let run = || {
+                let view = img.view();
                 let (mut blurred, mut tmp16) = (GrayImage::default(), Vec::new());
-                canny::blur5(&img.view(), &mut tmp16, &mut blurred);
+                canny::blur5(&view, &mut tmp16, &mut blurred);
                 let (mut edges, mut cs) = (GrayImage::default(), canny::CannyScratch::default());
-                canny::canny(&img.view(), &canny::CannyParams::default(), &mut cs, &mut edges);
+                canny::canny(&view, &canny::CannyParams::default(), &mut cs, &mut edges);
                 let (mut smooth, mut tmp32) = (GrayImage::default(), Vec::new());
-                filter::mean5_gauss7(&img.view(), &mut tmp32, &mut smooth);
+                filter::mean5_gauss7(&view, &mut tmp32, &mut smooth);
                 let params = threshold::AdaptiveThresholdParams { window_px: window, offset: 4.5 };
                 let (mut dark, mut bright) = (GrayImage::default(), GrayImage::default());
                 let mut band = integral::RowBand::default();
-                threshold::adaptive_threshold_mean(&img.view(), &params, &mut band, &mut dark);
-                threshold::adaptive_threshold_mean_bright(&img.view(), &params, &mut band, &mut bright);
+                threshold::adaptive_threshold_mean(&view, &params, &mut band, &mut dark);
+                threshold::adaptive_threshold_mean_bright(&view, &params, &mut band, &mut bright);
                 [blurred, edges, smooth, dark, bright].map(|i| i.as_slice().to_vec())
             };
             let wide = run();
