@@ -42,7 +42,7 @@ pub struct CannyScratch {
     magnitude: Vec<u16>,
     /// 0 = not a maximum, 1 = weak candidate, 2 = strong (edge).
     state: Vec<u8>,
-    /// Quantised gradient direction per pixel.
+    /// Quantised gradient direction of two rows (the one suppressed and the next).
     dirs: Vec<u8>,
     /// Pixels that survived suppression (the first ones; one slot per pixel).
     survivors: Vec<u32>,
@@ -72,10 +72,10 @@ vectorised! {
         // one, so the buffers are zeroed only when the frame size changes.
         if scratch.size != (w, h) {
             scratch.size = (w, h);
-            for buffer in [&mut scratch.state, &mut scratch.dirs] {
-                buffer.clear();
-                buffer.resize(n, 0);
-            }
+            scratch.state.clear();
+            scratch.state.resize(n, 0);
+            scratch.dirs.clear();
+            scratch.dirs.resize(2 * w, 0);
             scratch.magnitude.clear();
             scratch.magnitude.resize(n, 0);
             scratch.survivors.clear();
@@ -84,50 +84,61 @@ vectorised! {
         }
         // Below the lowest possible low threshold nothing can become an edge.
         let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
-        // Sobel with |Gx| + |Gy| and the gradient direction quantised to 4 (see `canny_reference`).
-        for r in 1..h - 1 {
-            let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
-            let mag = &mut scratch.magnitude[r * w..(r + 1) * w];
-            let dir = &mut scratch.dirs[r * w..(r + 1) * w];
-            // In 16-bit lanes (twice as many per instruction as 32-bit ones): |Gx|, |Gy| ≤ 1020.
-            for c in 1..w - 1 {
-                let (ul, uc, ur) = (up[c - 1] as i16, up[c] as i16, up[c + 1] as i16);
-                let (ml, mr) = (mid[c - 1] as i16, mid[c + 1] as i16);
-                let (dl, dc, dr) = (down[c - 1] as i16, down[c] as i16, down[c + 1] as i16);
-                let gx = (ur + 2 * mr + dr) - (ul + 2 * ml + dl);
-                let gy = (dl + 2 * dc + dr) - (ul + 2 * uc + ur);
-                let (ax, ay) = (gx.unsigned_abs(), gy.unsigned_abs());
-                mag[c] = ax + ay;
-                dir[c] = if below_22_5_degrees(ay, ax) {
-                    0
-                } else if below_22_5_degrees(ax, ay) {
-                    2
-                } else if (gx > 0) == (gy > 0) {
-                    1
-                } else {
-                    3
-                };
-            }
-        }
-        // Non-maximum suppression with the neighbour offset looked up by direction.
         scratch.histogram.clear();
         scratch.histogram.resize(HISTOGRAM_BINS, 0);
-        // Without branches on the data (on textured ground they mispredict about every other
-        // pixel): each pixel compares with both neighbours of all four directions and keeps the
-        // pair its direction selects; then each row's survivors are collected.
-        let mag = &scratch.magnitude;
         // `survivors` has room for every pixel: they are written without a branch (below). A
         // slice, not the Vec: through the Vec the compaction loop reloaded its pointer and length
         // from memory after every store.
         let kept = &mut scratch.survivors[..];
         let mut survivors = 0usize;
-        for r in 1..h - 1 {
+        // One pass down the frame: the gradient of row r, then the suppression of row r − 1,
+        // whose three rows of magnitudes are then the last ones written (still in cache at any
+        // frame size). Directions are needed only for the row being suppressed: two rows of
+        // them, used in turn.
+        for r in 1..h {
+            if r < h - 1 {
+                // Sobel with |Gx| + |Gy| and the gradient direction quantised to 4 (see
+                // `canny_reference`).
+                let (up, mid, down) = (view.row(r - 1), view.row(r), view.row(r + 1));
+                let mag = &mut scratch.magnitude[r * w..(r + 1) * w];
+                let dir = &mut scratch.dirs[(r & 1) * w..((r & 1) + 1) * w];
+                // In 16-bit lanes (twice as many per instruction as 32-bit ones): |Gx|, |Gy| ≤
+                // 1020.
+                for c in 1..w - 1 {
+                    let (ul, uc, ur) = (up[c - 1] as i16, up[c] as i16, up[c + 1] as i16);
+                    let (ml, mr) = (mid[c - 1] as i16, mid[c + 1] as i16);
+                    let (dl, dc, dr) = (down[c - 1] as i16, down[c] as i16, down[c + 1] as i16);
+                    let gx = (ur + 2 * mr + dr) - (ul + 2 * ml + dl);
+                    let gy = (dl + 2 * dc + dr) - (ul + 2 * uc + ur);
+                    let (ax, ay) = (gx.unsigned_abs(), gy.unsigned_abs());
+                    mag[c] = ax + ay;
+                    dir[c] = if below_22_5_degrees(ay, ax) {
+                        0
+                    } else if below_22_5_degrees(ax, ay) {
+                        2
+                    } else if (gx > 0) == (gy > 0) {
+                        1
+                    } else {
+                        3
+                    };
+                }
+            }
+            if r < 2 {
+                continue;
+            }
+            // Non-maximum suppression of row r − 1 with the neighbour offset looked up by
+            // direction, without branches on the data (on textured ground they mispredict about
+            // every other pixel): each pixel compares with both neighbours of all four
+            // directions and keeps the pair its direction selects; then the row's survivors
+            // are collected.
+            let r = r - 1;
+            let mag = &scratch.magnitude;
             let (up, mid, down) = (
                 &mag[(r - 1) * w..r * w],
                 &mag[r * w..(r + 1) * w],
                 &mag[(r + 1) * w..(r + 2) * w],
             );
-            let dirs = &scratch.dirs[r * w..(r + 1) * w];
+            let dirs = &scratch.dirs[(r & 1) * w..((r & 1) + 1) * w];
             let state = &mut scratch.state[r * w..(r + 1) * w];
             for c in 1..w - 1 {
                 let (m, d) = (mid[c], dirs[c]);
@@ -140,24 +151,23 @@ vectorised! {
                     | (d == 3) & peak(up[c + 1], down[c - 1]);
                 state[c] = (keep & (m >= floor)) as u8;
             }
-            // Stream compaction without branches inside a word (which textured ground
-            // mispredicts): the eight states of a word as a bit mask, whose set bits' offsets
-            // come from a table and are written as one eight-slot block (the count then
-            // advances by the mask's population); eight states that are all zero are passed
-            // with one compare.
+            // Stream compaction without branches (which textured ground mispredicts): the
+            // eight states of a word as a bit mask, whose set bits' offsets come from a table
+            // and are written as one eight-slot block (the count then advances by the mask's
+            // population). Even a word of eight zeros takes the same path: a test for it missed
+            // about every other word on the benchmarks' grass (concentric 640×480: 0.64 →
+            // 0.54 ms for the whole of Canny).
             let mut c = 1;
             while c + 8 < w {
                 let word = u64::from_le_bytes(state[c..c + 8].try_into().expect("eight bytes"));
-                if word != 0 {
-                    // States are 0 or 1: gather bit 0 of each byte into one byte.
-                    let mask = (word.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8;
-                    let base = (r * w + c) as u32;
-                    let offsets = &SET_BIT_OFFSETS[mask as usize];
-                    for (slot, &o) in kept[survivors..survivors + 8].iter_mut().zip(offsets) {
-                        *slot = base + u32::from(o);
-                    }
-                    survivors += mask.count_ones() as usize;
+                // States are 0 or 1: gather bit 0 of each byte into one byte.
+                let mask = (word.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8;
+                let base = (r * w + c) as u32;
+                let offsets = &SET_BIT_OFFSETS[mask as usize];
+                for (slot, &o) in kept[survivors..survivors + 8].iter_mut().zip(offsets) {
+                    *slot = base + u32::from(o);
                 }
+                survivors += mask.count_ones() as usize;
                 c += 8;
             }
             for (k, &s) in state[c..w - 1].iter().enumerate() {
@@ -165,6 +175,7 @@ vectorised! {
                 survivors += s as usize;
             }
         }
+        let mag = &scratch.magnitude;
         for &i in &scratch.survivors[..survivors] {
             scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
         }

@@ -60,22 +60,69 @@ fn point_jacobian(
 }
 
 /// Sum of squared residuals, JᵀJ and Jᵀr at `pose`; `None` when a point is behind the camera.
+///
+/// The hot loop of every pose: written out rather than through [`point_jacobian`]'s matrix
+/// products. Per point, the projection's rows Jₚ (2×3) come from the lens Jacobian and
+/// ∂n/∂P; the rotation's columns of row i are (R·X) × Jₚᵢ (that is Jₚᵢ · (−[R·X]×)); and JᵀJ
+/// is accumulated on its upper triangle only (21 of 36 entries), mirrored at the end.
 fn linearize(
     corrs: &[Correspondence],
     camera: &Camera,
     pose: &MarkerToCamera,
 ) -> Option<(f64, Matrix6<f64>, Vector6<f64>)> {
-    let mut jtj = Matrix6::zeros();
-    let mut jtr = Vector6::zeros();
+    let r = pose.rotation.matrix();
+    let t = pose.translation;
+    let (fx, fy) = (camera.fx(), camera.fy());
+    let mut upper = [0.0; 21];
+    let mut jtr = [0.0; 6];
     let mut sse = 0.0;
     for c in corrs {
-        let (uv, j) = point_jacobian(camera, pose, &c.marker_m)?;
-        let r = c.image_px - uv;
-        sse += r.norm_squared();
-        jtj += j.transpose() * j;
-        jtr += j.transpose() * r;
+        let rx = r * c.marker_m;
+        let p = rx + t;
+        if !(p.z > 1e-9) {
+            return None;
+        }
+        let iz = 1.0 / p.z;
+        let n = Vector2::new(p.x * iz, p.y * iz);
+        let (d, jd) = camera.distortion().distort_with_jacobian(n);
+        let uv = camera.pixel_from_distorted(d);
+        let res = c.image_px - uv;
+        sse += res.norm_squared();
+        // A = K·J_d; Jₚ = A·[[1/Z, 0, −x/Z], [0, 1/Z, −y/Z]] with (x, y) = n.
+        let rows = [
+            (fx * jd[(0, 0)], fx * jd[(0, 1)], res.x),
+            (fy * jd[(1, 0)], fy * jd[(1, 1)], res.y),
+        ];
+        for (a0, a1, e) in rows {
+            let jp = [a0 * iz, a1 * iz, -(a0 * n.x + a1 * n.y) * iz];
+            let j = [
+                jp[0],
+                jp[1],
+                jp[2],
+                rx.y * jp[2] - rx.z * jp[1],
+                rx.z * jp[0] - rx.x * jp[2],
+                rx.x * jp[1] - rx.y * jp[0],
+            ];
+            let mut k = 0;
+            for a in 0..6 {
+                jtr[a] += j[a] * e;
+                for b in a..6 {
+                    upper[k] += j[a] * j[b];
+                    k += 1;
+                }
+            }
+        }
     }
-    Some((sse, jtj, jtr))
+    let mut jtj = Matrix6::zeros();
+    let mut k = 0;
+    for a in 0..6 {
+        for b in a..6 {
+            jtj[(a, b)] = upper[k];
+            jtj[(b, a)] = upper[k];
+            k += 1;
+        }
+    }
+    Some((sse, jtj, Vector6::from(jtr)))
 }
 
 /// The information matrix Σ⁻¹ = Σᵢ JᵢᵀJᵢ / σ² that image measurements of noise `sigma_px`
@@ -396,5 +443,48 @@ mod tests {
                 .unwrap()[(2, 2)]
         };
         assert!(depth_var(8.0) > 10.0 * depth_var(2.0));
+    }
+
+    proptest::proptest! {
+        /// The written-out linearisation is the matrix one: J = ∂π/∂P · [I | −[R·X]×] per
+        /// point, JᵀJ and Jᵀr summed, through both lens models.
+        #[test]
+        fn linearize_matches_the_point_jacobians(
+            d in 1.0f64..10.0,
+            tilt in 0.0f64..60.0,
+            yaw in -180.0f64..180.0,
+            noise_seed in 0u64..1000,
+            fisheye in proptest::bool::ANY,
+        ) {
+            let cam = if fisheye {
+                crate::geometry::camera::tests::fisheye_camera()
+            } else {
+                crate::geometry::camera::tests::plumb_bob_camera()
+            };
+            let corners = [(-0.3, 0.3, 0.0), (0.3, 0.3, 0.1), (0.3, -0.3, 0.0), (-0.2, -0.3, 0.0)];
+            let pts: Vec<_> = corners
+                .iter()
+                .map(|&(x, y, z)| Vector3::new(x, y, z))
+                .collect();
+            let truth = pose(d, tilt, yaw, Vector2::new(0.1, -0.05));
+            let mut corrs = project_all(&pts, &cam, &truth);
+            let noise = gaussian_noise(noise_seed, 2 * corrs.len(), 2.0);
+            for (c, n) in corrs.iter_mut().zip(noise.chunks(2)) {
+                c.image_px += Vector2::new(n[0], n[1]);
+            }
+            let (sse, jtj, jtr) = linearize(&corrs, &cam, &truth).unwrap();
+            let (mut sse_ref, mut jtj_ref, mut jtr_ref) = (0.0, Matrix6::zeros(), Vector6::zeros());
+            for c in &corrs {
+                let (uv, j) = point_jacobian(&cam, &truth, &c.marker_m).unwrap();
+                let r = c.image_px - uv;
+                sse_ref += r.norm_squared();
+                jtj_ref += j.transpose() * j;
+                jtr_ref += j.transpose() * r;
+            }
+            let scale = jtj_ref.amax();
+            proptest::prop_assert!((sse - sse_ref).abs() <= 1e-9 * sse_ref.max(1.0));
+            proptest::prop_assert!((jtj - jtj_ref).amax() <= 1e-12 * scale);
+            proptest::prop_assert!((jtr - jtr_ref).amax() <= 1e-9 * jtr_ref.amax().max(1.0));
+        }
     }
 }

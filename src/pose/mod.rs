@@ -90,7 +90,9 @@ pub fn reprojection_rms_px(
     (sum / corrs.len() as f64).sqrt()
 }
 
-/// Both planar solutions, each refined by LM, best (smallest reprojection error) first.
+/// Both planar solutions, each refined by LM, best (smallest reprojection error) first; one
+/// when LM takes both to the same pose (within [`SAME_POSE_TOL`]), which happens when the
+/// points settle the plane's ambiguity: refining it twice would only cost twice.
 /// Marker points must lie on Z = 0 and be at least 4, not all collinear.
 /// `Ok(vec![])` when the geometry is degenerate or the points cannot be undistorted.
 pub fn solve_planar(
@@ -133,9 +135,26 @@ pub fn solve_planar(
     }
     let mut out = TwoPoses::default();
     for pose in ippe::solve_ippe(model, normalized).iter() {
-        out.push(refine_lm(corrs, camera, pose, lm_params));
+        let refined = refine_lm(corrs, camera, pose, lm_params);
+        if !out
+            .iter()
+            .any(|e: &PoseEstimate| same_pose(&e.marker_to_camera, &refined.marker_to_camera))
+        {
+            out.push(refined);
+        }
     }
     Ok(out.sorted_by(|e| e.reproj_err_px))
+}
+
+/// Two poses are the same when their rotations differ by less than this many radians and their
+/// translations by less than this fraction of the range (a micrometre per metre, 0.00006°:
+/// far below what a pixel resolves, where LM's stopping rule leaves two runs to the same
+/// minimum; the two poses of a real ambiguity are degrees apart).
+pub const SAME_POSE_TOL: f64 = 1e-6;
+
+fn same_pose(a: &MarkerToCamera, b: &MarkerToCamera) -> bool {
+    a.rotation_error(b) < SAME_POSE_TOL
+        && (a.translation - b.translation).norm() < SAME_POSE_TOL * a.translation.norm()
 }
 
 /// Two poses of a plane whose reprojection errors are within this factor of each other are
@@ -330,6 +349,28 @@ mod tests {
         assert!(flipped.marker_to_camera.rotation_error(&truth).to_degrees() > 20.0);
         assert!(flipped.reproj_err_px < 1.0, "{}", flipped.reproj_err_px);
         assert!(flipped.marker_to_camera.translation.z > 0.0);
+    }
+
+    #[test]
+    fn two_solutions_that_refine_to_one_pose_are_one() {
+        // Near and tilted, the points settle the ambiguity: LM takes IPPE's second solution
+        // to the first one's pose, which then comes once. Any two that come are distinct poses.
+        let cam = camera();
+        let pts = square(0.2);
+        let mut single = 0;
+        for (d, tilt) in [(0.8, 45.0), (2.0, 3.0), (5.0, 5.0), (12.0, 30.0)] {
+            let truth = pose(d, tilt, 37.0, Vector2::new(0.05, -0.02));
+            let corrs = project_all(&pts, &cam, &truth);
+            let sols = solve_planar(&corrs, &cam, &LmParams::default()).unwrap();
+            assert!(sols[0].marker_to_camera.rotation_error(&truth) < 1e-9);
+            if sols.len() == 1 {
+                single += 1;
+            } else {
+                let (a, b) = (&sols[0].marker_to_camera, &sols[1].marker_to_camera);
+                assert!(!same_pose(a, b), "d={d} tilt={tilt}: the same pose twice");
+            }
+        }
+        assert!(single > 0, "no case gave one pose");
     }
 
     #[test]
