@@ -48,7 +48,8 @@ pub struct CannyScratch {
     survivors: Vec<u32>,
     /// The frame size the buffers were zeroed for.
     size: (usize, usize),
-    stack: Vec<u32>,
+    /// Every edge pixel of the last frame, in the order hysteresis reached them (its queue).
+    edge_pixels: Vec<u32>,
     histogram: Vec<u32>,
 }
 
@@ -64,6 +65,7 @@ vectorised! {
         let (w, h) = (view.width(), view.height());
         out.resize(w, h);
         out.as_mut_slice().fill(0);
+        scratch.edge_pixels.clear();
         if w < 3 || h < 3 {
             return;
         }
@@ -185,15 +187,16 @@ vectorised! {
         let at_least = |t: f64| t.ceil().min(f64::from(u16::MAX) + 1.0) as u32;
         let (low, high) = (at_least(low), at_least(high));
         // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
-        let stack = &mut scratch.stack;
-        stack.clear();
+        // The queue keeps every pixel that was ever in it: the frame's edge pixels.
+        let queue = &mut scratch.edge_pixels;
+        queue.clear();
         let edges = out.as_mut_slice();
         for &i in &scratch.survivors[..survivors] {
             let i = i as usize;
             if u32::from(mag[i]) >= high {
                 scratch.state[i] = 2;
                 edges[i] = 255;
-                stack.push(i as u32);
+                queue.push(i as u32);
             }
         }
         let neighbours = [
@@ -206,18 +209,28 @@ vectorised! {
             1 - w as isize,
             -1 - w as isize,
         ];
-        while let Some(i) = stack.pop() {
-            let i = i as usize;
+        let mut head = 0;
+        while head < queue.len() {
+            let i = queue[head] as usize;
+            head += 1;
             // Suppression only marks interior pixels, so every neighbour index is in range.
             for d in neighbours {
                 let j = (i as isize + d) as usize;
                 if scratch.state[j] == 1 && u32::from(mag[j]) >= low {
                     scratch.state[j] = 2;
                     edges[j] = 255;
-                    stack.push(j as u32);
+                    queue.push(j as u32);
                 }
             }
         }
+    }
+}
+
+impl CannyScratch {
+    /// The edge pixels (indices `row · width + column`) of the last [`canny`] these buffers
+    /// served, in no useful order; empty before the first.
+    pub fn edge_pixels(&self) -> &[u32] {
+        &self.edge_pixels
     }
 }
 
@@ -288,7 +301,7 @@ fn canny_reference(
     scratch.state.resize(n, 0);
     // Sobel with |Gx| + |Gy|, and a quantised direction per pixel (0: horizontal gradient,
     // 1: 45°, 2: vertical, 3: 135°), kept in the high bits of `state` until suppression.
-    let mut dirs = std::mem::take(&mut scratch.stack);
+    let mut dirs = std::mem::take(&mut scratch.edge_pixels);
     dirs.clear();
     dirs.resize(n, 0);
     for r in 1..h - 1 {
@@ -370,7 +383,7 @@ fn canny_reference(
     for (o, &s) in out.as_mut_slice().iter_mut().zip(&scratch.state) {
         *o = if s == 2 { 255 } else { 0 };
     }
-    scratch.stack = std::mem::take(stack);
+    scratch.edge_pixels = std::mem::take(stack);
 }
 
 /// For each 8-neighbourhood (bit k = neighbour k in cyclic order is on): whether going round
@@ -411,29 +424,64 @@ pub fn split_junctions(edges: &mut GrayImage, marks: &mut Vec<u32>) {
         let mut c = next_nonzero(inner, 1);
         while c < w - 1 {
             let i = r * w + c;
-            // Neighbours in cyclic order E, NE, N, NW, W, SW, S, SE, as bits 0–7.
-            let ring = [
-                i + 1,
-                i + 1 - w,
-                i - w,
-                i - w - 1,
-                i - 1,
-                i + w - 1,
-                i + w,
-                i + w + 1,
-            ];
-            let code = ring
-                .iter()
-                .enumerate()
-                .fold(0usize, |acc, (k, &j)| acc | (usize::from(px[j] != 0) << k));
-            if JUNCTION[code] {
+            if is_junction(px, w, i) {
                 marks.push(i as u32);
             }
             c = next_nonzero(inner, c + 1);
         }
     }
+    clear_marked(edges, marks);
+}
+
+/// [`split_junctions`] looking only at `pixels` (indices `row · width + column`, any order):
+/// the same result when they hold every edge pixel off the image border, as
+/// [`CannyScratch::edge_pixels`] does after [`canny`] — a few thousand pixels instead of a
+/// scan of the frame. Indices on the border or outside the image are passed over.
+pub fn split_junctions_of(edges: &mut GrayImage, pixels: &[u32], marks: &mut Vec<u32>) {
+    let (w, h) = (edges.width(), edges.height());
+    marks.clear();
+    if w < 3 || h < 3 {
+        return;
+    }
+    let px = edges.as_slice();
+    for &i in pixels {
+        let i = i as usize;
+        let (r, c) = (i / w, i % w);
+        if r == 0 || r >= h - 1 || c == 0 || c == w - 1 || px[i] == 0 {
+            continue;
+        }
+        if is_junction(px, w, i) {
+            marks.push(i as u32);
+        }
+    }
+    clear_marked(edges, marks);
+}
+
+/// Whether interior pixel `i` of an edge map of width `w` is a branch point (see [`JUNCTION`]).
+#[inline]
+fn is_junction(px: &[u8], w: usize, i: usize) -> bool {
+    // Neighbours in cyclic order E, NE, N, NW, W, SW, S, SE, as bits 0–7.
+    let ring = [
+        i + 1,
+        i + 1 - w,
+        i - w,
+        i - w - 1,
+        i - 1,
+        i + w - 1,
+        i + w,
+        i + w + 1,
+    ];
+    let code = ring
+        .iter()
+        .enumerate()
+        .fold(0usize, |acc, (k, &j)| acc | (usize::from(px[j] != 0) << k));
+    JUNCTION[code]
+}
+
+/// Clears the pixels of `marks`, found before any is cleared.
+fn clear_marked(edges: &mut GrayImage, marks: &[u32]) {
     let px = edges.as_mut_slice();
-    for &i in marks.iter() {
+    for &i in marks {
         px[i as usize] = 0;
     }
 }
@@ -579,6 +627,26 @@ mod tests {
         let n = lone.as_slice().iter().filter(|&&v| v != 0).count();
         split_junctions(&mut lone, &mut Vec::new());
         assert_eq!(lone.as_slice().iter().filter(|&&v| v != 0).count(), n);
+        // Given the pixels, the same; pixels on the border or outside are passed over.
+        let mut listed = GrayImage::new(21, 21);
+        for k in 0..200 {
+            let t = k as f64 * std::f64::consts::TAU / 200.0;
+            listed.set(
+                (10.0 + 6.0 * t.cos()).round() as usize,
+                (10.0 + 6.0 * t.sin()).round() as usize,
+                255,
+            );
+        }
+        for c in 16..21 {
+            listed.set(c, 10, 255);
+        }
+        let mut pixels: Vec<u32> = (0..21 * 21)
+            .filter(|&i| listed.as_slice()[i] != 0)
+            .map(|i| i as u32)
+            .collect();
+        pixels.extend([0, 20, 21 * 21 - 1, 21 * 21, u32::MAX]);
+        split_junctions_of(&mut listed, &pixels, &mut Vec::new());
+        assert_eq!(listed, img);
     }
 
     #[test]
@@ -616,7 +684,17 @@ mod tests {
             canny(&other.view(), &p, &mut warm, &mut a);
             canny(&img.view(), &p, &mut warm, &mut a);
             canny_reference(&img.view(), &p, &mut CannyScratch::default(), &mut b);
-            proptest::prop_assert_eq!(a, b);
+            proptest::prop_assert_eq!(&a, &b);
+            // The edge pixels it lists are the map's, each once; split at them alone, the map
+            // comes apart as it does when scanned whole.
+            let mut listed = warm.edge_pixels().to_vec();
+            listed.sort_unstable();
+            let on: Vec<u32> = (0..w * h).filter(|&i| a.as_slice()[i] != 0).map(|i| i as u32).collect();
+            proptest::prop_assert_eq!(&listed, &on);
+            let (mut scanned, mut marks) = (a.clone(), Vec::new());
+            split_junctions(&mut scanned, &mut marks);
+            split_junctions_of(&mut a, warm.edge_pixels(), &mut marks);
+            proptest::prop_assert_eq!(a, scanned);
         }
     }
 

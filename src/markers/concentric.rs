@@ -63,7 +63,7 @@ use super::{
 use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, GrayImage, ImageView};
-use crate::imgproc::canny::{blur5, canny, split_junctions, CannyParams};
+use crate::imgproc::canny::{blur5, canny, split_junctions_of, CannyParams};
 use crate::imgproc::edges::{
     linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
 };
@@ -326,7 +326,11 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
         &mut scratch.canny,
         &mut scratch.binary,
     );
-    split_junctions(&mut scratch.binary, &mut scratch.junctions);
+    split_junctions_of(
+        &mut scratch.binary,
+        scratch.canny.edge_pixels(),
+        &mut scratch.junctions,
+    );
     scratch.contours.find(&scratch.binary.view());
     let min_extent = (2.0 * params.min_radius_px) as i32;
     scratch.contour_extents.clear();
