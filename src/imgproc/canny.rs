@@ -689,7 +689,8 @@ mod tests {
             // comes apart as it does when scanned whole.
             let mut listed = warm.edge_pixels().to_vec();
             listed.sort_unstable();
-            let on: Vec<u32> = (0..w * h).filter(|&i| a.as_slice()[i] != 0).map(|i| i as u32).collect();
+            let on: Vec<u32> =
+                (0..w * h).filter(|&i| a.as_slice()[i] != 0).map(|i| i as u32).collect();
             proptest::prop_assert_eq!(&listed, &on);
             let (mut scanned, mut marks) = (a.clone(), Vec::new());
             split_junctions(&mut scanned, &mut marks);
