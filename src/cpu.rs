@@ -30,12 +30,20 @@ pub fn portable<T>(f: impl FnOnce() -> T) -> T {
     f()
 }
 
-/// Whether this thread may take the AVX2 versions: the CPU has AVX2 and no [`portable`] call
-/// is in progress.
+/// Whether this thread may take the AVX2 versions: the CPU has AVX2 and the bit instructions
+/// that came with it (POPCNT, BMI1, BMI2, LZCNT: population counts and trailing zeros in one
+/// instruction each, which the baseline computes with a dozen), and no [`portable`] call is in
+/// progress.
 #[cfg(target_arch = "x86_64")]
 #[inline]
 pub fn use_avx2() -> bool {
-    std::arch::is_x86_feature_detected!("avx2") && !PORTABLE.with(Cell::get)
+    use std::arch::is_x86_feature_detected as has;
+    has!("avx2")
+        && has!("popcnt")
+        && has!("bmi1")
+        && has!("bmi2")
+        && has!("lzcnt")
+        && !PORTABLE.with(Cell::get)
 }
 
 /// Whether this thread may take the AVX2 versions: never on this target.
@@ -46,7 +54,8 @@ pub fn use_avx2() -> bool {
 }
 
 /// Defines a free function whose body is compiled for the baseline and, on x86-64, again with
-/// AVX2 enabled; each call takes the AVX2 one where [`use_avx2`] says so. The body is inlined
+/// AVX2 (and POPCNT, BMI1, BMI2, LZCNT) enabled; each call takes the AVX2 one where
+/// [`use_avx2`] says so. The body is inlined
 /// into both, so the helpers it calls should be `#[inline(always)]` to be widened too.
 macro_rules! vectorised {
     (
@@ -59,12 +68,12 @@ macro_rules! vectorised {
             fn body($($arg: $ty),*) $(-> $ret)? $body
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx2")]
+                #[target_feature(enable = "avx2,popcnt,bmi1,bmi2,lzcnt")]
                 fn avx2($($arg: $ty),*) $(-> $ret)? {
                     body($($arg),*)
                 }
                 if $crate::cpu::use_avx2() {
-                    // SAFETY: the CPU has AVX2 (`use_avx2` asked it).
+                    // SAFETY: the CPU has these features (`use_avx2` asked it).
                     return unsafe { avx2($($arg),*) };
                 }
             }

@@ -48,8 +48,10 @@ pub struct CannyScratch {
     survivors: Vec<u32>,
     /// The frame size the buffers were zeroed for.
     size: (usize, usize),
-    /// Every edge pixel of the last frame, in the order hysteresis reached them (its queue).
+    /// Every edge pixel of the last frame, in the order hysteresis reached them (its queue),
+    /// or in raster order once [`CannyScratch::edge_pixels_in_raster_order`] sorted them.
     edge_pixels: Vec<u32>,
+    sort_tmp: Vec<u32>,
     histogram: Vec<u32>,
 }
 
@@ -230,6 +232,13 @@ impl CannyScratch {
     /// The edge pixels (indices `row · width + column`) of the last [`canny`] these buffers
     /// served, in no useful order; empty before the first.
     pub fn edge_pixels(&self) -> &[u32] {
+        &self.edge_pixels
+    }
+
+    /// [`Self::edge_pixels`] sorted into raster order (what
+    /// [`super::contours::Contours::find_listed`] takes), by a radix sort.
+    pub fn edge_pixels_in_raster_order(&mut self) -> &[u32] {
+        super::radix_sort_u32(&mut self.edge_pixels, &mut self.sort_tmp);
         &self.edge_pixels
     }
 }
@@ -695,7 +704,14 @@ mod tests {
             let (mut scanned, mut marks) = (a.clone(), Vec::new());
             split_junctions(&mut scanned, &mut marks);
             split_junctions_of(&mut a, warm.edge_pixels(), &mut marks);
-            proptest::prop_assert_eq!(a, scanned);
+            proptest::prop_assert_eq!(&a, &scanned);
+            // In raster order, they trace the borders the scan traces.
+            let mut listed = crate::imgproc::contours::Contours::default();
+            let mut whole = listed.clone();
+            listed.find_listed(&a.view(), warm.edge_pixels_in_raster_order());
+            whole.find(&a.view());
+            proptest::prop_assert_eq!(listed.points, whole.points);
+            proptest::prop_assert_eq!(listed.contours, whole.contours);
         }
     }
 

@@ -36,6 +36,8 @@ pub struct Contours {
     /// Suzuki–Abe's border number (NBD) of each traced pixel. Read only where `codes` says the
     /// pixel was traced in this frame, so it is never cleared: stale entries are never read.
     border: Vec<i32>,
+    /// Whether `codes` is all [`BACKGROUND`] (as [`Self::find_listed`] leaves it).
+    codes_clear: bool,
 }
 
 /// Not foreground.
@@ -46,6 +48,19 @@ const UNTRACED: u8 = 1;
 const TRACED: u8 = 2;
 /// On a border whose east neighbour was examined and is background (the paper's label −NBD).
 const TRACED_EAST: u8 = 3;
+
+/// (row, index in the padded codes) of each of `pixels` (indices `row · w + column`,
+/// increasing), the row walked alongside rather than divided out.
+fn padded(pixels: &[u32], w: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut row = 0;
+    pixels.iter().map(move |&p| {
+        let p = p as usize;
+        while p >= (row + 1) * w {
+            row += 1;
+        }
+        (row, (row + 1) * (w + 2) + (p - row * w) + 1)
+    })
+}
 
 /// Neighbour offsets (drow, dcol), counter-clockwise on screen starting east.
 const DIRS: [(i32, i32); 8] = [
@@ -89,11 +104,96 @@ impl Contours {
         find_borders(self, binary)
     }
 
+    /// [`Self::find`] for a sparse image whose foreground pixels are known: `pixels` lists
+    /// them as indices `row · width + column`, in raster order (increasing). The same borders
+    /// in the same order, from visiting the listed pixels instead of scanning the frame: an
+    /// edge map of a few thousand pixels in a frame of a million (a listed pixel that is zero
+    /// in `binary` is background; an unlisted one is taken for background). A list that is not
+    /// increasing or runs past the image is not trusted: the frame is scanned.
+    pub fn find_listed(&mut self, binary: &ImageView<'_, u8>, pixels: &[u32]) {
+        let (w, h) = (binary.width(), binary.height());
+        let n = w * h;
+        let increasing = pixels.windows(2).all(|p| p[0] < p[1]);
+        if !increasing || pixels.last().is_some_and(|&p| p as usize >= n) {
+            return self.find(binary);
+        }
+        self.points.clear();
+        self.contours.clear();
+        if n == 0 {
+            return;
+        }
+        let pw = w + 2;
+        let stride = pw as i32;
+        // The codes stay background between calls; only the listed pixels are set, and reset
+        // at the end.
+        if !self.codes_clear || self.codes.len() != pw * (h + 2) {
+            self.codes.clear();
+            self.codes.resize(pw * (h + 2), BACKGROUND);
+            self.border.resize(pw * (h + 2), 0);
+        }
+        self.codes_clear = false;
+        for ((row, idx), &p) in padded(pixels, w).zip(pixels) {
+            if binary.row(row)[p as usize - row * w] != 0 {
+                self.codes[idx] = UNTRACED;
+            }
+        }
+        // Suzuki–Abe's raster scan, visiting only foreground: a border starts at untraced
+        // foreground beside background (outer to the west, else a hole) or at a traced pixel
+        // whose east neighbour is background not yet examined (a hole); LNBD is the border of
+        // the last traced pixel passed on the row. Codes change as borders are traced, so each
+        // pixel is read when it is reached, as the scan reads it.
+        let mut nbd: i32 = 1;
+        let mut lnbd: i32 = 1;
+        let mut current_row = usize::MAX;
+        for (row, idx) in padded(pixels, w) {
+            if row != current_row {
+                current_row = row;
+                lnbd = 1;
+            }
+            let f = self.codes[idx];
+            if f == BACKGROUND {
+                continue;
+            }
+            let (west, east) = (self.codes[idx - 1], self.codes[idx + 1]);
+            let outer = f == UNTRACED && west == BACKGROUND;
+            let hole = !outer && (f == UNTRACED || f == TRACED) && east == BACKGROUND;
+            if !outer && !hole {
+                if f != UNTRACED {
+                    lnbd = self.border[idx];
+                }
+                continue;
+            }
+            if hole && f == TRACED {
+                lnbd = self.border[idx];
+            }
+            let (dr, dc) = if hole { (0, 1) } else { (0, -1) };
+            nbd += 1;
+            let parent = self.parent_for(hole, lnbd);
+            let first = self.points.len();
+            self.follow(row as i32 + 1, (idx % pw) as i32, dr, dc, nbd, stride);
+            self.contours.push(ContourInfo {
+                start: first,
+                end: self.points.len(),
+                is_hole: hole,
+                parent,
+            });
+            if self.codes[idx] != UNTRACED {
+                lnbd = self.border[idx];
+            }
+        }
+        // Tracing marks foreground only: resetting the listed pixels clears every code.
+        for (_, idx) in padded(pixels, w) {
+            self.codes[idx] = BACKGROUND;
+        }
+        self.codes_clear = true;
+    }
+
     /// [`Self::find`]'s body, inlined into both of its versions.
     #[inline(always)]
     fn find_inline(&mut self, binary: &ImageView<'_, u8>) {
         self.points.clear();
         self.contours.clear();
+        self.codes_clear = false;
         let (w, h) = (binary.width(), binary.height());
         if w == 0 || h == 0 {
             return;
@@ -425,6 +525,70 @@ mod tests {
                 }
             }
         }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn listed_pixels_trace_what_the_scan_traces(
+            w in 1usize..40, h in 1usize..20, seed in 0u64..500, density in 0.02f64..0.7,
+        ) {
+            // Random images and edge-like ones (thin rings, which nest); the tracer that
+            // visits the listed foreground gives the scan's borders, hierarchy and order, warm
+            // from a scanned frame and from a listed one of another size.
+            let mut rng = crate::random::SplitMix64::new(seed);
+            let rings = seed % 2 == 0;
+            let (cx, cy) = (w as f64 / 2.0, h as f64 / 2.0);
+            let img = GrayImage::from_fn(w, h, |c, r| {
+                let d = (c as f64 - cx).hypot(r as f64 - cy);
+                let on = if rings {
+                    (d.round() as i64) % 3 == 0
+                } else {
+                    rng.range(0.0, 1.0) < density
+                };
+                if on { 255 } else { 0 }
+            });
+            let mut scanned = Contours::default();
+            scanned.find(&img.view());
+            let mut pixels: Vec<u32> =
+                (0..w * h).filter(|&i| img.as_slice()[i] != 0).map(|i| i as u32).collect();
+            let mut listed = Contours::default();
+            listed.find(&GrayImage::filled(w + 2, h + 1, 255).view());
+            listed.find_listed(&img.view(), &pixels);
+            proptest::prop_assert_eq!(&listed.points, &scanned.points);
+            proptest::prop_assert_eq!(&listed.contours, &scanned.contours);
+            let other = GrayImage::filled(w + 1, h, 255);
+            let all: Vec<u32> = (0..(w + 1) as u32 * h as u32).collect();
+            listed.find_listed(&other.view(), &all);
+            // Listed pixels that are zero count as background.
+            pixels.extend((0..w * h).filter(|&i| img.as_slice()[i] == 0).map(|i| i as u32));
+            pixels.sort_unstable();
+            listed.find_listed(&img.view(), &pixels);
+            proptest::prop_assert_eq!(&listed.points, &scanned.points);
+            proptest::prop_assert_eq!(&listed.contours, &scanned.contours);
+        }
+    }
+
+    #[test]
+    fn a_list_out_of_order_or_past_the_image_is_scanned() {
+        let img = image(&["....", ".##.", ".##.", "...."]);
+        let mut scanned = Contours::default();
+        scanned.find(&img.view());
+        let mut c = Contours::default();
+        for bad in [
+            vec![6, 5, 9, 10],
+            vec![5, 6, 9, 10, 16],
+            vec![5, 5, 6, 9, 10],
+        ] {
+            c.find_listed(&img.view(), &bad);
+            assert_eq!(c.contours, scanned.contours);
+            assert_eq!(c.points, scanned.points);
+        }
+        // Unlisted foreground is background.
+        c.find_listed(&img.view(), &[5, 6]);
+        assert_eq!(c.contours.len(), 1);
+        assert_eq!(c.points_of(0), &[(1, 1), (2, 1)]);
+        c.find_listed(&GrayImage::new(0, 0).view(), &[]);
+        assert!(c.contours.is_empty());
     }
 
     #[test]

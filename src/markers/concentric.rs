@@ -331,7 +331,11 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
         scratch.canny.edge_pixels(),
         &mut scratch.junctions,
     );
-    scratch.contours.find(&scratch.binary.view());
+    // A few thousand edge pixels in the frame: the tracer visits them, not every pixel.
+    scratch.contours.find_listed(
+        &scratch.binary.view(),
+        scratch.canny.edge_pixels_in_raster_order(),
+    );
     let min_extent = (2.0 * params.min_radius_px) as i32;
     scratch.contour_extents.clear();
     scratch
