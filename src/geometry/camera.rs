@@ -83,6 +83,7 @@ impl Distortion {
     }
 
     /// Distorts normalised coordinates and returns the 2×2 Jacobian ∂(x_d, y_d)/∂(x, y).
+    #[inline]
     pub fn distort_with_jacobian(&self, p: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
         let (x, y) = (p.x, p.y);
         match *self {
@@ -163,24 +164,44 @@ impl Distortion {
                 let back = self.distort(p);
                 ((back - pd).norm() < 1e-12_f64.max(rd * 1e-11)).then_some(p)
             }
-            Distortion::PlumbBob { .. } => {
-                let mut p = pd;
+            Distortion::PlumbBob { k1, k2, k3, .. } => {
+                // Start from the radial part undone at the distorted radius (off by O(k1² r⁵)
+                // instead of O(k1 r³): one Newton step fewer on most lenses), when that is a
+                // sane guess (a shrink factor near one).
+                let r2 = pd.norm_squared();
+                let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+                let mut p = if (0.5..2.0).contains(&radial) {
+                    pd / radial
+                } else {
+                    pd
+                };
+                // Each step a dependent chain (the lens, then a 2×2 solve): squared norms, no
+                // square roots; the last evaluation is the check when it converged.
+                let mut last = None;
                 for _ in 0..50 {
                     let (d, j) = self.distort_with_jacobian(p);
                     let residual = d - pd;
-                    if residual.norm() < 1e-15 {
+                    if residual.norm_squared() < 1e-30 {
+                        last = Some((d, j));
                         break;
                     }
-                    let step = j.try_inverse()? * residual;
+                    let det = j.determinant();
+                    if det == 0.0 {
+                        return None;
+                    }
+                    let step = Vector2::new(
+                        j[(1, 1)] * residual.x - j[(0, 1)] * residual.y,
+                        j[(0, 0)] * residual.y - j[(1, 0)] * residual.x,
+                    ) / det;
                     p -= step;
                     if !p.x.is_finite() || !p.y.is_finite() {
                         return None;
                     }
-                    if step.norm() < 1e-16 {
+                    if step.norm_squared() < 1e-32 {
                         break;
                     }
                 }
-                let (back, j) = self.distort_with_jacobian(p);
+                let (back, j) = last.unwrap_or_else(|| self.distort_with_jacobian(p));
                 // Reject the far branch of the polynomial where the lens folds back.
                 (j.determinant() > 0.0 && (back - pd).norm() < 1e-12).then_some(p)
             }
