@@ -83,7 +83,7 @@ impl Distortion {
     }
 
     /// Distorts normalised coordinates and returns the 2×2 Jacobian ∂(x_d, y_d)/∂(x, y).
-    #[inline]
+    #[inline(always)]
     pub fn distort_with_jacobian(&self, p: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
         let (x, y) = (p.x, p.y);
         match *self {
