@@ -525,6 +525,32 @@ fn the_far_landing_frames_are_all_found() {
 }
 
 #[test]
+fn a_blurred_small_circle_stands_on_its_hole_border() {
+    // `blur` frames 10 (7.3 m) and 49 (4.4 m): the motion blur tears the outer side of a small
+    // inner circle's edge loop (a notch, a spur), which fits no ellipse; its inner side, the
+    // hole border, is round. Both frames were missed while a hole border was taken only inside
+    // an outer border twice its size.
+    let (flight, scene, renderer) = concentric_flight(ScenarioName::Blur, 90, 15.0, 1);
+    let mut missed = Vec::new();
+    for i in [10, 49] {
+        let (img, truth) = flight.render_frame(i, &renderer, &scene);
+        assert!(truth.detected);
+        let mut detector = concentric_detector(&flight.camera);
+        let Some(det) = detector.detect(&img.view()).unwrap().detection else {
+            missed.push(i);
+            continue;
+        };
+        let pose = flight.poses[i];
+        let err = (det.estimate.marker_to_camera.translation - pose.translation).norm();
+        assert!(
+            err < 0.02 * pose.translation.norm(),
+            "frame {i}: {err} m off"
+        );
+    }
+    assert!(missed.is_empty(), "missed frames {missed:?}");
+}
+
+#[test]
 fn concentric_lands_from_10_m_to_0_3_m() {
     // The whole landing (`touchdown`): the outer level far away, both between about 1.5 m and
     // 0.8 m, the replica alone below, where less than 60% of the marker is in view.

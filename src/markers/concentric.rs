@@ -337,10 +337,6 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
         scratch.canny.edge_pixels_in_raster_order(),
     );
     let min_extent = (2.0 * params.min_radius_px) as i32;
-    scratch.contour_extents.clear();
-    scratch
-        .contour_extents
-        .resize(scratch.contours.contours.len(), (0, 0));
     for i in 0..scratch.contours.contours.len() {
         let info = scratch.contours.contours[i];
         if info.end - info.start < 6 {
@@ -354,26 +350,24 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
             r0 = r0.min(r);
             r1 = r1.max(r);
         }
-        scratch.contour_extents[i] = (c1 - c0, r1 - r0);
         if c1 - c0 < min_extent || r1 - r0 < min_extent {
             continue;
         }
-        // Outer borders (the paper's hierarchy level 1). A hole border only inside an outer
-        // border that gave no ellipse and is at least twice its size: a small circle whose
-        // edge touches the ring's inner edge (a pixel away at 10 m) merges with it into one
-        // outer border, but its hole stays apart (an edge loop of the ground's own has its
-        // outer border a pixel or two round its hole).
+        // Outer borders (the paper's hierarchy level 1), and a hole border where its outer
+        // border gave no ellipse (never both sides of one edge loop, which would be the same
+        // ellipse twice): a small circle whose edge touches the ring's inner edge (a pixel away
+        // at 10 m) merges with it into one outer border, but its hole stays apart; and under
+        // motion blur a small circle's edge loop comes out torn on its outer side, a notch or
+        // a spur, round on its inner one (`blur`: 85 -> 87 of 90 frames found, where the
+        // hole was taken only inside an outer border twice its size).
         if info.is_hole {
             let Some(parent) = info.parent else {
                 continue;
             };
-            let (pw, ph) = scratch.contour_extents[parent];
-            if pw < 2 * (c1 - c0)
-                || ph < 2 * (r1 - r0)
-                || scratch
-                    .ellipses
-                    .binary_search_by_key(&parent, |e| e.contour)
-                    .is_ok()
+            if scratch
+                .ellipses
+                .binary_search_by_key(&parent, |e| e.contour)
+                .is_ok()
             {
                 continue;
             }

@@ -214,8 +214,6 @@ pub struct Scratch {
     pub junctions: Vec<u32>,
     /// Canny's buffers.
     pub canny: crate::imgproc::canny::CannyScratch,
-    /// Width and height of each traced contour's bounding box, pixels.
-    pub contour_extents: Vec<(i32, i32)>,
     /// Ellipses fitted to contours.
     pub ellipses: Vec<concentric::ContourEllipse>,
     /// Levels of the concentric marker found in a frame, and whether each was merged yet.
