@@ -42,9 +42,6 @@ pub struct Contours {
 
 /// Not foreground.
 const BACKGROUND: u8 = 0;
-/// Background bytes after the padded codes: the tracer reads a neighbourhood's rows four bytes
-/// at a time, one past the last column of the bottom frame row.
-const CODES_SLACK: usize = 1;
 /// Foreground no border has passed yet (Suzuki–Abe's label 1).
 const UNTRACED: u8 = 1;
 /// On a border, its east neighbour not examined as background (the paper's label +NBD).
@@ -129,9 +126,9 @@ impl Contours {
         let stride = pw as i32;
         // The codes stay background between calls; only the listed pixels are set, and reset
         // at the end.
-        if !self.codes_clear || self.codes.len() != pw * (h + 2) + CODES_SLACK {
+        if !self.codes_clear || self.codes.len() != pw * (h + 2) {
             self.codes.clear();
-            self.codes.resize(pw * (h + 2) + CODES_SLACK, BACKGROUND);
+            self.codes.resize(pw * (h + 2), BACKGROUND);
             self.border.resize(pw * (h + 2), 0);
         }
         self.codes_clear = false;
@@ -207,7 +204,7 @@ impl Contours {
         let pw = w + 2;
         let ph = h + 2;
         // Every code is written here, the frame included, so the buffer is not cleared first.
-        self.codes.resize(pw * ph + CODES_SLACK, BACKGROUND);
+        self.codes.resize(pw * ph, BACKGROUND);
         self.border.resize(pw * ph, 0);
         self.codes[..pw].fill(BACKGROUND);
         self.codes[(ph - 1) * pw..].fill(BACKGROUND);
@@ -307,32 +304,18 @@ impl Contours {
         loop {
             self.points.push((j3 - 1, i3 - 1));
             // 3.3: counter-clockwise from the neighbour after the previous pixel; the eighth
-            // probe is the previous pixel itself, foreground, so the search always ends. Without
-            // a branch per probe (they mispredict on every turn of a curve): the neighbours as
-            // a bit mask, turned so that bit 0 is the first probe; the first foreground one is
-            // its lowest set bit, and east (direction 0) was examined and background when it
-            // comes before that.
-            let row =
-                |p: usize| u32::from_le_bytes(self.codes[p..p + 4].try_into().expect("four bytes"));
-            // Codes are 0..=3: bit 0 of (x | x >> 1) in the bytes of columns −1, 0, +1.
-            let on = |x: u32| (x | x >> 1) & 0x0001_0101;
-            let up = on(row(here - stride as usize - 1));
-            let mid = on(row(here - 1));
-            let down = on(row(here + stride as usize - 1));
-            // Bits 0–7: E, NE, N, NW, W, SW, S, SE (the order of `DIRS`).
-            let around = (mid >> 16)
-                | (up >> 15)
-                | (up >> 6) & 4
-                | (up & 1) << 3
-                | (mid & 1) << 4
-                | (down & 1) << 5
-                | (down >> 2) & 0x40
-                | (down >> 9) & 0x80;
-            let first_probe = (back + 1) % 8;
-            let turned = (around | around << 8) >> first_probe;
-            let found = turned.trailing_zeros() as usize;
-            let d = (first_probe + found) % 8;
-            let east_examined_zero = (8 - first_probe) % 8 < found;
+            // probe is the previous pixel itself, foreground, so the search always ends.
+            let mut east_examined_zero = false;
+            let mut d = back;
+            for _ in 0..8 {
+                d = (d + 1) % 8;
+                if self.codes[at(here, d)] != BACKGROUND {
+                    break;
+                }
+                if d == 0 {
+                    east_examined_zero = true;
+                }
+            }
             // 3.4: mark the border pixel.
             if east_examined_zero {
                 self.codes[here] = TRACED_EAST;
