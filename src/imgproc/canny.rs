@@ -604,9 +604,9 @@ mod tests {
         );
     }
 
-    #[test]
-    fn junctions_split_a_circle_from_a_touching_line() {
-        // A ring of edge pixels (a digital circle) with a line running into it.
+    /// A ring of edge pixels (a digital circle of radius 6 in 21×21), with a line running
+    /// into it from the right edge when `line`.
+    fn circle_edges(line: bool) -> GrayImage {
         let mut img = GrayImage::new(21, 21);
         for k in 0..200 {
             let t = k as f64 * std::f64::consts::TAU / 200.0;
@@ -616,39 +616,28 @@ mod tests {
                 255,
             );
         }
-        for c in 16..21 {
-            img.set(c, 10, 255);
+        if line {
+            for c in 16..21 {
+                img.set(c, 10, 255);
+            }
         }
+        img
+    }
+
+    #[test]
+    fn junctions_split_a_circle_from_a_touching_line() {
+        let mut img = circle_edges(true);
         let before = img.as_slice().iter().filter(|&&v| v != 0).count();
         split_junctions(&mut img, &mut Vec::new());
         let after = img.as_slice().iter().filter(|&&v| v != 0).count();
         assert!(after < before && before - after <= 3, "{before} -> {after}");
         // A lone circle keeps every pixel.
-        let mut lone = GrayImage::new(21, 21);
-        for k in 0..200 {
-            let t = k as f64 * std::f64::consts::TAU / 200.0;
-            lone.set(
-                (10.0 + 6.0 * t.cos()).round() as usize,
-                (10.0 + 6.0 * t.sin()).round() as usize,
-                255,
-            );
-        }
+        let mut lone = circle_edges(false);
         let n = lone.as_slice().iter().filter(|&&v| v != 0).count();
         split_junctions(&mut lone, &mut Vec::new());
         assert_eq!(lone.as_slice().iter().filter(|&&v| v != 0).count(), n);
         // Given the pixels, the same; pixels on the border or outside are passed over.
-        let mut listed = GrayImage::new(21, 21);
-        for k in 0..200 {
-            let t = k as f64 * std::f64::consts::TAU / 200.0;
-            listed.set(
-                (10.0 + 6.0 * t.cos()).round() as usize,
-                (10.0 + 6.0 * t.sin()).round() as usize,
-                255,
-            );
-        }
-        for c in 16..21 {
-            listed.set(c, 10, 255);
-        }
+        let mut listed = circle_edges(true);
         let mut pixels: Vec<u32> = (0..21 * 21)
             .filter(|&i| listed.as_slice()[i] != 0)
             .map(|i| i as u32)

@@ -163,23 +163,8 @@ impl Contours {
                 }
                 continue;
             }
-            if hole && f == TRACED {
-                lnbd = self.border[idx];
-            }
-            let (dr, dc) = if hole { (0, 1) } else { (0, -1) };
-            nbd += 1;
-            let parent = self.parent_for(hole, lnbd);
-            let first = self.points.len();
-            self.follow(row as i32 + 1, (idx % pw) as i32, dr, dc, nbd, stride);
-            self.contours.push(ContourInfo {
-                start: first,
-                end: self.points.len(),
-                is_hole: hole,
-                parent,
-            });
-            if self.codes[idx] != UNTRACED {
-                lnbd = self.border[idx];
-            }
+            let at = (row as i32 + 1, (idx % pw) as i32, idx);
+            self.trace_border(at, hole, &mut nbd, &mut lnbd, stride);
         }
         // Tracing marks foreground only: resetting the listed pixels clears every code.
         for (_, idx) in padded(pixels, w) {
@@ -241,24 +226,40 @@ impl Contours {
                 // the east, not yet examined).
                 let is_hole = !(f == UNTRACED && self.codes[idx - 1] == BACKGROUND);
                 debug_assert!(!is_hole || (f != TRACED_EAST && self.codes[idx + 1] == BACKGROUND));
-                if is_hole && f == TRACED {
-                    lnbd = self.border[idx];
-                }
-                let (dr, dc) = if is_hole { (0, 1) } else { (0, -1) };
-                nbd += 1;
-                let parent = self.parent_for(is_hole, lnbd);
-                let first = self.points.len();
-                self.follow(i, j as i32, dr, dc, nbd, stride);
-                self.contours.push(ContourInfo {
-                    start: first,
-                    end: self.points.len(),
-                    is_hole,
-                    parent,
-                });
-                if self.codes[idx] != UNTRACED {
-                    lnbd = self.border[idx];
-                }
+                self.trace_border((i, j as i32, idx), is_hole, &mut nbd, &mut lnbd, stride);
             }
+        }
+    }
+
+    /// Traces the border that starts at padded pixel `at` = (row, column, index), a hole
+    /// border or an outer one, as border number `nbd` + 1, and records it; `lnbd` is updated
+    /// as Suzuki–Abe's step 4 says.
+    #[inline(always)]
+    fn trace_border(
+        &mut self,
+        at: (i32, i32, usize),
+        hole: bool,
+        nbd: &mut i32,
+        lnbd: &mut i32,
+        stride: i32,
+    ) {
+        let (i, j, idx) = at;
+        if hole && self.codes[idx] == TRACED {
+            *lnbd = self.border[idx];
+        }
+        let (dr, dc) = if hole { (0, 1) } else { (0, -1) };
+        *nbd += 1;
+        let parent = self.parent_for(hole, *lnbd);
+        let first = self.points.len();
+        self.follow(i, j, dr, dc, *nbd, stride);
+        self.contours.push(ContourInfo {
+            start: first,
+            end: self.points.len(),
+            is_hole: hole,
+            parent,
+        });
+        if self.codes[idx] != UNTRACED {
+            *lnbd = self.border[idx];
         }
     }
 
