@@ -31,9 +31,8 @@ pub fn portable<T>(f: impl FnOnce() -> T) -> T {
 }
 
 /// Whether this thread may take the AVX2 versions: the CPU has AVX2 and the bit instructions
-/// that came with it (POPCNT, BMI1, BMI2, LZCNT: population counts and trailing zeros in one
-/// instruction each, which the baseline computes with a dozen), and no [`portable`] call is in
-/// progress.
+/// that came with it (POPCNT, BMI1, BMI2, LZCNT: a population count is one instruction, where
+/// the baseline needs a dozen), and no [`portable`] call is in progress.
 #[cfg(target_arch = "x86_64")]
 #[inline]
 pub fn use_avx2() -> bool {
@@ -55,8 +54,8 @@ pub fn use_avx2() -> bool {
 
 /// Defines a free function whose body is compiled for the baseline and, on x86-64, again with
 /// AVX2 (and POPCNT, BMI1, BMI2, LZCNT) enabled; each call takes the AVX2 one where
-/// [`use_avx2`] says so. The body is inlined
-/// into both, so the helpers it calls should be `#[inline(always)]` to be widened too.
+/// [`use_avx2`] says so. The body is inlined into both, so the helpers it calls should be
+/// `#[inline(always)]` to be widened too.
 macro_rules! vectorised {
     (
         $(#[$meta:meta])*

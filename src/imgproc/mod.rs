@@ -37,9 +37,8 @@ pub(crate) fn next_nonzero(row: &[u8], from: usize) -> usize {
 
 /// Sorts `values` ascending: least-significant-digit radix sort on 11-bit digits, as many
 /// passes as the largest value needs (two below 2²², a frame of four megapixels), each a count,
-/// a prefix sum and a scatter through `tmp`. For pixel indices: a few thousand sort in about a
-/// tenth of the comparisons-and-branches time of the library's sort, with no allocation once
-/// `tmp` has grown.
+/// a prefix sum and a scatter through `tmp`, with no comparison to mispredict. For pixel
+/// indices (a few thousand in a frame of a million); no allocation once `tmp` has grown.
 pub fn radix_sort_u32(values: &mut [u32], tmp: &mut Vec<u32>) {
     const BITS: u32 = 11;
     const BUCKETS: usize = 1 << BITS;

@@ -18,10 +18,10 @@
 //!
 //! Detection, each stage its own function (the paper's pipeline, section 4):
 //! 1. [`find_ellipses`]: 5×5 binomial blur, Canny with thresholds adapted to the frame's
-//!    contrast, Suzuki–Abe outer borders of the edge map (the paper's `RETR_CCOMP`
-//!    hierarchy-1 contours; a hole border stands in where its outer border, twice its size,
-//!    gave no ellipse) with at least 6 points, and a direct least-squares ellipse per
-//!    contour with a Sampson-distance quality check;
+//!    contrast, its branch points cleared, Suzuki–Abe outer borders of the edge map traced
+//!    from Canny's own edge pixels (the paper's `RETR_CCOMP` hierarchy-1 contours; a hole
+//!    border stands in where its outer border gave no ellipse) with at least 6 points, and a
+//!    direct least-squares ellipse per contour with a Sampson-distance quality check;
 //! 2. [`group_levels`]: all pairs compared (Algorithm 1): an ellipse with a concentric partner at
 //!    the ring's radius ratio is a ring; the inner circles are searched in the annulus between
 //!    the central disk and the ring (the paper bounds the search by the smallest and biggest

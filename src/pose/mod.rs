@@ -91,8 +91,9 @@ pub fn reprojection_rms_px(
 }
 
 /// Both planar solutions, each refined by LM, best (smallest reprojection error) first; one
-/// when LM takes both to the same pose (within [`SAME_POSE_TOL`]), which happens when the
-/// points settle the plane's ambiguity: refining it twice would only cost twice.
+/// when LM takes both to the same pose (within [`SAME_POSE_TOL`]), as it does where they start
+/// close together (a marker seen nearly face-on): the families' refinement of a pose would
+/// only run twice on it.
 /// Marker points must lie on Z = 0 and be at least 4, not all collinear.
 /// `Ok(vec![])` when the geometry is degenerate or the points cannot be undistorted.
 pub fn solve_planar(
@@ -353,8 +354,9 @@ mod tests {
 
     #[test]
     fn two_solutions_that_refine_to_one_pose_are_one() {
-        // Near and tilted, the points settle the ambiguity: LM takes IPPE's second solution
-        // to the first one's pose, which then comes once. Any two that come are distinct poses.
+        // Seen nearly face-on, IPPE's two solutions start close together and LM takes both to
+        // one minimum, which then comes once; tilted (0.8 m at 45°, 12 m at 30°) they stay two.
+        // Any two that come are distinct poses.
         let cam = camera();
         let pts = square(0.2);
         let mut single = 0;
