@@ -436,6 +436,7 @@ impl Camera {
     }
 
     /// Projects a point and returns the 2×3 Jacobian ∂(u, v)/∂(X, Y, Z); `None` behind the camera.
+    #[inline(always)]
     pub fn project_with_jacobian(
         &self,
         p: &Vector3<f64>,
@@ -446,10 +447,18 @@ impl Camera {
         let iz = 1.0 / p.z;
         let n = Vector2::new(p.x * iz, p.y * iz);
         let (d, jd) = self.distortion.distort_with_jacobian(n);
-        // ∂n/∂P = [[1/Z, 0, −X/Z²], [0, 1/Z, −Y/Z²]]
-        let jn = Matrix2x3::new(iz, 0.0, -n.x * iz, 0.0, iz, -n.y * iz);
-        let k = Matrix2::new(self.fx, 0.0, 0.0, self.fy);
-        Some((self.pixel_from_distorted(d), k * jd * jn))
+        // K·J_d·∂n/∂P with ∂n/∂P = [[1/Z, 0, −X/Z²], [0, 1/Z, −Y/Z²]], multiplied out (every
+        // pose refinement runs this per point and iteration): row i of K·J_d is (a, b), and
+        // its product with ∂n/∂P is (a, b, −(a·x + b·y)) / Z for n = (x, y).
+        let row = |a: f64, b: f64| [a * iz, b * iz, -(a * n.x + b * n.y) * iz];
+        let (r0, r1) = (
+            row(self.fx * jd[(0, 0)], self.fx * jd[(0, 1)]),
+            row(self.fy * jd[(1, 0)], self.fy * jd[(1, 1)]),
+        );
+        Some((
+            self.pixel_from_distorted(d),
+            Matrix2x3::new(r0[0], r0[1], r0[2], r1[0], r1[1], r1[2]),
+        ))
     }
 
     /// The viewing ray of a pixel as (x, y, 1) in camera coordinates; `None` where the lens model

@@ -10,10 +10,10 @@
 //! Covariance: Σ = σ²(JᵀJ)⁻¹ at the optimum, with σ² the residual variance SSE/(2n − 6), floored
 //! at [`LmParams::min_sigma_px`]² so that exact data does not claim zero uncertainty.
 
-use nalgebra::{Matrix6, Rotation3, Vector2, Vector6};
+use nalgebra::{Matrix2x6, Matrix3, Matrix6, Rotation3, Vector2, Vector3, Vector6};
 
 use super::{reprojection_rms_px, Correspondence, PoseEstimate};
-use crate::geometry::{skew, Camera, MarkerToCamera};
+use crate::geometry::{Camera, MarkerToCamera};
 
 /// A step that lowers the squared error by less than this fraction of it ends the refinement.
 const RELATIVE_TOLERANCE: f64 = 1e-12;
@@ -43,66 +43,60 @@ impl Default for LmParams {
     }
 }
 
-/// Where marker point `marker_m` projects under `pose`, and the projection's Jacobian with
-/// respect to the pose update [δt; δω]: ∂π/∂P · [I₃ | −[R·X]×]. `None` behind the camera.
+/// Where marker point `marker_m` projects under the pose X ↦ R·X + t, and the two rows of the
+/// projection's Jacobian with respect to the pose update [δt; δω]: ∂π/∂P · [I₃ | −[R·X]×].
+/// Written out, since every pose's refinement runs it per point and iteration: row i is the
+/// projection's row Jₚᵢ, then (R·X) × Jₚᵢ (which is Jₚᵢ · (−[R·X]×)). `None` behind the
+/// camera.
+#[inline(always)]
+fn point_rows(
+    camera: &Camera,
+    r: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    marker_m: &Vector3<f64>,
+) -> Option<(Vector2<f64>, [[f64; 6]; 2])> {
+    let rx = r * marker_m;
+    let (uv, jp) = camera.project_with_jacobian(&(rx + t))?;
+    let row = |i: usize| {
+        let (a, b, c) = (jp[(i, 0)], jp[(i, 1)], jp[(i, 2)]);
+        [
+            a,
+            b,
+            c,
+            rx.y * c - rx.z * b,
+            rx.z * a - rx.x * c,
+            rx.x * b - rx.y * a,
+        ]
+    };
+    Some((uv, [row(0), row(1)]))
+}
+
+/// [`point_rows`] under `pose`, as a matrix.
 fn point_jacobian(
     camera: &Camera,
     pose: &MarkerToCamera,
-    marker_m: &nalgebra::Vector3<f64>,
-) -> Option<(Vector2<f64>, nalgebra::Matrix2x6<f64>)> {
-    let rx = pose.rotation * marker_m;
-    let (uv, jp) = camera.project_with_jacobian(&(rx + pose.translation))?;
-    let mut dp = nalgebra::Matrix3x6::zeros();
-    dp.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&nalgebra::Matrix3::identity());
-    dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&rx)));
-    Some((uv, jp * dp))
+    marker_m: &Vector3<f64>,
+) -> Option<(Vector2<f64>, Matrix2x6<f64>)> {
+    let (uv, rows) = point_rows(camera, pose.rotation.matrix(), &pose.translation, marker_m)?;
+    Some((uv, Matrix2x6::from_fn(|i, k| rows[i][k])))
 }
 
 /// Sum of squared residuals, JᵀJ and Jᵀr at `pose`; `None` when a point is behind the camera.
-///
-/// The hot loop of every pose: written out rather than through [`point_jacobian`]'s matrix
-/// products. Per point, the projection's rows Jₚ (2×3) come from the lens Jacobian and
-/// ∂n/∂P; the rotation's columns of row i are (R·X) × Jₚᵢ (that is Jₚᵢ · (−[R·X]×)); and JᵀJ
-/// is accumulated on its upper triangle only (21 of 36 entries), mirrored at the end.
+/// JᵀJ is accumulated on its upper triangle only (21 of 36 entries), mirrored at the end.
 fn linearize(
     corrs: &[Correspondence],
     camera: &Camera,
     pose: &MarkerToCamera,
 ) -> Option<(f64, Matrix6<f64>, Vector6<f64>)> {
-    let r = pose.rotation.matrix();
-    let t = pose.translation;
-    let (fx, fy) = (camera.fx(), camera.fy());
+    let (r, t) = (pose.rotation.matrix(), &pose.translation);
     let mut upper = [0.0; 21];
     let mut jtr = [0.0; 6];
     let mut sse = 0.0;
     for c in corrs {
-        let rx = r * c.marker_m;
-        let p = rx + t;
-        if !(p.z > 1e-9) {
-            return None;
-        }
-        let iz = 1.0 / p.z;
-        let n = Vector2::new(p.x * iz, p.y * iz);
-        let (d, jd) = camera.distortion().distort_with_jacobian(n);
-        let uv = camera.pixel_from_distorted(d);
+        let (uv, rows) = point_rows(camera, r, t, &c.marker_m)?;
         let res = c.image_px - uv;
         sse += res.norm_squared();
-        // A = K·J_d; Jₚ = A·[[1/Z, 0, −x/Z], [0, 1/Z, −y/Z]] with (x, y) = n.
-        let rows = [
-            (fx * jd[(0, 0)], fx * jd[(0, 1)], res.x),
-            (fy * jd[(1, 0)], fy * jd[(1, 1)], res.y),
-        ];
-        for (a0, a1, e) in rows {
-            let jp = [a0 * iz, a1 * iz, -(a0 * n.x + a1 * n.y) * iz];
-            let j = [
-                jp[0],
-                jp[1],
-                jp[2],
-                rx.y * jp[2] - rx.z * jp[1],
-                rx.z * jp[0] - rx.x * jp[2],
-                rx.x * jp[1] - rx.y * jp[0],
-            ];
+        for (j, e) in rows.iter().zip([res.x, res.y]) {
             let mut k = 0;
             for a in 0..6 {
                 jtr[a] += j[a] * e;
@@ -296,6 +290,7 @@ pub fn refine_lm(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::skew;
     use crate::pose::test_support::*;
     use nalgebra::{Vector2, Vector3};
 
@@ -475,7 +470,14 @@ mod tests {
             let (sse, jtj, jtr) = linearize(&corrs, &cam, &truth).unwrap();
             let (mut sse_ref, mut jtj_ref, mut jtr_ref) = (0.0, Matrix6::zeros(), Vector6::zeros());
             for c in &corrs {
-                let (uv, j) = point_jacobian(&cam, &truth, &c.marker_m).unwrap();
+                // The definition: J = ∂π/∂P · [I₃ | −[R·X]×].
+                let rx = truth.rotation * c.marker_m;
+                let (uv, jp) = cam.project_with_jacobian(&(rx + truth.translation)).unwrap();
+                let mut dp = nalgebra::Matrix3x6::zeros();
+                dp.fixed_view_mut::<3, 3>(0, 0)
+                    .copy_from(&nalgebra::Matrix3::identity());
+                dp.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&rx)));
+                let j = jp * dp;
                 let r = c.image_px - uv;
                 sse_ref += r.norm_squared();
                 jtj_ref += j.transpose() * j;
