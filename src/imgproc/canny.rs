@@ -6,8 +6,11 @@
 //! that survive non-maximum suppression (floored at [`CannyParams::min_high`]), and the low one
 //! a fixed fraction of it. Pixels below the lowest possible low threshold
 //! (`min_high · low_ratio`) can never be edges and are left out of suppression and of the
-//! quantile, which halves the work on textured ground. A frame with twice the contrast gets twice the thresholds, so the
-//! same edges come out.
+//! quantile, which halves the work on textured ground. Of the rest, only those at or above
+//! `min_high` can seed or move the quantile above `min_high`: they are listed, the others just
+//! counted (on the benchmarks' grass 2,449 of 31,508 survivors are listed; Canny 0.47 →
+//! 0.39 ms at 640×480). A frame with twice the contrast gets twice the thresholds, so the same
+//! edges come out.
 
 use super::next_nonzero;
 use crate::cpu::vectorised;
@@ -40,12 +43,14 @@ impl Default for CannyParams {
 #[derive(Clone, Debug, Default)]
 pub struct CannyScratch {
     magnitude: Vec<u16>,
-    /// 0 = not a maximum, 1 = weak candidate, 2 = strong (edge).
+    /// Per pixel: 0 (not a maximum above the floor), or [`SURVIVOR`] with [`TALL`] or not,
+    /// or [`EDGE`] once hysteresis made it one.
     state: Vec<u8>,
     /// Quantised gradient direction of two rows (the one suppressed and the next).
     dirs: Vec<u8>,
-    /// Pixels that survived suppression (the first ones; one slot per pixel).
-    survivors: Vec<u32>,
+    /// The tall survivors of the last frame, in raster order (the first ones; one slot per
+    /// pixel).
+    tall: Vec<u32>,
     /// The frame size the buffers were zeroed for.
     size: (usize, usize),
     /// Every edge pixel of the last frame, in the order hysteresis reached them (its queue),
@@ -82,19 +87,28 @@ vectorised! {
             scratch.dirs.resize(2 * w, 0);
             scratch.magnitude.clear();
             scratch.magnitude.resize(n, 0);
-            scratch.survivors.clear();
-            // Eight more: the compaction writes a whole word's eight slots at a time.
-            scratch.survivors.resize(n + 8, 0);
+            scratch.tall.clear();
+            scratch.tall.resize(n, 0);
         }
         // Below the lowest possible low threshold nothing can become an edge.
         let floor = (params.min_high * params.low_ratio.clamp(0.0, 1.0)).max(1.0) as u16;
-        scratch.histogram.clear();
-        scratch.histogram.resize(HISTOGRAM_BINS, 0);
-        // `survivors` has room for every pixel: they are written without a branch (below). A
-        // slice, not the Vec: through the Vec the compaction loop reloaded its pointer and length
-        // from memory after every store.
-        let kept = &mut scratch.survivors[..];
-        let mut survivors = 0usize;
+        // Survivors at or above the floor of the high threshold ("tall") are the only ones
+        // that can seed, and the only ones the quantile needs counted one by one: the others
+        // all lie below any high threshold and are simply counted (see `thresholds`).
+        // Magnitudes are integers: m ≥ t exactly when m ≥ ⌈t⌉ (for t ≥ 0; one past the largest
+        // magnitude stands for any higher t).
+        let at_least = |t: f64| t.ceil().min(f64::from(u16::MAX) + 1.0) as u32;
+        // In 16 bits, like the magnitudes (which stay below 2040, so the clamp changes nothing).
+        let tall_min = if params.min_high > 0.0 {
+            at_least(params.min_high).min(u32::from(u16::MAX)) as u16
+        } else {
+            0
+        };
+        // `tall` has room for every pixel, so it is written without a capacity check. A slice,
+        // not the Vec: through the Vec the loop reloaded its pointer and length from memory
+        // after every store.
+        let tall = &mut scratch.tall[..];
+        let (mut survivors, mut n_tall) = (0u32, 0usize);
         // One pass down the frame: the gradient of row r, then the suppression of row r − 1,
         // whose three rows of magnitudes are then the last ones written (still in cache at any
         // frame size). Directions are needed only for the row being suppressed: two rows of
@@ -133,8 +147,8 @@ vectorised! {
             // Non-maximum suppression of row r − 1 with the neighbour offset looked up by
             // direction, without branches on the data (on textured ground they mispredict about
             // every other pixel): each pixel compares with both neighbours of all four
-            // directions and keeps the pair its direction selects; then the row's survivors
-            // are collected.
+            // directions and keeps the pair its direction selects. The state is `SURVIVOR`
+            // for a maximum at or above the floor, with `TALL` too at or above `tall_min`.
             let r = r - 1;
             let mag = &scratch.magnitude;
             let (up, mid, down) = (
@@ -153,50 +167,54 @@ vectorised! {
                     | (d == 1) & peak(up[c - 1], down[c + 1])
                     | (d == 2) & peak(up[c], down[c])
                     | (d == 3) & peak(up[c + 1], down[c - 1]);
-                state[c] = (keep & (m >= floor)) as u8;
+                let survivor = keep & (m >= floor);
+                let is_tall = survivor & (m >= tall_min);
+                state[c] = (survivor as u8 * SURVIVOR) | (is_tall as u8 * TALL);
             }
-            // Stream compaction without branches (which textured ground mispredicts): the
-            // eight states of a word as a bit mask, whose set bits' offsets come from a table
-            // and are written as one eight-slot block (the count then advances by the mask's
-            // population). Even a word of eight zeros takes the same path: a test for it missed
-            // about every other word on the benchmarks' grass (concentric 640×480: 0.64 →
-            // 0.54 ms for the whole of Canny).
+            // The row's survivors counted and its tall pixels listed, a word of eight states at
+            // a time (most words have no tall one).
+            let base = r * w;
             let mut c = 1;
             while c + 8 < w {
                 let word = u64::from_le_bytes(state[c..c + 8].try_into().expect("eight bytes"));
-                // States are 0 or 1: gather bit 0 of each byte into one byte.
-                let mask = (word.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8;
-                let base = (r * w + c) as u32;
-                let offsets = &SET_BIT_OFFSETS[mask as usize];
-                for (slot, &o) in kept[survivors..survivors + 8].iter_mut().zip(offsets) {
-                    *slot = base + u32::from(o);
+                survivors += (word & SURVIVOR_BYTES).count_ones();
+                let mut bits = word & TALL_BYTES;
+                while bits != 0 {
+                    tall[n_tall] = (base + c + (bits.trailing_zeros() / 8) as usize) as u32;
+                    n_tall += 1;
+                    bits &= bits - 1;
                 }
-                survivors += mask.count_ones() as usize;
                 c += 8;
             }
             for (k, &s) in state[c..w - 1].iter().enumerate() {
-                kept[survivors] = (r * w + c + k) as u32;
-                survivors += s as usize;
+                survivors += u32::from(s & SURVIVOR);
+                if s & TALL != 0 {
+                    tall[n_tall] = (base + c + k) as u32;
+                    n_tall += 1;
+                }
             }
         }
         let mag = &scratch.magnitude;
-        for &i in &scratch.survivors[..survivors] {
+        let tall = &scratch.tall[..n_tall];
+        scratch.histogram.clear();
+        scratch.histogram.resize(HISTOGRAM_BINS, 0);
+        for &i in tall {
             scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
         }
-        let (low, high) = thresholds(&scratch.histogram, survivors as u32, params);
-        // Magnitudes are integers: m ≥ t exactly when m ≥ ⌈t⌉ (both thresholds are ≥ 0; one
-        // past the largest magnitude stands for any higher one).
-        let at_least = |t: f64| t.ceil().min(f64::from(u16::MAX) + 1.0) as u32;
+        let below = survivors - n_tall as u32;
+        let (low, high) = thresholds(&scratch.histogram, below, survivors, params);
         let (low, high) = (at_least(low), at_least(high));
-        // Hysteresis: strong pixels seed, weak 8-neighbours at or above `low` join.
-        // The queue keeps every pixel that was ever in it: the frame's edge pixels.
+        // Hysteresis: strong pixels seed (all are tall: the high threshold is at least
+        // `min_high`), weak 8-neighbours at or above `low` join; a pixel made an edge is no
+        // longer a survivor. The queue keeps every pixel that was ever in it: the frame's edge
+        // pixels.
         let queue = &mut scratch.edge_pixels;
         queue.clear();
         let edges = out.as_mut_slice();
-        for &i in &scratch.survivors[..survivors] {
+        for &i in tall {
             let i = i as usize;
             if u32::from(mag[i]) >= high {
-                scratch.state[i] = 2;
+                scratch.state[i] = EDGE;
                 edges[i] = 255;
                 queue.push(i as u32);
             }
@@ -218,8 +236,8 @@ vectorised! {
             // Suppression only marks interior pixels, so every neighbour index is in range.
             for d in neighbours {
                 let j = (i as isize + d) as usize;
-                if scratch.state[j] == 1 && u32::from(mag[j]) >= low {
-                    scratch.state[j] = 2;
+                if scratch.state[j] & SURVIVOR != 0 && u32::from(mag[j]) >= low {
+                    scratch.state[j] = EDGE;
                     edges[j] = 255;
                     queue.push(j as u32);
                 }
@@ -250,37 +268,33 @@ fn below_22_5_degrees(a: u16, b: u16) -> bool {
     a << 6 <= (b * 53) >> 1
 }
 
-/// For each 8-bit mask, the positions of its set bits, lowest first (the rest 0).
-const SET_BIT_OFFSETS: [[u8; 8]; 256] = {
-    let mut table = [[0u8; 8]; 256];
-    let mut m = 0;
-    while m < 256 {
-        let (mut bit, mut n) = (0, 0);
-        while bit < 8 {
-            if m & (1 << bit) != 0 {
-                table[m][n] = bit as u8;
-                n += 1;
-            }
-            bit += 1;
-        }
-        m += 1;
-    }
-    table
-};
+/// [`CannyScratch`]'s states: a maximum at or above the floor of the low threshold, one at or
+/// above the floor of the high threshold too, and an edge.
+const SURVIVOR: u8 = 1;
+const TALL: u8 = 2;
+const EDGE: u8 = 4;
+/// [`SURVIVOR`] and [`TALL`] in each byte of a word.
+const SURVIVOR_BYTES: u64 = u64::from_le_bytes([SURVIVOR; 8]);
+const TALL_BYTES: u64 = u64::from_le_bytes([TALL; 8]);
 
 /// Histogram bins of gradient magnitude (|Gx| + |Gy| of 8-bit images stays below 2040).
 const HISTOGRAM_BINS: usize = 1 << 12;
 
-/// (low, high) thresholds from the histogram of suppressed magnitudes.
-fn thresholds(histogram: &[u32], survivors: u32, params: &CannyParams) -> (f64, f64) {
+/// (low, high) thresholds from the histogram of suppressed magnitudes, of which `below` more,
+/// all below ⌈`params.min_high`⌉, were counted but left out of `histogram`: where they reach
+/// the quantile, it lies below `min_high` too, and the high threshold is `min_high` whatever
+/// its value.
+fn thresholds(histogram: &[u32], below: u32, survivors: u32, params: &CannyParams) -> (f64, f64) {
     let target = (params.high_quantile.clamp(0.0, 1.0) * survivors as f64) as u32;
-    let mut acc = 0u32;
+    let mut acc = below;
     let mut q = 0usize;
-    for (v, &count) in histogram.iter().enumerate() {
-        acc += count;
-        if acc >= target {
-            q = v;
-            break;
+    if acc < target {
+        for (v, &count) in histogram.iter().enumerate() {
+            acc += count;
+            if acc >= target {
+                q = v;
+                break;
+            }
         }
     }
     let high = (q as f64).max(params.min_high);
@@ -362,7 +376,7 @@ fn canny_reference(
             }
         }
     }
-    let (low, high) = thresholds(&scratch.histogram, survivors, params);
+    let (low, high) = thresholds(&scratch.histogram, 0, survivors, params);
     // Hysteresis: strong pixels seed, weak 8-neighbours above `low` join.
     let stack = &mut dirs;
     stack.clear();
@@ -659,7 +673,16 @@ mod tests {
 
     proptest::proptest! {
         #[test]
-        fn fast_canny_matches_the_reference(w in 3usize..40, h in 3usize..30, seed in 0u64..400, blobs in 0usize..6) {
+        fn fast_canny_matches_the_reference(
+            w in 3usize..40,
+            h in 3usize..30,
+            seed in 0u64..400,
+            blobs in 0usize..6,
+            // Thresholds from the quantile and from the floor, and every floor from none up.
+            high_quantile in 0.0f64..=1.0,
+            min_high in proptest::sample::select(vec![0.0, 0.5, 7.3, 40.0, 150.0, 1e6]),
+            low_ratio in 0.0f64..=1.0,
+        ) {
             let mut rng = crate::random::SplitMix64::new(seed);
             let centres: Vec<(f64, f64, f64, u8)> = (0..blobs)
                 .map(|_| (rng.range(0.0, w as f64), rng.range(0.0, h as f64), rng.range(1.0, 8.0), rng.below(256) as u8))
@@ -673,7 +696,7 @@ mod tests {
                 }
                 v
             });
-            let p = CannyParams::default();
+            let p = CannyParams { high_quantile, low_ratio, min_high };
             let (mut a, mut b) = (GrayImage::default(), GrayImage::default());
             // The fast one's buffers come from an earlier frame of the same size, as in a
             // detector's loop (they are not cleared between frames of one size).
