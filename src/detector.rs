@@ -37,6 +37,10 @@ pub const ROI_MAX_AREA_RATIO: f64 = 0.6;
 /// the median rotation error on 60 `hover-moving` frames still fell from 0.24° (two rounds)
 /// to 0.16° (three; 0.11° with four, at a third more cost).
 const REFINE_PASSES: usize = 3;
+/// After a refinement pass, a planar solution whose reprojection error is over this many times
+/// the other's is given up (twice the ratio within which the two count as the plane's
+/// ambiguity, [`crate::pose::AMBIGUITY_RATIO`]).
+const DROP_RATIO: f64 = 2.0 * crate::pose::AMBIGUITY_RATIO;
 
 /// Detector parameters shared by every family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -202,8 +206,8 @@ pub struct Detector {
     candidates: Vec<Candidate>,
     identified: Vec<Identified>,
     correspondences: Vec<Correspondence>,
-    /// Keypoints of the pose being tried, and of the best so far.
-    trial: Vec<Correspondence>,
+    /// Keypoints of the two poses being tried, and of the best so far.
+    trials: [Vec<Correspondence>; 2],
     chosen: Vec<Correspondence>,
 }
 
@@ -237,7 +241,7 @@ impl Detector {
             candidates: Vec::new(),
             identified: Vec::new(),
             correspondences: Vec::new(),
-            trial: Vec::new(),
+            trials: Default::default(),
             chosen: Vec::new(),
         })
     }
@@ -484,36 +488,72 @@ impl Detector {
             };
             let up = self.scratch.context.up_camera;
             // Each planar solution, with its keypoints refined for it where the family depends on
-            // the pose (circle centres under perspective): the smaller final error wins.
-            let mut best: Option<PoseEstimate> = None;
-            for solution in solutions.iter() {
-                self.trial.clear();
-                self.trial.extend_from_slice(&self.correspondences);
-                let mut estimate = *solution;
-                for _ in 0..REFINE_PASSES {
+            // the pose (circle centres under perspective): the smaller final error wins. The
+            // solutions take their passes in turn, and one whose error after a pass is over
+            // `DROP_RATIO` times the other's is refined no further and lost.
+            let mut estimates = [None; 2];
+            let mut refining = [false; 2];
+            for (k, solution) in solutions.iter().enumerate() {
+                self.trials[k].clear();
+                self.trials[k].extend_from_slice(&self.correspondences);
+                estimates[k] = Some(*solution);
+                refining[k] = true;
+            }
+            for _ in 0..REFINE_PASSES {
+                for k in 0..2 {
+                    let Some(estimate) = estimates[k].as_mut().filter(|_| refining[k]) else {
+                        continue;
+                    };
                     if !self.family.refine_keypoints(
                         &self.camera,
                         id,
                         &estimate.marker_to_camera,
                         &mut self.scratch,
-                        &mut self.trial,
+                        &mut self.trials[k],
                     ) {
-                        break;
+                        refining[k] = false;
+                        continue;
                     }
-                    estimate = refine_lm(
-                        &self.trial,
+                    *estimate = refine_lm(
+                        &self.trials[k],
                         &self.camera,
                         &estimate.marker_to_camera,
                         &self.params.lm,
                     );
                 }
-                if best.is_none_or(|b| {
-                    better_planar_pose(&estimate, &b, up.as_ref(), self.params.max_reproj_err_px)
-                }) {
-                    best = Some(estimate);
-                    std::mem::swap(&mut self.chosen, &mut self.trial);
+                if let [Some(a), Some(b)] = estimates {
+                    if a.reproj_err_px > DROP_RATIO * b.reproj_err_px {
+                        estimates[0] = None;
+                    } else if b.reproj_err_px > DROP_RATIO * a.reproj_err_px {
+                        estimates[1] = None;
+                    }
+                }
+                if !refining
+                    .iter()
+                    .zip(&estimates)
+                    .any(|(r, e)| *r && e.is_some())
+                {
+                    break;
                 }
             }
+            let mut best: Option<(usize, PoseEstimate)> = None;
+            for (k, estimate) in estimates.iter().enumerate() {
+                let Some(estimate) = *estimate else {
+                    continue;
+                };
+                if best.is_none_or(|(_, b)| {
+                    better_planar_pose(&estimate, &b, up.as_ref(), self.params.max_reproj_err_px)
+                }) {
+                    best = Some((k, estimate));
+                }
+            }
+            // Copied, not swapped: each buffer keeps its own capacity, so a warm detector
+            // allocates nothing.
+            self.chosen.clear();
+            if let Some((k, _)) = best {
+                self.chosen.extend_from_slice(&self.trials[k]);
+            }
+            let mut best = best.map(|(_, b)| b);
             if let Some(b) = best.as_mut() {
                 b.covariance =
                     self.family
