@@ -206,7 +206,8 @@ fn perspective_correction_of_circle_centres_improves_the_pose() {
         .enumerate()
         {
             let truth = pose(d, tilt, yaw);
-            let det = detect_view(&renderer, &scene, &truth, i as u64, params).expect("found");
+            let det = detect_view(&renderer, &scene, &truth, i as u64, params)
+                .unwrap_or_else(|| panic!("not found at {d} m, correction {correct}"));
             let e = det.estimate.marker_to_camera;
             errors[k].push((
                 (e.translation - truth.translation).norm() / truth.translation.norm() * 100.0,
