@@ -1,8 +1,9 @@
 //! Each stage of the `concentric` family's detection on the benchmarks' rendered frame, median
 //! of many runs: `cargo run --release --example concentric_stages -- [640|1280] [runs]`.
-//! The candidate stage is timed piece by piece (blur, Canny, junctions, contours, then the
-//! ellipse fits as the rest of `find_ellipses`); keypoints and pose come from the detector's own
-//! stage timings.
+//! The whole frame's search at full resolution is timed piece by piece (blur, Canny, junctions,
+//! contours, then the ellipse fits as the rest of `find_ellipses`); candidates (the coarse
+//! search first, `ConcentricParams::coarse_first`), keypoints and pose come from the
+//! detector's own stage timings.
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -68,10 +69,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             st[k].push(v);
         }
     }
-    let [_, keypoints, pose, total] = st.map(median);
+    let [candidates_ms, keypoints, pose, total] = st.map(median);
     let fits = candidates - blur - edges - junctions - contours;
     println!(
-        "concentric {}x{}, medians of {runs} runs:",
+        "concentric {}x{}, medians of {runs} runs; the whole frame's search at full resolution:",
         frame.width(),
         frame.height()
     );
@@ -81,6 +82,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("junctions", junctions),
         ("contours (with their sort)", contours),
         ("ellipse fits", fits),
+    ] {
+        println!("  {name:<28} {ms:.3} ms");
+    }
+    println!("the detector (the coarse search first, as it runs by default):");
+    for (name, ms) in [
+        ("candidates", candidates_ms),
         ("keypoints", keypoints),
         ("pose", pose),
     ] {

@@ -18,7 +18,7 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{gray_from_rgb_bt601_into, GrayImage, ImageView, Rgb};
+use crate::image::{gray_from_rgb_bt601_into, region_of_box, GrayImage, ImageView, Rgb};
 use crate::markers::{Candidate, FrameNotes, Identified, MarkerFamily, Scratch};
 use crate::pose::{
     better_planar_pose, refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate,
@@ -393,22 +393,13 @@ impl Detector {
             u1 = u1.max(p.x);
             v1 = v1.max(p.y);
         }
-        let (w, h) = (self.camera.width() as f64, self.camera.height() as f64);
         let margin = ROI_MARGIN_RATIO * (u1 - u0).max(v1 - v0) + ROI_MARGIN_PX;
-        let c0 = (u0 - margin).floor().clamp(0.0, w);
-        let r0 = (v0 - margin).floor().clamp(0.0, h);
-        let c1 = (u1 + margin).ceil().clamp(0.0, w);
-        let r1 = (v1 + margin).ceil().clamp(0.0, h);
-        let area = (c1 - c0) * (r1 - r0);
-        if !(c1 - c0 >= 16.0 && r1 - r0 >= 16.0) || area > ROI_MAX_AREA_RATIO * w * h {
-            return None;
-        }
-        Some((
-            c0 as usize,
-            r0 as usize,
-            (c1 - c0) as usize,
-            (r1 - r0) as usize,
-        ))
+        region_of_box(
+            (u0 - margin, v0 - margin, u1 + margin, v1 + margin),
+            self.camera.width(),
+            self.camera.height(),
+            ROI_MAX_AREA_RATIO,
+        )
     }
 
     /// Detects the marker in an RGB frame (converted to gray with BT.601 luma).
@@ -441,12 +432,42 @@ impl Detector {
         self.scratch.context.focal_px = self.camera.fx().min(self.camera.fy());
         self.scratch.notes = FrameNotes::default();
 
+        let mut detection = self.search(frame, &mut timings);
+        // A family that searched only part of the frame for candidates searches all of it when
+        // that gave no marker.
+        if detection.is_none() && self.family.widen_search(&mut self.scratch) {
+            detection = self.search(frame, &mut timings);
+        }
+        if detection.is_none() {
+            self.scratch.notes.pose_method = None;
+        }
+        self.family.frame_done(
+            detection.as_ref().map(|d| &d.estimate.marker_to_camera),
+            &mut self.scratch,
+        );
+        timings.total_ms = ms_since(start);
+        Ok(FrameResult {
+            detection,
+            timings,
+            candidates: self.candidates.len(),
+            identified: self.identified.len(),
+            notes: self.scratch.notes,
+        })
+    }
+
+    /// Stages 1–4 on `frame`: candidates, identification, then keypoints and pose until one
+    /// passes the reprojection check; the stages' times are added to `timings`.
+    fn search(
+        &mut self,
+        frame: &ImageView<'_, u8>,
+        timings: &mut StageTimings,
+    ) -> Option<Detection> {
         // 1. Candidates.
         let t = Instant::now();
         self.candidates.clear();
         self.family
             .candidates(frame, &mut self.scratch, &mut self.candidates);
-        timings.candidates_ms = ms_since(t);
+        timings.candidates_ms += ms_since(t);
 
         // 2. Identify, best first.
         let t = Instant::now();
@@ -465,7 +486,7 @@ impl Detector {
                 j -= 1;
             }
         }
-        timings.identify_ms = ms_since(t);
+        timings.identify_ms += ms_since(t);
 
         // 3–4. Keypoints and pose, until one passes the reprojection check.
         let mut detection = None;
@@ -597,21 +618,7 @@ impl Detector {
                 break;
             }
         }
-        if detection.is_none() {
-            self.scratch.notes.pose_method = None;
-        }
-        self.family.frame_done(
-            detection.as_ref().map(|d| &d.estimate.marker_to_camera),
-            &mut self.scratch,
-        );
-        timings.total_ms = ms_since(start);
-        Ok(FrameResult {
-            detection,
-            timings,
-            candidates: self.candidates.len(),
-            identified: self.identified.len(),
-            notes: self.scratch.notes,
-        })
+        detection
     }
 }
 

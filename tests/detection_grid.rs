@@ -591,3 +591,106 @@ fn concentric_lands_from_10_m_to_0_3_m() {
     );
     assert!(inner_only >= 3, "{inner_only} frames on the replica alone");
 }
+
+#[test]
+fn the_coarse_search_matches_the_whole_frame_and_falls_back() {
+    use touchdown::markers::concentric::coarse_region;
+    use touchdown::markers::{ConcentricMarker, ConcentricParams, EdgeSearch, Scratch};
+    let whole = ConcentricParams {
+        coarse_first: false,
+        ..Default::default()
+    };
+    let detect = |img: &touchdown::image::GrayImage, camera: &Camera, params| {
+        let marker = ConcentricMarker::new(1.0, params).unwrap();
+        let mut detector =
+            Detector::new(Box::new(marker), camera.clone(), DetectorParams::default()).unwrap();
+        let r = detector.detect(&img.view()).unwrap();
+        (r.detection, r.notes.edge_search)
+    };
+    // Near, with both levels in view, the half-resolution ellipses are the candidate; farther
+    // (the replica too small to find at half resolution), the full resolution round them; at
+    // 9.5 m the ring's two edges are a pixel apart at half resolution and the whole frame is
+    // searched.
+    use EdgeSearch::{HalfResolution, Region, WholeFrame};
+    for (preset, d, tilt, yaw, search) in [
+        (CameraPreset::Global640, 1.2, 10.0, 30.0, HalfResolution),
+        (CameraPreset::Global640, 2.0, 10.0, 30.0, Region),
+        (CameraPreset::Global640, 6.0, 35.0, 200.0, Region),
+        (CameraPreset::Global640, 9.5, 5.0, 120.0, WholeFrame),
+        (CameraPreset::Phantom720, 1.0, 20.0, 300.0, Region),
+        (CameraPreset::Phantom720, 5.0, 20.0, 10.0, Region),
+    ] {
+        let (scene, renderer) = concentric_scene(preset, 6);
+        let truth = pose(d, tilt, yaw);
+        let img = renderer.render(&scene, &truth, &SensorParams::default(), 3);
+        let camera = renderer.camera();
+        if search == EdgeSearch::Region {
+            // The region holds the marker, and from mid range on is a small part of the frame.
+            let region = coarse_region(
+                &img.view(),
+                &ConcentricParams::default(),
+                &mut Scratch::default(),
+            );
+            let (col, row, w, h) = region.unwrap_or_else(|| panic!("no coarse region at {d} m"));
+            let centre = camera.project(&truth.translation).unwrap();
+            assert!(
+                (col as f64..(col + w) as f64).contains(&centre.x)
+                    && (row as f64..(row + h) as f64).contains(&centre.y),
+                "{d} m: region {:?} misses the centre {centre}",
+                (col, row, w, h)
+            );
+            if d >= 5.0 {
+                assert!(
+                    w * h < img.width() * img.height() / 10,
+                    "{d} m: region {w}x{h}"
+                );
+            }
+        }
+        let (coarse, used) = detect(&img, camera, ConcentricParams::default());
+        assert_eq!(used, Some(search), "{d} m");
+        let coarse = coarse.unwrap_or_else(|| panic!("{d} m: not found with the coarse search"));
+        let (full, used) = detect(&img, camera, whole);
+        assert_eq!(used, Some(EdgeSearch::WholeFrame));
+        let full = full.unwrap_or_else(|| panic!("{d} m: not found in the whole frame"));
+        // The same marker, its keypoints a little different (other edges, or Canny's
+        // thresholds adapted to the region rather than the frame).
+        assert!(
+            (coarse.center_px - full.center_px).norm() < 0.1,
+            "{d} m: {} vs {}",
+            coarse.center_px,
+            full.center_px
+        );
+        let dt = (coarse.estimate.marker_to_camera.translation
+            - full.estimate.marker_to_camera.translation)
+            .norm();
+        assert!(dt < 0.005 * d, "{d} m: {dt} m apart");
+    }
+    // A candidate of the region whose pose fails the reprojection check (here any pose fails
+    // it): the whole frame is searched again before the frame is given up.
+    let (scene, renderer) = concentric_scene(CameraPreset::Global640, 6);
+    let img = renderer.render(&scene, &pose(6.0, 35.0, 200.0), &SensorParams::default(), 3);
+    let strict = DetectorParams {
+        max_reproj_err_px: 1e-9,
+        ..DetectorParams::default()
+    };
+    let marker = ConcentricMarker::new(1.0, ConcentricParams::default()).unwrap();
+    let mut detector = Detector::new(Box::new(marker), renderer.camera().clone(), strict).unwrap();
+    let r = detector.detect(&img.view()).unwrap();
+    assert!(r.detection.is_none());
+    assert_eq!(r.notes.edge_search, Some(EdgeSearch::WholeFrame));
+    // A faint print (a tenth of the contrast): too faint for the coarse pass's strong edges, so
+    // the whole frame is searched, as without the coarse pass.
+    let (scene, renderer) = concentric_scene(CameraPreset::Global640, 6);
+    let truth = pose(3.0, 20.0, 70.0);
+    let mut img = renderer.render(&scene, &truth, &SensorParams::default(), 3);
+    for v in img.as_mut_slice() {
+        *v = (120.0 + (f64::from(*v) - 120.0) / 10.0).round() as u8;
+    }
+    let (coarse, used) = detect(&img, renderer.camera(), ConcentricParams::default());
+    assert_eq!(used, Some(EdgeSearch::WholeFrame));
+    let full = detect(&img, renderer.camera(), whole)
+        .0
+        .expect("found in the whole frame");
+    let coarse = coarse.expect("found after the coarse pass");
+    assert!((coarse.center_px - full.center_px).norm() < 1e-9);
+}

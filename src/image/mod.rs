@@ -418,6 +418,32 @@ impl<P: Copy> ImageViewMut<'_, P> {
     }
 }
 
+/// The region (col, row, width, height) of a `width` × `height` image covered by the box
+/// [u0, u1] × [v0, v1] (pixels, grown outward to whole pixels and clamped to the image); `None`
+/// when it is under 16 pixels on a side or covers more than `max_area_ratio` of the image.
+pub fn region_of_box(
+    (u0, v0, u1, v1): (f64, f64, f64, f64),
+    width: usize,
+    height: usize,
+    max_area_ratio: f64,
+) -> Option<(usize, usize, usize, usize)> {
+    let (w, h) = (width as f64, height as f64);
+    let c0 = u0.floor().clamp(0.0, w);
+    let r0 = v0.floor().clamp(0.0, h);
+    let c1 = u1.ceil().clamp(0.0, w);
+    let r1 = v1.ceil().clamp(0.0, h);
+    let area = (c1 - c0) * (r1 - r0);
+    if !(c1 - c0 >= 16.0 && r1 - r0 >= 16.0) || area > max_area_ratio * w * h {
+        return None;
+    }
+    Some((
+        c0 as usize,
+        r0 as usize,
+        (c1 - c0) as usize,
+        (r1 - r0) as usize,
+    ))
+}
+
 /// Bilinear sample of a gray view at continuous (u, v), pixel centres at integers. Coordinates are
 /// clamped to the image, so the border pixels extend outward. Returns 0 for an empty view.
 #[inline]
@@ -468,6 +494,25 @@ pub fn sample_bilinear_mapped(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_box_becomes_the_whole_pixels_it_touches_within_the_image() {
+        // Grown outward, clamped at the border.
+        assert_eq!(
+            region_of_box((-3.5, 10.2, 40.1, 30.0), 64, 48, 1.0),
+            Some((0, 10, 41, 20))
+        );
+        // Under 16 pixels on a side, or over the area allowed.
+        assert_eq!(region_of_box((0.0, 0.0, 15.0, 40.0), 64, 48, 1.0), None);
+        assert_eq!(region_of_box((0.0, 0.0, 64.0, 48.0), 64, 48, 0.5), None);
+        assert_eq!(
+            region_of_box((0.0, 0.0, 64.0, 48.0), 64, 48, 1.0),
+            Some((0, 0, 64, 48))
+        );
+        // Outside the image altogether, or not a number.
+        assert_eq!(region_of_box((100.0, 0.0, 140.0, 40.0), 64, 48, 1.0), None);
+        assert_eq!(region_of_box((f64::NAN, 0.0, 40.0, 40.0), 64, 48, 1.0), None);
+    }
 
     fn ramp() -> GrayImage {
         GrayImage::from_fn(5, 4, |c, r| (r * 10 + c) as u8)

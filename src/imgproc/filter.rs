@@ -194,9 +194,47 @@ fn normalise(s: u32) -> u8 {
     // At most 255 for a sum of 8-bit pixels (255 · 320² gives x = 6,387).
     ((x * 10_486) >> 18) as u8
 }
+vectorised! {
+    /// Half the size in each direction: each output pixel the rounded mean of a 2×2 block (an
+    /// odd last row or column is left out). `tmp` holds one row of pair sums. Compiled for
+    /// AVX2 too ([`crate::cpu`]).
+    pub fn halve(view: &ImageView<'_, u8>, tmp: &mut Vec<u16>, out: &mut GrayImage) {
+        let (w, h) = (view.width() / 2, view.height() / 2);
+        out.resize(w, h);
+        tmp.resize(2 * w, 0);
+        let sums = &mut tmp[..2 * w];
+        for r in 0..h {
+            // The two rows' sums, then each pair of them (both vectorise).
+            let (top, bottom) = (&view.row(2 * r)[..2 * w], &view.row(2 * r + 1)[..2 * w]);
+            for ((s, &t), &b) in sums.iter_mut().zip(top).zip(bottom) {
+                *s = u16::from(t) + u16::from(b);
+            }
+            for (d, pair) in out.row_mut(r).iter_mut().zip(sums.chunks_exact(2)) {
+                *d = ((pair[0] + pair[1] + 2) >> 2) as u8;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn halving_takes_the_rounded_mean_of_each_block() {
+        let img = GrayImage::from_fn(5, 3, |c, r| (10 * c + 100 * r) as u8);
+        let (mut out, mut tmp) = (GrayImage::default(), Vec::new());
+        halve(&img.view(), &mut tmp, &mut out);
+        assert_eq!((out.width(), out.height()), (2, 1));
+        // (0 + 10 + 100 + 110) / 4 = 55, (20 + 30 + 120 + 130) / 4 = 75.
+        assert_eq!(out.as_slice(), &[55, 75]);
+        let odd = GrayImage::from_fn(2, 2, |c, r| [[0, 1], [1, 0]][r][c]);
+        halve(&odd.view(), &mut tmp, &mut out);
+        // 2 / 4 rounds to the nearest, up at one half.
+        assert_eq!(out.as_slice(), &[1]);
+        halve(&GrayImage::new(1, 7).view(), &mut tmp, &mut out);
+        assert_eq!((out.width(), out.height()), (0, 3));
+    }
 
     #[test]
     fn combined_kernel_is_the_convolution_of_mean5_and_gauss7() {

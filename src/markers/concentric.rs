@@ -17,6 +17,15 @@
 //! only matter below 0.25 m, where the camera sees less than the replica's central disk.
 //!
 //! Detection, each stage its own function (the paper's pipeline, section 4):
+//! 0. On frames of [`COARSE_MIN_PIXELS`] or more ([`ConcentricParams::coarse_first`]),
+//!    [`coarse_region`] runs stage 1 on the frame at half resolution with four times Canny's
+//!    floor (the print's black on white, not the ground's texture): where its candidates are
+//!    big enough (inner circles of 5 px and more, both levels or a lone one big enough for a
+//!    replica to have shown), they are the candidates, their keypoints placed on the full
+//!    frame's edges all the same; else stage 1 runs at full resolution in the region round
+//!    the rings and concentric pairs it found; and on the whole frame when that finds no
+//!    candidate (the marker too far for half resolution, or too faint), or when its candidates
+//!    give no pose ([`MarkerFamily::widen_search`]);
 //! 1. [`find_ellipses`]: 5×5 binomial blur, Canny with thresholds adapted to the frame's
 //!    contrast, its branch points cleared, Suzuki–Abe outer borders of the edge map traced
 //!    from Canny's own edge pixels (the paper's `RETR_CCOMP` hierarchy-1 contours; a hole
@@ -57,16 +66,17 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_positive, render_print, Candidate, Identified, MarkerError, MarkerFamily, MarkerLevel,
-    Scratch,
+    check_positive, render_print, Candidate, EdgeSearch, Identified, MarkerError, MarkerFamily,
+    MarkerLevel, Scratch,
 };
 use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::image::{region_of_box, sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::canny::{blur5, canny, split_junctions_of, CannyParams};
 use crate::imgproc::edges::{
     linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
 };
+use crate::imgproc::filter::halve;
 use crate::pose::Correspondence;
 
 /// Outer ring radius as a fraction of the marker side.
@@ -117,6 +127,11 @@ pub struct ConcentricParams {
     /// Once a pose is known, solve it again from the circles' sub-pixel edge points as well as
     /// their centres (default true; false only to measure what the edges bring).
     pub fit_circle_edges: bool,
+    /// On frames of [`COARSE_MIN_PIXELS`] or more, look for the marker at half resolution
+    /// first and search at full resolution only around what it shows; the whole frame when
+    /// that gives no candidate or no pose (default true; false for the paper's whole-frame
+    /// search alone).
+    pub coarse_first: bool,
 }
 
 impl Default for ConcentricParams {
@@ -131,6 +146,7 @@ impl Default for ConcentricParams {
             edge_gamma: 2.2,
             correct_perspective_bias: true,
             fit_circle_edges: true,
+            coarse_first: true,
         }
     }
 }
@@ -406,6 +422,188 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
             });
         }
     }
+}
+
+/// Frames of at least this many pixels are searched at half resolution first
+/// ([`ConcentricParams::coarse_first`]); on smaller ones (a tracked region) the whole search
+/// costs little.
+pub const COARSE_MIN_PIXELS: usize = 200_000;
+/// The coarse pass's region is searched alone only while it covers at most this share of the
+/// frame.
+const COARSE_MAX_AREA_RATIO: f64 = 0.9;
+/// Margin round each coarse ellipse's bounding box: this fraction of its larger side, plus
+/// [`COARSE_MARGIN_PX`].
+const COARSE_MARGIN_RATIO: f64 = 0.25;
+const COARSE_MARGIN_PX: f64 = 8.0;
+/// Radius ratios of a smaller concentric ellipse to a bigger one that make the bigger one a
+/// seed of the coarse pass, each with room for the coarse fits' error, and how far the marker
+/// may reach beyond the seed, in units of its size: the ring's inner edge to its outer one
+/// (the seed is the ring); the central disk or the replica's outer edge to either ring edge,
+/// 0.30 to 0.38, or the replica's central disk to the central disk (the seed may be the
+/// central disk, a third of the ring).
+const COARSE_RATIOS: [(std::ops::RangeInclusive<f64>, f64); 2] = [
+    (
+        RING_INNER_RATIO - 2.0 * RING_RATIO_TOL..=RING_INNER_RATIO + 2.0 * RING_RATIO_TOL,
+        1.0,
+    ),
+    (0.26..=0.42, 1.0 / CENTRAL_RATIO),
+];
+/// The coarse pass's Canny floor ([`CannyParams::min_high`]) as a multiple of the frame's.
+const COARSE_MIN_HIGH_FACTOR: f64 = 4.0;
+/// Largest difference of axis ratios (b/a) of the two ellipses of a coarse seed pair: circles
+/// of one plane look about equally round.
+const COARSE_ROUNDNESS_TOL: f64 = 0.2;
+
+/// The coarse pass: ellipses of the frame at half resolution ([`find_ellipses`] on 2×2 means),
+/// in the frame's pixels, and their candidates into `scratch.coarse_found`; the region of the
+/// frame (col, row, width, height) round every candidate's ring and every ellipse that has a
+/// concentric
+/// partner at one of the marker's radius ratios ([`COARSE_RATIOS`]; a marker has several
+/// pairs: the ring's edges, the central disk, the replica's), grown to where the marker may
+/// reach, margins included. `None` when there is none or the region covers most of the frame.
+pub fn coarse_region(
+    frame: &ImageView<'_, u8>,
+    params: &ConcentricParams,
+    scratch: &mut Scratch,
+) -> Option<(usize, usize, usize, usize)> {
+    let coarse = scratch.coarse.get_or_insert_with(Default::default);
+    halve(frame, &mut coarse.blur_tmp, &mut scratch.half);
+    // Strong edges only: the marker's black on white, not the ground's texture, which at half
+    // resolution is twice as steep and gave as many edges as the whole frame.
+    let coarse_params = ConcentricParams {
+        canny: CannyParams {
+            min_high: COARSE_MIN_HIGH_FACTOR * params.canny.min_high,
+            ..params.canny
+        },
+        ..*params
+    };
+    find_ellipses(&scratch.half.view(), &coarse_params, coarse);
+    // In the frame's pixels (a half-resolution pixel (c, r) spans frame pixels 2c and 2c + 1),
+    // and the candidates they make.
+    scratch.ellipses.clear();
+    scratch
+        .ellipses
+        .extend(coarse.ellipses.iter().map(|e| ContourEllipse {
+            ellipse: Ellipse {
+                center: 2.0 * e.ellipse.center + Vector2::new(0.5, 0.5),
+                a: 2.0 * e.ellipse.a,
+                b: 2.0 * e.ellipse.b,
+                angle: e.ellipse.angle,
+            },
+            contour: e.contour,
+        }));
+    scratch.coarse_found.clear();
+    group_levels(
+        &mut scratch.ellipses,
+        params,
+        &mut scratch.levels,
+        &mut scratch.coarse_found,
+    );
+    let ellipses = &scratch.ellipses;
+    let (mut u0, mut v0, mut u1, mut v1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    // A candidate's ring is a seed too (its inner edge may be lost at half resolution).
+    let rings = scratch.coarse_found.iter().filter_map(|c| match c {
+        Candidate::Concentric(c) => c.levels[0].as_ref().map(|l| (l.ring[0].ellipse, 1.0)),
+        _ => None,
+    });
+    let pairs = ellipses.iter().filter_map(|a| {
+        // Which of the marker's ratios `a` is at to a smaller concentric ellipse (as the
+        // bigger one) or to a bigger one (as the smaller one).
+        let (mut bigger_of, mut smaller_of) = ([false; 2], false);
+        for b in ellipses {
+            let roundness = |e: &Ellipse| e.b / e.a;
+            if (roundness(&a.ellipse) - roundness(&b.ellipse)).abs() >= COARSE_ROUNDNESS_TOL
+                || !concentric(&a.ellipse, &b.ellipse, params.concentric_tol_ratio)
+            {
+                continue;
+            }
+            let (ra, rb) = (a.ellipse.mean_radius(), b.ellipse.mean_radius());
+            for (k, (ratios, _)) in COARSE_RATIOS.iter().enumerate() {
+                bigger_of[k] |= ratios.contains(&(rb / ra));
+            }
+            smaller_of |= COARSE_RATIOS[0].0.contains(&(ra / rb));
+        }
+        // A ring's outer edge reaches no farther than itself; its inner edge leaves the seed
+        // to the outer one; only an ellipse of neither may be the central disk.
+        let reach = if bigger_of[0] {
+            COARSE_RATIOS[0].1
+        } else if smaller_of || !bigger_of[1] {
+            return None;
+        } else {
+            COARSE_RATIOS[1].1
+        };
+        Some((a.ellipse, reach))
+    });
+    for (e, reach) in rings.chain(pairs) {
+        // Its bounding box grown to where the marker may reach, and the margins.
+        let (s, c) = e.angle.sin_cos();
+        let half_w = reach * ((e.a * c).powi(2) + (e.b * s).powi(2)).sqrt();
+        let half_h = reach * ((e.a * s).powi(2) + (e.b * c).powi(2)).sqrt();
+        let margin = COARSE_MARGIN_RATIO * 2.0 * half_w.max(half_h) + COARSE_MARGIN_PX;
+        let (x, y) = (e.center.x, e.center.y);
+        u0 = u0.min(x - half_w - margin);
+        v0 = v0.min(y - half_h - margin);
+        u1 = u1.max(x + half_w + margin);
+        v1 = v1.max(y + half_h + margin);
+    }
+    region_of_box(
+        (u0, v0, u1, v1),
+        frame.width(),
+        frame.height(),
+        COARSE_MAX_AREA_RATIO,
+    )
+}
+
+/// Least semi-minor axis, frame pixels, of every inner circle of the candidates of the coarse
+/// pass for them to be taken as they are.
+const COARSE_MIN_INNER_PX: f64 = 5.0;
+
+/// The coarse pass's candidates (left in `scratch.coarse_found` by [`coarse_region`]) into
+/// `out`, its contours into `scratch.contours` in the frame's pixels, when there are some and
+/// every inner circle of each is at least [`COARSE_MIN_INNER_PX`] across its semi-minor axis
+/// (that over [`NEST_RATIO`] for a candidate of one level); `false`, and nothing changed,
+/// otherwise.
+fn coarse_candidates(scratch: &mut Scratch, out: &mut Vec<Candidate>) -> bool {
+    let Some(coarse) = scratch.coarse.as_ref() else {
+        return false;
+    };
+    // A lone level must be big enough for a replica inside it to have been found too (or be
+    // the replica itself): the full resolution would add the replica's keypoints to the pose.
+    let big_enough = |c: &Candidate| match c {
+        Candidate::Concentric(c) => {
+            let n_levels = c.levels.iter().flatten().count();
+            let least = COARSE_MIN_INNER_PX / if n_levels > 1 { 1.0 } else { NEST_RATIO };
+            c.levels
+                .iter()
+                .flatten()
+                .all(|l| l.inner.iter().all(|k| k.ellipse.b >= least))
+        }
+        _ => false,
+    };
+    let found = &scratch.coarse_found;
+    if found.is_empty() || !found.iter().all(big_enough) {
+        return false;
+    }
+    out.extend_from_slice(found);
+    // The keypoints fall back on a small circle's contour pixels.
+    scratch
+        .contours
+        .contours
+        .clone_from(&coarse.contours.contours);
+    scratch.contours.points.clear();
+    scratch.contours.points.extend(
+        coarse
+            .contours
+            .points
+            .iter()
+            .map(|&(c, r)| (2 * c + 1, 2 * r + 1)),
+    );
+    true
 }
 
 fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
@@ -1050,6 +1248,41 @@ impl MarkerFamily for ConcentricMarker {
         scratch: &mut Scratch,
         out: &mut Vec<Candidate>,
     ) {
+        let big = frame.width() * frame.height() >= COARSE_MIN_PIXELS;
+        let whole = std::mem::take(&mut scratch.search_whole_frame);
+        if self.params.coarse_first && big && !whole {
+            let region = coarse_region(frame, &self.params, scratch);
+            // A marker big enough at half resolution: its candidates as they are (keypoints
+            // are placed on the full frame's edges anyway).
+            if coarse_candidates(scratch, out) {
+                scratch.notes.edge_search = Some(EdgeSearch::HalfResolution);
+                return;
+            }
+            // Else the full resolution around the coarse pairs.
+            if let Some((col, row, w, h)) = region {
+                let view = frame
+                    .roi(col, row, w, h)
+                    .expect("the coarse region is clamped to the frame");
+                find_ellipses(&view, &self.params, scratch);
+                // Into the frame's pixels.
+                let (dc, dr) = (col as i32, row as i32);
+                for p in &mut scratch.contours.points {
+                    *p = (p.0 + dc, p.1 + dr);
+                }
+                let offset = Vector2::new(col as f64, row as f64);
+                for e in &mut scratch.ellipses {
+                    e.ellipse.center += offset;
+                }
+                let mut ellipses = std::mem::take(&mut scratch.ellipses);
+                group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
+                scratch.ellipses = ellipses;
+                if !out.is_empty() {
+                    scratch.notes.edge_search = Some(EdgeSearch::Region);
+                    return;
+                }
+            }
+        }
+        scratch.notes.edge_search = Some(EdgeSearch::WholeFrame);
         find_ellipses(frame, &self.params, scratch);
         let mut ellipses = std::mem::take(&mut scratch.ellipses);
         group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
@@ -1244,6 +1477,17 @@ impl MarkerFamily for ConcentricMarker {
             });
         }
         out.len() >= 5
+    }
+
+    fn widen_search(&self, scratch: &mut Scratch) -> bool {
+        // A candidate from the half resolution or a region that gave no pose: the whole
+        // frame's edges may give another, or the same one better placed.
+        let partial = matches!(
+            scratch.notes.edge_search,
+            Some(EdgeSearch::HalfResolution | EdgeSearch::Region)
+        );
+        scratch.search_whole_frame = partial;
+        partial
     }
 
     fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch) {

@@ -247,6 +247,15 @@ pub struct Scratch {
     pub eroded: GrayImage,
     /// Work image of the erosion.
     pub morph_tmp: GrayImage,
+    /// The frame at half resolution.
+    pub half: GrayImage,
+    /// The buffers of a search at half resolution (made on first use).
+    pub coarse: Option<Box<Scratch>>,
+    /// The candidates found at half resolution.
+    pub coarse_found: Vec<Candidate>,
+    /// The next search for candidates covers the whole frame (set by
+    /// [`MarkerFamily::widen_search`], taken by the next `candidates` call).
+    pub search_whole_frame: bool,
 }
 
 /// What the detector knows about a frame beyond its pixels, for families that adapt to it.
@@ -279,6 +288,21 @@ pub struct FrameNotes {
     pub pose_method: Option<PoseMethod>,
     /// Which levels of a nested marker the pose was solved from.
     pub marker_level: Option<MarkerLevel>,
+    /// Where the candidates' edges were found (`concentric`).
+    pub edge_search: Option<EdgeSearch>,
+}
+
+/// Where a family found its candidates' edges (`concentric`, see
+/// [`ConcentricParams::coarse_first`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeSearch {
+    /// The frame at half resolution: the marker was big enough there.
+    HalfResolution,
+    /// The full resolution, in the region round what the half resolution found.
+    Region,
+    /// The whole frame at full resolution.
+    WholeFrame,
 }
 
 /// The levels of a nested marker (`concentric`) a pose was solved from.
@@ -404,6 +428,13 @@ pub trait MarkerFamily: Send + Sync {
     /// Called once per frame after the pose stage with the detection's pose, if any; a family may
     /// record what it learned in `scratch.notes`. The default does nothing.
     fn frame_done(&self, _pose: Option<&MarkerToCamera>, _scratch: &mut Scratch) {}
+
+    /// Called when stages 1–4 found no marker: whether the family searched only part of the
+    /// frame for candidates (a coarse search first) and would search all of it, as the next
+    /// [`Self::candidates`] call of this frame then does. The default: no.
+    fn widen_search(&self, _scratch: &mut Scratch) -> bool {
+        false
+    }
 
     /// Instead of stages 3–4, optional: a pose measured without PnP on the keypoints (the
     /// helipad's, from its ring's conic), tried for a candidate whose keypoints failed or whose
