@@ -511,7 +511,10 @@ mod tests {
         );
         // Outside the image altogether, or not a number.
         assert_eq!(region_of_box((100.0, 0.0, 140.0, 40.0), 64, 48, 1.0), None);
-        assert_eq!(region_of_box((f64::NAN, 0.0, 40.0, 40.0), 64, 48, 1.0), None);
+        assert_eq!(
+            region_of_box((f64::NAN, 0.0, 40.0, 40.0), 64, 48, 1.0),
+            None
+        );
     }
 
     fn ramp() -> GrayImage {
