@@ -609,14 +609,14 @@ fn the_coarse_search_matches_the_whole_frame_and_falls_back() {
     };
     // Near, with both levels in view, the half-resolution ellipses are the candidate; farther
     // (the replica too small to find at half resolution), the full resolution round them; at
-    // 9.5 m the ring's two edges are a pixel apart at half resolution and the whole frame is
-    // searched.
-    use EdgeSearch::{HalfResolution, Region, WholeFrame};
+    // 9.5 m the ring's two edges are a pixel apart at half resolution and the whole frame's
+    // strong edges are searched.
+    use EdgeSearch::{HalfResolution, Region, StrongEdges};
     for (preset, d, tilt, yaw, search) in [
         (CameraPreset::Global640, 1.2, 10.0, 30.0, HalfResolution),
         (CameraPreset::Global640, 2.0, 10.0, 30.0, Region),
         (CameraPreset::Global640, 6.0, 35.0, 200.0, Region),
-        (CameraPreset::Global640, 9.5, 5.0, 120.0, WholeFrame),
+        (CameraPreset::Global640, 9.5, 5.0, 120.0, StrongEdges),
         (CameraPreset::Phantom720, 1.0, 20.0, 300.0, Region),
         (CameraPreset::Phantom720, 5.0, 20.0, 10.0, Region),
     ] {
@@ -678,8 +678,8 @@ fn the_coarse_search_matches_the_whole_frame_and_falls_back() {
     let r = detector.detect(&img.view()).unwrap();
     assert!(r.detection.is_none());
     assert_eq!(r.notes.edge_search, Some(EdgeSearch::WholeFrame));
-    // A faint print (a tenth of the contrast): too faint for the coarse pass's strong edges, so
-    // the whole frame is searched, as without the coarse pass.
+    // A faint print (a tenth of the contrast): too faint for the strong edges at either
+    // resolution, so all the whole frame's are searched, as without the coarse pass.
     let (scene, renderer) = concentric_scene(CameraPreset::Global640, 6);
     let truth = pose(3.0, 20.0, 70.0);
     let mut img = renderer.render(&scene, &truth, &SensorParams::default(), 3);

@@ -58,22 +58,40 @@ pub struct CannyScratch {
     edge_pixels: Vec<u32>,
     sort_tmp: Vec<u32>,
     histogram: Vec<u32>,
+    /// What [`canny_suppress`] left for [`canny_hysteresis`]: the survivors, how many are
+    /// tall, and the floor of the high threshold it listed them for.
+    survivors: u32,
+    n_tall: usize,
+    suppressed_min_high: f64,
+    /// Whether `edge_pixels` are marked in the state (a hysteresis ran since suppression).
+    marked: bool,
+}
+
+/// Edge map of `view` into `out` (255 = edge): [`canny_suppress`], then [`canny_hysteresis`]
+/// with the same parameters. Pixels on the image border are never edges.
+pub fn canny(
+    view: &ImageView<'_, u8>,
+    params: &CannyParams,
+    scratch: &mut CannyScratch,
+    out: &mut GrayImage,
+) {
+    canny_suppress(view, params, scratch);
+    canny_hysteresis(params, scratch, out);
 }
 
 vectorised! {
-    /// Edge map of `view` into `out` (255 = edge). Pixels on the image border are never edges.
-    /// Compiled for AVX2 too ([`crate::cpu`]).
-    pub fn canny(
-        view: &ImageView<'_, u8>,
-        params: &CannyParams,
-        scratch: &mut CannyScratch,
-        out: &mut GrayImage,
-    ) {
+    /// Canny's gradient and non-maximum suppression of `view` into `scratch`, for
+    /// [`canny_hysteresis`] to threshold (once or more). Compiled for AVX2 too
+    /// ([`crate::cpu`]).
+    pub fn canny_suppress(view: &ImageView<'_, u8>, params: &CannyParams, scratch: &mut CannyScratch) {
         let (w, h) = (view.width(), view.height());
-        out.resize(w, h);
-        out.as_mut_slice().fill(0);
         scratch.edge_pixels.clear();
+        scratch.marked = false;
+        scratch.survivors = 0;
+        scratch.n_tall = 0;
+        scratch.suppressed_min_high = params.min_high;
         if w < 3 || h < 3 {
+            scratch.size = (w, h);
             return;
         }
         let n = w * h;
@@ -194,6 +212,40 @@ vectorised! {
                 }
             }
         }
+        scratch.survivors = survivors;
+        scratch.n_tall = n_tall;
+    }
+}
+
+/// Canny's hysteresis over what [`canny_suppress`] left in `scratch`: the edge map into `out`
+/// (255 = edge). `params` may ask for a higher floor of the high threshold (`min_high`) than
+/// the suppression had, never a lower one (it is raised to that); the quantile is of the same
+/// survivors. Run again, it first undoes the edges of the run before, which `out` must still
+/// hold (pixels may have been cleared since), so one suppression serves several thresholds.
+pub fn canny_hysteresis(params: &CannyParams, scratch: &mut CannyScratch, out: &mut GrayImage) {
+    let (w, h) = scratch.size;
+    if scratch.marked && (out.width(), out.height()) == (w, h) {
+        let edges = out.as_mut_slice();
+        for &i in &scratch.edge_pixels {
+            scratch.state[i as usize] = SURVIVOR;
+            edges[i as usize] = 0;
+        }
+    } else {
+        out.resize(w, h);
+        out.as_mut_slice().fill(0);
+    }
+    scratch.edge_pixels.clear();
+    scratch.marked = false;
+    if w < 3 || h < 3 {
+        return;
+    }
+    let params = CannyParams {
+        min_high: params.min_high.max(scratch.suppressed_min_high),
+        ..*params
+    };
+    let at_least = |t: f64| t.ceil().min(f64::from(u16::MAX) + 1.0) as u32;
+    let (survivors, n_tall) = (scratch.survivors, scratch.n_tall);
+    {
         let mag = &scratch.magnitude;
         let tall = &scratch.tall[..n_tall];
         scratch.histogram.clear();
@@ -201,49 +253,52 @@ vectorised! {
         for &i in tall {
             scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
         }
-        let below = survivors - n_tall as u32;
-        let (low, high) = thresholds(&scratch.histogram, below, survivors, params);
-        let (low, high) = (at_least(low), at_least(high));
-        // Hysteresis: strong pixels seed (all are tall: the high threshold is at least
-        // `min_high`), weak 8-neighbours at or above `low` join; a pixel made an edge is no
-        // longer a survivor. The queue keeps every pixel that was ever in it: the frame's edge
-        // pixels.
-        let queue = &mut scratch.edge_pixels;
-        queue.clear();
-        let edges = out.as_mut_slice();
-        for &i in tall {
-            let i = i as usize;
-            if u32::from(mag[i]) >= high {
-                scratch.state[i] = EDGE;
-                edges[i] = 255;
-                queue.push(i as u32);
-            }
+    }
+    let mag = &scratch.magnitude;
+    let tall = &scratch.tall[..n_tall];
+    let below = survivors - n_tall as u32;
+    let (low, high) = thresholds(&scratch.histogram, below, survivors, &params);
+    let (low, high) = (at_least(low), at_least(high));
+    // Hysteresis: strong pixels seed (all are tall: the high threshold is at least
+    // `min_high`), weak 8-neighbours at or above `low` join; a pixel made an edge is no
+    // longer a survivor. The queue keeps every pixel that was ever in it: the frame's edge
+    // pixels.
+    let queue = &mut scratch.edge_pixels;
+    queue.clear();
+    let edges = out.as_mut_slice();
+    for &i in tall {
+        let i = i as usize;
+        if u32::from(mag[i]) >= high {
+            scratch.state[i] = EDGE;
+            edges[i] = 255;
+            queue.push(i as u32);
         }
-        let neighbours = [
-            1isize,
-            -1,
-            w as isize,
-            -(w as isize),
-            w as isize + 1,
-            w as isize - 1,
-            1 - w as isize,
-            -1 - w as isize,
-        ];
-        let mut head = 0;
-        while head < queue.len() {
-            let i = queue[head] as usize;
-            head += 1;
-            // Suppression only marks interior pixels, so every neighbour index is in range.
-            for d in neighbours {
-                let j = (i as isize + d) as usize;
-                if scratch.state[j] & SURVIVOR != 0 && u32::from(mag[j]) >= low {
-                    scratch.state[j] = EDGE;
-                    edges[j] = 255;
-                    queue.push(j as u32);
-                }
+    }
+    let neighbours = [
+        1isize,
+        -1,
+        w as isize,
+        -(w as isize),
+        w as isize + 1,
+        w as isize - 1,
+        1 - w as isize,
+        -1 - w as isize,
+    ];
+    let mut head = 0;
+    while head < queue.len() {
+        let i = queue[head] as usize;
+        head += 1;
+        // Suppression only marks interior pixels, so every neighbour index is in range.
+        for d in neighbours {
+            let j = (i as isize + d) as usize;
+            if scratch.state[j] & SURVIVOR != 0 && u32::from(mag[j]) >= low {
+                scratch.state[j] = EDGE;
+                edges[j] = 255;
+                queue.push(j as u32);
             }
         }
     }
+    scratch.marked = true;
 }
 
 impl CannyScratch {
@@ -706,6 +761,18 @@ mod tests {
             canny(&img.view(), &p, &mut warm, &mut a);
             canny_reference(&img.view(), &p, &mut CannyScratch::default(), &mut b);
             proptest::prop_assert_eq!(&a, &b);
+            // One suppression thresholded high, then as asked: edges only where the map has
+            // them, then the same map as one run.
+            let strong = CannyParams { min_high: 4.0 * min_high.max(1.0), ..p };
+            let (mut twice, mut again) = (CannyScratch::default(), GrayImage::default());
+            canny_suppress(&img.view(), &p, &mut twice);
+            canny_hysteresis(&strong, &mut twice, &mut again);
+            for (x, y) in again.as_slice().iter().zip(b.as_slice()) {
+                proptest::prop_assert!(*x == 0 || *y != 0);
+            }
+            canny_hysteresis(&p, &mut twice, &mut again);
+            proptest::prop_assert_eq!(&again, &b);
+            proptest::prop_assert_eq!(twice.edge_pixels().len(), warm.edge_pixels().len());
             // The edge pixels it lists are the map's, each once; split at them alone, the map
             // comes apart as it does when scanned whole.
             let mut listed = warm.edge_pixels().to_vec();

@@ -72,7 +72,9 @@ use super::{
 use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{region_of_box, sample_bilinear, GrayImage, ImageView};
-use crate::imgproc::canny::{blur5, canny, split_junctions_of, CannyParams};
+use crate::imgproc::canny::{
+    blur5, canny, canny_hysteresis, canny_suppress, split_junctions_of, CannyParams,
+};
 use crate::imgproc::edges::{
     linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
 };
@@ -334,7 +336,6 @@ impl ConcentricMarker {
 
 /// Stage 1: ellipses of the frame's edge contours, into `scratch.ellipses`.
 pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scratch: &mut Scratch) {
-    scratch.ellipses.clear();
     blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
     canny(
         &scratch.blurred.view(),
@@ -342,6 +343,13 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
         &mut scratch.canny,
         &mut scratch.binary,
     );
+    ellipses_of_edges(params, scratch);
+}
+
+/// The rest of [`find_ellipses`] on the edge map in `scratch.binary` (and its edge pixels in
+/// `scratch.canny`): junctions split, contours traced, an ellipse fitted to each.
+fn ellipses_of_edges(params: &ConcentricParams, scratch: &mut Scratch) {
+    scratch.ellipses.clear();
     split_junctions_of(
         &mut scratch.binary,
         scratch.canny.edge_pixels(),
@@ -1283,7 +1291,34 @@ impl MarkerFamily for ConcentricMarker {
             }
         }
         scratch.notes.edge_search = Some(EdgeSearch::WholeFrame);
-        find_ellipses(frame, &self.params, scratch);
+        if self.params.coarse_first && !whole {
+            // The whole frame, its strong edges first (the print's black on white at the
+            // coarse pass's floor, the same gradient's quantile): on textured ground they are a
+            // few hundred edge pixels where all of them are tens of thousands.
+            blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
+            canny_suppress(
+                &scratch.blurred.view(),
+                &self.params.canny,
+                &mut scratch.canny,
+            );
+            let strong = CannyParams {
+                min_high: COARSE_MIN_HIGH_FACTOR * self.params.canny.min_high,
+                ..self.params.canny
+            };
+            canny_hysteresis(&strong, &mut scratch.canny, &mut scratch.binary);
+            ellipses_of_edges(&self.params, scratch);
+            let mut ellipses = std::mem::take(&mut scratch.ellipses);
+            group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
+            scratch.ellipses = ellipses;
+            if !out.is_empty() {
+                scratch.notes.edge_search = Some(EdgeSearch::StrongEdges);
+                return;
+            }
+            canny_hysteresis(&self.params.canny, &mut scratch.canny, &mut scratch.binary);
+            ellipses_of_edges(&self.params, scratch);
+        } else {
+            find_ellipses(frame, &self.params, scratch);
+        }
         let mut ellipses = std::mem::take(&mut scratch.ellipses);
         group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
         scratch.ellipses = ellipses;
@@ -1484,7 +1519,7 @@ impl MarkerFamily for ConcentricMarker {
         // frame's edges may give another, or the same one better placed.
         let partial = matches!(
             scratch.notes.edge_search,
-            Some(EdgeSearch::HalfResolution | EdgeSearch::Region)
+            Some(EdgeSearch::HalfResolution | EdgeSearch::Region | EdgeSearch::StrongEdges)
         );
         scratch.search_whole_frame = partial;
         partial

@@ -301,6 +301,8 @@ pub enum EdgeSearch {
     HalfResolution,
     /// The full resolution, in the region round what the half resolution found.
     Region,
+    /// The whole frame at full resolution, its strong edges only.
+    StrongEdges,
     /// The whole frame at full resolution.
     WholeFrame,
 }
