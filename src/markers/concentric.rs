@@ -23,9 +23,10 @@
 //!    big enough (inner circles of 5 px and more, both levels or a lone one big enough for a
 //!    replica to have shown), they are the candidates, their keypoints placed on the full
 //!    frame's edges all the same; else stage 1 runs at full resolution in the region round
-//!    the rings and concentric pairs it found; and on the whole frame when that finds no
-//!    candidate (the marker too far for half resolution, or too faint), or when its candidates
-//!    give no pose ([`MarkerFamily::widen_search`]);
+//!    the rings and concentric pairs it found; else on the whole frame, its strong edges
+//!    first (the same suppression thresholded at the coarse floor), all of them when those
+//!    give no candidate (the marker too faint), or when a partial search's candidates give no
+//!    pose ([`MarkerFamily::widen_search`]);
 //! 1. [`find_ellipses`]: 5×5 binomial blur, Canny with thresholds adapted to the frame's
 //!    contrast, its branch points cleared, Suzuki–Abe outer borders of the edge map traced
 //!    from Canny's own edge pixels (the paper's `RETR_CCOMP` hierarchy-1 contours; a hole
@@ -466,7 +467,7 @@ const COARSE_ROUNDNESS_TOL: f64 = 0.2;
 /// in the frame's pixels, and their candidates into `scratch.coarse_found`; the region of the
 /// frame (col, row, width, height) round every candidate's ring and every ellipse that has a
 /// concentric
-/// partner at one of the marker's radius ratios ([`COARSE_RATIOS`]; a marker has several
+/// partner at one of the marker's radius ratios (`COARSE_RATIOS`; a marker has several
 /// pairs: the ring's edges, the central disk, the replica's), grown to where the marker may
 /// reach, margins included. `None` when there is none or the region covers most of the frame.
 pub fn coarse_region(
