@@ -615,6 +615,13 @@ fn coarse_candidates(scratch: &mut Scratch, out: &mut Vec<Candidate>) -> bool {
     true
 }
 
+/// [`group_levels`] on the ellipses in `scratch.ellipses`, its candidates appended to `out`.
+fn group_found(params: &ConcentricParams, scratch: &mut Scratch, out: &mut Vec<Candidate>) {
+    let mut ellipses = std::mem::take(&mut scratch.ellipses);
+    group_levels(&mut ellipses, params, &mut scratch.levels, out);
+    scratch.ellipses = ellipses;
+}
+
 fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
     (a.center - b.center).norm() < tol_ratio * a.a.max(b.a) + 1.0
 }
@@ -1282,9 +1289,7 @@ impl MarkerFamily for ConcentricMarker {
                 for e in &mut scratch.ellipses {
                     e.ellipse.center += offset;
                 }
-                let mut ellipses = std::mem::take(&mut scratch.ellipses);
-                group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
-                scratch.ellipses = ellipses;
+                group_found(&self.params, scratch, out);
                 if !out.is_empty() {
                     scratch.notes.edge_search = Some(EdgeSearch::Region);
                     return;
@@ -1308,9 +1313,7 @@ impl MarkerFamily for ConcentricMarker {
             };
             canny_hysteresis(&strong, &mut scratch.canny, &mut scratch.binary);
             ellipses_of_edges(&self.params, scratch);
-            let mut ellipses = std::mem::take(&mut scratch.ellipses);
-            group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
-            scratch.ellipses = ellipses;
+            group_found(&self.params, scratch, out);
             if !out.is_empty() {
                 scratch.notes.edge_search = Some(EdgeSearch::StrongEdges);
                 return;
@@ -1320,9 +1323,7 @@ impl MarkerFamily for ConcentricMarker {
         } else {
             find_ellipses(frame, &self.params, scratch);
         }
-        let mut ellipses = std::mem::take(&mut scratch.ellipses);
-        group_levels(&mut ellipses, &self.params, &mut scratch.levels, out);
-        scratch.ellipses = ellipses;
+        group_found(&self.params, scratch, out);
     }
 
     fn identify(
