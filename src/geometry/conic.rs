@@ -41,6 +41,15 @@ impl Ellipse {
         (self.a * self.b).sqrt()
     }
 
+    /// Half the width and half the height of the axis-aligned bounding box.
+    pub fn half_extents(&self) -> (f64, f64) {
+        let (s, c) = self.angle.sin_cos();
+        (
+            ((self.a * c).powi(2) + (self.b * s).powi(2)).sqrt(),
+            ((self.a * s).powi(2) + (self.b * c).powi(2)).sqrt(),
+        )
+    }
+
     /// The point at parameter t: centre + R(angle)·(a cos t, b sin t).
     pub fn point(&self, t: f64) -> Vector2<f64> {
         let (s, c) = self.angle.sin_cos();
@@ -363,6 +372,23 @@ pub fn fit_ellipse(points: &[Vector2<f64>]) -> Option<Conic> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_ellipse_s_bounding_box_turns_with_it() {
+        let e = |angle: f64| Ellipse {
+            center: Vector2::new(3.0, -1.0),
+            a: 4.0,
+            b: 1.0,
+            angle,
+        };
+        let (w, h) = e(0.0).half_extents();
+        assert!((w - 4.0).abs() < 1e-12 && (h - 1.0).abs() < 1e-12);
+        let (w, h) = e(std::f64::consts::FRAC_PI_2).half_extents();
+        assert!((w - 1.0).abs() < 1e-12 && (h - 4.0).abs() < 1e-12);
+        // At 45°, both halves are √((a² + b²) / 2).
+        let (w, h) = e(std::f64::consts::FRAC_PI_4).half_extents();
+        assert!((w - 8.5f64.sqrt()).abs() < 1e-12 && (h - w).abs() < 1e-12);
+    }
 
     /// The image conic of circle (centre c, radius r) of the plane z = 0 under homography h.
     fn imaged_circle(h: &Matrix3<f64>, c: Vector2<f64>, r: f64) -> Conic {

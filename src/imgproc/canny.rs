@@ -58,8 +58,9 @@ pub struct CannyScratch {
     edge_pixels: Vec<u32>,
     sort_tmp: Vec<u32>,
     histogram: Vec<u32>,
-    /// What [`canny_suppress`] left for [`canny_hysteresis`]: the survivors, how many are
-    /// tall, and the floor of the high threshold it listed them for.
+    /// What [`canny_suppress`] left for [`canny_hysteresis`] besides the tall list and their
+    /// `histogram`: the survivors, how many are tall, and the floor of the high threshold it
+    /// listed them for.
     survivors: u32,
     n_tall: usize,
     suppressed_min_high: f64,
@@ -83,7 +84,11 @@ vectorised! {
     /// Canny's gradient and non-maximum suppression of `view` into `scratch`, for
     /// [`canny_hysteresis`] to threshold (once or more). Compiled for AVX2 too
     /// ([`crate::cpu`]).
-    pub fn canny_suppress(view: &ImageView<'_, u8>, params: &CannyParams, scratch: &mut CannyScratch) {
+    pub fn canny_suppress(
+        view: &ImageView<'_, u8>,
+        params: &CannyParams,
+        scratch: &mut CannyScratch,
+    ) {
         let (w, h) = (view.width(), view.height());
         scratch.edge_pixels.clear();
         scratch.marked = false;
@@ -113,9 +118,6 @@ vectorised! {
         // Survivors at or above the floor of the high threshold ("tall") are the only ones
         // that can seed, and the only ones the quantile needs counted one by one: the others
         // all lie below any high threshold and are simply counted (see `thresholds`).
-        // Magnitudes are integers: m ≥ t exactly when m ≥ ⌈t⌉ (for t ≥ 0; one past the largest
-        // magnitude stands for any higher t).
-        let at_least = |t: f64| t.ceil().min(f64::from(u16::MAX) + 1.0) as u32;
         // In 16 bits, like the magnitudes (which stay below 2040, so the clamp changes nothing).
         let tall_min = if params.min_high > 0.0 {
             at_least(params.min_high).min(u32::from(u16::MAX)) as u16
@@ -214,7 +216,21 @@ vectorised! {
         }
         scratch.survivors = survivors;
         scratch.n_tall = n_tall;
+        // The tall magnitudes' histogram, for every hysteresis run on this suppression.
+        scratch.histogram.clear();
+        scratch.histogram.resize(HISTOGRAM_BINS, 0);
+        let mag = &scratch.magnitude;
+        for &i in &scratch.tall[..n_tall] {
+            scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
+        }
     }
+}
+
+/// The least integer magnitude m with m ≥ t, for t ≥ 0 (magnitudes are integers: m ≥ t exactly
+/// when m ≥ ⌈t⌉); one past the largest magnitude stands for any higher t.
+#[inline]
+fn at_least(t: f64) -> u32 {
+    t.ceil().min(f64::from(u16::MAX) + 1.0) as u32
 }
 
 /// Canny's hysteresis over what [`canny_suppress`] left in `scratch`: the edge map into `out`
@@ -243,17 +259,7 @@ pub fn canny_hysteresis(params: &CannyParams, scratch: &mut CannyScratch, out: &
         min_high: params.min_high.max(scratch.suppressed_min_high),
         ..*params
     };
-    let at_least = |t: f64| t.ceil().min(f64::from(u16::MAX) + 1.0) as u32;
     let (survivors, n_tall) = (scratch.survivors, scratch.n_tall);
-    {
-        let mag = &scratch.magnitude;
-        let tall = &scratch.tall[..n_tall];
-        scratch.histogram.clear();
-        scratch.histogram.resize(HISTOGRAM_BINS, 0);
-        for &i in tall {
-            scratch.histogram[(mag[i as usize] as usize).min(HISTOGRAM_BINS - 1)] += 1;
-        }
-    }
     let mag = &scratch.magnitude;
     let tall = &scratch.tall[..n_tall];
     let below = survivors - n_tall as u32;

@@ -411,9 +411,7 @@ fn ellipses_of_edges(params: &ConcentricParams, scratch: &mut Scratch) {
             continue;
         }
         // The contour must go round the ellipse: its extent matches the ellipse's bounding box.
-        let (s, c) = e.angle.sin_cos();
-        let half_w = ((e.a * c).powi(2) + (e.b * s).powi(2)).sqrt();
-        let half_h = ((e.a * s).powi(2) + (e.b * c).powi(2)).sqrt();
+        let (half_w, half_h) = e.half_extents();
         if ((c1 - c0) as f64) < 1.4 * half_w || ((r1 - r0) as f64) < 1.4 * half_h {
             continue;
         }
@@ -445,20 +443,26 @@ const COARSE_MAX_AREA_RATIO: f64 = 0.9;
 const COARSE_MARGIN_RATIO: f64 = 0.25;
 const COARSE_MARGIN_PX: f64 = 8.0;
 /// Radius ratios of a smaller concentric ellipse to a bigger one that make the bigger one a
-/// seed of the coarse pass, each with room for the coarse fits' error, and how far the marker
-/// may reach beyond the seed, in units of its size: the ring's inner edge to its outer one
-/// (the seed is the ring); the central disk or the replica's outer edge to either ring edge,
-/// 0.30 to 0.38, or the replica's central disk to the central disk (the seed may be the
-/// central disk, a third of the ring).
-const COARSE_RATIOS: [(std::ops::RangeInclusive<f64>, f64); 2] = [
-    (
-        RING_INNER_RATIO - 2.0 * RING_RATIO_TOL..=RING_INNER_RATIO + 2.0 * RING_RATIO_TOL,
-        1.0,
-    ),
-    (0.26..=0.42, 1.0 / CENTRAL_RATIO),
-];
-/// The coarse pass's Canny floor ([`CannyParams::min_high`]) as a multiple of the frame's.
+/// seed of the coarse pass, each with room for the coarse fits' error: the ring's inner edge
+/// to its outer one (the seed is the ring), and the central disk or the replica's outer edge to
+/// either ring edge, 0.30 to 0.38, or the replica's central disk to the central disk (the seed
+/// may be the central disk, a third of the ring: the marker may reach [`CENTRAL_REACH`] times
+/// as far).
+const RING_PAIR_RATIOS: std::ops::RangeInclusive<f64> =
+    RING_INNER_RATIO - 2.0 * RING_RATIO_TOL..=RING_INNER_RATIO + 2.0 * RING_RATIO_TOL;
+const CENTRAL_PAIR_RATIOS: std::ops::RangeInclusive<f64> = 0.26..=0.42;
+const CENTRAL_REACH: f64 = 1.0 / CENTRAL_RATIO;
+/// The Canny floor ([`CannyParams::min_high`]) of the strong edges, as a multiple of the
+/// frame's: the coarse pass's, and the whole frame's first look.
 const COARSE_MIN_HIGH_FACTOR: f64 = 4.0;
+
+/// `canny` with the floor of the strong edges ([`COARSE_MIN_HIGH_FACTOR`]).
+fn strong_edges(canny: &CannyParams) -> CannyParams {
+    CannyParams {
+        min_high: COARSE_MIN_HIGH_FACTOR * canny.min_high,
+        ..*canny
+    }
+}
 /// Largest difference of axis ratios (b/a) of the two ellipses of a coarse seed pair: circles
 /// of one plane look about equally round.
 const COARSE_ROUNDNESS_TOL: f64 = 0.2;
@@ -467,7 +471,8 @@ const COARSE_ROUNDNESS_TOL: f64 = 0.2;
 /// in the frame's pixels, and their candidates into `scratch.coarse_found`; the region of the
 /// frame (col, row, width, height) round every candidate's ring and every ellipse that has a
 /// concentric
-/// partner at one of the marker's radius ratios (`COARSE_RATIOS`; a marker has several
+/// partner at one of the marker's radius ratios (`RING_PAIR_RATIOS`, `CENTRAL_PAIR_RATIOS`; a
+/// marker has several
 /// pairs: the ring's edges, the central disk, the replica's), grown to where the marker may
 /// reach, margins included. `None` when there is none or the region covers most of the frame.
 pub fn coarse_region(
@@ -480,10 +485,7 @@ pub fn coarse_region(
     // Strong edges only: the marker's black on white, not the ground's texture, which at half
     // resolution is twice as steep and gave as many edges as the whole frame.
     let coarse_params = ConcentricParams {
-        canny: CannyParams {
-            min_high: COARSE_MIN_HIGH_FACTOR * params.canny.min_high,
-            ..params.canny
-        },
+        canny: strong_edges(&params.canny),
         ..*params
     };
     find_ellipses(&scratch.half.view(), &coarse_params, coarse);
@@ -523,7 +525,7 @@ pub fn coarse_region(
     let pairs = ellipses.iter().filter_map(|a| {
         // Which of the marker's ratios `a` is at to a smaller concentric ellipse (as the
         // bigger one) or to a bigger one (as the smaller one).
-        let (mut bigger_of, mut smaller_of) = ([false; 2], false);
+        let (mut ring_outer, mut ring_inner, mut central) = (false, false, false);
         for b in ellipses {
             let roundness = |e: &Ellipse| e.b / e.a;
             if (roundness(&a.ellipse) - roundness(&b.ellipse)).abs() >= COARSE_ROUNDNESS_TOL
@@ -532,27 +534,24 @@ pub fn coarse_region(
                 continue;
             }
             let (ra, rb) = (a.ellipse.mean_radius(), b.ellipse.mean_radius());
-            for (k, (ratios, _)) in COARSE_RATIOS.iter().enumerate() {
-                bigger_of[k] |= ratios.contains(&(rb / ra));
-            }
-            smaller_of |= COARSE_RATIOS[0].0.contains(&(ra / rb));
+            ring_outer |= RING_PAIR_RATIOS.contains(&(rb / ra));
+            ring_inner |= RING_PAIR_RATIOS.contains(&(ra / rb));
+            central |= CENTRAL_PAIR_RATIOS.contains(&(rb / ra));
         }
         // A ring's outer edge reaches no farther than itself; its inner edge leaves the seed
         // to the outer one; only an ellipse of neither may be the central disk.
-        let reach = if bigger_of[0] {
-            COARSE_RATIOS[0].1
-        } else if smaller_of || !bigger_of[1] {
-            return None;
+        if ring_outer {
+            Some((a.ellipse, 1.0))
+        } else if central && !ring_inner {
+            Some((a.ellipse, CENTRAL_REACH))
         } else {
-            COARSE_RATIOS[1].1
-        };
-        Some((a.ellipse, reach))
+            None
+        }
     });
     for (e, reach) in rings.chain(pairs) {
         // Its bounding box grown to where the marker may reach, and the margins.
-        let (s, c) = e.angle.sin_cos();
-        let half_w = reach * ((e.a * c).powi(2) + (e.b * s).powi(2)).sqrt();
-        let half_h = reach * ((e.a * s).powi(2) + (e.b * c).powi(2)).sqrt();
+        let (half_w, half_h) = e.half_extents();
+        let (half_w, half_h) = (reach * half_w, reach * half_h);
         let margin = COARSE_MARGIN_RATIO * 2.0 * half_w.max(half_h) + COARSE_MARGIN_PX;
         let (x, y) = (e.center.x, e.center.y);
         u0 = u0.min(x - half_w - margin);
@@ -1265,7 +1264,9 @@ impl MarkerFamily for ConcentricMarker {
         out: &mut Vec<Candidate>,
     ) {
         let big = frame.width() * frame.height() >= COARSE_MIN_PIXELS;
-        let whole = std::mem::take(&mut scratch.search_whole_frame);
+        // A second call in one frame (its notes start empty) is the search widened after the
+        // first one's candidates gave no pose (`widen_search`): the whole frame, all its edges.
+        let whole = scratch.notes.edge_search.is_some();
         if self.params.coarse_first && big && !whole {
             let region = coarse_region(frame, &self.params, scratch);
             // A marker big enough at half resolution: its candidates as they are (keypoints
@@ -1307,10 +1308,7 @@ impl MarkerFamily for ConcentricMarker {
                 &self.params.canny,
                 &mut scratch.canny,
             );
-            let strong = CannyParams {
-                min_high: COARSE_MIN_HIGH_FACTOR * self.params.canny.min_high,
-                ..self.params.canny
-            };
+            let strong = strong_edges(&self.params.canny);
             canny_hysteresis(&strong, &mut scratch.canny, &mut scratch.binary);
             ellipses_of_edges(&self.params, scratch);
             group_found(&self.params, scratch, out);
@@ -1519,12 +1517,10 @@ impl MarkerFamily for ConcentricMarker {
     fn widen_search(&self, scratch: &mut Scratch) -> bool {
         // A candidate from the half resolution or a region that gave no pose: the whole
         // frame's edges may give another, or the same one better placed.
-        let partial = matches!(
+        matches!(
             scratch.notes.edge_search,
             Some(EdgeSearch::HalfResolution | EdgeSearch::Region | EdgeSearch::StrongEdges)
-        );
-        scratch.search_whole_frame = partial;
-        partial
+        )
     }
 
     fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch) {

@@ -253,9 +253,6 @@ pub struct Scratch {
     pub coarse: Option<Box<Scratch>>,
     /// The candidates found at half resolution.
     pub coarse_found: Vec<Candidate>,
-    /// The next search for candidates covers the whole frame (set by
-    /// [`MarkerFamily::widen_search`], taken by the next `candidates` call).
-    pub search_whole_frame: bool,
 }
 
 /// What the detector knows about a frame beyond its pixels, for families that adapt to it.
@@ -433,7 +430,8 @@ pub trait MarkerFamily: Send + Sync {
 
     /// Called when stages 1–4 found no marker: whether the family searched only part of the
     /// frame for candidates (a coarse search first) and would search all of it, as the next
-    /// [`Self::candidates`] call of this frame then does. The default: no.
+    /// [`Self::candidates`] call of this frame then does (it can tell from what it noted in
+    /// `scratch.notes`, which start empty each frame). The default: no.
     fn widen_search(&self, _scratch: &mut Scratch) -> bool {
         false
     }
