@@ -694,3 +694,159 @@ fn the_coarse_search_matches_the_whole_frame_and_falls_back() {
     let coarse = coarse.expect("found after the coarse pass");
     assert!((coarse.center_px - full.center_px).norm() < 1e-9);
 }
+
+/// A board lying just above the marker over inner circle `k` (TL, TR, BR, BL) of the outer
+/// level, its straight edge across the marker between that circle (covered to a third of its
+/// radius beyond its edge) and the centre, the other three and the central disk clear.
+fn board_over_inner_circle(k: usize) -> touchdown::sim::Occluder {
+    use touchdown::markers::concentric::{INNER_RADIUS_RATIOS, OUTER_RADIUS_RATIO};
+    let family = Family::Concentric.build(1.0).unwrap();
+    let centre = family.keypoints_m()[k].xy();
+    let edge = centre.norm() - 1.3 * INNER_RADIUS_RATIOS[k] * OUTER_RADIUS_RATIO;
+    let half = 1.0;
+    let mid = centre.normalize() * (edge + half);
+    touchdown::sim::Occluder {
+        center_m: (mid.x, mid.y),
+        half_size_m: (half, half),
+        angle_rad: centre.y.atan2(centre.x),
+        height_m: 0.02,
+        albedo: 0.35,
+    }
+}
+
+/// The views of the hidden-circle tests: 4.5 to 6 m, where the replica's inner circles are
+/// too small to stand in.
+const HIDDEN_CIRCLE_VIEWS: [(f64, f64, f64); 3] =
+    [(4.5, 0.0, 20.0), (5.0, 20.0, 140.0), (6.0, 10.0, 250.0)];
+
+#[test]
+fn a_board_over_one_inner_circle_leaves_three_that_name_it() {
+    // Each inner circle in turn under a board: the other three at consecutive corners, their
+    // sizes, say which is hidden; the pose stands on three centres, the ring's and their edges.
+    let (scene, renderer) = concentric_scene(CameraPreset::Global640, 7);
+    let camera = renderer.camera().clone();
+    let mut worst = (0.0f64, 0.0f64);
+    for (i, &(d, tilt, yaw)) in HIDDEN_CIRCLE_VIEWS.iter().enumerate() {
+        let truth = pose(d, tilt, yaw);
+        for k in 0..4 {
+            let extras = touchdown::sim::FrameExtras {
+                occluders: vec![board_over_inner_circle(k)],
+                ..Default::default()
+            };
+            let seed = (4 * i + k) as u64;
+            let img = renderer.render_with(&scene, &truth, &SensorParams::default(), seed, &extras);
+            let det = concentric_detector(&camera)
+                .detect(&img.view())
+                .unwrap()
+                .detection
+                .unwrap_or_else(|| panic!("circle {k} hidden at d={d} tilt={tilt}: missed"));
+            // Three inner centres and the ring's.
+            assert_eq!(
+                det.keypoints.len(),
+                4,
+                "circle {k} hidden at d={d} tilt={tilt}"
+            );
+            let est = det.estimate.marker_to_camera;
+            let rot = est.rotation_error(&truth).to_degrees();
+            let pos = 100.0 * (est.translation - truth.translation).norm() / d;
+            assert!(
+                rot < 2.0 && pos < 1.0,
+                "circle {k} hidden at d={d} tilt={tilt}: rotation {rot:.2}°, position {pos:.2}%"
+            );
+            worst = (worst.0.max(rot), worst.1.max(pos));
+        }
+    }
+    eprintln!(
+        "hidden circle: worst rotation {:.2}°, position {:.2}%",
+        worst.0, worst.1
+    );
+}
+
+#[test]
+fn a_print_without_one_inner_circle_is_not_the_marker() {
+    // The same views with the circle printed away (bare paper where it should be): three
+    // circles at the marker's corners, but the fourth's place is open paper, not hidden.
+    use touchdown::markers::concentric::{INNER_RADIUS_RATIOS, OUTER_RADIUS_RATIO};
+    let family = Family::Concentric.build(1.0).unwrap();
+    let renderer = Renderer::new(CameraPreset::Global640.camera().unwrap(), 3);
+    let camera = renderer.camera().clone();
+    let px = 2048;
+    for (k, ratio) in INNER_RADIUS_RATIOS.iter().enumerate() {
+        let mut print = family.texture(px);
+        let c = family.keypoints_m()[k];
+        let r = 1.05 * ratio * OUTER_RADIUS_RATIO;
+        // Texture row 0 is the marker's top (+y), column 0 its left (−x).
+        for row in 0..px {
+            for col in 0..px {
+                let (x, y) = (col as f64 / px as f64 - 0.5, 0.5 - row as f64 / px as f64);
+                if (x - c.x).hypot(y - c.y) <= r {
+                    print.set(col, row, 255);
+                }
+            }
+        }
+        let mut scene = Scene::with_marker(family.as_ref(), px, Ground::Grass, 7);
+        scene.marker = Some(touchdown::sim::MipMap::from_print(&print));
+        for (i, &(d, tilt, yaw)) in HIDDEN_CIRCLE_VIEWS.iter().enumerate() {
+            let truth = pose(d, tilt, yaw);
+            let img = renderer.render(&scene, &truth, &SensorParams::default(), i as u64);
+            let found = concentric_detector(&camera)
+                .detect(&img.view())
+                .unwrap()
+                .detection;
+            assert!(
+                found.is_none(),
+                "circle {k} printed away, d={d} tilt={tilt}: detected"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_occlusion_flight_is_found_in_95_percent_of_the_frames_that_show_the_marker() {
+    // Issue 4's recall target on `occlusion` (global640, 90 frames at 15 fps, tracked as
+    // `demo` runs it): a board crosses the marker; in frames 30 and 59 its edge (or its
+    // shadow's) is over one inner circle, and the other three with the ring make the pose.
+    use touchdown::tracking::{PoseTracker, TrackParams};
+    let (flight, scene, renderer) = concentric_flight(ScenarioName::Occlusion, 90, 15.0, 1);
+    let mut detector = concentric_detector(&flight.camera);
+    let mut tracker = PoseTracker::new(TrackParams::default());
+    let (mut visible, mut rotations, mut missed) = (0, Vec::new(), Vec::new());
+    for i in 0..90 {
+        let (img, truth) = flight.render_frame(i, &renderer, &scene);
+        let t = flight.time_s(i);
+        let expected = tracker.predict(t);
+        let det = detector
+            .detect_near(&img.view(), expected.as_ref())
+            .unwrap()
+            .detection;
+        let meas = det
+            .as_ref()
+            .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
+        tracker.step(t, meas.as_ref().map(|(p, c)| (p, c.as_ref())));
+        if !truth.detected {
+            assert!(det.is_none(), "frame {i}: detected with the marker covered");
+            continue;
+        }
+        visible += 1;
+        match det {
+            Some(d) => rotations.push(
+                d.estimate
+                    .marker_to_camera
+                    .rotation_error(&flight.poses[i])
+                    .to_degrees(),
+            ),
+            None => missed.push(i),
+        }
+    }
+    let found = rotations.len();
+    rotations.sort_by(f64::total_cmp);
+    let median = rotations[found / 2];
+    eprintln!(
+        "occlusion: {found} of {visible} found, missed {missed:?}, rotation median {median:.2}°"
+    );
+    assert!(
+        100 * found >= 95 * visible,
+        "found {found} of {visible}, missed {missed:?}"
+    );
+    assert!(median <= 1.0, "rotation median {median:.2}°");
+}

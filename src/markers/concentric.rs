@@ -38,18 +38,23 @@
 //!    member of the concentric set); exactly four make a level; an ellipse with no partner may
 //!    be the ring's inner edge whose outer edge merged with the ground's texture, or the
 //!    central disk when an occluder broke both ring edges, and stands for the ring when four
-//!    inner circles confirm it; concentric levels at the nesting ratio form one candidate;
+//!    inner circles confirm it; concentric levels at the nesting ratio form one candidate.
+//!    Where no ring has four, a ring with three at consecutive corners of the square, their
+//!    spacing matching it, is a level on its own, the fourth taken for hidden (an occluder over
+//!    it); its sizes must name it clearly ([`best_rotation`]) and its place must not be open
+//!    paper ([`open_paper`]: blur tears small circles' contours and shrinks them, and the
+//!    sizes then name the wrong one);
 //! 3. identify: the biggest inner circle, then the predicted positions of the other three
 //!    (Algorithm 2, in the ring's unit-circle frame so the prediction follows the perspective);
 //!    outer or inner level from the colour at the centre of the biggest inner circle
 //!    (Algorithm 3);
 //! 4. keypoints: every ellipse refitted on undistorted contour points (circles are ellipses only
-//!    without lens distortion; the frame itself is never undistorted), the four inner centres
-//!    of the levels in use and the ring centre of the biggest. Levels in use ([`LevelSwitch`]):
-//!    a frame that sees one level uses it at once; a level that comes into view while another is
-//!    in use joins the pose only after [`LEVEL_SWITCH_FRAMES`] consecutive frames see it (paper
-//!    000 accepts a change of level after ten frames agree), so a level flickering at the edge
-//!    of its range never makes the pose jump;
+//!    without lens distortion; the frame itself is never undistorted), the four (or three)
+//!    inner centres of the levels in use and the ring centre of the biggest. Levels in use
+//!    ([`LevelSwitch`]): a frame that sees one level uses it at once; a level that comes into
+//!    view while another is in use joins the pose only after [`LEVEL_SWITCH_FRAMES`]
+//!    consecutive frames see it (paper 000 accepts a change of level after ten frames agree),
+//!    so a level flickering at the edge of its range never makes the pose jump;
 //! 5. after a first pose, each ellipse centre is corrected for the perspective bias (the image of
 //!    a circle's centre is not the centre of its image ellipse) by projecting the circle's conic
 //!    with the current pose, and the pose is solved again. Where the bias is large (a big ring
@@ -63,7 +68,7 @@
 //!    centres, and the apparent thinning of a ring a few pixels wide are handled in
 //!    [`pair_circle_points`] and [`ring_edges_ok`].
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
@@ -185,6 +190,14 @@ pub struct LevelFits {
     pub inner: [ContourEllipse; 4],
     /// 0 for the outer marker, 1 for the replica (set by identification).
     pub level: u8,
+}
+
+impl LevelFits {
+    /// The slot of `inner` that holds no circle but a placeholder where a hidden one's centre
+    /// would be (a level of three inner circles), if any.
+    pub fn missing(&self) -> Option<usize> {
+        self.inner.iter().position(|k| k.contour == NO_CONTOUR)
+    }
 }
 
 /// Perspective bias of the ring's ellipse centres, pixels, above which the first pose starts
@@ -625,19 +638,32 @@ fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
     (a.center - b.center).norm() < tol_ratio * a.a.max(b.a) + 1.0
 }
 
+/// Mean radius of an inner circle's ellipse relative to the ring's outer edge.
+const INNER_SIZE_RATIOS: std::ops::RangeInclusive<f64> = 0.06..=0.28;
+
 /// Least axis ratio of an inner circle's ellipse, as a fraction of the ring's.
 const INNER_MIN_ROUNDNESS: f64 = 0.5;
 
 /// The four inner circles of the ring whose outer edge is `ring`, among `smaller` (ellipses
-/// smaller than the ring): in the annulus between the central disk and the ring, of the right
-/// size and about as round as the ring; `None` unless exactly four.
-fn inner_circles(smaller: &[ContourEllipse], ring: &Ellipse) -> Option<[ContourEllipse; 4]> {
+/// smaller than the ring, biggest first): in the annulus between the central disk and the
+/// ring, of the right size and about as round as the ring; `None` unless exactly four — or,
+/// with `three`, exactly three at consecutive corners of the square whose spacing matches the
+/// ring (the fourth hidden by an occluder), the fourth slot then a placeholder
+/// ([`LevelFits::missing`]) where the parallelogram of the three puts its centre.
+fn inner_circles(
+    smaller: &[ContourEllipse],
+    ring: &Ellipse,
+    three: bool,
+) -> Option<[ContourEllipse; 4]> {
     let r = ring.mean_radius();
     let mut inner: [Option<ContourEllipse>; 4] = [None; 4];
     let mut count = 0;
-    for cand in smaller {
+    // `smaller` is sorted biggest first: the ellipses of an inner circle's size are one run.
+    let from = smaller.partition_point(|c| c.ellipse.mean_radius() > INNER_SIZE_RATIOS.end() * r);
+    let to = smaller.partition_point(|c| c.ellipse.mean_radius() >= INNER_SIZE_RATIOS.start() * r);
+    for cand in &smaller[from..to.max(from)] {
         let ratio = cand.ellipse.mean_radius() / r;
-        if !(0.06..=0.28).contains(&ratio) {
+        if !INNER_SIZE_RATIOS.contains(&ratio) {
             continue;
         }
         let rho = ring.to_unit(&cand.ellipse.center).norm();
@@ -661,15 +687,63 @@ fn inner_circles(smaller: &[ContourEllipse], ring: &Ellipse) -> Option<[ContourE
         inner[count] = Some(*cand);
         count += 1;
     }
-    (count == 4).then(|| inner.map(|k| k.expect("four inner circles counted")))
+    match (count, inner) {
+        (4, _) => Some(inner.map(|k| k.expect("four inner circles counted"))),
+        (3, [Some(a), Some(b), Some(c), None]) if three => three_corners(ring, [a, b, c]),
+        _ => None,
+    }
+}
+
+/// Largest deviation (relative) of a ring's mean radius from the one that the spacing of
+/// three inner circles predicts.
+const THREE_SPACING_TOL: f64 = 0.07;
+/// Cosine of the least angle, about the ring's centre in its unit frame, between the two
+/// circles on a diagonal of the square of three, and the largest |cosine| between a corner
+/// and its two neighbours.
+const THREE_DIAGONAL_COS: f64 = -0.85;
+const THREE_SIDE_COS: f64 = 0.45;
+
+/// Three inner circles at consecutive corners of the square round `ring`'s centre, and a
+/// placeholder at the fourth corner.
+fn three_corners(ring: &Ellipse, found: [ContourEllipse; 3]) -> Option<[ContourEllipse; 4]> {
+    let unit = found.map(|k| {
+        let u = ring.to_unit(&k.ellipse.center);
+        u / u.norm()
+    });
+    // The corner between the other two: they lie on a diagonal, opposite each other.
+    let corner = (0..3).find(|&i| {
+        let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+        unit[j].dot(&unit[k]) < THREE_DIAGONAL_COS
+            && unit[i].dot(&unit[j]).abs() < THREE_SIDE_COS
+            && unit[i].dot(&unit[k]).abs() < THREE_SIDE_COS
+    })?;
+    let c = |i: usize| found[(corner + i) % 3].ellipse.center;
+    let (b, a, d) = (c(0), c(1), c(2));
+    // The three corners span half the square of side 2·k·R (k = [`INNER_OFFSET_RATIO`]).
+    let cross = (a - b).x * (d - b).y - (a - b).y * (d - b).x;
+    let spacing_r = cross.abs().sqrt() / (2.0 * INNER_OFFSET_RATIO);
+    if (ring.mean_radius() / spacing_r).ln().abs() > THREE_SPACING_TOL {
+        return None;
+    }
+    let placeholder = ContourEllipse {
+        ellipse: Ellipse {
+            center: a + d - b,
+            a: 0.0,
+            b: 0.0,
+            angle: 0.0,
+        },
+        contour: NO_CONTOUR,
+    };
+    Some([found[0], found[1], found[2], placeholder])
 }
 
 /// The contour index of an ellipse that was not fitted to a contour of its own (a ring edge
 /// implied by the other edge).
 const NO_CONTOUR: usize = usize::MAX;
 
-/// Stage 2: rings with exactly four inner circles, concentric levels merged, appended to `out`.
-/// `levels` is a reused buffer of the levels found and whether they were merged yet.
+/// Stage 2: rings with exactly four inner circles, concentric levels merged, appended to `out`;
+/// where there is none, rings with three ([`three_circle_levels`]). `levels` is a reused buffer
+/// of the levels found and whether they were merged yet.
 pub fn group_levels(
     ellipses: &mut [ContourEllipse],
     params: &ConcentricParams,
@@ -713,7 +787,7 @@ pub fn group_levels(
                 da.total_cmp(&db)
             });
         let (ring, inner) = match partner {
-            Some(partner) => match inner_circles(&ellipses[i + 1..], e) {
+            Some(partner) => match inner_circles(&ellipses[i + 1..], e, false) {
                 Some(inner) => ([*outer, *partner], inner),
                 None => continue,
             },
@@ -738,7 +812,7 @@ pub fn group_levels(
                     contour: NO_CONTOUR,
                 };
                 let implied = scaled(1.0 / RING_INNER_RATIO);
-                if let Some(inner) = inner_circles(&ellipses[i + 1..], &implied.ellipse) {
+                if let Some(inner) = inner_circles(&ellipses[i + 1..], &implied.ellipse, false) {
                     ([implied, *outer], inner)
                 } else {
                     // Or the central disk, the ring's two edges both lost (an occluder across
@@ -747,7 +821,7 @@ pub fn group_levels(
                     // on the frame's edges where they are in view.
                     let ring = scaled(1.0 / CENTRAL_RATIO);
                     let ring_inner = scaled(RING_INNER_RATIO / CENTRAL_RATIO);
-                    match inner_circles(&ellipses[i + 1..], &ring.ellipse) {
+                    match inner_circles(&ellipses[i + 1..], &ring.ellipse, false) {
                         Some(inner) => ([ring, ring_inner], inner),
                         None => continue,
                     }
@@ -763,7 +837,11 @@ pub fn group_levels(
             false,
         ));
     }
-    // Merge a level with the concentric one at the nesting ratio inside it.
+    if levels.is_empty() {
+        three_circle_levels(ellipses, tol, levels);
+    }
+    // Merge a level with the concentric one at the nesting ratio inside it (never a level of
+    // three inner circles, whose labels the sizes alone tell).
     for i in 0..levels.len() {
         if levels[i].1 {
             continue;
@@ -773,10 +851,15 @@ pub fn group_levels(
         let mut cand = ConcentricCandidate {
             levels: [Some(levels[i].0), None],
         };
+        if levels[i].0.missing().is_some() {
+            out.push(Candidate::Concentric(cand));
+            continue;
+        }
         for (small_fits, used) in levels.iter_mut().skip(i + 1) {
             let small = small_fits.ring[0].ellipse;
             let ratio = small.mean_radius() / big.mean_radius();
             if !*used
+                && small_fits.missing().is_none()
                 && (NEST_RATIO * 0.75..=NEST_RATIO * 1.3).contains(&ratio)
                 && concentric(&big, &small, tol)
             {
@@ -786,6 +869,67 @@ pub fn group_levels(
             }
         }
         out.push(Candidate::Concentric(cand));
+    }
+}
+
+/// Where no ring has four inner circles: rings with three, the fourth hidden (an occluder over
+/// it). Each ellipse, biggest first and not concentric with a level found, may be the ring's
+/// outer edge, its inner edge or the central disk; the three circles' spacing must match the
+/// ring that this makes (`three_corners`), which tells the three apart (0.86 and 0.33 of the
+/// outer edge). Each is tried in that order and the first that gives three circles is a level;
+/// the ring's edges not found are implied and refitted on the frame's edges like a lone edge's.
+fn three_circle_levels(ellipses: &[ContourEllipse], tol: f64, levels: &mut Vec<(LevelFits, bool)>) {
+    for (i, found) in ellipses.iter().enumerate() {
+        let e = &found.ellipse;
+        if levels
+            .iter()
+            .any(|(l, _)| concentric(&l.ring[0].ellipse, e, tol))
+        {
+            continue;
+        }
+        let scaled = |k: f64| ContourEllipse {
+            ellipse: Ellipse {
+                a: e.a * k,
+                b: e.b * k,
+                ..*e
+            },
+            contour: NO_CONTOUR,
+        };
+        let smaller = &ellipses[i + 1..];
+        for ratio in [1.0, RING_INNER_RATIO, CENTRAL_RATIO] {
+            let outer = if ratio == 1.0 {
+                *found
+            } else {
+                scaled(1.0 / ratio)
+            };
+            let Some(inner) = inner_circles(smaller, &outer.ellipse, true) else {
+                continue;
+            };
+            let ring_inner = if ratio == RING_INNER_RATIO {
+                *found
+            } else {
+                // The ring's inner edge if it was found, else implied.
+                let implied = scaled(RING_INNER_RATIO / ratio);
+                smaller
+                    .iter()
+                    .find(|p| {
+                        let k = p.ellipse.mean_radius() / outer.ellipse.mean_radius();
+                        (k - RING_INNER_RATIO).abs() <= RING_RATIO_TOL
+                            && concentric(&outer.ellipse, &p.ellipse, tol)
+                    })
+                    .copied()
+                    .unwrap_or(implied)
+            };
+            levels.push((
+                LevelFits {
+                    ring: [outer, ring_inner],
+                    inner,
+                    level: 0,
+                },
+                false,
+            ));
+            break;
+        }
     }
 }
 
@@ -832,9 +976,11 @@ fn orient_level(
         level: 0,
     };
     // Algorithm 3: the colour at the centre of the biggest inner circle against the paper
-    // between the two top circles.
-    let tl = ordered.inner[0].ellipse.center;
-    let tr = ordered.inner[1].ellipse.center;
+    // between the two top circles (between the two bottom ones where the top right is hidden:
+    // the biggest is never the placeholder, whose area is zero).
+    let pair = if ordered.missing() == Some(1) { 2 } else { 0 };
+    let tl = ordered.inner[pair].ellipse.center;
+    let tr = ordered.inner[pair + 1].ellipse.center;
     let mid = (tl + tr) / 2.0;
     let inside = sample_bilinear(frame, tl.x, tl.y);
     let paper = sample_bilinear(frame, mid.x, mid.y);
@@ -976,41 +1122,147 @@ fn subpixel_ellipse_points(
 /// steep tilt. The homography through the five centres gives the local area scale λ at each
 /// circle (|det H| / w³), which is the same for the four relabellings (they differ by a rotation
 /// of the marker plane); the relabelling whose predicted areas λ·π·r² best match the observed
-/// ones (least squares in log area) wins.
+/// ones (least squares in log area) wins. With the circle in slot `missing` hidden, the three
+/// others' affine map gives one λ for all, and the winner must fit well and clearly better
+/// than the next ([`THREE_MAX_AREA_ERR`], [`THREE_AREA_MARGIN`]), or there is none.
 fn best_rotation(
     side_m: f64,
     level: usize,
     centres: &[Vector2<f64>; 6],
     areas: &[f64; 6],
+    missing: Option<usize>,
 ) -> Option<usize> {
     let big = level_radius_m(side_m, level);
-    let mut model = [Vector2::zeros(); 5];
-    let mut image = [(centres[4] + centres[5]) / 2.0; 5];
-    for (j, (sx, sy)) in INNER_SIGNS.iter().enumerate() {
-        model[j] = Vector2::new(*sx, *sy) * INNER_OFFSET_RATIO * big;
-        image[j] = centres[j];
+    let corner = |j: usize| {
+        let (sx, sy) = INNER_SIGNS[j];
+        Vector2::new(sx, sy) * INNER_OFFSET_RATIO * big
+    };
+    // The local area scale at each slot.
+    let mut lambda = [0.0; 4];
+    match missing {
+        None => {
+            let mut model = [Vector2::zeros(); 5];
+            let mut image = [(centres[4] + centres[5]) / 2.0; 5];
+            for j in 0..4 {
+                model[j] = corner(j);
+                image[j] = centres[j];
+            }
+            let h = crate::pose::homography::fit_homography(&model, &image)?;
+            let det = h.determinant();
+            for (j, l) in lambda.iter_mut().enumerate() {
+                let m = corner(j);
+                let w = h[(2, 0)] * m.x + h[(2, 1)] * m.y + h[(2, 2)];
+                *l = (det / (w * w * w)).abs();
+            }
+        }
+        Some(m) => {
+            // Three corners and the centre (on their diagonal) fix no homography: the affine
+            // map of the three, one scale for all.
+            let (b, a, c) = ((m + 2) % 4, (m + 1) % 4, (m + 3) % 4);
+            let cross = |u: Vector2<f64>, v: Vector2<f64>| u.x * v.y - u.y * v.x;
+            let image = cross(centres[a] - centres[b], centres[c] - centres[b]);
+            let model = cross(corner(a) - corner(b), corner(c) - corner(b));
+            lambda = [(image / model).abs(); 4];
+        }
     }
-    let h = crate::pose::homography::fit_homography(&model, &image)?;
-    let det = h.determinant();
-    let mut best = (f64::INFINITY, 0);
-    for k in 0..4 {
-        let mut err = 0.0;
-        for j in 0..4 {
+    let mut errs = [0.0; 4];
+    for (k, err) in errs.iter_mut().enumerate() {
+        for j in (0..4).filter(|&j| missing != Some(j)) {
             // Under this turn the circle at image slot j has label (j + 4 − k) % 4; the local
-            // scale is the same for every turn, so evaluate it where H puts slot j.
+            // scale is the same for every turn.
             let label = (j + 4 - k) % 4;
-            let m = model[j];
-            let w = h[(2, 0)] * m.x + h[(2, 1)] * m.y + h[(2, 2)];
-            let lambda = (det / (w * w * w)).abs();
             let predicted =
-                lambda * std::f64::consts::PI * (INNER_RADIUS_RATIOS[label] * big).powi(2);
-            err += (areas[j] / predicted).ln().powi(2);
-        }
-        if err < best.0 {
-            best = (err, k);
+                lambda[j] * std::f64::consts::PI * (INNER_RADIUS_RATIOS[label] * big).powi(2);
+            *err += (areas[j] / predicted).ln().powi(2);
         }
     }
-    best.0.is_finite().then_some(best.1)
+    let best = (0..4).min_by(|&a, &b| errs[a].total_cmp(&errs[b]))?;
+    if !errs[best].is_finite() {
+        return None;
+    }
+    if missing.is_some() {
+        // Three sizes name the hidden circle: only where they fit one turn well and the
+        // others clearly worse (the turns that hide the biggest and the smallest circle differ
+        // by 0.16–0.24 in each log radius).
+        let second = (0..4)
+            .filter(|&k| k != best)
+            .map(|k| errs[k])
+            .fold(f64::INFINITY, f64::min);
+        if errs[best] > THREE_MAX_AREA_ERR || second < THREE_AREA_MARGIN * errs[best].max(1e-3) {
+            return None;
+        }
+    }
+    Some(best)
+}
+
+/// Largest sum of squared log area errors of three inner circles under their best turn (0.14
+/// in each log area, 7% in each radius; on rendered views with a board over one circle, the
+/// first turn named wrongly fits at 0.094, at 49° of tilt where one λ for the three is 15% off
+/// at the far circle)...
+const THREE_MAX_AREA_ERR: f64 = 0.06;
+/// ... and the least ratio of the next best turn's to it.
+const THREE_AREA_MARGIN: f64 = 4.0;
+/// Least mean radius of the ring of a level with three inner circles, pixels: smaller, the
+/// three circles (then under 3 px) are too few and too small for the pose (20° off on the
+/// replica at 16 px).
+const THREE_MIN_RING_PX: f64 = 25.0;
+
+/// Samples round a hidden circle's place.
+const OPEN_PAPER_SAMPLES: usize = 16;
+/// Of them, this many on paper say the place is open.
+const OPEN_PAPER_MIN: usize = 15;
+/// A sample is paper when it is within this fraction of the ink's contrast of the paper.
+const PAPER_LIKE: f64 = 0.25;
+/// Distance of an inner circle's centre from the nearest other edge (the ring's inner edge,
+/// the central disk's), in units of the level's radius.
+const INNER_CLEARANCE: f64 = RING_INNER_RATIO - INNER_OFFSET_RATIO * std::f64::consts::SQRT_2;
+
+/// Whether the place of the circle of radius `radius` (units of the level's radius) that
+/// three circles found say is hidden (slot `m` of `centres`, ideal pixels, the others round
+/// the square) lies in open paper: paper all round it, half-way between its edge and the
+/// nearest other edge. Then it is not hidden but shows (its contour torn by blur, whose
+/// sizes then name the wrong circle) or is missing (not the marker); an occluder over it
+/// covers some of that ring, and out of the frame it is hidden.
+fn open_paper(
+    frame: &ImageView<'_, u8>,
+    camera: &Camera,
+    centres: &[Vector2<f64>; 6],
+    m: usize,
+    radius: f64,
+) -> bool {
+    let (a, b, c) = ((m + 1) % 4, (m + 2) % 4, (m + 3) % 4);
+    let corner = |j: usize| {
+        let (sx, sy) = INNER_SIGNS[j];
+        Vector2::new(sx, sy) * INNER_OFFSET_RATIO
+    };
+    // The affine map of the level's plane (units of its radius) that puts the three there.
+    let image = Matrix2::from_columns(&[centres[a] - centres[b], centres[c] - centres[b]]);
+    let model = Matrix2::from_columns(&[corner(a) - corner(b), corner(c) - corner(b)]);
+    let Some(inv) = model.try_inverse() else {
+        return false;
+    };
+    let affine = image * inv;
+    let at = |q: Vector2<f64>| {
+        let p = pixel_from_ideal(camera, q);
+        let inside = p.x >= 0.0
+            && p.y >= 0.0
+            && p.x <= (frame.width() - 1) as f64
+            && p.y <= (frame.height() - 1) as f64;
+        inside.then(|| sample_bilinear(frame, p.x, p.y))
+    };
+    let (Some(ink), Some(paper)) = (at(centres[a]), at((centres[a] + centres[b]) / 2.0)) else {
+        return false;
+    };
+    let tol = PAPER_LIKE * (paper - ink).abs();
+    let reach = (radius + INNER_CLEARANCE) / 2.0;
+    let open = (0..OPEN_PAPER_SAMPLES)
+        .filter(|&k| {
+            let t = k as f64 * std::f64::consts::TAU / OPEN_PAPER_SAMPLES as f64;
+            let q = centres[m] + affine * Vector2::new(t.cos(), t.sin()) * reach;
+            at(q).is_some_and(|v| (v - paper).abs() <= tol)
+        })
+        .count();
+    open >= OPEN_PAPER_MIN
 }
 
 /// Largest deviation of a ring edge's radius from the one that the inner circles' spacing
@@ -1373,6 +1625,8 @@ impl MarkerFamily for ConcentricMarker {
         scratch.circle_points.clear();
         let used = scratch.level_switch.take(level_bits(&c.levels));
         let mut ring_centre: Option<(Vector2<f64>, Vector2<f64>)> = None;
+        // A hidden circle's marker point and where the others put its centre.
+        let mut hidden: Option<(Vector3<f64>, Vector2<f64>)> = None;
         for fits in c
             .levels
             .iter()
@@ -1395,6 +1649,7 @@ impl MarkerFamily for ConcentricMarker {
                 fits.ring[0],
                 fits.ring[1],
             ];
+            let missing = fits.missing();
             for (i, ((slot, area), fit)) in centres
                 .iter_mut()
                 .zip(areas.iter_mut())
@@ -1402,6 +1657,9 @@ impl MarkerFamily for ConcentricMarker {
                 .enumerate()
             {
                 starts[i] = scratch.circle_points.len();
+                if missing == Some(i) {
+                    continue;
+                }
                 scratch.points.clear();
                 subpixel_ellipse_points(
                     frame,
@@ -1449,9 +1707,21 @@ impl MarkerFamily for ConcentricMarker {
                     ring_conics[i - 4] = Some(k);
                 }
             }
-            let Some(turn) = best_rotation(self.side_m, level, &centres, &areas) else {
+            let Some(turn) = best_rotation(self.side_m, level, &centres, &areas, missing) else {
                 return false;
             };
+            if let Some(m) = missing {
+                if radii[4] < THREE_MIN_RING_PX {
+                    return false;
+                }
+                // The hidden circle's centre at the fourth corner of the parallelogram of the
+                // others; it must be hidden indeed.
+                centres[m] = centres[(m + 1) % 4] + centres[(m + 3) % 4] - centres[(m + 2) % 4];
+                let radius = INNER_RADIUS_RATIOS[(m + 4 - turn) % 4];
+                if open_paper(frame, camera, &centres, m, radius) {
+                    return false;
+                }
+            }
             centres[..4].rotate_left(turn);
             starts[6] = scratch.circle_points.len();
             let big = level_radius_m(self.side_m, level);
@@ -1468,7 +1738,12 @@ impl MarkerFamily for ConcentricMarker {
                     p.radius_m = radius_m;
                 }
             }
+            let missing_label = missing.map(|m| (m + 4 - turn) % 4);
             for (k, centre) in centres.iter().take(4).enumerate() {
+                if missing_label == Some(k) {
+                    hidden = Some((self.keypoints_m[4 * level + k], *centre));
+                    continue;
+                }
                 scratch.edge_points.push(*centre);
                 out.push(Correspondence {
                     marker_m: self.keypoints_m[4 * level + k],
@@ -1506,12 +1781,22 @@ impl MarkerFamily for ConcentricMarker {
         if let Some((mean, centre)) = ring_centre {
             // The raw mean is what the bias correction starts from.
             scratch.edge_points.push(mean);
-            out.push(Correspondence {
-                marker_m: Vector3::zeros(),
-                image_px: pixel_from_ideal(camera, centre),
+            out.push(match hidden {
+                // Three inner centres and the ring's have three on a line (a diagonal of the
+                // square), which fixes no planar pose: the first pose stands on the hidden
+                // centre the others predict instead, and the refinement puts the ring's back.
+                Some((marker_m, at)) => Correspondence {
+                    marker_m,
+                    image_px: pixel_from_ideal(camera, at),
+                },
+                None => Correspondence {
+                    marker_m: Vector3::zeros(),
+                    image_px: pixel_from_ideal(camera, centre),
+                },
             });
         }
-        out.len() >= 5
+        // Four inner centres and the ring's, or three and the hidden one's.
+        out.len() >= 4
     }
 
     fn widen_search(&self, scratch: &mut Scratch) -> bool {
@@ -1552,25 +1837,30 @@ impl MarkerFamily for ConcentricMarker {
         // The edge points paired on an earlier pass give way to this pass's pairing.
         out.truncate(n_keypoints);
         let h = ideal_homography(camera, pose);
-        let mut levels = [0usize; LEVELS];
-        let mut n_levels = 0;
+        // Each keypoint is the centre of the circle whose marker point it has: 4 per level (3
+        // for a level with one hidden), then the ring centre of the first level (where the
+        // first pose had the hidden circle's predicted centre).
         let used = scratch.level_switch.used();
-        for l in c
-            .levels
-            .iter()
-            .flatten()
-            .filter(|l| used & 1 << l.level != 0)
-        {
-            levels[n_levels] = l.level as usize;
-            n_levels += 1;
-        }
-        // Keypoints come as 4 per level, then the ring centre of the first level.
-        for (i, corr) in out.iter_mut().enumerate() {
-            let bias = if i < 4 * n_levels {
-                let (centre, radius) = inner_circle(self.side_m, levels[i / 4], i % 4);
+        let Some(first) = c.levels.iter().flatten().find(|l| used & 1 << l.level != 0) else {
+            return false;
+        };
+        let Some(ring) = n_keypoints.checked_sub(1) else {
+            return false;
+        };
+        for (j, corr) in out.iter_mut().enumerate() {
+            if j == ring {
+                corr.marker_m = Vector3::zeros();
+            }
+            let i = self
+                .keypoints_m
+                .iter()
+                .position(|m| *m == corr.marker_m)
+                .unwrap_or(4 * LEVELS);
+            let bias = if i < 4 * LEVELS {
+                let (centre, radius) = inner_circle(self.side_m, i / 4, i % 4);
                 centre_bias(&h, centre, radius)
             } else {
-                let big = level_radius_m(self.side_m, levels[0]);
+                let big = level_radius_m(self.side_m, first.level as usize);
                 match (
                     centre_bias(&h, Vector2::zeros(), big),
                     centre_bias(&h, Vector2::zeros(), RING_INNER_RATIO * big),
@@ -1582,7 +1872,7 @@ impl MarkerFamily for ConcentricMarker {
             let Some(bias) = bias else {
                 return false;
             };
-            corr.image_px = pixel_from_ideal(camera, scratch.edge_points[i] + bias);
+            corr.image_px = pixel_from_ideal(camera, scratch.edge_points[j] + bias);
         }
         if self.params.fit_circle_edges {
             pair_circle_points(
@@ -1716,11 +2006,96 @@ mod tests {
         let rings = ring_of(&out);
         assert_eq!(rings.len(), 1, "{rings:?}");
         assert_eq!((rings[0][0].contour, rings[0][1].contour), (0, 1));
-        // Three inner circles are not a marker, with or without the outer edge.
-        marker.retain(|c| c.contour != 5);
-        let mut out = Vec::new();
-        group_levels(&mut marker, &params, &mut levels, &mut out);
-        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn three_inner_circles_make_a_level_with_a_placeholder_for_the_fourth() {
+        let circle = |x: f64, y: f64, r: f64, contour: usize| ContourEllipse {
+            ellipse: Ellipse {
+                center: Vector2::new(300.0 + x, 200.0 + y),
+                a: r,
+                b: r,
+                angle: 0.0,
+            },
+            contour,
+        };
+        let r = 100.0;
+        let off = INNER_OFFSET_RATIO * r;
+        // Image slots round the square (y down), the bottom-left circle (contour 5) hidden.
+        let marker = vec![
+            circle(0.0, 0.0, r, 0),
+            circle(0.0, 0.0, RING_INNER_RATIO * r, 1),
+            circle(-off, -off, INNER_RADIUS_RATIOS[0] * r, 2),
+            circle(off, -off, INNER_RADIUS_RATIOS[1] * r, 3),
+            circle(off, off, INNER_RADIUS_RATIOS[2] * r, 4),
+            circle(0.0, 0.0, CENTRAL_RATIO * r, 6),
+        ];
+        let params = ConcentricParams::default();
+        let mut levels = Vec::new();
+        let levels_of = |ellipses: &[ContourEllipse], levels: &mut Vec<_>| -> Vec<LevelFits> {
+            let mut out = Vec::new();
+            group_levels(&mut ellipses.to_vec(), &params, levels, &mut out);
+            out.iter()
+                .map(|c| match c {
+                    Candidate::Concentric(c) => {
+                        assert!(c.levels[1].is_none(), "a level of three is never merged");
+                        c.levels[0].unwrap()
+                    }
+                    _ => panic!("not concentric"),
+                })
+                .collect()
+        };
+        let hidden_at = Vector2::new(300.0 - off, 200.0 + off);
+        let check = |found: &[LevelFits], ring: (usize, usize)| {
+            assert_eq!(found.len(), 1, "{found:?}");
+            let slot = found[0].missing().expect("a placeholder");
+            let placeholder = found[0].inner[slot];
+            assert!((placeholder.ellipse.center - hidden_at).norm() < 1e-9);
+            assert_eq!(placeholder.ellipse.area(), 0.0);
+            let contours = (found[0].ring[0].contour, found[0].ring[1].contour);
+            assert_eq!(contours, ring);
+            assert!((found[0].ring[0].ellipse.mean_radius() - r).abs() < 1e-9);
+        };
+        // With the ring's two edges.
+        check(&levels_of(&marker, &mut levels), (0, 1));
+        // With the inner edge alone (taken for the outer edge, the circles' spacing is 16%
+        // off), and with the central disk alone.
+        let inner_edge: Vec<_> = marker.iter().filter(|c| c.contour != 0).copied().collect();
+        check(&levels_of(&inner_edge, &mut levels), (NO_CONTOUR, 1));
+        let disk: Vec<_> = marker.iter().filter(|c| c.contour > 1).copied().collect();
+        check(&levels_of(&disk, &mut levels), (NO_CONTOUR, NO_CONTOUR));
+        // Not where a ring has four: a whole marker elsewhere is the only level.
+        let mut with_whole = marker.clone();
+        with_whole.extend(marker.iter().map(|c| ContourEllipse {
+            ellipse: Ellipse {
+                center: c.ellipse.center + Vector2::new(400.0, 0.0),
+                ..c.ellipse
+            },
+            contour: c.contour + 10,
+        }));
+        with_whole.push(circle(400.0 - off, off, INNER_RADIUS_RATIOS[3] * r, 15));
+        let found = levels_of(&with_whole, &mut levels);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(found[0].missing(), None);
+        // Two circles make nothing, nor three whose spacing fits neither ring edge nor the
+        // central disk (a third closer together).
+        let two: Vec<_> = marker.iter().filter(|c| c.contour != 4).copied().collect();
+        assert!(levels_of(&two, &mut levels).is_empty());
+        let shrunk: Vec<_> = marker
+            .iter()
+            .map(|c| match c.contour {
+                2..=4 => ContourEllipse {
+                    ellipse: Ellipse {
+                        center: Vector2::new(300.0, 200.0)
+                            + (c.ellipse.center - Vector2::new(300.0, 200.0)) / 1.35,
+                        ..c.ellipse
+                    },
+                    ..*c
+                },
+                _ => *c,
+            })
+            .collect();
+        assert!(levels_of(&shrunk, &mut levels).is_empty());
     }
 
     #[test]
