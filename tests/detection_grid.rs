@@ -762,6 +762,76 @@ fn a_board_over_one_inner_circle_leaves_three_that_name_it() {
     );
 }
 
+/// Paints, gray 128 with hard edges, a strip over inner circle `k` (TL, TR, BR, BL) of the
+/// outer level in `img` seen from `pose`: reaching in from beyond the ring (a leg, a pole),
+/// as wide as the circle and a third more, its square end that much past the circle's centre.
+fn paint_strip_over_inner_circle(
+    img: &mut touchdown::image::GrayImage,
+    camera: &Camera,
+    pose: &MarkerToCamera,
+    k: usize,
+) {
+    use touchdown::markers::concentric::{INNER_RADIUS_RATIOS, OUTER_RADIUS_RATIO};
+    let family = Family::Concentric.build(1.0).unwrap();
+    let c = family.keypoints_m()[k];
+    let r = 1.3 * INNER_RADIUS_RATIOS[k] * OUTER_RADIUS_RATIO;
+    let u = c.normalize();
+    let v = Vector3::new(-u.y, u.x, 0.0);
+    let end = c - u * r;
+    let corners = [
+        end + v * r,
+        end - v * r,
+        c + u * 0.9 - v * r,
+        c + u * 0.9 + v * r,
+    ]
+    .map(|m| camera.project(&pose.apply(&m)).unwrap());
+    let cross = |a: nalgebra::Vector2<f64>, b: nalgebra::Vector2<f64>| a.x * b.y - a.y * b.x;
+    for row in 0..img.height() {
+        for col in 0..img.width() {
+            let p = nalgebra::Vector2::new(col as f64, row as f64);
+            let sides = (0..4).map(|i| cross(corners[(i + 1) % 4] - corners[i], p - corners[i]));
+            let (neg, pos) = sides.fold((false, false), |(n, q), s| (n || s < 0.0, q || s > 0.0));
+            if !(neg && pos) {
+                img.set(col, row, 128);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_strip_over_one_inner_circle_is_not_taken_for_it() {
+    // `landing-day` frames from 6.5 to 4.5 m with a strip painted over each inner circle in
+    // turn: the strip's end, inside the ring, closes an outline about the circle's size and
+    // place, and the four "circles" fit no turn well (over the smallest, in frame 44, the
+    // best-fitting turn was 90° off); dropping the one whose place is covered leaves three
+    // that fit.
+    let (flight, scene, renderer) = concentric_flight(ScenarioName::LandingDay, 90, 15.0, 1);
+    let mut found = [0; 4];
+    for i in [36, 44, 50, 56] {
+        for (k, n) in found.iter_mut().enumerate() {
+            let (mut img, _) = flight.render_frame(i, &renderer, &scene);
+            paint_strip_over_inner_circle(&mut img, &flight.camera, &flight.poses[i], k);
+            let detector = &mut concentric_detector(&flight.camera);
+            let Some(det) = detector.detect(&img.view()).unwrap().detection else {
+                continue;
+            };
+            *n += 1;
+            let truth = &flight.poses[i];
+            let rot = det
+                .estimate
+                .marker_to_camera
+                .rotation_error(truth)
+                .to_degrees();
+            assert!(
+                rot < 3.0,
+                "frame {i}, circle {k} under the strip: {rot:.1}° off"
+            );
+        }
+    }
+    eprintln!("strip over each circle (TL, TR, BR, BL): found in {found:?} of 4 frames");
+    assert!(found.iter().all(|&n| n >= 3), "found {found:?} of 4");
+}
+
 #[test]
 fn a_print_without_one_inner_circle_is_not_the_marker() {
     // The same views with the circle printed away (bare paper where it should be): three

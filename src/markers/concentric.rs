@@ -43,7 +43,9 @@
 //!    spacing matching it, is a level on its own, the fourth taken for hidden (an occluder over
 //!    it); its sizes must name it clearly ([`best_rotation`]) and its place must not be open
 //!    paper ([`open_paper`]: blur tears small circles' contours and shrinks them, and the
-//!    sizes then name the wrong one);
+//!    sizes then name the wrong one). Four whose sizes fit no turn well, where three of them
+//!    fit one well and the fourth's place is not open paper, are those three (an occluder's
+//!    end over a circle closes its outline on itself there, about the circle's size);
 //! 3. identify: the biggest inner circle, then the predicted positions of the other three
 //!    (Algorithm 2, in the ring's unit-circle frame so the prediction follows the perspective);
 //!    outer or inner level from the colour at the centre of the biggest inner circle
@@ -1115,7 +1117,7 @@ fn subpixel_ellipse_points(
 }
 
 /// The labelling of the inner circles most consistent with their sizes: returns k such that the
-/// circle now at position (j + k) mod 4 is the one with label j.
+/// circle now at position (j + k) mod 4 is the one with label j, and its error.
 ///
 /// Under perspective, a circle near the camera looks bigger than a bigger circle farther away,
 /// so "the biggest ellipse is the top-left circle" (Algorithm 2) can fail at close range and
@@ -1131,7 +1133,7 @@ fn best_rotation(
     centres: &[Vector2<f64>; 6],
     areas: &[f64; 6],
     missing: Option<usize>,
-) -> Option<usize> {
+) -> Option<(usize, f64)> {
     let big = level_radius_m(side_m, level);
     let corner = |j: usize| {
         let (sx, sy) = INNER_SIGNS[j];
@@ -1192,7 +1194,7 @@ fn best_rotation(
             return None;
         }
     }
-    Some(best)
+    Some((best, errs[best]))
 }
 
 /// Largest sum of squared log area errors of three inner circles under their best turn (0.14
@@ -1202,6 +1204,10 @@ fn best_rotation(
 const THREE_MAX_AREA_ERR: f64 = 0.06;
 /// ... and the least ratio of the next best turn's to it.
 const THREE_AREA_MARGIN: f64 = 4.0;
+/// Sum of squared log area errors of four inner circles under their best turn above which one
+/// of them may be an occluder's outline (real circles came to 0.3–0.4 on the sharp scenarios'
+/// worst frames, 1.3 under motion blur, which the open-paper check tells apart).
+const FOUR_POOR_AREA_ERR: f64 = 0.3;
 /// Least mean radius of the ring of a level with three inner circles, pixels: smaller, the
 /// three circles (then under 3 px) are too few and too small for the pose (20° off on the
 /// replica at 16 px).
@@ -1707,9 +1713,29 @@ impl MarkerFamily for ConcentricMarker {
                     ring_conics[i - 4] = Some(k);
                 }
             }
-            let Some(turn) = best_rotation(self.side_m, level, &centres, &areas, missing) else {
+            let Some((mut turn, err)) =
+                best_rotation(self.side_m, level, &centres, &areas, missing)
+            else {
                 return false;
             };
+            let mut missing = missing;
+            if missing.is_none() && err > FOUR_POOR_AREA_ERR {
+                // One circle off the sizes' pattern, the pattern whole without it and its place
+                // not open paper: the end of an occluder over a hidden circle, its outline
+                // closed on itself there. The other three make the level (or none, on a ring
+                // too small for three: no pose rather than the four's, 27° off at 10 m).
+                let hidden = (0..4).find_map(|j| {
+                    let (t, _) = best_rotation(self.side_m, level, &centres, &areas, Some(j))?;
+                    let mut trial = centres;
+                    trial[j] = trial[(j + 1) % 4] + trial[(j + 3) % 4] - trial[(j + 2) % 4];
+                    let radius = INNER_RADIUS_RATIOS[(j + 4 - t) % 4];
+                    (!open_paper(frame, camera, &trial, j, radius)).then_some((j, t))
+                });
+                if let Some((j, t)) = hidden {
+                    missing = Some(j);
+                    turn = t;
+                }
+            }
             if let Some(m) = missing {
                 if radii[4] < THREE_MIN_RING_PX {
                     return false;
@@ -1728,6 +1754,8 @@ impl MarkerFamily for ConcentricMarker {
             let ring_ok = ring_edges_ok(&centres, &radii);
             for slot in 0..6 {
                 let (centre_m, radius_m) = match slot {
+                    // A circle taken for an occluder's outline joins no pose.
+                    _ if missing == Some(slot) => (Vector2::zeros(), 0.0),
                     4 | 5 if !ring_ok[slot - 4] => (Vector2::zeros(), 0.0),
                     0..4 => inner_circle(self.side_m, level, (slot + 4 - turn) % 4),
                     4 => (Vector2::zeros(), big),
