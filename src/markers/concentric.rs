@@ -799,20 +799,10 @@ pub fn group_levels(
                 // inner one would be at 1/ρ; the four inner circles must confirm it, and the
                 // keypoint stage refits it on the frame's own edge. Not inside a ring found
                 // already (its inner edge, the central disk, the replica's edges).
-                if levels
-                    .iter()
-                    .any(|(l, _)| concentric(&l.ring[0].ellipse, e, tol))
-                {
+                if in_a_level(levels, e, tol) {
                     continue;
                 }
-                let scaled = |k: f64| ContourEllipse {
-                    ellipse: Ellipse {
-                        a: e.a * k,
-                        b: e.b * k,
-                        ..*e
-                    },
-                    contour: NO_CONTOUR,
-                };
+                let scaled = |k: f64| implied_edge(e, k);
                 let implied = scaled(1.0 / RING_INNER_RATIO);
                 if let Some(inner) = inner_circles(&ellipses[i + 1..], &implied.ellipse, false) {
                     ([implied, *outer], inner)
@@ -874,6 +864,26 @@ pub fn group_levels(
     }
 }
 
+/// `e` scaled by `k` about its centre: a ring edge implied by another one found.
+fn implied_edge(e: &Ellipse, k: f64) -> ContourEllipse {
+    ContourEllipse {
+        ellipse: Ellipse {
+            a: e.a * k,
+            b: e.b * k,
+            ..*e
+        },
+        contour: NO_CONTOUR,
+    }
+}
+
+/// Whether `e` is concentric with the ring of a level in `levels` (its inner edge, the central
+/// disk, the replica's edges).
+fn in_a_level(levels: &[(LevelFits, bool)], e: &Ellipse, tol: f64) -> bool {
+    levels
+        .iter()
+        .any(|(l, _)| concentric(&l.ring[0].ellipse, e, tol))
+}
+
 /// Where no ring has four inner circles: rings with three, the fourth hidden (an occluder over
 /// it). Each ellipse, biggest first and not concentric with a level found, may be the ring's
 /// outer edge, its inner edge or the central disk; the three circles' spacing must match the
@@ -883,20 +893,10 @@ pub fn group_levels(
 fn three_circle_levels(ellipses: &[ContourEllipse], tol: f64, levels: &mut Vec<(LevelFits, bool)>) {
     for (i, found) in ellipses.iter().enumerate() {
         let e = &found.ellipse;
-        if levels
-            .iter()
-            .any(|(l, _)| concentric(&l.ring[0].ellipse, e, tol))
-        {
+        if in_a_level(levels, e, tol) {
             continue;
         }
-        let scaled = |k: f64| ContourEllipse {
-            ellipse: Ellipse {
-                a: e.a * k,
-                b: e.b * k,
-                ..*e
-            },
-            contour: NO_CONTOUR,
-        };
+        let scaled = |k: f64| implied_edge(e, k);
         let smaller = &ellipses[i + 1..];
         for ratio in [1.0, RING_INNER_RATIO, CENTRAL_RATIO] {
             let outer = if ratio == 1.0 {
@@ -1199,8 +1199,8 @@ fn best_rotation(
 
 /// Largest sum of squared log area errors of three inner circles under their best turn (0.14
 /// in each log area, 7% in each radius; on rendered views with a board over one circle, the
-/// first turn named wrongly fits at 0.094, at 49° of tilt where one λ for the three is 15% off
-/// at the far circle)...
+/// first turn named wrongly fits at 0.094, at 49° of tilt, where one λ for the three no longer
+/// holds)...
 const THREE_MAX_AREA_ERR: f64 = 0.06;
 /// ... and the least ratio of the next best turn's to it.
 const THREE_AREA_MARGIN: f64 = 4.0;
@@ -1921,6 +1921,19 @@ impl MarkerFamily for ConcentricMarker {
 mod tests {
     use super::*;
 
+    /// A circle of radius `r` at (300 + x, 200 + y) fitted to contour `contour`.
+    fn circle(x: f64, y: f64, r: f64, contour: usize) -> ContourEllipse {
+        ContourEllipse {
+            ellipse: Ellipse {
+                center: Vector2::new(300.0 + x, 200.0 + y),
+                a: r,
+                b: r,
+                angle: 0.0,
+            },
+            contour,
+        }
+    }
+
     #[test]
     fn texture_has_the_documented_layout() {
         let m = ConcentricMarker::new(1.0, ConcentricParams::default()).unwrap();
@@ -1977,15 +1990,6 @@ mod tests {
 
     #[test]
     fn a_ring_whose_edges_are_lost_stands_on_its_inner_edge_or_the_central_disk() {
-        let circle = |x: f64, y: f64, r: f64, contour: usize| ContourEllipse {
-            ellipse: Ellipse {
-                center: Vector2::new(300.0 + x, 200.0 + y),
-                a: r,
-                b: r,
-                angle: 0.0,
-            },
-            contour,
-        };
         let r = 100.0;
         let off = INNER_OFFSET_RATIO * r;
         let mut marker = vec![
@@ -2038,15 +2042,6 @@ mod tests {
 
     #[test]
     fn three_inner_circles_make_a_level_with_a_placeholder_for_the_fourth() {
-        let circle = |x: f64, y: f64, r: f64, contour: usize| ContourEllipse {
-            ellipse: Ellipse {
-                center: Vector2::new(300.0 + x, 200.0 + y),
-                a: r,
-                b: r,
-                angle: 0.0,
-            },
-            contour,
-        };
         let r = 100.0;
         let off = INNER_OFFSET_RATIO * r;
         // Image slots round the square (y down), the bottom-left circle (contour 5) hidden.
