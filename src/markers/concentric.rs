@@ -699,10 +699,10 @@ fn inner_circles(
 /// Largest deviation (relative) of a ring's mean radius from the one that the spacing of
 /// three inner circles predicts.
 const THREE_SPACING_TOL: f64 = 0.07;
-/// Cosine of the least angle, about the ring's centre in its unit frame, between the two
-/// circles on a diagonal of the square of three, and the largest |cosine| between a corner
-/// and its two neighbours.
+/// Largest cosine of the angle, about the ring's centre in its unit frame, between the two
+/// circles on a diagonal of the square of three (so at least 148° apart)...
 const THREE_DIAGONAL_COS: f64 = -0.85;
+/// ... and the largest |cosine| between the corner between them and either (90° ± 27°).
 const THREE_SIDE_COS: f64 = 0.45;
 
 /// Three inner circles at consecutive corners of the square round `ring`'s centre, and a
