@@ -1718,35 +1718,36 @@ impl MarkerFamily for ConcentricMarker {
             else {
                 return false;
             };
-            let mut missing = missing;
-            if missing.is_none() && err > FOUR_POOR_AREA_ERR {
+            // The centre of the circle in slot `m` where the others' parallelogram puts it, when
+            // its place is not open paper under turn `t` (it is hidden indeed).
+            let hidden_at = |centres: &[Vector2<f64>; 6], m: usize, t: usize| {
+                let mut with = *centres;
+                with[m] = centres[(m + 1) % 4] + centres[(m + 3) % 4] - centres[(m + 2) % 4];
+                let radius = INNER_RADIUS_RATIOS[(m + 4 - t) % 4];
+                (!open_paper(frame, camera, &with, m, radius)).then_some(with[m])
+            };
+            let taken_hidden = match missing {
+                Some(m) => Some((m, turn, None)),
                 // One circle off the sizes' pattern, the pattern whole without it and its place
                 // not open paper: the end of an occluder over a hidden circle, its outline
                 // closed on itself there. The other three make the level (or none, on a ring
                 // too small for three: no pose rather than the four's, 27° off at 10 m).
-                let hidden = (0..4).find_map(|j| {
+                None if err > FOUR_POOR_AREA_ERR => (0..4).find_map(|j| {
                     let (t, _) = best_rotation(self.side_m, level, &centres, &areas, Some(j))?;
-                    let mut trial = centres;
-                    trial[j] = trial[(j + 1) % 4] + trial[(j + 3) % 4] - trial[(j + 2) % 4];
-                    let radius = INNER_RADIUS_RATIOS[(j + 4 - t) % 4];
-                    (!open_paper(frame, camera, &trial, j, radius)).then_some((j, t))
-                });
-                if let Some((j, t)) = hidden {
-                    missing = Some(j);
-                    turn = t;
-                }
-            }
-            if let Some(m) = missing {
+                    hidden_at(&centres, j, t).map(|at| (j, t, Some(at)))
+                }),
+                None => None,
+            };
+            let missing = taken_hidden.map(|(m, _, _)| m);
+            if let Some((m, t, at)) = taken_hidden {
                 if radii[4] < THREE_MIN_RING_PX {
                     return false;
                 }
-                // The hidden circle's centre at the fourth corner of the parallelogram of the
-                // others; it must be hidden indeed.
-                centres[m] = centres[(m + 1) % 4] + centres[(m + 3) % 4] - centres[(m + 2) % 4];
-                let radius = INNER_RADIUS_RATIOS[(m + 4 - turn) % 4];
-                if open_paper(frame, camera, &centres, m, radius) {
+                let Some(at) = at.or_else(|| hidden_at(&centres, m, t)) else {
                     return false;
-                }
+                };
+                centres[m] = at;
+                turn = t;
             }
             centres[..4].rotate_left(turn);
             starts[6] = scratch.circle_points.len();
