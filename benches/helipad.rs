@@ -10,9 +10,9 @@ use touchdown::image::GrayImage;
 use touchdown::imgproc::enhance::{enhance, enhance_reference, EnhanceParams};
 use touchdown::imgproc::filter::{mean5_gauss7, separable_filter, MEAN5_GAUSS7};
 use touchdown::markers::helipad::cnn::{Validator, ValidatorScratch, INPUT};
-use touchdown::markers::helipad::dataset::render_sample;
 use touchdown::markers::{Family, FamilyOptions, LightMode};
 use touchdown::sim::{CameraPreset, Ground, Renderer, Scene, SensorParams};
+use touchdown::training::helipad::render_sample;
 
 #[path = "common/mod.rs"]
 mod common;

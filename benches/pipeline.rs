@@ -3,7 +3,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 use touchdown::detector::{Detector, DetectorParams};
-use touchdown::markers::{Family, Scratch};
+use touchdown::markers::Family;
 use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
 
 #[path = "common/mod.rs"]
@@ -49,48 +49,31 @@ fn family_benches(c: &mut Criterion, kind: Family) {
             },
         );
 
-        let family = kind.build(1.0).unwrap();
-        let mut scratch = Scratch::default();
-        let mut cands = Vec::new();
-        family.candidates(&frame.view(), &mut scratch, &mut cands);
-        let ident: Vec<_> = cands
-            .iter()
-            .filter_map(|c| family.identify(&frame.view(), &mut scratch, c))
-            .collect();
-        assert!(!ident.is_empty());
+        // The stages one by one through the family's object-safe face (`AnyFamily`), each
+        // frame started as the detector starts it (a family's notes say whether a search is
+        // the frame's first).
+        let mut family = kind.build(1.0).unwrap();
+        family.start_frame();
+        family.candidates(&frame.view());
+        assert!(family.identify(&frame.view()) > 0);
         g.bench_with_input(
             BenchmarkId::new("stage_candidates", &size),
             &frame,
             |b, f| {
                 b.iter(|| {
-                    cands.clear();
-                    family.candidates(black_box(&f.view()), &mut scratch, &mut cands)
+                    family.start_frame();
+                    family.candidates(black_box(&f.view()))
                 })
             },
         );
         g.bench_with_input(BenchmarkId::new("stage_identify", &size), &frame, |b, f| {
-            b.iter(|| {
-                cands
-                    .iter()
-                    .filter_map(|c| family.identify(black_box(&f.view()), &mut scratch, c))
-                    .count()
-            })
+            b.iter(|| family.identify(black_box(&f.view())))
         });
         let mut corrs = Vec::new();
         g.bench_with_input(
             BenchmarkId::new("stage_keypoints", &size),
             &frame,
-            |b, f| {
-                b.iter(|| {
-                    family.keypoints(
-                        black_box(&f.view()),
-                        &cam,
-                        &ident[0],
-                        &mut scratch,
-                        &mut corrs,
-                    )
-                })
-            },
+            |b, f| b.iter(|| family.keypoints(0, black_box(&f.view()), &cam, &mut corrs)),
         );
     }
     g.finish();

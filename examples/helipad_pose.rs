@@ -35,7 +35,7 @@ fn main() {
         conic_only,
         ..HelipadParams::default()
     };
-    let family = Box::new(HelipadMarker::new(1.0, params).expect("family"));
+    let family = touchdown::markers::plug(HelipadMarker::new(1.0, params).expect("family"));
     let scene = scenario.scene(family.as_ref(), 1024);
     let renderer = Renderer::new(camera.clone(), 2);
     let mut det = Detector::new(family, camera, DetectorParams::default()).expect("detector");
@@ -64,7 +64,7 @@ fn main() {
         }
         found += 1;
         *methods
-            .entry(format!("{:?}", r.notes.pose_method))
+            .entry(format!("{:?}", r.notes.text("pose_method")))
             .or_insert(0) += 1;
         let est = d.estimate.marker_to_camera;
         pos.push(100.0 * (est.translation - pose.translation).norm() / pose.range_m());

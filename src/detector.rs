@@ -17,9 +17,10 @@ use std::time::Instant;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+pub use crate::geometry::center_and_direction;
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{gray_from_rgb_bt601_into, region_of_box, GrayImage, ImageView, Rgb};
-use crate::markers::{Candidate, FrameNotes, Identified, MarkerFamily, Scratch};
+use crate::markers::{AnyFamily, Notes};
 use crate::pose::{
     better_planar_pose, refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate,
 };
@@ -175,36 +176,19 @@ pub struct FrameResult {
     pub candidates: usize,
     /// Candidates that passed identification.
     pub identified: usize,
-    /// How the family processed the frame (altitude phase, day or night, pose method).
-    pub notes: FrameNotes,
-}
-
-/// `center_px` and `direction_deg` of a pose (see the module docs); `None` when the origin or
-/// the direction point is behind the camera.
-pub fn center_and_direction(
-    camera: &Camera,
-    pose: &MarkerToCamera,
-    side_m: f64,
-) -> Option<(Vector2<f64>, f64)> {
-    let c = camera.project(&pose.translation)?;
-    let d = camera.project(&pose.apply(&Vector3::new(0.25 * side_m, 0.0, 0.0)))?;
-    let deg = (-(d.y - c.y))
-        .atan2(d.x - c.x)
-        .to_degrees()
-        .rem_euclid(360.0);
-    // rem_euclid can return 360.0 for tiny negative inputs.
-    Some((c, if deg >= 360.0 { 0.0 } else { deg }))
+    /// What the family reports about the frame (altitude phase, day or night, pose method,
+    /// …: [`crate::markers::MarkerFamily::notes`]).
+    pub notes: Notes,
 }
 
 /// Runs one marker family on frames from one camera.
 pub struct Detector {
-    family: Box<dyn MarkerFamily>,
+    family: Box<dyn AnyFamily>,
     camera: Camera,
     params: DetectorParams,
-    scratch: Scratch,
     gray: GrayImage,
-    candidates: Vec<Candidate>,
-    identified: Vec<Identified>,
+    /// Candidates found and identified in the last frame.
+    counts: (usize, usize),
     correspondences: Vec<Correspondence>,
     /// Keypoints of the two poses being tried, and of the best so far.
     trials: [Vec<Correspondence>; 2],
@@ -214,7 +198,7 @@ pub struct Detector {
 impl Detector {
     /// A detector for `family` seen through `camera`; checks the parameters.
     pub fn new(
-        family: Box<dyn MarkerFamily>,
+        family: Box<dyn AnyFamily>,
         camera: Camera,
         params: DetectorParams,
     ) -> Result<Self, DetectError> {
@@ -236,10 +220,8 @@ impl Detector {
             family,
             camera,
             params,
-            scratch: Scratch::default(),
             gray: GrayImage::default(),
-            candidates: Vec::new(),
-            identified: Vec::new(),
+            counts: (0, 0),
             correspondences: Vec::new(),
             trials: Default::default(),
             chosen: Vec::new(),
@@ -247,8 +229,14 @@ impl Detector {
     }
 
     /// The family.
-    pub fn family(&self) -> &dyn MarkerFamily {
+    pub fn family(&self) -> &dyn AnyFamily {
         self.family.as_ref()
+    }
+
+    /// The family's own per-detector state ([`crate::markers::MarkerFamily::Scratch`]) as
+    /// left by the last frame, when the family's scratch is a `T`.
+    pub fn family_scratch<T: 'static>(&self) -> Option<&T> {
+        self.family.own_scratch().downcast_ref()
     }
 
     /// The camera.
@@ -260,7 +248,8 @@ impl Detector {
     /// the autopilot, `--altitude-m`), used by families that adapt to it (the helipad's altitude
     /// phases); `None` to go back to the height of the last detection.
     pub fn set_altitude_hint(&mut self, altitude_m: Option<f64>) {
-        self.scratch.context.altitude_hint_m = altitude_m.filter(|a| a.is_finite() && *a > 0.0);
+        self.family.context_mut().altitude_hint_m =
+            altitude_m.filter(|a| a.is_finite() && *a > 0.0);
     }
 
     /// The marker plane's expected normal in camera coordinates ("up" for a level marker, from
@@ -270,7 +259,7 @@ impl Detector {
     /// helipad ring's; `None` (or a vector that is not finite and non-zero) to go without.
     /// It holds until set again.
     pub fn set_up_hint(&mut self, up_camera: Option<Vector3<f64>>) {
-        self.scratch.context.up_camera = up_camera
+        self.family.context_mut().up_camera = up_camera
             .filter(|u| u.iter().all(|v| v.is_finite()) && u.norm() > 0.0)
             .map(|u| u.normalize());
     }
@@ -429,29 +418,24 @@ impl Detector {
             });
         }
         let mut timings = StageTimings::default();
-        self.scratch.context.focal_px = self.camera.fx().min(self.camera.fy());
-        self.scratch.notes = FrameNotes::default();
+        self.family.context_mut().focal_px = self.camera.fx().min(self.camera.fy());
+        self.family.start_frame();
 
         let mut detection = self.search(frame, &mut timings);
         // A family that searched only part of the frame for candidates searches all of it when
         // that gave no marker.
-        if detection.is_none() && self.family.widen_search(&mut self.scratch) {
+        if detection.is_none() && self.family.widen_search() {
             detection = self.search(frame, &mut timings);
         }
-        if detection.is_none() {
-            self.scratch.notes.pose_method = None;
-        }
-        self.family.frame_done(
-            detection.as_ref().map(|d| &d.estimate.marker_to_camera),
-            &mut self.scratch,
-        );
+        self.family
+            .frame_done(detection.as_ref().map(|d| &d.estimate.marker_to_camera));
         timings.total_ms = ms_since(start);
         Ok(FrameResult {
             detection,
             timings,
-            candidates: self.candidates.len(),
-            identified: self.identified.len(),
-            notes: self.scratch.notes,
+            candidates: self.counts.0,
+            identified: self.counts.1,
+            notes: self.family.notes(),
         })
     }
 
@@ -464,41 +448,22 @@ impl Detector {
     ) -> Option<Detection> {
         // 1. Candidates.
         let t = Instant::now();
-        self.candidates.clear();
-        self.family
-            .candidates(frame, &mut self.scratch, &mut self.candidates);
+        let found = self.family.candidates(frame);
         timings.candidates_ms += ms_since(t);
 
         // 2. Identify, best first.
         let t = Instant::now();
-        self.identified.clear();
-        for c in &self.candidates {
-            if let Some(id) = self.family.identify(frame, &mut self.scratch, c) {
-                self.identified.push(id);
-            }
-        }
-        // Best first, ties in candidate order: an insertion sort (a handful of entries; the
-        // library's stable sort may take a buffer from the heap).
-        for i in 1..self.identified.len() {
-            let mut j = i;
-            while j > 0 && self.identified[j - 1].score < self.identified[j].score {
-                self.identified.swap(j - 1, j);
-                j -= 1;
-            }
-        }
+        let identified = self.family.identify(frame);
+        self.counts = (found, identified);
         timings.identify_ms += ms_since(t);
 
         // 3–4. Keypoints and pose, until one passes the reprojection check.
         let mut detection = None;
-        for id in self.identified.iter().take(self.params.max_identified) {
+        for id in 0..identified.min(self.params.max_identified) {
             let t = Instant::now();
-            let ok = self.family.keypoints(
-                frame,
-                &self.camera,
-                id,
-                &mut self.scratch,
-                &mut self.correspondences,
-            );
+            let ok = self
+                .family
+                .keypoints(id, frame, &self.camera, &mut self.correspondences);
             timings.keypoints_ms += ms_since(t);
             let t = Instant::now();
             let solutions = if ok {
@@ -507,7 +472,7 @@ impl Detector {
             } else {
                 Default::default()
             };
-            let up = self.scratch.context.up_camera;
+            let up = self.family.context_mut().up_camera;
             // Each planar solution, with its keypoints refined for it where the family depends on
             // the pose (circle centres under perspective): the smaller final error wins. The
             // solutions take their passes in turn, and one whose error after a pass is over
@@ -526,10 +491,9 @@ impl Detector {
                         continue;
                     };
                     if !self.family.refine_keypoints(
-                        &self.camera,
                         id,
+                        &self.camera,
                         &estimate.marker_to_camera,
-                        &mut self.scratch,
                         &mut self.trials[k],
                     ) {
                         refining[k] = false;
@@ -576,9 +540,7 @@ impl Detector {
             }
             let mut best = best.map(|(_, b)| b);
             if let Some(b) = best.as_mut() {
-                b.covariance =
-                    self.family
-                        .covariance(&self.camera, &self.chosen, b, &mut self.scratch);
+                b.covariance = self.family.covariance(&self.camera, &self.chosen, b);
             }
             let mut found = best
                 .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
@@ -591,13 +553,9 @@ impl Detector {
             if found.is_none() {
                 // No keypoint pose: a pose measured another way, if the family has one; its
                 // keypoints are all it leaves in `chosen`.
-                let direct = self.family.direct_pose(
-                    frame,
-                    &self.camera,
-                    id,
-                    &mut self.scratch,
-                    &mut self.chosen,
-                );
+                let direct = self
+                    .family
+                    .direct_pose(id, frame, &self.camera, &mut self.chosen);
                 found = direct
                     .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
                     .and_then(|e| {

@@ -14,7 +14,9 @@
 //!   transforms, deterministic random numbers, the hot loops' dispatch to AVX2;
 //! - [`imgproc`], [`pose`], [`tracking`]: image operations, pose solvers, the pose filter;
 //! - [`markers`]: the marker families;
-//! - [`detector`], [`sim`]: the per-frame pipeline; the renderer with ground truth;
+//! - [`detector`], [`sim`]: the per-frame pipeline; the renderer with ground truth (which takes
+//!   a family's texture, never its detector);
+//! - [`training`]: the helipad's training samples (renderer and family both) and trainers;
 //! - [`calibration`]: camera calibration from chessboard photos (corners, Zhang, bundle adjustment);
 //! - [`eval`], [`io`]: metrics; camera files, frame sources, JSON lines;
 //! - [`link`]: the MAVLink link to ArduPilot or PX4 (LANDING_TARGET encodings, heartbeat, time sync);
@@ -66,5 +68,4 @@ pub mod pose;
 pub mod random;
 pub mod sim;
 pub mod tracking;
-#[cfg(feature = "train")]
-pub mod train;
+pub mod training;

@@ -182,7 +182,12 @@ fn detect_view(
     let img = renderer.render(scene, truth, &SensorParams::default(), seed);
     let marker = touchdown::markers::ConcentricMarker::new(1.0, params).unwrap();
     let camera = renderer.camera().clone();
-    let mut detector = Detector::new(Box::new(marker), camera, DetectorParams::default()).unwrap();
+    let mut detector = Detector::new(
+        touchdown::markers::plug(marker),
+        camera,
+        DetectorParams::default(),
+    )
+    .unwrap();
     detector.detect(&img.view()).unwrap().detection
 }
 
@@ -232,25 +237,28 @@ fn perspective_correction_of_circle_centres_improves_the_pose() {
 fn replica_is_paired_with_its_own_ring_not_the_central_disk() {
     // The central disk's edge (0.33 R) and the replica's outer edge (0.30 R) are concentric too,
     // with a ratio (0.91) close to the ring's (0.86).
-    use touchdown::markers::{Candidate, Scratch};
+    use touchdown::markers::concentric::Work;
+    use touchdown::markers::{ConcentricMarker, ConcentricParams, MarkerFamily};
     let camera = CameraPreset::Phantom720.camera().unwrap();
-    let family = Family::Concentric.build(1.0).unwrap();
-    let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
+    let family = ConcentricMarker::new(1.0, ConcentricParams::default()).unwrap();
+    let scene = Scene::with_marker(
+        Family::Concentric.build(1.0).unwrap().as_ref(),
+        2048,
+        Ground::Grass,
+        7,
+    );
     let img = Renderer::new(camera.clone(), 3).render(
         &scene,
         &pose(1.5, 0.0, 0.0),
         &SensorParams::default(),
         1,
     );
-    let mut scratch = Scratch::default();
+    let mut scratch = Work::default();
     let mut cands = Vec::new();
     family.candidates(&img.view(), &mut scratch, &mut cands);
     let two_levels: Vec<_> = cands
         .iter()
-        .filter_map(|c| match c {
-            Candidate::Concentric(cc) => cc.levels[1].map(|l1| (cc.levels[0].unwrap(), l1)),
-            _ => None,
-        })
+        .filter_map(|cc| cc.levels[1].map(|l1| (cc.levels[0].unwrap(), l1)))
         .collect();
     assert_eq!(two_levels.len(), 1, "one candidate holds both levels");
     let (l0, l1) = two_levels[0];
@@ -403,7 +411,7 @@ fn look_alikes_on_the_ground_are_not_taken_for_the_marker() {
 
 #[test]
 fn a_newly_visible_level_joins_the_pose_after_ten_frames() {
-    use touchdown::markers::MarkerLevel;
+    use touchdown::markers::concentric::MarkerLevel;
     let camera = CameraPreset::Phantom720.camera().unwrap();
     let family = Family::Concentric.build(1.0).unwrap();
     let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 7);
@@ -413,16 +421,17 @@ fn a_newly_visible_level_joins_the_pose_after_ten_frames() {
         let img = renderer.render(&scene, &pose(d, 10.0, 30.0), &SensorParams::default(), seed);
         let res = detector.detect(&img.view()).unwrap();
         assert!(res.detection.is_some(), "{d} m: not detected");
-        res.notes.marker_level
+        res.notes.text("marker_level")
     };
     // At 6 m the replica is too small to find: the outer level alone.
-    assert_eq!(level_at(6.0, 1), Some(MarkerLevel::Outer));
+    let level = |l: MarkerLevel| Some(l.name());
+    assert_eq!(level_at(6.0, 1), level(MarkerLevel::Outer));
     // At 1.2 m both are in view: nine frames stay on the outer level, the tenth takes both.
     let levels: Vec<_> = (0..10).map(|k| level_at(1.2, 2 + k)).collect();
-    assert_eq!(levels[..9], [Some(MarkerLevel::Outer); 9]);
-    assert_eq!(levels[9], Some(MarkerLevel::Both));
+    assert_eq!(levels[..9], [level(MarkerLevel::Outer); 9]);
+    assert_eq!(levels[9], level(MarkerLevel::Both));
     // At 0.5 m the outer ring is out of the frame: the replica alone, at once.
-    assert_eq!(level_at(0.5, 20), Some(MarkerLevel::Inner));
+    assert_eq!(level_at(0.5, 20), level(MarkerLevel::Inner));
 }
 
 #[test]
@@ -555,7 +564,7 @@ fn a_blurred_small_circle_stands_on_its_hole_border() {
 fn concentric_lands_from_10_m_to_0_3_m() {
     // The whole landing (`touchdown`): the outer level far away, both between about 1.5 m and
     // 0.8 m, the replica alone below, where less than 60% of the marker is in view.
-    use touchdown::markers::MarkerLevel;
+    use touchdown::markers::concentric::MarkerLevel;
     let (flight, scene, renderer) = concentric_flight(ScenarioName::Touchdown, 30, 5.0, 2);
     let mut detector = concentric_detector(&flight.camera);
     let mut last = None;
@@ -573,7 +582,7 @@ fn concentric_lands_from_10_m_to_0_3_m() {
         };
         let e = det.estimate.marker_to_camera;
         errors.push((e.translation - pose.translation).norm() / pose.translation.norm() * 100.0);
-        if res.notes.marker_level == Some(MarkerLevel::Inner) && !truth.detected {
+        if res.notes.text("marker_level") == Some(MarkerLevel::Inner.name()) && !truth.detected {
             inner_only += 1;
         }
     }
@@ -595,17 +604,29 @@ fn concentric_lands_from_10_m_to_0_3_m() {
 #[test]
 fn the_coarse_search_matches_the_whole_frame_and_falls_back() {
     use touchdown::markers::concentric::coarse_region;
-    use touchdown::markers::{ConcentricMarker, ConcentricParams, EdgeSearch, Scratch};
+    use touchdown::markers::concentric::{ConcentricScratch, EdgeSearch, Work};
+    use touchdown::markers::{ConcentricMarker, ConcentricParams};
+    let edge_search = |detector: &Detector| {
+        detector
+            .family_scratch::<ConcentricScratch>()
+            .expect("concentric")
+            .notes
+            .edge_search
+    };
     let whole = ConcentricParams {
         coarse_first: false,
         ..Default::default()
     };
     let detect = |img: &touchdown::image::GrayImage, camera: &Camera, params| {
         let marker = ConcentricMarker::new(1.0, params).unwrap();
-        let mut detector =
-            Detector::new(Box::new(marker), camera.clone(), DetectorParams::default()).unwrap();
+        let mut detector = Detector::new(
+            touchdown::markers::plug(marker),
+            camera.clone(),
+            DetectorParams::default(),
+        )
+        .unwrap();
         let r = detector.detect(&img.view()).unwrap();
-        (r.detection, r.notes.edge_search)
+        (r.detection, edge_search(&detector))
     };
     // Near, with both levels in view, the half-resolution ellipses are the candidate; farther
     // (the replica too small to find at half resolution), the full resolution round them; at
@@ -629,7 +650,7 @@ fn the_coarse_search_matches_the_whole_frame_and_falls_back() {
             let region = coarse_region(
                 &img.view(),
                 &ConcentricParams::default(),
-                &mut Scratch::default(),
+                &mut Work::default(),
             );
             let (col, row, w, h) = region.unwrap_or_else(|| panic!("no coarse region at {d} m"));
             let centre = camera.project(&truth.translation).unwrap();
@@ -674,10 +695,15 @@ fn the_coarse_search_matches_the_whole_frame_and_falls_back() {
         ..DetectorParams::default()
     };
     let marker = ConcentricMarker::new(1.0, ConcentricParams::default()).unwrap();
-    let mut detector = Detector::new(Box::new(marker), renderer.camera().clone(), strict).unwrap();
+    let mut detector = Detector::new(
+        touchdown::markers::plug(marker),
+        renderer.camera().clone(),
+        strict,
+    )
+    .unwrap();
     let r = detector.detect(&img.view()).unwrap();
     assert!(r.detection.is_none());
-    assert_eq!(r.notes.edge_search, Some(EdgeSearch::WholeFrame));
+    assert_eq!(edge_search(&detector), Some(EdgeSearch::WholeFrame));
     // A faint print (a tenth of the contrast): too faint for the strong edges at either
     // resolution, so all the whole frame's are searched, as without the coarse pass.
     let (scene, renderer) = concentric_scene(CameraPreset::Global640, 6);

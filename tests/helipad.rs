@@ -4,9 +4,11 @@
 
 use nalgebra::Vector3;
 use touchdown::detector::{Detector, DetectorParams};
+use touchdown::geometry::AltitudePhase;
 use touchdown::geometry::MarkerToCamera;
+use touchdown::markers::helipad::{HelipadScratch, PoseMethod};
 use touchdown::markers::{
-    AltitudePhase, Family, FamilyOptions, HelipadMarker, HelipadParams, LightMode, PoseMethod,
+    plug, AnyFamily, Family, FamilyOptions, HelipadMarker, HelipadParams, LightMode,
 };
 use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 
@@ -18,7 +20,7 @@ fn rotation_error_deg(est: &MarkerToCamera, truth: &MarkerToCamera) -> f64 {
 /// (true positives, positives, true negatives, negatives) of a classifier that `says` whether
 /// each sample's input is the positive class.
 fn confusion(
-    samples: &[touchdown::markers::helipad::dataset::Sample],
+    samples: &[touchdown::training::helipad::Sample],
     mut says: impl FnMut(&[f32]) -> bool,
 ) -> (usize, usize, usize, usize) {
     let (mut tp, mut pos, mut tn, mut neg) = (0, 0, 0, 0);
@@ -98,7 +100,7 @@ fn fly_family(
     name: ScenarioName,
     frames: &[usize],
     total: usize,
-    family: Box<dyn touchdown::markers::MarkerFamily>,
+    family: Box<dyn AnyFamily>,
     up: Up,
 ) -> Score {
     let camera = CameraPreset::Global640.camera().expect("camera");
@@ -128,9 +130,13 @@ fn fly_family(
             Up::Mirrored => Some(2.0 * sight * sight.dot(&normal) - normal),
         });
         let r = detector.detect(&image.view()).expect("frame");
-        s.phases.push(r.notes.altitude_phase);
-        s.methods.push(r.notes.pose_method);
-        s.lights.push(r.notes.light);
+        let notes = detector
+            .family_scratch::<HelipadScratch>()
+            .expect("helipad")
+            .notes;
+        s.phases.push(notes.altitude_phase);
+        s.methods.push(notes.pose_method);
+        s.lights.push(notes.light);
         if truth.detected {
             s.visible += 1;
         }
@@ -189,7 +195,7 @@ fn the_rings_conic_alone_gives_the_pose() {
         conic_only: true,
         ..HelipadParams::default()
     };
-    let family = Box::new(HelipadMarker::new(1.0, params).expect("family"));
+    let family = plug(HelipadMarker::new(1.0, params).expect("family"));
     let frames: Vec<usize> = (0..60).step_by(4).collect();
     let mut s = fly_family(ScenarioName::LandingDay, &frames, 60, family, Up::Truth);
     let (pos, rot) = (median(&mut s.position_pct), median(&mut s.rotation_deg));
@@ -298,7 +304,7 @@ fn nothing_on_empty_ground_or_among_look_alikes() {
 #[test]
 fn committed_validator_classifies_held_out_renders() {
     use touchdown::markers::helipad::cnn::{Validator, ValidatorScratch};
-    use touchdown::markers::helipad::dataset::render_samples;
+    use touchdown::training::helipad::render_samples;
     let v = Validator::embedded().expect("committed weights load");
     let bytes = v.to_bytes();
     assert!(bytes.len() < 1 << 20, "{} bytes", bytes.len());
@@ -317,7 +323,7 @@ fn committed_validator_classifies_held_out_renders() {
 #[test]
 fn committed_letter_classifier_tells_the_h_among_components() {
     use touchdown::markers::helipad::ann::LetterClassifier;
-    use touchdown::markers::helipad::dataset::render_letter_samples;
+    use touchdown::training::helipad::render_letter_samples;
     let c = LetterClassifier::embedded().expect("committed weights load");
     assert_eq!(
         LetterClassifier::from_bytes(&c.to_bytes()).expect("round trip"),

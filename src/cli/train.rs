@@ -49,7 +49,7 @@ pub(crate) struct TrainArgs {
 
 #[cfg(feature = "train")]
 pub(crate) fn run(a: &TrainArgs) -> Result<ExitCode, Error> {
-    use crate::train::{train_letter_classifier, train_validator, TrainConfig};
+    use crate::training::candle::{train_letter_classifier, train_validator, TrainConfig};
     if a.samples < 2 || a.epochs == 0 {
         return Err(Error::Usage(
             "--samples must be at least 2 and --epochs at least 1".into(),

@@ -496,10 +496,7 @@ mod tests {
                 rvec: Some([0.0, 3.0, 0.0]),
                 velocity_mps: None,
             }),
-            altitude_phase: None,
-            light: None,
-            pose_method: None,
-            marker_level: None,
+            notes: Default::default(),
             error: None,
         }
     }

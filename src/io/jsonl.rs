@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::detector::FrameResult;
 use crate::geometry::MarkerToCamera;
-use crate::markers::{AltitudePhase, LightMode, MarkerLevel, PoseMethod};
+use crate::markers::{NoteValue, Notes};
 use crate::sim::FrameTruth;
 use crate::tracking::TrackEstimate;
 
@@ -81,22 +81,79 @@ pub struct DetectRecord {
     /// With `--track`: the filtered pose.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub filtered: Option<FilteredRecord>,
-    /// Paper 003's altitude phase the frame was processed in (`helipad`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub altitude_phase: Option<AltitudePhase>,
-    /// Day or night processing (`helipad`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub light: Option<LightMode>,
-    /// What the pose was solved from (`helipad`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pose_method: Option<PoseMethod>,
-    /// Which levels of the nested marker the pose was solved from (`concentric`: `outer`,
-    /// `inner` or `both`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub marker_level: Option<MarkerLevel>,
+    /// The family's notes on the frame, each its own field of the line
+    /// ([`crate::markers::MarkerFamily::notes`]): `helipad` writes `altitude_phase`, `light` and
+    /// `pose_method`, `concentric` writes `marker_level` (`outer`, `inner` or `both`).
+    #[serde(flatten)]
+    pub notes: NoteFields,
     /// Why the frame could not be processed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+}
+
+/// A family's notes as the fields of an output line, in the family's order (read back from a
+/// file: every field the contract does not name).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NoteFields(pub Vec<(String, serde_json::Value)>);
+
+impl NoteFields {
+    /// The value of the note `key`.
+    pub fn get(&self, key: &str) -> Option<&serde_json::Value> {
+        self.0.iter().find(|(k, _)| k == key).map(|(_, v)| v)
+    }
+}
+
+impl From<&Notes> for NoteFields {
+    fn from(notes: &Notes) -> Self {
+        Self(
+            notes
+                .iter()
+                .map(|(k, v)| {
+                    let v = match v {
+                        NoteValue::Text(t) => serde_json::Value::from(t),
+                        NoteValue::Number(x) => serde_json::Number::from_f64(x)
+                            .map_or(serde_json::Value::Null, serde_json::Value::Number),
+                        NoteValue::Flag(b) => serde_json::Value::Bool(b),
+                    };
+                    (k.to_string(), v)
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Serialize for NoteFields {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for NoteFields {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Fields;
+        impl<'de> serde::de::Visitor<'de> for Fields {
+            type Value = NoteFields;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a map of notes")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<NoteFields, A::Error> {
+                let mut out = Vec::new();
+                while let Some(entry) = map.next_entry::<String, serde_json::Value>()? {
+                    out.push(entry);
+                }
+                Ok(NoteFields(out))
+            }
+        }
+        d.deserialize_map(Fields)
+    }
 }
 
 /// One line of `gt.jsonl` written by `touchdown sim`.
@@ -171,10 +228,7 @@ impl DetectRecord {
                     .collect()
             }),
             filtered,
-            altitude_phase: result.notes.altitude_phase,
-            light: result.notes.light,
-            pose_method: result.notes.pose_method,
-            marker_level: result.notes.marker_level,
+            notes: NoteFields::from(&result.notes),
             error: None,
         }
     }
@@ -198,10 +252,7 @@ impl DetectRecord {
             elapsed_ms: 0.0,
             keypoints_px: None,
             filtered,
-            altitude_phase: None,
-            light: None,
-            pose_method: None,
-            marker_level: None,
+            notes: NoteFields::default(),
             error: Some(error),
         }
     }
@@ -301,15 +352,20 @@ mod tests {
             elapsed_ms: 1.25,
             keypoints_px: None,
             filtered: None,
-            altitude_phase: None,
-            light: None,
-            pose_method: None,
-            marker_level: None,
+            notes: NoteFields(vec![
+                ("light".into(), serde_json::Value::from("day")),
+                ("altitude_phase".into(), serde_json::Value::from("hovering")),
+            ]),
             error: None,
         };
         let s = serde_json::to_string(&r).unwrap();
         assert!(
             s.contains("\"tvec\":null") && !s.contains("filtered") && !s.contains("error"),
+            "{s}"
+        );
+        // The notes are fields of the line, in the family's order.
+        assert!(
+            s.ends_with(r#""light":"day","altitude_phase":"hovering"}"#),
             "{s}"
         );
         let back: DetectRecord = serde_json::from_str(&s).unwrap();

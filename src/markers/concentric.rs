@@ -73,10 +73,7 @@
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{
-    check_positive, render_print, Candidate, EdgeSearch, Identified, MarkerError, MarkerFamily,
-    MarkerLevel, Scratch,
-};
+use super::{check_positive, render_print, Identified, MarkerError, MarkerFamily, Notes, Scratch};
 use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{region_of_box, sample_bilinear, GrayImage, ImageView};
@@ -174,7 +171,7 @@ pub struct CirclePoint {
     pub radius_m: f64,
 }
 
-/// An ellipse fitted to contour `contour` of the frame's [`Scratch::contours`].
+/// An ellipse fitted to contour `contour` of the frame's [`Scratch::contours`](super::Scratch::contours).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContourEllipse {
     /// The ellipse, pixels (distortion included).
@@ -350,8 +347,8 @@ impl ConcentricMarker {
     }
 }
 
-/// Stage 1: ellipses of the frame's edge contours, into `scratch.ellipses`.
-pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scratch: &mut Scratch) {
+/// Stage 1: ellipses of the frame's edge contours, into `scratch.own.ellipses`.
+pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scratch: &mut Work) {
     blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
     canny(
         &scratch.blurred.view(),
@@ -364,8 +361,8 @@ pub fn find_ellipses(frame: &ImageView<'_, u8>, params: &ConcentricParams, scrat
 
 /// The rest of [`find_ellipses`] on the edge map in `scratch.binary` (and its edge pixels in
 /// `scratch.canny`): junctions split, contours traced, an ellipse fitted to each.
-fn ellipses_of_edges(params: &ConcentricParams, scratch: &mut Scratch) {
-    scratch.ellipses.clear();
+fn ellipses_of_edges(params: &ConcentricParams, scratch: &mut Work) {
+    scratch.own.ellipses.clear();
     split_junctions_of(
         &mut scratch.binary,
         scratch.canny.edge_pixels(),
@@ -405,6 +402,7 @@ fn ellipses_of_edges(params: &ConcentricParams, scratch: &mut Scratch) {
                 continue;
             };
             if scratch
+                .own
                 .ellipses
                 .binary_search_by_key(&parent, |e| e.contour)
                 .is_ok()
@@ -438,7 +436,7 @@ fn ellipses_of_edges(params: &ConcentricParams, scratch: &mut Scratch) {
             / scratch.points.len() as f64)
             .sqrt();
         if rms <= params.max_fit_rms_px + params.max_fit_rms_ratio * e.a {
-            scratch.ellipses.push(ContourEllipse {
+            scratch.own.ellipses.push(ContourEllipse {
                 ellipse: e,
                 contour: i,
             });
@@ -483,7 +481,7 @@ fn strong_edges(canny: &CannyParams) -> CannyParams {
 const COARSE_ROUNDNESS_TOL: f64 = 0.2;
 
 /// The coarse pass: ellipses of the frame at half resolution ([`find_ellipses`] on 2×2 means),
-/// in the frame's pixels, and their candidates into `scratch.coarse_found`; the region of the
+/// in the frame's pixels, and their candidates into `scratch.own.coarse_found`; the region of the
 /// frame (col, row, width, height) round every candidate's ring and every ellipse that has a
 /// concentric
 /// partner at one of the marker's radius ratios (`RING_PAIR_RATIOS`, `CENTRAL_PAIR_RATIOS`; a
@@ -493,9 +491,9 @@ const COARSE_ROUNDNESS_TOL: f64 = 0.2;
 pub fn coarse_region(
     frame: &ImageView<'_, u8>,
     params: &ConcentricParams,
-    scratch: &mut Scratch,
+    scratch: &mut Work,
 ) -> Option<(usize, usize, usize, usize)> {
-    let coarse = scratch.coarse.get_or_insert_with(Default::default);
+    let coarse = scratch.own.coarse.get_or_insert_with(Default::default);
     halve(frame, &mut coarse.blur_tmp, &mut scratch.half);
     // Strong edges only: the marker's black on white, not the ground's texture, which at half
     // resolution is twice as steep and gave as many edges as the whole frame.
@@ -506,10 +504,11 @@ pub fn coarse_region(
     find_ellipses(&scratch.half.view(), &coarse_params, coarse);
     // In the frame's pixels (a half-resolution pixel (c, r) spans frame pixels 2c and 2c + 1),
     // and the candidates they make.
-    scratch.ellipses.clear();
+    scratch.own.ellipses.clear();
     scratch
+        .own
         .ellipses
-        .extend(coarse.ellipses.iter().map(|e| ContourEllipse {
+        .extend(coarse.own.ellipses.iter().map(|e| ContourEllipse {
             ellipse: Ellipse {
                 center: 2.0 * e.ellipse.center + Vector2::new(0.5, 0.5),
                 a: 2.0 * e.ellipse.a,
@@ -518,14 +517,14 @@ pub fn coarse_region(
             },
             contour: e.contour,
         }));
-    scratch.coarse_found.clear();
+    scratch.own.coarse_found.clear();
     group_levels(
-        &mut scratch.ellipses,
+        &mut scratch.own.ellipses,
         params,
-        &mut scratch.levels,
-        &mut scratch.coarse_found,
+        &mut scratch.own.levels,
+        &mut scratch.own.coarse_found,
     );
-    let ellipses = &scratch.ellipses;
+    let ellipses = &scratch.own.ellipses;
     let (mut u0, mut v0, mut u1, mut v1) = (
         f64::INFINITY,
         f64::INFINITY,
@@ -533,10 +532,11 @@ pub fn coarse_region(
         f64::NEG_INFINITY,
     );
     // A candidate's ring is a seed too (its inner edge may be lost at half resolution).
-    let rings = scratch.coarse_found.iter().filter_map(|c| match c {
-        Candidate::Concentric(c) => c.levels[0].as_ref().map(|l| (l.ring[0].ellipse, 1.0)),
-        _ => None,
-    });
+    let rings = scratch
+        .own
+        .coarse_found
+        .iter()
+        .filter_map(|c| c.levels[0].as_ref().map(|l| (l.ring[0].ellipse, 1.0)));
     let pairs = ellipses.iter().filter_map(|a| {
         // Which of the marker's ratios `a` is at to a smaller concentric ellipse (as the
         // bigger one) or to a bigger one (as the smaller one).
@@ -586,29 +586,26 @@ pub fn coarse_region(
 /// pass for them to be taken as they are.
 const COARSE_MIN_INNER_PX: f64 = 5.0;
 
-/// The coarse pass's candidates (left in `scratch.coarse_found` by [`coarse_region`]) into
+/// The coarse pass's candidates (left in `scratch.own.coarse_found` by [`coarse_region`]) into
 /// `out`, its contours into `scratch.contours` in the frame's pixels, when there are some and
 /// every inner circle of each is at least [`COARSE_MIN_INNER_PX`] across its semi-minor axis
 /// (that over [`NEST_RATIO`] for a candidate of one level); `false`, and nothing changed,
 /// otherwise.
-fn coarse_candidates(scratch: &mut Scratch, out: &mut Vec<Candidate>) -> bool {
-    let Some(coarse) = scratch.coarse.as_ref() else {
+fn coarse_candidates(scratch: &mut Work, out: &mut Vec<ConcentricCandidate>) -> bool {
+    let Some(coarse) = scratch.own.coarse.as_ref() else {
         return false;
     };
     // A lone level must be big enough for a replica inside it to have been found too (or be
     // the replica itself): the full resolution would add the replica's keypoints to the pose.
-    let big_enough = |c: &Candidate| match c {
-        Candidate::Concentric(c) => {
-            let n_levels = c.levels.iter().flatten().count();
-            let least = COARSE_MIN_INNER_PX / if n_levels > 1 { 1.0 } else { NEST_RATIO };
-            c.levels
-                .iter()
-                .flatten()
-                .all(|l| l.inner.iter().all(|k| k.ellipse.b >= least))
-        }
-        _ => false,
+    let big_enough = |c: &ConcentricCandidate| {
+        let n_levels = c.levels.iter().flatten().count();
+        let least = COARSE_MIN_INNER_PX / if n_levels > 1 { 1.0 } else { NEST_RATIO };
+        c.levels
+            .iter()
+            .flatten()
+            .all(|l| l.inner.iter().all(|k| k.ellipse.b >= least))
     };
-    let found = &scratch.coarse_found;
+    let found = &scratch.own.coarse_found;
     if found.is_empty() || !found.iter().all(big_enough) {
         return false;
     }
@@ -629,11 +626,10 @@ fn coarse_candidates(scratch: &mut Scratch, out: &mut Vec<Candidate>) -> bool {
     true
 }
 
-/// [`group_levels`] on the ellipses in `scratch.ellipses`, its candidates appended to `out`.
-fn group_found(params: &ConcentricParams, scratch: &mut Scratch, out: &mut Vec<Candidate>) {
-    let mut ellipses = std::mem::take(&mut scratch.ellipses);
-    group_levels(&mut ellipses, params, &mut scratch.levels, out);
-    scratch.ellipses = ellipses;
+/// [`group_levels`] on the ellipses in `scratch.own.ellipses`, its candidates appended to `out`.
+fn group_found(params: &ConcentricParams, scratch: &mut Work, out: &mut Vec<ConcentricCandidate>) {
+    let own = &mut scratch.own;
+    group_levels(&mut own.ellipses, params, &mut own.levels, out);
 }
 
 fn concentric(a: &Ellipse, b: &Ellipse, tol_ratio: f64) -> bool {
@@ -750,7 +746,7 @@ pub fn group_levels(
     ellipses: &mut [ContourEllipse],
     params: &ConcentricParams,
     levels: &mut Vec<(LevelFits, bool)>,
-    out: &mut Vec<Candidate>,
+    out: &mut Vec<ConcentricCandidate>,
 ) {
     // Biggest first, ties in contour order (the order of a stable sort, without its buffer).
     ellipses.sort_unstable_by(|x, y| {
@@ -844,7 +840,7 @@ pub fn group_levels(
             levels: [Some(levels[i].0), None],
         };
         if levels[i].0.missing().is_some() {
-            out.push(Candidate::Concentric(cand));
+            out.push(cand);
             continue;
         }
         for (small_fits, used) in levels.iter_mut().skip(i + 1) {
@@ -860,7 +856,7 @@ pub fn group_levels(
                 break;
             }
         }
-        out.push(Candidate::Concentric(cand));
+        out.push(cand);
     }
 }
 
@@ -1461,7 +1457,92 @@ fn inner_circle(side_m: f64, level: usize, k: usize) -> (Vector2<f64>, f64) {
     )
 }
 
+/// The concentric family's own buffers and per-frame state ([`MarkerFamily::Scratch`]).
+#[derive(Clone, Debug, Default)]
+pub struct ConcentricScratch {
+    /// Ellipses fitted to contours.
+    pub ellipses: Vec<ContourEllipse>,
+    /// Levels found in a frame, and whether each was merged yet.
+    pub levels: Vec<(LevelFits, bool)>,
+    /// Which levels the pose uses, from frame to frame.
+    pub level_switch: LevelSwitch,
+    /// Sub-pixel edge points of the circles, with the circle each lies on.
+    pub circle_points: Vec<CirclePoint>,
+    /// Per circle point under the current pose: (its plane point relative to its circle's
+    /// centre, metres; signed image distance from the circle, pixels).
+    pub circle_pairs: Vec<(Vector2<f64>, f64)>,
+    /// The buffers of the search at half resolution (made on first use).
+    pub coarse: Option<Box<Work>>,
+    /// The candidates found at half resolution.
+    pub coarse_found: Vec<ConcentricCandidate>,
+    /// What the frame's output line reports.
+    pub notes: ConcentricNotes,
+}
+
+/// The buffers the concentric family's stages are lent.
+pub type Work = Scratch<ConcentricScratch>;
+
+/// What the concentric family notes per frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ConcentricNotes {
+    /// Which levels the pose was solved from (reported as `marker_level`).
+    pub marker_level: Option<MarkerLevel>,
+    /// Where the candidates' edges were found (not in the output line).
+    pub edge_search: Option<EdgeSearch>,
+}
+
+/// Where the family found its candidates' edges (see [`ConcentricParams::coarse_first`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeSearch {
+    /// The frame at half resolution: the marker was big enough there.
+    HalfResolution,
+    /// The full resolution, in the region round what the half resolution found.
+    Region,
+    /// The whole frame at full resolution, its strong edges only.
+    StrongEdges,
+    /// The whole frame at full resolution.
+    WholeFrame,
+}
+
+/// The levels of the nested marker a pose was solved from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MarkerLevel {
+    /// The outer marker alone.
+    Outer,
+    /// The inverted replica inside it alone.
+    Inner,
+    /// Both.
+    Both,
+}
+
+impl MarkerLevel {
+    /// The level's name in the output (`outer`, `inner`, `both`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            MarkerLevel::Outer => "outer",
+            MarkerLevel::Inner => "inner",
+            MarkerLevel::Both => "both",
+        }
+    }
+}
+
 impl MarkerFamily for ConcentricMarker {
+    type Candidate = ConcentricCandidate;
+    type Scratch = ConcentricScratch;
+
+    fn start_frame(&self, scratch: &mut Work) {
+        scratch.own.notes = ConcentricNotes::default();
+    }
+
+    fn notes(&self, scratch: &Work, out: &mut Notes) {
+        out.set_text(
+            "marker_level",
+            scratch.own.notes.marker_level.map(|l| l.name()),
+        );
+    }
+
     fn name(&self) -> &'static str {
         "concentric"
     }
@@ -1518,19 +1599,19 @@ impl MarkerFamily for ConcentricMarker {
     fn candidates(
         &self,
         frame: &ImageView<'_, u8>,
-        scratch: &mut Scratch,
-        out: &mut Vec<Candidate>,
+        scratch: &mut Work,
+        out: &mut Vec<ConcentricCandidate>,
     ) {
         let big = frame.width() * frame.height() >= COARSE_MIN_PIXELS;
         // A second call in one frame (its notes start empty) is the search widened after the
         // first one's candidates gave no pose (`widen_search`): the whole frame, all its edges.
-        let whole = scratch.notes.edge_search.is_some();
+        let whole = scratch.own.notes.edge_search.is_some();
         if self.params.coarse_first && big && !whole {
             let region = coarse_region(frame, &self.params, scratch);
             // A marker big enough at half resolution: its candidates as they are (keypoints
             // are placed on the full frame's edges anyway).
             if coarse_candidates(scratch, out) {
-                scratch.notes.edge_search = Some(EdgeSearch::HalfResolution);
+                scratch.own.notes.edge_search = Some(EdgeSearch::HalfResolution);
                 return;
             }
             // Else the full resolution around the coarse pairs.
@@ -1545,17 +1626,17 @@ impl MarkerFamily for ConcentricMarker {
                     *p = (p.0 + dc, p.1 + dr);
                 }
                 let offset = Vector2::new(col as f64, row as f64);
-                for e in &mut scratch.ellipses {
+                for e in &mut scratch.own.ellipses {
                     e.ellipse.center += offset;
                 }
                 group_found(&self.params, scratch, out);
                 if !out.is_empty() {
-                    scratch.notes.edge_search = Some(EdgeSearch::Region);
+                    scratch.own.notes.edge_search = Some(EdgeSearch::Region);
                     return;
                 }
             }
         }
-        scratch.notes.edge_search = Some(EdgeSearch::WholeFrame);
+        scratch.own.notes.edge_search = Some(EdgeSearch::WholeFrame);
         if self.params.coarse_first && !whole {
             // The whole frame, its strong edges first (the print's black on white at the
             // coarse pass's floor, the same gradient's quantile): on textured ground they are a
@@ -1571,7 +1652,7 @@ impl MarkerFamily for ConcentricMarker {
             ellipses_of_edges(&self.params, scratch);
             group_found(&self.params, scratch, out);
             if !out.is_empty() {
-                scratch.notes.edge_search = Some(EdgeSearch::StrongEdges);
+                scratch.own.notes.edge_search = Some(EdgeSearch::StrongEdges);
                 return;
             }
             canny_hysteresis(&self.params.canny, &mut scratch.canny, &mut scratch.binary);
@@ -1585,12 +1666,10 @@ impl MarkerFamily for ConcentricMarker {
     fn identify(
         &self,
         frame: &ImageView<'_, u8>,
-        _scratch: &mut Scratch,
-        candidate: &Candidate,
-    ) -> Option<Identified> {
-        let Candidate::Concentric(c) = candidate else {
-            return None;
-        };
+        _scratch: &mut Work,
+        candidate: &ConcentricCandidate,
+    ) -> Option<Identified<ConcentricCandidate>> {
+        let c = candidate;
         let (first, parity) = orient_level(frame, c.levels[0].as_ref()?, self.params.min_contrast)?;
         let mut out = ConcentricCandidate {
             levels: [
@@ -1609,7 +1688,7 @@ impl MarkerFamily for ConcentricMarker {
         }
         let n_levels = out.levels.iter().flatten().count() as f64;
         Some(Identified {
-            candidate: Candidate::Concentric(out),
+            candidate: out,
             score: 100.0 * n_levels + first.ring[0].ellipse.mean_radius(),
         })
     }
@@ -1618,18 +1697,16 @@ impl MarkerFamily for ConcentricMarker {
         &self,
         frame: &ImageView<'_, u8>,
         camera: &Camera,
-        identified: &Identified,
-        scratch: &mut Scratch,
+        identified: &Identified<ConcentricCandidate>,
+        scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> bool {
         out.clear();
-        let Candidate::Concentric(c) = identified.candidate else {
-            return false;
-        };
+        let c = identified.candidate;
         // Raw (uncorrected) ideal-pixel centres, kept for `refine_keypoints`, in `out`'s order.
         scratch.edge_points.clear();
-        scratch.circle_points.clear();
-        let used = scratch.level_switch.take(level_bits(&c.levels));
+        scratch.own.circle_points.clear();
+        let used = scratch.own.level_switch.take(level_bits(&c.levels));
         let mut ring_centre: Option<(Vector2<f64>, Vector2<f64>)> = None;
         // A hidden circle's marker point and where the others put its centre.
         let mut hidden: Option<(Vector3<f64>, Vector2<f64>)> = None;
@@ -1644,7 +1721,7 @@ impl MarkerFamily for ConcentricMarker {
             let mut areas = [0.0; 6];
             let mut radii = [0.0; 6];
             let mut ring_conics = [None; 2];
-            // Where each ellipse's edge points start in `scratch.circle_points` (the inner
+            // Where each ellipse's edge points start in `scratch.own.circle_points` (the inner
             // circles' labels are known only once the turn is).
             let mut starts = [0usize; 7];
             let all = [
@@ -1662,7 +1739,7 @@ impl MarkerFamily for ConcentricMarker {
                 .zip(all)
                 .enumerate()
             {
-                starts[i] = scratch.circle_points.len();
+                starts[i] = scratch.own.circle_points.len();
                 if missing == Some(i) {
                     continue;
                 }
@@ -1693,7 +1770,7 @@ impl MarkerFamily for ConcentricMarker {
                     // hardly beyond this many.
                     let every = scratch.points.len().div_ceil(MAX_EDGE_POINTS_PER_CIRCLE);
                     for &q in scratch.points.iter().step_by(every) {
-                        scratch.circle_points.push(CirclePoint {
+                        scratch.own.circle_points.push(CirclePoint {
                             ideal_px: q,
                             image_px: pixel_from_ideal(camera, q),
                             centre_m: Vector2::zeros(),
@@ -1750,7 +1827,7 @@ impl MarkerFamily for ConcentricMarker {
                 turn = t;
             }
             centres[..4].rotate_left(turn);
-            starts[6] = scratch.circle_points.len();
+            starts[6] = scratch.own.circle_points.len();
             let big = level_radius_m(self.side_m, level);
             let ring_ok = ring_edges_ok(&centres, &radii);
             for slot in 0..6 {
@@ -1762,7 +1839,7 @@ impl MarkerFamily for ConcentricMarker {
                     4 => (Vector2::zeros(), big),
                     _ => (Vector2::zeros(), RING_INNER_RATIO * big),
                 };
-                for p in &mut scratch.circle_points[starts[slot]..starts[slot + 1]] {
+                for p in &mut scratch.own.circle_points[starts[slot]..starts[slot + 1]] {
                     p.centre_m = centre_m;
                     p.radius_m = radius_m;
                 }
@@ -1828,19 +1905,19 @@ impl MarkerFamily for ConcentricMarker {
         out.len() >= 4
     }
 
-    fn widen_search(&self, scratch: &mut Scratch) -> bool {
+    fn widen_search(&self, scratch: &mut Work) -> bool {
         // A candidate from the half resolution or a region that gave no pose: the whole
         // frame's edges may give another, or the same one better placed.
         matches!(
-            scratch.notes.edge_search,
+            scratch.own.notes.edge_search,
             Some(EdgeSearch::HalfResolution | EdgeSearch::Region | EdgeSearch::StrongEdges)
         )
     }
 
-    fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch) {
-        let switch = &mut scratch.level_switch;
+    fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Work) {
+        let switch = &mut scratch.own.level_switch;
         switch.commit(pose.is_some());
-        scratch.notes.marker_level = pose.and_then(|_| match switch.used() {
+        scratch.own.notes.marker_level = pose.and_then(|_| match switch.used() {
             1 => Some(MarkerLevel::Outer),
             2 => Some(MarkerLevel::Inner),
             3 => Some(MarkerLevel::Both),
@@ -1851,14 +1928,12 @@ impl MarkerFamily for ConcentricMarker {
     fn refine_keypoints(
         &self,
         camera: &Camera,
-        identified: &Identified,
+        identified: &Identified<ConcentricCandidate>,
         pose: &MarkerToCamera,
-        scratch: &mut Scratch,
+        scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> bool {
-        let Candidate::Concentric(c) = identified.candidate else {
-            return false;
-        };
+        let c = identified.candidate;
         let n_keypoints = scratch.edge_points.len();
         if !self.params.correct_perspective_bias || out.len() < n_keypoints {
             return false;
@@ -1869,7 +1944,7 @@ impl MarkerFamily for ConcentricMarker {
         // Each keypoint is the centre of the circle whose marker point it has: 4 per level (3
         // for a level with one hidden), then the ring centre of the first level (where the
         // first pose had the hidden circle's predicted centre).
-        let used = scratch.level_switch.used();
+        let used = scratch.own.level_switch.used();
         let Some(first) = c.levels.iter().flatten().find(|l| used & 1 << l.level != 0) else {
             return false;
         };
@@ -1908,8 +1983,8 @@ impl MarkerFamily for ConcentricMarker {
                 camera,
                 pose,
                 &h,
-                &scratch.circle_points,
-                &mut scratch.circle_pairs,
+                &scratch.own.circle_points,
+                &mut scratch.own.circle_pairs,
                 &mut scratch.residuals,
                 out,
             );
@@ -2003,13 +2078,8 @@ mod tests {
         ];
         let params = ConcentricParams::default();
         let mut levels = Vec::new();
-        let ring_of = |out: &[Candidate]| -> Vec<[ContourEllipse; 2]> {
-            out.iter()
-                .map(|c| match c {
-                    Candidate::Concentric(c) => c.levels[0].unwrap().ring,
-                    _ => panic!("not concentric"),
-                })
-                .collect()
+        let ring_of = |out: &[ConcentricCandidate]| -> Vec<[ContourEllipse; 2]> {
+            out.iter().map(|c| c.levels[0].unwrap().ring).collect()
         };
         // Without the outer edge: one level, its outer edge implied at R by the inner one.
         let mut out = Vec::new();
@@ -2060,12 +2130,9 @@ mod tests {
             let mut out = Vec::new();
             group_levels(&mut ellipses.to_vec(), &params, levels, &mut out);
             out.iter()
-                .map(|c| match c {
-                    Candidate::Concentric(c) => {
-                        assert!(c.levels[1].is_none(), "a level of three is never merged");
-                        c.levels[0].unwrap()
-                    }
-                    _ => panic!("not concentric"),
+                .map(|c| {
+                    assert!(c.levels[1].is_none(), "a level of three is never merged");
+                    c.levels[0].unwrap()
                 })
                 .collect()
         };

@@ -7,7 +7,24 @@
 //! points). Everything after keypoints — pose, filtering, output — is shared code
 //! ([`crate::pose`], [`crate::tracking`], [`crate::detector`]).
 //!
-//! A family holds no mutable state; the [`Scratch`] buffers belong to the detector.
+//! A family is one folder (`markers/<family>/`, or one file): its parameters, its candidate
+//! type ([`MarkerFamily::Candidate`]), its own buffers and per-frame state
+//! ([`MarkerFamily::Scratch`]), its stages, its notes and its tests. Adding one touches that
+//! folder and the [`Family`] registry below, nothing else.
+//!
+//! The seam: a family implements [`MarkerFamily`], a trait with associated candidate and
+//! scratch types, so its stages work on its own types without a shared enum; [`plug`] wraps it
+//! with its buffers into an [`AnyFamily`], the small object-safe trait the detector and the
+//! renderer hold (the detector names candidates by index). Why this and not a family instance
+//! that owns everything behind `&mut self`: the stages stay pure functions of (the family's
+//! parameters, the frame, the lent buffers), callable on their own in tests and benchmarks
+//! with a [`Scratch`] of their own, and the one generic adaptor is written once.
+//!
+//! What the family is lent: a [`Scratch`] holding the shared work buffers (binary image,
+//! contours, blur, Canny, integral band, point lists), the frame's [`FrameContext`] (external
+//! altitude, focal length, "up"), and its own `S` in [`Scratch::own`]. What it gives back: its
+//! candidates, keypoints paired with marker points, optionally a pose of its own, and its
+//! per-frame [`Notes`], flattened into the output line.
 
 pub mod concentric;
 pub mod helipad;
@@ -51,7 +68,7 @@ impl Family {
     }
 
     /// The family with default parameters for a marker of side `side_m` metres.
-    pub fn build(&self, side_m: f64) -> Result<Box<dyn MarkerFamily>, MarkerError> {
+    pub fn build(&self, side_m: f64) -> Result<Box<dyn AnyFamily>, MarkerError> {
         self.build_with(side_m, &FamilyOptions::default())
     }
 
@@ -61,25 +78,19 @@ impl Family {
         &self,
         side_m: f64,
         options: &FamilyOptions,
-    ) -> Result<Box<dyn MarkerFamily>, MarkerError> {
-        match self {
-            Family::Square => Ok(Box::new(SquareMarker::new(
-                side_m,
-                SquareParams::default(),
-            )?)),
-            Family::Concentric => Ok(Box::new(ConcentricMarker::new(
-                side_m,
-                ConcentricParams::default(),
-            )?)),
-            Family::Helipad => Ok(Box::new(HelipadMarker::new(
+    ) -> Result<Box<dyn AnyFamily>, MarkerError> {
+        Ok(match self {
+            Family::Square => plug(SquareMarker::new(side_m, SquareParams::default())?),
+            Family::Concentric => plug(ConcentricMarker::new(side_m, ConcentricParams::default())?),
+            Family::Helipad => plug(HelipadMarker::new(
                 side_m,
                 HelipadParams {
                     mode: options.light,
                     delta_m: options.delta_m,
                     ..HelipadParams::default()
                 },
-            )?)),
-        }
+            )?),
+        })
     }
 }
 
@@ -166,36 +177,21 @@ pub(crate) fn render_print_levels(
     })
 }
 
-/// Something in the frame that may be a marker.
-// Candidates live in a Vec the detector reuses; boxing the big variant would cost an
-// allocation per candidate per frame.
-#[allow(clippy::large_enum_variant)]
+/// A candidate that passed identification, with its orientation fixed.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[non_exhaustive]
-pub enum Candidate {
-    /// A convex quadrilateral, corners in pixels, clockwise on screen.
-    Quad {
-        /// Coarse corners.
-        corners_px: [Vector2<f64>; 4],
-    },
-    /// Nested levels of the concentric marker, the biggest first.
-    Concentric(concentric::ConcentricCandidate),
-    /// The twelve corners of a helipad's "H".
-    Helipad(helipad::HelipadCandidate),
-}
-
-/// A verified candidate with its orientation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Identified {
-    /// The candidate, with its points reordered to match the family's keypoints.
-    pub candidate: Candidate,
+pub struct Identified<C> {
+    /// The family's candidate, its points reordered to match the family's keypoints.
+    pub candidate: C,
     /// How sure the family is, higher is better (family-specific scale).
     pub score: f64,
 }
 
-/// Reusable buffers the detector owns and lends to the family's stages.
+/// Buffers and frame facts a detector lends to its family's stages, generic over the family's
+/// own buffers `S` ([`MarkerFamily::Scratch`]). The shared fields are the image and geometry
+/// work areas any family may use (binary image, contours, blur, Canny, integral band, the
+/// pose's work lists); whatever only one family knows about lives in its `own`.
 #[derive(Clone, Debug, Default)]
-pub struct Scratch {
+pub struct Scratch<S = ()> {
     /// The adaptive threshold's box sums (a band of the frame's integral image).
     pub threshold_band: RowBand,
     /// A binary image (255 = foreground).
@@ -214,45 +210,26 @@ pub struct Scratch {
     pub junctions: Vec<u32>,
     /// Canny's buffers.
     pub canny: crate::imgproc::canny::CannyScratch,
-    /// Ellipses fitted to contours.
-    pub ellipses: Vec<concentric::ContourEllipse>,
-    /// Levels of the concentric marker found in a frame, and whether each was merged yet.
-    pub levels: Vec<(concentric::LevelFits, bool)>,
-    /// Which concentric levels the pose uses, from frame to frame.
-    pub level_switch: concentric::LevelSwitch,
     /// Work list of points.
     pub points: Vec<Vector2<f64>>,
     /// Edge points for sub-pixel fitting.
     pub edge_points: Vec<Vector2<f64>>,
-    /// Sub-pixel edge points of the concentric marker's circles, with the circle each lies on.
-    pub circle_points: Vec<concentric::CirclePoint>,
-    /// Per circle point under the current pose: (its plane point relative to its circle's
-    /// centre, metres; signed image distance from the circle, pixels).
-    pub circle_pairs: Vec<(Vector2<f64>, f64)>,
     /// Work list of residuals (for medians).
     pub residuals: Vec<f64>,
     /// A low-light-enhanced copy of the frame.
     pub enhanced: GrayImage,
     /// Work rows of the separable filters.
     pub filter_tmp: Vec<u32>,
-    /// What the detector knows about this frame beyond its pixels.
-    pub context: FrameContext,
-    /// What the family reports about how it processed the frame.
-    pub notes: FrameNotes,
-    /// The helipad validator's activations.
-    pub validator: helipad::cnn::ValidatorScratch,
-    /// A region of interest resampled for the validator.
-    pub roi: Vec<f32>,
     /// An eroded copy of `binary`.
     pub eroded: GrayImage,
     /// Work image of the erosion.
     pub morph_tmp: GrayImage,
     /// The frame at half resolution.
     pub half: GrayImage,
-    /// The buffers of a search at half resolution (made on first use).
-    pub coarse: Option<Box<Scratch>>,
-    /// The candidates found at half resolution.
-    pub coarse_found: Vec<Candidate>,
+    /// What the detector knows about this frame beyond its pixels.
+    pub context: FrameContext,
+    /// The family's own buffers and per-frame state.
+    pub own: S,
 }
 
 /// What the detector knows about a frame beyond its pixels, for families that adapt to it.
@@ -261,10 +238,6 @@ pub struct FrameContext {
     /// Camera height above the marker plane from an external source (`--altitude-m`, the
     /// autopilot), metres.
     pub altitude_hint_m: Option<f64>,
-    /// Camera height above the marker plane from the last detection, metres.
-    pub previous_altitude_m: Option<f64>,
-    /// Whether the last frame was processed as a night frame (for the day/night hysteresis).
-    pub night: bool,
     /// Focal length of the camera the frame comes from, pixels (the smaller of fx, fy).
     pub focal_px: f64,
     /// The marker plane's expected normal in camera coordinates (a unit vector toward the
@@ -274,79 +247,99 @@ pub struct FrameContext {
     pub up_camera: Option<Vector3<f64>>,
 }
 
-/// How a family processed a frame, reported in the output.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct FrameNotes {
-    /// Paper 003's altitude phase the frame was processed in.
-    pub altitude_phase: Option<AltitudePhase>,
-    /// Day or night processing.
-    pub light: Option<LightMode>,
-    /// Which pose the detection reports.
-    pub pose_method: Option<PoseMethod>,
-    /// Which levels of a nested marker the pose was solved from.
-    pub marker_level: Option<MarkerLevel>,
-    /// Where the candidates' edges were found (`concentric`).
-    pub edge_search: Option<EdgeSearch>,
+/// One value of a family's per-frame notes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NoteValue {
+    /// A name (an enum's snake_case variant, written as a JSON string).
+    Text(&'static str),
+    /// A number (non-finite ones are written as null).
+    Number(f64),
+    /// A flag.
+    Flag(bool),
 }
 
-/// Where a family found its candidates' edges (`concentric`, see
-/// [`ConcentricParams::coarse_first`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EdgeSearch {
-    /// The frame at half resolution: the marker was big enough there.
-    HalfResolution,
-    /// The full resolution, in the region round what the half resolution found.
-    Region,
-    /// The whole frame at full resolution, its strong edges only.
-    StrongEdges,
-    /// The whole frame at full resolution.
-    WholeFrame,
+/// Most notes a family may write per frame.
+pub const MAX_NOTES: usize = 8;
+
+/// What a family reports about how it processed a frame (`altitude_phase`, `light`,
+/// `marker_level`, …): named values in the order the family wrote them, flattened into the
+/// `detect` output line. Held without a heap allocation, like the rest of a frame's result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Notes {
+    fields: [(&'static str, NoteValue); MAX_NOTES],
+    len: usize,
 }
 
-/// The levels of a nested marker (`concentric`) a pose was solved from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum MarkerLevel {
-    /// The outer marker alone.
-    Outer,
-    /// The inverted replica inside it alone.
-    Inner,
-    /// Both.
-    Both,
-}
-
-/// Paper 003's altitude phases (section 5.2.1), in units of Δ.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AltitudePhase {
-    /// Above 8Δ.
-    Approaching,
-    /// 3Δ to 8Δ.
-    Hovering,
-    /// 1Δ to 3Δ.
-    Descending,
-    /// Below 1Δ.
-    TouchDown,
-}
-
-impl AltitudePhase {
-    /// The phase of a camera `altitude_m` above the marker, with Δ = `delta_m`.
-    pub fn of(altitude_m: f64, delta_m: f64) -> Self {
-        let a = altitude_m / delta_m;
-        if a > 8.0 {
-            AltitudePhase::Approaching
-        } else if a > 3.0 {
-            AltitudePhase::Hovering
-        } else if a > 1.0 {
-            AltitudePhase::Descending
-        } else {
-            AltitudePhase::TouchDown
+impl Default for Notes {
+    fn default() -> Self {
+        Self {
+            fields: [("", NoteValue::Flag(false)); MAX_NOTES],
+            len: 0,
         }
     }
 }
 
-/// Day or night processing.
+impl Notes {
+    /// Sets `key` to `value`: in place where it is already set, else after the others. Past
+    /// [`MAX_NOTES`] keys the note is dropped (a family has a handful).
+    pub fn set(&mut self, key: &'static str, value: NoteValue) {
+        if let Some(f) = self.fields[..self.len].iter_mut().find(|f| f.0 == key) {
+            f.1 = value;
+        } else if self.len < MAX_NOTES {
+            self.fields[self.len] = (key, value);
+            self.len += 1;
+        } else {
+            debug_assert!(false, "more than {MAX_NOTES} notes");
+        }
+    }
+
+    /// Sets `key` to the name `text` where it is `Some`.
+    pub fn set_text(&mut self, key: &'static str, text: Option<&'static str>) {
+        if let Some(t) = text {
+            self.set(key, NoteValue::Text(t));
+        }
+    }
+
+    /// The value of `key`.
+    pub fn get(&self, key: &str) -> Option<NoteValue> {
+        self.iter().find(|(k, _)| *k == key).map(|(_, v)| v)
+    }
+
+    /// The name `key` is set to, when it is a name.
+    pub fn text(&self, key: &str) -> Option<&'static str> {
+        match self.get(key) {
+            Some(NoteValue::Text(t)) => Some(t),
+            _ => None,
+        }
+    }
+
+    /// The notes, in the order they were first set.
+    pub fn iter(&self) -> impl Iterator<Item = (&'static str, NoteValue)> + '_ {
+        self.fields[..self.len].iter().copied()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+impl Serialize for Notes {
+    fn serialize<Ser: serde::Serializer>(&self, s: Ser) -> Result<Ser::Ok, Ser::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(self.len))?;
+        for (k, v) in self.iter() {
+            match v {
+                NoteValue::Text(t) => m.serialize_entry(k, t)?,
+                NoteValue::Number(x) => m.serialize_entry(k, &Some(x).filter(|x| x.is_finite()))?,
+                NoteValue::Flag(b) => m.serialize_entry(k, &b)?,
+            }
+        }
+        m.end()
+    }
+}
+
+/// Day or night processing (a family option: `helipad`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum LightMode {
@@ -358,22 +351,27 @@ pub enum LightMode {
     Auto,
 }
 
-/// Which measurement the reported pose comes from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PoseMethod {
-    /// PnP on the family's keypoints.
-    Keypoints,
-    /// Keypoints and the circle's conic together.
-    KeypointsAndConic,
-    /// The circle's conic alone for the position and the plane's normal (paper 002, eq. 5–8),
-    /// the family's axis for the yaw: the keypoints could not be refined or their pose failed
-    /// the reprojection check.
-    Conic,
+impl LightMode {
+    /// The mode's name in the output (`day`, `night`, `auto`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            LightMode::Day => "day",
+            LightMode::Night => "night",
+            LightMode::Auto => "auto",
+        }
+    }
 }
 
-/// A landing-marker family.
-pub trait MarkerFamily: Send + Sync {
+/// A landing-marker family: what a family implements (see the module docs). The detector
+/// holds it through [`AnyFamily`], made by [`plug`].
+pub trait MarkerFamily: Send + Sync + 'static {
+    /// Something in the frame that may be the marker (stage 1's output), and, identified, the
+    /// marker with its orientation fixed (stage 2's).
+    type Candidate: Clone + std::fmt::Debug + Send + Sync + 'static;
+    /// The family's own buffers and per-frame state, lent back to it in [`Scratch::own`] on
+    /// every call; one per detector.
+    type Scratch: Clone + std::fmt::Debug + Default + Send + Sync + 'static;
+
     /// The family's name in the `detect` contract.
     fn name(&self) -> &'static str;
 
@@ -390,12 +388,22 @@ pub trait MarkerFamily: Send + Sync {
     /// The 3D keypoints in the marker frame, metres, in the order [`Self::keypoints`] returns them.
     fn keypoints_m(&self) -> &[Vector3<f64>];
 
+    /// n when the marker looks the same after a turn of 360°/n about its normal (the pose is then
+    /// ambiguous by those turns); 1, the default, for a marker whose yaw is unambiguous.
+    fn rotational_symmetry(&self) -> usize {
+        1
+    }
+
+    /// Called at the start of every frame, before stage 1: a family clears its per-frame
+    /// notes here. The default does nothing.
+    fn start_frame(&self, _scratch: &mut Scratch<Self::Scratch>) {}
+
     /// Stage 1: candidate shapes in the frame, appended to `out` (cleared by the caller).
     fn candidates(
         &self,
         frame: &ImageView<'_, u8>,
-        scratch: &mut Scratch,
-        out: &mut Vec<Candidate>,
+        scratch: &mut Scratch<Self::Scratch>,
+        out: &mut Vec<Self::Candidate>,
     );
 
     /// Stage 2: verifies a candidate and fixes its orientation; `None` when it is not the marker.
@@ -403,9 +411,9 @@ pub trait MarkerFamily: Send + Sync {
     fn identify(
         &self,
         frame: &ImageView<'_, u8>,
-        scratch: &mut Scratch,
-        candidate: &Candidate,
-    ) -> Option<Identified>;
+        scratch: &mut Scratch<Self::Scratch>,
+        candidate: &Self::Candidate,
+    ) -> Option<Identified<Self::Candidate>>;
 
     /// Stage 3: refined keypoints paired with marker points, appended to `out` (cleared first).
     /// Returns false when refinement fails.
@@ -413,26 +421,19 @@ pub trait MarkerFamily: Send + Sync {
         &self,
         frame: &ImageView<'_, u8>,
         camera: &Camera,
-        identified: &Identified,
-        scratch: &mut Scratch,
+        identified: &Identified<Self::Candidate>,
+        scratch: &mut Scratch<Self::Scratch>,
         out: &mut Vec<Correspondence>,
     ) -> bool;
 
-    /// n when the marker looks the same after a turn of 360°/n about its normal (the pose is then
-    /// ambiguous by those turns); 1, the default, for a marker whose yaw is unambiguous.
-    fn rotational_symmetry(&self) -> usize {
-        1
-    }
-
     /// Called once per frame after the pose stage with the detection's pose, if any; a family may
-    /// record what it learned in `scratch.notes`. The default does nothing.
-    fn frame_done(&self, _pose: Option<&MarkerToCamera>, _scratch: &mut Scratch) {}
+    /// record what it learned in its own scratch. The default does nothing.
+    fn frame_done(&self, _pose: Option<&MarkerToCamera>, _scratch: &mut Scratch<Self::Scratch>) {}
 
     /// Called when stages 1–4 found no marker: whether the family searched only part of the
     /// frame for candidates (a coarse search first) and would search all of it, as the next
-    /// [`Self::candidates`] call of this frame then does (it can tell from what it noted in
-    /// `scratch.notes`, which start empty each frame). The default: no.
-    fn widen_search(&self, _scratch: &mut Scratch) -> bool {
+    /// [`Self::candidates`] call of this frame then does. The default: no.
+    fn widen_search(&self, _scratch: &mut Scratch<Self::Scratch>) -> bool {
         false
     }
 
@@ -446,8 +447,8 @@ pub trait MarkerFamily: Send + Sync {
         &self,
         _frame: &ImageView<'_, u8>,
         _camera: &Camera,
-        _identified: &Identified,
-        _scratch: &mut Scratch,
+        _identified: &Identified<Self::Candidate>,
+        _scratch: &mut Scratch<Self::Scratch>,
         _out: &mut Vec<Correspondence>,
     ) -> Option<PoseEstimate> {
         None
@@ -462,7 +463,7 @@ pub trait MarkerFamily: Send + Sync {
         _camera: &Camera,
         _corrs: &[Correspondence],
         estimate: &PoseEstimate,
-        _scratch: &mut Scratch,
+        _scratch: &mut Scratch<Self::Scratch>,
     ) -> Option<nalgebra::Matrix6<f64>> {
         estimate.covariance
     }
@@ -473,11 +474,253 @@ pub trait MarkerFamily: Send + Sync {
     fn refine_keypoints(
         &self,
         _camera: &Camera,
-        _identified: &Identified,
+        _identified: &Identified<Self::Candidate>,
         _pose: &MarkerToCamera,
-        _scratch: &mut Scratch,
+        _scratch: &mut Scratch<Self::Scratch>,
         _out: &mut Vec<Correspondence>,
     ) -> bool {
         false
+    }
+
+    /// What the family reports about the frame just processed, into `out` (empty), in the
+    /// order the output line shows them. The default reports nothing.
+    fn notes(&self, _scratch: &Scratch<Self::Scratch>, _out: &mut Notes) {}
+}
+
+/// A family as the detector and the renderer hold it: the family, its buffers and its
+/// candidate lists, behind a trait object (made by [`plug`]). The detector speaks to its
+/// candidates by index, so it never sees their type.
+pub trait AnyFamily: Send + Sync {
+    /// See [`MarkerFamily::name`].
+    fn name(&self) -> &'static str;
+    /// See [`MarkerFamily::side_m`].
+    fn side_m(&self) -> f64;
+    /// See [`MarkerFamily::texture`].
+    fn texture(&self, px: usize) -> GrayImage;
+    /// See [`MarkerFamily::svg`].
+    fn svg(&self) -> String;
+    /// See [`MarkerFamily::keypoints_m`].
+    fn keypoints_m(&self) -> &[Vector3<f64>];
+    /// See [`MarkerFamily::rotational_symmetry`].
+    fn rotational_symmetry(&self) -> usize;
+    /// The frame's context, which the detector fills in.
+    fn context_mut(&mut self) -> &mut FrameContext;
+    /// See [`MarkerFamily::start_frame`].
+    fn start_frame(&mut self);
+    /// Stage 1 into the family's own list; how many candidates it found.
+    fn candidates(&mut self, frame: &ImageView<'_, u8>) -> usize;
+    /// Stage 2 on every candidate, the identified ones sorted best first (ties in candidate
+    /// order); how many passed.
+    fn identify(&mut self, frame: &ImageView<'_, u8>) -> usize;
+    /// Stage 3 on the `k`-th identified candidate (best first).
+    fn keypoints(
+        &mut self,
+        k: usize,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        out: &mut Vec<Correspondence>,
+    ) -> bool;
+    /// See [`MarkerFamily::refine_keypoints`], for the `k`-th identified candidate.
+    fn refine_keypoints(
+        &mut self,
+        k: usize,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        out: &mut Vec<Correspondence>,
+    ) -> bool;
+    /// See [`MarkerFamily::direct_pose`], for the `k`-th identified candidate.
+    fn direct_pose(
+        &mut self,
+        k: usize,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        out: &mut Vec<Correspondence>,
+    ) -> Option<PoseEstimate>;
+    /// See [`MarkerFamily::covariance`].
+    fn covariance(
+        &mut self,
+        camera: &Camera,
+        corrs: &[Correspondence],
+        estimate: &PoseEstimate,
+    ) -> Option<nalgebra::Matrix6<f64>>;
+    /// See [`MarkerFamily::widen_search`].
+    fn widen_search(&mut self) -> bool;
+    /// See [`MarkerFamily::frame_done`].
+    fn frame_done(&mut self, pose: Option<&MarkerToCamera>);
+    /// See [`MarkerFamily::notes`].
+    fn notes(&self) -> Notes;
+    /// The family's own scratch ([`MarkerFamily::Scratch`]), to be downcast by code that knows
+    /// the family (tests reading its typed per-frame state).
+    fn own_scratch(&self) -> &dyn std::any::Any;
+}
+
+/// A family ready for a [`crate::detector::Detector`] (or the renderer): it gets its own
+/// buffers and candidate lists.
+pub fn plug<F: MarkerFamily>(family: F) -> Box<dyn AnyFamily> {
+    Box::new(Plugged {
+        family,
+        scratch: Scratch::default(),
+        candidates: Vec::new(),
+        identified: Vec::new(),
+    })
+}
+
+/// A family with its buffers: the [`AnyFamily`] made by [`plug`].
+struct Plugged<F: MarkerFamily> {
+    family: F,
+    scratch: Scratch<F::Scratch>,
+    candidates: Vec<F::Candidate>,
+    identified: Vec<Identified<F::Candidate>>,
+}
+
+impl<F: MarkerFamily> AnyFamily for Plugged<F> {
+    fn name(&self) -> &'static str {
+        self.family.name()
+    }
+
+    fn side_m(&self) -> f64 {
+        self.family.side_m()
+    }
+
+    fn texture(&self, px: usize) -> GrayImage {
+        self.family.texture(px)
+    }
+
+    fn svg(&self) -> String {
+        self.family.svg()
+    }
+
+    fn keypoints_m(&self) -> &[Vector3<f64>] {
+        self.family.keypoints_m()
+    }
+
+    fn rotational_symmetry(&self) -> usize {
+        self.family.rotational_symmetry()
+    }
+
+    fn context_mut(&mut self) -> &mut FrameContext {
+        &mut self.scratch.context
+    }
+
+    fn start_frame(&mut self) {
+        self.family.start_frame(&mut self.scratch);
+    }
+
+    fn candidates(&mut self, frame: &ImageView<'_, u8>) -> usize {
+        self.candidates.clear();
+        self.family
+            .candidates(frame, &mut self.scratch, &mut self.candidates);
+        self.candidates.len()
+    }
+
+    fn identify(&mut self, frame: &ImageView<'_, u8>) -> usize {
+        self.identified.clear();
+        for c in &self.candidates {
+            if let Some(id) = self.family.identify(frame, &mut self.scratch, c) {
+                self.identified.push(id);
+            }
+        }
+        // Best first, ties in candidate order: an insertion sort (a handful of entries; the
+        // library's stable sort may take a buffer from the heap).
+        for i in 1..self.identified.len() {
+            let mut j = i;
+            while j > 0 && self.identified[j - 1].score < self.identified[j].score {
+                self.identified.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        self.identified.len()
+    }
+
+    fn keypoints(
+        &mut self,
+        k: usize,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.clear();
+        let Some(id) = self.identified.get(k) else {
+            return false;
+        };
+        self.family
+            .keypoints(frame, camera, id, &mut self.scratch, out)
+    }
+
+    fn refine_keypoints(
+        &mut self,
+        k: usize,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        let Some(id) = self.identified.get(k) else {
+            return false;
+        };
+        self.family
+            .refine_keypoints(camera, id, pose, &mut self.scratch, out)
+    }
+
+    fn direct_pose(
+        &mut self,
+        k: usize,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        out: &mut Vec<Correspondence>,
+    ) -> Option<PoseEstimate> {
+        out.clear();
+        let id = self.identified.get(k)?;
+        self.family
+            .direct_pose(frame, camera, id, &mut self.scratch, out)
+    }
+
+    fn covariance(
+        &mut self,
+        camera: &Camera,
+        corrs: &[Correspondence],
+        estimate: &PoseEstimate,
+    ) -> Option<nalgebra::Matrix6<f64>> {
+        self.family
+            .covariance(camera, corrs, estimate, &mut self.scratch)
+    }
+
+    fn widen_search(&mut self) -> bool {
+        self.family.widen_search(&mut self.scratch)
+    }
+
+    fn frame_done(&mut self, pose: Option<&MarkerToCamera>) {
+        self.family.frame_done(pose, &mut self.scratch);
+    }
+
+    fn notes(&self) -> Notes {
+        let mut out = Notes::default();
+        self.family.notes(&self.scratch, &mut out);
+        out
+    }
+
+    fn own_scratch(&self) -> &dyn std::any::Any {
+        &self.scratch.own
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn notes_keep_their_order_and_replace_in_place() {
+        let mut n = Notes::default();
+        n.set("b", NoteValue::Text("x"));
+        n.set("a", NoteValue::Number(1.5));
+        n.set("b", NoteValue::Text("y"));
+        n.set_text("c", None);
+        n.set("d", NoteValue::Number(f64::NAN));
+        assert_eq!(n.text("b"), Some("y"));
+        assert_eq!(n.get("a"), Some(NoteValue::Number(1.5)));
+        assert_eq!(n.get("c"), None);
+        assert_eq!(
+            serde_json::to_string(&n).unwrap(),
+            r#"{"b":"y","a":1.5,"d":null}"#
+        );
     }
 }

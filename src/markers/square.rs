@@ -21,9 +21,7 @@
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{
-    check_positive, render_print, Candidate, Identified, MarkerError, MarkerFamily, Scratch,
-};
+use super::{check_positive, render_print, Identified, MarkerError, MarkerFamily, Scratch};
 use crate::geometry::Camera;
 use crate::image::{sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::edges::{fit_straight_edge, linear_light_table, polygon_corners};
@@ -135,7 +133,18 @@ impl SquareMarker {
     }
 }
 
+/// A convex quadrilateral that may be the black square: corners in pixels, clockwise on screen
+/// (identified: the marker's top-left first).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quad {
+    /// Coarse corners.
+    pub corners_px: [Vector2<f64>; 4],
+}
+
 impl MarkerFamily for SquareMarker {
+    type Candidate = Quad;
+    type Scratch = ();
+
     fn name(&self) -> &'static str {
         "square"
     }
@@ -171,12 +180,7 @@ impl MarkerFamily for SquareMarker {
         &self.keypoints_m
     }
 
-    fn candidates(
-        &self,
-        frame: &ImageView<'_, u8>,
-        scratch: &mut Scratch,
-        out: &mut Vec<Candidate>,
-    ) {
+    fn candidates(&self, frame: &ImageView<'_, u8>, scratch: &mut Scratch, out: &mut Vec<Quad>) {
         let (w, h) = (frame.width(), frame.height());
         if w < 8 || h < 8 {
             return;
@@ -212,7 +216,7 @@ impl MarkerFamily for SquareMarker {
                 corners[k] = Vector2::new(c as f64, r as f64);
             }
             if normalize_quad(&mut corners, self.params.min_side_px) {
-                out.push(Candidate::Quad {
+                out.push(Quad {
                     corners_px: corners,
                 });
             }
@@ -223,11 +227,9 @@ impl MarkerFamily for SquareMarker {
         &self,
         frame: &ImageView<'_, u8>,
         _scratch: &mut Scratch,
-        candidate: &Candidate,
-    ) -> Option<Identified> {
-        let Candidate::Quad { corners_px } = candidate else {
-            return None;
-        };
+        candidate: &Quad,
+    ) -> Option<Identified<Quad>> {
+        let corners_px = &candidate.corners_px;
         let unit = UNIT_CORNERS.map(|(x, y)| Vector2::new(x, y));
         let hmg = fit_homography(&unit, corners_px)?;
         let (w, h) = (frame.width() as f64, frame.height() as f64);
@@ -285,7 +287,7 @@ impl MarkerFamily for SquareMarker {
         let ordered = [0, 1, 2, 3].map(|i| corners_px[(q + i) % 4]);
         let agreement = (dark_ok + bright_ok) as f64 / (dark.len() + bright.len()) as f64;
         Some(Identified {
-            candidate: Candidate::Quad {
+            candidate: Quad {
                 corners_px: ordered,
             },
             score: contrast * agreement,
@@ -296,14 +298,12 @@ impl MarkerFamily for SquareMarker {
         &self,
         frame: &ImageView<'_, u8>,
         camera: &Camera,
-        identified: &Identified,
+        identified: &Identified<Quad>,
         scratch: &mut Scratch,
         out: &mut Vec<Correspondence>,
     ) -> bool {
         out.clear();
-        let Candidate::Quad { corners_px } = identified.candidate else {
-            return false;
-        };
+        let corners_px = identified.candidate.corners_px;
         let mut lines = [(Vector2::zeros(), 0.0); 4];
         for k in 0..4 {
             let a = corners_px[k];

@@ -24,10 +24,10 @@ pub mod texture;
 use nalgebra::{Vector2, Vector3};
 use rayon::prelude::*;
 
-use crate::detector::center_and_direction;
+use crate::geometry::center_and_direction;
 use crate::geometry::{Camera, Distortion, MarkerToCamera};
 use crate::image::{GrayImage, RgbImage};
-use crate::markers::MarkerFamily;
+use crate::markers::AnyFamily;
 pub use points::{Ball, Bloom, Dot, Led, PointObjects, PointPattern};
 pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
 pub use sensor::{Defocus, SensorParams};
@@ -127,7 +127,7 @@ impl Decal {
 impl Scene {
     /// A scene with `family`'s marker at the origin, its texture rendered at `texture_px`.
     pub fn with_marker(
-        family: &dyn MarkerFamily,
+        family: &dyn AnyFamily,
         texture_px: usize,
         ground: Ground,
         ground_seed: u32,

@@ -15,7 +15,7 @@ use super::{
 use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, MarkerToCamera};
 use crate::image::GrayImage;
 use crate::markers::render_print;
-use crate::markers::MarkerFamily;
+use crate::markers::AnyFamily;
 
 /// Errors in scenario settings.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -190,7 +190,7 @@ fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> Mar
 }
 
 /// The `clutter` scenario's prints: look-alikes of `family`'s marker and other shapes.
-pub fn clutter_decals(family: &dyn MarkerFamily, px: usize) -> Vec<Decal> {
+pub fn clutter_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
     let px = px.clamp(16, 1024);
     let full = family.texture(px);
     // A copy torn in half: its right half is bare paper.
@@ -529,7 +529,7 @@ impl Scenario {
     }
 
     /// The scene of this scenario with `family`'s marker (or none for `empty`).
-    pub fn scene(&self, family: &dyn MarkerFamily, texture_px: usize) -> Scene {
+    pub fn scene(&self, family: &dyn AnyFamily, texture_px: usize) -> Scene {
         let ground_seed = (self.seed as u32) ^ 0x00C0_FFEE;
         let mut scene = if self.marker_present {
             Scene::with_marker(family, texture_px, self.ground, ground_seed)

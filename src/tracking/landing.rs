@@ -11,7 +11,7 @@
 //! invalid (the tracker's timeout); a marker that comes back resumes at the phase its altitude
 //! gives, except that paper 000's policy stays committed to a descent it has started.
 
-use crate::markers::AltitudePhase;
+use crate::geometry::AltitudePhase;
 use serde::Serialize;
 
 /// A landing phase.

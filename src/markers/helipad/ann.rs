@@ -5,7 +5,7 @@
 //! Input: the component's square box (the bounding box grown to its longer side, centred)
 //! resampled to 16×16 cells, each the fraction of the cell that is foreground in the binary image
 //! (2×2 samples per cell). Network: 256 → 24 (ReLU) → 2, softmax over (other, letter).
-//! Trained with candle like the CNN ([`crate::train`]); weights are a flat little-endian f32 file
+//! Trained with candle like the CNN ([`crate::training::candle`]); weights are a flat little-endian f32 file
 //! (w1 as 24×256, b1, w2 as 2×24, b2), committed as `letter.bin`.
 
 use super::super::MarkerError;

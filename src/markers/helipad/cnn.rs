@@ -16,12 +16,13 @@
 //!
 //! This is the inference side, hand-written (a few loops over contiguous channel-major
 //! buffers, about 1.4 M multiply-adds, reusing its buffers); the training side is
-//! [`crate::train`] (candle, behind the `train` feature). Weights are a flat little-endian f32
+//! [`crate::training::candle`] (candle, behind the `train` feature). Weights are a flat little-endian f32
 //! file in [`LAYERS`] order, each convolution's weights as (out, in, kh, kw) then its biases —
 //! candle's layout; [`Validator::embedded`] loads the committed file.
 
 use super::super::MarkerError;
 use crate::cpu::vectorised;
+use crate::image::{sample_bilinear, ImageView};
 
 /// Input side, pixels.
 pub const INPUT: usize = 56;
@@ -360,6 +361,28 @@ fn fire(
     conv(&c[1], &s.s, size, &mut s.cols, first, true);
     conv(&c[2], &s.s, size, &mut s.cols, second, true);
     e1 + e3
+}
+
+/// Resamples the box (u0, v0, u1, v1) of `img` to the network's 56×56 input (bilinear, at
+/// pixel centres) and stretches its gray levels to [0, 1] (a flat region gives zeros).
+pub fn roi_input(img: &ImageView<'_, u8>, bbox: (f64, f64, f64, f64), out: &mut [f32]) {
+    let (u0, v0, u1, v1) = bbox;
+    let (w, h) = (img.width() as f64 - 1.0, img.height() as f64 - 1.0);
+    let n = INPUT as f64;
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for (k, o) in out.iter_mut().enumerate().take(INPUT * INPUT) {
+        let (c, r) = ((k % INPUT) as f64, (k / INPUT) as f64);
+        let u = (u0 + (c + 0.5) / n * (u1 - u0) - 0.5).clamp(0.0, w.max(0.0));
+        let v = (v0 + (r + 0.5) / n * (v1 - v0) - 0.5).clamp(0.0, h.max(0.0));
+        let x = sample_bilinear(img, u, v) as f32;
+        lo = lo.min(x);
+        hi = hi.max(x);
+        *o = x;
+    }
+    let span = hi - lo;
+    for o in out.iter_mut().take(INPUT * INPUT) {
+        *o = if span > 1e-3 { (*o - lo) / span } else { 0.0 };
+    }
 }
 
 #[cfg(test)]

@@ -53,16 +53,16 @@
 
 pub mod ann;
 pub mod cnn;
-pub mod dataset;
 
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_positive, render_print_levels, AltitudePhase, Candidate, Identified, LightMode,
-    MarkerError, MarkerFamily, PoseMethod, Scratch,
+    check_positive, render_print_levels, Identified, LightMode, MarkerError, MarkerFamily, Notes,
+    Scratch,
 };
 use crate::geometry::conic::fit_ellipse_trimmed;
+use crate::geometry::AltitudePhase;
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, sample_bilinear_mapped, GrayImage, ImageView};
 use crate::imgproc::canny::blur5;
@@ -80,7 +80,7 @@ use crate::pose::circle::{circle_poses, CirclePose};
 use crate::pose::homography::{fit_homography, map_point};
 use crate::pose::lm::{covariance_with_curve_points, DEFAULT_MIN_SIGMA_PX};
 use crate::pose::{reprojection_rms_px, Correspondence, PoseEstimate};
-use dataset::roi_input;
+use cnn::roi_input;
 
 /// Ring outer radius as a fraction of the side (paper 003: 45.8 cm on 1 m).
 pub const CIRCLE_RADIUS_RATIO: f64 = 0.458;
@@ -536,7 +536,7 @@ impl HelipadMarker {
         camera: &Camera,
         k: &[Vector2<f64>; 12],
         stroke_px: f64,
-        scratch: &mut Scratch,
+        scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> bool {
         out.clear();
@@ -666,11 +666,11 @@ impl HelipadMarker {
     /// the outline test on every component; candidates appended to `out`.
     fn collect_candidates(
         &self,
-        scratch: &mut Scratch,
+        scratch: &mut Work,
         min_area: f64,
         night: bool,
         eroded: bool,
-        out: &mut Vec<Candidate>,
+        out: &mut Vec<HelipadCandidate>,
     ) {
         let n = scratch.contours.contours.len();
         for i in 0..n {
@@ -731,9 +731,13 @@ impl HelipadMarker {
             let (c0, r0, c1, r1) = bbox(pts);
             let size = (c1 - c0).hypot(r1 - r0);
             if let (Some(letter), false, false) = (&self.letter, night, eroded) {
-                scratch.roi.resize(ann::PATCH * ann::PATCH, 0.0);
-                ann::component_patch(&scratch.binary.view(), (c0, r0, c1, r1), &mut scratch.roi);
-                if (letter.letter_probability(&scratch.roi) as f64)
+                scratch.own.roi.resize(ann::PATCH * ann::PATCH, 0.0);
+                ann::component_patch(
+                    &scratch.binary.view(),
+                    (c0, r0, c1, r1),
+                    &mut scratch.own.roi,
+                );
+                if (letter.letter_probability(&scratch.own.roi) as f64)
                     < self.params.min_letter_probability
                 {
                     continue;
@@ -749,13 +753,13 @@ impl HelipadMarker {
             let Some(corners_px) = found else {
                 continue;
             };
-            out.push(Candidate::Helipad(HelipadCandidate {
+            out.push(HelipadCandidate {
                 corners_px,
                 nested,
                 stroke_px: 0.0,
                 contrast: 0.0,
                 night,
-            }));
+            });
         }
     }
 
@@ -808,12 +812,12 @@ pub fn choose_light(
 /// Paper 003's preprocessing into `scratch.blurred`: by night enhancement (into
 /// `scratch.enhanced`) then, where `paper_smoothing`, its 5×5 mean and 7×7 Gaussian, else the
 /// day's 5×5 binomial blur (see [`night_smoothing_is_papers`]); by day the 5×5 binomial blur.
-pub fn preprocess(
+pub fn preprocess<S>(
     frame: &ImageView<'_, u8>,
     night: bool,
     paper_smoothing: bool,
     enhance_params: &EnhanceParams,
-    scratch: &mut Scratch,
+    scratch: &mut Scratch<S>,
 ) {
     if night {
         enhance(frame, enhance_params, &mut scratch.enhanced);
@@ -1037,7 +1041,7 @@ pub fn yaw_from_corners(
     })
 }
 
-fn bbox(points: &[(i32, i32)]) -> (f64, f64, f64, f64) {
+pub(crate) fn bbox(points: &[(i32, i32)]) -> (f64, f64, f64, f64) {
     let (mut c0, mut r0, mut c1, mut r1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
     for &(c, r) in points {
         c0 = c0.min(c);
@@ -1048,7 +1052,64 @@ fn bbox(points: &[(i32, i32)]) -> (f64, f64, f64, f64) {
     (c0 as f64, r0 as f64, c1 as f64 + 1.0, r1 as f64 + 1.0)
 }
 
+/// The helipad's own buffers and per-frame state ([`MarkerFamily::Scratch`]).
+#[derive(Clone, Debug, Default)]
+pub struct HelipadScratch {
+    /// Whether the last frame was processed as a night frame (for the day/night hysteresis).
+    pub night: bool,
+    /// Camera height above the pad at the last detection, metres.
+    pub previous_altitude_m: Option<f64>,
+    /// The validator's activations.
+    pub validator: cnn::ValidatorScratch,
+    /// A region of interest resampled for the validator.
+    pub roi: Vec<f32>,
+    /// What the frame's output line reports.
+    pub notes: HelipadNotes,
+}
+
+/// What the helipad reports per frame, in this order: `altitude_phase`, `light`, `pose_method`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HelipadNotes {
+    /// Paper 003's altitude phase the frame was processed in.
+    pub altitude_phase: Option<AltitudePhase>,
+    /// Day or night processing.
+    pub light: Option<LightMode>,
+    /// Which measurement the reported pose comes from (none without a detection).
+    pub pose_method: Option<PoseMethod>,
+}
+
+/// Which measurement the reported pose comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseMethod {
+    /// PnP on the family's keypoints.
+    Keypoints,
+    /// Keypoints and the circle's conic together.
+    KeypointsAndConic,
+    /// The circle's conic alone for the position and the plane's normal (paper 002, eq. 5–8),
+    /// the family's axis for the yaw: the keypoints could not be refined or their pose failed
+    /// the reprojection check.
+    Conic,
+}
+
+impl PoseMethod {
+    /// The method's name in the output.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PoseMethod::Keypoints => "keypoints",
+            PoseMethod::KeypointsAndConic => "keypoints_and_conic",
+            PoseMethod::Conic => "conic",
+        }
+    }
+}
+
+/// The buffers the helipad's stages are lent.
+type Work = Scratch<HelipadScratch>;
+
 impl MarkerFamily for HelipadMarker {
+    type Candidate = HelipadCandidate;
+    type Scratch = HelipadScratch;
+
     fn name(&self) -> &'static str {
         "helipad"
     }
@@ -1104,26 +1165,26 @@ impl MarkerFamily for HelipadMarker {
     fn candidates(
         &self,
         frame: &ImageView<'_, u8>,
-        scratch: &mut Scratch,
-        out: &mut Vec<Candidate>,
+        scratch: &mut Work,
+        out: &mut Vec<HelipadCandidate>,
     ) {
         let (w, h) = (frame.width(), frame.height());
         if w < 16 || h < 16 {
             return;
         }
-        let night = self.light_for(frame, scratch.context.night);
-        scratch.context.night = night;
+        let night = self.light_for(frame, scratch.own.night);
+        scratch.own.night = night;
         let altitude = scratch
             .context
             .altitude_hint_m
-            .or(scratch.context.previous_altitude_m);
+            .or(scratch.own.previous_altitude_m);
         let phase = altitude.map(|a| AltitudePhase::of(a, self.params.delta_m));
-        scratch.notes.light = Some(if night {
+        scratch.own.notes.light = Some(if night {
             LightMode::Night
         } else {
             LightMode::Day
         });
-        scratch.notes.altitude_phase = phase;
+        scratch.own.notes.altitude_phase = phase;
 
         // The detector tells the focal length; a 90° lens when it did not.
         let focal = if scratch.context.focal_px > 0.0 {
@@ -1165,12 +1226,10 @@ impl MarkerFamily for HelipadMarker {
     fn identify(
         &self,
         frame: &ImageView<'_, u8>,
-        scratch: &mut Scratch,
-        candidate: &Candidate,
-    ) -> Option<Identified> {
-        let Candidate::Helipad(c) = candidate else {
-            return None;
-        };
+        scratch: &mut Work,
+        candidate: &HelipadCandidate,
+    ) -> Option<Identified<HelipadCandidate>> {
+        let c = candidate;
         let model = Self::h_corners_m(&self.dims);
         let hmg = fit_homography(&model, &c.corners_px)?;
         // Stroke width in pixels: the top edge of the left bar.
@@ -1269,9 +1328,13 @@ impl MarkerFamily for HelipadMarker {
                 }
                 let (cu, cv) = ((u0 + u1) / 2.0, (v0 + v1) / 2.0);
                 let (hw, hh) = (0.55 * (u1 - u0), 0.55 * (v1 - v0));
-                scratch.roi.resize(cnn::INPUT * cnn::INPUT, 0.0);
-                roi_input(&img, (cu - hw, cv - hh, cu + hw, cv + hh), &mut scratch.roi);
-                let p = v.marker_probability(&scratch.roi, &mut scratch.validator) as f64;
+                scratch.own.roi.resize(cnn::INPUT * cnn::INPUT, 0.0);
+                roi_input(
+                    &img,
+                    (cu - hw, cv - hh, cu + hw, cv + hh),
+                    &mut scratch.own.roi,
+                );
+                let p = v.marker_probability(&scratch.own.roi, &mut scratch.own.validator) as f64;
                 if p < self.params.min_validator_probability {
                     return None;
                 }
@@ -1288,12 +1351,12 @@ impl MarkerFamily for HelipadMarker {
             std::array::from_fn(|k| c.corners_px[(k + 6) % 12])
         };
         Some(Identified {
-            candidate: Candidate::Helipad(HelipadCandidate {
+            candidate: HelipadCandidate {
                 corners_px,
                 stroke_px,
                 contrast,
                 ..*c
-            }),
+            },
             score: contrast * fraction * probability * if c.nested { 1.0 } else { 0.5 },
         })
     }
@@ -1302,14 +1365,12 @@ impl MarkerFamily for HelipadMarker {
         &self,
         frame: &ImageView<'_, u8>,
         camera: &Camera,
-        identified: &Identified,
-        scratch: &mut Scratch,
+        identified: &Identified<HelipadCandidate>,
+        scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> bool {
         out.clear();
-        let Candidate::Helipad(c) = identified.candidate else {
-            return false;
-        };
+        let c = identified.candidate;
         if self.params.conic_only {
             return false;
         }
@@ -1332,7 +1393,7 @@ impl MarkerFamily for HelipadMarker {
                 return false;
             }
         }
-        scratch.notes.pose_method = Some(PoseMethod::Keypoints);
+        scratch.own.notes.pose_method = Some(PoseMethod::Keypoints);
         if self.params.fuse_conic {
             self.ring_edge_points(frame, camera, out, &mut scratch.points);
         }
@@ -1343,14 +1404,12 @@ impl MarkerFamily for HelipadMarker {
         &self,
         frame: &ImageView<'_, u8>,
         camera: &Camera,
-        identified: &Identified,
-        scratch: &mut Scratch,
+        identified: &Identified<HelipadCandidate>,
+        scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> Option<PoseEstimate> {
         out.clear();
-        let Candidate::Helipad(c) = identified.candidate else {
-            return None;
-        };
+        let c = identified.candidate;
         // The outline's corners are the keypoints reported; through their homography the
         // ring's inner edge is predicted and then located on the frame.
         for (p, m) in c.corners_px.iter().zip(&self.keypoints_m) {
@@ -1404,7 +1463,7 @@ impl MarkerFamily for HelipadMarker {
             &mut scratch.edge_points,
         );
         out.truncate(12);
-        scratch.notes.pose_method = Some(PoseMethod::Conic);
+        scratch.own.notes.pose_method = Some(PoseMethod::Conic);
         Some(PoseEstimate {
             marker_to_camera: pose,
             reproj_err_px: ring_err_px,
@@ -1418,7 +1477,7 @@ impl MarkerFamily for HelipadMarker {
         camera: &Camera,
         corrs: &[Correspondence],
         estimate: &PoseEstimate,
-        scratch: &mut Scratch,
+        scratch: &mut Work,
     ) -> Option<nalgebra::Matrix6<f64>> {
         if corrs.len() <= 12 {
             return estimate.covariance;
@@ -1435,15 +1494,12 @@ impl MarkerFamily for HelipadMarker {
     fn refine_keypoints(
         &self,
         camera: &Camera,
-        identified: &Identified,
+        _identified: &Identified<HelipadCandidate>,
         pose: &MarkerToCamera,
-        scratch: &mut Scratch,
+        scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> bool {
-        if !matches!(identified.candidate, Candidate::Helipad(_))
-            || !self.params.fuse_conic
-            || out.len() != 12
-        {
+        if !self.params.fuse_conic || out.len() != 12 {
             return false;
         }
         let Some(conic) = fit_ring(&mut scratch.points, &mut scratch.residuals, camera) else {
@@ -1462,21 +1518,35 @@ impl MarkerFamily for HelipadMarker {
         }
         // The ring's edge points join the corners.
         self.push_ring_pairs(camera, pose, &scratch.points, out);
-        scratch.notes.pose_method = Some(PoseMethod::KeypointsAndConic);
+        scratch.own.notes.pose_method = Some(PoseMethod::KeypointsAndConic);
         true
     }
 
-    fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch) {
+    fn start_frame(&self, scratch: &mut Work) {
+        scratch.own.notes = HelipadNotes::default();
+    }
+
+    fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Work) {
+        if pose.is_none() {
+            scratch.own.notes.pose_method = None;
+        }
         if let Some(p) = pose {
             let alt = p.camera_position_m().z;
             if alt.is_finite() && alt > 0.0 {
-                scratch.context.previous_altitude_m = Some(alt);
-                if scratch.notes.altitude_phase.is_none() {
-                    scratch.notes.altitude_phase =
+                scratch.own.previous_altitude_m = Some(alt);
+                if scratch.own.notes.altitude_phase.is_none() {
+                    scratch.own.notes.altitude_phase =
                         Some(AltitudePhase::of(alt, self.params.delta_m));
                 }
             }
         }
+    }
+
+    fn notes(&self, scratch: &Work, out: &mut Notes) {
+        let n = &scratch.own.notes;
+        out.set_text("altitude_phase", n.altitude_phase.map(|p| p.name()));
+        out.set_text("light", n.light.map(|l| l.name()));
+        out.set_text("pose_method", n.pose_method.map(|m| m.name()));
     }
 }
 
@@ -1572,7 +1642,7 @@ mod tests {
         // Both smooth; the paper's more (σ ≈ 1.87 px against 1): a 3 px bar keeps less peak.
         let bar = GrayImage::from_fn(40, 20, |c, _| if (18..21).contains(&c) { 255 } else { 0 });
         let peak = |paper: bool| {
-            let mut s = Scratch::default();
+            let mut s = Scratch::<()>::default();
             preprocess(&bar.view(), true, paper, &EnhanceParams::default(), &mut s);
             s.blurred.row(10)[19]
         };

@@ -1,4 +1,5 @@
-//! Training and test samples for the validator ([`super::cnn`]), rendered by `touchdown sim`'s
+//! Training and test samples for the helipad's validator ([`crate::markers::helipad::cnn`]) and
+//! its component classifier, rendered by `touchdown sim`'s
 //! renderer: regions of interest as the detector cuts them, preprocessed as the detector
 //! preprocesses them (by day or night from their brightness), 56×56.
 //!
@@ -15,16 +16,16 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use std::sync::Arc;
 
-use super::ann::{component_patch, PATCH};
-use super::cnn::INPUT;
-use super::{
-    bbox, choose_light, preprocess, threshold_window_px, HelipadDimensions, HelipadMarker,
-    HelipadParams,
-};
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::image::GrayImage;
 use crate::imgproc::contours::polygon_area;
 use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
+use crate::markers::helipad::ann::{component_patch, PATCH};
+use crate::markers::helipad::cnn::{roi_input, INPUT};
+use crate::markers::helipad::{
+    bbox, choose_light, preprocess, threshold_window_px, HelipadDimensions, HelipadMarker,
+    HelipadParams, BACKGROUND_GRAY,
+};
 use crate::markers::{MarkerFamily, Scratch};
 use crate::random::SplitMix64;
 use crate::sim::{Decal, FrameExtras, Ground, MipMap, Occluder, Renderer, Scene, SensorParams};
@@ -40,28 +41,6 @@ pub struct Sample {
 
 /// Side of the sample camera, pixels.
 const CAMERA_PX: usize = 160;
-
-/// Resamples the box (u0, v0, u1, v1) of `img` to the network's 56×56 input (bilinear, at
-/// pixel centres) and stretches its gray levels to [0, 1] (a flat region gives zeros).
-pub fn roi_input(img: &ImageView<'_, u8>, bbox: (f64, f64, f64, f64), out: &mut [f32]) {
-    let (u0, v0, u1, v1) = bbox;
-    let (w, h) = (img.width() as f64 - 1.0, img.height() as f64 - 1.0);
-    let n = INPUT as f64;
-    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    for (k, o) in out.iter_mut().enumerate().take(INPUT * INPUT) {
-        let (c, r) = ((k % INPUT) as f64, (k / INPUT) as f64);
-        let u = (u0 + (c + 0.5) / n * (u1 - u0) - 0.5).clamp(0.0, w.max(0.0));
-        let v = (v0 + (r + 0.5) / n * (v1 - v0) - 0.5).clamp(0.0, h.max(0.0));
-        let x = sample_bilinear(img, u, v) as f32;
-        lo = lo.min(x);
-        hi = hi.max(x);
-        *o = x;
-    }
-    let span = hi - lo;
-    for o in out.iter_mut().take(INPUT * INPUT) {
-        *o = if span > 1e-3 { (*o - lo) / span } else { 0.0 };
-    }
-}
 
 /// What a sample shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -322,7 +301,7 @@ pub fn render_sample(seed: u64, positive: bool) -> Sample {
     }
 }
 
-/// Samples for the day path's component classifier ([`super::ann`]): the same views as
+/// Samples for the day path's component classifier ([`crate::markers::helipad::ann`]): the same views as
 /// [`render_samples`], binarised as the detector does when it knows no altitude, and from each
 /// view the component of the pad's "H" (labelled true) and up to three other components of at
 /// least 20 px (false). Rendered in parallel from `seed`.
@@ -440,4 +419,4 @@ fn prints() -> &'static Prints {
 }
 
 /// Gray level of the look-alikes' dark ground (the pad's own).
-const BG_GRAY: u8 = super::BACKGROUND_GRAY;
+const BG_GRAY: u8 = BACKGROUND_GRAY;

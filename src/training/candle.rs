@@ -1,5 +1,5 @@
 //! Training of the helipad's validator (paper 003, section 5.2.3) with candle, on samples
-//! rendered by [`crate::markers::helipad::dataset`]. Built with the `train` feature only; the
+//! rendered by [`crate::training::helipad`]. Built with the `train` feature only; the
 //! product runs the trained network with its own inference ([`crate::markers::helipad::cnn`]).
 //!
 //! As in the paper: cross-entropy loss, Adam with a learning rate of 0.001, dropout 0.4 after
@@ -14,8 +14,8 @@ use candle_nn::{Conv2d, Conv2dConfig, Module, Optimizer, ParamsAdamW};
 
 use crate::markers::helipad::ann::{LetterClassifier, HIDDEN, PATCH};
 use crate::markers::helipad::cnn::{Validator, ValidatorScratch, INPUT, LAYERS};
-use crate::markers::helipad::dataset::{render_letter_samples, render_samples, Sample};
 use crate::random::SplitMix64;
+use crate::training::helipad::{render_letter_samples, render_samples, Sample};
 
 /// Training settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
