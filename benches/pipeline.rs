@@ -3,7 +3,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 use touchdown::detector::{Detector, DetectorParams};
-use touchdown::markers::Family;
+use touchdown::markers::{Family, Input};
 use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
 
 #[path = "common/mod.rs"]
@@ -54,26 +54,28 @@ fn family_benches(c: &mut Criterion, kind: Family) {
         // the frame's first).
         let mut family = kind.build(1.0).unwrap();
         family.start_frame();
-        family.candidates(&frame.view());
-        assert!(family.identify(&frame.view()) > 0);
+        family.candidates(&Input::gray(frame.view()));
+        assert!(family.identify(&Input::gray(frame.view())) > 0);
         g.bench_with_input(
             BenchmarkId::new("stage_candidates", &size),
             &frame,
             |b, f| {
                 b.iter(|| {
                     family.start_frame();
-                    family.candidates(black_box(&f.view()))
+                    family.candidates(black_box(&Input::gray(f.view())))
                 })
             },
         );
         g.bench_with_input(BenchmarkId::new("stage_identify", &size), &frame, |b, f| {
-            b.iter(|| family.identify(black_box(&f.view())))
+            b.iter(|| family.identify(black_box(&Input::gray(f.view()))))
         });
         let mut corrs = Vec::new();
         g.bench_with_input(
             BenchmarkId::new("stage_keypoints", &size),
             &frame,
-            |b, f| b.iter(|| family.keypoints(0, black_box(&f.view()), &cam, &mut corrs)),
+            |b, f| {
+                b.iter(|| family.keypoints(0, black_box(&Input::gray(f.view())), &cam, &mut corrs))
+            },
         );
     }
     g.finish();

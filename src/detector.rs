@@ -19,8 +19,8 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::geometry::center_and_direction;
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{gray_from_rgb_bt601_into, region_of_box, GrayImage, ImageView, Rgb};
-use crate::markers::{AnyFamily, Notes};
+use crate::image::{region_of_box, FrameView, GrayImage, ImageView, Rgb};
+use crate::markers::{AnyFamily, Input, Notes};
 use crate::pose::{
     better_planar_pose, refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate,
 };
@@ -82,6 +82,15 @@ pub enum DetectError {
         /// Calibrated height.
         camera_height: usize,
     },
+    /// The family reads colour and the frame is gray.
+    #[error(
+        "the {family} family reads colour and this frame is gray: give it RGB frames, or \
+         --bayer PATTERN for a raw mosaic"
+    )]
+    NeedsColour {
+        /// The family.
+        family: &'static str,
+    },
     /// A parameter is out of range.
     #[error("detector parameter {name} is {value}, it must be {must}")]
     Invalid {
@@ -97,7 +106,8 @@ pub enum DetectError {
 /// Time spent in each stage of one frame, milliseconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimings {
-    /// Colour conversion (zero for gray input).
+    /// The gray view made from a colour frame or a mosaic (zero for gray input, or for a
+    /// family that reads colour only).
     pub preprocess_ms: f64,
     /// Candidate search.
     pub candidates_ms: f64,
@@ -186,7 +196,9 @@ pub struct Detector {
     family: Box<dyn AnyFamily>,
     camera: Camera,
     params: DetectorParams,
+    /// The gray view of a colour frame or a mosaic, and the mosaic conversion's rows.
     gray: GrayImage,
+    mosaic_rows: Vec<u32>,
     /// Candidates found and identified in the last frame.
     counts: (usize, usize),
     correspondences: Vec<Correspondence>,
@@ -221,6 +233,7 @@ impl Detector {
             camera,
             params,
             gray: GrayImage::default(),
+            mosaic_rows: Vec::new(),
             counts: (0, 0),
             correspondences: Vec::new(),
             trials: Default::default(),
@@ -277,10 +290,52 @@ impl Detector {
         frame: &ImageView<'_, u8>,
         expected: Option<&MarkerToCamera>,
     ) -> Result<FrameResult, DetectError> {
-        let mut r = self.detect_near_any_turn(frame, expected)?;
+        self.detect_near_frame(&FrameView::Gray(*frame), expected)
+    }
+
+    /// [`Self::detect_near`] on a frame in any form: gray, RGB or a raw mosaic. The gray view a
+    /// family reads is made once, from the whole frame, before any region is cut from it; a
+    /// family that reads colour gets the frame's colour without a copy, and a gray frame is an
+    /// error for it ([`DetectError::NeedsColour`]).
+    pub fn detect_near_frame(
+        &mut self,
+        frame: &FrameView<'_>,
+        expected: Option<&MarkerToCamera>,
+    ) -> Result<FrameResult, DetectError> {
+        let start = Instant::now();
+        self.check_size(frame.width(), frame.height())?;
+        let reads = self.family.reads();
+        if reads.colour() && !frame.is_colour() {
+            return Err(DetectError::NeedsColour {
+                family: self.family.name(),
+            });
+        }
+        let mut gray = std::mem::take(&mut self.gray);
+        let mut preprocess_ms = 0.0;
+        let result = {
+            let gray_view = match frame {
+                _ if !reads.gray() => ImageView::default(),
+                FrameView::Gray(v) => *v,
+                other => {
+                    let t = Instant::now();
+                    other.gray_into(&mut self.mosaic_rows, &mut gray);
+                    preprocess_ms = ms_since(t);
+                    gray.view()
+                }
+            };
+            let input = Input {
+                gray: gray_view,
+                colour: reads.colour().then_some(*frame),
+            };
+            self.detect_input_near(&input, expected)
+        };
+        self.gray = gray;
+        let mut r = result?;
         if let (Some(e), Some(d)) = (expected, r.detection.as_mut()) {
             self.align_symmetry(d, e);
         }
+        r.timings.preprocess_ms = preprocess_ms;
+        r.timings.total_ms = ms_since(start);
         Ok(r)
     }
 
@@ -314,26 +369,22 @@ impl Detector {
         }
     }
 
-    fn detect_near_any_turn(
+    /// Stages 1–4 in the region round `expected`, then in the whole frame (see
+    /// [`Self::detect_near`]); `input` is the whole frame, of the camera's size.
+    fn detect_input_near(
         &mut self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         expected: Option<&MarkerToCamera>,
     ) -> Result<FrameResult, DetectError> {
-        let start = Instant::now();
-        // A frame of the wrong size skips the region and gets its error from `detect`.
-        let same_size =
-            frame.width() == self.camera.width() && frame.height() == self.camera.height();
-        let region = expected
-            .filter(|_| same_size)
-            .and_then(|p| self.region_around(p));
+        let region = expected.and_then(|p| self.region_around(p));
         if let Some((col, row, w, h)) = region {
-            let view = frame
+            let view = input
                 .roi(col, row, w, h)
                 .expect("the region is clamped to the camera's size, which is the frame's");
             let full = self.camera.clone();
             if let Ok(cropped) = full.cropped(col, row, w, h) {
                 self.camera = cropped;
-                let result = self.detect(&view);
+                let result = self.detect_input(&view);
                 self.camera = full;
                 if let Ok(mut r) = result {
                     if let Some(mut d) = r.detection.take() {
@@ -351,16 +402,13 @@ impl Detector {
                                 direction_deg,
                                 ..d
                             });
-                            r.timings.total_ms = ms_since(start);
                             return Ok(r);
                         }
                     }
                 }
             }
         }
-        let mut r = self.detect(frame)?;
-        r.timings.total_ms = ms_since(start);
-        Ok(r)
+        self.detect_input(input)
     }
 
     /// The search region for a marker at `pose`: (col, row, width, height), or `None` when the
@@ -391,41 +439,47 @@ impl Detector {
         )
     }
 
-    /// Detects the marker in an RGB frame (converted to gray with BT.601 luma).
+    /// Detects the marker in an RGB frame (its gray view BT.601 luma).
     pub fn detect_rgb(&mut self, frame: &ImageView<'_, Rgb>) -> Result<FrameResult, DetectError> {
-        let t0 = Instant::now();
-        gray_from_rgb_bt601_into(frame, &mut self.gray);
-        let preprocess_ms = ms_since(t0);
-        let gray = std::mem::take(&mut self.gray);
-        let result = self.detect(&gray.view());
-        self.gray = gray;
-        result.map(|mut r| {
-            r.timings.preprocess_ms = preprocess_ms;
-            r.timings.total_ms += preprocess_ms;
-            r
-        })
+        self.detect_frame(&FrameView::Rgb(*frame))
     }
 
     /// Detects the marker in a gray frame.
     pub fn detect(&mut self, frame: &ImageView<'_, u8>) -> Result<FrameResult, DetectError> {
-        let start = Instant::now();
-        if frame.width() != self.camera.width() || frame.height() != self.camera.height() {
+        self.detect_frame(&FrameView::Gray(*frame))
+    }
+
+    /// Detects the marker in a frame in any form (see [`Self::detect_near_frame`]).
+    pub fn detect_frame(&mut self, frame: &FrameView<'_>) -> Result<FrameResult, DetectError> {
+        self.detect_near_frame(frame, None)
+    }
+
+    fn check_size(&self, width: usize, height: usize) -> Result<(), DetectError> {
+        if width != self.camera.width() || height != self.camera.height() {
             return Err(DetectError::FrameSize {
-                width: frame.width(),
-                height: frame.height(),
+                width,
+                height,
                 camera_width: self.camera.width(),
                 camera_height: self.camera.height(),
             });
         }
+        Ok(())
+    }
+
+    /// Stages 1–4 on `input`, of the (possibly cropped) camera's size, and the family's
+    /// frame hooks.
+    fn detect_input(&mut self, input: &Input<'_>) -> Result<FrameResult, DetectError> {
+        let start = Instant::now();
+        self.check_size(input.width(), input.height())?;
         let mut timings = StageTimings::default();
         self.family.context_mut().focal_px = self.camera.fx().min(self.camera.fy());
         self.family.start_frame();
 
-        let mut detection = self.search(frame, &mut timings);
+        let mut detection = self.search(input, &mut timings);
         // A family that searched only part of the frame for candidates searches all of it when
         // that gave no marker.
         if detection.is_none() && self.family.widen_search() {
-            detection = self.search(frame, &mut timings);
+            detection = self.search(input, &mut timings);
         }
         self.family
             .frame_done(detection.as_ref().map(|d| &d.estimate.marker_to_camera));
@@ -441,11 +495,7 @@ impl Detector {
 
     /// Stages 1–4 on `frame`: candidates, identification, then keypoints and pose until one
     /// passes the reprojection check; the stages' times are added to `timings`.
-    fn search(
-        &mut self,
-        frame: &ImageView<'_, u8>,
-        timings: &mut StageTimings,
-    ) -> Option<Detection> {
+    fn search(&mut self, frame: &Input<'_>, timings: &mut StageTimings) -> Option<Detection> {
         // 1. Candidates.
         let t = Instant::now();
         let found = self.family.candidates(frame);

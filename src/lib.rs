@@ -20,7 +20,9 @@
 //! - [`calibration`]: camera calibration from chessboard photos (corners, Zhang, bundle adjustment);
 //! - [`eval`], [`io`]: metrics; camera files, frame sources, JSON lines;
 //! - [`link`]: the MAVLink link to ArduPilot or PX4 (LANDING_TARGET encodings, heartbeat, time sync);
-//! - [`cli`], [`error`]: the command line.
+//! - `cli` (the `cli` feature, on by default), [`error`]: the command line. The library builds
+//!   without it and without clap (`--no-default-features`); its enums a user picks on the
+//!   command line derive clap's `ValueEnum` only under that feature.
 //!
 //! Conventions (stated once, in [`geometry::transform`] and [`image`]): pixel centres at integer
 //! coordinates, u right, v down; marker frame origin at the marker centre, +x right, +y toward
@@ -53,6 +55,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod calibration;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod cpu;
 pub mod detector;

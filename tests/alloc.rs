@@ -6,7 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use touchdown::detector::{Detector, DetectorParams};
-use touchdown::image::GrayImage;
+use touchdown::image::{BayerPattern, FrameView, GrayImage, RgbImage};
 use touchdown::markers::Family;
 use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 
@@ -67,6 +67,11 @@ fn frames(family: Family) -> Vec<GrayImage> {
 fn a_warm_detector_allocates_nothing_per_frame() {
     for family in [Family::Square, Family::Concentric, Family::Helipad] {
         let frames = frames(family);
+        // The same frames in colour (each gray value on all three channels) and as mosaics.
+        let rgb: Vec<RgbImage> = frames
+            .iter()
+            .map(|f| RgbImage::from_fn(f.width(), f.height(), |c, r| [f.get(c, r).unwrap(); 3]))
+            .collect();
         let camera = CameraPreset::Global640.camera().unwrap();
         let mut detector = Detector::new(
             family.build(1.0).unwrap(),
@@ -84,6 +89,13 @@ fn a_warm_detector_allocates_nothing_per_frame() {
                 let whole = detector.detect(&frame.view()).unwrap();
                 let pose = whole.detection.map(|d| d.estimate.marker_to_camera);
                 let near = detector.detect_near(&frame.view(), pose.as_ref()).unwrap();
+                // Colour and mosaic frames: their gray view made in the detector's buffers.
+                for view in [
+                    FrameView::Rgb(rgb[i].view()),
+                    FrameView::Bayer(frame.view(), BayerPattern::Grbg),
+                ] {
+                    detector.detect_near_frame(&view, pose.as_ref()).unwrap();
+                }
                 let spent = allocations() - before;
                 if round == 1 {
                     found += near.detection.is_some() as usize;

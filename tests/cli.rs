@@ -172,6 +172,46 @@ fn sim_detect_eval_round_trip() {
 }
 
 #[test]
+fn colour_and_mosaic_frames_from_sim_go_straight_into_detect() {
+    // The same flight rendered gray, RGB and as the raw RGGB mosaic: every frame found in each,
+    // the mosaic read as one with --bayer.
+    let dir = tempfile::tempdir().unwrap();
+    let mut found = Vec::new();
+    for color in ["gray", "rgb", "bayer"] {
+        let sim = dir.path().join(color);
+        let out = touchdown(&[
+            "sim",
+            "--frames",
+            "6",
+            "--seed",
+            "3",
+            "--color",
+            color,
+            "-o",
+            s(&sim),
+        ]);
+        assert_ok(&out);
+        let det = dir.path().join(format!("{color}.jsonl"));
+        let mut rest = vec![s(&sim), "-o", s(&det)];
+        if color == "bayer" {
+            rest.extend(["--bayer", "RGGB"]);
+        }
+        assert_ok(&detect_square(&sim.join("camera.yaml"), &rest));
+        let recs = lines(&det);
+        assert_eq!(recs.len(), 6);
+        found.push(recs.iter().filter(|r| r["detected"] == true).count());
+    }
+    assert_eq!(found, [6, 6, 6]);
+    // A pattern that is none of the four is a usage error.
+    let out = detect_square(
+        &dir.path().join("gray/camera.yaml"),
+        &["--bayer", "RGB", "x.png"],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("RGGB"));
+}
+
+#[test]
 fn empty_scene_gives_no_detection() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("empty");

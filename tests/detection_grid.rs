@@ -238,7 +238,7 @@ fn replica_is_paired_with_its_own_ring_not_the_central_disk() {
     // The central disk's edge (0.33 R) and the replica's outer edge (0.30 R) are concentric too,
     // with a ratio (0.91) close to the ring's (0.86).
     use touchdown::markers::concentric::Work;
-    use touchdown::markers::{ConcentricMarker, ConcentricParams, MarkerFamily};
+    use touchdown::markers::{ConcentricMarker, ConcentricParams, Input, MarkerFamily};
     let camera = CameraPreset::Phantom720.camera().unwrap();
     let family = ConcentricMarker::new(1.0, ConcentricParams::default()).unwrap();
     let scene = Scene::with_marker(
@@ -255,7 +255,7 @@ fn replica_is_paired_with_its_own_ring_not_the_central_disk() {
     );
     let mut scratch = Work::default();
     let mut cands = Vec::new();
-    family.candidates(&img.view(), &mut scratch, &mut cands);
+    family.candidates(&Input::gray(img.view()), &mut scratch, &mut cands);
     let two_levels: Vec<_> = cands
         .iter()
         .filter_map(|cc| cc.levels[1].map(|l1| (cc.levels[0].unwrap(), l1)))

@@ -4,13 +4,17 @@
 //! proof that a family needs nothing of the shared code beyond what it is lent.
 
 use nalgebra::{Vector2, Vector3};
+use touchdown::detector::DetectError;
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::geometry::{Camera, MarkerToCamera};
-use touchdown::image::{GrayImage, ImageView};
+use touchdown::image::{BayerPattern, FrameView, GrayImage};
+use touchdown::imgproc::edges::linear_light_table;
 use touchdown::imgproc::threshold::otsu_threshold;
-use touchdown::markers::{plug, Identified, MarkerFamily, NoteValue, Notes, Scratch};
+use touchdown::markers::{plug, Identified, Input, MarkerFamily, NoteValue, Notes, Reads, Scratch};
 use touchdown::pose::Correspondence;
-use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
+use touchdown::sim::{
+    ColorMode, FrameExtras, Ground, RenderedImage, Renderer, Scene, SensorParams,
+};
 use touchdown::tracking::{PoseTracker, TrackParams};
 
 /// Disc radius as a fraction of the board's side.
@@ -19,10 +23,11 @@ const RADIUS_RATIO: f64 = 0.3;
 struct Disc {
     side_m: f64,
     keypoints_m: Vec<Vector3<f64>>,
+    reads: Reads,
 }
 
 impl Disc {
-    fn new(side_m: f64) -> Self {
+    fn new(side_m: f64, reads: Reads) -> Self {
         let r = RADIUS_RATIO * side_m;
         // Centre, then the rim at +x, −y, −x, +y: in a view straight down with no yaw, image
         // right, down, left and up from the centre.
@@ -32,6 +37,7 @@ impl Disc {
         Self {
             side_m,
             keypoints_m,
+            reads,
         }
     }
 }
@@ -45,11 +51,13 @@ struct Blob {
     r1: usize,
 }
 
-/// The family's own per-frame state: the frame's Otsu level and how many blobs it saw.
+/// The family's own per-frame state: the frame's Otsu level, how many blobs it saw, and the
+/// kind of colour frame it was given.
 #[derive(Clone, Debug, Default)]
 struct DiscScratch {
     level: u8,
     blobs: usize,
+    colour: Option<&'static str>,
 }
 
 impl MarkerFamily for Disc {
@@ -84,12 +92,29 @@ impl MarkerFamily for Disc {
         &self.keypoints_m
     }
 
+    fn reads(&self) -> Reads {
+        self.reads
+    }
+
     fn candidates(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         scratch: &mut Scratch<DiscScratch>,
         out: &mut Vec<Blob>,
     ) {
+        // Colour, where the family reads it, comes as it was given, of the gray view's size.
+        scratch.own.colour = input.colour.map(|c| {
+            assert_eq!(
+                (c.width(), c.height()),
+                (input.gray.width(), input.gray.height())
+            );
+            match c {
+                FrameView::Rgb(_) => "rgb",
+                FrameView::Bayer(..) => "bayer",
+                FrameView::Gray(_) => "gray",
+            }
+        });
+        let frame = &input.gray;
         // The shared buffers: a binary image and its contours.
         let level = otsu_threshold(frame);
         scratch.own.level = level;
@@ -125,7 +150,7 @@ impl MarkerFamily for Disc {
 
     fn identify(
         &self,
-        _frame: &ImageView<'_, u8>,
+        _input: &Input<'_>,
         _scratch: &mut Scratch<DiscScratch>,
         b: &Blob,
     ) -> Option<Identified<Blob>> {
@@ -139,35 +164,42 @@ impl MarkerFamily for Disc {
 
     fn keypoints(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         _camera: &Camera,
         id: &Identified<Blob>,
         scratch: &mut Scratch<DiscScratch>,
         out: &mut Vec<Correspondence>,
     ) -> bool {
-        // Brightness-weighted moments over the box and a margin: the centre, and the radius from
-        // the disc's area in units of its full brightness.
+        let frame = &input.gray;
+        // Moments of linear light over the box and a margin: the centre, and the radius from
+        // the second moment (a uniform disc's mean squared distance from its centre is r²/2,
+        // whatever its brightness; a blur of σ adds only 2σ²).
         let b = id.candidate;
-        let dark = scratch.own.level as f64 / 2.0;
-        let (mut s, mut sx, mut sy, mut bright) = (0.0, 0.0, 0.0, 0.0f64);
+        let linear = linear_light_table(2.2);
+        let dark = linear[usize::from(scratch.own.level / 2)];
         let (c0, r0) = (b.c0.saturating_sub(2), b.r0.saturating_sub(2));
         let (c1, r1) = (
             (b.c1 + 2).min(frame.width() - 1),
             (b.r1 + 2).min(frame.height() - 1),
         );
-        for r in r0..=r1 {
-            for c in c0..=c1 {
-                let v = frame.at(c, r) as f64;
-                bright = bright.max(v);
-                let w = (v - dark).max(0.0);
-                (s, sx, sy) = (s + w, sx + w * c as f64, sy + w * r as f64);
-            }
-        }
-        if s <= 0.0 || bright <= dark {
+        let weights = || {
+            (r0..=r1).flat_map(move |r| {
+                (c0..=c1).map(move |c| {
+                    let w = (linear[usize::from(frame.at(c, r))] - dark).max(0.0);
+                    (Vector2::new(c as f64, r as f64), w)
+                })
+            })
+        };
+        let s: f64 = weights().map(|(_, w)| w).sum();
+        if s <= 0.0 {
             return false;
         }
-        let centre = Vector2::new(sx / s, sy / s);
-        let radius = (s / (bright - dark) / std::f64::consts::PI).sqrt();
+        let centre = weights().map(|(p, w)| w * p).sum::<Vector2<f64>>() / s;
+        let second = weights()
+            .map(|(p, w)| w * (p - centre).norm_squared())
+            .sum::<f64>()
+            / s;
+        let radius = (2.0 * second).sqrt();
         let offsets = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)];
         for (m, (du, dv)) in self.keypoints_m.iter().zip(offsets) {
             out.push(Correspondence {
@@ -180,13 +212,14 @@ impl MarkerFamily for Disc {
 
     fn notes(&self, scratch: &Scratch<DiscScratch>, out: &mut Notes) {
         out.set("blobs", NoteValue::Number(scratch.own.blobs as f64));
+        out.set_text("colour", scratch.own.colour);
     }
 }
 
 #[test]
 fn a_family_from_outside_the_crate_runs_through_the_detector_and_the_tracker() {
     let camera = Camera::from_hfov(320, 240, 70.0).expect("camera");
-    let family = plug(Disc::new(1.0));
+    let family = plug(Disc::new(1.0, Reads::Gray));
     let scene = Scene::with_marker(family.as_ref(), 512, Ground::Concrete, 1);
     let renderer = Renderer::new(camera.clone(), 2);
     let mut detector = Detector::new(family, camera, DetectorParams::default()).expect("detector");
@@ -225,4 +258,91 @@ fn a_family_from_outside_the_crate_runs_through_the_detector_and_the_tracker() {
         worst_pct < 1.0,
         "worst position error {worst_pct:.2}% of range"
     );
+}
+
+/// The descent's view `i`: straight down, no yaw.
+fn view(i: usize) -> MarkerToCamera {
+    let (x, y, z) = (0.2 - 0.02 * i as f64, 0.1, 4.0 - 0.1 * i as f64);
+    MarkerToCamera::look_at(
+        &Vector3::new(x, y, z),
+        &Vector3::new(x, y, 0.0),
+        &Vector3::y(),
+    )
+    .expect("view")
+}
+
+#[test]
+fn a_family_that_reads_colour_gets_the_frame_as_it_came_and_refuses_a_gray_one() {
+    let camera = Camera::from_hfov(320, 240, 70.0).expect("camera");
+    let scene = Scene::with_marker(
+        plug(Disc::new(1.0, Reads::Gray)).as_ref(),
+        512,
+        Ground::Concrete,
+        2,
+    );
+    let renderer = Renderer::new(camera.clone(), 2);
+    let render = |i: usize, mode| {
+        renderer.render_exposure(
+            &scene,
+            &[view(i)],
+            &SensorParams::default(),
+            i as u64,
+            &FrameExtras::default(),
+            mode,
+        )
+    };
+    let mut both = Detector::new(
+        plug(Disc::new(1.0, Reads::GrayAndColour)),
+        camera.clone(),
+        DetectorParams::default(),
+    )
+    .expect("detector");
+    for i in [0, 7, 14] {
+        let truth = view(i);
+        let RenderedImage::Rgb(rgb) = render(i, ColorMode::Rgb) else {
+            panic!("an RGB frame")
+        };
+        let RenderedImage::Gray(mosaic) = render(i, ColorMode::Bayer) else {
+            panic!("a mosaic")
+        };
+        for (frame, kind) in [
+            (FrameView::Rgb(rgb.view()), "rgb"),
+            (FrameView::Bayer(mosaic.view(), BayerPattern::Rggb), "bayer"),
+        ] {
+            let r = both.detect_frame(&frame).expect("frame");
+            assert_eq!(r.notes.text("colour"), Some(kind));
+            assert!(r.timings.preprocess_ms > 0.0, "the gray view was made");
+            let d = r
+                .detection
+                .unwrap_or_else(|| panic!("{kind} frame {i}: no detection"));
+            let err = (d.estimate.marker_to_camera.translation - truth.translation).norm();
+            assert!(
+                err < 0.01 * truth.translation.norm(),
+                "{kind} frame {i}: {err} m"
+            );
+        }
+        // A gray family gets no colour.
+        let mut gray_only = Detector::new(
+            plug(Disc::new(1.0, Reads::Gray)),
+            camera.clone(),
+            DetectorParams::default(),
+        )
+        .expect("detector");
+        let r = gray_only.detect_rgb(&rgb.view()).expect("frame");
+        assert_eq!(r.notes.text("colour"), None);
+        assert!(r.detection.is_some());
+    }
+    // A gray frame for a family that reads colour: a clear error, not a silent miss.
+    let mut colour_only = Detector::new(
+        plug(Disc::new(1.0, Reads::Colour)),
+        camera,
+        DetectorParams::default(),
+    )
+    .expect("detector");
+    let RenderedImage::Gray(gray) = render(0, ColorMode::Gray) else {
+        panic!("a gray frame")
+    };
+    let e = colour_only.detect(&gray.view()).unwrap_err();
+    assert_eq!(e, DetectError::NeedsColour { family: "disc" });
+    assert!(e.to_string().contains("reads colour"), "{e}");
 }

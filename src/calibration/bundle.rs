@@ -13,14 +13,15 @@ use nalgebra::{DMatrix, DVector, Matrix2x3, Matrix3, Rotation3, SMatrix, Vector2
 use crate::geometry::{skew, Distortion};
 
 /// Lens distortion model to estimate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum LensModel {
     /// Brown–Conrady k1 k2 p1 p2 k3 (ROS `plumb_bob`, OpenCV's default).
-    #[value(name = "plumb_bob")]
+    #[cfg_attr(feature = "cli", value(name = "plumb_bob"))]
     PlumbBob,
     /// Kannala–Brandt k1..k4 (ROS `equidistant`, OpenCV's `fisheye`).
-    #[value(name = "equidistant")]
+    #[cfg_attr(feature = "cli", value(name = "equidistant"))]
     Equidistant,
 }
 

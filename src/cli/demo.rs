@@ -11,14 +11,15 @@ use crate::detector::{Detector, DetectorParams, StageTimings};
 use crate::error::Error;
 use crate::eval::{evaluate_with_symmetry, markdown_table, Stats};
 use crate::geometry::CameraMount;
-use crate::image::save_gray;
+use crate::image::{save_gray, save_rgb, BayerPattern, FrameView};
 use crate::io::{write_camera, GtRecord};
 use crate::markers::Family;
 use crate::random::SplitMix64;
-use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, Scenario, ScenarioName};
 use crate::tracking::{PoseTracker, TrackParams};
 
 use super::detect::{write_record, FramePipeline};
+use super::family::FamilyOptionArgs;
 use super::progress::Progress;
 
 #[derive(Debug, Args)]
@@ -29,9 +30,15 @@ pub(crate) struct DemoArgs {
     /// Marker family.
     #[arg(long, value_enum, default_value = "square")]
     family: Family,
+    #[command(flatten)]
+    options: FamilyOptionArgs,
     /// Camera preset.
     #[arg(long, value_enum, default_value = "global640")]
     camera_preset: CameraPreset,
+    /// What the camera delivers, and so what the detector is given: gray, rgb, or bayer (the
+    /// raw RGGB mosaic, which a gray family reads through its gray view).
+    #[arg(long, value_enum, default_value = "gray")]
+    color: ColorMode,
     /// Number of frames.
     #[arg(long, default_value_t = 90)]
     frames: usize,
@@ -57,13 +64,14 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
     let started = Instant::now();
     let camera = a.camera_preset.camera()?;
     let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
-    let family = a.family.build(DEMO_SIDE_M)?;
+    let options = a.options.options()?;
+    let family = a.family.build_with(DEMO_SIDE_M, &options)?;
     let symmetry = family.rotational_symmetry();
     let scene = scenario.scene(family.as_ref(), 2048);
     let renderer = Renderer::new(camera.clone(), 3);
     let mut pipeline = FramePipeline {
         detector: Detector::new(
-            a.family.build(DEMO_SIDE_M)?,
+            a.family.build_with(DEMO_SIDE_M, &options)?,
             camera.clone(),
             DetectorParams::default(),
         )?,
@@ -107,7 +115,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
                 .set_up_hint(Some(mount.up_in_camera(roll, pitch, yaw)));
         }
         let t = Instant::now();
-        let (image, truth) = scenario.render_frame(i, &renderer, &scene);
+        let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, a.color);
         render_s += t.elapsed().as_secs_f64();
         let name = format!("frame_{i:05}.png");
         let pose = scenario.marker_present.then_some(&scenario.poses[i]);
@@ -118,13 +126,23 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             &truth,
             pose,
         ));
+        let view = match (&image, a.color) {
+            (RenderedImage::Gray(g), ColorMode::Bayer) => {
+                FrameView::Bayer(g.view(), BayerPattern::Rggb)
+            }
+            (RenderedImage::Gray(g), _) => FrameView::Gray(g.view()),
+            (RenderedImage::Rgb(c), _) => FrameView::Rgb(c.view()),
+        };
         let super::detect::Processed { record, result, .. } =
-            pipeline.process(i, name.clone(), scenario.time_s(i), Ok(&image));
+            pipeline.process(i, name.clone(), scenario.time_s(i), Ok(view));
         if let Some(r) = result {
             stages.push(r.timings);
         }
         if let (Some((file, path)), Some(dir)) = (&mut keep_out, &a.keep) {
-            save_gray(&dir.join(&name), &image)?;
+            match &image {
+                RenderedImage::Gray(g) => save_gray(&dir.join(&name), g)?,
+                RenderedImage::Rgb(c) => save_rgb(&dir.join(&name), c)?,
+            }
             write_record(file, &record, &path.display().to_string())?;
         }
         preds.push(record);

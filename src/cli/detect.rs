@@ -9,13 +9,14 @@ use clap::Args;
 use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
 use crate::geometry::CameraMount;
-use crate::image::GrayImage;
+use crate::image::FrameView;
 use crate::io::frames::{expand_inputs, InputItem};
 use crate::io::{read_camera, DetectRecord, FilteredRecord, FrameReader};
-use crate::markers::{Family, FamilyOptions, LightMode};
+use crate::markers::Family;
 use crate::tracking::attitude::AttitudeTrack;
 use crate::tracking::{PoseTracker, TrackParams};
 
+use super::family::{FamilyOptionArgs, FrameArgs};
 use super::progress::Progress;
 
 #[derive(Debug, Args)]
@@ -32,16 +33,14 @@ pub(crate) struct DetectArgs {
     /// Filter the pose over time and add the `filtered` fields.
     #[arg(long)]
     track: bool,
-    /// Day or night processing (`helipad`); auto chooses by brightness with hysteresis.
-    #[arg(long, value_enum, default_value_t = LightMode::Auto)]
-    mode: LightMode,
+    #[command(flatten)]
+    options: FamilyOptionArgs,
+    #[command(flatten)]
+    frames: FrameArgs,
     /// Camera height above the pad in metres from an external source, for the altitude phases
     /// (`helipad`); without it the height of the last detection is used.
     #[arg(long)]
     altitude_m: Option<f64>,
-    /// Paper 003's altitude unit Δ in metres (`helipad`).
-    #[arg(long, default_value_t = 1.0)]
-    delta_m: f64,
     /// Vehicle attitude: CSV lines time_s,roll_deg,pitch_deg,yaw_deg on the frames' clock
     /// (frame i at i / fps seconds; `touchdown sim` writes one as attitude.csv). The camera is
     /// taken as looking straight down, image top toward the nose; "up" from the attitude
@@ -82,13 +81,13 @@ impl FramePipeline {
         index: usize,
         source: String,
         time_s: f64,
-        image: Result<&GrayImage, String>,
+        image: Result<FrameView<'_>, String>,
     ) -> Processed {
         // With tracking, search around the predicted pose first.
         let expected = self.tracker.as_ref().and_then(|t| t.predict(time_s));
         let result = image.and_then(|img| {
             self.detector
-                .detect_near(&img.view(), expected.as_ref())
+                .detect_near_frame(&img, expected.as_ref())
                 .map_err(|e| e.to_string())
         });
         let measurement = result
@@ -134,11 +133,8 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let side = super::positive("side-m", a.side_m)?;
     let fps = super::positive("fps", a.fps)?;
     let camera = read_camera(&a.camera)?;
-    let options = FamilyOptions {
-        light: a.mode,
-        delta_m: super::positive("delta-m", a.delta_m)?,
-    };
-    let family = a.family.build_with(side, &options)?;
+    let family = a.family.build_with(side, &a.options.options()?)?;
+    let format = a.frames.format(family.as_ref());
     let mut detector = Detector::new(family, camera, DetectorParams::default())?;
     if let Some(alt) = a.altitude_m {
         detector.set_altitude_hint(Some(super::positive("altitude-m", alt)?));
@@ -155,7 +151,7 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let total = (!items.iter().any(|i| matches!(i, InputItem::Video(_)))).then_some(items.len());
     let mut progress = Progress::new("detect", total);
     let mut failures = 0usize;
-    for frame in FrameReader::from_items(items) {
+    for frame in FrameReader::from_items(items).with_format(format) {
         let time_s = frame.index as f64 / fps;
         if let Some(track) = &attitude {
             let up = track
@@ -163,7 +159,11 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
                 .map(|(roll, pitch, yaw)| mount.up_in_camera(roll, pitch, yaw));
             pipeline.detector.set_up_hint(up);
         }
-        let image = frame.image.as_ref().map_err(|e| e.to_string());
+        let image = frame
+            .image
+            .as_ref()
+            .map(|i| i.view())
+            .map_err(|e| e.to_string());
         let record = pipeline
             .process(frame.index, frame.source, time_s, image)
             .record;

@@ -8,6 +8,7 @@ mod calibrate;
 mod demo;
 mod detect;
 mod eval;
+mod family;
 mod marker;
 mod progress;
 mod run;

@@ -18,10 +18,11 @@ use clap::Args;
 use serde::Serialize;
 
 use super::detect::{FramePipeline, Processed};
+use super::family::{one_of, FamilyOptionArgs, FrameArgs};
 use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
 use crate::geometry::{Camera, CameraMount};
-use crate::image::GrayImage;
+use crate::image::{Frame as Pixels, FrameFormat, GrayImage};
 use crate::io::frames::{expand_inputs, FrameReader};
 use crate::io::latest::LatestSlot;
 use crate::io::{read_camera, DetectRecord};
@@ -47,10 +48,9 @@ pub(crate) struct RunArgs {
     /// Camera calibration (ROS or OpenCV YAML); not used with a sim: source, which has its own.
     #[arg(long)]
     camera: Option<PathBuf>,
-    /// sim:SCENARIO (landing-day, dusk, oblique, empty, hover-moving, occlusion, night, blur,
-    /// clutter, hover-land), a V4L2 camera /dev/videoN (through ffmpeg), an image file, a folder of frames
-    /// or a video file.
-    #[arg(long)]
+    /// sim:SCENARIO, a V4L2 camera /dev/videoN (through ffmpeg), an image file, a folder of
+    /// frames or a video file.
+    #[arg(long, long_help = source_help())]
     source: String,
     /// MAVLink link: udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or
     /// serial:/dev/ttyX:BAUD. Without it, only the JSON lines are written.
@@ -95,9 +95,10 @@ pub(crate) struct RunArgs {
     /// (altitude phases in units of --delta-m).
     #[arg(long, value_enum, default_value = "paper000")]
     landing: LandingRule,
-    /// Δ of the paper003 phases, metres.
-    #[arg(long, default_value_t = 1.0)]
-    delta_m: f64,
+    #[command(flatten)]
+    options: FamilyOptionArgs,
+    #[command(flatten)]
+    frame_args: FrameArgs,
     /// MAVLink system id (usually the vehicle's).
     #[arg(long, default_value_t = 1)]
     sysid: u8,
@@ -147,7 +148,7 @@ struct Captured {
     source: String,
     time_s: f64,
     capture: Instant,
-    image: Result<GrayImage, String>,
+    image: Result<Pixels, String>,
 }
 
 /// One JSON line of `touchdown run`.
@@ -279,6 +280,15 @@ fn mount(a: &RunArgs) -> Result<CameraMount, Error> {
     })
 }
 
+/// `--source`'s long help, its scenarios from the list they name.
+fn source_help() -> String {
+    format!(
+        "sim:SCENARIO (a rendered flight: {}), a V4L2 camera /dev/videoN (through ffmpeg), an \
+         image file, a folder of frames or a video file",
+        one_of(<ScenarioName as clap::ValueEnum>::value_variants())
+    )
+}
+
 fn spawn_sim(
     name: ScenarioName,
     a: &RunArgs,
@@ -304,7 +314,7 @@ fn spawn_sim(
                 source: format!("sim:{}#{i}", scenario.name.name()),
                 time_s: scenario.time_s(i),
                 capture,
-                image: Ok(image),
+                image: Ok(Pixels::Gray(image)),
             });
         }
         slot.close();
@@ -312,11 +322,11 @@ fn spawn_sim(
     Ok(camera)
 }
 
-fn spawn_files(a: &RunArgs, slot: Arc<LatestSlot<Captured>>, start: Instant) {
+fn spawn_files(a: &RunArgs, format: FrameFormat, slot: Arc<LatestSlot<Captured>>, start: Instant) {
     let items = expand_inputs(&[PathBuf::from(&a.source)]);
     let fps = a.fps;
     std::thread::spawn(move || {
-        for frame in FrameReader::from_items(items) {
+        for frame in FrameReader::from_items(items).with_format(format) {
             let time_s = frame.index as f64 / fps;
             let capture = start + Duration::from_secs_f64(time_s);
             if let Some(wait) = capture.checked_duration_since(Instant::now()) {
@@ -340,7 +350,9 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     super::positive("timeout-s", a.timeout_s)?;
     let mut landing = LandingLogic::new(match a.landing {
         LandingRule::Paper000 => LandingPolicy::paper000(),
-        LandingRule::Paper003 => LandingPolicy::paper003(super::positive("delta-m", a.delta_m)?),
+        LandingRule::Paper003 => {
+            LandingPolicy::paper003(super::positive("delta-m", a.options.delta_m)?)
+        }
     });
     let mount = mount(a)?;
     // Everything a user can get wrong is checked before the camera thread starts.
@@ -348,6 +360,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     if let Some(dir) = &a.overlay {
         std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
     }
+    let family = a.family.build_with(side, &a.options.options()?)?;
     let start = Instant::now();
     let slot = Arc::new(LatestSlot::<Captured>::default());
     let camera = match a.source.strip_prefix("sim:") {
@@ -357,11 +370,13 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                     "a sim: source has its own camera; choose it with --camera-preset, not --camera".into(),
                 ));
             }
-            let scenario = <ScenarioName as clap::ValueEnum>::from_str(name, true).map_err(|_| {
-                Error::Usage(format!(
-                    "unknown scenario `{name}` in --source; one of landing-day, dusk, oblique, empty, hover-moving, occlusion, night, blur, clutter, hover-land"
-                ))
-            })?;
+            let scenario =
+                <ScenarioName as clap::ValueEnum>::from_str(name, true).map_err(|_| {
+                    Error::Usage(format!(
+                        "unknown scenario `{name}` in --source; one of {}",
+                        one_of(<ScenarioName as clap::ValueEnum>::value_variants())
+                    ))
+                })?;
             spawn_sim(scenario, a, a.family, side, slot.clone(), start)?
         }
         None => {
@@ -369,7 +384,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                 Error::Usage("--camera is required for a file, folder or video source".into())
             })?;
             let camera = read_camera(path)?;
-            spawn_files(a, slot.clone(), start);
+            spawn_files(a, a.frame_args.format(family.as_ref()), slot.clone(), start);
             camera
         }
     };
@@ -381,7 +396,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         None => None,
     };
     let mut pipeline = FramePipeline {
-        detector: Detector::new(a.family.build(side)?, camera, DetectorParams::default())?,
+        detector: Detector::new(family, camera, DetectorParams::default())?,
         tracker: Some(PoseTracker::new(TrackParams {
             timeout_s: a.timeout_s,
             on_miss: match a.on_miss {
@@ -399,7 +414,11 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     let (mut processed, mut detected, mut sent_count, mut failures) =
         (0usize, 0usize, 0usize, 0usize);
     while let Some(frame) = slot.take() {
-        let image = frame.image.as_ref().map_err(|e| e.clone());
+        let image = frame
+            .image
+            .as_ref()
+            .map(|i| i.view())
+            .map_err(|e| e.clone());
         // The vehicle's attitude at this frame, from the replay's file or the autopilot.
         let attitude = match (&attitude_track, &link) {
             (Some(track), _) => track.at(frame.time_s).map(|rpy| ("file", rpy)),
@@ -517,7 +536,17 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         };
         let latency_ms = frame.capture.elapsed().as_secs_f64() * 1000.0;
         latencies.push(latency_ms);
-        if let (Some(dir), Ok(image)) = (&a.overlay, &frame.image) {
+        if let (Some(dir), Ok(pixels)) = (&a.overlay, &frame.image) {
+            let converted;
+            let image = match pixels {
+                Pixels::Gray(g) => g,
+                other => {
+                    let mut g = GrayImage::default();
+                    other.view().gray_into(&mut Vec::new(), &mut g);
+                    converted = g;
+                    &converted
+                }
+            };
             let alt = estimate.map_or("-".to_string(), |t| {
                 format!("{:.2} m", t.marker_to_camera.camera_position_m().z)
             });

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{GrayImage, Image, RgbImage};
+use super::{BayerPattern, Frame, GrayImage, Image, RgbImage};
 
 /// Errors from reading or writing image files.
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +54,38 @@ pub fn load_gray(path: &Path) -> Result<GrayImage, ImageIoError> {
         }
         other => Ok(super::gray_from_rgb_bt601(&rgb_image(other).view())),
     }
+}
+
+/// Loads any supported image file as a frame in the form `format` asks for: a colour file as
+/// RGB when `format.colour` (else its BT.601 luma, as [`load_gray`]), a gray file as a raw
+/// mosaic when `format.bayer` names its pattern (else as gray).
+pub fn load_frame(path: &Path, format: FrameFormat) -> Result<Frame, ImageIoError> {
+    let img = open(path)?;
+    let has_colour = img.color().has_color();
+    if has_colour && format.colour {
+        return Ok(Frame::Rgb(rgb_image(img)));
+    }
+    let gray = match img {
+        image::DynamicImage::ImageLuma8(g) => {
+            let (w, h) = g.dimensions();
+            Image::from_vec(w as usize, h as usize, g.into_raw()).expect("decoder gives w*h pixels")
+        }
+        other => super::gray_from_rgb_bt601(&rgb_image(other).view()),
+    };
+    Ok(match format.bayer {
+        Some(p) if !has_colour => Frame::Bayer(gray, p),
+        _ => Frame::Gray(gray),
+    })
+}
+
+/// The form frames are read in: colour kept for a family that reads it, single-channel frames
+/// taken as raw mosaics of a pattern.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameFormat {
+    /// Keep colour files as RGB (else they are read as gray).
+    pub colour: bool,
+    /// Single-channel frames are mosaics of this pattern.
+    pub bayer: Option<BayerPattern>,
 }
 
 fn rgb_image(img: image::DynamicImage) -> RgbImage {

@@ -9,13 +9,15 @@
 
 mod convert;
 pub mod draw;
+pub mod frame;
 mod io;
 
 pub use convert::{
     gray_from_rgb_average, gray_from_rgb_average_into, gray_from_rgb_bt601,
     gray_from_rgb_bt601_into,
 };
-pub use io::{load_gray, load_rgb, save_gray, save_rgb, ImageIoError};
+pub use frame::{gray_from_bayer_into, BayerPattern, Frame, FrameKind, FrameView};
+pub use io::{load_frame, load_gray, load_rgb, save_gray, save_rgb, FrameFormat, ImageIoError};
 
 /// An 8-bit RGB pixel.
 pub type Rgb = [u8; 3];
@@ -74,6 +76,18 @@ pub struct ImageView<'a, P> {
     height: usize,
     stride: usize,
     data: &'a [P],
+}
+
+/// The empty (0×0) view.
+impl<P> Default for ImageView<'_, P> {
+    fn default() -> Self {
+        Self {
+            width: 0,
+            height: 0,
+            stride: 0,
+            data: &[],
+        }
+    }
 }
 
 /// A borrowed, possibly strided, writable image.

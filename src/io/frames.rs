@@ -1,5 +1,6 @@
 //! Frame sources: image files, folders of them (sorted by file name), and video files decoded by
-//! the `ffmpeg` program (piped as a stream of binary PGM images, so no library is linked).
+//! the `ffmpeg` program (piped as a stream of binary PGM images, or PPM for a family that reads
+//! colour, so no library is linked). Frames come in the form a [`FrameFormat`] asks for.
 //!
 //! Frames are read one at a time, so memory stays flat however long the input. A frame that
 //! cannot be read is yielded as an error and the stream goes on.
@@ -9,7 +10,8 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
 
-use crate::image::{load_gray, GrayImage, Image};
+pub use crate::image::FrameFormat;
+use crate::image::{load_frame, Frame as Pixels, GrayImage, Image, RgbImage};
 
 /// Extensions read as still images.
 pub const IMAGE_EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
@@ -104,13 +106,22 @@ pub struct Frame {
     pub index: usize,
     /// File name, or `video.mp4#N` for the N-th frame of a video.
     pub source: String,
-    /// The gray frame, or why it could not be read.
-    pub image: Result<GrayImage, FrameError>,
+    /// The frame, or why it could not be read.
+    pub image: Result<Pixels, FrameError>,
 }
 
-/// Loads a still image as gray (see [`load_gray`]), its error as a frame error.
+/// Loads a still image as gray (see [`crate::image::load_gray`]), its error as a frame error.
 pub fn load_frame_gray(path: &Path) -> Result<GrayImage, FrameError> {
-    load_gray(path).map_err(|e| FrameError::Read {
+    match load_frame_as(path, FrameFormat::default())? {
+        Pixels::Gray(g) => Ok(g),
+        _ => unreachable!("the default format is gray"),
+    }
+}
+
+/// Loads a still image in the form `format` asks for ([`load_frame`]), its error as a frame
+/// error.
+pub fn load_frame_as(path: &Path, format: FrameFormat) -> Result<Pixels, FrameError> {
+    load_frame(path, format).map_err(|e| FrameError::Read {
         path: path.to_owned(),
         message: match e {
             crate::image::ImageIoError::Read { source, .. }
@@ -121,6 +132,16 @@ pub fn load_frame_gray(path: &Path) -> Result<GrayImage, FrameError> {
 
 /// Reads one binary PGM (P5, 8-bit) image from a stream; `Ok(None)` at a clean end of stream.
 pub fn read_pgm<R: BufRead>(r: &mut R) -> Result<Option<GrayImage>, String> {
+    match read_pnm(r)? {
+        None => Ok(None),
+        Some(Pixels::Gray(g)) => Ok(Some(g)),
+        Some(_) => Err("expected a P5 image, got 'P6'".into()),
+    }
+}
+
+/// Reads one binary PGM (P5) or PPM (P6) 8-bit image from a stream, as a gray or an RGB
+/// frame; `Ok(None)` at a clean end of stream.
+pub fn read_pnm<R: BufRead>(r: &mut R) -> Result<Option<Pixels>, String> {
     if r.fill_buf().map_err(|e| e.to_string())?.is_empty() {
         return Ok(None);
     }
@@ -150,9 +171,11 @@ pub fn read_pgm<R: BufRead>(r: &mut R) -> Result<Option<GrayImage>, String> {
             }
         }
     }
-    if tokens[0] != "P5" {
-        return Err(format!("expected a P5 image, got '{}'", tokens[0]));
-    }
+    let channels = match tokens[0].as_str() {
+        "P5" => 1,
+        "P6" => 3,
+        other => return Err(format!("expected a P5 or P6 image, got '{other}'")),
+    };
     let num = |s: &str, what: &str| {
         s.parse::<usize>()
             .map_err(|_| format!("bad PGM {what} '{s}'"))
@@ -168,7 +191,7 @@ pub fn read_pgm<R: BufRead>(r: &mut R) -> Result<Option<GrayImage>, String> {
     if w == 0 || h == 0 || w.saturating_mul(h) > 1 << 28 {
         return Err(format!("PGM size {w}x{h} is not plausible"));
     }
-    let mut data = vec![0u8; w * h];
+    let mut data = vec![0u8; w * h * channels];
     r.read_exact(&mut data)
         .map_err(|e| format!("stream ended inside a {w}x{h} frame: {e}"))?;
     if maxval != 255 {
@@ -176,8 +199,14 @@ pub fn read_pgm<R: BufRead>(r: &mut R) -> Result<Option<GrayImage>, String> {
             *v = ((*v as usize * 255 + maxval / 2) / maxval).min(255) as u8;
         }
     }
+    if channels == 3 {
+        let rgb = data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        return RgbImage::from_vec(w, h, rgb)
+            .map(|i| Some(Pixels::Rgb(i)))
+            .map_err(|e| e.to_string());
+    }
     Image::from_vec(w, h, data)
-        .map(Some)
+        .map(|i| Some(Pixels::Gray(i)))
         .map_err(|e| e.to_string())
 }
 
@@ -186,6 +215,7 @@ struct VideoStream {
     child: Child,
     stdout: BufReader<ChildStdout>,
     count: usize,
+    bayer: Option<crate::image::BayerPattern>,
 }
 
 /// A V4L2 capture device (`/dev/videoN`), read through ffmpeg's `v4l2` input.
@@ -201,7 +231,13 @@ fn ffmpeg_program() -> String {
     std::env::var(FFMPEG_ENV).unwrap_or_else(|_| "ffmpeg".into())
 }
 
-fn open_video(path: &Path) -> Result<VideoStream, FrameError> {
+fn open_video(path: &Path, format: FrameFormat) -> Result<VideoStream, FrameError> {
+    // Colour as RGB for a family that reads it; gray otherwise (a mosaic stays one channel).
+    let (codec, pix_fmt) = if format.colour && format.bayer.is_none() {
+        ("ppm", "rgb24")
+    } else {
+        ("pgm", "gray")
+    };
     let mut command = Command::new(ffmpeg_program());
     command.args(["-v", "error", "-nostdin"]);
     if is_v4l2_device(path) {
@@ -210,7 +246,7 @@ fn open_video(path: &Path) -> Result<VideoStream, FrameError> {
     let mut child = command
         .arg("-i")
         .arg(path)
-        .args(["-f", "image2pipe", "-c:v", "pgm", "-pix_fmt", "gray", "-"])
+        .args(["-f", "image2pipe", "-c:v", codec, "-pix_fmt", pix_fmt, "-"])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -233,16 +269,20 @@ fn open_video(path: &Path) -> Result<VideoStream, FrameError> {
         child,
         stdout: BufReader::with_capacity(1 << 20, stdout),
         count: 0,
+        bayer: format.bayer,
     })
 }
 
 impl VideoStream {
     /// The next frame, `None` at the end; an error ends the stream.
-    fn next_frame(&mut self) -> Option<Result<GrayImage, FrameError>> {
-        match read_pgm(&mut self.stdout) {
+    fn next_frame(&mut self) -> Option<Result<Pixels, FrameError>> {
+        match read_pnm(&mut self.stdout) {
             Ok(Some(img)) => {
                 self.count += 1;
-                Some(Ok(img))
+                Some(Ok(match (img, self.bayer) {
+                    (Pixels::Gray(g), Some(p)) => Pixels::Bayer(g, p),
+                    (other, _) => other,
+                }))
             }
             Ok(None) => {
                 let status = self.child.wait();
@@ -290,6 +330,7 @@ pub struct FrameReader {
     items: std::vec::IntoIter<InputItem>,
     video: Option<VideoStream>,
     index: usize,
+    format: FrameFormat,
 }
 
 impl FrameReader {
@@ -304,10 +345,17 @@ impl FrameReader {
             items: items.into_iter(),
             video: None,
             index: 0,
+            format: FrameFormat::default(),
         }
     }
 
-    fn emit(&mut self, source: String, image: Result<GrayImage, FrameError>) -> Frame {
+    /// Frames in the form `format` asks for (by default gray, colour files by their luma).
+    pub fn with_format(mut self, format: FrameFormat) -> Self {
+        self.format = format;
+        self
+    }
+
+    fn emit(&mut self, source: String, image: Result<Pixels, FrameError>) -> Frame {
         let f = Frame {
             index: self.index,
             source,
@@ -337,7 +385,7 @@ impl Iterator for FrameReader {
             }
             match self.items.next()? {
                 InputItem::Image(p) => {
-                    let img = load_frame_gray(&p);
+                    let img = load_frame_as(&p, self.format);
                     return Some(self.emit(p.display().to_string(), img));
                 }
                 InputItem::Unreadable(p, message) => {
@@ -347,7 +395,7 @@ impl Iterator for FrameReader {
                     };
                     return Some(self.emit(p.display().to_string(), Err(e)));
                 }
-                InputItem::Video(p) => match open_video(&p) {
+                InputItem::Video(p) => match open_video(&p, self.format) {
                     Ok(v) => self.video = Some(v),
                     Err(e) => return Some(self.emit(p.display().to_string(), Err(e))),
                 },
@@ -378,9 +426,66 @@ mod tests {
     }
 
     #[test]
+    fn a_ppm_stream_gives_rgb_frames_and_read_pgm_refuses_them() {
+        let mut bytes = b"P6\n2 1\n255\n".to_vec();
+        bytes.extend_from_slice(&[1, 2, 3, 4, 5, 6]);
+        let f = read_pnm(&mut Cursor::new(bytes.clone())).unwrap().unwrap();
+        let Pixels::Rgb(rgb) = f else {
+            panic!("an RGB frame")
+        };
+        assert_eq!(rgb.as_slice(), &[[1, 2, 3], [4, 5, 6]]);
+        assert!(read_pgm(&mut Cursor::new(bytes)).is_err());
+    }
+
+    #[test]
+    fn files_come_in_the_form_asked_for() {
+        use crate::image::{save_rgb, BayerPattern};
+        let dir = tempfile::tempdir().unwrap();
+        let (g, c) = (dir.path().join("g.png"), dir.path().join("c.png"));
+        crate::image::save_gray(&g, &GrayImage::filled(4, 2, 9)).unwrap();
+        save_rgb(&c, &RgbImage::filled(4, 2, [200, 100, 40])).unwrap();
+        let read = |format| -> Vec<Pixels> {
+            FrameReader::new(&[g.clone(), c.clone()])
+                .with_format(format)
+                .map(|f| f.image.unwrap())
+                .collect()
+        };
+        let luma =
+            crate::image::gray_from_rgb_bt601(&RgbImage::filled(4, 2, [200, 100, 40]).view());
+        assert_eq!(
+            read(FrameFormat::default()),
+            [
+                Pixels::Gray(GrayImage::filled(4, 2, 9)),
+                Pixels::Gray(luma.clone())
+            ]
+        );
+        let colour = FrameFormat {
+            colour: true,
+            bayer: Some(BayerPattern::Gbrg),
+        };
+        assert_eq!(
+            read(colour),
+            [
+                Pixels::Bayer(GrayImage::filled(4, 2, 9), BayerPattern::Gbrg),
+                Pixels::Rgb(RgbImage::filled(4, 2, [200, 100, 40]))
+            ]
+        );
+        let mosaic = FrameFormat {
+            colour: false,
+            bayer: Some(BayerPattern::Rggb),
+        };
+        assert_eq!(
+            read(mosaic)[1],
+            Pixels::Gray(luma),
+            "a colour file is no mosaic"
+        );
+    }
+
+    #[test]
     fn malformed_streams_are_errors() {
         for bad in [
-            &b"P6\n1 1\n255\n\0\0\0"[..],
+            &b"P6\n1 1\n255\n\0\0"[..],
+            b"P4\n1 1\n255\n\0",
             b"P5\n4 4\n255\n\x01\x02",
             b"P5\n0 4\n255\n",
             b"P5\n1 1\n",
@@ -414,7 +519,7 @@ mod tests {
             })
             .collect();
         assert_eq!(names, ["a.png", "b.png", "broken.png", "missing.png"]);
-        assert!(frames[0].image.is_ok() && frames[1].image.is_ok());
+        assert!(matches!(frames[0].image, Ok(Pixels::Gray(_))) && frames[1].image.is_ok());
         assert!(frames[2].image.is_err() && frames[3].image.is_err());
         assert_eq!(
             frames.iter().map(|f| f.index).collect::<Vec<_>>(),

@@ -39,7 +39,8 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use crate::geometry::{rotation_from_rpy, CameraMount, MarkerToCamera};
 
 /// Which autopilot reads the messages.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Autopilot {
     /// ArduPilot: LANDING_TARGET in body forward-right-down axes.

@@ -73,7 +73,9 @@
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{check_positive, render_print, Identified, MarkerError, MarkerFamily, Notes, Scratch};
+use super::{
+    check_positive, render_print, Identified, Input, MarkerError, MarkerFamily, Notes, Scratch,
+};
 use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{region_of_box, sample_bilinear, GrayImage, ImageView};
@@ -1598,10 +1600,11 @@ impl MarkerFamily for ConcentricMarker {
 
     fn candidates(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         scratch: &mut Work,
         out: &mut Vec<ConcentricCandidate>,
     ) {
+        let frame = &input.gray;
         let big = frame.width() * frame.height() >= COARSE_MIN_PIXELS;
         // A second call in one frame (its notes start empty) is the search widened after the
         // first one's candidates gave no pose (`widen_search`): the whole frame, all its edges.
@@ -1665,10 +1668,11 @@ impl MarkerFamily for ConcentricMarker {
 
     fn identify(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         _scratch: &mut Work,
         candidate: &ConcentricCandidate,
     ) -> Option<Identified<ConcentricCandidate>> {
+        let frame = &input.gray;
         let c = candidate;
         let (first, parity) = orient_level(frame, c.levels[0].as_ref()?, self.params.min_contrast)?;
         let mut out = ConcentricCandidate {
@@ -1695,12 +1699,13 @@ impl MarkerFamily for ConcentricMarker {
 
     fn keypoints(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         camera: &Camera,
         identified: &Identified<ConcentricCandidate>,
         scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> bool {
+        let frame = &input.gray;
         out.clear();
         let c = identified.candidate;
         // Raw (uncorrected) ideal-pixel centres, kept for `refine_keypoints`, in `out`'s order.

@@ -34,7 +34,7 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{GrayImage, ImageView};
+use crate::image::{FrameView, GrayImage, ImageView};
 use crate::imgproc::contours::Contours;
 use crate::imgproc::integral::RowBand;
 use crate::pose::{Correspondence, PoseEstimate};
@@ -44,7 +44,8 @@ pub use helipad::{HelipadMarker, HelipadParams};
 pub use square::{SquareMarker, SquareParams};
 
 /// The marker families this build can detect. New families add a variant here.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Family {
     /// A black square with a white margin and one white orientation square inside: the border
@@ -184,6 +185,71 @@ pub struct Identified<C> {
     pub candidate: C,
     /// How sure the family is, higher is better (family-specific scale).
     pub score: f64,
+}
+
+/// What a family reads of a frame ([`MarkerFamily::reads`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reads {
+    /// The gray view only (made once per frame from a colour frame or a mosaic).
+    Gray,
+    /// The colour frame only (RGB, or a raw mosaic as it came); a gray frame is an error.
+    Colour,
+    /// Both.
+    GrayAndColour,
+}
+
+impl Reads {
+    /// Whether the family reads the gray view.
+    pub fn gray(&self) -> bool {
+        !matches!(self, Reads::Colour)
+    }
+
+    /// Whether the family reads colour.
+    pub fn colour(&self) -> bool {
+        !matches!(self, Reads::Gray)
+    }
+}
+
+/// A frame as a family's stages see it.
+#[derive(Clone, Copy, Debug)]
+pub struct Input<'a> {
+    /// The gray view: the frame itself when it is gray, else made from it once per frame
+    /// ([`FrameView::gray_into`]); empty (0×0) for a family that reads colour only.
+    pub gray: ImageView<'a, u8>,
+    /// The colour frame (RGB, or the mosaic as it came, without a copy) for a family that reads
+    /// colour; `None` for one that does not.
+    pub colour: Option<FrameView<'a>>,
+}
+
+impl<'a> Input<'a> {
+    /// The input of a gray family for the gray frame `gray`.
+    pub fn gray(gray: ImageView<'a, u8>) -> Self {
+        Self { gray, colour: None }
+    }
+
+    /// Width, pixels.
+    pub fn width(&self) -> usize {
+        self.colour.map_or(self.gray.width(), |c| c.width())
+    }
+
+    /// Height, pixels.
+    pub fn height(&self) -> usize {
+        self.colour.map_or(self.gray.height(), |c| c.height())
+    }
+
+    /// A region of it, without a copy; `None` when it is not inside.
+    pub fn roi(&self, col: usize, row: usize, width: usize, height: usize) -> Option<Input<'a>> {
+        let gray = if self.gray.width() == 0 {
+            self.gray
+        } else {
+            self.gray.roi(col, row, width, height).ok()?
+        };
+        let colour = match self.colour {
+            Some(c) => Some(c.roi(col, row, width, height).ok()?),
+            None => None,
+        };
+        Some(Input { gray, colour })
+    }
 }
 
 /// Buffers and frame facts a detector lends to its family's stages, generic over the family's
@@ -340,7 +406,8 @@ impl Serialize for Notes {
 }
 
 /// Day or night processing (a family option: `helipad`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum LightMode {
     /// Daylight: the frame as it is.
@@ -394,6 +461,11 @@ pub trait MarkerFamily: Send + Sync + 'static {
         1
     }
 
+    /// What the family reads of a frame; the default: the gray view only.
+    fn reads(&self) -> Reads {
+        Reads::Gray
+    }
+
     /// Called at the start of every frame, before stage 1: a family clears its per-frame
     /// notes here. The default does nothing.
     fn start_frame(&self, _scratch: &mut Scratch<Self::Scratch>) {}
@@ -401,7 +473,7 @@ pub trait MarkerFamily: Send + Sync + 'static {
     /// Stage 1: candidate shapes in the frame, appended to `out` (cleared by the caller).
     fn candidates(
         &self,
-        frame: &ImageView<'_, u8>,
+        frame: &Input<'_>,
         scratch: &mut Scratch<Self::Scratch>,
         out: &mut Vec<Self::Candidate>,
     );
@@ -410,7 +482,7 @@ pub trait MarkerFamily: Send + Sync + 'static {
     /// `scratch` holds what stage 1 left in it (for example a preprocessed copy of the frame).
     fn identify(
         &self,
-        frame: &ImageView<'_, u8>,
+        frame: &Input<'_>,
         scratch: &mut Scratch<Self::Scratch>,
         candidate: &Self::Candidate,
     ) -> Option<Identified<Self::Candidate>>;
@@ -419,7 +491,7 @@ pub trait MarkerFamily: Send + Sync + 'static {
     /// Returns false when refinement fails.
     fn keypoints(
         &self,
-        frame: &ImageView<'_, u8>,
+        frame: &Input<'_>,
         camera: &Camera,
         identified: &Identified<Self::Candidate>,
         scratch: &mut Scratch<Self::Scratch>,
@@ -445,7 +517,7 @@ pub trait MarkerFamily: Send + Sync + 'static {
     /// reprojection check applies to. The default has none.
     fn direct_pose(
         &self,
-        _frame: &ImageView<'_, u8>,
+        _frame: &Input<'_>,
         _camera: &Camera,
         _identified: &Identified<Self::Candidate>,
         _scratch: &mut Scratch<Self::Scratch>,
@@ -503,20 +575,22 @@ pub trait AnyFamily: Send + Sync {
     fn keypoints_m(&self) -> &[Vector3<f64>];
     /// See [`MarkerFamily::rotational_symmetry`].
     fn rotational_symmetry(&self) -> usize;
+    /// See [`MarkerFamily::reads`].
+    fn reads(&self) -> Reads;
     /// The frame's context, which the detector fills in.
     fn context_mut(&mut self) -> &mut FrameContext;
     /// See [`MarkerFamily::start_frame`].
     fn start_frame(&mut self);
     /// Stage 1 into the family's own list; how many candidates it found.
-    fn candidates(&mut self, frame: &ImageView<'_, u8>) -> usize;
+    fn candidates(&mut self, frame: &Input<'_>) -> usize;
     /// Stage 2 on every candidate, the identified ones sorted best first (ties in candidate
     /// order); how many passed.
-    fn identify(&mut self, frame: &ImageView<'_, u8>) -> usize;
+    fn identify(&mut self, frame: &Input<'_>) -> usize;
     /// Stage 3 on the `k`-th identified candidate (best first).
     fn keypoints(
         &mut self,
         k: usize,
-        frame: &ImageView<'_, u8>,
+        frame: &Input<'_>,
         camera: &Camera,
         out: &mut Vec<Correspondence>,
     ) -> bool;
@@ -532,7 +606,7 @@ pub trait AnyFamily: Send + Sync {
     fn direct_pose(
         &mut self,
         k: usize,
-        frame: &ImageView<'_, u8>,
+        frame: &Input<'_>,
         camera: &Camera,
         out: &mut Vec<Correspondence>,
     ) -> Option<PoseEstimate>;
@@ -598,6 +672,10 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
         self.family.rotational_symmetry()
     }
 
+    fn reads(&self) -> Reads {
+        self.family.reads()
+    }
+
     fn context_mut(&mut self) -> &mut FrameContext {
         &mut self.scratch.context
     }
@@ -606,14 +684,14 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
         self.family.start_frame(&mut self.scratch);
     }
 
-    fn candidates(&mut self, frame: &ImageView<'_, u8>) -> usize {
+    fn candidates(&mut self, frame: &Input<'_>) -> usize {
         self.candidates.clear();
         self.family
             .candidates(frame, &mut self.scratch, &mut self.candidates);
         self.candidates.len()
     }
 
-    fn identify(&mut self, frame: &ImageView<'_, u8>) -> usize {
+    fn identify(&mut self, frame: &Input<'_>) -> usize {
         self.identified.clear();
         for c in &self.candidates {
             if let Some(id) = self.family.identify(frame, &mut self.scratch, c) {
@@ -635,7 +713,7 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
     fn keypoints(
         &mut self,
         k: usize,
-        frame: &ImageView<'_, u8>,
+        frame: &Input<'_>,
         camera: &Camera,
         out: &mut Vec<Correspondence>,
     ) -> bool {
@@ -664,7 +742,7 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
     fn direct_pose(
         &mut self,
         k: usize,
-        frame: &ImageView<'_, u8>,
+        frame: &Input<'_>,
         camera: &Camera,
         out: &mut Vec<Correspondence>,
     ) -> Option<PoseEstimate> {

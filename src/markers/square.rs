@@ -21,9 +21,9 @@
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{check_positive, render_print, Identified, MarkerError, MarkerFamily, Scratch};
+use super::{check_positive, render_print, Identified, Input, MarkerError, MarkerFamily, Scratch};
 use crate::geometry::Camera;
-use crate::image::{sample_bilinear, GrayImage, ImageView};
+use crate::image::{sample_bilinear, GrayImage};
 use crate::imgproc::edges::{fit_straight_edge, linear_light_table, polygon_corners};
 use crate::imgproc::polygon::{approx_polygon_closed, normalize_quad};
 use crate::imgproc::threshold::{adaptive_threshold_mean, AdaptiveThresholdParams};
@@ -180,7 +180,8 @@ impl MarkerFamily for SquareMarker {
         &self.keypoints_m
     }
 
-    fn candidates(&self, frame: &ImageView<'_, u8>, scratch: &mut Scratch, out: &mut Vec<Quad>) {
+    fn candidates(&self, input: &Input<'_>, scratch: &mut Scratch, out: &mut Vec<Quad>) {
+        let frame = &input.gray;
         let (w, h) = (frame.width(), frame.height());
         if w < 8 || h < 8 {
             return;
@@ -225,10 +226,11 @@ impl MarkerFamily for SquareMarker {
 
     fn identify(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         _scratch: &mut Scratch,
         candidate: &Quad,
     ) -> Option<Identified<Quad>> {
+        let frame = &input.gray;
         let corners_px = &candidate.corners_px;
         let unit = UNIT_CORNERS.map(|(x, y)| Vector2::new(x, y));
         let hmg = fit_homography(&unit, corners_px)?;
@@ -296,12 +298,13 @@ impl MarkerFamily for SquareMarker {
 
     fn keypoints(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         camera: &Camera,
         identified: &Identified<Quad>,
         scratch: &mut Scratch,
         out: &mut Vec<Correspondence>,
     ) -> bool {
+        let frame = &input.gray;
         out.clear();
         let corners_px = identified.candidate.corners_px;
         let mut lines = [(Vector2::zeros(), 0.0); 4];

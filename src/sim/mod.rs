@@ -1445,7 +1445,8 @@ enum Hit {
 }
 
 /// What the sensor delivers.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum ColorMode {
     /// 8-bit luminance.
     #[default]
@@ -1478,11 +1479,7 @@ impl RenderedImage {
 
 /// The colour (0 R, 1 G, 2 B) of photosite (row, col) of an RGGB mosaic.
 pub fn bayer_channel(row: usize, col: usize) -> usize {
-    match (row % 2, col % 2) {
-        (0, 0) => 0,
-        (1, 1) => 2,
-        _ => 1,
-    }
+    crate::image::BayerPattern::Rggb.channel(col, row)
 }
 
 /// Largest sub-pixel grid side.

@@ -98,7 +98,8 @@ pub fn luminance(rgb: [f64; 3]) -> f64 {
 
 /// The papers' point patterns, with the layouts touchdown uses (the papers give the sizes,
 /// not every position; ours are asymmetric so that the yaw is unambiguous).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum PointPattern {
     /// Paper 002 §4.1: four high-power infrared LEDs spanning 38 cm on a black board, three in

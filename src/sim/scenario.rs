@@ -36,7 +36,8 @@ pub enum SimError {
 }
 
 /// The built-in scenarios.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum ScenarioName {
     /// Daylight descent from 10 m to 1.2 m with lateral drift, yaw changes and small tilts.
@@ -104,7 +105,8 @@ impl ScenarioName {
 }
 
 /// Camera presets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum CameraPreset {
     /// 640×480, 75° horizontal, mild barrel distortion: a global-shutter board camera as in paper 000.

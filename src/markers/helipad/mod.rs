@@ -58,8 +58,8 @@ use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_positive, render_print_levels, Identified, LightMode, MarkerError, MarkerFamily, Notes,
-    Scratch,
+    check_positive, render_print_levels, Identified, Input, LightMode, MarkerError, MarkerFamily,
+    Notes, Scratch,
 };
 use crate::geometry::conic::fit_ellipse_trimmed;
 use crate::geometry::AltitudePhase;
@@ -1162,12 +1162,8 @@ impl MarkerFamily for HelipadMarker {
         2
     }
 
-    fn candidates(
-        &self,
-        frame: &ImageView<'_, u8>,
-        scratch: &mut Work,
-        out: &mut Vec<HelipadCandidate>,
-    ) {
+    fn candidates(&self, input: &Input<'_>, scratch: &mut Work, out: &mut Vec<HelipadCandidate>) {
+        let frame = &input.gray;
         let (w, h) = (frame.width(), frame.height());
         if w < 16 || h < 16 {
             return;
@@ -1225,10 +1221,11 @@ impl MarkerFamily for HelipadMarker {
 
     fn identify(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         scratch: &mut Work,
         candidate: &HelipadCandidate,
     ) -> Option<Identified<HelipadCandidate>> {
+        let frame = &input.gray;
         let c = candidate;
         let model = Self::h_corners_m(&self.dims);
         let hmg = fit_homography(&model, &c.corners_px)?;
@@ -1363,12 +1360,13 @@ impl MarkerFamily for HelipadMarker {
 
     fn keypoints(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         camera: &Camera,
         identified: &Identified<HelipadCandidate>,
         scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> bool {
+        let frame = &input.gray;
         out.clear();
         let c = identified.candidate;
         if self.params.conic_only {
@@ -1402,12 +1400,13 @@ impl MarkerFamily for HelipadMarker {
 
     fn direct_pose(
         &self,
-        frame: &ImageView<'_, u8>,
+        input: &Input<'_>,
         camera: &Camera,
         identified: &Identified<HelipadCandidate>,
         scratch: &mut Work,
         out: &mut Vec<Correspondence>,
     ) -> Option<PoseEstimate> {
+        let frame = &input.gray;
         out.clear();
         let c = identified.candidate;
         // The outline's corners are the keypoints reported; through their homography the

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The accuracy rows at the top of BENCHMARKS.md: `touchdown demo` (tracked, global640, 90
+# frames at 15 fps, seed 1) for every family over every scenario, one markdown row each.
+#
+#   cargo build --release && scripts/accuracy_table.sh [TOUCHDOWN_BINARY] [SCENARIOS...]
+set -euo pipefail
+bin=${1:-target/release/touchdown}
+shift || true
+scenarios=("$@")
+if [ ${#scenarios[@]} -eq 0 ]; then
+    scenarios=(landing-day dusk oblique hover-moving occlusion night blur clutter empty touchdown)
+fi
+echo "| family | scenario | TP / FP / FN | position % of range, median | rotation °, median | detector ms, median |"
+echo "|---|---|---|---|---|---|"
+for fam in square concentric helipad; do
+    for scen in "${scenarios[@]}"; do
+        table=$("$bin" demo --family "$fam" --scenario "$scen" --frames 90 --fps 15)
+        cell() { grep -F "| $1 |" <<<"$table" | head -1 | awk -F'|' '{print $3}' | xargs; }
+        median() { cell "$1" | awk -F' / ' '{print $2}'; }
+        echo "| $fam | $scen | $(cell 'TP / FP / FN') | $(median 'position error % of range') | $(median 'rotation error deg') | $(median 'elapsed ms (mean / median / p95)') |"
+    done
+done
