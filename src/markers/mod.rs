@@ -786,6 +786,37 @@ mod tests {
     use super::*;
 
     #[test]
+    fn note_names_are_the_serde_names() {
+        use crate::geometry::AltitudePhase;
+        fn same<T: Serialize>(v: T, name: &str) {
+            assert_eq!(serde_json::to_string(&v).unwrap(), format!("\"{name}\""));
+        }
+        for l in [LightMode::Day, LightMode::Night, LightMode::Auto] {
+            same(l, l.name());
+        }
+        for p in [
+            AltitudePhase::Approaching,
+            AltitudePhase::Hovering,
+            AltitudePhase::Descending,
+            AltitudePhase::TouchDown,
+        ] {
+            same(p, p.name());
+        }
+        use concentric::MarkerLevel;
+        for l in [MarkerLevel::Outer, MarkerLevel::Inner, MarkerLevel::Both] {
+            same(l, l.name());
+        }
+        use helipad::PoseMethod;
+        for m in [
+            PoseMethod::Keypoints,
+            PoseMethod::KeypointsAndConic,
+            PoseMethod::Conic,
+        ] {
+            same(m, m.name());
+        }
+    }
+
+    #[test]
     fn notes_keep_their_order_and_replace_in_place() {
         let mut n = Notes::default();
         n.set("b", NoteValue::Text("x"));
