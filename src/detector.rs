@@ -198,7 +198,7 @@ pub struct Detector {
     params: DetectorParams,
     /// The gray view of a colour frame or a mosaic, and the mosaic conversion's rows.
     gray: GrayImage,
-    mosaic_rows: Vec<u32>,
+    mosaic_rows: Vec<i32>,
     /// Candidates found and identified in the last frame.
     counts: (usize, usize),
     correspondences: Vec<Correspondence>,

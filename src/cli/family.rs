@@ -34,8 +34,8 @@ impl FamilyOptionArgs {
 #[derive(Clone, Debug, Args)]
 pub(crate) struct FrameArgs {
     /// Single-channel frames are raw Bayer mosaics of this pattern (RGGB, BGGR, GRBG or GBRG):
-    /// colour families read the mosaic as it is, the others its gray view (the 3×3 binomial
-    /// mean, R/4 + G/2 + B/4 at every photosite).
+    /// colour families read the mosaic as it is, the others its gray view (R/4 + G/2 + B/4 of
+    /// the colours round each photosite, in linear light).
     #[arg(long, value_name = "PATTERN")]
     pub(crate) bayer: Option<BayerPattern>,
 }

@@ -3,11 +3,12 @@
 //!
 //! A mosaic holds one 8-bit value per photosite; [`BayerPattern`] names the colour of the 2×2
 //! cell at the top-left of the frame (RGGB: R at even rows and even columns, B at odd rows and
-//! odd columns, G elsewhere). Its gray view ([`gray_from_bayer_into`]) is the mean of the four
-//! 2×2 cells that contain the pixel, i.e. the mosaic under the 3×3 binomial kernel
-//! [1 2 1; 2 4 2; 1 2 1]/16, taken in linear light: at every photosite of each of the four
-//! patterns that weighs the colours round it as R/4 + G/2 + B/4, centred on the pixel itself (a
-//! plain 2×2 average would sit half a pixel off), with the frame's border mirrored about its
+//! odd columns, G elsewhere). Its gray view ([`gray_from_bayer_into`]) is the mosaic in linear
+//! light under the separable 5-tap filter [−1 4 10 4 −1]/16 on each axis ([`MOSAIC_TAPS`]),
+//! whose taps of each of the four parities of a 2×2 cell sum to ¼: at every photosite of each of
+//! the four patterns it weighs the colours round it as R/4 + G/2 + B/4, centred on the pixel
+//! itself (a plain 2×2 average would sit half a pixel off), and it keeps more of the image's
+//! detail than the 3×3 binomial that does the same. The frame's border is mirrored about its
 //! outer photosites (which keeps the pattern's phase).
 
 use super::{GrayImage, ImageError, ImageView, Rgb, RgbImage};
@@ -172,7 +173,7 @@ impl<'a> FrameView<'a> {
     /// Its gray view into `out`: a gray frame copied, RGB as BT.601 luma
     /// ([`super::gray_from_rgb_bt601_into`]), a mosaic as [`gray_from_bayer_into`] (`rows` its
     /// work buffer).
-    pub fn gray_into(&self, rows: &mut Vec<u32>, out: &mut GrayImage) {
+    pub fn gray_into(&self, rows: &mut Vec<i32>, out: &mut GrayImage) {
         match self {
             FrameView::Gray(v) => {
                 out.resize(v.width(), v.height());
@@ -281,16 +282,24 @@ fn encode_sum(t: &GammaTables, sum: u32) -> u8 {
     t.from_linear[k as usize]
 }
 
-/// The gray view of a Bayer mosaic (see the module docs): each pixel the 3×3 binomial mean of
-/// the mosaic about it, taken in linear light ([`MOSAIC_GAMMA`]) and encoded back: the
-/// luminance-like R/4 + G/2 + B/4 of the colours round it for every `pattern` (the pattern
-/// names the colours; the weights are the same for all four). A mean of gamma-encoded values
-/// would move a sharp edge toward its bright side, a fifth of a pixel on the demo's flights.
-/// `rows` is a work buffer (three rows of linear light); `out` is resized.
+/// The 5-tap filter of the mosaic's gray view on each axis, in sixteenths: its even taps and its
+/// odd taps each sum to ½ (so a colour's photosites cancel out: no response at the Nyquist
+/// frequency), and its response 5/8 + ½·cos ω − ⅛·cos 2ω is flat to second order at zero.
+pub const MOSAIC_TAPS: [i32; 5] = [-1, 4, 10, 4, -1];
+
+/// The gray view of a Bayer mosaic (see the module docs): the mosaic in linear light
+/// ([`MOSAIC_GAMMA`]) under [`MOSAIC_TAPS`] along the rows and the columns, clamped at black and
+/// encoded back: R/4 + G/2 + B/4 of the colours round each pixel for every `pattern` (the
+/// pattern names the colours; the weights are the same for all four). A mean of gamma-encoded
+/// values would move a sharp edge toward its bright side, a fifth of a pixel on the demo's
+/// flights; the 3×3 binomial, which also cancels the colours, blurs more (a response of 0.5
+/// against 0.75 at half the Nyquist frequency) and lost the helipad's far, dim frames (dusk
+/// landing: 69 of 90 against 89 in gray). `rows` is a work buffer (five rows of linear light
+/// and one of their column sums); `out` is resized.
 pub fn gray_from_bayer_into(
     mosaic: &ImageView<'_, u8>,
     pattern: BayerPattern,
-    rows: &mut Vec<u32>,
+    rows: &mut Vec<i32>,
     out: &mut GrayImage,
 ) {
     let _ = pattern;
@@ -301,32 +310,54 @@ pub fn gray_from_bayer_into(
         return;
     }
     rows.clear();
-    rows.resize(3 * w, 0);
-    let linearise = |r: usize, dst: &mut [u32]| {
+    rows.resize(6 * w, 0);
+    let (ring, column) = rows.split_at_mut(5 * w);
+    let linearise = |r: usize, dst: &mut [i32]| {
         for (d, &v) in dst.iter_mut().zip(mosaic.row(r)) {
-            *d = t.to_linear[v as usize];
+            *d = t.to_linear[v as usize] as i32;
         }
     };
-    // Ring of the linear rows r − 1, r, r + 1 (mirrored at the borders).
-    let (mut up, mut mid, mut down) = (0, w, 2 * w);
-    linearise(mirror(-1, h), &mut rows[up..up + w]);
-    linearise(0, &mut rows[mid..mid + w]);
+    // Ring of the linear rows r − 2 … r + 2 (mirrored at the borders); row k of the frame is in
+    // slot k mod 5.
+    for k in -2..=1isize {
+        let slot = k.rem_euclid(5) as usize;
+        linearise(mirror(k, h), &mut ring[slot * w..(slot + 1) * w]);
+    }
     for r in 0..h {
-        linearise(mirror(r as isize + 1, h), &mut rows[down..down + w]);
-        let column = |c: usize| rows[up + c] + 2 * rows[mid + c] + rows[down + c];
-        let dst = out.row_mut(r);
-        if w == 1 {
-            dst[0] = encode_sum(t, 4 * column(0));
-        } else {
-            // The vertical sums of three columns, slid along the row.
-            let (mut left, mut centre) = (column(1), column(0));
-            for (c, d) in dst.iter_mut().enumerate() {
-                let right = column(mirror(c as isize + 1, w));
-                *d = encode_sum(t, left + 2 * centre + right);
-                (left, centre) = (centre, right);
+        let next = (r + 2) % 5;
+        linearise(
+            mirror(r as isize + 2, h),
+            &mut ring[next * w..(next + 1) * w],
+        );
+        // The columns' vertical sums, in sixteenths.
+        column.fill(0);
+        for (k, &tap) in MOSAIC_TAPS.iter().enumerate() {
+            let slot = (r as isize + k as isize - 2).rem_euclid(5) as usize;
+            for (c, &v) in column.iter_mut().zip(&ring[slot * w..(slot + 1) * w]) {
+                *c += tap * v;
             }
         }
-        (up, mid, down) = (mid, down, up);
+        let dst = out.row_mut(r);
+        // Sixteen times the mean for the inverse table (the taps give 256 times it).
+        let encode = |sum: i64| encode_sum(t, (sum.max(0) >> 4) as u32);
+        let at_border = |c: usize| {
+            let mut sum = 0i64;
+            for (k, &tap) in MOSAIC_TAPS.iter().enumerate() {
+                let cc = mirror(c as isize + k as isize - 2, w);
+                sum += i64::from(tap) * i64::from(column[cc]);
+            }
+            sum
+        };
+        for c in (0..w.min(2)).chain(w.saturating_sub(2).max(2)..w) {
+            dst[c] = encode(at_border(c));
+        }
+        if w > 4 {
+            for (d, win) in dst[2..w - 2].iter_mut().zip(column.windows(5)) {
+                let sum = i64::from(win[2]) * 10 + i64::from(win[1] + win[3]) * 4
+                    - i64::from(win[0] + win[4]);
+                *d = encode(sum);
+            }
+        }
     }
 }
 
@@ -335,7 +366,8 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// The documented conversion written out per pixel, in floating point.
+    /// The documented conversion written out per pixel, in floating point (the taps' products
+    /// summed in their own order; the fixed point truncates the sum to 1/16 of a linear level).
     fn reference(m: &GrayImage) -> Vec<f64> {
         let (w, h) = (m.width(), m.height());
         let lin = |v: u8| (v as f64 / 255.0).powf(MOSAIC_GAMMA);
@@ -343,14 +375,14 @@ mod tests {
         for r in 0..h {
             for c in 0..w {
                 let mut s = 0.0;
-                for (dr, kr) in [(-1isize, 1.0), (0, 2.0), (1, 1.0)] {
-                    for (dc, kc) in [(-1isize, 1.0), (0, 2.0), (1, 1.0)] {
-                        let rr = mirror(r as isize + dr, h);
-                        let cc = mirror(c as isize + dc, w);
-                        s += kr * kc * lin(m.get(cc, rr).unwrap());
+                for (i, kr) in MOSAIC_TAPS.iter().enumerate() {
+                    for (j, kc) in MOSAIC_TAPS.iter().enumerate() {
+                        let rr = mirror(r as isize + i as isize - 2, h);
+                        let cc = mirror(c as isize + j as isize - 2, w);
+                        s += f64::from(kr * kc) * lin(m.get(cc, rr).unwrap());
                     }
                 }
-                out.push(255.0 * (s / 16.0).powf(1.0 / MOSAIC_GAMMA));
+                out.push(255.0 * (s / 256.0).max(0.0).powf(1.0 / MOSAIC_GAMMA));
             }
         }
         out
@@ -426,7 +458,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn the_gray_view_of_a_mosaic_is_the_documented_binomial_mean(
+        fn the_gray_view_of_a_mosaic_is_the_documented_filter_in_linear_light(
             w in 1usize..12,
             h in 1usize..9,
             seed in any::<u64>(),
