@@ -7,8 +7,11 @@
 //! and a translation. The Jacobians are analytic. The normal equations are assembled block by
 //! block (intrinsics × intrinsics, intrinsics × view, view × view) and solved densely: with a
 //! few dozen views that is a matrix of a few hundred rows, far from needing a sparse solver.
+//! The loop (damping, acceptance, stopping) is the pose's: [`crate::pose::lm::levenberg_marquardt`].
 
 use nalgebra::{DMatrix, DVector, Matrix2x3, Matrix3, Rotation3, SMatrix, Vector2, Vector3};
+
+use crate::pose::lm::{levenberg_marquardt, LmLoop};
 
 use crate::geometry::{skew, Distortion};
 
@@ -296,28 +299,6 @@ fn apply(
     (out, poses)
 }
 
-/// Sum of squared reprojection errors, `None` when a corner falls behind the camera.
-fn cost(
-    intr: &Intrinsics,
-    poses: &[ViewPose],
-    board: &[Vector3<f64>],
-    observations: &[Vec<Vector2<f64>>],
-) -> Option<f64> {
-    let mut sse = 0.0;
-    for (pose, obs) in poses.iter().zip(observations) {
-        for (x, uv) in board.iter().zip(obs) {
-            let p = pose.rotation * x + pose.translation;
-            let (proj, _, _) = intr.project(&p)?;
-            let r = proj - uv;
-            if !r.x.is_finite() || !r.y.is_finite() {
-                return None;
-            }
-            sse += r.norm_squared();
-        }
-    }
-    Some(sse)
-}
-
 /// Minimises the reprojection error from `initial` and `poses`. `board` holds the board's points
 /// (z = 0), `observations[v][i]` the pixel of board point i in view v. `None` when the start
 /// puts a corner behind the camera.
@@ -329,57 +310,31 @@ pub fn adjust(
     options: &BundleOptions,
 ) -> Option<BundleResult> {
     let free = options.free_slots(initial.model);
-    let mut intr = initial;
-    let mut poses = poses;
-    let mut lin = linearize(&intr, &poses, board, observations, &free)?;
-    let mut lambda = 1e-3;
-    let mut iterations = 0;
-    while iterations < options.max_iterations {
-        iterations += 1;
-        let m = lin.normal.nrows();
-        let mut damped = lin.normal.clone();
-        for i in 0..m {
-            damped[(i, i)] += lambda * lin.normal[(i, i)].max(1e-12);
-        }
-        let step = match damped.cholesky() {
-            Some(ch) => -ch.solve(&lin.gradient),
-            None => {
-                lambda *= 10.0;
-                if lambda > 1e12 {
-                    break;
-                }
-                continue;
-            }
-        };
-        let (cand_intr, cand_poses) = apply(&intr, &poses, &free, &step);
-        match cost(&cand_intr, &cand_poses, board, observations) {
-            Some(c) if c < lin.sse => {
-                let gain = (lin.sse - c) / lin.sse.max(1e-300);
-                intr = cand_intr;
-                poses = cand_poses;
-                lin = linearize(&intr, &poses, board, observations, &free)?;
-                lambda = (lambda / 3.0).max(1e-12);
-                if gain < 1e-12 || step.norm() < 1e-12 {
-                    break;
-                }
-            }
-            _ => {
-                lambda *= 4.0;
-                if lambda > 1e12 {
-                    break;
-                }
-            }
-        }
-    }
+    // The pose's loop ([`levenberg_marquardt`]); the step removes the residual r = observed −
+    // projected, −r being what `linearize` sums.
+    let evaluate = |(intr, poses): &(Intrinsics, Vec<ViewPose>)| {
+        linearize(intr, poses, board, observations, &free).map(|l| (l.sse, l.normal, -l.gradient))
+    };
+    let step = |(intr, poses): &(Intrinsics, Vec<ViewPose>), delta: &DVector<f64>| {
+        apply(intr, poses, &free, delta)
+    };
+    let rules = LmLoop {
+        max_iterations: options.max_iterations,
+        min_step: 1e-12,
+        relative_tolerance: 1e-12,
+    };
+    let out = levenberg_marquardt((initial, poses), evaluate, step, &rules)?;
+    let ((intr, poses), iterations) = (out.state, out.iterations);
+    let (sse, normal) = (out.sse, out.normal);
     let n_res = 2 * board.len() * observations.len();
-    let m = lin.normal.nrows();
+    let m = normal.nrows();
     let sigma2 = if n_res > m {
-        lin.sse / (n_res - m) as f64
+        sse / (n_res - m) as f64
     } else {
         0.0
     };
     let mut std_dev = [0.0; INTRINSIC_SLOTS];
-    if let Some(inv) = lin.normal.clone().try_inverse() {
+    if let Some(inv) = normal.try_inverse() {
         for (a, &s) in free.iter().enumerate() {
             std_dev[s] = (sigma2 * inv[(a, a)]).max(0.0).sqrt();
         }
@@ -388,7 +343,7 @@ pub fn adjust(
     Some(BundleResult {
         intrinsics: intr,
         poses,
-        rms_px: (lin.sse / points).sqrt(),
+        rms_px: (sse / points).sqrt(),
         std_dev,
         iterations,
     })

@@ -288,8 +288,9 @@ fn encode_sum(t: &GammaTables, sum: u32) -> u8 {
 pub const MOSAIC_TAPS: [i32; 5] = [-1, 4, 10, 4, -1];
 
 /// The gray view of a Bayer mosaic (see the module docs): the mosaic in linear light
-/// ([`MOSAIC_GAMMA`]) under [`MOSAIC_TAPS`] along the rows and the columns, clamped at black and
-/// encoded back: R/4 + G/2 + B/4 of the colours round each pixel for every `pattern` (the
+/// ([`MOSAIC_GAMMA`]) under [`MOSAIC_TAPS`] along the rows and the columns, clamped to black
+/// and white (the filter's negative taps overshoot at a sharp edge) and encoded back:
+/// R/4 + G/2 + B/4 of the colours round each pixel for every `pattern` (the
 /// pattern names the colours; the weights are the same for all four). A mean of gamma-encoded
 /// values would move a sharp edge toward its bright side, a fifth of a pixel on the demo's
 /// flights; the 3×3 binomial, which also cancels the colours, blurs more (a response of 0.5
@@ -382,19 +383,20 @@ mod tests {
                         s += f64::from(kr * kc) * lin(m.get(cc, rr).unwrap());
                     }
                 }
-                out.push(255.0 * (s / 256.0).max(0.0).powf(1.0 / MOSAIC_GAMMA));
+                out.push(255.0 * (s / 256.0).clamp(0.0, 1.0).powf(1.0 / MOSAIC_GAMMA));
             }
         }
         out
     }
 
-    /// Whether `g` is `reference` rounded, each value within 0.5 of it (and 0.1 for the
-    /// inverse table's buckets).
+    /// Whether `g` is `reference` rounded: each value within 0.5 of it, and 0.1 for the inverse
+    /// table's buckets; near black, where the encoding's slope is steep, the linear tables'
+    /// fixed point (2⁻²⁰ of white) moves a value by up to about half a level more.
     fn matches(g: &GrayImage, reference: &[f64]) -> bool {
-        g.as_slice()
-            .iter()
-            .zip(reference)
-            .all(|(&v, &r)| (v as f64 - r).abs() <= 0.6)
+        g.as_slice().iter().zip(reference).all(|(&v, &r)| {
+            let tolerance = if r < 8.0 { 1.1 } else { 0.6 };
+            (v as f64 - r).abs() <= tolerance
+        })
     }
 
     /// A mosaic of a scene whose every pixel has colour `rgb(c, r)`.
@@ -476,7 +478,7 @@ mod tests {
             let p = BayerPattern::ALL[k];
             let (mut g, mut rows) = (GrayImage::default(), Vec::new());
             gray_from_bayer_into(&m.view(), p, &mut rows, &mut g);
-            prop_assert!(matches(&g, &reference(&m)), "{:?}", g);
+            prop_assert!(matches(&g, &reference(&m)), "{:?} {:?} {:?}", m, g, reference(&m));
             // A strided region converts like its own copy.
             let (c0, r0) = (col.min(w - 1), row.min(h - 1));
             let v = m.view().roi(c0, r0, w - c0, h - r0).unwrap();

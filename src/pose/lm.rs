@@ -5,12 +5,18 @@
 //! dR = [ω]× (their eq. 3) and updating T ← T + δT, R ← exp([ω]×)·R (eq. 4–5). We do exactly that
 //! in the marker-to-camera form X_cam = R·X + t: the residual of point i is uᵢ − π(R·Xᵢ + t),
 //! with π the full camera model (distortion included), and its Jacobian with respect to ξ is
-//! ∂π/∂P · [I₃ | −[R·Xᵢ]×]. The damping is Marquardt's, λ·diag(JᵀJ).
+//! ∂π/∂P · [I₃ | −[R·Xᵢ]×]. The damping is Marquardt's, λ·diag(JᵀJ), in
+//! [`levenberg_marquardt`], the loop the calibration's bundle adjustment runs too (generic over
+//! the parameters' dimension: a fixed 6 here, allocation-free).
 //!
 //! Covariance: Σ = σ²(JᵀJ)⁻¹ at the optimum, with σ² the residual variance SSE/(2n − 6), floored
 //! at [`LmParams::min_sigma_px`]² so that exact data does not claim zero uncertainty.
 
-use nalgebra::{Matrix2x6, Matrix3, Matrix6, Rotation3, Vector2, Vector3, Vector6};
+use nalgebra::allocator::Allocator;
+use nalgebra::{
+    DefaultAllocator, Dim, Matrix2x6, Matrix3, Matrix6, OMatrix, OVector, Rotation3, Vector2,
+    Vector3, Vector6,
+};
 
 use super::{reprojection_rms_px, Correspondence, PoseEstimate};
 use crate::geometry::{Camera, MarkerToCamera};
@@ -214,51 +220,84 @@ fn apply_update(pose: &MarkerToCamera, delta: &Vector6<f64>) -> MarkerToCamera {
     }
 }
 
-/// Refines `initial` to a local minimum of the pixel reprojection error over `corrs`.
-/// Never returns a pose worse than `initial`. With fewer than 3 points the pose is returned
-/// unrefined, without covariance.
-pub fn refine_lm(
-    corrs: &[Correspondence],
-    camera: &Camera,
-    initial: &MarkerToCamera,
-    params: &LmParams,
-) -> PoseEstimate {
-    let mut pose = *initial;
-    let unrefined = |pose: MarkerToCamera| PoseEstimate {
-        marker_to_camera: pose,
-        reproj_err_px: reprojection_rms_px(corrs, camera, &pose),
-        covariance: None,
-        inliers: corrs.len(),
-    };
-    if corrs.len() < 3 {
-        return unrefined(pose);
-    }
-    let Some((mut sse, mut jtj, mut jtr)) = linearize(corrs, camera, &pose) else {
-        return unrefined(pose);
-    };
+/// The stopping rules of [`levenberg_marquardt`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LmLoop {
+    /// Most iterations (a failed factorisation counts as one).
+    pub max_iterations: usize,
+    /// A step whose norm is under this ends the loop, not taken.
+    pub min_step: f64,
+    /// An accepted step that lowers the squared error by at most this fraction of it ends the
+    /// loop.
+    pub relative_tolerance: f64,
+}
+
+/// Where [`levenberg_marquardt`] stopped: the state, and its squared error and normal
+/// equations (for a covariance).
+#[derive(Clone, Debug)]
+pub struct LmOutcome<S, D: Dim>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    /// The refined state.
+    pub state: S,
+    /// Its sum of squared residuals.
+    pub sse: f64,
+    /// Its JᵀJ.
+    pub normal: OMatrix<f64, D, D>,
+    /// Its Jᵀr.
+    pub rhs: OVector<f64, D>,
+    /// Iterations run.
+    pub iterations: usize,
+}
+
+/// Levenberg–Marquardt with Marquardt's damping λ·diag(JᵀJ), the one loop of the pose
+/// ([`refine_lm`]) and the calibration's bundle adjustment. `evaluate` gives a state's (SSE,
+/// JᵀJ, Jᵀr), r the residual the step removes, so the step δ solves (JᵀJ + λ·diag(JᵀJ))·δ = Jᵀr,
+/// and `apply` moves a state by δ. λ starts at 1e-3; a step that does not raise the error is
+/// taken and λ divided by 10 (down to 1e-12), any other (or a failed factorisation) multiplies
+/// it by 10. The loop ends after [`LmLoop::max_iterations`], at a step under
+/// [`LmLoop::min_step`], after a taken step that lowered the error by at most
+/// [`LmLoop::relative_tolerance`] of it, or when λ passes 1e12. `None` when the start cannot be
+/// evaluated. `D` is the parameters' dimension: fixed for the pose (no allocation), dynamic for
+/// the bundle.
+pub fn levenberg_marquardt<S, D>(
+    start: S,
+    evaluate: impl Fn(&S) -> Option<(f64, OMatrix<f64, D, D>, OVector<f64, D>)>,
+    apply: impl Fn(&S, &OVector<f64, D>) -> S,
+    rules: &LmLoop,
+) -> Option<LmOutcome<S, D>>
+where
+    D: Dim,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (mut sse, mut normal, mut rhs) = evaluate(&start)?;
+    let mut state = start;
     let mut lambda = 1e-3;
-    for _ in 0..params.max_iterations {
-        let mut damped = jtj;
-        for i in 0..6 {
-            damped[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+    let mut iterations = 0;
+    while iterations < rules.max_iterations {
+        iterations += 1;
+        let mut damped = normal.clone();
+        for i in 0..normal.nrows() {
+            damped[(i, i)] += lambda * normal[(i, i)].max(1e-12);
         }
-        let Some(delta) = damped.cholesky().map(|c| c.solve(&jtr)) else {
+        let Some(delta) = damped.cholesky().map(|c| c.solve(&rhs)) else {
             lambda *= 10.0;
             continue;
         };
-        if delta.norm() < params.min_step {
-            // Converged: a step this small changes no pixel (whether or not it would lower the
-            // error, which at this point is rounding).
+        if delta.norm() < rules.min_step {
+            // Converged: a step this small changes nothing measurable (whether or not it would
+            // lower the error, which at this point is rounding).
             break;
         }
-        let candidate = apply_update(&pose, &delta);
-        match linearize(corrs, camera, &candidate) {
-            Some((new_sse, new_jtj, new_jtr)) if new_sse <= sse => {
-                let converged = sse - new_sse <= RELATIVE_TOLERANCE * sse;
-                pose = candidate;
+        let candidate = apply(&state, &delta);
+        match evaluate(&candidate) {
+            Some((new_sse, new_normal, new_rhs)) if new_sse <= sse => {
+                let converged = sse - new_sse <= rules.relative_tolerance * sse;
+                state = candidate;
                 sse = new_sse;
-                jtj = new_jtj;
-                jtr = new_jtr;
+                normal = new_normal;
+                rhs = new_rhs;
                 lambda = (lambda * 0.1).max(1e-12);
                 if converged {
                     break;
@@ -272,6 +311,47 @@ pub fn refine_lm(
             }
         }
     }
+    Some(LmOutcome {
+        state,
+        sse,
+        normal,
+        rhs,
+        iterations,
+    })
+}
+
+/// Refines `initial` to a local minimum of the pixel reprojection error over `corrs`.
+/// Never returns a pose worse than `initial`. With fewer than 3 points the pose is returned
+/// unrefined, without covariance.
+pub fn refine_lm(
+    corrs: &[Correspondence],
+    camera: &Camera,
+    initial: &MarkerToCamera,
+    params: &LmParams,
+) -> PoseEstimate {
+    let unrefined = |pose: MarkerToCamera| PoseEstimate {
+        marker_to_camera: pose,
+        reproj_err_px: reprojection_rms_px(corrs, camera, &pose),
+        covariance: None,
+        inliers: corrs.len(),
+    };
+    if corrs.len() < 3 {
+        return unrefined(*initial);
+    }
+    let rules = LmLoop {
+        max_iterations: params.max_iterations,
+        min_step: params.min_step,
+        relative_tolerance: RELATIVE_TOLERANCE,
+    };
+    let Some(out) = levenberg_marquardt(
+        *initial,
+        |pose| linearize(corrs, camera, pose),
+        apply_update,
+        &rules,
+    ) else {
+        return unrefined(*initial);
+    };
+    let (pose, sse, jtj) = (out.state, out.sse, out.normal);
     let dof = 2 * corrs.len() as i64 - 6;
     let sigma2 = if dof > 0 { sse / dof as f64 } else { 0.0 };
     let sigma2 = sigma2.max(params.min_sigma_px * params.min_sigma_px);
