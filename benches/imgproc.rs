@@ -2,7 +2,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
-use touchdown::image::GrayImage;
+use touchdown::image::{
+    gray_from_bayer_into, gray_from_rgb_bt601_into, BayerPattern, GrayImage, RgbImage,
+};
 use touchdown::imgproc::contours::Contours;
 use touchdown::imgproc::integral::{IntegralImage, RowBand};
 use touchdown::imgproc::threshold::{
@@ -61,6 +63,25 @@ fn imgproc(c: &mut Criterion) {
         });
         g.bench_with_input(BenchmarkId::new("otsu", &size), &frame, |b, f| {
             b.iter(|| otsu_threshold(black_box(&f.view())))
+        });
+        // The gray view a gray family reads of a colour frame and of a raw mosaic (the frame
+        // itself stands for the mosaic: the cost does not depend on the values).
+        let rgb = RgbImage::from_fn(frame.width(), frame.height(), |c, r| {
+            [frame.get(c, r).unwrap(); 3]
+        });
+        let (mut rows, mut gray) = (Vec::new(), GrayImage::default());
+        g.bench_with_input(BenchmarkId::new("gray_of_rgb", &size), &rgb, |b, f| {
+            b.iter(|| gray_from_rgb_bt601_into(black_box(&f.view()), &mut gray))
+        });
+        g.bench_with_input(BenchmarkId::new("gray_of_mosaic", &size), &frame, |b, f| {
+            b.iter(|| {
+                gray_from_bayer_into(
+                    black_box(&f.view()),
+                    BayerPattern::Rggb,
+                    &mut rows,
+                    &mut gray,
+                )
+            })
         });
     }
     g.finish();

@@ -340,12 +340,12 @@ pub fn gray_from_bayer_into(
         }
         let dst = out.row_mut(r);
         // Sixteen times the mean for the inverse table (the taps give 256 times it).
-        let encode = |sum: i64| encode_sum(t, (sum.max(0) >> 4) as u32);
+        // In i32: a column sum is at most 18·2²⁰ and a row of them 18² · 2²⁰ < 2³¹.
+        let encode = |sum: i32| encode_sum(t, (sum.max(0) >> 4) as u32);
         let at_border = |c: usize| {
-            let mut sum = 0i64;
+            let mut sum = 0i32;
             for (k, &tap) in MOSAIC_TAPS.iter().enumerate() {
-                let cc = mirror(c as isize + k as isize - 2, w);
-                sum += i64::from(tap) * i64::from(column[cc]);
+                sum += tap * column[mirror(c as isize + k as isize - 2, w)];
             }
             sum
         };
@@ -354,9 +354,7 @@ pub fn gray_from_bayer_into(
         }
         if w > 4 {
             for (d, win) in dst[2..w - 2].iter_mut().zip(column.windows(5)) {
-                let sum = i64::from(win[2]) * 10 + i64::from(win[1] + win[3]) * 4
-                    - i64::from(win[0] + win[4]);
-                *d = encode(sum);
+                *d = encode(10 * win[2] + 4 * (win[1] + win[3]) - (win[0] + win[4]));
             }
         }
     }
