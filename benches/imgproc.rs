@@ -2,9 +2,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
-use touchdown::image::{
-    gray_from_bayer_into, gray_from_rgb_bt601_into, BayerPattern, GrayImage, RgbImage,
-};
+use touchdown::image::{gray_from_bayer_into, gray_from_rgb_bt601_into, GrayImage, RgbImage};
 use touchdown::imgproc::contours::Contours;
 use touchdown::imgproc::integral::{IntegralImage, RowBand};
 use touchdown::imgproc::threshold::{
@@ -74,14 +72,7 @@ fn imgproc(c: &mut Criterion) {
             b.iter(|| gray_from_rgb_bt601_into(black_box(&f.view()), &mut gray))
         });
         g.bench_with_input(BenchmarkId::new("gray_of_mosaic", &size), &frame, |b, f| {
-            b.iter(|| {
-                gray_from_bayer_into(
-                    black_box(&f.view()),
-                    BayerPattern::Rggb,
-                    &mut rows,
-                    &mut gray,
-                )
-            })
+            b.iter(|| gray_from_bayer_into(black_box(&f.view()), &mut rows, &mut gray))
         });
     }
     g.finish();

@@ -522,7 +522,7 @@ impl Detector {
             } else {
                 Default::default()
             };
-            let up = self.family.context_mut().up_camera;
+            let up = self.family.context().up_camera;
             // Each planar solution, with its keypoints refined for it where the family depends on
             // the pose (circle centres under perspective): the smaller final error wins. The
             // solutions take their passes in turn, and one whose error after a pass is over

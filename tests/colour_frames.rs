@@ -2,9 +2,8 @@
 //! flights are found as often as its gray flight, through the one gray view the detector makes.
 
 use touchdown::detector::{Detector, DetectorParams};
-use touchdown::image::{BayerPattern, FrameView};
 use touchdown::markers::Family;
-use touchdown::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, Scenario, ScenarioName};
+use touchdown::sim::{CameraPreset, ColorMode, Renderer, Scenario, ScenarioName};
 
 /// Frames found, and the median position error in % of the range, of `family` over every
 /// third frame of the landing, delivered as `mode`.
@@ -19,13 +18,7 @@ fn fly(family: Family, mode: ColorMode) -> (usize, usize, f64) {
     let (mut frames, mut errors) = (0, Vec::new());
     for i in (0..90).step_by(3) {
         let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, mode);
-        let view = match (&image, mode) {
-            (RenderedImage::Gray(g), ColorMode::Bayer) => {
-                FrameView::Bayer(g.view(), BayerPattern::Rggb)
-            }
-            (RenderedImage::Gray(g), _) => FrameView::Gray(g.view()),
-            (RenderedImage::Rgb(c), _) => FrameView::Rgb(c.view()),
-        };
+        let view = image.view_as(mode);
         assert_eq!(view.is_colour(), mode != ColorMode::Gray);
         frames += usize::from(truth.detected);
         let r = detector.detect_frame(&view).expect("frame");

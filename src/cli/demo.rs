@@ -11,7 +11,7 @@ use crate::detector::{Detector, DetectorParams, StageTimings};
 use crate::error::Error;
 use crate::eval::{evaluate_with_symmetry, markdown_table, Stats};
 use crate::geometry::CameraMount;
-use crate::image::{save_gray, save_rgb, BayerPattern, FrameView};
+use crate::image::{save_gray, save_rgb};
 use crate::io::{write_camera, GtRecord};
 use crate::markers::Family;
 use crate::random::SplitMix64;
@@ -126,13 +126,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             &truth,
             pose,
         ));
-        let view = match (&image, a.color) {
-            (RenderedImage::Gray(g), ColorMode::Bayer) => {
-                FrameView::Bayer(g.view(), BayerPattern::Rggb)
-            }
-            (RenderedImage::Gray(g), _) => FrameView::Gray(g.view()),
-            (RenderedImage::Rgb(c), _) => FrameView::Rgb(c.view()),
-        };
+        let view = image.view_as(a.color);
         let super::detect::Processed { record, result, .. } =
             pipeline.process(i, name.clone(), scenario.time_s(i), Ok(view));
         if let Some(r) = result {

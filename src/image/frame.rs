@@ -182,7 +182,7 @@ impl<'a> FrameView<'a> {
                 }
             }
             FrameView::Rgb(v) => super::gray_from_rgb_bt601_into(v, out),
-            FrameView::Bayer(v, p) => gray_from_bayer_into(v, *p, rows, out),
+            FrameView::Bayer(v, _) => gray_from_bayer_into(v, rows, out),
         }
     }
 }
@@ -290,20 +290,14 @@ pub const MOSAIC_TAPS: [i32; 5] = [-1, 4, 10, 4, -1];
 /// The gray view of a Bayer mosaic (see the module docs): the mosaic in linear light
 /// ([`MOSAIC_GAMMA`]) under [`MOSAIC_TAPS`] along the rows and the columns, clamped to black
 /// and white (the filter's negative taps overshoot at a sharp edge) and encoded back:
-/// R/4 + G/2 + B/4 of the colours round each pixel for every `pattern` (the
-/// pattern names the colours; the weights are the same for all four). A mean of gamma-encoded
+/// R/4 + G/2 + B/4 of the colours round each pixel for every pattern (the weights are the
+/// same for all four, so the pattern is not needed). A mean of gamma-encoded
 /// values would move a sharp edge toward its bright side, a fifth of a pixel on the demo's
 /// flights; the 3×3 binomial, which also cancels the colours, blurs more (a response of 0.5
 /// against 0.75 at half the Nyquist frequency) and lost the helipad's far, dim frames (dusk
 /// landing: 69 of 90 against 89 in gray). `rows` is a work buffer (five rows of linear light
 /// and one of their column sums); `out` is resized.
-pub fn gray_from_bayer_into(
-    mosaic: &ImageView<'_, u8>,
-    pattern: BayerPattern,
-    rows: &mut Vec<i32>,
-    out: &mut GrayImage,
-) {
-    let _ = pattern;
+pub fn gray_from_bayer_into(mosaic: &ImageView<'_, u8>, rows: &mut Vec<i32>, out: &mut GrayImage) {
     let t = gamma_tables();
     let (w, h) = (mosaic.width(), mosaic.height());
     out.resize(w, h);
@@ -440,7 +434,7 @@ mod tests {
         for p in BayerPattern::ALL {
             let m = mosaic_of(7, 5, p, |_, _| [200, 100, 40]);
             let mut g = GrayImage::default();
-            gray_from_bayer_into(&m.view(), p, &mut Vec::new(), &mut g);
+            gray_from_bayer_into(&m.view(), &mut Vec::new(), &mut g);
             // (R + 2G + B) / 4 in linear light, border pixels included: 138.
             let lin = |v: f64| (v / 255.0).powf(MOSAIC_GAMMA);
             let y = 255.0
@@ -451,7 +445,7 @@ mod tests {
             );
             // A plain gray stays itself.
             let m = GrayImage::filled(5, 4, 77);
-            gray_from_bayer_into(&m.view(), p, &mut Vec::new(), &mut g);
+            gray_from_bayer_into(&m.view(), &mut Vec::new(), &mut g);
             assert!(g.as_slice().iter().all(|&v| v == 77));
         }
     }
@@ -462,7 +456,6 @@ mod tests {
             w in 1usize..12,
             h in 1usize..9,
             seed in any::<u64>(),
-            k in 0usize..4,
             col in 0usize..3,
             row in 0usize..3,
         ) {
@@ -473,15 +466,14 @@ mod tests {
                 x ^= x << 17;
                 (x >> 24) as u8
             });
-            let p = BayerPattern::ALL[k];
             let (mut g, mut rows) = (GrayImage::default(), Vec::new());
-            gray_from_bayer_into(&m.view(), p, &mut rows, &mut g);
+            gray_from_bayer_into(&m.view(), &mut rows, &mut g);
             prop_assert!(matches(&g, &reference(&m)), "{:?} {:?} {:?}", m, g, reference(&m));
             // A strided region converts like its own copy.
             let (c0, r0) = (col.min(w - 1), row.min(h - 1));
             let v = m.view().roi(c0, r0, w - c0, h - r0).unwrap();
             let mut gr = GrayImage::default();
-            gray_from_bayer_into(&v, p.shifted(c0, r0), &mut rows, &mut gr);
+            gray_from_bayer_into(&v, &mut rows, &mut gr);
             prop_assert!(matches(&gr, &reference(&v.to_image())));
         }
     }

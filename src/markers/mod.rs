@@ -579,6 +579,8 @@ pub trait AnyFamily: Send + Sync {
     fn reads(&self) -> Reads;
     /// The frame's context, which the detector fills in.
     fn context_mut(&mut self) -> &mut FrameContext;
+    /// The frame's context.
+    fn context(&self) -> &FrameContext;
     /// See [`MarkerFamily::start_frame`].
     fn start_frame(&mut self);
     /// Stage 1 into the family's own list; how many candidates it found.
@@ -678,6 +680,10 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
 
     fn context_mut(&mut self) -> &mut FrameContext {
         &mut self.scratch.context
+    }
+
+    fn context(&self) -> &FrameContext {
+        &self.scratch.context
     }
 
     fn start_frame(&mut self) {

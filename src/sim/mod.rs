@@ -251,6 +251,19 @@ impl RenderedImage {
             RenderedImage::Rgb(rgb) => crate::image::gray_from_rgb_bt601(&rgb.view()),
         }
     }
+
+    /// The frame as the detector takes it, rendered as `mode` says: one value per pixel is the
+    /// RGGB mosaic for [`ColorMode::Bayer`], gray otherwise.
+    pub fn view_as(&self, mode: ColorMode) -> crate::image::FrameView<'_> {
+        use crate::image::{BayerPattern, FrameView};
+        match (self, mode) {
+            (RenderedImage::Gray(g), ColorMode::Bayer) => {
+                FrameView::Bayer(g.view(), BayerPattern::Rggb)
+            }
+            (RenderedImage::Gray(g), _) => FrameView::Gray(g.view()),
+            (RenderedImage::Rgb(c), _) => FrameView::Rgb(c.view()),
+        }
+    }
 }
 
 /// The colour (0 R, 1 G, 2 B) of photosite (row, col) of an RGGB mosaic.
