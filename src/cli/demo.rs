@@ -32,9 +32,18 @@ pub(crate) struct DemoArgs {
     family: Family,
     #[command(flatten)]
     options: FamilyOptionArgs,
-    /// Camera preset.
-    #[arg(long, value_enum, default_value = "global640")]
-    camera_preset: CameraPreset,
+    /// Camera preset (default: the scenario's own, global640 for most, phantom720 for the
+    /// real-ground scenarios, fisheye1280 for night-fisheye).
+    #[arg(long, value_enum)]
+    camera_preset: Option<CameraPreset>,
+    /// Folder of the real-ground scenarios' photos (default: $TOUCHDOWN_GROUND_DIR, else the
+    /// repository's data/ground).
+    #[arg(long)]
+    ground_dir: Option<PathBuf>,
+    /// Leave the marker out (the scenario's ground, clutter and flight without it), for false
+    /// positives.
+    #[arg(long)]
+    no_marker: bool,
     /// What the camera delivers, and so what the detector is given: gray, rgb, or bayer (the
     /// raw RGGB mosaic, which a gray family reads through its gray view).
     #[arg(long, value_enum, default_value = "gray")]
@@ -62,8 +71,21 @@ const DEMO_SIDE_M: f64 = 1.0;
 
 pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
     let started = Instant::now();
-    let camera = a.camera_preset.camera()?;
-    let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
+    let camera = a
+        .camera_preset
+        .unwrap_or(a.scenario.camera_preset())
+        .camera()?;
+    let mut scenario = Scenario::with_ground_dir(
+        a.scenario,
+        camera.clone(),
+        a.frames,
+        a.fps,
+        a.seed,
+        a.ground_dir.as_deref(),
+    )?;
+    if a.no_marker {
+        scenario.marker_present = false;
+    }
     let options = a.options.options()?;
     let family = a.family.build_with(DEMO_SIDE_M, &options)?;
     let symmetry = family.rotational_symmetry();

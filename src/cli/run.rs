@@ -65,9 +65,10 @@ pub(crate) struct RunArgs {
     /// Frames of a sim scenario.
     #[arg(long, default_value_t = 100)]
     frames: usize,
-    /// Camera of a sim scenario.
-    #[arg(long, value_enum, default_value = "global640")]
-    camera_preset: CameraPreset,
+    /// Camera of a sim scenario (default: the scenario's own, global640 for most, phantom720
+    /// for the real-ground scenarios, fisheye1280 for night-fisheye).
+    #[arg(long, value_enum)]
+    camera_preset: Option<CameraPreset>,
     /// Seed of a sim scenario.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -297,7 +298,7 @@ fn spawn_sim(
     slot: Arc<LatestSlot<Captured>>,
     start: Instant,
 ) -> Result<Camera, Error> {
-    let camera = a.camera_preset.camera()?;
+    let camera = a.camera_preset.unwrap_or(name.camera_preset()).camera()?;
     let scenario = Scenario::new(name, camera.clone(), a.frames, a.fps, a.seed)?;
     let marker = family.build(side)?;
     std::thread::spawn(move || {

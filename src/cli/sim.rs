@@ -37,9 +37,10 @@ pub(crate) struct SimArgs {
     /// board's (see `touchdown::sim::points`).
     #[arg(long, value_enum)]
     points: Option<PointPattern>,
-    /// Camera preset (ignored when --camera is given).
-    #[arg(long, value_enum, default_value = "global640")]
-    camera_preset: CameraPreset,
+    /// Camera preset (default: the scenario's own, global640 for most, phantom720 for the
+    /// real-ground scenarios, fisheye1280 for night-fisheye; ignored when --camera is given).
+    #[arg(long, value_enum)]
+    camera_preset: Option<CameraPreset>,
     /// Camera file to render through instead of a preset.
     #[arg(long)]
     camera: Option<PathBuf>,
@@ -69,6 +70,14 @@ pub(crate) struct SimArgs {
     /// Ground size of one pixel of --ground-photo, metres.
     #[arg(long, default_value_t = 0.005)]
     ground_m_per_px: f64,
+    /// Folder of the real-ground scenarios' photos (default: $TOUCHDOWN_GROUND_DIR, else the
+    /// repository's data/ground).
+    #[arg(long)]
+    ground_dir: Option<PathBuf>,
+    /// Leave the marker out (the scenario's ground, clutter and flight without it), for false
+    /// positives.
+    #[arg(long)]
+    no_marker: bool,
     /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml, and
     /// attitude.csv (the vehicle's roll, pitch and yaw for a camera looking straight down,
     /// image top toward the nose, as `detect --attitude` and `run --attitude` read it).
@@ -92,10 +101,23 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     }
     let camera = match &a.camera {
         Some(p) => read_camera(p)?,
-        None => a.camera_preset.camera()?,
+        None => a
+            .camera_preset
+            .unwrap_or(a.scenario.camera_preset())
+            .camera()?,
     };
     let family = a.family.build(side)?;
-    let scenario = Scenario::new(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
+    let mut scenario = Scenario::with_ground_dir(
+        a.scenario,
+        camera.clone(),
+        a.frames,
+        a.fps,
+        a.seed,
+        a.ground_dir.as_deref(),
+    )?;
+    if a.no_marker {
+        scenario.marker_present = false;
+    }
     let photo = match &a.ground_photo {
         Some(path) => {
             let m_per_px = super::positive("ground-m-per-px", a.ground_m_per_px)?;
@@ -121,10 +143,15 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     let mut scene = scenario.scene(family.as_ref(), a.texture_px);
     if let Some(pattern) = a.points {
         scene = if scenario.marker_present {
-            Scene {
+            // The pattern on its board, among the scenario's prints and objects.
+            let mut with = Scene {
                 decals: scene.decals,
+                ground_photo: scene.ground_photo,
                 ..Scene::with_points(pattern, scene.ground, scene.ground_seed)
-            }
+            };
+            with.points.dots.extend(scene.points.dots);
+            with.points.balls.extend(scene.points.balls);
+            with
         } else {
             // `empty`: no pattern either, the board's side for the truth.
             Scene {
@@ -133,7 +160,9 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
             }
         };
     }
-    scene.ground_photo = photo;
+    if photo.is_some() {
+        scene.ground_photo = photo;
+    }
     let mut progress = Progress::new("sim", Some(a.frames));
     for i in 0..a.frames {
         let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, a.color);

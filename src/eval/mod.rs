@@ -35,6 +35,8 @@ pub struct Stats {
     pub mean: f64,
     /// Median.
     pub median: f64,
+    /// 90th percentile (nearest rank).
+    pub p90: f64,
     /// 95th percentile (nearest rank).
     pub p95: f64,
     /// Maximum.
@@ -59,6 +61,7 @@ impl Stats {
             n,
             mean: values.iter().sum::<f64>() / n as f64,
             median,
+            p90: rank(0.9),
             p95: rank(0.95),
             max: values[n - 1],
         })
@@ -439,6 +442,10 @@ pub fn markdown_table(reports: &[EvalReport]) -> String {
     row("elapsed ms (mean / median / p95)", &|r| {
         stat_cell(&r.elapsed_ms, 2)
     });
+    row("elapsed ms (p90 / max)", &|r| match &r.elapsed_ms {
+        Some(s) => format!("{:.2} / {:.2}", s.p90, s.max),
+        None => "–".into(),
+    });
     let mut out = String::from("| metric |");
     for r in reports {
         out.push_str(&format!(" {} |", r.name));
@@ -586,7 +593,7 @@ mod tests {
     fn stats_use_nearest_rank() {
         let mut v: Vec<f64> = (1..=20).map(|x| x as f64).collect();
         let s = Stats::of(&mut v).unwrap();
-        assert_eq!((s.median, s.p95, s.max), (10.5, 19.0, 20.0));
+        assert_eq!((s.median, s.p90, s.p95, s.max), (10.5, 18.0, 19.0, 20.0));
         assert!(Stats::of(&mut []).is_none());
     }
 

@@ -21,6 +21,8 @@
 //! sees), `texture.rs` (grounds and mip-maps), `points.rs` (LEDs, balls, dots), `sensor.rs`,
 //! `scenario.rs` (the flights), `tests.rs`.
 
+pub mod clutter;
+pub mod photo;
 pub mod points;
 pub mod scenario;
 pub mod sensor;
@@ -33,6 +35,7 @@ use crate::geometry::center_and_direction;
 use crate::geometry::{Camera, Distortion, MarkerToCamera};
 use crate::image::{GrayImage, RgbImage};
 use crate::markers::AnyFamily;
+pub use photo::{GroundError, GroundLibrary, GroundPhoto, PhotoPatch};
 pub use points::{Ball, Bloom, Dot, Led, PointObjects, PointPattern};
 pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
 pub use sensor::{Defocus, SensorParams};
@@ -62,48 +65,6 @@ pub struct Scene {
     pub ground_photo: Option<GroundPhoto>,
     /// LEDs, balls and dots of a point pattern (marker frame).
     pub points: PointObjects,
-}
-
-/// A photograph of real ground (grass, tarmac, a roof), tiled over the plane at a given scale.
-#[derive(Clone, Debug)]
-pub struct GroundPhoto {
-    /// The photo as linear reflectance, mip-mapped (its central square).
-    pub texture: std::sync::Arc<MipMap>,
-    /// Ground size of one photo pixel, metres.
-    pub m_per_px: f64,
-}
-
-impl GroundPhoto {
-    /// The central square of `photo` (8-bit, sRGB-like gray) at `m_per_px` metres per pixel.
-    pub fn new(photo: &GrayImage, m_per_px: f64) -> Self {
-        Self {
-            texture: std::sync::Arc::new(MipMap::from_print(&central_square(photo))),
-            m_per_px,
-        }
-    }
-
-    /// Ground side of one tile, metres.
-    pub fn tile_m(&self) -> f64 {
-        self.texture.size() as f64 * self.m_per_px
-    }
-
-    /// Reflectance at ground point (x, y) over a sample footprint of `footprint` metres.
-    fn albedo(&self, x: f32, y: f32, footprint: f32) -> f32 {
-        let tile = self.tile_m() as f32;
-        let u = (x / tile).rem_euclid(1.0);
-        let v = (-y / tile).rem_euclid(1.0);
-        self.texture.sample(u, v, footprint / tile)
-    }
-}
-
-/// The largest centred square of `img`.
-fn central_square(img: &GrayImage) -> GrayImage {
-    let n = img.width().min(img.height()).max(1);
-    let (c0, r0) = (
-        (img.width() - n.min(img.width())) / 2,
-        (img.height() - n.min(img.height())) / 2,
-    );
-    GrayImage::from_fn(n, n, |c, r| img.get(c0 + c, r0 + r).unwrap_or(128))
 }
 
 /// A square print on the ground: a distractor such as a partial or scaled copy of the marker,

@@ -8,6 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use std::sync::Arc;
 
+use super::clutter::{clutter_objects, clutter_prints, place_prints};
+use super::photo::{GroundError, GroundLibrary, GroundPhoto};
 use super::{
     frame_truth_with, ColorMode, Decal, FrameExtras, FrameTruth, Ground, MipMap, Occluder,
     RenderedImage, Renderer, Scene, SensorParams, Sun,
@@ -16,6 +18,7 @@ use crate::geometry::{rotation_from_rpy, Camera, CameraError, Distortion, Marker
 use crate::image::GrayImage;
 use crate::markers::render_print;
 use crate::markers::AnyFamily;
+use std::path::Path;
 
 /// Errors in scenario settings.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -33,6 +36,9 @@ pub enum SimError {
     /// The camera preset is invalid.
     #[error(transparent)]
     Camera(#[from] CameraError),
+    /// The photographed ground could not be read.
+    #[error(transparent)]
+    Ground(#[from] GroundError),
 }
 
 /// The built-in scenarios.
@@ -81,9 +87,54 @@ pub enum ScenarioName {
     /// changes, small tilts) carried on to touchdown, the altitude falling geometrically (as
     /// much time from 10 m to 1.7 m as from 1.7 m to 0.3 m) and the drift with it.
     Touchdown,
+    /// The whole landing, 10 m down to 0.5 m (as `touchdown`), over photographed ground (a
+    /// patchwork of paving, stone, grass and wood from `data/ground`) strewn with clutter:
+    /// posters of nested circles and ellipses, a chessboard, polka dots, printed text, a
+    /// dark phone, photo prints, coins, bottle caps and balls. 1280×720 by default.
+    ClutterReal,
+    /// The occlusion descent (6 m to 2 m) over the real clutter: a dark bag carried 0.5 m up
+    /// and a person-sized board 1.4 m up cross the marker one after the other, their shadows
+    /// (sun about 40° from the zenith) moving ahead of them. 1280×720 by default.
+    OcclusionReal,
+    /// Paper 003's night: about 5 lx through the 140° fisheye (1280×1024) with strong read
+    /// noise, over dark real ground; an approach at 12 m from 7 m away, a hover at 12 m, then
+    /// the descent to 1 m.
+    NightFisheye,
+    /// Fast lateral passes at 6 m over the real clutter, up to 7.6 m/s filmed with a 20 ms
+    /// exposure (11 sub-frames): up to about 15 px of motion blur on a marker 140 px across.
+    /// 1280×720 by default.
+    BlurFast,
+    /// The marker seen from 12 m to 9 m away, 30° to 50° from the nadir and back, over the
+    /// real clutter: about 60 px across. 1280×720 by default.
+    ObliqueFar,
+    /// A hover at 10 m over real ground while the marker is slid and spun under the vehicle
+    /// (as `hover-moving`, from four times as high). 1280×720 by default.
+    HoverReal,
 }
 
 impl ScenarioName {
+    /// Whether the scenario's ground is photographed (the photos from a [`GroundLibrary`]).
+    pub fn real_ground(&self) -> bool {
+        matches!(
+            self,
+            ScenarioName::ClutterReal
+                | ScenarioName::OcclusionReal
+                | ScenarioName::NightFisheye
+                | ScenarioName::BlurFast
+                | ScenarioName::ObliqueFar
+                | ScenarioName::HoverReal
+        )
+    }
+
+    /// The camera the scenario is made for, when none is named.
+    pub fn camera_preset(&self) -> CameraPreset {
+        match self {
+            ScenarioName::NightFisheye => CameraPreset::Fisheye1280,
+            s if s.real_ground() => CameraPreset::Phantom720,
+            _ => CameraPreset::Global640,
+        }
+    }
+
     /// The scenario's name on the command line.
     pub fn name(&self) -> &'static str {
         match self {
@@ -100,6 +151,12 @@ impl ScenarioName {
             ScenarioName::FreeFlight => "free-flight",
             ScenarioName::Defocus => "defocus",
             ScenarioName::Touchdown => "touchdown",
+            ScenarioName::ClutterReal => "clutter-real",
+            ScenarioName::OcclusionReal => "occlusion-real",
+            ScenarioName::NightFisheye => "night-fisheye",
+            ScenarioName::BlurFast => "blur-fast",
+            ScenarioName::ObliqueFar => "oblique-far",
+            ScenarioName::HoverReal => "hover-real",
         }
     }
 }
@@ -170,7 +227,51 @@ pub struct Scenario {
     pub extras: Vec<FrameExtras>,
     /// Per frame: the poses during the exposure, for motion blur (empty: no blur).
     pub exposure_poses: Vec<Vec<MarkerToCamera>>,
+    /// The photographed ground of a real-ground scenario.
+    pub ground_photo: Option<GroundPhoto>,
+    /// A real-ground scenario's prints (texture, side in metres), placed around the marker by
+    /// [`Self::scene`].
+    pub prints: Vec<(Arc<MipMap>, f64)>,
 }
+
+/// The real-ground scenarios' day ground: photos and their scales (metres per pixel).
+const DAY_GROUND: [(&str, f64); 12] = [
+    ("gimp_stone33.png", 0.006),
+    ("gimp_rock.png", 0.005),
+    ("gimp_brick.png", 0.004),
+    ("gimp_ground1.png", 0.01),
+    ("gimp_terra.png", 0.005),
+    ("gimp_cracked.png", 0.006),
+    ("mate_greenmeadow.jpg", 0.004),
+    ("mate_wood.jpg", 0.003),
+    ("gimp_slate.png", 0.006),
+    ("gimp_leaves.png", 0.006),
+    ("gimp_granite1.png", 0.005),
+    ("mate_raindrops.jpg", 0.004),
+];
+
+/// The night ground: dark stone and tarmac-like surfaces.
+const NIGHT_GROUND: [(&str, f64); 6] = [
+    ("gimp_granite1.png", 0.005),
+    ("gimp_slate.png", 0.006),
+    ("gimp_stone33.png", 0.006),
+    ("gimp_rock.png", 0.005),
+    ("gimp_ground1.png", 0.01),
+    ("gimp_cracked.png", 0.006),
+];
+
+/// Photographs printed as posters among the clutter, with their sides in metres.
+const PHOTO_PRINTS: [(&str, f64); 3] = [
+    ("mate_twowings.jpg", 0.84),
+    ("mate_blinds.jpg", 0.6),
+    ("mate_garden.jpg", 0.6),
+];
+
+/// Sides of [`clutter_prints`]' prints, metres, in its order.
+const PRINT_SIDES_M: [f64; 9] = [0.7, 0.8, 0.9, 0.6, 0.6, 0.7, 0.6, 0.8, 0.5];
+
+/// Where the real-ground clutter lies: from and to this far from the marker's centre, metres.
+const CLUTTER_REACH_M: (f64, f64) = (1.2, 7.0);
 
 /// Camera orientation looking down from `position`, yawed by `yaw` about the vertical and tilted
 /// by `roll`, `pitch` about the camera's own x and y axes.
@@ -242,7 +343,10 @@ pub fn clutter_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
 
 /// Sub-frames integrated over the `blur` scenario's exposure.
 const BLUR_SUBFRAMES: usize = 7;
-/// Exposure time of the `blur` scenario, seconds.
+/// Sub-frames integrated over the `blur-fast` scenario's exposure (15 px of blur: about 1.4 px
+/// between sub-frames).
+const BLUR_FAST_SUBFRAMES: usize = 11;
+/// Exposure time of the `blur` and `blur-fast` scenarios, seconds.
 const BLUR_EXPOSURE_S: f64 = 0.02;
 
 /// Speed of the `occlusion` scenario's board, m/s.
@@ -258,13 +362,27 @@ fn hover_marker_placement(t: f64, ph: &[f64; 4]) -> (f64, f64, f64) {
 }
 
 impl Scenario {
-    /// Builds a built-in scenario with `frames` frames at `fps` on `camera`.
+    /// Builds a built-in scenario with `frames` frames at `fps` on `camera`; a real-ground
+    /// scenario reads its photos from the default [`GroundLibrary`].
     pub fn new(
         name: ScenarioName,
         camera: Camera,
         frames: usize,
         fps: f64,
         seed: u64,
+    ) -> Result<Self, SimError> {
+        Self::with_ground_dir(name, camera, frames, fps, seed, None)
+    }
+
+    /// [`Self::new`] with a real-ground scenario's photos read from `ground_dir` (`None`: the
+    /// default [`GroundLibrary`]).
+    pub fn with_ground_dir(
+        name: ScenarioName,
+        camera: Camera,
+        frames: usize,
+        fps: f64,
+        seed: u64,
+        ground_dir: Option<&Path>,
     ) -> Result<Self, SimError> {
         if !(fps.is_finite() && fps > 0.0) {
             return Err(SimError::Invalid {
@@ -310,7 +428,75 @@ impl Scenario {
                     let pitch = 0.04 * (1.1 * t + ph[0]).cos();
                     downward_pose(rel, yaw0 - spin, roll, pitch)
                 }
-                ScenarioName::Occlusion => {
+                ScenarioName::HoverReal => {
+                    let eye = Vector3::new(
+                        0.3 * (0.7 * t + ph[0]).sin(),
+                        0.3 * (0.5 * t + ph[1]).cos(),
+                        10.0 + 0.4 * (0.3 * t + ph[2]).sin(),
+                    );
+                    let (mx, my, spin) = hover_marker_placement(t, &ph);
+                    let (mx, my) = (3.0 * mx, 3.0 * my);
+                    let (sn, cs) = spin.sin_cos();
+                    let (dx, dy) = (eye.x - mx, eye.y - my);
+                    let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
+                    let roll = 0.05 * (1.3 * t + ph[3]).sin();
+                    let pitch = 0.05 * (1.1 * t + ph[0]).cos();
+                    downward_pose(rel, yaw0 - spin, roll, pitch)
+                }
+                ScenarioName::NightFisheye => {
+                    // Approach at 12 m from 7 m away over the first 30%, hover to 50%, then
+                    // down to 1 m.
+                    let ease =
+                        |u: f64| 0.5 - 0.5 * (std::f64::consts::PI * u.clamp(0.0, 1.0)).cos();
+                    let approach = 1.0 - ease(s / 0.3);
+                    let alt = if s < 0.5 {
+                        12.0
+                    } else {
+                        12.0 + (1.0 - 12.0) * ease((s - 0.5) / 0.5)
+                    };
+                    let drift = 0.03 * alt;
+                    let pos = Vector3::new(
+                        6.0 * approach * ph[1].cos() + drift * (0.9 * t + ph[0]).sin(),
+                        6.0 * approach * ph[1].sin() + drift * (0.6 * t + ph[2]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.5 * (0.2 * t + ph[3]).sin();
+                    let roll = 0.05 * (1.3 * t + ph[3]).sin();
+                    let pitch = 0.05 * (1.1 * t + ph[0]).cos();
+                    downward_pose(pos, yaw, roll, pitch)
+                }
+                ScenarioName::BlurFast => {
+                    // Passes of ±4 m at up to 7.6 m/s along the image's long side, 6 m up.
+                    let (along, across) = (4.0 * (1.9 * t + ph[0]).sin(), 0.8 * (0.7 * t).sin());
+                    let (sn, cs) = yaw0.sin_cos();
+                    let pos = Vector3::new(
+                        along * cs - across * sn,
+                        along * sn + across * cs,
+                        6.0 + 0.3 * (0.4 * t + ph[2]).sin(),
+                    );
+                    let yaw = yaw0 + 0.15 * (0.5 * t + ph[3]).sin();
+                    // The vehicle banks into each pass.
+                    let roll = 0.12 * (1.9 * t + ph[0]).cos();
+                    let pitch = 0.04 * (0.7 * t + ph[1]).cos();
+                    downward_pose(pos, yaw, roll, pitch)
+                }
+                ScenarioName::ObliqueFar => {
+                    let tilt = (30.0
+                        + 20.0
+                            * (0.5 - 0.5 * (std::f64::consts::TAU * t / duration.max(1e-9)).cos()))
+                    .to_radians();
+                    let range = 12.0 + (9.0 - 12.0) * s;
+                    let azimuth = yaw0 + 0.5 * (0.3 * t + ph[1]).sin();
+                    let pos = Vector3::new(
+                        range * tilt.sin() * azimuth.cos(),
+                        range * tilt.sin() * azimuth.sin(),
+                        range * tilt.cos(),
+                    );
+                    let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
+                    MarkerToCamera::look_at(&pos, &Vector3::zeros(), &(away + Vector3::z() * 1e-3))
+                        .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
+                }
+                ScenarioName::Occlusion | ScenarioName::OcclusionReal => {
                     let alt = 6.0 + (2.0 - 6.0) * s;
                     let drift = 0.05 * alt;
                     let pos = Vector3::new(
@@ -383,10 +569,13 @@ impl Scenario {
                 | ScenarioName::Empty
                 | ScenarioName::Night
                 | ScenarioName::Clutter
-                | ScenarioName::Touchdown => {
+                | ScenarioName::Touchdown
+                | ScenarioName::ClutterReal => {
                     let alt = if name == ScenarioName::Touchdown {
                         // Geometric: as long from 10 m to 1.7 m as from 1.7 m to 0.3 m.
                         10.0 * (0.3f64 / 10.0).powf(s)
+                    } else if name == ScenarioName::ClutterReal {
+                        10.0 * (0.5f64 / 10.0).powf(s)
                     } else {
                         10.0 + (1.2 - 10.0) * s
                     };
@@ -423,13 +612,18 @@ impl Scenario {
         let poses: Vec<MarkerToCamera> = (0..frames).map(|i| pose_at(i as f64 / fps)).collect();
         // Motion blur: the poses the shutter sees during the exposure, sampled evenly and
         // centred on the frame's time, so the truth (the pose at that time) is mid-exposure.
-        let exposure_poses: Vec<Vec<MarkerToCamera>> = if name == ScenarioName::Blur {
+        let subframes = match name {
+            ScenarioName::Blur => BLUR_SUBFRAMES,
+            ScenarioName::BlurFast => BLUR_FAST_SUBFRAMES,
+            _ => 0,
+        };
+        let exposure_poses: Vec<Vec<MarkerToCamera>> = if subframes > 1 {
             (0..frames)
                 .map(|i| {
                     let t = i as f64 / fps;
-                    (0..BLUR_SUBFRAMES)
+                    (0..subframes)
                         .map(|k| {
-                            let f = k as f64 / (BLUR_SUBFRAMES - 1) as f64 - 0.5;
+                            let f = k as f64 / (subframes - 1) as f64 - 0.5;
                             pose_at(t + BLUR_EXPOSURE_S * f)
                         })
                         .collect()
@@ -450,6 +644,23 @@ impl Scenario {
             ScenarioName::Oblique | ScenarioName::FreeFlight => {
                 (Ground::Concrete, SensorParams::default())
             }
+            ScenarioName::ClutterReal
+            | ScenarioName::OcclusionReal
+            | ScenarioName::BlurFast
+            | ScenarioName::ObliqueFar
+            | ScenarioName::HoverReal => (Ground::Concrete, SensorParams::default()),
+            ScenarioName::NightFisheye => (
+                Ground::Asphalt,
+                SensorParams {
+                    illumination: 0.005,
+                    exposure: 20.0,
+                    // A small, hot sensor: twice the read noise.
+                    read_noise_e: 12.0,
+                    vignetting: 0.45,
+                    light_gradient: (0.45, 0.2),
+                    ..SensorParams::default()
+                },
+            ),
             ScenarioName::Defocus => (
                 Ground::Grass,
                 SensorParams {
@@ -490,6 +701,39 @@ impl Scenario {
                         occluders: Vec::new(),
                         sun: None,
                     },
+                    ScenarioName::HoverReal => {
+                        let (x, y, spin) = hover_marker_placement(t, &ph);
+                        FrameExtras {
+                            marker_on_ground: (3.0 * x, 3.0 * y, spin),
+                            occluders: Vec::new(),
+                            sun: None,
+                        }
+                    }
+                    ScenarioName::OcclusionReal => FrameExtras {
+                        marker_on_ground: (0.0, 0.0, 0.0),
+                        occluders: vec![
+                            // A dark bag carried across 0.5 m up, over the marker at 35%.
+                            Occluder {
+                                center_m: (1.0 * (t - 0.35 * duration), -0.15),
+                                half_size_m: (0.3, 0.22),
+                                angle_rad: 0.5,
+                                height_m: 0.5,
+                                albedo: 0.05,
+                            },
+                            // A person-sized board 1.4 m up the other way, at 70%.
+                            Occluder {
+                                center_m: (0.2, -1.3 * (t - 0.7 * duration)),
+                                half_size_m: (0.35, 0.22),
+                                angle_rad: -0.3,
+                                height_m: 1.4,
+                                albedo: 0.25,
+                            },
+                        ],
+                        sun: Some(Sun {
+                            slope: (0.7, -0.5),
+                            shadow_light: 0.35,
+                        }),
+                    },
                     ScenarioName::Occlusion => FrameExtras {
                         marker_on_ground: (0.0, 0.0, 0.0),
                         occluders: vec![Occluder {
@@ -511,6 +755,26 @@ impl Scenario {
                 }
             })
             .collect();
+        let (ground_photo, prints) = if name.real_ground() {
+            let library = GroundLibrary::locate(ground_dir)?;
+            let (photos, gain, patch_m) = if name == ScenarioName::NightFisheye {
+                (&NIGHT_GROUND[..], 0.7, 4.0)
+            } else {
+                (&DAY_GROUND[..], 1.0, 3.0)
+            };
+            let photo = library.patchwork(photos, gain, patch_m, seed as u32 ^ 0x9A7C)?;
+            let mut prints: Vec<(Arc<MipMap>, f64)> = clutter_prints()
+                .iter()
+                .zip(PRINT_SIDES_M)
+                .map(|((_, print), side)| (Arc::new(MipMap::from_print(print)), side))
+                .collect();
+            for (file, side) in PHOTO_PRINTS {
+                prints.push((Arc::new(MipMap::from_print(&library.load(file)?)), side));
+            }
+            (Some(photo), prints)
+        } else {
+            (None, Vec::new())
+        };
         Ok(Self {
             name,
             camera,
@@ -522,6 +786,8 @@ impl Scenario {
             seed,
             extras,
             exposure_poses,
+            ground_photo,
+            prints,
         })
     }
 
@@ -548,6 +814,17 @@ impl Scenario {
         };
         if self.name == ScenarioName::Clutter {
             scene.decals = clutter_decals(family, texture_px);
+        }
+        if let Some(photo) = &self.ground_photo {
+            scene.ground_photo = Some(photo.clone());
+            let side = family.side_m();
+            scene.decals = place_prints(&self.prints, side, CLUTTER_REACH_M, self.seed);
+            // Objects lie in the marker's frame: none where the marker moves.
+            if self.name != ScenarioName::HoverReal {
+                let objects = clutter_objects(side, CLUTTER_REACH_M, self.seed);
+                scene.points.dots.extend(objects.dots);
+                scene.points.balls.extend(objects.balls);
+            }
         }
         scene
     }
@@ -629,6 +906,79 @@ mod tests {
     #[test]
     fn fisheye_preset_sees_140_degrees() {
         assert!((CameraPreset::Fisheye1280.camera().unwrap().hfov_deg() - 140.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn real_scenarios_build_over_the_photos_with_their_own_camera() {
+        for name in [
+            ScenarioName::ClutterReal,
+            ScenarioName::OcclusionReal,
+            ScenarioName::NightFisheye,
+            ScenarioName::BlurFast,
+            ScenarioName::ObliqueFar,
+            ScenarioName::HoverReal,
+        ] {
+            assert!(name.real_ground(), "{}", name.name());
+            let cam = name.camera_preset().camera().unwrap();
+            let sc = Scenario::new(name, cam.clone(), 12, 10.0, 4).unwrap();
+            assert!(
+                sc.ground_photo.is_some(),
+                "{} has photographed ground",
+                name.name()
+            );
+            let seen = sc
+                .poses
+                .iter()
+                .filter(|p| super::super::frame_truth(&cam, p, 1.0).detected)
+                .count();
+            assert!(
+                seen >= 10,
+                "{}: the marker in {seen} of 12 frames",
+                name.name()
+            );
+        }
+        assert_eq!(
+            ScenarioName::NightFisheye.camera_preset(),
+            CameraPreset::Fisheye1280
+        );
+        assert_eq!(
+            ScenarioName::ClutterReal.camera_preset(),
+            CameraPreset::Phantom720
+        );
+        assert_eq!(
+            ScenarioName::LandingDay.camera_preset(),
+            CameraPreset::Global640
+        );
+        assert!(!ScenarioName::LandingDay.real_ground());
+    }
+
+    #[test]
+    fn a_missing_ground_folder_is_a_clear_error() {
+        let cam = CameraPreset::Phantom720.camera().unwrap();
+        let missing = Path::new("/nonexistent/touchdown-ground");
+        let err = Scenario::with_ground_dir(
+            ScenarioName::ClutterReal,
+            cam.clone(),
+            5,
+            10.0,
+            0,
+            Some(missing),
+        )
+        .unwrap_err();
+        assert!(
+            err.to_string().contains("/nonexistent/touchdown-ground"),
+            "{err}"
+        );
+        // Procedural scenarios never look for the photos.
+        assert!(Scenario::with_ground_dir(
+            ScenarioName::LandingDay,
+            cam,
+            5,
+            10.0,
+            0,
+            Some(missing)
+        )
+        .is_ok());
     }
 
     #[test]

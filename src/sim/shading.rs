@@ -359,10 +359,14 @@ impl<'a> Shading<'a> {
         {
             return true;
         }
-        if self.scene.decals.is_empty() {
+        let photo = self.scene.ground_photo.as_ref();
+        if self.scene.decals.is_empty() && photo.is_none() {
             return false;
         }
         let (tx, ty) = self.ground_at(x, y);
+        if photo.is_some_and(|p| p.near_seam(tx, ty, margin)) {
+            return true;
+        }
         self.scene.decals.iter().any(|d| {
             let r = 0.75 * d.side_m as f32 + margin;
             (tx - d.center_m.0 as f32).abs() <= r && (ty - d.center_m.1 as f32).abs() <= r
