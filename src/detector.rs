@@ -32,6 +32,9 @@ pub const ROI_MARGIN_RATIO: f64 = 0.5;
 pub const ROI_MARGIN_PX: f64 = 16.0;
 /// A region covering more than this fraction of the frame is not worth cropping.
 pub const ROI_MAX_AREA_RATIO: f64 = 0.6;
+/// Most rounds of stages 1–4 in one frame (the first and those of
+/// [`crate::markers::MarkerFamily::widen_search`]).
+pub const MAX_SEARCH_ROUNDS: usize = 8;
 
 /// Rounds of pose-dependent keypoint refinement (each one re-solves the pose). Three: the
 /// concentric family's edge points are paired with their circles anew each round (ICP), and
@@ -476,10 +479,12 @@ impl Detector {
         self.family.start_frame();
 
         let mut detection = self.search(input, &mut timings);
-        // A family that searched only part of the frame for candidates searches all of it when
-        // that gave no marker.
-        if detection.is_none() && self.family.widen_search() {
+        // A family that searched only part of the frame for candidates searches on, step by
+        // step, while that gave no marker (a bounded number of times).
+        let mut rounds = 1;
+        while detection.is_none() && rounds < MAX_SEARCH_ROUNDS && self.family.widen_search() {
             detection = self.search(input, &mut timings);
+            rounds += 1;
         }
         self.family
             .frame_done(detection.as_ref().map(|d| &d.estimate.marker_to_camera));

@@ -946,3 +946,49 @@ fn the_occlusion_flight_is_found_in_95_percent_of_the_frames_that_show_the_marke
     );
     assert!(median <= 1.0, "rotation median {median:.2}°");
 }
+
+#[test]
+fn look_alike_posters_are_not_the_concentric_marker() {
+    // A ring with four equal dots and a central disk (the marker without its size pattern),
+    // its inverted print (the replica's look), and a poster of polka dots of random sizes,
+    // each alone where the marker would lie, seen from 2-4 m: no detection; the marker
+    // itself in the same views: found.
+    use touchdown::sim::clutter::clutter_prints;
+    use touchdown::sim::{Decal, MipMap};
+    let prints = clutter_prints();
+    let (_, renderer) = concentric_scene(CameraPreset::Global640, 6);
+    let views = [(2.0, 10.0, 30.0), (3.0, 25.0, 200.0), (4.0, 5.0, 120.0)];
+    for name in ["ring4", "ring4-inverted", "polka"] {
+        let (_, print) = prints.iter().find(|(n, _)| *n == name).unwrap();
+        let family = Family::Concentric.build(1.0).unwrap();
+        let mut scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 6);
+        scene.marker = None;
+        scene.decals = vec![Decal {
+            texture: std::sync::Arc::new(MipMap::from_print(print)),
+            center_m: (0.0, 0.0),
+            side_m: 1.0,
+            angle_rad: 0.3,
+        }];
+        for (d, tilt, yaw) in views {
+            let found = detect_view(
+                &renderer,
+                &scene,
+                &pose(d, tilt, yaw),
+                5,
+                Default::default(),
+            );
+            assert!(found.is_none(), "{name} at {d} m taken for the marker");
+        }
+    }
+    let (scene, renderer) = concentric_scene(CameraPreset::Global640, 6);
+    for (d, tilt, yaw) in views {
+        let found = detect_view(
+            &renderer,
+            &scene,
+            &pose(d, tilt, yaw),
+            5,
+            Default::default(),
+        );
+        assert!(found.is_some(), "the marker at {d} m not found");
+    }
+}

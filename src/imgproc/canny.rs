@@ -314,6 +314,28 @@ impl CannyScratch {
         &self.edge_pixels
     }
 
+    /// The least high threshold (a [`CannyParams::min_high`]) that leaves at most `max_seeds`
+    /// of the last suppression's tall survivors at or above it: a hysteresis bounded by
+    /// the strongest edges of a frame whatever its texture. At least the suppression's own
+    /// floor.
+    pub fn min_high_for_seeds(&self, max_seeds: usize) -> f64 {
+        let mut above = 0usize;
+        for (v, &count) in self.histogram.iter().enumerate().rev() {
+            above += count as usize;
+            if above > max_seeds {
+                return ((v + 1) as f64).max(self.suppressed_min_high);
+            }
+        }
+        self.suppressed_min_high
+    }
+
+    /// How many of the last suppression's tall survivors are at or above `min_high` (those
+    /// that would seed a hysteresis with that floor; all of them below the suppression's).
+    pub fn seeds_at_least(&self, min_high: f64) -> usize {
+        let from = (min_high.max(0.0).ceil() as usize).min(self.histogram.len());
+        self.histogram[from..].iter().map(|&c| c as usize).sum()
+    }
+
     /// [`Self::edge_pixels`] sorted into raster order (what
     /// [`super::contours::Contours::find_listed`] takes), by a radix sort.
     pub fn edge_pixels_in_raster_order(&mut self) -> &[u32] {
@@ -652,6 +674,54 @@ mod tests {
         let mut contours = crate::imgproc::contours::Contours::default();
         contours.find(&out.view());
         assert_eq!(contours.contours.iter().filter(|c| !c.is_hole).count(), 1);
+    }
+
+    #[test]
+    fn a_seed_cap_keeps_only_the_strongest_edges() {
+        // A faint square (20 levels) and a strong one (200) on gray.
+        let img = GrayImage::from_fn(64, 32, |c, r| {
+            let inside = (8..24).contains(&r);
+            match c {
+                8..=23 if inside => 120,
+                40..=55 if inside => 255,
+                _ => 100,
+            }
+        });
+        // The high threshold at the floor (no quantile): every step above it seeds.
+        let params = CannyParams {
+            min_high: 20.0,
+            high_quantile: 0.0,
+            ..Default::default()
+        };
+        let mut s = CannyScratch::default();
+        let mut out = GrayImage::default();
+        canny_suppress(&img.view(), &params, &mut s);
+        // No cap: the suppression's own floor.
+        assert_eq!(s.min_high_for_seeds(usize::MAX), params.min_high);
+        assert_eq!(s.seeds_at_least(0.0), 120);
+        assert_eq!(s.seeds_at_least(121.0), 60);
+        canny_hysteresis(&params, &mut s, &mut out);
+        let all = s.edge_pixels().len();
+        let faint_col = |out: &GrayImage| {
+            (0..32).any(|r| out.view().at(7, r) == 255 || out.view().at(8, r) == 255)
+        };
+        assert!(faint_col(&out), "both squares' edges at the floor");
+        // Capped at the strong square's outline (56 sides and 4 corners): the faint one's
+        // corners (its strongest) seed no more, and it is gone.
+        let high = s.min_high_for_seeds(60);
+        assert!(high > params.min_high);
+        canny_hysteresis(
+            &CannyParams {
+                min_high: high,
+                ..params
+            },
+            &mut s,
+            &mut out,
+        );
+        let capped = s.edge_pixels().len();
+        assert!(capped < all && capped > 0, "{capped} of {all}");
+        assert!(!faint_col(&out));
+        assert!((0..32).any(|r| out.view().at(40, r) == 255 || out.view().at(39, r) == 255));
     }
 
     #[test]

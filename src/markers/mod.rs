@@ -503,8 +503,9 @@ pub trait MarkerFamily: Send + Sync + 'static {
     fn frame_done(&self, _pose: Option<&MarkerToCamera>, _scratch: &mut Scratch<Self::Scratch>) {}
 
     /// Called when stages 1–4 found no marker: whether the family searched only part of the
-    /// frame for candidates (a coarse search first) and would search all of it, as the next
-    /// [`Self::candidates`] call of this frame then does. The default: no.
+    /// frame for candidates (a coarse search first, then regions one by one) and would search
+    /// on, as the next [`Self::candidates`] call of this frame then does (at most
+    /// [`crate::detector::MAX_SEARCH_ROUNDS`] rounds a frame). The default: no.
     fn widen_search(&self, _scratch: &mut Scratch<Self::Scratch>) -> bool {
         false
     }

@@ -214,7 +214,7 @@ mod tests {
             let r = d.center_m.0.hypot(d.center_m.1);
             // A rotated print's corner reaches 0.71 side from its centre; the marker's 0.71.
             assert!(
-                r >= 0.75 + 0.75 * 0.6 - 1e-9 && r <= 7.0 + 1e-9,
+                (0.75 + 0.75 * 0.6 - 1e-9..=7.0 + 1e-9).contains(&r),
                 "print at {r} m"
             );
         }

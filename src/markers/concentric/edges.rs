@@ -141,13 +141,16 @@ pub(super) fn strong_edges(canny: &CannyParams) -> CannyParams {
 pub(super) const COARSE_ROUNDNESS_TOL: f64 = 0.2;
 
 /// The coarse pass: ellipses of the frame at half resolution ([`find_ellipses`] on 2×2 means),
-/// in the frame's pixels, and their candidates into `scratch.own.coarse_found`; the region of the
-/// frame (col, row, width, height) round every candidate's ring and every ellipse that has a
-/// concentric
-/// partner at one of the marker's radius ratios (`RING_PAIR_RATIOS`, `CENTRAL_PAIR_RATIOS`; a
-/// marker has several
-/// pairs: the ring's edges, the central disk, the replica's), grown to where the marker may
-/// reach, margins included. `None` when there is none or the region covers most of the frame.
+/// in the frame's pixels, and their candidates into `scratch.own.coarse_found`; the regions of
+/// the frame (col, row, width, height) to search at full resolution into
+/// `scratch.own.regions`, most promising first: round every candidate's ring and every ellipse
+/// that has a concentric partner at one of the marker's radius ratios (`RING_PAIR_RATIOS`,
+/// `CENTRAL_PAIR_RATIOS`; a marker has several pairs: the ring's edges, the central disk, the
+/// replica's), each grown to where the marker may reach, margins included, overlapping ones
+/// merged; a candidate's ring first, then a ring's edges, then a possible central disk, and
+/// among those the regions with more pairs first. At most [`MAX_REGIONS`], together at most
+/// [`REGIONS_MAX_AREA_RATIO`] of the frame (the first always), none covering most of the frame.
+/// Returns the first region, if any.
 pub fn coarse_region(
     frame: &ImageView<'_, u8>,
     params: &ConcentricParams,
@@ -161,7 +164,30 @@ pub fn coarse_region(
         canny: strong_edges(&params.canny),
         ..*params
     };
-    find_ellipses(&scratch.half.view(), &coarse_params, coarse);
+    // The strongest at most: on textured ground those above the floor are 4–5% of the half
+    // frame, and the print's black on white is among the strongest.
+    blur5(
+        &scratch.half.view(),
+        &mut coarse.blur_tmp,
+        &mut coarse.blurred,
+    );
+    canny_suppress(
+        &coarse.blurred.view(),
+        &coarse_params.canny,
+        &mut coarse.canny,
+    );
+    let max_seeds =
+        (COARSE_MAX_SEEDS * (scratch.half.width() * scratch.half.height()) as f64) as usize;
+    let canny = CannyParams {
+        min_high: coarse_params
+            .canny
+            .min_high
+            .max(coarse.canny.min_high_for_seeds(max_seeds)),
+        ..coarse_params.canny
+    };
+    canny_hysteresis(&canny, &mut coarse.canny, &mut coarse.binary);
+    ellipses_of_edges(&coarse_params, coarse);
+    scratch.own.coarse_edge_pixels = coarse.canny.edge_pixels().len();
     // In the frame's pixels (a half-resolution pixel (c, r) spans frame pixels 2c and 2c + 1),
     // and the candidates they make.
     scratch.own.ellipses.clear();
@@ -185,18 +211,16 @@ pub fn coarse_region(
         &mut scratch.own.coarse_found,
     );
     let ellipses = &scratch.own.ellipses;
-    let (mut u0, mut v0, mut u1, mut v1) = (
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
+    // (box, class: 0 a candidate's ring, 1 a ring's outer edge, 2 a possible central disk,
+    // pairs merged into it).
+    let seeds = &mut scratch.own.seeds;
+    seeds.clear();
     // A candidate's ring is a seed too (its inner edge may be lost at half resolution).
     let rings = scratch
         .own
         .coarse_found
         .iter()
-        .filter_map(|c| c.levels[0].as_ref().map(|l| (l.ring[0].ellipse, 1.0)));
+        .filter_map(|c| c.levels[0].as_ref().map(|l| (l.ring[0].ellipse, 1.0, 0u8)));
     let pairs = ellipses.iter().filter_map(|a| {
         // Which of the marker's ratios `a` is at to a smaller concentric ellipse (as the
         // bigger one) or to a bigger one (as the smaller one).
@@ -216,30 +240,133 @@ pub fn coarse_region(
         // A ring's outer edge reaches no farther than itself; its inner edge leaves the seed
         // to the outer one; only an ellipse of neither may be the central disk.
         if ring_outer {
-            Some((a.ellipse, 1.0))
+            Some((a.ellipse, 1.0, 1u8))
         } else if central && !ring_inner {
-            Some((a.ellipse, CENTRAL_REACH))
+            Some((a.ellipse, CENTRAL_REACH, 2u8))
         } else {
             None
         }
     });
-    for (e, reach) in rings.chain(pairs) {
+    // A ring too thin at half resolution for its two edges (a far marker: they merge) shows
+    // as one ellipse with some of its inner circles inside, where they should be.
+    let lone_rings = ellipses.iter().enumerate().filter_map(|(i, a)| {
+        let r = a.ellipse.mean_radius();
+        if !LONE_RING_RADII_PX.contains(&r) {
+            return None;
+        }
+        // `ellipses` is sorted biggest first (by `group_levels`).
+        let inside = ellipses[i + 1..]
+            .iter()
+            .filter(|b| {
+                let k = b.ellipse.mean_radius() / r;
+                INNER_SIZE_RATIOS.contains(&k)
+                    && (0.40..=0.80).contains(&a.ellipse.to_unit(&b.ellipse.center).norm())
+            })
+            .take(LONE_RING_MIN_INNER)
+            .count();
+        (inside >= LONE_RING_MIN_INNER).then_some((a.ellipse, 1.0, 3u8))
+    });
+    for (e, reach, class) in rings.chain(pairs).chain(lone_rings) {
         // Its bounding box grown to where the marker may reach, and the margins.
         let (half_w, half_h) = e.half_extents();
         let (half_w, half_h) = (reach * half_w, reach * half_h);
         let margin = COARSE_MARGIN_RATIO * 2.0 * half_w.max(half_h) + COARSE_MARGIN_PX;
         let (x, y) = (e.center.x, e.center.y);
-        u0 = u0.min(x - half_w - margin);
-        v0 = v0.min(y - half_h - margin);
-        u1 = u1.max(x + half_w + margin);
-        v1 = v1.max(y + half_h + margin);
+        seeds.push((
+            [
+                x - half_w - margin,
+                y - half_h - margin,
+                x + half_w + margin,
+                y + half_h + margin,
+            ],
+            class,
+            1u32,
+        ));
     }
-    region_of_box(
-        (u0, v0, u1, v1),
-        frame.width(),
-        frame.height(),
-        COARSE_MAX_AREA_RATIO,
-    )
+    merge_overlapping(seeds);
+    seeds.sort_by(|a, b| a.1.cmp(&b.1).then(b.2.cmp(&a.2)));
+    let (w, h) = (frame.width(), frame.height());
+    let regions = &mut scratch.own.regions;
+    regions.clear();
+    let mut area = 0usize;
+    for (b, ..) in seeds.iter() {
+        let Some(r) = region_of_box((b[0], b[1], b[2], b[3]), w, h, COARSE_MAX_AREA_RATIO) else {
+            continue;
+        };
+        if regions.len() == MAX_REGIONS
+            || (!regions.is_empty()
+                && (area + r.2 * r.3) as f64 > REGIONS_MAX_AREA_RATIO * (w * h) as f64)
+        {
+            break;
+        }
+        area += r.2 * r.3;
+        regions.push(r);
+    }
+    regions.first().copied()
+}
+
+/// A frame whose strong edges' seeds (above the strong floor) are at most
+/// this share of its pixels is faint or smooth: all its edges are searched when the strong
+/// ones gave nothing (a print below the strong floor: dusk, night, haze, a shadow across it).
+/// Photographed ground has ten times as many (4–6% of the frame), and all its edges would be
+/// tens of thousands.
+pub const FAINT_MAX_STRONG_EDGES: f64 = 0.005;
+
+/// Mean radii, frame pixels, of a coarse ellipse that may be a far marker's ring whose two
+/// edges merged at half resolution (a seed when [`LONE_RING_MIN_INNER`] smaller ellipses lie
+/// where its inner circles would)...
+pub(super) const LONE_RING_RADII_PX: std::ops::RangeInclusive<f64> = 10.0..=80.0;
+/// ... and how many.
+pub(super) const LONE_RING_MIN_INNER: usize = 2;
+
+/// The coarse pass's hysteresis starts from at most this share of the half frame's pixels
+/// (the strongest), its high threshold raised as far as that needs.
+pub const COARSE_MAX_SEEDS: f64 = 0.01;
+
+/// The search of all the whole frame's edges (a faint frame's) starts from at most this share
+/// of its pixels (the strongest).
+pub const WHOLE_MAX_SEEDS: f64 = 0.01;
+
+/// The whole frame's strong-edge search starts from at most this share of its pixels (the
+/// strongest), its high threshold raised as far as that needs.
+pub const STRONG_MAX_SEEDS: f64 = 0.002;
+
+/// At most this many regions round the coarse pass's pairs are searched at full resolution in
+/// a frame...
+pub const MAX_REGIONS: usize = 4;
+/// ... together at most this share of the frame (beyond the first).
+pub const REGIONS_MAX_AREA_RATIO: f64 = 0.5;
+
+/// Merges the boxes of `seeds` that overlap (each into the union of both, the better class and
+/// the pairs summed) until none do.
+fn merge_overlapping(seeds: &mut Vec<([f64; 4], u8, u32)>) {
+    let overlap =
+        |a: &[f64; 4], b: &[f64; 4]| a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3];
+    let mut i = 0;
+    while i < seeds.len() {
+        let mut merged = false;
+        let mut j = i + 1;
+        while j < seeds.len() {
+            if overlap(&seeds[i].0, &seeds[j].0) {
+                let (b, class, n) = seeds.swap_remove(j);
+                let a = &mut seeds[i];
+                a.0 = [
+                    a.0[0].min(b[0]),
+                    a.0[1].min(b[1]),
+                    a.0[2].max(b[2]),
+                    a.0[3].max(b[3]),
+                ];
+                a.1 = a.1.min(class);
+                a.2 += n;
+                merged = true;
+            } else {
+                j += 1;
+            }
+        }
+        // A grown box may now overlap one checked against it before it grew: again from the
+        // start (a frame has tens of pairs at most).
+        i = if merged { 0 } else { i + 1 };
+    }
 }
 
 /// Least semi-minor axis, frame pixels, of every inner circle of the candidates of the coarse

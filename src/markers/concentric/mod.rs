@@ -21,16 +21,21 @@
 //! buffers and notes, and the stages as the trait's methods), `tests.rs`.
 //!
 //! Detection, each stage its own function (the paper's pipeline, section 4):
-//! 0. On frames of [`COARSE_MIN_PIXELS`] or more ([`ConcentricParams::coarse_first`]),
-//!    [`coarse_region`] runs stage 1 on the frame at half resolution with four times Canny's
-//!    floor (the print's black on white, not the ground's texture): where its candidates are
-//!    big enough (inner circles of 5 px and more, both levels or a lone one big enough for a
-//!    replica to have shown), they are the candidates, their keypoints placed on the full
-//!    frame's edges all the same; else stage 1 runs at full resolution in the region round
-//!    the rings and concentric pairs it found; else on the whole frame, its strong edges
-//!    first (the same suppression thresholded at the coarse floor), all of them when those
-//!    give no candidate (the marker too faint), or when a partial search's candidates give no
-//!    pose ([`MarkerFamily::widen_search`]);
+//! 0. On frames of [`COARSE_MIN_PIXELS`] or more ([`ConcentricParams::coarse_first`]) the
+//!    search goes step by step ([`SearchStep`]), each step only when the ones before gave no
+//!    candidate or their candidates no pose ([`MarkerFamily::widen_search`]), so that its cost
+//!    is bounded by the frame's size whatever the ground: [`coarse_region`] runs stage 1 on
+//!    the frame at half resolution with four times Canny's floor (the print's black on white,
+//!    not the ground's texture), its hysteresis seeded by the strongest edges only
+//!    ([`COARSE_MAX_SEEDS`]); where its candidates are big enough (inner circles of 5 px and
+//!    more, both levels or a lone one big enough for a replica to have shown), they are the
+//!    candidates, their keypoints placed on the full frame's edges all the same; then stage 1
+//!    at full resolution in the regions round the rings, the concentric pairs and the lone
+//!    rings with inner circles it found, most promising first ([`MAX_REGIONS`],
+//!    [`REGIONS_MAX_AREA_RATIO`]); then the whole frame's strong edges, seeded by the
+//!    strongest [`STRONG_MAX_SEEDS`] of its pixels; then, on a faint or smooth frame only
+//!    ([`FAINT_MAX_STRONG_EDGES`]), all its edges, again from a bounded number of seeds
+//!    ([`WHOLE_MAX_SEEDS`]);
 //! 1. [`find_ellipses`]: 5×5 binomial blur, Canny with thresholds adapted to the frame's
 //!    contrast, its branch points cleared, Suzuki–Abe outer borders of the edge map traced
 //!    from Canny's own edge pixels (the paper's `RETR_CCOMP` hierarchy-1 contours; a hole
@@ -98,7 +103,10 @@ mod orientation;
 mod outline;
 
 use edges::*;
-pub use edges::{coarse_region, find_ellipses, COARSE_MIN_PIXELS};
+pub use edges::{
+    coarse_region, find_ellipses, COARSE_MAX_SEEDS, COARSE_MIN_PIXELS, FAINT_MAX_STRONG_EDGES,
+    MAX_REGIONS, REGIONS_MAX_AREA_RATIO, STRONG_MAX_SEEDS, WHOLE_MAX_SEEDS,
+};
 pub use grouping::group_levels;
 use grouping::*;
 use orientation::*;
@@ -393,6 +401,16 @@ pub struct ConcentricScratch {
     pub coarse: Option<Box<Work>>,
     /// The candidates found at half resolution.
     pub coarse_found: Vec<ConcentricCandidate>,
+    /// The coarse pass's seeds: (box, class, pairs), see [`coarse_region`].
+    pub seeds: Vec<([f64; 4], u8, u32)>,
+    /// The regions to search at full resolution, most promising first.
+    pub regions: Vec<(usize, usize, usize, usize)>,
+    /// The search's next step in this frame.
+    pub next: SearchStep,
+    /// Seeds of the whole frame's strong edges (before their cap), when they were searched.
+    pub strong_seeds: usize,
+    /// Edge pixels of the coarse pass (half resolution, strong edges).
+    pub coarse_edge_pixels: usize,
     /// What the frame's output line reports.
     pub notes: ConcentricNotes,
 }
@@ -407,6 +425,23 @@ pub struct ConcentricNotes {
     pub marker_level: Option<MarkerLevel>,
     /// Where the candidates' edges were found (not in the output line).
     pub edge_search: Option<EdgeSearch>,
+}
+
+/// The steps of the search of a frame, in order ([`MarkerFamily::candidates`] takes the next
+/// one each time it is called in a frame, until one gives candidates).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SearchStep {
+    /// The half resolution (and the regions it gives).
+    #[default]
+    Coarse,
+    /// The `n`th region round the coarse pass's pairs.
+    Region(usize),
+    /// The whole frame's strong edges.
+    StrongEdges,
+    /// All the whole frame's edges (a faint frame only, on frames searched coarse first).
+    WholeFrame,
+    /// Nothing left to search.
+    Done,
 }
 
 /// Where the family found its candidates' edges (see [`ConcentricParams::coarse_first`]).
@@ -452,6 +487,7 @@ impl MarkerFamily for ConcentricMarker {
 
     fn start_frame(&self, scratch: &mut Work) {
         scratch.own.notes = ConcentricNotes::default();
+        scratch.own.strong_seeds = 0;
     }
 
     fn notes(&self, scratch: &Work, out: &mut Notes) {
@@ -522,64 +558,116 @@ impl MarkerFamily for ConcentricMarker {
     ) {
         let frame = &input.gray;
         let big = frame.width() * frame.height() >= COARSE_MIN_PIXELS;
-        // A second call in one frame (its notes start empty) is the search widened after the
-        // first one's candidates gave no pose (`widen_search`): the whole frame, all its edges.
-        let whole = scratch.own.notes.edge_search.is_some();
-        if self.params.coarse_first && big && !whole {
-            let region = coarse_region(frame, &self.params, scratch);
-            // A marker big enough at half resolution: its candidates as they are (keypoints
-            // are placed on the full frame's edges anyway).
-            if coarse_candidates(scratch, out) {
-                scratch.own.notes.edge_search = Some(EdgeSearch::HalfResolution);
-                return;
-            }
-            // Else the full resolution around the coarse pairs.
-            if let Some((col, row, w, h)) = region {
-                let view = frame
-                    .roi(col, row, w, h)
-                    .expect("the coarse region is clamped to the frame");
-                find_ellipses(&view, &self.params, scratch);
-                // Into the frame's pixels.
-                let (dc, dr) = (col as i32, row as i32);
-                for p in &mut scratch.contours.points {
-                    *p = (p.0 + dc, p.1 + dr);
+        // A later call in one frame (its notes hold the last search) is the search widened
+        // after the candidates of the last gave no pose (`widen_search`): the next step.
+        if scratch.own.notes.edge_search.is_none() {
+            scratch.own.next = SearchStep::Coarse;
+        }
+        if !(self.params.coarse_first && big) {
+            // The paper's search: the whole frame, all its edges, once.
+            scratch.own.notes.edge_search = Some(EdgeSearch::WholeFrame);
+            scratch.own.next = SearchStep::Done;
+            find_ellipses(frame, &self.params, scratch);
+            group_found(&self.params, scratch, out);
+            return;
+        }
+        // Step by step until one gives candidates: the cost is bounded by the frame's size and
+        // the regions' budget, whatever the ground.
+        loop {
+            match scratch.own.next {
+                SearchStep::Coarse => {
+                    coarse_region(frame, &self.params, scratch);
+                    scratch.own.next = SearchStep::Region(0);
+                    // A marker big enough at half resolution: its candidates as they are
+                    // (keypoints are placed on the full frame's edges anyway).
+                    if coarse_candidates(scratch, out) {
+                        scratch.own.notes.edge_search = Some(EdgeSearch::HalfResolution);
+                        return;
+                    }
                 }
-                let offset = Vector2::new(col as f64, row as f64);
-                for e in &mut scratch.own.ellipses {
-                    e.ellipse.center += offset;
+                SearchStep::Region(i) => {
+                    let Some(&(col, row, w, h)) = scratch.own.regions.get(i) else {
+                        scratch.own.next = SearchStep::StrongEdges;
+                        continue;
+                    };
+                    scratch.own.next = SearchStep::Region(i + 1);
+                    let view = frame
+                        .roi(col, row, w, h)
+                        .expect("the coarse regions are clamped to the frame");
+                    find_ellipses(&view, &self.params, scratch);
+                    // Into the frame's pixels.
+                    let (dc, dr) = (col as i32, row as i32);
+                    for p in &mut scratch.contours.points {
+                        *p = (p.0 + dc, p.1 + dr);
+                    }
+                    let offset = Vector2::new(col as f64, row as f64);
+                    for e in &mut scratch.own.ellipses {
+                        e.ellipse.center += offset;
+                    }
+                    group_found(&self.params, scratch, out);
+                    if !out.is_empty() {
+                        scratch.own.notes.edge_search = Some(EdgeSearch::Region);
+                        return;
+                    }
                 }
-                group_found(&self.params, scratch, out);
-                if !out.is_empty() {
-                    scratch.own.notes.edge_search = Some(EdgeSearch::Region);
+                SearchStep::StrongEdges => {
+                    // The whole frame's strong edges (the print's black on white at the coarse
+                    // pass's floor): on textured ground a few thousand edge pixels where all
+                    // of them are tens of thousands.
+                    scratch.own.next = SearchStep::WholeFrame;
+                    blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
+                    canny_suppress(
+                        &scratch.blurred.view(),
+                        &self.params.canny,
+                        &mut scratch.canny,
+                    );
+                    // The strongest edges only, at most a share of the frame as seeds: on
+                    // textured ground (photographed gravel, bark, paving) those above the
+                    // strong floor are 5–6% of the frame, and tracing and fitting them all
+                    // cost several times the rest of the search; the print's black on white
+                    // is among the strongest.
+                    let pixels = frame.width() * frame.height();
+                    let max_seeds = (STRONG_MAX_SEEDS * pixels as f64) as usize;
+                    let mut strong = strong_edges(&self.params.canny);
+                    scratch.own.strong_seeds = scratch.canny.seeds_at_least(strong.min_high);
+                    strong.min_high = strong
+                        .min_high
+                        .max(scratch.canny.min_high_for_seeds(max_seeds));
+                    canny_hysteresis(&strong, &mut scratch.canny, &mut scratch.binary);
+                    ellipses_of_edges(&self.params, scratch);
+                    group_found(&self.params, scratch, out);
+                    if !out.is_empty() {
+                        scratch.own.notes.edge_search = Some(EdgeSearch::StrongEdges);
+                        return;
+                    }
+                }
+                SearchStep::WholeFrame => {
+                    scratch.own.next = SearchStep::Done;
+                    // All the edges only where the frame is faint (few strong edges: the print
+                    // may be below the strong floor); on textured ground they are tens of
+                    // thousands, and a marker there has strong edges.
+                    let pixels = frame.width() * frame.height();
+                    if scratch.own.strong_seeds as f64 > FAINT_MAX_STRONG_EDGES * pixels as f64 {
+                        scratch.own.notes.edge_search = Some(EdgeSearch::StrongEdges);
+                        return;
+                    }
+                    // The suppression of the strong-edge step is still in `scratch.canny`;
+                    // its seeds at most a share of the frame (a blurred frame of textured
+                    // ground is faint, and its edges many).
+                    let mut all = self.params.canny;
+                    let max_seeds = (WHOLE_MAX_SEEDS * pixels as f64) as usize;
+                    all.min_high = all
+                        .min_high
+                        .max(scratch.canny.min_high_for_seeds(max_seeds));
+                    canny_hysteresis(&all, &mut scratch.canny, &mut scratch.binary);
+                    ellipses_of_edges(&self.params, scratch);
+                    group_found(&self.params, scratch, out);
+                    scratch.own.notes.edge_search = Some(EdgeSearch::WholeFrame);
                     return;
                 }
+                SearchStep::Done => return,
             }
         }
-        scratch.own.notes.edge_search = Some(EdgeSearch::WholeFrame);
-        if self.params.coarse_first && !whole {
-            // The whole frame, its strong edges first (the print's black on white at the
-            // coarse pass's floor, the same gradient's quantile): on textured ground they are a
-            // few hundred edge pixels where all of them are tens of thousands.
-            blur5(frame, &mut scratch.blur_tmp, &mut scratch.blurred);
-            canny_suppress(
-                &scratch.blurred.view(),
-                &self.params.canny,
-                &mut scratch.canny,
-            );
-            let strong = strong_edges(&self.params.canny);
-            canny_hysteresis(&strong, &mut scratch.canny, &mut scratch.binary);
-            ellipses_of_edges(&self.params, scratch);
-            group_found(&self.params, scratch, out);
-            if !out.is_empty() {
-                scratch.own.notes.edge_search = Some(EdgeSearch::StrongEdges);
-                return;
-            }
-            canny_hysteresis(&self.params.canny, &mut scratch.canny, &mut scratch.binary);
-            ellipses_of_edges(&self.params, scratch);
-        } else {
-            find_ellipses(frame, &self.params, scratch);
-        }
-        group_found(&self.params, scratch, out);
     }
 
     fn identify(
@@ -590,7 +678,11 @@ impl MarkerFamily for ConcentricMarker {
     ) -> Option<Identified<ConcentricCandidate>> {
         let frame = &input.gray;
         let c = candidate;
-        let (first, parity) = orient_level(frame, c.levels[0].as_ref()?, self.params.min_contrast)?;
+        let min_contrast = self.params.min_contrast;
+        let (first, parity) = orient_level(frame, c.levels[0].as_ref()?, min_contrast)?;
+        if !structure_ok(frame, &first, parity, min_contrast) {
+            return None;
+        }
         let mut out = ConcentricCandidate {
             levels: [
                 Some(LevelFits {
@@ -602,8 +694,10 @@ impl MarkerFamily for ConcentricMarker {
         };
         // The replica inside the outer marker must have the other colour.
         if let (0, Some(inner)) = (parity, c.levels[1].as_ref()) {
-            if let Some((second, 1)) = orient_level(frame, inner, self.params.min_contrast) {
-                out.levels[1] = Some(LevelFits { level: 1, ..second });
+            if let Some((second, 1)) = orient_level(frame, inner, min_contrast) {
+                if structure_ok(frame, &second, 1, min_contrast) {
+                    out.levels[1] = Some(LevelFits { level: 1, ..second });
+                }
             }
         }
         let n_levels = out.levels.iter().flatten().count() as f64;
@@ -711,7 +805,7 @@ impl MarkerFamily for ConcentricMarker {
                     ring_conics[i - 4] = Some(k);
                 }
             }
-            let Some((mut turn, err)) =
+            let Some((mut turn, err, second)) =
                 best_rotation(self.side_m, level, &centres, &areas, missing)
             else {
                 return false;
@@ -731,11 +825,16 @@ impl MarkerFamily for ConcentricMarker {
                 // closed on itself there. The other three make the level (or none, on a ring
                 // too small for three: no pose rather than the four's, 27° off at 10 m).
                 None if err > FOUR_POOR_AREA_ERR => (0..4).find_map(|j| {
-                    let (t, _) = best_rotation(self.side_m, level, &centres, &areas, Some(j))?;
+                    let (t, ..) = best_rotation(self.side_m, level, &centres, &areas, Some(j))?;
                     hidden_at(&centres, j, t).map(|at| (j, t, Some(at)))
                 }),
                 None => None,
             };
+            // Four circles must name their turn by their sizes: four of one size are not the
+            // marker's (a poster of a ring with four equal dots).
+            if missing.is_none() && taken_hidden.is_none() && second - err < FOUR_AREA_MARGIN {
+                return false;
+            }
             let missing = taken_hidden.map(|(m, _, _)| m);
             if let Some((m, t, at)) = taken_hidden {
                 if radii[4] < THREE_MIN_RING_PX {
@@ -827,12 +926,9 @@ impl MarkerFamily for ConcentricMarker {
     }
 
     fn widen_search(&self, scratch: &mut Work) -> bool {
-        // A candidate from the half resolution or a region that gave no pose: the whole
-        // frame's edges may give another, or the same one better placed.
-        matches!(
-            scratch.own.notes.edge_search,
-            Some(EdgeSearch::HalfResolution | EdgeSearch::Region | EdgeSearch::StrongEdges)
-        )
+        // Candidates that gave no pose: the search's next step may give another, or the same
+        // one better placed.
+        scratch.own.next != SearchStep::Done
     }
 
     fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Work) {

@@ -72,14 +72,15 @@ pub(super) fn orient_level(
 /// of the marker plane); the relabelling whose predicted areas λ·π·r² best match the observed
 /// ones (least squares in log area) wins. With the circle in slot `missing` hidden, the three
 /// others' affine map gives one λ for all, and the winner must fit well and clearly better
-/// than the next ([`THREE_MAX_AREA_ERR`], [`THREE_AREA_MARGIN`]), or there is none.
+/// than the next ([`THREE_MAX_AREA_ERR`], [`THREE_AREA_MARGIN`]), or there is none. Returns
+/// the turn, its error and the next best turn's error.
 pub(super) fn best_rotation(
     side_m: f64,
     level: usize,
     centres: &[Vector2<f64>; 6],
     areas: &[f64; 6],
     missing: Option<usize>,
-) -> Option<(usize, f64)> {
+) -> Option<(usize, f64, f64)> {
     let big = level_radius_m(side_m, level);
     let corner = |j: usize| {
         let (sx, sy) = INNER_SIGNS[j];
@@ -128,20 +129,27 @@ pub(super) fn best_rotation(
     if !errs[best].is_finite() {
         return None;
     }
+    let second = (0..4)
+        .filter(|&k| k != best)
+        .map(|k| errs[k])
+        .fold(f64::INFINITY, f64::min);
     if missing.is_some() {
         // Three sizes name the hidden circle: only where they fit one turn well and the
         // others clearly worse (the turns that hide the biggest and the smallest circle differ
         // by 0.16–0.24 in each log radius).
-        let second = (0..4)
-            .filter(|&k| k != best)
-            .map(|k| errs[k])
-            .fold(f64::INFINITY, f64::min);
         if errs[best] > THREE_MAX_AREA_ERR || second < THREE_AREA_MARGIN * errs[best].max(1e-3) {
             return None;
         }
     }
-    Some((best, errs[best]))
+    Some((best, errs[best], second))
 }
+
+/// Least difference between the second best and the best turn's error of four inner circles
+/// (sums of squared log area errors): four circles of the marker's sizes fit one turn and
+/// the next one about 1.9 worse (1.1 on the worst blurred frame of our scenarios, 1.8 over
+/// real ground), where four circles of one size (a poster of a ring with four equal dots, the
+/// marker's or the replica's look-alike) fit all four turns within 0.25.
+pub(super) const FOUR_AREA_MARGIN: f64 = 0.6;
 
 /// Largest sum of squared log area errors of three inner circles under their best turn (0.14
 /// in each log area, 7% in each radius; on rendered views with a board over one circle, the
@@ -216,4 +224,119 @@ pub(super) fn open_paper(
         })
         .count();
     open >= OPEN_PAPER_MIN
+}
+
+/// [`level_structure_ok`] on the level as grouped, or with its ring's inner edge read as the
+/// outer one: a lone edge taken for the ring's inner one, its outer edge implied, or the
+/// replica's outer edge paired with the central disk round it (the four inner circles confirm
+/// either reading; the keypoints refit both edges on the frame and leave out one off the
+/// circles' scale).
+pub(super) fn structure_ok(
+    frame: &ImageView<'_, u8>,
+    fits: &LevelFits,
+    parity: u8,
+    min_contrast: f64,
+) -> bool {
+    level_structure_ok(frame, fits, parity, min_contrast)
+        || (fits.ring[1].contour != NO_CONTOUR
+            && level_structure_ok(
+                frame,
+                &LevelFits {
+                    ring: [fits.ring[1], fits.ring[1]],
+                    ..*fits
+                },
+                parity,
+                min_contrast,
+            ))
+}
+
+/// Samples round the ring's middle in [`level_structure_ok`].
+pub(super) const STRUCTURE_RING_SAMPLES: usize = 24;
+/// The middle of the ring, in units of the outer radius.
+const STRUCTURE_RING_RHO: f64 = (1.0 + RING_INNER_RATIO) / 2.0;
+/// Radii (units of the outer radius) of the paper samples, half-way between neighbouring
+/// inner circles: clear of them (0.2 of the radius at most, centred at 0.61), of the central
+/// disk (0.33) and of the ring (0.86).
+const STRUCTURE_PAPER_RHO: [f64; 2] = [0.5, 0.75];
+/// Least share of the ring's samples that must read as ink, and of the paper samples as
+/// paper (an occluder may cover some of each: a dark one reads as ink on the paper, a bright
+/// one as paper on the ring).
+pub(super) const STRUCTURE_MIN_INK: f64 = 0.35;
+pub(super) const STRUCTURE_MIN_PAPER: f64 = 0.35;
+
+/// Whether the level shows the marker's structure beyond its circles' outlines: its ring is
+/// ink and the annulus between its inner circles paper, with the level's colours (`parity` 0:
+/// black ink on white) and at least `min_contrast` between the two (medians), enough of each
+/// ([`STRUCTURE_MIN_INK`], [`STRUCTURE_MIN_PAPER`]). A ring and four circles made of other
+/// contours (a poster of polka dots, a wheel, the ground's texture) rarely have both. Samples
+/// outside the frame do not count. `fits` must be ordered ([`orient_level`]).
+pub(super) fn level_structure_ok(
+    frame: &ImageView<'_, u8>,
+    fits: &LevelFits,
+    parity: u8,
+    min_contrast: f64,
+) -> bool {
+    let ring = fits.ring[0].ellipse;
+    let at = |q: Vector2<f64>| {
+        let p = ring.from_unit(&q);
+        let inside = p.x >= 0.0
+            && p.y >= 0.0
+            && p.x <= (frame.width() - 1) as f64
+            && p.y <= (frame.height() - 1) as f64;
+        inside.then(|| sample_bilinear(frame, p.x, p.y))
+    };
+    let mut ring_values = [0.0; STRUCTURE_RING_SAMPLES];
+    let mut n_ring = 0;
+    for k in 0..STRUCTURE_RING_SAMPLES {
+        let t = k as f64 * std::f64::consts::TAU / STRUCTURE_RING_SAMPLES as f64;
+        if let Some(v) = at(Vector2::new(t.cos(), t.sin()) * STRUCTURE_RING_RHO) {
+            ring_values[n_ring] = v;
+            n_ring += 1;
+        }
+    }
+    // Half-way (in angle) between neighbouring inner circles, in the ring's unit frame.
+    let mut paper_values = [0.0; 4 * STRUCTURE_PAPER_RHO.len()];
+    let mut n_paper = 0;
+    for k in 0..4 {
+        let (a, b) = (
+            ring.to_unit(&fits.inner[k].ellipse.center),
+            ring.to_unit(&fits.inner[(k + 1) % 4].ellipse.center),
+        );
+        let mid = a.normalize() + b.normalize();
+        if mid.norm() < 1e-6 {
+            continue;
+        }
+        let dir = mid.normalize();
+        for rho in STRUCTURE_PAPER_RHO {
+            if let Some(v) = at(dir * rho) {
+                paper_values[n_paper] = v;
+                n_paper += 1;
+            }
+        }
+    }
+    if n_ring < STRUCTURE_RING_SAMPLES / 2 || n_paper < 4 {
+        return false;
+    }
+    let median = |v: &mut [f64]| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let ink = median(&mut ring_values[..n_ring]);
+    let paper = median(&mut paper_values[..n_paper]);
+    // Ink darker than paper on the outer level, brighter on the replica.
+    let sign = if parity == 0 { 1.0 } else { -1.0 };
+    if sign * (paper - ink) < min_contrast {
+        return false;
+    }
+    let mid = (ink + paper) / 2.0;
+    let inky = ring_values[..n_ring]
+        .iter()
+        .filter(|&&v| sign * (mid - v) > 0.0)
+        .count();
+    let papery = paper_values[..n_paper]
+        .iter()
+        .filter(|&&v| sign * (v - mid) > 0.0)
+        .count();
+    inky as f64 >= STRUCTURE_MIN_INK * n_ring as f64
+        && papery as f64 >= STRUCTURE_MIN_PAPER * n_paper as f64
 }

@@ -241,3 +241,28 @@ fn perspective_bias_vanishes_fronto_parallel() {
     let h = ideal_homography(&cam, &tilted);
     assert!(centre_bias(&h, Vector2::zeros(), 0.45).unwrap().norm() > 0.5);
 }
+
+#[test]
+fn four_circles_name_their_turn_only_with_the_markers_sizes() {
+    // The outer level seen face on, 100 px to the level's radius, y down in the image.
+    let r = 100.0;
+    let off = INNER_OFFSET_RATIO * r;
+    let slots = [(-off, -off), (off, -off), (off, off), (-off, off)];
+    let mut centres = [Vector2::new(300.0, 200.0); 6];
+    for (c, (x, y)) in centres.iter_mut().zip(slots) {
+        *c = Vector2::new(300.0 + x, 200.0 + y);
+    }
+    let area = |radius_px: f64| std::f64::consts::PI * radius_px * radius_px;
+    // The marker's sizes, turned by one slot: the biggest circle (TL) at image slot 1.
+    let mut areas = [0.0; 6];
+    for j in 0..4 {
+        areas[j] = area(INNER_RADIUS_RATIOS[(j + 3) % 4] * r);
+    }
+    let (turn, err, second) = best_rotation(1.0, 0, &centres, &areas, None).unwrap();
+    assert_eq!(turn, 1);
+    assert!(err < 1e-6 && second - err > 1.5, "{err} {second}");
+    // Four of one size fit every turn alike: no turn is named.
+    let areas = [area(0.136 * r); 6];
+    let (_, err, second) = best_rotation(1.0, 0, &centres, &areas, None).unwrap();
+    assert!(second - err < FOUR_AREA_MARGIN, "{err} {second}");
+}
