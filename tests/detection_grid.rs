@@ -992,3 +992,60 @@ fn look_alike_posters_are_not_the_concentric_marker() {
         assert!(found.is_some(), "the marker at {d} m not found");
     }
 }
+
+#[test]
+fn a_dark_slab_with_a_bright_logo_is_not_the_square_marker() {
+    // A phone face down (a dark slab twice as long as wide with a bright logo near one end, on
+    // gray): any quadrilateral is the image of a square seen from somewhere, and the slab's
+    // logo lies in one quadrant; but the lit spot there has not the orientation square's
+    // shape. The marker in like views is found.
+    use touchdown::sim::clutter::clutter_prints;
+    use touchdown::sim::{Decal, MipMap};
+    let prints = clutter_prints();
+    let (_, phone) = prints.iter().find(|(n, _)| *n == "phone").unwrap();
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let renderer = Renderer::new(camera.clone(), 3);
+    let square = Family::Square.build(1.0).unwrap();
+    let mut scene = Scene::with_marker(square.as_ref(), 2048, Ground::Grass, 2);
+    let marker_scene = scene.clone();
+    scene.marker = None;
+    scene.decals = vec![Decal {
+        texture: std::sync::Arc::new(MipMap::from_print(phone)),
+        center_m: (0.0, 0.0),
+        side_m: 0.5,
+        angle_rad: 0.0,
+    }];
+    let detect = |scene: &Scene, truth: &MarkerToCamera| {
+        let img = renderer.render(scene, truth, &SensorParams::default(), 4);
+        let mut det = Detector::new(
+            Family::Square.build(1.0).unwrap(),
+            camera.clone(),
+            DetectorParams::default(),
+        )
+        .unwrap();
+        det.detect(&img.view()).unwrap().detection
+    };
+    // Views in which the slab was taken for the marker before its orientation square's shape
+    // was checked.
+    let view = |d: f64, tilt_deg: f64, off: f64| {
+        let tilt = tilt_deg.to_radians();
+        let pos = Vector3::new(off, -d * tilt.sin(), d * tilt.cos());
+        MarkerToCamera::look_at(&pos, &Vector3::zeros(), &Vector3::new(0.3, 1.0, 0.0)).unwrap()
+    };
+    for (d, tilt, off) in [
+        (6.0, 0.0, 0.0),
+        (6.0, 15.0, 3.0),
+        (6.0, 30.0, 0.0),
+        (8.0, 0.0, 0.0),
+        (8.0, 30.0, 3.0),
+    ] {
+        assert!(
+            detect(&scene, &view(d, tilt, off)).is_none(),
+            "the phone at {d} m, {tilt}°, {off} m aside taken for the marker"
+        );
+        assert!(
+            detect(&marker_scene, &view(d, tilt, off)).is_some(),
+            "the marker at {d} m, {tilt}°, {off} m aside not found"
+        );
+    }
+}

@@ -54,6 +54,30 @@ const MARGIN_SAMPLE: f64 = 1.16;
 /// Quadrant centres; the orientation square sits at the first in marker coordinates.
 const QUADRANTS: [(f64, f64); 4] = [(-0.5, 0.5), (0.5, 0.5), (0.5, -0.5), (-0.5, -0.5)];
 
+/// Directions round the orientation square's centre at which its shape is checked: its
+/// sides' middles and its corners (units of the offsets below).
+const ORIENTATION_RING: [(f64, f64); 8] = [
+    (1.0, 0.0),
+    (-1.0, 0.0),
+    (0.0, 1.0),
+    (0.0, -1.0),
+    (1.0, 1.0),
+    (-1.0, 1.0),
+    (1.0, -1.0),
+    (-1.0, -1.0),
+];
+/// Inside the orientation square (half-side [`DOT_HALF_RATIO`] = 0.25 of h): 0.17 h from its
+/// centre (0.24 along a diagonal)...
+const ORIENTATION_IN: f64 = 0.17;
+/// ... and outside it, in the black square: 0.4 h from its centre (0.15 h beyond its sides; the
+/// black square's edge is 0.5 h away).
+const ORIENTATION_OUT: f64 = 0.4;
+/// Samples of each ring that may read wrong (blur, noise).
+const ORIENTATION_MISSES: usize = 2;
+/// The orientation square's centre may be brighter than the margin's mean by at most this
+/// share of the marker's contrast (both are the paper).
+const ORIENTATION_MAX_OVER_MARGIN: f64 = 0.3;
+
 /// Detection parameters of the `square` family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SquareParams {
@@ -285,6 +309,27 @@ impl MarkerFamily for SquareMarker {
         let (Some(q), None) = (lit.next(), lit.next()) else {
             return None;
         };
+        // The lit quadrant must hold a square of the orientation square's size: lit round
+        // its centre to most of its half-side, dark beyond its edge (a dark slab with a bright
+        // logo, a lighter with its cap, seen as a square at a steep angle, has a lit spot of
+        // another shape or size there).
+        let (cx, cy) = QUADRANTS[q];
+        let (mut lit_in, mut dark_out) = (0, 0);
+        for (dx, dy) in ORIENTATION_RING {
+            let inner = sample(cx + ORIENTATION_IN * dx, cy + ORIENTATION_IN * dy)?;
+            let outer = sample(cx + ORIENTATION_OUT * dx, cy + ORIENTATION_OUT * dy)?;
+            lit_in += usize::from(inner > mid);
+            dark_out += usize::from(outer < mid);
+        }
+        let n = ORIENTATION_RING.len();
+        if lit_in + ORIENTATION_MISSES < n || dark_out + ORIENTATION_MISSES < n {
+            return None;
+        }
+        // It is paper like the margin: not much brighter (a lit logo or a cap on a gray
+        // surround; blur only darkens the small square).
+        if quad[q] > bright_level + ORIENTATION_MAX_OVER_MARGIN * contrast {
+            return None;
+        }
         // The lit quadrant is nearest the candidate's corner q, which is the marker's top-left.
         let ordered = [0, 1, 2, 3].map(|i| corners_px[(q + i) % 4]);
         let agreement = (dark_ok + bright_ok) as f64 / (dark.len() + bright.len()) as f64;
