@@ -346,3 +346,28 @@ fn committed_letter_classifier_tells_the_h_among_components() {
         "{tn} of {neg} others"
     );
 }
+
+#[test]
+fn the_night_fisheye_approach_at_12_m_is_found_frame_after_frame() {
+    // Paper 003's case over photographed ground: about 5 lx through the 140° fisheye with
+    // strong noise, 12 m up; one detector over the frames in order, as `detect` runs a
+    // flight (each detection's altitude sets the next frame's phase).
+    let camera = CameraPreset::Fisheye1280.camera().unwrap();
+    let sc = Scenario::new(ScenarioName::NightFisheye, camera.clone(), 45, 15.0, 1).unwrap();
+    let family = Family::Helipad.build(1.0).unwrap();
+    let scene = sc.scene(family.as_ref(), 2048);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
+    let mut found = 0;
+    for i in 0..8 {
+        let (img, truth) = sc.render_frame(i, &renderer, &scene);
+        assert!(truth.detected && sc.poses[i].translation.z > 11.0, "frame {i}");
+        let d = det.detect(&img.view()).unwrap().detection;
+        if let Some(d) = d {
+            let err = (d.center_px - truth.center_px.unwrap()).norm();
+            assert!(err < 3.0, "frame {i}: {err} px off");
+            found += 1;
+        }
+    }
+    assert!(found >= 6, "{found} of 8 frames at 12 m found");
+}

@@ -664,6 +664,43 @@ impl HelipadMarker {
     /// Stage 1's last part on the contours in `scratch`: decision-tree nodes 1–3, by day paper
     /// 002's component classifier (not on the eroded image, which it was not trained on), and
     /// the outline test on every component; candidates appended to `out`.
+    /// Stages 2–3 with a threshold window of `window` pixels on the preprocessed frame in
+    /// `scratch.blurred`: the candidates into `out`.
+    fn search_window(
+        &self,
+        window: usize,
+        min_area: f64,
+        night: bool,
+        scratch: &mut Work,
+        out: &mut Vec<HelipadCandidate>,
+    ) {
+        let tp = AdaptiveThresholdParams {
+            window_px: window,
+            offset: self.params.threshold_offset,
+        };
+        adaptive_threshold_mean_bright(
+            &scratch.blurred.view(),
+            &tp,
+            &mut scratch.threshold_band,
+            &mut scratch.binary,
+        );
+        scratch.contours.find(&scratch.binary.view());
+        self.collect_candidates(scratch, min_area, night, false, out);
+        if out.is_empty() {
+            // At long range the blurred "H" can touch the ring in the binary image (the gap
+            // between them is 6 cm): one erosion parts them, as the chessboard detector parts
+            // its squares.
+            erode_square(
+                &scratch.binary.view(),
+                1,
+                &mut scratch.morph_tmp,
+                &mut scratch.eroded,
+            );
+            scratch.contours.find(&scratch.eroded.view());
+            self.collect_candidates(scratch, min_area, night, true, out);
+        }
+    }
+
     fn collect_candidates(
         &self,
         scratch: &mut Work,
@@ -1065,6 +1102,9 @@ pub struct HelipadScratch {
     pub roi: Vec<f32>,
     /// What the frame's output line reports.
     pub notes: HelipadNotes,
+    /// The threshold window (with the minimum area and light) still to search in this frame
+    /// when the candidates of the last give no pose (see [`MarkerFamily::widen_search`]).
+    pub pending_window: Option<(usize, f64, bool)>,
 }
 
 /// What the helipad reports per frame, in this order: `altitude_phase`, `light`, `pose_method`.
@@ -1168,6 +1208,14 @@ impl MarkerFamily for HelipadMarker {
         if w < 16 || h < 16 {
             return;
         }
+        // A later call in the frame (the search widened): the window left, on the same
+        // preprocessed frame.
+        if scratch.own.notes.light.is_some() {
+            if let Some((window, min_area, night)) = scratch.own.pending_window.take() {
+                self.search_window(window, min_area, night, scratch, out);
+            }
+            return;
+        }
         let night = self.light_for(frame, scratch.own.night);
         scratch.own.night = night;
         let altitude = scratch
@@ -1191,32 +1239,23 @@ impl MarkerFamily for HelipadMarker {
         let paper_smoothing = night_smoothing_is_papers(altitude, self.dims.ring_width_m, focal);
         preprocess(frame, night, paper_smoothing, &self.params.enhance, scratch);
         let window = threshold_window_px(phase, altitude, self.dims.h_stroke_m, focal, h);
-        let tp = AdaptiveThresholdParams {
-            window_px: window,
-            offset: self.params.threshold_offset,
-        };
-        adaptive_threshold_mean_bright(
-            &scratch.blurred.view(),
-            &tp,
-            &mut scratch.threshold_band,
-            &mut scratch.binary,
-        );
         let min_area = min_component_area_px(phase, w * h);
-        scratch.contours.find(&scratch.binary.view());
-        self.collect_candidates(scratch, min_area, night, false, out);
-        if out.is_empty() {
-            // At long range the blurred "H" can touch the ring in the binary image (the gap
-            // between them is 6 cm): one erosion parts them, as the chessboard detector parts
-            // its squares.
-            erode_square(
-                &scratch.binary.view(),
-                1,
-                &mut scratch.morph_tmp,
-                &mut scratch.eroded,
-            );
-            scratch.contours.find(&scratch.eroded.view());
-            self.collect_candidates(scratch, min_area, night, true, out);
+        // At night the local mean of a phase's window (a pad or two across) follows the
+        // ground's patches and lets noise and bright ground join the ring on a noisy frame;
+        // the wide window of an unknown altitude compares the pattern with the region's level
+        // instead (the 140° fisheye at 12 m: 4 of 5 frames found with it, none with the
+        // Approaching window), but loses the pad in a lamp's steep fall-off, where the phase's
+        // window keeps it: the wide one first, the phase's where it finds nothing.
+        let wide = threshold_window_px(None, None, self.dims.h_stroke_m, focal, h);
+        if night && wide != window {
+            self.search_window(wide, min_area, night, scratch, out);
+            if !out.is_empty() {
+                // Its candidates may give no pose: the phase's window then.
+                scratch.own.pending_window = Some((window, min_area, night));
+                return;
+            }
         }
+        self.search_window(window, min_area, night, scratch, out);
     }
 
     fn identify(
@@ -1523,6 +1562,11 @@ impl MarkerFamily for HelipadMarker {
 
     fn start_frame(&self, scratch: &mut Work) {
         scratch.own.notes = HelipadNotes::default();
+        scratch.own.pending_window = None;
+    }
+
+    fn widen_search(&self, scratch: &mut Work) -> bool {
+        scratch.own.pending_window.is_some()
     }
 
     fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Work) {
