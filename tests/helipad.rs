@@ -361,7 +361,10 @@ fn the_night_fisheye_approach_at_12_m_is_found_frame_after_frame() {
     let mut found = 0;
     for i in 0..8 {
         let (img, truth) = sc.render_frame(i, &renderer, &scene);
-        assert!(truth.detected && sc.poses[i].translation.z > 11.0, "frame {i}");
+        assert!(
+            truth.detected && sc.poses[i].translation.z > 11.0,
+            "frame {i}"
+        );
         let d = det.detect(&img.view()).unwrap().detection;
         if let Some(d) = d {
             let err = (d.center_px - truth.center_px.unwrap()).norm();

@@ -146,9 +146,10 @@ pub(super) const COARSE_ROUNDNESS_TOL: f64 = 0.2;
 /// `scratch.own.regions`, most promising first: round every candidate's ring and every ellipse
 /// that has a concentric partner at one of the marker's radius ratios (`RING_PAIR_RATIOS`,
 /// `CENTRAL_PAIR_RATIOS`; a marker has several pairs: the ring's edges, the central disk, the
-/// replica's), each grown to where the marker may reach, margins included, overlapping ones
-/// merged; a candidate's ring first, then a ring's edges, then a possible central disk, and
-/// among those the regions with more pairs first. At most [`MAX_REGIONS`], together at most
+/// replica's), and every lone ring with inner circles inside ([`LONE_RING_MIN_INNER`]), each
+/// grown to where the marker may reach, margins included, overlapping ones merged; a
+/// candidate's ring first, then a ring's edges, then a possible central disk, then a lone
+/// ring, and among those the regions with more seeds first. At most [`MAX_REGIONS`], together at most
 /// [`REGIONS_MAX_AREA_RATIO`] of the frame (the first always), none covering most of the frame.
 /// Returns the first region, if any.
 pub fn coarse_region(
@@ -187,7 +188,6 @@ pub fn coarse_region(
     };
     canny_hysteresis(&canny, &mut coarse.canny, &mut coarse.binary);
     ellipses_of_edges(&coarse_params, coarse);
-    scratch.own.coarse_edge_pixels = coarse.canny.edge_pixels().len();
     // In the frame's pixels (a half-resolution pixel (c, r) spans frame pixels 2c and 2c + 1),
     // and the candidates they make.
     scratch.own.ellipses.clear();
@@ -212,7 +212,7 @@ pub fn coarse_region(
     );
     let ellipses = &scratch.own.ellipses;
     // (box, class: 0 a candidate's ring, 1 a ring's outer edge, 2 a possible central disk,
-    // pairs merged into it).
+    // 3 a lone ring; seeds merged into it).
     let seeds = &mut scratch.own.seeds;
     seeds.clear();
     // A candidate's ring is a seed too (its inner edge may be lost at half resolution).
@@ -284,7 +284,13 @@ pub fn coarse_region(
         ));
     }
     merge_overlapping(seeds);
-    seeds.sort_by(|a, b| a.1.cmp(&b.1).then(b.2.cmp(&a.2)));
+    // Unstable (no buffer), ties by place for the same order on every run.
+    seeds.sort_unstable_by(|a, b| {
+        a.1.cmp(&b.1)
+            .then(b.2.cmp(&a.2))
+            .then(a.0[0].total_cmp(&b.0[0]))
+            .then(a.0[1].total_cmp(&b.0[1]))
+    });
     let (w, h) = (frame.width(), frame.height());
     let regions = &mut scratch.own.regions;
     regions.clear();

@@ -409,8 +409,6 @@ pub struct ConcentricScratch {
     pub next: SearchStep,
     /// Seeds of the whole frame's strong edges (before their cap), when they were searched.
     pub strong_seeds: usize,
-    /// Edge pixels of the coarse pass (half resolution, strong edges).
-    pub coarse_edge_pixels: usize,
     /// What the frame's output line reports.
     pub notes: ConcentricNotes,
 }
