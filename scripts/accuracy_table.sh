@@ -4,6 +4,8 @@
 #
 #   cargo build --release && scripts/accuracy_table.sh [TOUCHDOWN_BINARY] [SCENARIOS...]
 set -euo pipefail
+# shellcheck source=eval_cells.sh
+. "$(dirname "$0")/eval_cells.sh"
 bin=${1:-target/release/touchdown}
 shift || true
 scenarios=("$@")
@@ -15,8 +17,6 @@ echo "|---|---|---|---|---|---|"
 for fam in square concentric helipad; do
     for scen in "${scenarios[@]}"; do
         table=$("$bin" demo --family "$fam" --scenario "$scen" --frames 90 --fps 15)
-        cell() { grep -F "| $1 |" <<<"$table" | head -1 | awk -F'|' '{print $3}' | xargs; }
-        median() { cell "$1" | awk -F' / ' '{print $2}'; }
         echo "| $fam | $scen | $(cell 'TP / FP / FN') | $(median 'position error % of range') | $(median 'rotation error deg') | $(median 'elapsed ms (mean / median / p95)') |"
     done
 done

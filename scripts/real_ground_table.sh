@@ -5,6 +5,8 @@
 #
 #   cargo build --release && scripts/real_ground_table.sh [BIN] [SCENARIO] [FRAMES]
 set -euo pipefail
+# shellcheck source=eval_cells.sh
+. "$(dirname "$0")/eval_cells.sh"
 bin=$(realpath "${1:-target/release/touchdown}")
 scen=${2:-landing-day}
 frames=${3:-45}
@@ -26,8 +28,6 @@ for fam in square concentric helipad; do
             "$bin" detect --family "$fam" --side-m 1 --camera "$d/camera.yaml" "${extra[@]}" \
                 "$d" -o "$d/det.jsonl" 2>/dev/null || true
             table=$("$bin" eval --gt "$d/gt.jsonl" "$d/det.jsonl")
-            cell() { grep -F "| $1 |" <<<"$table" | head -1 | awk -F'|' '{print $3}' | xargs; }
-            median() { cell "$1" | awk -F' / ' '{print $2}'; }
             echo "| $fam | $1 | $color | $(cell 'TP / FP / FN') | $(median 'position error % of range') | $(median 'rotation error deg') | $(median 'elapsed ms (mean / median / p95)') |"
         done
     done

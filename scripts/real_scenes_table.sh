@@ -6,6 +6,8 @@
 #
 #   cargo build --release && scripts/real_scenes_table.sh [BIN] [FRAMES] [FAMILIES] [SCENARIOS]
 set -euo pipefail
+# shellcheck source=eval_cells.sh
+. "$(dirname "$0")/eval_cells.sh"
 bin=$(realpath "${1:-target/release/touchdown}")
 frames=${2:-45}
 families=${3:-square concentric helipad}
@@ -26,8 +28,6 @@ for fam in $families; do
         "$bin" detect --family "$fam" --side-m 1 --camera "$d/camera.yaml" "$d" \
             -o "$d/det.jsonl" 2>/dev/null || true
         table=$("$bin" eval --gt "$d/gt.jsonl" "$d/det.jsonl")
-        cell() { grep -F "| $1 |" <<<"$table" | head -1 | awk -F'|' '{print $3}' | xargs; }
-        median() { cell "$1" | awk -F' / ' '{print $2}'; }
         recall=$(cell 'precision / recall / F1' | awk -F' / ' '{print $2}')
         echo "| $fam | $spec | $(cell 'TP / FP / FN') | $recall | $(median 'position error % of range') | $(median 'elapsed ms (mean / median / p95)') / $(cell 'elapsed ms (p90 / max)') |"
     done

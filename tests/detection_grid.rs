@@ -956,12 +956,14 @@ fn look_alike_posters_are_not_the_concentric_marker() {
     use touchdown::sim::clutter::clutter_prints;
     use touchdown::sim::{Decal, MipMap};
     let prints = clutter_prints();
-    let (_, renderer) = concentric_scene(CameraPreset::Global640, 6);
     let views = [(2.0, 10.0, 30.0), (3.0, 25.0, 200.0), (4.0, 5.0, 120.0)];
+    let (marker_scene, renderer) = concentric_scene(CameraPreset::Global640, 6);
+    let found = |scene: &Scene, (d, tilt, yaw): (f64, f64, f64)| {
+        detect_view(&renderer, scene, &pose(d, tilt, yaw), 5, Default::default()).is_some()
+    };
     for name in ["ring4", "ring4-inverted", "polka"] {
         let (_, print) = prints.iter().find(|(n, _)| *n == name).unwrap();
-        let family = Family::Concentric.build(1.0).unwrap();
-        let mut scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 6);
+        let mut scene = marker_scene.clone();
         scene.marker = None;
         scene.decals = vec![Decal {
             texture: std::sync::Arc::new(MipMap::from_print(print)),
@@ -969,27 +971,20 @@ fn look_alike_posters_are_not_the_concentric_marker() {
             side_m: 1.0,
             angle_rad: 0.3,
         }];
-        for (d, tilt, yaw) in views {
-            let found = detect_view(
-                &renderer,
-                &scene,
-                &pose(d, tilt, yaw),
-                5,
-                Default::default(),
+        for view in views {
+            assert!(
+                !found(&scene, view),
+                "{name} at {} m taken for the marker",
+                view.0
             );
-            assert!(found.is_none(), "{name} at {d} m taken for the marker");
         }
     }
-    let (scene, renderer) = concentric_scene(CameraPreset::Global640, 6);
-    for (d, tilt, yaw) in views {
-        let found = detect_view(
-            &renderer,
-            &scene,
-            &pose(d, tilt, yaw),
-            5,
-            Default::default(),
+    for view in views {
+        assert!(
+            found(&marker_scene, view),
+            "the marker at {} m not found",
+            view.0
         );
-        assert!(found.is_some(), "the marker at {d} m not found");
     }
 }
 

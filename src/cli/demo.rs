@@ -15,12 +15,13 @@ use crate::image::{save_gray, save_rgb};
 use crate::io::{write_camera, GtRecord};
 use crate::markers::Family;
 use crate::random::SplitMix64;
-use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, Scenario, ScenarioName};
+use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, ScenarioName};
 use crate::tracking::{PoseTracker, TrackParams};
 
 use super::detect::{write_record, FramePipeline};
 use super::family::FamilyOptionArgs;
 use super::progress::Progress;
+use super::sim::FlightGroundArgs;
 
 #[derive(Debug, Args)]
 pub(crate) struct DemoArgs {
@@ -36,14 +37,8 @@ pub(crate) struct DemoArgs {
     /// real-ground scenarios, fisheye1280 for night-fisheye).
     #[arg(long, value_enum)]
     camera_preset: Option<CameraPreset>,
-    /// Folder of the real-ground scenarios' photos (default: $TOUCHDOWN_GROUND_DIR, else the
-    /// repository's data/ground).
-    #[arg(long)]
-    ground_dir: Option<PathBuf>,
-    /// Leave the marker out (the scenario's ground, clutter and flight without it), for false
-    /// positives.
-    #[arg(long)]
-    no_marker: bool,
+    #[command(flatten)]
+    flight: FlightGroundArgs,
     /// What the camera delivers, and so what the detector is given: gray, rgb, or bayer (the
     /// raw RGGB mosaic, which a gray family reads through its gray view).
     #[arg(long, value_enum, default_value = "gray")]
@@ -75,17 +70,9 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
         .camera_preset
         .unwrap_or(a.scenario.camera_preset())
         .camera()?;
-    let mut scenario = Scenario::with_ground_dir(
-        a.scenario,
-        camera.clone(),
-        a.frames,
-        a.fps,
-        a.seed,
-        a.ground_dir.as_deref(),
-    )?;
-    if a.no_marker {
-        scenario.marker_present = false;
-    }
+    let scenario = a
+        .flight
+        .scenario(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
     let options = a.options.options()?;
     let family = a.family.build_with(DEMO_SIDE_M, &options)?;
     let symmetry = family.rotational_symmetry();

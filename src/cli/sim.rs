@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use clap::Args;
 
 use crate::error::Error;
-use crate::geometry::CameraMount;
+use crate::geometry::{Camera, CameraMount};
 use crate::image::{load_gray, save_gray, save_rgb};
 use crate::io::{read_camera, write_camera, GtRecord};
 use crate::markers::Family;
@@ -70,6 +70,19 @@ pub(crate) struct SimArgs {
     /// Ground size of one pixel of --ground-photo, metres.
     #[arg(long, default_value_t = 0.005)]
     ground_m_per_px: f64,
+    #[command(flatten)]
+    flight: FlightGroundArgs,
+    /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml, and
+    /// attitude.csv (the vehicle's roll, pitch and yaw for a camera looking straight down,
+    /// image top toward the nose, as `detect --attitude` and `run --attitude` read it).
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+/// Where a scenario's real ground comes from and whether its marker is there (`sim` and
+/// `demo`).
+#[derive(Debug, Args)]
+pub(crate) struct FlightGroundArgs {
     /// Folder of the real-ground scenarios' photos (default: $TOUCHDOWN_GROUND_DIR, else the
     /// repository's data/ground).
     #[arg(long)]
@@ -78,11 +91,25 @@ pub(crate) struct SimArgs {
     /// positives.
     #[arg(long)]
     no_marker: bool,
-    /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml, and
-    /// attitude.csv (the vehicle's roll, pitch and yaw for a camera looking straight down,
-    /// image top toward the nose, as `detect --attitude` and `run --attitude` read it).
-    #[arg(short, long)]
-    output: PathBuf,
+}
+
+impl FlightGroundArgs {
+    /// Scenario `name` flown by `camera` with these options.
+    pub(crate) fn scenario(
+        &self,
+        name: ScenarioName,
+        camera: Camera,
+        frames: usize,
+        fps: f64,
+        seed: u64,
+    ) -> Result<Scenario, Error> {
+        let mut scenario =
+            Scenario::with_ground_dir(name, camera, frames, fps, seed, self.ground_dir.as_deref())?;
+        if self.no_marker {
+            scenario.marker_present = false;
+        }
+        Ok(scenario)
+    }
 }
 
 pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
@@ -107,17 +134,9 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
             .camera()?,
     };
     let family = a.family.build(side)?;
-    let mut scenario = Scenario::with_ground_dir(
-        a.scenario,
-        camera.clone(),
-        a.frames,
-        a.fps,
-        a.seed,
-        a.ground_dir.as_deref(),
-    )?;
-    if a.no_marker {
-        scenario.marker_present = false;
-    }
+    let scenario = a
+        .flight
+        .scenario(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
     let photo = match &a.ground_photo {
         Some(path) => {
             let m_per_px = super::positive("ground-m-per-px", a.ground_m_per_px)?;

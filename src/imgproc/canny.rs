@@ -307,6 +307,25 @@ pub fn canny_hysteresis(params: &CannyParams, scratch: &mut CannyScratch, out: &
     scratch.marked = true;
 }
 
+/// [`canny_hysteresis`] seeded by the strongest of the suppressed edges only, at most
+/// `max_seed_share` of the suppressed frame's pixels: its high threshold raised as far as that
+/// needs ([`CannyScratch::min_high_for_seeds`]), so that its cost is bounded whatever the
+/// frame's texture.
+pub fn canny_hysteresis_seeded(
+    params: &CannyParams,
+    max_seed_share: f64,
+    scratch: &mut CannyScratch,
+    out: &mut GrayImage,
+) {
+    let (w, h) = scratch.size;
+    let max_seeds = (max_seed_share * (w * h) as f64) as usize;
+    let seeded = CannyParams {
+        min_high: params.min_high.max(scratch.min_high_for_seeds(max_seeds)),
+        ..*params
+    };
+    canny_hysteresis(&seeded, scratch, out);
+}
+
 impl CannyScratch {
     /// The edge pixels (indices `row · width + column`) of the last [`canny`] these buffers
     /// served, in no useful order; empty before the first.

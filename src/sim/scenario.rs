@@ -352,6 +352,34 @@ const BLUR_EXPOSURE_S: f64 = 0.02;
 /// Speed of the `occlusion` scenario's board, m/s.
 const OCCLUDER_SPEED_MPS: f64 = 1.25;
 
+/// The camera `range` metres from the marker, `tilt` from its normal toward `azimuth`,
+/// looking at it, the image top pointing away from it.
+fn looking_at_marker(range: f64, tilt: f64, azimuth: f64) -> MarkerToCamera {
+    let pos = Vector3::new(
+        range * tilt.sin() * azimuth.cos(),
+        range * tilt.sin() * azimuth.sin(),
+        range * tilt.cos(),
+    );
+    let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
+    MarkerToCamera::look_at(&pos, &Vector3::zeros(), &(away + Vector3::z() * 1e-3))
+        .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
+}
+
+/// The downward camera at `eye` (ground frame, its yaw `yaw0`) over a marker at (x, y) turned
+/// by `spin` on the ground (`placement`), in the marker's frame: Rᵀ(spin)·(eye − marker).
+fn over_moving_marker(
+    eye: Vector3<f64>,
+    (mx, my, spin): (f64, f64, f64),
+    yaw0: f64,
+    roll: f64,
+    pitch: f64,
+) -> MarkerToCamera {
+    let (sn, cs) = spin.sin_cos();
+    let (dx, dy) = (eye.x - mx, eye.y - my);
+    let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
+    downward_pose(rel, yaw0 - spin, roll, pitch)
+}
+
 /// The `hover-moving` marker's placement on the ground at time t: (x, y, spin).
 fn hover_marker_placement(t: f64, ph: &[f64; 4]) -> (f64, f64, f64) {
     (
@@ -419,14 +447,9 @@ impl Scenario {
                         0.08 * (0.5 * t + ph[1]).cos(),
                         2.5 + 0.15 * (0.3 * t + ph[2]).sin(),
                     );
-                    let (mx, my, spin) = hover_marker_placement(t, &ph);
-                    // The camera in the marker frame: Rᵀ(spin)·(eye − marker).
-                    let (sn, cs) = spin.sin_cos();
-                    let (dx, dy) = (eye.x - mx, eye.y - my);
-                    let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
                     let roll = 0.04 * (1.3 * t + ph[3]).sin();
                     let pitch = 0.04 * (1.1 * t + ph[0]).cos();
-                    downward_pose(rel, yaw0 - spin, roll, pitch)
+                    over_moving_marker(eye, hover_marker_placement(t, &ph), yaw0, roll, pitch)
                 }
                 ScenarioName::HoverReal => {
                     let eye = Vector3::new(
@@ -434,14 +457,11 @@ impl Scenario {
                         0.3 * (0.5 * t + ph[1]).cos(),
                         10.0 + 0.4 * (0.3 * t + ph[2]).sin(),
                     );
+                    // The marker slid three times as far as in hover-moving.
                     let (mx, my, spin) = hover_marker_placement(t, &ph);
-                    let (mx, my) = (3.0 * mx, 3.0 * my);
-                    let (sn, cs) = spin.sin_cos();
-                    let (dx, dy) = (eye.x - mx, eye.y - my);
-                    let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
                     let roll = 0.05 * (1.3 * t + ph[3]).sin();
                     let pitch = 0.05 * (1.1 * t + ph[0]).cos();
-                    downward_pose(rel, yaw0 - spin, roll, pitch)
+                    over_moving_marker(eye, (3.0 * mx, 3.0 * my, spin), yaw0, roll, pitch)
                 }
                 ScenarioName::NightFisheye => {
                     // Approach at 12 m from 7 m away over the first 30%, hover to 50%, then
@@ -487,14 +507,7 @@ impl Scenario {
                     .to_radians();
                     let range = 12.0 + (9.0 - 12.0) * s;
                     let azimuth = yaw0 + 0.5 * (0.3 * t + ph[1]).sin();
-                    let pos = Vector3::new(
-                        range * tilt.sin() * azimuth.cos(),
-                        range * tilt.sin() * azimuth.sin(),
-                        range * tilt.cos(),
-                    );
-                    let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
-                    MarkerToCamera::look_at(&pos, &Vector3::zeros(), &(away + Vector3::z() * 1e-3))
-                        .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
+                    looking_at_marker(range, tilt, azimuth)
                 }
                 ScenarioName::Occlusion | ScenarioName::OcclusionReal => {
                     let alt = 6.0 + (2.0 - 6.0) * s;
@@ -597,15 +610,7 @@ impl Scenario {
                     .to_radians();
                     let range = 9.0 + (3.0 - 9.0) * s;
                     let azimuth = yaw0 + 0.3 * (0.4 * t + ph[1]).sin();
-                    let pos = Vector3::new(
-                        range * tilt.sin() * azimuth.cos(),
-                        range * tilt.sin() * azimuth.sin(),
-                        range * tilt.cos(),
-                    );
-                    // Look at the marker, image top pointing away from it.
-                    let away = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
-                    MarkerToCamera::look_at(&pos, &Vector3::zeros(), &(away + Vector3::z() * 1e-3))
-                        .unwrap_or_else(|| downward_pose(pos, azimuth, 0.0, 0.0))
+                    looking_at_marker(range, tilt, azimuth)
                 }
             }
         };

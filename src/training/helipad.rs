@@ -19,12 +19,11 @@ use std::sync::Arc;
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::GrayImage;
 use crate::imgproc::contours::polygon_area;
-use crate::imgproc::threshold::{adaptive_threshold_mean_bright, AdaptiveThresholdParams};
 use crate::markers::helipad::ann::{component_patch, PATCH};
 use crate::markers::helipad::cnn::{roi_input, INPUT};
 use crate::markers::helipad::{
-    bbox, choose_light, preprocess, threshold_window_px, HelipadDimensions, HelipadMarker,
-    HelipadParams, BACKGROUND_GRAY,
+    bbox, binarise, choose_light, preprocess, threshold_window_px, HelipadDimensions,
+    HelipadMarker, HelipadParams, BACKGROUND_GRAY,
 };
 use crate::markers::{MarkerFamily, Scratch};
 use crate::random::SplitMix64;
@@ -323,17 +322,11 @@ fn letter_samples(seed: u64, positive: bool) -> Vec<Sample> {
     let dims = HelipadDimensions::scaled(1.0);
     let mut scratch = preprocessed(&img);
     let window = threshold_window_px(None, None, dims.h_stroke_m, camera.fx(), img.height());
-    let tp = AdaptiveThresholdParams {
-        window_px: window,
-        offset: HelipadParams::default().threshold_offset,
-    };
-    adaptive_threshold_mean_bright(
-        &scratch.blurred.view(),
-        &tp,
-        &mut scratch.threshold_band,
-        &mut scratch.binary,
+    binarise(
+        window,
+        HelipadParams::default().threshold_offset,
+        &mut scratch,
     );
-    scratch.contours.find(&scratch.binary.view());
     // The letter's projected box.
     let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for p in HelipadMarker::h_corners_m(&dims) {

@@ -177,16 +177,12 @@ pub fn coarse_region(
         &coarse_params.canny,
         &mut coarse.canny,
     );
-    let max_seeds =
-        (COARSE_MAX_SEEDS * (scratch.half.width() * scratch.half.height()) as f64) as usize;
-    let canny = CannyParams {
-        min_high: coarse_params
-            .canny
-            .min_high
-            .max(coarse.canny.min_high_for_seeds(max_seeds)),
-        ..coarse_params.canny
-    };
-    canny_hysteresis(&canny, &mut coarse.canny, &mut coarse.binary);
+    canny_hysteresis_seeded(
+        &coarse_params.canny,
+        COARSE_MAX_SEEDS,
+        &mut coarse.canny,
+        &mut coarse.binary,
+    );
     ellipses_of_edges(&coarse_params, coarse);
     // In the frame's pixels (a half-resolution pixel (c, r) spans frame pixels 2c and 2c + 1),
     // and the candidates they make.

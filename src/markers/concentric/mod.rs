@@ -89,7 +89,7 @@ use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{region_of_box, sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::canny::{
-    blur5, canny, canny_hysteresis, canny_suppress, split_junctions_of, CannyParams,
+    blur5, canny, canny_hysteresis_seeded, canny_suppress, split_junctions_of, CannyParams,
 };
 use crate::imgproc::edges::{
     linear_light_table, profile_edge_offset, EdgePolarity, PROFILE_STEP_PX,
@@ -407,8 +407,6 @@ pub struct ConcentricScratch {
     pub regions: Vec<(usize, usize, usize, usize)>,
     /// The search's next step in this frame.
     pub next: SearchStep,
-    /// Seeds of the whole frame's strong edges (before their cap), when they were searched.
-    pub strong_seeds: usize,
     /// What the frame's output line reports.
     pub notes: ConcentricNotes,
 }
@@ -485,7 +483,6 @@ impl MarkerFamily for ConcentricMarker {
 
     fn start_frame(&self, scratch: &mut Work) {
         scratch.own.notes = ConcentricNotes::default();
-        scratch.own.strong_seeds = 0;
     }
 
     fn notes(&self, scratch: &Work, out: &mut Notes) {
@@ -624,14 +621,12 @@ impl MarkerFamily for ConcentricMarker {
                     // strong floor are 5–6% of the frame, and tracing and fitting them all
                     // cost several times the rest of the search; the print's black on white
                     // is among the strongest.
-                    let pixels = frame.width() * frame.height();
-                    let max_seeds = (STRONG_MAX_SEEDS * pixels as f64) as usize;
-                    let mut strong = strong_edges(&self.params.canny);
-                    scratch.own.strong_seeds = scratch.canny.seeds_at_least(strong.min_high);
-                    strong.min_high = strong
-                        .min_high
-                        .max(scratch.canny.min_high_for_seeds(max_seeds));
-                    canny_hysteresis(&strong, &mut scratch.canny, &mut scratch.binary);
+                    canny_hysteresis_seeded(
+                        &strong_edges(&self.params.canny),
+                        STRONG_MAX_SEEDS,
+                        &mut scratch.canny,
+                        &mut scratch.binary,
+                    );
                     ellipses_of_edges(&self.params, scratch);
                     group_found(&self.params, scratch, out);
                     if !out.is_empty() {
@@ -643,21 +638,24 @@ impl MarkerFamily for ConcentricMarker {
                     scratch.own.next = SearchStep::Done;
                     // All the edges only where the frame is faint (few strong edges: the print
                     // may be below the strong floor); on textured ground they are tens of
-                    // thousands, and a marker there has strong edges.
+                    // thousands, and a marker there has strong edges. The strong-edge step's
+                    // suppression is still in `scratch.canny`.
+                    let strong_seeds = scratch
+                        .canny
+                        .seeds_at_least(strong_edges(&self.params.canny).min_high);
                     let pixels = frame.width() * frame.height();
-                    if scratch.own.strong_seeds as f64 > FAINT_MAX_STRONG_EDGES * pixels as f64 {
+                    if strong_seeds as f64 > FAINT_MAX_STRONG_EDGES * pixels as f64 {
                         scratch.own.notes.edge_search = Some(EdgeSearch::StrongEdges);
                         return;
                     }
-                    // The suppression of the strong-edge step is still in `scratch.canny`;
-                    // its seeds at most a share of the frame (a blurred frame of textured
+                    // Its seeds at most a share of the frame too (a blurred frame of textured
                     // ground is faint, and its edges many).
-                    let mut all = self.params.canny;
-                    let max_seeds = (WHOLE_MAX_SEEDS * pixels as f64) as usize;
-                    all.min_high = all
-                        .min_high
-                        .max(scratch.canny.min_high_for_seeds(max_seeds));
-                    canny_hysteresis(&all, &mut scratch.canny, &mut scratch.binary);
+                    canny_hysteresis_seeded(
+                        &self.params.canny,
+                        WHOLE_MAX_SEEDS,
+                        &mut scratch.canny,
+                        &mut scratch.binary,
+                    );
                     ellipses_of_edges(&self.params, scratch);
                     group_found(&self.params, scratch, out);
                     scratch.own.notes.edge_search = Some(EdgeSearch::WholeFrame);

@@ -674,17 +674,7 @@ impl HelipadMarker {
         scratch: &mut Work,
         out: &mut Vec<HelipadCandidate>,
     ) {
-        let tp = AdaptiveThresholdParams {
-            window_px: window,
-            offset: self.params.threshold_offset,
-        };
-        adaptive_threshold_mean_bright(
-            &scratch.blurred.view(),
-            &tp,
-            &mut scratch.threshold_band,
-            &mut scratch.binary,
-        );
-        scratch.contours.find(&scratch.binary.view());
+        binarise(window, self.params.threshold_offset, scratch);
         self.collect_candidates(scratch, min_area, night, false, out);
         if out.is_empty() {
             // At long range the blurred "H" can touch the ring in the binary image (the gap
@@ -816,6 +806,23 @@ impl HelipadMarker {
         let shift = (0..6).find(|&s| (0..12).all(|k| turns[(s + k) % 12] == H_TURNS[k]))?;
         Some(std::array::from_fn(|k| poly[(shift + k) % 12]))
     }
+}
+
+/// Stage 2 and the components of stage 3: the preprocessed frame in `scratch.blurred`
+/// thresholded bright against its mean over a `window`-pixel box, `offset` above it, into
+/// `scratch.binary`, and its outer borders and holes traced into `scratch.contours`.
+pub fn binarise<S>(window: usize, offset: f64, scratch: &mut Scratch<S>) {
+    let tp = AdaptiveThresholdParams {
+        window_px: window,
+        offset,
+    };
+    adaptive_threshold_mean_bright(
+        &scratch.blurred.view(),
+        &tp,
+        &mut scratch.threshold_band,
+        &mut scratch.binary,
+    );
+    scratch.contours.find(&scratch.binary.view());
 }
 
 /// Day (false) or night (true) from the mean gray level of a sparse grid of pixels, with

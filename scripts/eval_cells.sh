@@ -1,0 +1,7 @@
+# Reading `touchdown eval`'s markdown table, for the table scripts (sourced, not run):
+#   table=$(touchdown eval --gt gt.jsonl det.jsonl); cell 'TP / FP / FN'; median 'rotation error deg'
+
+# The value column of the row named $1.
+cell() { grep -F "| $1 |" <<<"$table" | head -1 | awk -F'|' '{print $3}' | xargs; }
+# The middle of a "mean / median / …" cell.
+median() { cell "$1" | awk -F' / ' '{print $2}'; }
