@@ -179,10 +179,14 @@ fn check_heartbeats_and_rate(peer: &Value, lines: &[Value]) {
         assert_eq!(b["compid"], 191);
         assert_eq!(b["fields"]["type"], 18, "MAV_TYPE_ONBOARD_CONTROLLER");
     }
-    let sent = lines.iter().filter(|l| l["sent"] == true).count();
+    let sent = lines.iter().filter(|l| l["queued"] == true).count();
     let targets = messages(peer, "LANDING_TARGET");
     assert_eq!(targets.len(), sent, "every message sent arrived");
-    assert!(sent >= FRAMES * 9 / 10, "{sent} of {FRAMES} frames sent");
+    // All but the frames that confirm the track (--confirm-after 3 by default).
+    assert!(
+        sent >= FRAMES * 9 / 10 - 2,
+        "{sent} of {FRAMES} frames sent"
+    );
     // At the frame rate: the time stamps step by 1/fps.
     let stamps: Vec<f64> = targets.iter().map(|t| f(t, "time_usec")).collect();
     let span_s = (stamps[stamps.len() - 1] - stamps[0]) / 1e6;
@@ -263,29 +267,30 @@ fn px4_encoding_uses_the_vehicle_state_and_the_autopilot_clock() {
         .expect("replies")
         .is_empty());
     let targets = messages(&peer, "LANDING_TARGET");
-    let t0 = f(targets[0], "time_usec");
+    let converged = targets
+        .iter()
+        .filter(|t| t["px4_converged"] == true)
+        .count();
+    assert!(
+        converged >= targets.len() / 2,
+        "{converged} of {} targets after the peer's time sync converged",
+        targets.len()
+    );
     for t in &targets {
         assert_eq!(t["fields"]["frame"], 1, "MAV_FRAME_LOCAL_NED");
-        // Stamped in the peer's clock (1000 s ahead of touchdown's), before it arrived (up to
-        // the time sync's error: the peer, a Python process, reads its socket every 20 ms, and
-        // later when the machine is loaded: 26.6 ms was seen with the suite's renders running
-        // beside it) and not long before.
-        let stamp = f(t, "time_usec");
+        // Stamped in touchdown's clock, which PX4 converts into its own (the peer, a Python
+        // process playing PX4's conversion, 1000 s ahead of touchdown's clock): after the
+        // conversion the stamp is the frame's capture, before its arrival (up to the time
+        // sync's error: the peer reads its socket every 20 ms, later when the machine is
+        // loaded) and not long before. A stamp already in PX4's clock would be 1000 s ahead.
+        let stamp = t["px4_stamp_us"].as_f64().expect("converted stamp");
         let arrival = t["recv_peer_us"].as_f64().expect("arrival");
         assert!(
-            stamp > 1e9,
-            "time_usec {stamp} is not in the autopilot's clock"
-        );
-        assert!(
             stamp <= arrival + 60_000.0 && arrival - stamp < 1_500_000.0,
-            "{stamp} vs {arrival}"
+            "converted stamp {stamp} vs arrival {arrival}"
         );
-        let frame = ((stamp - t0) * FPS / 1e6).round() as usize
-            + lines
-                .iter()
-                .find(|l| l["sent"] == true)
-                .and_then(|l| l["frame"].as_u64())
-                .expect("first sent frame") as usize;
+        let frame = (f(t, "time_usec") * FPS / 1e6).round() as usize;
+        assert!((f(t, "time_usec") - frame as f64 * 1e6 / FPS).abs() < 1.0);
         let expected = vehicle + r * truth_in_body(frame);
         let got = Vector3::new(f(t, "x"), f(t, "y"), f(t, "z"));
         let range = truth_in_body(frame).norm();
@@ -317,6 +322,11 @@ fn run_rejects_bad_links_sources_and_mounts() {
         vec!["--source", "sim:moon-landing"],
         vec!["--source", "sim:landing-day", "--camera-offset-m", "1,2"],
         vec!["--source", "frames/"],
+        // A frame period of 1e300 s once made the camera thread panic (and the run hang).
+        vec!["--source", "sim:landing-day", "--fps", "1e-300"],
+        vec!["--source", "sim:landing-day", "--max-age-ms", "0"],
+        vec!["--source", "sim:landing-day", "--confirm-after", "0"],
+        vec!["--source", "sim:landing-day", "--camera-timeout-s", "nan"],
     ] {
         let out = Command::new(bin)
             .args([
@@ -411,12 +421,13 @@ fn hostile_bytes_on_the_link_neither_crash_nor_stall_nor_fake_a_state() {
     );
     for r in &records {
         // No valid vehicle state ever arrived, so nothing may be sent.
-        assert_eq!(r["sent"], false);
+        assert_eq!(r["queued"], false);
         if r["detected"] == true {
-            assert!(r["not_sent"]
-                .as_str()
-                .expect("reason")
-                .contains("LOCAL_POSITION_NED"));
+            let why = r["not_sent"].as_str().expect("reason");
+            assert!(
+                why.contains("LOCAL_POSITION_NED") || why.contains("not confirmed"),
+                "{why}"
+            );
         }
     }
     assert!(sent > 1000);
@@ -457,7 +468,7 @@ fn run_without_a_link_writes_lines_and_an_overlay_per_frame() {
         8
     );
     for l in &lines {
-        assert_eq!(l["sent"], false);
+        assert_eq!(l["queued"], false);
         if l["detected"] == true {
             assert_eq!(l["not_sent"], "no --mavlink link");
             assert!(l["center_filtered_px"].is_array());

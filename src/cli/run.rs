@@ -1,17 +1,31 @@
 //! `touchdown run`: the live pipeline. A camera thread delivers frames into a one-slot mailbox
 //! (latest frame wins: frames the vision loop has not taken when a newer one arrives are
-//! dropped and counted, never queued); the vision loop detects, tracks and sends the target to
-//! the autopilot over MAVLink; each processed frame gives one JSON line (the `detect` contract
-//! plus capture time, latency and whether a message went out).
+//! dropped and counted, never queued); the vision loop detects, tracks and hands the target to
+//! the link's sender (`crate::link::connection`), which writes it only while its frame is at
+//! most `--max-age-ms` old; each frame gives one JSON line (the `detect` contract plus capture
+//! time, latency and whether a message was queued).
+//!
+//! What is sent, when: a target only from a frame whose detection the filter accepted, on a
+//! confirmed track (`--confirm-after` consistent measurements since it started or came back
+//! after a loss), never from a repeated frame (byte for byte the previous one: a frozen camera
+//! or a grabber repeating its last frame is not new evidence), and never later than
+//! `--max-age-ms` after the frame's capture; every message is stamped with the capture time in
+//! touchdown's clock (the one its TIMESYNC replies use).
 //!
 //! Sources: `sim:SCENARIO` flies a rendered scenario at its frame rate (frame i exposed at
-//! i/fps after the start; a renderer slower than that delivers late, which shows in the
-//! latency); image files, folders and videos are played at `--fps`.
+//! i/fps after the start, or when the renderer delivers it if that is later); image files,
+//! folders and videos are played at `--fps` (each frame stamped when it is due, or when it is
+//! decoded if that is later); a V4L2 camera (`/dev/videoN`, through ffmpeg) is read as fast as
+//! it delivers, each frame stamped with the monotonic clock on arrival, and opened again with
+//! back-off when it closes. A camera thread that dies ends the run with an error; one that
+//! falls silent for `--camera-timeout-s` is reported and the heartbeat says
+//! `MAV_STATE_CRITICAL` until frames come again.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use clap::Args;
@@ -23,10 +37,13 @@ use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
 use crate::geometry::{Camera, CameraMount};
 use crate::image::{Frame as Pixels, FrameFormat, GrayImage};
-use crate::io::frames::{expand_inputs, FrameReader};
-use crate::io::latest::LatestSlot;
+use crate::io::frames::{expand_inputs, is_v4l2_device, FrameReader, InputItem};
+use crate::io::latest::{LatestSlot, Taken};
 use crate::io::{read_camera, DetectRecord};
-use crate::link::connection::{LinkStats, MavlinkLink};
+use crate::link::connection::{
+    landing_target_message, target_relative_message, vision_position_message, LinkStats,
+    MavlinkLink,
+};
 use crate::link::{
     ardupilot_fields, px4_fields, target_in_body, target_relative, Autopilot, TargetObservation,
 };
@@ -59,9 +76,27 @@ pub(crate) struct RunArgs {
     /// Which autopilot reads the messages (their LANDING_TARGET encodings differ).
     #[arg(long, value_enum, default_value = "ardupilot")]
     autopilot: Autopilot,
-    /// Frame rate: the sim scenario's, or the playback rate of files and videos.
+    /// Frame rate: the sim scenario's, or the playback rate of files and videos. A live camera
+    /// is read as fast as it delivers; for it this is only the rate the default bounds
+    /// (--max-age-ms, --camera-timeout-s) are counted in.
     #[arg(long, default_value_t = 10.0)]
     fps: f64,
+    /// A target message is written only while its frame is at most this old (capture to write,
+    /// the monotonic clock); older ones are dropped and counted. Default: three frame periods.
+    #[arg(long)]
+    max_age_ms: Option<f64>,
+    /// A track is sent only after this many consistent measurements since it started or came
+    /// back after a loss (1: every accepted measurement).
+    #[arg(long, default_value_t = 3)]
+    confirm_after: usize,
+    /// No frame from the camera for this long is reported, and the heartbeat says
+    /// MAV_STATE_CRITICAL until frames come again. Default: ten frame periods, at least 1 s.
+    #[arg(long)]
+    camera_timeout_s: Option<f64>,
+    /// A live camera that closes is opened again (0.5 s, backing off to 5 s) at most this many
+    /// times; forever without it.
+    #[arg(long)]
+    max_reopen: Option<u64>,
     /// Frames of a sim scenario.
     #[arg(long, default_value_t = 100)]
     frames: usize,
@@ -106,6 +141,11 @@ pub(crate) struct RunArgs {
     /// MAVLink component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
     #[arg(long, default_value_t = 191)]
     compid: u8,
+    /// The autopilot's system id: vehicle state (ATTITUDE, LOCAL_POSITION_NED) is taken only
+    /// from the autopilot that sends a HEARTBEAT first, of this system when given, and a
+    /// udpin link sends only to that autopilot's address.
+    #[arg(long)]
+    target_system: Option<u8>,
     /// Write the JSON lines here instead of stdout.
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -170,11 +210,15 @@ struct RunRecord {
     /// With an attitude source and a valid estimate: the level-frame target and the yaw offset.
     #[serde(skip_serializing_if = "Option::is_none")]
     attitude: Option<AttitudeRecord>,
-    /// Whether a target message went out for this frame.
-    sent: bool,
-    /// Why not, when a detection was not sent.
+    /// Whether this frame's target messages were handed to the link's sender (which writes
+    /// them unless a newer frame's replace them first or they grow older than --max-age-ms;
+    /// the summary counts both).
+    queued: bool,
+    /// Why not, when a detection was not queued.
     #[serde(skip_serializing_if = "Option::is_none")]
     not_sent: Option<&'static str>,
+    /// The frame is byte for byte the one before (a frozen camera): not processed.
+    repeated: bool,
 }
 
 /// What the vehicle's attitude adds to a frame.
@@ -195,8 +239,19 @@ struct AttitudeRecord {
 struct Summary {
     processed: usize,
     dropped: u64,
+    /// Frames identical to the one before, not processed.
+    repeated: usize,
     detected: usize,
-    sent: usize,
+    /// Detections whose target messages were queued.
+    queued: usize,
+    /// Detections not sent because their track was not confirmed yet.
+    unconfirmed: usize,
+    /// Detections whose frame was already older than --max-age-ms when processed.
+    stale: usize,
+    /// Times the camera fell silent for --camera-timeout-s.
+    camera_stalls: u64,
+    /// Times a live camera was opened again after it closed.
+    camera_reopened: u64,
     latency_median_ms: f64,
     latency_p95_ms: f64,
     link: Option<LinkStats>,
@@ -290,65 +345,230 @@ fn source_help() -> String {
     )
 }
 
+/// What the camera thread tells the vision loop beyond its frames.
+#[derive(Default)]
+struct SourceState {
+    /// Why the thread died, if it did.
+    failure: Mutex<Option<String>>,
+    /// Times a live camera was opened again.
+    reopened: AtomicU64,
+}
+
+/// Runs a camera thread's `body`; however it ends (a panic included) the mailbox is closed, and
+/// a panic is recorded as the source's failure, so the vision loop never waits forever on a
+/// dead camera.
+fn run_source(slot: &LatestSlot<Captured>, state: &SourceState, body: impl FnOnce()) {
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(body));
+    if let Err(payload) = outcome {
+        let why = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown cause".into());
+        if let Ok(mut f) = state.failure.lock() {
+            *f = Some(format!("the camera thread panicked: {why}"));
+        }
+    }
+    slot.close();
+}
+
+/// When a frame due `time_s` after `start` (its time on the replay's clock) is delivered: at
+/// that time, waiting for it, or now if that is later (a renderer or a decoder slower than the
+/// frame rate delivers late, and the frame is as old as its delivery).
+fn deliver_at(start: Instant, time_s: f64) -> Instant {
+    let due = Duration::try_from_secs_f64(time_s)
+        .ok()
+        .and_then(|d| start.checked_add(d));
+    let now = Instant::now();
+    match due.map(|d| (d, d.checked_duration_since(now))) {
+        Some((due, Some(wait))) => {
+            std::thread::sleep(wait);
+            due
+        }
+        _ => now,
+    }
+}
+
 fn spawn_sim(
     name: ScenarioName,
     a: &RunArgs,
     family: Family,
     side: f64,
     slot: Arc<LatestSlot<Captured>>,
+    state: Arc<SourceState>,
     start: Instant,
 ) -> Result<Camera, Error> {
     let camera = a.camera_preset.unwrap_or(name.camera_preset()).camera()?;
     let scenario = Scenario::new(name, camera.clone(), a.frames, a.fps, a.seed)?;
     let marker = family.build(side)?;
     std::thread::spawn(move || {
-        let renderer = Renderer::new(scenario.camera.clone(), 2);
-        let scene = scenario.scene(marker.as_ref(), 1024);
-        for i in 0..scenario.poses.len() {
-            let (image, _) = scenario.render_frame(i, &renderer, &scene);
-            let capture = start + Duration::from_secs_f64(scenario.time_s(i));
-            if let Some(wait) = capture.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
+        run_source(&slot, &state, || {
+            let renderer = Renderer::new(scenario.camera.clone(), 2);
+            let scene = scenario.scene(marker.as_ref(), 1024);
+            for i in 0..scenario.poses.len() {
+                let (image, _) = scenario.render_frame(i, &renderer, &scene);
+                let capture = deliver_at(start, scenario.time_s(i));
+                slot.put(Captured {
+                    index: i,
+                    source: format!("sim:{}#{i}", scenario.name.name()),
+                    time_s: scenario.time_s(i),
+                    capture,
+                    image: Ok(Pixels::Gray(image)),
+                });
             }
-            slot.put(Captured {
-                index: i,
-                source: format!("sim:{}#{i}", scenario.name.name()),
-                time_s: scenario.time_s(i),
-                capture,
-                image: Ok(Pixels::Gray(image)),
-            });
-        }
-        slot.close();
+        });
     });
     Ok(camera)
 }
 
-fn spawn_files(a: &RunArgs, format: FrameFormat, slot: Arc<LatestSlot<Captured>>, start: Instant) {
+/// Files, folders and video files, played at `--fps`.
+fn spawn_files(
+    a: &RunArgs,
+    format: FrameFormat,
+    slot: Arc<LatestSlot<Captured>>,
+    state: Arc<SourceState>,
+    start: Instant,
+) {
     let items = expand_inputs(&[PathBuf::from(&a.source)]);
     let fps = a.fps;
     std::thread::spawn(move || {
-        for frame in FrameReader::from_items(items).with_format(format) {
-            let time_s = frame.index as f64 / fps;
-            let capture = start + Duration::from_secs_f64(time_s);
-            if let Some(wait) = capture.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
+        run_source(&slot, &state, || {
+            for frame in FrameReader::from_items(items).with_format(format) {
+                let time_s = frame.index as f64 / fps;
+                let capture = deliver_at(start, time_s);
+                slot.put(Captured {
+                    index: frame.index,
+                    source: frame.source,
+                    time_s,
+                    capture,
+                    image: frame.image.map_err(|e| e.to_string()),
+                });
             }
-            slot.put(Captured {
-                index: frame.index,
-                source: frame.source,
-                time_s,
-                capture,
-                image: frame.image.map_err(|e| e.to_string()),
-            });
-        }
-        slot.close();
+        });
     });
 }
 
+/// First and longest wait before a live camera that closed is opened again.
+const REOPEN_FIRST: Duration = Duration::from_millis(500);
+const REOPEN_MAX: Duration = Duration::from_secs(5);
+
+/// A live camera: read as fast as it delivers (the mailbox keeps the newest frame), each frame
+/// stamped on arrival, opened again with back-off when it closes (`max_reopen` times at most).
+fn spawn_live(
+    path: PathBuf,
+    format: FrameFormat,
+    max_reopen: Option<u64>,
+    slot: Arc<LatestSlot<Captured>>,
+    state: Arc<SourceState>,
+    start: Instant,
+) {
+    std::thread::spawn(move || {
+        run_source(&slot, &state, || {
+            let mut index = 0usize;
+            let mut wait = REOPEN_FIRST;
+            loop {
+                let mut delivered = false;
+                let reader = FrameReader::from_items(vec![InputItem::Video(path.clone())])
+                    .with_format(format);
+                for frame in reader {
+                    let capture = Instant::now();
+                    let failed = frame.image.is_err();
+                    delivered |= !failed;
+                    slot.put(Captured {
+                        index,
+                        source: frame.source,
+                        time_s: capture.saturating_duration_since(start).as_secs_f64(),
+                        capture,
+                        image: frame.image.map_err(|e| e.to_string()),
+                    });
+                    index += 1;
+                }
+                let reopened = state.reopened.load(Ordering::Relaxed);
+                if max_reopen.is_some_and(|m| reopened >= m) {
+                    break;
+                }
+                if delivered {
+                    wait = REOPEN_FIRST;
+                }
+                eprintln!(
+                    "touchdown: warning: camera {} closed; opening it again in {:.1} s",
+                    path.display(),
+                    wait.as_secs_f64()
+                );
+                std::thread::sleep(wait);
+                wait = (wait * 2).min(REOPEN_MAX);
+                state.reopened.fetch_add(1, Ordering::Relaxed);
+            }
+        });
+    });
+}
+
+/// Tells a frame that is byte for byte the one before (a frozen camera, a grabber or ffmpeg
+/// repeating its last frame) from a new one; the previous frame's bytes are kept in a reused
+/// buffer.
+#[derive(Default)]
+struct RepeatCheck {
+    last: Vec<u8>,
+    shape: Option<(usize, usize, u8)>,
+}
+
+impl RepeatCheck {
+    /// Whether `frame` repeats the previous one; remembers it.
+    fn repeats(&mut self, frame: &Pixels) -> bool {
+        let (bytes, w, h, kind): (&[u8], usize, usize, u8) = match frame {
+            Pixels::Gray(g) => (g.as_slice(), g.width(), g.height(), 0),
+            Pixels::Rgb(c) => (c.as_slice().as_flattened(), c.width(), c.height(), 1),
+            Pixels::Bayer(g, p) => (g.as_slice(), g.width(), g.height(), 2 + *p as u8),
+        };
+        let shape = Some((w, h, kind));
+        let same = self.shape == shape && self.last.as_slice() == bytes;
+        if !same {
+            self.last.clear();
+            self.last.extend_from_slice(bytes);
+            self.shape = shape;
+        }
+        same
+    }
+}
+
+/// Writes one JSON line and flushes it (a live consumer sees each frame as it is processed).
+fn write_line(out: &mut dyn Write, name: &str, line: &RunRecord) -> Result<(), Error> {
+    serde_json::to_writer(&mut *out, line)
+        .map_err(|e| Error::io("cannot write", name, e.into()))?;
+    out.write_all(b"\n")
+        .map_err(|e| Error::io("cannot write", name, e))?;
+    out.flush().map_err(|e| Error::io("cannot write", name, e))
+}
+
+/// Frame rates outside this range are refused (a period of days, or of nanoseconds, is a typo).
+const FPS_RANGE: std::ops::RangeInclusive<f64> = 0.01..=10_000.0;
+
 pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     let side = super::positive("side-m", a.side_m)?;
-    super::positive("fps", a.fps)?;
+    let fps = super::positive("fps", a.fps)?;
+    if !FPS_RANGE.contains(&fps) {
+        return Err(Error::Usage(format!(
+            "--fps must be between {} and {}, got {fps}",
+            FPS_RANGE.start(),
+            FPS_RANGE.end()
+        )));
+    }
     super::positive("timeout-s", a.timeout_s)?;
+    let max_age = match a.max_age_ms {
+        Some(ms) => super::positive("max-age-ms", ms)? / 1000.0,
+        None => 3.0 / fps,
+    };
+    let max_age = Duration::try_from_secs_f64(max_age)
+        .map_err(|_| Error::Usage(format!("--max-age-ms is too large: {max_age} s")))?;
+    let camera_timeout = match a.camera_timeout_s {
+        Some(s) => super::positive("camera-timeout-s", s)?,
+        None => (10.0 / fps).max(1.0),
+    };
+    let camera_timeout = Duration::try_from_secs_f64(camera_timeout)
+        .map_err(|_| Error::Usage(format!("--camera-timeout-s is too large: {camera_timeout}")))?;
+    if a.confirm_after == 0 {
+        return Err(Error::Usage("--confirm-after must be at least 1".into()));
+    }
     let mut landing = LandingLogic::new(match a.landing {
         LandingRule::Paper000 => LandingPolicy::paper000(),
         LandingRule::Paper003 => {
@@ -364,6 +584,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     let family = a.family.build_with(side, &a.options.options()?)?;
     let start = Instant::now();
     let slot = Arc::new(LatestSlot::<Captured>::default());
+    let source_state = Arc::new(SourceState::default());
     let camera = match a.source.strip_prefix("sim:") {
         Some(name) => {
             if a.camera.is_some() {
@@ -378,20 +599,40 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                         one_of(<ScenarioName as clap::ValueEnum>::value_variants())
                     ))
                 })?;
-            spawn_sim(scenario, a, a.family, side, slot.clone(), start)?
+            spawn_sim(
+                scenario,
+                a,
+                a.family,
+                side,
+                slot.clone(),
+                source_state.clone(),
+                start,
+            )?
         }
         None => {
             let path = a.camera.as_ref().ok_or_else(|| {
                 Error::Usage("--camera is required for a file, folder or video source".into())
             })?;
             let camera = read_camera(path)?;
-            spawn_files(a, a.frame_args.format(family.as_ref()), slot.clone(), start);
+            let format = a.frame_args.format(family.as_ref());
+            if is_v4l2_device(Path::new(&a.source)) {
+                spawn_live(
+                    PathBuf::from(&a.source),
+                    format,
+                    a.max_reopen,
+                    slot.clone(),
+                    source_state.clone(),
+                    start,
+                );
+            } else {
+                spawn_files(a, format, slot.clone(), source_state.clone(), start);
+            }
             camera
         }
     };
     let link = match &a.mavlink {
         Some(url) => Some(
-            MavlinkLink::open(url, a.autopilot, a.sysid, a.compid, start)
+            MavlinkLink::open(url, a.sysid, a.compid, start, max_age, a.target_system)
                 .map_err(|e| Error::Usage(e.to_string()))?,
         ),
         None => None,
@@ -400,6 +641,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         detector: Detector::new(family, camera, DetectorParams::default())?,
         tracker: Some(PoseTracker::new(TrackParams {
             timeout_s: a.timeout_s,
+            confirm_after: a.confirm_after,
             on_miss: match a.on_miss {
                 OnMiss::Predict => MissPolicy::Predict,
                 OnMiss::Inflate => MissPolicy::InflateNoise { k: 100.0 },
@@ -407,14 +649,65 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             ..TrackParams::default()
         })),
     };
-    // Flushed after every line: a live consumer sees each frame as it is processed.
     let (mut out, out_name) = super::open_output(a.output.as_deref())?;
     let mut yaw_offset = YawOffsetFilter::default();
     let mut center_filter = CenterFilter::new();
+    let mut repeat = RepeatCheck::default();
     let mut latencies = Vec::new();
-    let (mut processed, mut detected, mut sent_count, mut failures) =
+    let (mut processed, mut detected, mut queued_count, mut failures) =
         (0usize, 0usize, 0usize, 0usize);
-    while let Some(frame) = slot.take() {
+    let (mut repeated, mut unconfirmed, mut stale) = (0usize, 0usize, 0usize);
+    let (mut stalled, mut stalls) = (false, 0u64);
+    loop {
+        let frame = match slot.take_timeout(camera_timeout) {
+            Taken::Value(f) => f,
+            Taken::Closed => break,
+            Taken::TimedOut => {
+                if !stalled {
+                    stalled = true;
+                    stalls += 1;
+                    if let Some(l) = &link {
+                        l.set_camera_ok(false);
+                    }
+                    eprintln!(
+                        "touchdown: warning: no frame from the camera for {:.1} s{}",
+                        camera_timeout.as_secs_f64(),
+                        if link.is_some() {
+                            "; the heartbeat says MAV_STATE_CRITICAL until frames come again"
+                        } else {
+                            ""
+                        }
+                    );
+                }
+                continue;
+            }
+        };
+        if stalled {
+            stalled = false;
+            if let Some(l) = &link {
+                l.set_camera_ok(true);
+            }
+            eprintln!("touchdown: the camera delivers frames again");
+        }
+        processed += 1;
+        // A frame identical to the one before is no new evidence: not processed, not sent.
+        if frame.image.as_ref().is_ok_and(|img| repeat.repeats(img)) {
+            repeated += 1;
+            let line = RunRecord {
+                detect: DetectRecord::skipped(frame.index, frame.source, None),
+                capture_s: frame.time_s,
+                latency_ms: frame.capture.elapsed().as_secs_f64() * 1000.0,
+                dropped: slot.dropped(),
+                phase: landing.phase(),
+                center_filtered_px: None,
+                attitude: None,
+                queued: false,
+                not_sent: Some("repeated frame (frozen camera): not new evidence"),
+                repeated: true,
+            };
+            write_line(&mut out, &out_name, &line)?;
+            continue;
+        }
         let image = frame
             .image
             .as_ref()
@@ -437,7 +730,6 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         } = pipeline.process(frame.index, frame.source, frame.time_s, image);
         // The valid estimate of this frame, and the observation built from it once.
         let estimate = estimate.filter(|t| t.valid);
-        processed += 1;
         if let Some(e) = &record.error {
             failures += 1;
             eprintln!("touchdown: warning: frame {}: {e}", record.frame);
@@ -451,57 +743,67 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             side_m: side,
         });
         let track = estimate.filter(|t| t.measurement_accepted);
-        let mut sent = false;
+        let mut queued = false;
         let mut not_sent = None;
         if detection.is_some() {
             detected += 1;
             match (&link, track.zip(observation)) {
                 (None, _) => not_sent = Some("no --mavlink link"),
                 (Some(_), None) => not_sent = Some("measurement rejected by the filter"),
+                (Some(_), Some((t, _))) if !t.confirmed => {
+                    unconfirmed += 1;
+                    not_sent = Some("track not confirmed yet (--confirm-after)");
+                }
+                (Some(_), Some(_)) if frame.capture.elapsed() > max_age => {
+                    stale += 1;
+                    not_sent = Some("frame older than --max-age-ms");
+                }
                 (Some(link), Some((t, obs))) => {
-                    if a.vision_position {
-                        link.send_vision_position(
-                            &t.marker_to_camera.body_ned(&mount),
-                            link.local_time_usec(frame.capture),
-                        );
-                    }
-                    match a.autopilot {
-                        Autopilot::Ardupilot => {
-                            let fields = ardupilot_fields(&obs, &mount);
-                            sent = link
-                                .send_landing_target(&fields, link.local_time_usec(frame.capture));
-                            if !sent {
-                                not_sent = Some("send failed (link down)");
-                            }
-                        }
-                        Autopilot::Px4 => match (
-                            link.vehicle_state(),
-                            link.autopilot_time_usec(frame.capture),
-                        ) {
-                            (None, _) => {
+                    // Stamped with the capture time in touchdown's clock (PX4 converts it).
+                    let usec = link.local_time_usec(frame.capture);
+                    let vision = a.vision_position.then(|| {
+                        vision_position_message(&t.marker_to_camera.body_ned(&mount), usec)
+                    });
+                    let messages = match a.autopilot {
+                        Autopilot::Ardupilot => Some([
+                            Some(landing_target_message(
+                                &ardupilot_fields(&obs, &mount),
+                                usec,
+                            )),
+                            vision,
+                            None,
+                        ]),
+                        Autopilot::Px4 => match link.vehicle_state() {
+                            None => {
                                 not_sent = Some(
                                     "no fresh LOCAL_POSITION_NED and ATTITUDE from the autopilot",
-                                )
+                                );
+                                None
                             }
-                            (_, None) => {
-                                not_sent = Some("no TIMESYNC answer from the autopilot yet")
-                            }
-                            (Some(vehicle), Some(usec)) => {
+                            Some(vehicle) => {
                                 let fields = px4_fields(&obs, &mount, &vehicle);
                                 let (p, std, q_target, q_sensor) = target_relative(&obs, &mount);
-                                sent = link.send_landing_target(&fields, usec)
-                                    & link.send_target_relative(&p, std, q_target, q_sensor, usec);
-                                if !sent {
-                                    not_sent = Some("send failed (link down)");
-                                }
+                                Some([
+                                    Some(landing_target_message(&fields, usec)),
+                                    Some(target_relative_message(
+                                        &p, std, q_target, q_sensor, usec,
+                                    )),
+                                    vision,
+                                ])
                             }
                         },
+                    };
+                    if let Some(messages) = messages {
+                        queued = link.queue(frame.capture, messages);
+                        if !queued {
+                            not_sent = Some("link down");
+                        }
                     }
                 }
             }
         }
-        if sent {
-            sent_count += 1;
+        if queued {
+            queued_count += 1;
         }
         let center = center_filter
             .step(detection.map(|d| d.center_px), 0.0)
@@ -556,7 +858,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                 frame.index,
                 phase,
                 slot.dropped(),
-                if sent { " sent" } else { "" }
+                if queued { " sent" } else { "" }
             );
             let img = overlay(
                 image,
@@ -579,15 +881,14 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             phase,
             center_filtered_px: center,
             attitude,
-            sent,
+            queued,
             not_sent,
+            repeated: false,
         };
-        serde_json::to_writer(&mut out, &line)
-            .map_err(|e| Error::io("cannot write", &out_name, e.into()))?;
-        out.write_all(b"\n")
-            .map_err(|e| Error::io("cannot write", &out_name, e))?;
-        out.flush()
-            .map_err(|e| Error::io("cannot write", &out_name, e))?;
+        write_line(&mut out, &out_name, &line)?;
+    }
+    if let Some(l) = &link {
+        l.flush(Duration::from_secs(1));
     }
     latencies.sort_by(f64::total_cmp);
     let pick = |q: f64| {
@@ -599,8 +900,13 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     let summary = Summary {
         processed,
         dropped: slot.dropped(),
+        repeated,
         detected,
-        sent: sent_count,
+        queued: queued_count,
+        unconfirmed,
+        stale,
+        camera_stalls: stalls,
+        camera_reopened: source_state.reopened.load(Ordering::Relaxed),
         latency_median_ms: pick(0.5),
         latency_p95_ms: pick(0.95),
         link: link.as_ref().map(|l| l.stats()),
@@ -609,9 +915,52 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         "touchdown run: {}",
         serde_json::to_string(&summary).unwrap_or_default()
     );
+    let failure = source_state.failure.lock().ok().and_then(|f| f.clone());
+    if let Some(why) = failure {
+        return Err(Error::Usage(format!("the camera source failed: {why}")));
+    }
     Ok(if failures > 0 {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panicking_camera_thread_closes_the_mailbox_and_says_why() {
+        let slot = Arc::new(LatestSlot::<Captured>::default());
+        let state = Arc::new(SourceState::default());
+        let (s, st) = (slot.clone(), state.clone());
+        let thread = std::thread::spawn(move || {
+            run_source(&s, &st, || {
+                let fps = 1e-300;
+                // What `--fps 1e-300` did to the old reader: a Duration out of range.
+                let _ = Duration::from_secs_f64(1.0 / fps);
+            })
+        });
+        thread.join().expect("the panic is caught");
+        assert!(matches!(
+            slot.take_timeout(Duration::from_secs(5)),
+            Taken::Closed
+        ));
+        let why = state.failure.lock().unwrap().clone().expect("failure");
+        assert!(why.contains("panicked"), "{why}");
+    }
+
+    #[test]
+    fn repeats_are_byte_for_byte_and_per_shape() {
+        let mut check = RepeatCheck::default();
+        let a = Pixels::Gray(GrayImage::from_vec(2, 2, vec![1, 2, 3, 4]).unwrap());
+        let b = Pixels::Gray(GrayImage::from_vec(2, 2, vec![1, 2, 3, 5]).unwrap());
+        let c = Pixels::Gray(GrayImage::from_vec(4, 1, vec![1, 2, 3, 5]).unwrap());
+        assert!(!check.repeats(&a));
+        assert!(check.repeats(&a));
+        assert!(!check.repeats(&b));
+        assert!(!check.repeats(&c), "same bytes, another shape");
+        assert!(check.repeats(&c));
+    }
 }

@@ -499,6 +499,7 @@ mod tests {
             keypoints_px: None,
             filtered: Some(FilteredRecord {
                 valid: true,
+                confirmed: true,
                 tvec: Some([0.0, 0.0, 5.2]),
                 rvec: Some([0.0, 3.0, 0.0]),
                 velocity_mps: None,
@@ -618,6 +619,7 @@ mod tests {
                 p.tvec = (i != 20).then_some([0.1 * i as f64, wobble, 5.0]);
                 p.filtered = Some(FilteredRecord {
                     valid: true,
+                    confirmed: true,
                     tvec: Some([0.1 * (i as f64 - 1.0) + coast, 0.0, 5.0]),
                     rvec: Some([0.0, 3.0, 0.0]),
                     velocity_mps: None,

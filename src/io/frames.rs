@@ -240,8 +240,12 @@ fn open_video(path: &Path, format: FrameFormat) -> Result<VideoStream, FrameErro
     };
     let mut command = Command::new(ffmpeg_program());
     command.args(["-v", "error", "-nostdin"]);
-    if is_v4l2_device(path) {
-        command.args(["-f", "v4l2"]);
+    let live = is_v4l2_device(path);
+    if live {
+        // A camera: no input buffering (each frame as soon as it is captured), and its errors
+        // straight to our stderr (a pipe nobody reads until the end would fill in a long
+        // flight and stall ffmpeg).
+        command.args(["-fflags", "nobuffer", "-f", "v4l2"]);
     }
     let mut child = command
         .arg("-i")
@@ -249,7 +253,11 @@ fn open_video(path: &Path, format: FrameFormat) -> Result<VideoStream, FrameErro
         .args(["-f", "image2pipe", "-c:v", codec, "-pix_fmt", pix_fmt, "-"])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        .stderr(if live {
+            Stdio::inherit()
+        } else {
+            Stdio::piped()
+        })
         .spawn()
         .map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => FrameError::FfmpegMissing {

@@ -2,7 +2,7 @@
 //!
 //! Contract fields (other programs rely on them; fields are added, never changed):
 //! `frame`, `source`, `detected`, `center_px` [u, v], `direction_deg`, `rvec`, `tvec`,
-//! `reproj_err_px`, `elapsed_ms`, and with `--track` `filtered` {`valid`, `tvec`, `rvec`,
+//! `reproj_err_px`, `elapsed_ms`, and with `--track` `filtered` {`valid`, `confirmed`, `tvec`, `rvec`,
 //! `velocity_mps`}. A frame that could not be read has `detected: false` and `error`.
 //! Non-finite numbers are written as null.
 
@@ -45,6 +45,10 @@ pub fn finite(x: Option<f64>) -> Option<f64> {
 pub struct FilteredRecord {
     /// False before the first detection and when the last accepted measurement is stale.
     pub valid: bool,
+    /// Whether the track is confirmed: enough consistent measurements since it started or was
+    /// taken up again after a gap (`touchdown run` sends only confirmed tracks).
+    #[serde(default)]
+    pub confirmed: bool,
     /// Filtered translation, metres.
     pub tvec: Vec3,
     /// Filtered Rodrigues vector.
@@ -187,12 +191,14 @@ impl FilteredRecord {
         match estimate {
             Some(e) => Self {
                 valid: e.valid,
+                confirmed: e.confirmed,
                 tvec: vec3(Some(e.marker_to_camera.translation)),
                 rvec: vec3(Some(e.marker_to_camera.rvec())),
                 velocity_mps: vec3(Some(e.velocity_mps)),
             },
             None => Self {
                 valid: false,
+                confirmed: false,
                 tvec: None,
                 rvec: None,
                 velocity_mps: None,
@@ -230,6 +236,15 @@ impl DetectRecord {
             filtered,
             notes: NoteFields::from(&result.notes),
             error: None,
+        }
+    }
+
+    /// The record of a frame that was read but not processed (a repeated frame of a frozen
+    /// camera): nothing detected, no error.
+    pub fn skipped(frame: usize, source: String, filtered: Option<FilteredRecord>) -> Self {
+        Self {
+            error: None,
+            ..Self::failed(frame, source, String::new(), filtered)
         }
     }
 

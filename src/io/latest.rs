@@ -2,7 +2,20 @@
 //! unread older one (latest frame wins), so a slow loop never works through a queue of stale
 //! frames; the replaced ones are counted.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+/// What [`LatestSlot::take_timeout`] found.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Taken<T> {
+    /// A value.
+    Value(T),
+    /// Nothing within the wait; the slot is still open.
+    TimedOut,
+    /// The slot is closed and empty.
+    Closed,
+}
 
 #[derive(Debug)]
 struct Slot<T> {
@@ -62,6 +75,54 @@ impl<T> LatestSlot<T> {
         }
     }
 
+    /// Waits up to `timeout` for a value.
+    pub fn take_timeout(&self, timeout: Duration) -> Taken<T> {
+        let deadline = Instant::now() + timeout;
+        let mut s = self.slot.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if let Some(v) = s.value.take() {
+                return Taken::Value(v);
+            }
+            if s.closed {
+                return Taken::Closed;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Taken::TimedOut;
+            }
+            s = self
+                .ready
+                .wait_timeout(s, deadline - now)
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+    }
+
+    /// [`take`](Self::take), counting the value into `taken` before the slot is released, so
+    /// that a value is always either in the slot or counted (for a flush to wait on).
+    pub fn take_counting(&self, taken: &AtomicU64) -> Option<T> {
+        let mut s = self.slot.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if let Some(v) = s.value.take() {
+                taken.fetch_add(1, Ordering::Relaxed);
+                return Some(v);
+            }
+            if s.closed {
+                return None;
+            }
+            s = self.ready.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+
+    /// Whether a value waits in the slot.
+    pub fn has_value(&self) -> bool {
+        self.slot
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .value
+            .is_some()
+    }
+
     /// Values replaced before they were read.
     pub fn dropped(&self) -> u64 {
         self.slot.lock().unwrap_or_else(|e| e.into_inner()).dropped
@@ -83,6 +144,21 @@ mod tests {
         assert_eq!(slot.dropped(), 2);
         slot.close();
         assert_eq!(slot.take(), None);
+    }
+
+    #[test]
+    fn a_timed_take_tells_silence_from_the_end() {
+        let slot = LatestSlot::default();
+        let t = Instant::now();
+        assert_eq!(
+            slot.take_timeout(Duration::from_millis(30)),
+            Taken::TimedOut
+        );
+        assert!(t.elapsed() >= Duration::from_millis(30));
+        slot.put(5);
+        assert_eq!(slot.take_timeout(Duration::from_secs(5)), Taken::Value(5));
+        slot.close();
+        assert_eq!(slot.take_timeout(Duration::from_secs(5)), Taken::Closed);
     }
 
     #[test]

@@ -33,6 +33,7 @@
 //! north 10 − 0.5 = 9.5, east −2 + 1 = −1, down −5 + 5 = 0.
 
 pub mod connection;
+pub mod transport;
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 

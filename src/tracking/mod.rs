@@ -18,7 +18,12 @@
 //! replaces the filter (the target really moved), while outliers that scatter never do. The
 //! estimate is valid only within [`TrackParams::timeout_s`] of the last accepted measurement,
 //! and a prediction needs two accepted measurements (one gives no rate): a stale or blind pose
-//! is never reported as valid.
+//! is never reported as valid. A track is *confirmed* ([`TrackEstimate::confirmed`]) once
+//! [`TrackParams::confirm_after`] measurements since it started have been accepted, each within
+//! the timeout of the one before: a new track, and a track taken up again after a gap longer
+//! than the timeout (whose widened gate lets any measurement in), starts unconfirmed, so a lone
+//! false positive is never confirmed. What steers a vehicle (`touchdown run`) sends only
+//! confirmed tracks.
 //!
 //! [`landing`] turns the estimate into a landing phase; [`image_plane`] is paper 001's 4-state
 //! filter of the marker centre in the image; [`attitude`] brings in the autopilot's attitude
@@ -75,6 +80,9 @@ pub struct TrackParams {
     pub reacquire_after: usize,
     /// Estimate invalid this long after the last accepted measurement, seconds (default 0.5).
     pub timeout_s: f64,
+    /// Accepted measurements, each within `timeout_s` of the one before, that confirm a new
+    /// or re-acquired track (default 3; 1 confirms every accepted measurement).
+    pub confirm_after: usize,
     /// What a frame without an accepted measurement does (default [`MissPolicy::Predict`]).
     pub on_miss: MissPolicy,
 }
@@ -109,6 +117,7 @@ impl Default for TrackParams {
             gate_chi2: 22.46,
             reacquire_after: 3,
             timeout_s: 0.5,
+            confirm_after: 3,
             on_miss: MissPolicy::Predict,
         }
     }
@@ -176,6 +185,9 @@ struct State {
     last_accepted_s: f64,
     /// Measurements accepted since the (re)start: one alone leaves the rates unknown.
     accepted: usize,
+    /// Measurements accepted since the track started or was taken up again after a gap longer
+    /// than the timeout, each within the timeout of the one before (confirmation).
+    in_run: usize,
     /// Rotations gated out in a row while their positions were accepted.
     rotation_rejected_in_row: usize,
     /// The filter runs with the agile angular acceleration until this time.
@@ -197,6 +209,7 @@ impl State {
             time_s,
             last_accepted_s: time_s,
             accepted: 1,
+            in_run: 1,
             rotation_rejected_in_row: 0,
             agile_until_s: f64::NEG_INFINITY,
             last: Some((*z, *r)),
@@ -300,6 +313,13 @@ impl State {
         };
         update(self, &zs, r, position_ok, rotation_ok);
         if position_ok {
+            // After a gap longer than the timeout the gate has widened: the track is taken up
+            // again on this measurement, but it must be confirmed anew.
+            self.in_run = if self.time_s - self.last_accepted_s <= params.timeout_s {
+                self.in_run + 1
+            } else {
+                1
+            };
             self.last_accepted_s = self.time_s;
             self.accepted += 1;
             self.last = Some((*z, *r));
@@ -338,6 +358,9 @@ pub struct TrackEstimate {
     pub angular_velocity_radps: Vector3<f64>,
     /// Whether this frame's measurement was used.
     pub measurement_accepted: bool,
+    /// Whether the track has been confirmed ([`TrackParams::confirm_after`] accepted
+    /// measurements since it started or was taken up again after a gap).
+    pub confirmed: bool,
 }
 
 /// The 12-state constant-velocity pose filter.
@@ -483,6 +506,7 @@ impl PoseTracker {
             velocity_mps: Vector3::new(s.position[0].v, s.position[1].v, s.position[2].v),
             angular_velocity_radps: Vector3::new(s.attitude[0].v, s.attitude[1].v, s.attitude[2].v),
             measurement_accepted: accepted,
+            confirmed: s.in_run >= params.confirm_after.max(1),
         })
     }
 }
@@ -727,6 +751,56 @@ mod tests {
         assert!(!coasting.valid, "no rate seen yet");
         tracker.step(0.2, Some((&pose_at(0.2), None)));
         assert!(tracker.step(0.3, None).unwrap().valid);
+    }
+
+    #[test]
+    fn a_new_track_is_confirmed_after_consistent_measurements_only() {
+        let p = TrackParams::default();
+        let mut tracker = PoseTracker::new(p);
+        for i in 0..p.confirm_after {
+            let t = i as f64 * 0.1;
+            let e = tracker.step(t, Some((&pose_at(t), None))).unwrap();
+            assert!(e.measurement_accepted && e.valid, "frame {i}");
+            assert_eq!(e.confirmed, i + 1 >= p.confirm_after, "frame {i}");
+        }
+        // A miss within the timeout keeps the confirmation; the next measurement extends it.
+        let t = p.confirm_after as f64 * 0.1;
+        assert!(tracker.step(t, None).unwrap().confirmed);
+    }
+
+    #[test]
+    fn a_lone_false_positive_after_a_loss_is_not_confirmed() {
+        // Tracked for a second, lost for longer than the timeout, then one false detection 2 m
+        // away (clutter): the widened gate takes it, but it is a new run, unconfirmed.
+        let p = TrackParams::default();
+        let mut tracker = PoseTracker::new(p);
+        for i in 0..10 {
+            let t = i as f64 * 0.1;
+            tracker.step(t, Some((&pose_at(t), None)));
+        }
+        assert!(tracker.step(0.95, None).unwrap().confirmed);
+        let t = 0.9 + 1.5 * p.timeout_s;
+        assert!(!tracker.step(t - 0.05, None).unwrap().valid);
+        let mut wrong = pose_at(t);
+        wrong.translation.x += 2.0;
+        let e = tracker.step(t, Some((&wrong, None))).unwrap();
+        assert!(!e.confirmed, "a single measurement after the loss: {e:?}");
+        // The marker itself seen again, frame after frame: confirmed again after the rule's
+        // number of frames (its candidate track takes over from the false one).
+        let mut confirmed_at = None;
+        for k in 1..=6 {
+            let tk = t + k as f64 * 0.1;
+            let e = tracker.step(tk, Some((&pose_at(tk), None))).unwrap();
+            if e.confirmed && confirmed_at.is_none() {
+                confirmed_at = Some(k);
+                assert!((e.marker_to_camera.translation - pose_at(tk).translation).norm() < 0.05);
+            }
+        }
+        assert_eq!(
+            confirmed_at,
+            Some(p.confirm_after),
+            "frames to confirm again"
+        );
     }
 
     #[test]
