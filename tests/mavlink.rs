@@ -327,6 +327,7 @@ fn run_rejects_bad_links_sources_and_mounts() {
         vec!["--source", "sim:landing-day", "--max-age-ms", "0"],
         vec!["--source", "sim:landing-day", "--confirm-after", "0"],
         vec!["--source", "sim:landing-day", "--camera-timeout-s", "nan"],
+        vec!["--source", "sim:landing-day", "--max-age-ms", "1e300"],
     ] {
         let out = Command::new(bin)
             .args([

@@ -3,7 +3,7 @@
 //! repeat mode (a frozen camera) and a stall (a camera that falls silent, then closes). What is
 //! checked: frames read as fast as they come and stamped on arrival (not paced at --fps), a
 //! repeated frame never sent, a silent camera reported with the heartbeat's state, a closed
-//! camera opened again. Needs bash, awk, seq and sleep (any Linux or macOS machine).
+//! camera opened again, a stalled one stopped and opened again. Needs bash, awk, seq and sleep (any Linux or macOS machine).
 
 use std::net::UdpSocket;
 use std::path::{Path, PathBuf};
@@ -245,4 +245,36 @@ fn a_silent_camera_is_reported_and_a_closed_one_opened_again() {
             && states.contains(&MavState::MAV_STATE_CRITICAL),
         "heartbeat states {states:?}"
     );
+}
+
+#[test]
+fn a_camera_that_stays_silent_is_stopped_and_opened_again() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let camera = render(dir.path(), 5);
+    // Five frames, then an ffmpeg that stays alive and silent for 30 s (a stalled grabber):
+    // stopped after twice --camera-timeout-s, opened again once, stopped again.
+    let t = Instant::now();
+    let out = run_live(
+        dir.path(),
+        &camera,
+        &[("FAKE_FPS", "20"), ("FAKE_STALL_S", "30")],
+        &["--max-reopen", "1", "--camera-timeout-s", "0.5"],
+    );
+    let wall = t.elapsed();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(wall < Duration::from_secs(20), "the run took {wall:?}");
+    let s = summary(&out);
+    assert_eq!(s["camera_reopened"], 1, "{s}");
+    let lines = lines(&out);
+    assert_eq!(
+        lines.len() as u64 + s["dropped"].as_u64().expect("dropped"),
+        10,
+        "{s}"
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("ffmpeg stopped"), "{err}");
 }

@@ -17,14 +17,15 @@
 //! folders and videos are played at `--fps` (each frame stamped when it is due, or when it is
 //! decoded if that is later); a V4L2 camera (`/dev/videoN`, through ffmpeg) is read as fast as
 //! it delivers, each frame stamped with the monotonic clock on arrival, and opened again with
-//! back-off when it closes. A camera thread that dies ends the run with an error; one that
+//! back-off when it closes (or when it stays silent for twice `--camera-timeout-s`: its ffmpeg
+//! is then stopped). A camera thread that dies ends the run with an error; one that
 //! falls silent for `--camera-timeout-s` is reported and the heartbeat says
 //! `MAV_STATE_CRITICAL` until frames come again.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -37,7 +38,7 @@ use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
 use crate::geometry::{Camera, CameraMount};
 use crate::image::{Frame as Pixels, FrameFormat, GrayImage};
-use crate::io::frames::{expand_inputs, is_v4l2_device, FrameReader, InputItem};
+use crate::io::frames::{expand_inputs, is_v4l2_device, FrameReader, LiveVideo};
 use crate::io::latest::{LatestSlot, Taken};
 use crate::io::{read_camera, DetectRecord};
 use crate::link::connection::{
@@ -454,10 +455,12 @@ const REOPEN_MAX: Duration = Duration::from_secs(5);
 
 /// A live camera: read as fast as it delivers (the mailbox keeps the newest frame), each frame
 /// stamped on arrival, opened again with back-off when it closes (`max_reopen` times at most).
+/// A watchdog stops an ffmpeg that stays silent for `stall` (a stalled grabber, a camera
+/// unplugged under a live process), which then counts as a close.
 fn spawn_live(
     path: PathBuf,
     format: FrameFormat,
-    max_reopen: Option<u64>,
+    (max_reopen, stall): (Option<u64>, Duration),
     slot: Arc<LatestSlot<Captured>>,
     state: Arc<SourceState>,
     start: Instant,
@@ -468,20 +471,67 @@ fn spawn_live(
             let mut wait = REOPEN_FIRST;
             loop {
                 let mut delivered = false;
-                let reader = FrameReader::from_items(vec![InputItem::Video(path.clone())])
-                    .with_format(format);
-                for frame in reader {
-                    let capture = Instant::now();
-                    let failed = frame.image.is_err();
-                    delivered |= !failed;
-                    slot.put(Captured {
-                        index,
-                        source: frame.source,
-                        time_s: capture.saturating_duration_since(start).as_secs_f64(),
-                        capture,
-                        image: frame.image.map_err(|e| e.to_string()),
-                    });
-                    index += 1;
+                match LiveVideo::open(&path, format) {
+                    Ok(mut video) => {
+                        // Microseconds since the start of the last frame (or of the opening).
+                        let last = Arc::new(AtomicU64::new(start.elapsed().as_micros() as u64));
+                        let done = Arc::new(AtomicBool::new(false));
+                        let stalled = Arc::new(AtomicBool::new(false));
+                        let watchdog = {
+                            let (last, done, stalled, stop) =
+                                (last.clone(), done.clone(), stalled.clone(), video.stopper());
+                            std::thread::spawn(move || {
+                                while !done.load(Ordering::Relaxed) {
+                                    std::thread::sleep(Duration::from_millis(50));
+                                    let since = Duration::from_micros(last.load(Ordering::Relaxed));
+                                    if start.elapsed().saturating_sub(since) > stall {
+                                        stalled.store(true, Ordering::Relaxed);
+                                        stop.stop();
+                                        break;
+                                    }
+                                }
+                            })
+                        };
+                        while let Some((source, image)) = video.next_frame() {
+                            let capture = Instant::now();
+                            last.store(
+                                capture.saturating_duration_since(start).as_micros() as u64,
+                                Ordering::Relaxed,
+                            );
+                            // The end of an ffmpeg the watchdog stopped is no frame error.
+                            if image.is_err() && stalled.load(Ordering::Relaxed) {
+                                break;
+                            }
+                            delivered |= image.is_ok();
+                            slot.put(Captured {
+                                index,
+                                source,
+                                time_s: capture.saturating_duration_since(start).as_secs_f64(),
+                                capture,
+                                image: image.map_err(|e| e.to_string()),
+                            });
+                            index += 1;
+                        }
+                        done.store(true, Ordering::Relaxed);
+                        let _ = watchdog.join();
+                        if stalled.load(Ordering::Relaxed) {
+                            eprintln!(
+                                "touchdown: warning: camera {} silent for {:.1} s: ffmpeg stopped",
+                                path.display(),
+                                stall.as_secs_f64()
+                            );
+                        }
+                    }
+                    Err(e) => {
+                        slot.put(Captured {
+                            index,
+                            source: path.display().to_string(),
+                            time_s: start.elapsed().as_secs_f64(),
+                            capture: Instant::now(),
+                            image: Err(e.to_string()),
+                        });
+                        index += 1;
+                    }
                 }
                 let reopened = state.reopened.load(Ordering::Relaxed);
                 if max_reopen.is_some_and(|m| reopened >= m) {
@@ -619,7 +669,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                 spawn_live(
                     PathBuf::from(&a.source),
                     format,
-                    a.max_reopen,
+                    (a.max_reopen, camera_timeout.saturating_mul(2)),
                     slot.clone(),
                     source_state.clone(),
                     start,

@@ -9,6 +9,7 @@ use std::ffi::OsStr;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
+use std::sync::{Arc, Mutex};
 
 pub use crate::image::FrameFormat;
 use crate::image::{load_frame, Frame as Pixels, GrayImage, Image, RgbImage};
@@ -212,7 +213,9 @@ pub fn read_pnm<R: BufRead>(r: &mut R) -> Result<Option<Pixels>, String> {
 
 struct VideoStream {
     path: PathBuf,
-    child: Child,
+    /// Shared with [`LiveVideo::stopper`]: a watchdog may stop a stalled ffmpeg while the
+    /// reader waits on its output.
+    child: Arc<Mutex<Child>>,
     stdout: BufReader<ChildStdout>,
     count: usize,
     bayer: Option<crate::image::BayerPattern>,
@@ -274,7 +277,7 @@ fn open_video(path: &Path, format: FrameFormat) -> Result<VideoStream, FrameErro
     })?;
     Ok(VideoStream {
         path: path.to_owned(),
-        child,
+        child: Arc::new(Mutex::new(child)),
         stdout: BufReader::with_capacity(1 << 20, stdout),
         count: 0,
         bayer: format.bayer,
@@ -293,11 +296,12 @@ impl VideoStream {
                 }))
             }
             Ok(None) => {
-                let status = self.child.wait();
+                let mut child = self.child.lock().unwrap_or_else(|e| e.into_inner());
                 let mut stderr = String::new();
-                if let Some(mut e) = self.child.stderr.take() {
+                if let Some(mut e) = child.stderr.take() {
                     let _ = e.read_to_string(&mut stderr);
                 }
+                let status = child.wait();
                 match status {
                     Ok(s) if s.success() && self.count > 0 => None,
                     Ok(s) if s.success() => Some(Err(FrameError::Video {
@@ -315,8 +319,9 @@ impl VideoStream {
                 }
             }
             Err(message) => {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
+                let mut child = self.child.lock().unwrap_or_else(|e| e.into_inner());
+                let _ = child.kill();
+                let _ = child.wait();
                 Some(Err(FrameError::Video {
                     path: self.path.clone(),
                     message,
@@ -328,8 +333,46 @@ impl VideoStream {
 
 impl Drop for VideoStream {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        let mut child = self.child.lock().unwrap_or_else(|e| e.into_inner());
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+}
+
+/// A live camera through ffmpeg (`/dev/videoN`), read frame by frame, with a handle that
+/// stops it from another thread (a watchdog, when the camera falls silent).
+pub struct LiveVideo {
+    stream: VideoStream,
+}
+
+/// Stops the ffmpeg of a [`LiveVideo`]; its reader then sees the end of the stream.
+#[derive(Clone)]
+pub struct VideoStopper(Arc<Mutex<Child>>);
+
+impl VideoStopper {
+    /// Kills the ffmpeg process (a no-op once it has ended).
+    pub fn stop(&self) {
+        let _ = self.0.lock().unwrap_or_else(|e| e.into_inner()).kill();
+    }
+}
+
+impl LiveVideo {
+    /// Starts ffmpeg on `path` for frames in `format`.
+    pub fn open(path: &Path, format: FrameFormat) -> Result<Self, FrameError> {
+        Ok(Self {
+            stream: open_video(path, format)?,
+        })
+    }
+
+    /// A handle that stops this ffmpeg.
+    pub fn stopper(&self) -> VideoStopper {
+        VideoStopper(self.stream.child.clone())
+    }
+
+    /// The next frame and its source name (`PATH#N`); `None` at the end; an error ends it.
+    pub fn next_frame(&mut self) -> Option<(String, Result<Pixels, FrameError>)> {
+        let source = format!("{}#{}", self.stream.path.display(), self.stream.count);
+        self.stream.next_frame().map(|f| (source, f))
     }
 }
 

@@ -77,7 +77,10 @@ impl<T> LatestSlot<T> {
 
     /// Waits up to `timeout` for a value.
     pub fn take_timeout(&self, timeout: Duration) -> Taken<T> {
-        let deadline = Instant::now() + timeout;
+        let Some(deadline) = Instant::now().checked_add(timeout) else {
+            // Beyond what the clock can hold: no timeout.
+            return self.take().map_or(Taken::Closed, Taken::Value);
+        };
         let mut s = self.slot.lock().unwrap_or_else(|e| e.into_inner());
         loop {
             if let Some(v) = s.value.take() {

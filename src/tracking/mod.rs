@@ -49,8 +49,9 @@ const START_VELOCITY_VARIANCE: f64 = 100.0;
 /// Variance of an angular rate the filter has not seen yet, (rad/s)²: 2 rad/s.
 const START_ANGULAR_RATE_VARIANCE: f64 = 4.0;
 
-/// Parameters of [`PoseTracker`].
+/// Parameters of [`PoseTracker`] (fields left out of a serialized form take their defaults).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrackParams {
     /// White-noise acceleration of the marker in the camera, m/s² RMS (default 3).
     pub accel_sigma_mps2: f64,

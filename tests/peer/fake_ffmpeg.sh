@@ -14,4 +14,5 @@ for f in "$FAKE_FRAMES"/*.pgm; do
         sleep "$period"
     done
 done
-sleep "${FAKE_STALL_S:-0}"
+# exec: the silence is this process itself, as a stalled ffmpeg would be (a kill ends it).
+exec sleep "${FAKE_STALL_S:-0}"
