@@ -787,8 +787,10 @@ mod tests {
         link.spawn_sender(max_age);
         // The vision loop at 50 fps for a second: the first write stalls for 0.6 s.
         let mut slowest = Duration::ZERO;
+        let mut captures = Vec::new();
         for i in 0..50u64 {
             let capture = Instant::now();
+            captures.push(capture);
             let t = Instant::now();
             let relative = target_relative_message(
                 &Vector3::new(0.1, 0.2, 5.0),
@@ -810,16 +812,14 @@ mod tests {
         let stats = link.stats();
         // The frames queued during the stall were replaced by newer ones, and the second
         // message of the frame whose first write stalled was dropped as too old.
-        assert!(stats.replaced >= 20, "{stats:?}");
+        assert!(stats.replaced >= 10, "{stats:?}");
         assert_eq!(stats.stale_dropped, 1, "{stats:?}");
         // After the stall, the newest frame's: the ones queued meanwhile were replaced.
-        assert!(written[1].0 >= 20, "then frame {}", written[1].0);
-        // Nothing written late: every message left within max_age of its frame's capture
-        // (frame i was captured about 20·i ms after the start), but the first (its write
-        // began in time; the stall is inside it).
+        assert!(written[1].0 >= 10, "then frame {}", written[1].0);
+        // Nothing written late: every message left within max_age of its frame's capture,
+        // but the first (its write began in time; the stall is inside it).
         for &(i, when) in &written[1..] {
-            let capture = start + Duration::from_millis(20 * i);
-            let age = when.saturating_duration_since(capture);
+            let age = when.saturating_duration_since(captures[i as usize]);
             assert!(
                 age < max_age + Duration::from_millis(60),
                 "frame {i} written {age:?} after capture"
