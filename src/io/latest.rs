@@ -61,59 +61,55 @@ impl<T> LatestSlot<T> {
         self.ready.notify_all();
     }
 
-    /// Waits for a value; `None` when the slot is closed and empty.
-    pub fn take(&self) -> Option<T> {
+    /// Waits for a value until `deadline` (forever without one); `on_take` runs while the slot
+    /// is still locked, once a value is taken.
+    fn wait(&self, deadline: Option<Instant>, on_take: impl FnOnce()) -> Taken<T> {
         let mut s = self.slot.lock().unwrap_or_else(|e| e.into_inner());
         loop {
             if let Some(v) = s.value.take() {
-                return Some(v);
-            }
-            if s.closed {
-                return None;
-            }
-            s = self.ready.wait(s).unwrap_or_else(|e| e.into_inner());
-        }
-    }
-
-    /// Waits up to `timeout` for a value.
-    pub fn take_timeout(&self, timeout: Duration) -> Taken<T> {
-        let Some(deadline) = Instant::now().checked_add(timeout) else {
-            // Beyond what the clock can hold: no timeout.
-            return self.take().map_or(Taken::Closed, Taken::Value);
-        };
-        let mut s = self.slot.lock().unwrap_or_else(|e| e.into_inner());
-        loop {
-            if let Some(v) = s.value.take() {
+                on_take();
                 return Taken::Value(v);
             }
             if s.closed {
                 return Taken::Closed;
             }
-            let now = Instant::now();
-            if now >= deadline {
-                return Taken::TimedOut;
-            }
-            s = self
-                .ready
-                .wait_timeout(s, deadline - now)
-                .unwrap_or_else(|e| e.into_inner())
-                .0;
+            s = match deadline {
+                None => self.ready.wait(s).unwrap_or_else(|e| e.into_inner()),
+                Some(d) => {
+                    let now = Instant::now();
+                    if now >= d {
+                        return Taken::TimedOut;
+                    }
+                    self.ready
+                        .wait_timeout(s, d - now)
+                        .unwrap_or_else(|e| e.into_inner())
+                        .0
+                }
+            };
         }
+    }
+
+    /// Waits for a value; `None` when the slot is closed and empty.
+    pub fn take(&self) -> Option<T> {
+        match self.wait(None, || {}) {
+            Taken::Value(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// Waits up to `timeout` for a value (no limit beyond what the clock can hold).
+    pub fn take_timeout(&self, timeout: Duration) -> Taken<T> {
+        self.wait(Instant::now().checked_add(timeout), || {})
     }
 
     /// [`take`](Self::take), counting the value into `taken` before the slot is released, so
     /// that a value is always either in the slot or counted (for a flush to wait on).
     pub fn take_counting(&self, taken: &AtomicU64) -> Option<T> {
-        let mut s = self.slot.lock().unwrap_or_else(|e| e.into_inner());
-        loop {
-            if let Some(v) = s.value.take() {
-                taken.fetch_add(1, Ordering::Relaxed);
-                return Some(v);
-            }
-            if s.closed {
-                return None;
-            }
-            s = self.ready.wait(s).unwrap_or_else(|e| e.into_inner());
+        match self.wait(None, || {
+            taken.fetch_add(1, Ordering::Relaxed);
+        }) {
+            Taken::Value(v) => Some(v),
+            _ => None,
         }
     }
 
