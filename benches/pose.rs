@@ -3,6 +3,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Vector2, Vector3};
 use std::hint::black_box;
+use touchdown::pose::isosceles::IsoscelesTriangle;
 use touchdown::pose::p3p::solve_p3p;
 use touchdown::pose::{
     refine_lm, solve_planar, solve_ransac, Correspondence, LmParams, RansacParams,
@@ -62,6 +63,30 @@ fn pose(c: &mut Criterion) {
     let pts = [square[0], square[1], square[2]];
     g.bench_function("p3p", |b| {
         b.iter(|| solve_p3p(black_box(&pts), black_box(&rays)))
+    });
+    // Paper 002's isosceles P3P against the general one on the same three points: the leds
+    // pattern's L, M, R (38 cm base) seen from the benchmarks' pose.
+    let (l, m, r) = (
+        Vector3::new(-0.19, 0.0, 0.01),
+        Vector3::new(0.0, 0.13, 0.01),
+        Vector3::new(0.19, 0.0, 0.01),
+    );
+    let tri = IsoscelesTriangle::new(l, m, r).unwrap();
+    let leds = [l, m, r];
+    let led_rays = leds.map(|p| truth.apply(&p));
+    let iso = tri.solve(&led_rays[0], &led_rays[1], &led_rays[2]);
+    let general = solve_p3p(&leds, &led_rays);
+    let close =
+        |s: &touchdown::geometry::MarkerToCamera| (s.translation - truth.translation).norm() < 1e-9;
+    assert!(iso.iter().any(close) && general.iter().any(close));
+    g.bench_function("p3p_general_leds", |b| {
+        b.iter(|| solve_p3p(black_box(&leds), black_box(&led_rays)))
+    });
+    g.bench_function("p3p_isosceles_leds", |b| {
+        b.iter(|| {
+            let [a, b_, c] = black_box(&led_rays);
+            tri.solve(a, b_, c)
+        })
     });
     g.bench_function("ransac_p3p_20pts_25pct_outliers", |b| {
         b.iter(|| solve_ransac(black_box(&cloud_corrs), &cam, &rp, &lm))

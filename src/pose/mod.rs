@@ -19,6 +19,7 @@
 pub mod circle;
 pub mod homography;
 pub mod ippe;
+pub mod isosceles;
 pub mod lm;
 pub mod p3p;
 pub mod ransac;
