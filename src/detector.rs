@@ -475,7 +475,10 @@ impl Detector {
         let start = Instant::now();
         self.check_size(input.width(), input.height())?;
         let mut timings = StageTimings::default();
-        self.family.context_mut().focal_px = self.camera.fx().min(self.camera.fy());
+        let context = self.family.context_mut();
+        context.focal_px = self.camera.fx().min(self.camera.fy());
+        // A clone without a heap allocation (the camera is plain numbers).
+        context.camera = Some(self.camera.clone());
         self.family.start_frame();
 
         let mut detection = self.search(input, &mut timings);
@@ -515,6 +518,25 @@ impl Detector {
         // 3–4. Keypoints and pose, until one passes the reprojection check.
         let mut detection = None;
         for id in 0..identified.min(self.params.max_identified) {
+            if self.family.solves_own_pose() {
+                // The family's own pose stands alone (keypoints and pose in one).
+                let t = Instant::now();
+                let direct = self
+                    .family
+                    .direct_pose(id, frame, &self.camera, &mut self.chosen);
+                let found = self.checked(direct);
+                timings.pose_ms += ms_since(t);
+                if let Some((estimate, center_px, direction_deg)) = found {
+                    detection = Some(Detection {
+                        center_px,
+                        direction_deg,
+                        estimate,
+                        keypoints: Keypoints::from_slice(&self.chosen),
+                    });
+                    break;
+                }
+                continue;
+            }
             let t = Instant::now();
             let ok = self
                 .family
@@ -597,12 +619,7 @@ impl Detector {
             if let Some(b) = best.as_mut() {
                 b.covariance = self.family.covariance(&self.camera, &self.chosen, b);
             }
-            let mut found = best
-                .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
-                .and_then(|e| {
-                    center_and_direction(&self.camera, &e.marker_to_camera, self.family.side_m())
-                        .map(|(c, d)| (e, c, d))
-                });
+            let mut found = self.checked(best);
             // The keypoints come first; a family's outline points follow them.
             let mut keypoints_from = self.correspondences.len().min(self.chosen.len());
             if found.is_none() {
@@ -611,13 +628,7 @@ impl Detector {
                 let direct = self
                     .family
                     .direct_pose(id, frame, &self.camera, &mut self.chosen);
-                found = direct
-                    .filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)
-                    .and_then(|e| {
-                        let side = self.family.side_m();
-                        center_and_direction(&self.camera, &e.marker_to_camera, side)
-                            .map(|(c, d)| (e, c, d))
-                    });
+                found = self.checked(direct);
                 keypoints_from = self.chosen.len();
             }
             timings.pose_ms += ms_since(t);
@@ -632,6 +643,16 @@ impl Detector {
             }
         }
         detection
+    }
+}
+
+impl Detector {
+    /// `estimate` when it passes the reprojection check and the marker's centre projects,
+    /// with that centre and the direction (see the module docs).
+    fn checked(&self, estimate: Option<PoseEstimate>) -> Option<(PoseEstimate, Vector2<f64>, f64)> {
+        let e = estimate.filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)?;
+        center_and_direction(&self.camera, &e.marker_to_camera, self.family.side_m())
+            .map(|(c, d)| (e, c, d))
     }
 }
 

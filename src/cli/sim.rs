@@ -27,14 +27,17 @@ pub(crate) struct SimArgs {
     /// Marker family on the ground.
     #[arg(long, value_enum, default_value = "square")]
     family: Family,
-    /// Marker side in metres.
-    #[arg(long, default_value_t = 1.0)]
-    side_m: f64,
+    /// Marker side in metres (default 1; for a point pattern its board at the paper's size:
+    /// 0.46 for `ir-leds` and the `leds` family, 0.48 for `balls`, 0.30 for `dots`).
+    #[arg(long)]
+    side_m: Option<f64>,
     /// Render a point pattern instead of the family's marker: `ir-leds` (paper 002's four
     /// infrared LEDs on a black board, self-luminous, with bloom), `balls` (its four orange
     /// table-tennis balls on black cardboard) or `dots` (paper 004's red, green, blue and
     /// yellow circles on white paper). The truth is then the pattern's frame, its side the
-    /// board's (see `touchdown::sim::points`).
+    /// board's (see `touchdown::sim::points`). The `leds` family renders as `ir-leds`. An
+    /// `ir-leds` scene also holds lamps, a decoy of four lamps and by day sunlit glints
+    /// round the pattern (`touchdown::sim::clutter::lamp_distractors`), in `empty` too.
     #[arg(long, value_enum)]
     points: Option<PointPattern>,
     /// Camera preset (default: the scenario's own, global640 for most, phantom720 for the
@@ -113,7 +116,15 @@ impl FlightGroundArgs {
 }
 
 pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
-    let side = super::positive("side-m", a.side_m)?;
+    // The leds family is its LEDs: rendered as the point pattern, self-luminous.
+    let points = a
+        .points
+        .or((a.family == Family::Leds).then_some(PointPattern::IrLeds));
+    let side = super::positive(
+        "side-m",
+        a.side_m
+            .unwrap_or(points.map_or(1.0, PointPattern::board_side_m)),
+    )?;
     if !(1..=8).contains(&a.supersample) {
         return Err(Error::Usage(format!(
             "--supersample must be 1 to 8, got {}",
@@ -160,13 +171,13 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     let mount = CameraMount::default();
     let renderer = Renderer::new(camera, a.supersample);
     let mut scene = scenario.scene(family.as_ref(), a.texture_px);
-    if let Some(pattern) = a.points {
+    if let Some(pattern) = points {
         scene = if scenario.marker_present {
             // The pattern on its board, among the scenario's prints and objects.
             let mut with = Scene {
                 decals: scene.decals,
                 ground_photo: scene.ground_photo,
-                ..Scene::with_points(pattern, scene.ground, scene.ground_seed)
+                ..Scene::with_points_sized(pattern, side, scene.ground, scene.ground_seed)
             };
             with.points.dots.extend(scene.points.dots);
             with.points.balls.extend(scene.points.balls);
@@ -174,10 +185,16 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
         } else {
             // `empty`: no pattern either, the board's side for the truth.
             Scene {
-                side_m: pattern.board_side_m(),
+                side_m: side,
                 ..scene
             }
         };
+        if pattern == PointPattern::IrLeds {
+            let daylight = scenario.sensor.illumination >= 0.5;
+            scene.points.leds.extend(crate::sim::clutter::lamp_distractors(
+                side, daylight, a.seed,
+            ));
+        }
     }
     if photo.is_some() {
         scene.ground_photo = photo;

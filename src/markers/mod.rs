@@ -28,6 +28,7 @@
 
 pub mod concentric;
 pub mod helipad;
+pub mod leds;
 pub mod square;
 
 use nalgebra::{Vector2, Vector3};
@@ -41,6 +42,7 @@ use crate::pose::{Correspondence, PoseEstimate};
 
 pub use concentric::{ConcentricMarker, ConcentricParams};
 pub use helipad::{HelipadMarker, HelipadParams};
+pub use leds::{LedMarker, LedParams};
 pub use square::{SquareMarker, SquareParams};
 
 /// The marker families this build can detect. New families add a variant here.
@@ -56,6 +58,9 @@ pub enum Family {
     Concentric,
     /// The international landing pad: a block letter "H" in a circle (papers 002 and 003).
     Helipad,
+    /// Paper 002's four infrared LEDs on a black board: an isosceles triangle and a fourth
+    /// for the confidence.
+    Leds,
 }
 
 impl Family {
@@ -65,6 +70,7 @@ impl Family {
             Family::Square => "square",
             Family::Concentric => "concentric",
             Family::Helipad => "helipad",
+            Family::Leds => "leds",
         }
     }
 
@@ -91,6 +97,7 @@ impl Family {
                     ..HelipadParams::default()
                 },
             )?),
+            Family::Leds => plug(LedMarker::new(side_m, LedParams::default())?),
         })
     }
 }
@@ -299,7 +306,7 @@ pub struct Scratch<S = ()> {
 }
 
 /// What the detector knows about a frame beyond its pixels, for families that adapt to it.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct FrameContext {
     /// Camera height above the marker plane from an external source (`--altitude-m`, the
     /// autopilot), metres.
@@ -311,6 +318,10 @@ pub struct FrameContext {
     /// mount, for a marker lying level. It settles the two-fold ambiguities of a plane's pose
     /// (paper 002 takes gravity from the IMU for the circle's).
     pub up_camera: Option<Vector3<f64>>,
+    /// The camera the frame (or the region of it a family is given) comes from, for a family
+    /// whose identification needs the pose (`leds`: the fourth point confirms the P3P of the
+    /// other three). Set by the detector before every frame.
+    pub camera: Option<Camera>,
 }
 
 /// One value of a family's per-frame notes.
@@ -510,6 +521,13 @@ pub trait MarkerFamily: Send + Sync + 'static {
         false
     }
 
+    /// Whether the family gives its pose through [`Self::direct_pose`] alone: the detector then
+    /// skips the planar solver (for keypoints off one plane, or a family with a minimal solver
+    /// of its own, as `leds`' isosceles P3P). The default: no.
+    fn solves_own_pose(&self) -> bool {
+        false
+    }
+
     /// Instead of stages 3–4, optional: a pose measured without PnP on the keypoints (the
     /// helipad's, from its ring's conic), tried for a candidate whose keypoints failed or whose
     /// keypoint pose failed the reprojection check. The keypoints as the family saw them go into `out`
@@ -605,6 +623,8 @@ pub trait AnyFamily: Send + Sync {
         pose: &MarkerToCamera,
         out: &mut Vec<Correspondence>,
     ) -> bool;
+    /// See [`MarkerFamily::solves_own_pose`].
+    fn solves_own_pose(&self) -> bool;
     /// See [`MarkerFamily::direct_pose`], for the `k`-th identified candidate.
     fn direct_pose(
         &mut self,
@@ -744,6 +764,10 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
         };
         self.family
             .refine_keypoints(camera, id, pose, &mut self.scratch, out)
+    }
+
+    fn solves_own_pose(&self) -> bool {
+        self.family.solves_own_pose()
     }
 
     fn direct_pose(

@@ -11,7 +11,7 @@
 
 use std::sync::Arc;
 
-use super::points::{Ball, Dot, PointObjects};
+use super::points::{Ball, Dot, Led, PointObjects};
 use super::texture::MipMap;
 use super::Decal;
 use crate::image::GrayImage;
@@ -234,4 +234,62 @@ mod tests {
             assert!(x.hypot(y) >= 0.85, "an object at {x}, {y} on the marker");
         }
     }
+}
+
+/// Bright things that are not the LED pattern, for the `leds` family's false positives
+/// (marker frame, around a pattern on a board of side `side_m`): a ceiling fixture of four
+/// lamps on a 0.6 × 0.4 m rectangle, a pair of headlights, two single lamps, a decoy of
+/// four lamps laid out as the pattern 1.3 times larger with its fourth lamp mirrored (its
+/// triangle fits, the fourth does not), and by `daylight` six sunlit glints (small, as
+/// bright as a few sheets of paper). Lamps shine by day and night alike.
+pub fn lamp_distractors(side_m: f64, daylight: bool, seed: u64) -> Vec<Led> {
+    let mut rng = SplitMix64::new(seed ^ 0x1A3B_5C7D);
+    let lamp = |x: f64, y: f64, radius_m: f64, radiance: f64| Led {
+        position_m: [x, y, 0.01],
+        radius_m,
+        radiance,
+        colour: [1.0; 3],
+    };
+    let away = |rng: &mut SplitMix64, near: f64, far: f64| {
+        let r = rng.range(near, far);
+        let a = rng.range(0.0, std::f64::consts::TAU);
+        (r * a.cos(), r * a.sin())
+    };
+    let near = 0.75 * side_m + 0.4;
+    let mut out = Vec::new();
+    // The fixture.
+    let (cx, cy) = away(&mut rng, near + 0.5, near + 2.0);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    for (dx, dy) in [(-0.3, -0.2), (0.3, -0.2), (0.3, 0.2), (-0.3, 0.2)] {
+        let (s, c) = f64::sin_cos(turn);
+        out.push(lamp(cx + c * dx - s * dy, cy + s * dx + c * dy, 0.01, 150.0));
+    }
+    // Headlights.
+    let (hx, hy) = away(&mut rng, near + 0.5, near + 2.5);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    for d in [-0.6, 0.6] {
+        out.push(lamp(hx + d * turn.cos(), hy + d * turn.sin(), 0.02, 200.0));
+    }
+    for _ in 0..2 {
+        let (x, y) = away(&mut rng, near, near + 3.0);
+        let r = rng.range(0.005, 0.02);
+        out.push(lamp(x, y, r, rng.range(50.0, 300.0)));
+    }
+    // The decoy: the pattern's L, M, R scaled by 1.3, its V mirrored across the axis.
+    let (ox, oy) = away(&mut rng, near + 0.8, near + 2.0);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    let u = crate::markers::leds::UNIT * side_m * 1.3;
+    let [l, m, r, v] = crate::markers::leds::LAYOUT;
+    for (x, y) in [l, m, r, (-v.0, v.1)] {
+        let (s, c) = f64::sin_cos(turn);
+        let (x, y) = (x * u, y * u);
+        out.push(lamp(ox + c * x - s * y, oy + s * x + c * y, 0.0025, 300.0));
+    }
+    if daylight {
+        for _ in 0..6 {
+            let (x, y) = away(&mut rng, near, near + 3.0);
+            out.push(lamp(x, y, rng.range(0.002, 0.006), rng.range(5.0, 30.0)));
+        }
+    }
+    out
 }

@@ -116,17 +116,28 @@ impl Scene {
         }
     }
 
-    /// A scene with `pattern`'s board as the print and its LEDs, balls or dots on it.
+    /// A scene with `pattern`'s board as the print and its LEDs, balls or dots on it, at the
+    /// paper's size.
     pub fn with_points(pattern: PointPattern, ground: Ground, ground_seed: u32) -> Self {
+        Self::with_points_sized(pattern, pattern.board_side_m(), ground, ground_seed)
+    }
+
+    /// [`Self::with_points`] on a board of side `side_m` (the layout scales with it).
+    pub fn with_points_sized(
+        pattern: PointPattern,
+        side_m: f64,
+        ground: Ground,
+        ground_seed: u32,
+    ) -> Self {
         let board = GrayImage::from_fn(16, 16, |_, _| pattern.board_level());
         Self {
             marker: Some(MipMap::from_print(&board)),
-            side_m: pattern.board_side_m(),
+            side_m,
             ground,
             ground_seed,
             decals: Vec::new(),
             ground_photo: None,
-            points: pattern.objects(),
+            points: pattern.objects_sized(side_m),
         }
     }
 }

@@ -116,10 +116,11 @@ pub enum PointPattern {
 const ORANGE: [f64; 3] = [0.85, 0.30, 0.04];
 
 impl PointPattern {
-    /// Side of the square board under the points, metres: the scene's print.
+    /// Side of the square board under the points at the papers' sizes, metres: the scene's
+    /// print.
     pub fn board_side_m(self) -> f64 {
         match self {
-            PointPattern::IrLeds => 0.46,
+            PointPattern::IrLeds => crate::markers::leds::DEFAULT_SIDE_M,
             PointPattern::Balls => 0.48,
             PointPattern::Dots => 0.30,
         }
@@ -149,24 +150,47 @@ impl PointPattern {
             .collect()
     }
 
-    /// The pattern's objects.
+    /// The pattern's objects on its own board ([`Self::board_side_m`]).
     pub fn objects(self) -> PointObjects {
+        self.objects_sized(self.board_side_m())
+    }
+
+    /// The pattern's objects on a board of side `side_m`: the layout scales with the board.
+    /// The LEDs' layout is the `leds` family's own ([`crate::markers::leds::LedLayout`]).
+    pub fn objects_sized(self, side_m: f64) -> PointObjects {
+        let scale = side_m / self.board_side_m();
+        let mut o = self.objects_at_paper_size();
+        if let PointPattern::IrLeds = self {
+            let layout = crate::markers::leds::LedLayout { side_m };
+            for (led, c) in o.leds.iter_mut().zip(layout.centers_m()) {
+                led.position_m = [c.x, c.y, c.z];
+                led.radius_m = layout.led_radius_m();
+            }
+            return o;
+        }
+        for b in &mut o.balls {
+            b.center_m = (b.center_m.0 * scale, b.center_m.1 * scale);
+            b.radius_m *= scale;
+        }
+        for d in &mut o.dots {
+            d.center_m = (d.center_m.0 * scale, d.center_m.1 * scale);
+            d.radius_m *= scale;
+        }
+        o
+    }
+
+    fn objects_at_paper_size(self) -> PointObjects {
         match self {
             PointPattern::IrLeds => {
-                // L and R 38 cm apart, M the triangle's apex, V below the base line.
-                let led = |x: f64, y: f64| Led {
-                    position_m: [x, y, 0.01],
-                    radius_m: 0.0025,
+                // Placed by `objects_sized` from the family's layout.
+                let led = Led {
+                    position_m: [0.0; 3],
+                    radius_m: 0.0,
                     radiance: 300.0,
                     colour: [1.0; 3],
                 };
                 PointObjects {
-                    leds: vec![
-                        led(-0.19, 0.0),
-                        led(0.0, 0.13),
-                        led(0.19, 0.0),
-                        led(0.05, -0.17),
-                    ],
+                    leds: vec![led; 4],
                     ..Default::default()
                 }
             }
