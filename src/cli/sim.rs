@@ -191,9 +191,12 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
         };
         if pattern == PointPattern::IrLeds {
             let daylight = scenario.sensor.illumination >= 0.5;
-            scene.points.leds.extend(crate::sim::clutter::lamp_distractors(
-                side, daylight, a.seed,
-            ));
+            scene
+                .points
+                .leds
+                .extend(crate::sim::clutter::lamp_distractors(
+                    side, daylight, a.seed,
+                ));
         }
     }
     if photo.is_some() {

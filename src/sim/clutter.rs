@@ -262,7 +262,12 @@ pub fn lamp_distractors(side_m: f64, daylight: bool, seed: u64) -> Vec<Led> {
     let turn = rng.range(0.0, std::f64::consts::TAU);
     for (dx, dy) in [(-0.3, -0.2), (0.3, -0.2), (0.3, 0.2), (-0.3, 0.2)] {
         let (s, c) = f64::sin_cos(turn);
-        out.push(lamp(cx + c * dx - s * dy, cy + s * dx + c * dy, 0.01, 150.0));
+        out.push(lamp(
+            cx + c * dx - s * dy,
+            cy + s * dx + c * dy,
+            0.01,
+            150.0,
+        ));
     }
     // Headlights.
     let (hx, hy) = away(&mut rng, near + 0.5, near + 2.5);

@@ -18,8 +18,8 @@
 //!    components, size, roundness and isolation checks, intensity-weighted centres), then
 //!    every labelling of four of them as L, M, R, V (ordered triples with the fourth among the
 //!    rest, at most [`spots::MAX_SPOTS`] spots) whose V lies where the affine map of L, M, R
-//!    puts it, within [`LedParams::affine_tolerance`] of the base |LR| (perspective bends it
-//!    that much at 1 m and 60°), and whose spots are alike in size;
+//!    puts it, within [`LedParams::affine_tolerance`] of the base |LR|, and whose spots are
+//!    alike in size;
 //! 2. identify — ranks them by that fit;
 //! 3. pose (the family's own, [`MarkerFamily::direct_pose`]; its points are not on one plane
 //!    with the board, and it has its own minimal solver): the isosceles P3P of
@@ -37,7 +37,7 @@
 
 pub mod spots;
 
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use self::spots::{find_spots, Spot, SpotParams, SpotScratch};
@@ -98,7 +98,8 @@ pub struct LedParams {
     /// Bright spots.
     pub spots: SpotParams,
     /// V may lie this far (a share of |LR| in the image) from where the affine map of L, M, R
-    /// puts it (default 0.35).
+    /// puts it (default 0.2: perspective moves it up to 0.09 from 0.7 m at 70° off the
+    /// normal, and a 5-pixel base's noise another few hundredths).
     pub affine_tolerance: f64,
     /// σ² of eq. 4, px² (default 2: four points each off by 0.35 px give c = 0.5).
     pub sigma2_px2: f64,
@@ -116,7 +117,7 @@ impl Default for LedParams {
     fn default() -> Self {
         Self {
             spots: SpotParams::default(),
-            affine_tolerance: 0.35,
+            affine_tolerance: 0.2,
             sigma2_px2: 2.0,
             min_confidence: 0.02,
             min_base_px: 5.0,
@@ -232,6 +233,9 @@ impl LedMarker {
                 if r == l {
                     continue;
                 }
+                if !alike2(&spots[l], &spots[r]) {
+                    continue;
+                }
                 let (pl, pr) = (spots[l].center_px, spots[r].center_px);
                 let e1 = pr - pl;
                 let base = e1.norm();
@@ -240,13 +244,20 @@ impl LedMarker {
                 }
                 let reach = tol * base;
                 for m in 0..n {
-                    if m == l || m == r {
+                    if m == l
+                        || m == r
+                        || !alike2(&spots[l], &spots[m])
+                        || !alike2(&spots[m], &spots[r])
+                    {
                         continue;
                     }
                     let e2 = spots[m].center_px - pl;
-                    // M off the base line (a triangle, not a row of lamps).
+                    // M off the base line (a triangle, not a row of lamps), and on the side
+                    // of it a view of the board's front puts it: L → R → M turns
+                    // counter-clockwise on the board, clockwise on screen (v grows down),
+                    // whatever the view, since a view keeps the order of points in front.
                     let cross = e1.x * e2.y - e1.y * e2.x;
-                    if cross.abs() < 0.05 * base * base {
+                    if cross > -0.05 * base * base {
                         continue;
                     }
                     let predicted = pl + e1 * a + e2 * b;
@@ -259,16 +270,16 @@ impl LedMarker {
                         if v == l || v == r || v == m {
                             continue;
                         }
-                        let residual = (spots[v].center_px - predicted).norm() / base;
-                        if residual > tol {
+                        let pv = spots[v].center_px;
+                        let residual = (pv - predicted).norm() / base;
+                        if residual > tol || !inside(pv, pl, pr, spots[m].center_px) {
                             continue;
                         }
                         if !alike(&[spots[l], spots[m], spots[r], spots[v]]) {
                             continue;
                         }
                         // Kept sorted, the best MAX_QUARTETS only.
-                        if out.len() == MAX_QUARTETS
-                            && out.last().is_some_and(|w| w.1 <= residual)
+                        if out.len() == MAX_QUARTETS && out.last().is_some_and(|w| w.1 <= residual)
                         {
                             continue;
                         }
@@ -288,6 +299,20 @@ pub const MAX_QUARTETS: usize = 96;
 /// Four LEDs at about the same range look about the same: their areas within a factor 3
 /// (the tilt brings some nearer, and bloom grows their saturated cores; tiny spots are all
 /// alike, within 4 pixels). Lamps, glints and the pattern's LEDs mostly differ more.
+/// Whether `p` lies inside the triangle a, b, c (either orientation): V does, in every view.
+fn inside(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>, c: Vector2<f64>) -> bool {
+    let side = |u: Vector2<f64>, v: Vector2<f64>| (v - u).perp(&(p - u));
+    let (d1, d2, d3) = (side(a, b), side(b, c), side(c, a));
+    (d1 >= 0.0 && d2 >= 0.0 && d3 >= 0.0) || (d1 <= 0.0 && d2 <= 0.0 && d3 <= 0.0)
+}
+
+/// Two spots alike (see [`alike`]).
+fn alike2(a: &Spot, b: &Spot) -> bool {
+    let (lo, hi) = (a.area_px.min(b.area_px), a.area_px.max(b.area_px));
+    hi <= 3 * lo + 4
+}
+
+/// [`alike2`] for all four.
 fn alike(four: &[Spot; 4]) -> bool {
     let (lo, hi) = four.iter().fold((u32::MAX, 0), |(lo, hi), s| {
         (lo.min(s.area_px), hi.max(s.area_px))
@@ -371,9 +396,26 @@ impl MarkerFamily for LedMarker {
             return;
         };
         let own = &mut scratch.own;
-        find_spots(&input.gray, &self.params.spots, &mut own.spots, &mut own.found);
+        find_spots(
+            &input.gray,
+            &self.params.spots,
+            &mut own.spots,
+            &mut own.found,
+        );
         self.quartets(&mut own.found, &mut own.labelled);
-        if std::env::var_os("LEDS_DEBUG").is_some() { for sp in &own.found { eprintln!("spot {:.1} {:.1} a {} pk {} w {} sz {}", sp.center_px.x, sp.center_px.y, sp.area_px, sp.peak, sp.weight, sp.size_px); } eprintln!("quartets {} thr {}", own.labelled.len(), own.spots.threshold); }
+        if std::env::var_os("LEDS_DEBUG").is_some() {
+            for sp in &own.found {
+                eprintln!(
+                    "spot {:.1} {:.1} a {} pk {} w {} sz {}",
+                    sp.center_px.x, sp.center_px.y, sp.area_px, sp.peak, sp.weight, sp.size_px
+                );
+            }
+            eprintln!(
+                "quartets {} thr {}",
+                own.labelled.len(),
+                own.spots.threshold
+            );
+        }
         own.rays.clear();
         own.rays
             .extend(own.found.iter().map(|s| camera.unproject(s.center_px)));

@@ -101,6 +101,7 @@ struct Blob {
 /// Reused buffers of [`find_spots`].
 #[derive(Clone, Debug, Default)]
 pub struct SpotScratch {
+    row_max: Vec<u8>,
     runs: Vec<Run>,
     parent: Vec<u32>,
     label: Vec<u32>,
@@ -230,10 +231,11 @@ pub fn find_spots(
     if w < 3 || h < 3 {
         return;
     }
-    let brightest = (0..h)
-        .map(|r| image.row(r).iter().copied().max().unwrap_or(0))
-        .max()
-        .unwrap_or(0);
+    // Each row's brightest pixel: the frame's, and which rows the run search can skip.
+    let row_max = &mut scratch.row_max;
+    row_max.clear();
+    row_max.extend((0..h).map(|r| image.row(r).iter().fold(0u8, |m, &p| m.max(p))));
+    let brightest = row_max.iter().copied().max().unwrap_or(0);
     if brightest < params.min_level {
         return;
     }
@@ -247,13 +249,16 @@ pub fn find_spots(
     parent.clear();
     let mut prev = 0..0;
     for r in 0..h {
+        if scratch.row_max[r] < t {
+            prev = runs.len()..runs.len();
+            continue;
+        }
         let row = image.row(r);
         let start = runs.len();
         let mut c = 0;
         while c < w {
             // Skip whole blocks below the threshold.
-            if c % 32 == 0 && c + 32 <= w && row[c..c + 32].iter().fold(0, |m, &p| m.max(p)) < t
-            {
+            if c % 32 == 0 && c + 32 <= w && row[c..c + 32].iter().fold(0, |m, &p| m.max(p)) < t {
                 c += 32;
                 continue;
             }
@@ -436,8 +441,14 @@ mod tests {
         assert_eq!(scratch.threshold, 215);
         assert_eq!(out.len(), 2, "{out:?}");
         // The bigger first.
-        assert!((out[0].center_px - Vector2::new(150.0, 20.0)).norm() < 0.1, "{out:?}");
-        assert!((out[1].center_px - Vector2::new(30.3, 40.6)).norm() < 0.3, "{out:?}");
+        assert!(
+            (out[0].center_px - Vector2::new(150.0, 20.0)).norm() < 0.1,
+            "{out:?}"
+        );
+        assert!(
+            (out[1].center_px - Vector2::new(30.3, 40.6)).norm() < 0.3,
+            "{out:?}"
+        );
     }
 
     #[test]

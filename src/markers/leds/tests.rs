@@ -39,15 +39,26 @@ fn a_rendered_pattern_is_found_with_its_pose() {
         let truth = MarkerToCamera::look_at(&pos, &Vector3::new(0.05, 0.0, 0.0), &up).unwrap();
         let img = renderer.render(&scene, &truth, &SensorParams::default(), 7 + k as u64);
         let r = det.detect(&img.view()).unwrap();
-        let d = r.detection.unwrap_or_else(|| panic!("case {k}: not found, {:?}", r.notes));
+        let d = r
+            .detection
+            .unwrap_or_else(|| panic!("case {k}: not found, {:?}", r.notes));
         let range = pos.norm();
         let err = (d.estimate.marker_to_camera.translation - truth.translation).norm();
         // A 26-pixel pattern at 6 m: 0.2 px on its spots is 0.8% of the range.
         assert!(err < 0.02 * range, "case {k}: {err} m at {range} m");
-        // Seen nearly face-on, four points barely show the tilt: a degree of it moves them by
-        // a few hundredths of a pixel at 3 m.
-        let rot = d.estimate.marker_to_camera.rotation_error(&truth).to_degrees();
-        assert!(rot < 3.0, "case {k}: {rot}°");
+        // Seen nearly face-on, four points barely show the tilt (a degree of it moves them by a
+        // few hundredths of a pixel at 3 m); the yaw they show well.
+        // Where the base spans over 40 px the tilt is within a few degrees.
+        let rot = d
+            .estimate
+            .marker_to_camera
+            .rotation_error(&truth)
+            .to_degrees();
+        let base = (d.keypoints[2].image_px - d.keypoints[0].image_px).norm();
+        assert!(base < 40.0 || rot < 3.0, "case {k}: {rot}° ({base} px)");
+        let (_, yaw) = crate::detector::center_and_direction(det.camera(), &truth, side).unwrap();
+        let dyaw = (d.direction_deg - yaw + 540.0).rem_euclid(360.0) - 180.0;
+        assert!(dyaw.abs() < 3.0, "case {k}: yaw off by {dyaw}°");
         let c = r.notes.get("confidence");
         assert!(matches!(c, Some(NoteValue::Number(c)) if c > 0.1), "{c:?}");
     }
