@@ -103,13 +103,14 @@ pub struct LedParams {
     pub affine_tolerance: f64,
     /// σ² of eq. 4, px² (default 2: four points each off by 0.35 px give c = 0.5).
     pub sigma2_px2: f64,
-    /// Patterns with a lower confidence are rejected (default 0.02: Σeᵢ up to 7.8 px).
+    /// Patterns with a lower confidence are rejected (default 0.3: Σeᵢ up to 2.4 px; the
+    /// pattern's own sit above 0.45 in our flights, four lamps that happen to fit below 0.32).
     pub min_confidence: f64,
     /// Shortest base |LR| in the image, pixels (default 5).
     pub min_base_px: f64,
     /// The operating range: the camera sees the board from at most this angle off its
-    /// normal, degrees (default 70). Four bright things on the ground fit the pattern, if at
-    /// all, mostly from a grazing view.
+    /// normal, degrees (default 60). Four bright things on the ground fit the pattern, if at
+    /// all, mostly from a grazing view (those of our night flights at 56°–67°).
     pub max_view_angle_deg: f64,
 }
 
@@ -119,9 +120,9 @@ impl Default for LedParams {
             spots: SpotParams::default(),
             affine_tolerance: 0.2,
             sigma2_px2: 2.0,
-            min_confidence: 0.02,
+            min_confidence: 0.3,
             min_base_px: 5.0,
-            max_view_angle_deg: 70.0,
+            max_view_angle_deg: 60.0,
         }
     }
 }
@@ -296,9 +297,10 @@ impl LedMarker {
 /// Most labelled quartets handed on from a frame.
 pub const MAX_QUARTETS: usize = 96;
 
-/// Four LEDs at about the same range look about the same: their areas within a factor 3
-/// (the tilt brings some nearer, and bloom grows their saturated cores; tiny spots are all
-/// alike, within 4 pixels). Lamps, glints and the pattern's LEDs mostly differ more.
+/// Four LEDs at about the same range look about the same: their areas within a factor 2
+/// (at 1 m and 60° off the normal the nearest is a third nearer than the farthest; tiny
+/// spots are all alike, within 4 pixels). Lamps, glints and the pattern's LEDs mostly
+/// differ more.
 /// Whether `p` lies inside the triangle a, b, c (either orientation): V does, in every view.
 fn inside(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>, c: Vector2<f64>) -> bool {
     let side = |u: Vector2<f64>, v: Vector2<f64>| (v - u).perp(&(p - u));
@@ -309,7 +311,7 @@ fn inside(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>, c: Vector2<f64>) ->
 /// Two spots alike (see [`alike`]).
 fn alike2(a: &Spot, b: &Spot) -> bool {
     let (lo, hi) = (a.area_px.min(b.area_px), a.area_px.max(b.area_px));
-    hi <= 3 * lo + 4
+    hi <= 2 * lo + 4
 }
 
 /// [`alike2`] for all four.
@@ -317,7 +319,7 @@ fn alike(four: &[Spot; 4]) -> bool {
     let (lo, hi) = four.iter().fold((u32::MAX, 0), |(lo, hi), s| {
         (lo.min(s.area_px), hi.max(s.area_px))
     });
-    hi <= 3 * lo + 4
+    hi <= 2 * lo + 4
 }
 
 impl MarkerFamily for LedMarker {
