@@ -14,7 +14,7 @@ use crate::io::{read_camera, write_camera, GtRecord};
 use crate::markers::Family;
 use crate::sim::{
     CameraPreset, ColorMode, GroundPhoto, PointPattern, RenderedImage, Renderer, Scenario,
-    ScenarioName, Scene,
+    ScenarioName,
 };
 
 use super::progress::Progress;
@@ -172,32 +172,7 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     let renderer = Renderer::new(camera, a.supersample);
     let mut scene = scenario.scene(family.as_ref(), a.texture_px);
     if let Some(pattern) = points {
-        scene = if scenario.marker_present {
-            // The pattern on its board, among the scenario's prints and objects.
-            let mut with = Scene {
-                decals: scene.decals,
-                ground_photo: scene.ground_photo,
-                ..Scene::with_points_sized(pattern, side, scene.ground, scene.ground_seed)
-            };
-            with.points.dots.extend(scene.points.dots);
-            with.points.balls.extend(scene.points.balls);
-            with
-        } else {
-            // `empty`: no pattern either, the board's side for the truth.
-            Scene {
-                side_m: side,
-                ..scene
-            }
-        };
-        if pattern == PointPattern::IrLeds {
-            let daylight = scenario.sensor.illumination >= 0.5;
-            scene
-                .points
-                .leds
-                .extend(crate::sim::clutter::lamp_distractors(
-                    side, daylight, a.seed,
-                ));
-        }
+        scene = scenario.with_points(scene, pattern, side);
     }
     if photo.is_some() {
         scene.ground_photo = photo;

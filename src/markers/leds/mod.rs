@@ -594,8 +594,12 @@ impl LedMarker {
         })
     }
 
-    /// Whether the board samples that fall in the image are darker than half the spots'
-    /// threshold (their mean).
+    /// Whether the board is dark: the mean of its samples that fall in the image below
+    /// [`BOARD_DARK`] of the spots' threshold, or below [`BOARD_VS_GROUND`] of the mean round
+    /// the board (a black board under the sun is darker than most ground, and the ground
+    /// under four glints that happen to fit is as bright as the ground round it). True when
+    /// no sample falls in the image, or the ground round it is itself that dark (at night the
+    /// LEDs' bloom lights the board more than the ground).
     fn board_is_dark(
         &self,
         gray: &crate::image::ImageView<'_, u8>,
@@ -608,19 +612,46 @@ impl LedMarker {
         }
         let u = UNIT * self.layout.side_m;
         let (w, h) = (gray.width() as f64 - 1.0, gray.height() as f64 - 1.0);
-        let (mut sum, mut n) = (0.0, 0);
-        for (x, y) in BOARD_SAMPLES {
-            let Some(p) = camera.project(&pose.apply(&Vector3::new(x * u, y * u, 0.0))) else {
-                continue;
-            };
-            if p.x >= 0.0 && p.y >= 0.0 && p.x <= w && p.y <= h {
-                sum += sample_bilinear(gray, p.x, p.y);
-                n += 1;
+        let mean = |points: &[(f64, f64)]| {
+            let (mut sum, mut n) = (0.0, 0);
+            for &(x, y) in points {
+                let Some(p) = camera.project(&pose.apply(&Vector3::new(x * u, y * u, 0.0))) else {
+                    continue;
+                };
+                if p.x >= 0.0 && p.y >= 0.0 && p.x <= w && p.y <= h {
+                    sum += sample_bilinear(gray, p.x, p.y);
+                    n += 1;
+                }
             }
-        }
-        n == 0 || sum / f64::from(n) < 0.5 * f64::from(threshold)
+            (n > 0).then(|| sum / f64::from(n))
+        };
+        let Some(board) = mean(&BOARD_SAMPLES) else {
+            return true;
+        };
+        let dark = BOARD_DARK * f64::from(threshold);
+        // Where the ground round it is dark too (night), the board cannot be told from it.
+        board < dark
+            || mean(&GROUND_SAMPLES)
+                .is_none_or(|ground| ground < dark || board < BOARD_VS_GROUND * ground)
     }
 }
+
+/// The board is dark below this share of the spots' threshold (our renderer's black board
+/// by day: 58 of 215, 0.27)...
+const BOARD_DARK: f64 = 0.35;
+/// ... or below this share of the ground round it.
+const BOARD_VS_GROUND: f64 = 0.7;
+/// Points on the ground round the board, units (the board's edge is at ±23).
+const GROUND_SAMPLES: [(f64, f64); 8] = [
+    (-30.0, -30.0),
+    (0.0, -30.0),
+    (30.0, -30.0),
+    (30.0, 0.0),
+    (30.0, 30.0),
+    (0.0, 30.0),
+    (-30.0, 30.0),
+    (-30.0, 0.0),
+];
 
 #[cfg(test)]
 mod tests;
