@@ -81,6 +81,44 @@ fn family_benches(c: &mut Criterion, kind: Family) {
     g.finish();
 }
 
+/// The `leds` family end to end (it reads the camera through the detector, so its stages
+/// are not benched one by one), by day among lamps and glints and at night.
+fn leds_benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("leds");
+    g.sample_size(30);
+    let side = touchdown::markers::leds::DEFAULT_SIDE_M;
+    for width in [640, 1280] {
+        let cam = common::camera(width);
+        for (light, daylight) in [("day", true), ("night", false)] {
+            let frame = common::leds_frame(&cam, daylight);
+            let mut det = Detector::new(
+                Family::Leds.build(side).unwrap(),
+                cam.clone(),
+                DetectorParams::default(),
+            )
+            .unwrap();
+            let found = det
+                .detect(&frame.view())
+                .unwrap()
+                .detection
+                .expect("pattern found");
+            let truth = common::pose();
+            let err = (found.estimate.marker_to_camera.translation - truth.translation).norm();
+            assert!(
+                err < 0.02 * truth.translation.norm(),
+                "leds {light}: {err} m"
+            );
+            let size = format!("{}x{}_{light}", cam.width(), cam.height());
+            g.bench_with_input(
+                BenchmarkId::new("detect_end_to_end", &size),
+                &frame,
+                |b, f| b.iter(|| det.detect(black_box(&f.view())).unwrap()),
+            );
+        }
+    }
+    g.finish();
+}
+
 fn render_bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim");
     g.sample_size(10);
@@ -98,6 +136,7 @@ fn pipeline(c: &mut Criterion) {
     for kind in [Family::Square, Family::Concentric, Family::Helipad] {
         family_benches(c, kind);
     }
+    leds_benches(c);
     render_bench(c);
 }
 

@@ -37,3 +37,26 @@ pub fn family_frame(kind: Family, camera: &Camera) -> GrayImage {
     let scene = Scene::with_marker(family.as_ref(), 2048, Ground::Grass, 3);
     Renderer::new(camera.clone(), 3).render(&scene, &pose(), &SensorParams::default(), 11)
 }
+
+/// A rendered frame of the `leds` pattern (paper 002's board, 0.46 m) on grass, with the
+/// renderer's lamps, decoy and glints round it (`daylight`), or at night (1/200 of the
+/// light, 20 times the exposure).
+pub fn leds_frame(camera: &Camera, daylight: bool) -> GrayImage {
+    use touchdown::sim::{clutter::lamp_distractors, PointPattern};
+    let side = touchdown::markers::leds::DEFAULT_SIDE_M;
+    let mut scene = Scene::with_points_sized(PointPattern::IrLeds, side, Ground::Grass, 3);
+    scene
+        .points
+        .leds
+        .extend(lamp_distractors(side, daylight, 5));
+    let sensor = if daylight {
+        SensorParams::default()
+    } else {
+        SensorParams {
+            illumination: 0.005,
+            exposure: 20.0,
+            ..SensorParams::default()
+        }
+    };
+    Renderer::new(camera.clone(), 3).render(&scene, &pose(), &sensor, 11)
+}

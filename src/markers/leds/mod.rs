@@ -361,13 +361,15 @@ impl MarkerFamily for LedMarker {
             out.push_str(&format!(
                 "<circle cx=\"{u:.2}\" cy=\"{v:.2}\" r=\"{rad:.2}\" fill=\"#fff\"/>\n\
 <path d=\"M{a:.2} {v:.2}H{b:.2}M{u:.2} {c:.2}V{d:.2}\" stroke=\"#fff\" stroke-width=\"{sw:.2}\"/>\n\
-<text x=\"{tx:.2}\" y=\"{ty:.2}\" fill=\"#fff\" font-family=\"sans-serif\" font-size=\"{font:.2}\">{name} ({x:.1}, {y:.1}) mm</text>\n",
+<text x=\"{tx:.2}\" y=\"{ty:.2}\" text-anchor=\"{anchor}\" fill=\"#fff\" font-family=\"sans-serif\" font-size=\"{font:.2}\">{name} ({x:.1}, {y:.1}) mm</text>\n",
                 a = u - arm,
                 b = u + arm,
                 c = v - arm,
                 d = v + arm,
                 sw = rad / 5.0,
-                tx = u + arm,
+                // Labels toward the board's middle, inside it.
+                tx = if x > 0.0 { u - arm } else { u + arm },
+                anchor = if x > 0.0 { "end" } else { "start" },
                 ty = v - arm,
             ));
         }
@@ -405,19 +407,6 @@ impl MarkerFamily for LedMarker {
             &mut own.found,
         );
         self.quartets(&mut own.found, &mut own.labelled);
-        if std::env::var_os("LEDS_DEBUG").is_some() {
-            for sp in &own.found {
-                eprintln!(
-                    "spot {:.1} {:.1} a {} pk {} w {} sz {}",
-                    sp.center_px.x, sp.center_px.y, sp.area_px, sp.peak, sp.weight, sp.size_px
-                );
-            }
-            eprintln!(
-                "quartets {} thr {}",
-                own.labelled.len(),
-                own.spots.threshold
-            );
-        }
         own.rays.clear();
         own.rays
             .extend(own.found.iter().map(|s| camera.unproject(s.center_px)));
