@@ -74,13 +74,21 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
         .flight
         .scenario(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
     let options = a.options.options()?;
-    let family = a.family.build_with(DEMO_SIDE_M, &options)?;
+    // The leds family is its LEDs on the paper's board, rendered self-luminous.
+    let side = match a.family {
+        Family::Leds => crate::markers::leds::DEFAULT_SIDE_M,
+        _ => DEMO_SIDE_M,
+    };
+    let family = a.family.build_with(side, &options)?;
     let symmetry = family.rotational_symmetry();
-    let scene = scenario.scene(family.as_ref(), 2048);
+    let mut scene = scenario.scene(family.as_ref(), 2048);
+    if a.family == Family::Leds {
+        scene = scenario.with_points(scene, crate::sim::PointPattern::IrLeds, side);
+    }
     let renderer = Renderer::new(camera.clone(), 3);
     let mut pipeline = FramePipeline {
         detector: Detector::new(
-            a.family.build_with(DEMO_SIDE_M, &options)?,
+            a.family.build_with(side, &options)?,
             camera.clone(),
             DetectorParams::default(),
         )?,
@@ -176,7 +184,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
         camera.height(),
         camera.hfov_deg(),
         a.family.name(),
-        DEMO_SIDE_M,
+        side,
     );
     text.push_str(&markdown_table(&[report]));
     text.push_str(&stage_summary(&stages));

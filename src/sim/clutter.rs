@@ -197,45 +197,6 @@ fn unit(h: u64) -> f64 {
     (h & 0xF_FFFF) as f64 / 1_048_576.0
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn prints_and_objects_keep_clear_of_the_marker() {
-        let prints: Vec<(Arc<MipMap>, f64)> = clutter_prints()
-            .into_iter()
-            .map(|(_, img)| (Arc::new(MipMap::from_print(&img)), 0.6))
-            .collect();
-        assert_eq!(prints.len(), 9);
-        let decals = place_prints(&prints, 1.0, (1.2, 7.0), 11);
-        assert_eq!(decals.len(), prints.len());
-        for d in &decals {
-            let r = d.center_m.0.hypot(d.center_m.1);
-            // A rotated print's corner reaches 0.71 side from its centre; the marker's 0.71.
-            assert!(
-                (0.75 + 0.75 * 0.6 - 1e-9..=7.0 + 1e-9).contains(&r),
-                "print at {r} m"
-            );
-        }
-        let again = place_prints(&prints, 1.0, (1.2, 7.0), 11);
-        assert!(decals
-            .iter()
-            .zip(&again)
-            .all(|(a, b)| a.center_m == b.center_m));
-        let objects = clutter_objects(1.0, (1.2, 7.0), 11);
-        assert_eq!((objects.dots.len(), objects.balls.len()), (24, 4));
-        for (x, y) in objects
-            .dots
-            .iter()
-            .map(|d| d.center_m)
-            .chain(objects.balls.iter().map(|b| b.center_m))
-        {
-            assert!(x.hypot(y) >= 0.85, "an object at {x}, {y} on the marker");
-        }
-    }
-}
-
 /// Bright things that are not the LED pattern, for the `leds` family's false positives
 /// (marker frame, around a pattern on a board of side `side_m`): a ceiling fixture of four
 /// lamps on a 0.6 × 0.4 m rectangle, a pair of headlights, two single lamps, a decoy of
@@ -297,4 +258,43 @@ pub fn lamp_distractors(side_m: f64, daylight: bool, seed: u64) -> Vec<Led> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prints_and_objects_keep_clear_of_the_marker() {
+        let prints: Vec<(Arc<MipMap>, f64)> = clutter_prints()
+            .into_iter()
+            .map(|(_, img)| (Arc::new(MipMap::from_print(&img)), 0.6))
+            .collect();
+        assert_eq!(prints.len(), 9);
+        let decals = place_prints(&prints, 1.0, (1.2, 7.0), 11);
+        assert_eq!(decals.len(), prints.len());
+        for d in &decals {
+            let r = d.center_m.0.hypot(d.center_m.1);
+            // A rotated print's corner reaches 0.71 side from its centre; the marker's 0.71.
+            assert!(
+                (0.75 + 0.75 * 0.6 - 1e-9..=7.0 + 1e-9).contains(&r),
+                "print at {r} m"
+            );
+        }
+        let again = place_prints(&prints, 1.0, (1.2, 7.0), 11);
+        assert!(decals
+            .iter()
+            .zip(&again)
+            .all(|(a, b)| a.center_m == b.center_m));
+        let objects = clutter_objects(1.0, (1.2, 7.0), 11);
+        assert_eq!((objects.dots.len(), objects.balls.len()), (24, 4));
+        for (x, y) in objects
+            .dots
+            .iter()
+            .map(|d| d.center_m)
+            .chain(objects.balls.iter().map(|b| b.center_m))
+        {
+            assert!(x.hypot(y) >= 0.85, "an object at {x}, {y} on the marker");
+        }
+    }
 }

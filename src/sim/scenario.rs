@@ -869,6 +869,36 @@ impl Scenario {
     }
 }
 
+impl Scenario {
+    /// `scene` (this scenario's, from [`Self::scene`]) with a point pattern on a board of side
+    /// `side_m` in place of the marker (`sim --points`, and the `leds` family's flights): the
+    /// pattern among the scenario's prints and objects, or, where the marker is absent
+    /// (`empty`, `--no-marker`), nothing but the board's side for the truth. An `ir-leds`
+    /// scene also holds lamps, a decoy and by day glints ([`super::clutter::lamp_distractors`]),
+    /// whether the pattern is there or not.
+    pub fn with_points(&self, scene: Scene, pattern: PointPattern, side_m: f64) -> Scene {
+        let mut out = if self.marker_present {
+            let mut with = Scene {
+                decals: scene.decals,
+                ground_photo: scene.ground_photo,
+                ..Scene::with_points_sized(pattern, side_m, scene.ground, scene.ground_seed)
+            };
+            with.points.dots.extend(scene.points.dots);
+            with.points.balls.extend(scene.points.balls);
+            with
+        } else {
+            Scene { side_m, ..scene }
+        };
+        if pattern == PointPattern::IrLeds {
+            let daylight = self.sensor.illumination >= 0.5;
+            out.points.leds.extend(super::clutter::lamp_distractors(
+                side_m, daylight, self.seed,
+            ));
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -991,35 +1021,5 @@ mod tests {
         let cam = CameraPreset::Global640.camera().unwrap();
         assert!(Scenario::new(ScenarioName::LandingDay, cam.clone(), 0, 10.0, 0).is_err());
         assert!(Scenario::new(ScenarioName::LandingDay, cam, 5, f64::NAN, 0).is_err());
-    }
-}
-
-impl Scenario {
-    /// `scene` (this scenario's, from [`Self::scene`]) with a point pattern on a board of side
-    /// `side_m` in place of the marker (`sim --points`, and the `leds` family's flights): the
-    /// pattern among the scenario's prints and objects, or, where the marker is absent
-    /// (`empty`, `--no-marker`), nothing but the board's side for the truth. An `ir-leds`
-    /// scene also holds lamps, a decoy and by day glints ([`super::clutter::lamp_distractors`]),
-    /// whether the pattern is there or not.
-    pub fn with_points(&self, scene: Scene, pattern: PointPattern, side_m: f64) -> Scene {
-        let mut out = if self.marker_present {
-            let mut with = Scene {
-                decals: scene.decals,
-                ground_photo: scene.ground_photo,
-                ..Scene::with_points_sized(pattern, side_m, scene.ground, scene.ground_seed)
-            };
-            with.points.dots.extend(scene.points.dots);
-            with.points.balls.extend(scene.points.balls);
-            with
-        } else {
-            Scene { side_m, ..scene }
-        };
-        if pattern == PointPattern::IrLeds {
-            let daylight = self.sensor.illumination >= 0.5;
-            out.points.leds.extend(super::clutter::lamp_distractors(
-                side_m, daylight, self.seed,
-            ));
-        }
-        out
     }
 }

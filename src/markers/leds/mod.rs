@@ -15,21 +15,25 @@
 //!
 //! Detection:
 //! 1. candidates — bright spots ([`spots`]: a threshold relative to the frame, run-length
-//!    components, size, roundness and isolation checks, intensity-weighted centres), then
-//!    every labelling of four of them as L, M, R, V (ordered triples with the fourth among the
-//!    rest, at most [`spots::MAX_SPOTS`] spots) whose V lies where the affine map of L, M, R
-//!    puts it, within [`LedParams::affine_tolerance`] of the base |LR|, and whose spots are
-//!    alike in size;
-//! 2. identify — ranks them by that fit;
-//! 3. pose (the family's own, [`MarkerFamily::direct_pose`]; its points are not on one plane
-//!    with the board, and it has its own minimal solver): the isosceles P3P of
+//!    components, size, roundness and isolation checks, centres from the pixels downhill of
+//!    each core), then every labelling of four of them as L, M, R, V (ordered triples with the
+//!    fourth among the rest, at most [`spots::MAX_SPOTS`] spots) such that L → R → M turns as
+//!    a view of the board's front does, V lies inside the triangle L M R and within
+//!    [`LedParams::affine_tolerance`]·|LR| of where the affine map of L, M, R puts it, and the
+//!    spots are alike in size; the best [`MAX_QUARTETS`] by that fit are then verified (the
+//!    fourth point confirms the other three, which needs the camera: the detector lends it in
+//!    [`super::FrameContext::camera`]): paper 002's isosceles P3P of
 //!    [`crate::pose::isosceles`] on L, M, R, every solution in the operating range (the camera
-//!    in front of the board), the one whose reprojection of all four points is best; the
-//!    confidence c = exp(−Σeᵢ/σ²) of eq. 4 from the four reprojection errors eᵢ (pixels);
-//!    patterns under [`LedParams::min_confidence`] are rejected, as are those whose spots are
-//!    too big for the pattern's size in the image or whose board is not dark; then LM on all
-//!    four points, and the covariance scaled by 1/c (the filter trusts a doubtful pattern
-//!    less, as the paper's Kalman gain does).
+//!    in front of the board, within [`LedParams::max_view_angle_deg`] of its normal) ranked by
+//!    the four points' reprojection errors eᵢ (pixels), the confidence c = exp(−Σeᵢ/σ²) of
+//!    eq. 4 from the best, at least [`LedParams::min_confidence`]; no spot too big for the
+//!    pattern's size in the image; by day a board darker than the ground round it;
+//! 2. identify — ranks the verified patterns by their confidence;
+//! 3. pose (the family's own, [`MarkerFamily::direct_pose`]; its points are not on the board's
+//!    plane): LM on all four points from the two best P3P solutions (the plane's two poses,
+//!    which a far or face-on pattern barely tells apart; "up", when known, settles them), and
+//!    the covariance scaled by 1/c (the filter trusts a doubtful pattern less, as the paper's
+//!    Kalman gain does).
 //!
 //! The confidence is in the output line (`confidence`, with `spots`, the bright spots found).
 //! With `--track` the detector searches the region round the predicted board first (shared

@@ -14,7 +14,7 @@
 //!    so the aspect may reach [`MAX_ASPECT`]), and isolated: the mean of the ring of pixels
 //!    round its box (3 px out, past the brightest of the bloom) must lie below `isolation` ×
 //!    its peak (an LED on its black board; a glint on a white roof fails);
-//! 4. its centre ([`spot_center`]): the centroid, above the ring's lower quartile, of the
+//! 4. its centre (`spot_center`): the centroid, above the ring's lower quartile, of the
 //!    pixels reached from its core by walking downhill: the saturated core and its bloom fall
 //!    off from their centre, a bright edge beside them rises again and is left out.
 //!
@@ -476,7 +476,7 @@ mod tests {
         assert!(out.is_empty());
         // Spots touching every border.
         let img = GrayImage::from_fn(33, 17, |c, r| {
-            if (c < 2 || c > 30) && (r < 2 || r > 14) {
+            if !(2..=30).contains(&c) && !(2..=14).contains(&r) {
                 255
             } else {
                 0
