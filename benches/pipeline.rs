@@ -9,6 +9,35 @@ use touchdown::sim::{Ground, Renderer, Scene, SensorParams};
 #[path = "common/mod.rs"]
 mod common;
 
+/// A detector of `kind` (side `side_m`) that finds the marker in `frame` within 2% of the
+/// benchmarks' pose.
+fn detector_that_finds(
+    kind: Family,
+    side_m: f64,
+    cam: &touchdown::geometry::Camera,
+    frame: &touchdown::image::GrayImage,
+) -> Detector {
+    let mut det = Detector::new(
+        kind.build(side_m).unwrap(),
+        cam.clone(),
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let found = det
+        .detect(&frame.view())
+        .unwrap()
+        .detection
+        .unwrap_or_else(|| panic!("{}: marker not found", kind.name()));
+    let truth = common::pose();
+    let err = (found.estimate.marker_to_camera.translation - truth.translation).norm();
+    assert!(
+        err < 0.02 * truth.translation.norm(),
+        "{}: {err} m",
+        kind.name()
+    );
+    det
+}
+
 fn family_benches(c: &mut Criterion, kind: Family) {
     let mut g = c.benchmark_group(kind.name());
     g.sample_size(30);
@@ -16,24 +45,7 @@ fn family_benches(c: &mut Criterion, kind: Family) {
         let cam = common::camera(width);
         let frame = common::family_frame(kind, &cam);
         let size = format!("{}x{}", cam.width(), cam.height());
-        let mut det = Detector::new(
-            kind.build(1.0).unwrap(),
-            cam.clone(),
-            DetectorParams::default(),
-        )
-        .unwrap();
-        let found = det
-            .detect(&frame.view())
-            .unwrap()
-            .detection
-            .expect("marker found");
-        let truth = common::pose();
-        let err = (found.estimate.marker_to_camera.translation - truth.translation).norm();
-        assert!(
-            err < 0.02 * truth.translation.norm(),
-            "{}: {err} m",
-            kind.name()
-        );
+        let mut det = detector_that_finds(kind, 1.0, &cam, &frame);
         g.bench_with_input(
             BenchmarkId::new("detect_end_to_end", &size),
             &frame,
@@ -91,23 +103,7 @@ fn leds_benches(c: &mut Criterion) {
         let cam = common::camera(width);
         for (light, daylight) in [("day", true), ("night", false)] {
             let frame = common::leds_frame(&cam, daylight);
-            let mut det = Detector::new(
-                Family::Leds.build(side).unwrap(),
-                cam.clone(),
-                DetectorParams::default(),
-            )
-            .unwrap();
-            let found = det
-                .detect(&frame.view())
-                .unwrap()
-                .detection
-                .expect("pattern found");
-            let truth = common::pose();
-            let err = (found.estimate.marker_to_camera.translation - truth.translation).norm();
-            assert!(
-                err < 0.02 * truth.translation.norm(),
-                "leds {light}: {err} m"
-            );
+            let mut det = detector_that_finds(Family::Leds, side, &cam, &frame);
             let size = format!("{}x{}_{light}", cam.width(), cam.height());
             g.bench_with_input(
                 BenchmarkId::new("detect_end_to_end", &size),

@@ -518,119 +518,115 @@ impl Detector {
         // 3–4. Keypoints and pose, until one passes the reprojection check.
         let mut detection = None;
         for id in 0..identified.min(self.params.max_identified) {
-            if self.family.solves_own_pose() {
+            let (t, found, keypoints_from) = if self.family.solves_own_pose() {
                 // The family's own pose stands alone (keypoints and pose in one).
                 let t = Instant::now();
                 let direct = self
                     .family
                     .direct_pose(id, frame, &self.camera, &mut self.chosen);
-                let found = self.checked(direct);
-                timings.pose_ms += ms_since(t);
-                if let Some((estimate, center_px, direction_deg)) = found {
-                    detection = Some(Detection {
-                        center_px,
-                        direction_deg,
-                        estimate,
-                        keypoints: Keypoints::from_slice(&self.chosen),
-                    });
-                    break;
-                }
-                continue;
-            }
-            let t = Instant::now();
-            let ok = self
-                .family
-                .keypoints(id, frame, &self.camera, &mut self.correspondences);
-            timings.keypoints_ms += ms_since(t);
-            let t = Instant::now();
-            let solutions = if ok {
-                solve_planar(&self.correspondences, &self.camera, &self.params.lm)
-                    .unwrap_or_default()
+                (t, self.checked(direct), self.chosen.len())
             } else {
-                Default::default()
-            };
-            let up = self.family.context().up_camera;
-            // Each planar solution, with its keypoints refined for it where the family depends on
-            // the pose (circle centres under perspective): the smaller final error wins. The
-            // solutions take their passes in turn, and one whose error after a pass is over
-            // `DROP_RATIO` times the other's is refined no further and lost.
-            let mut estimates = [None; 2];
-            let mut refining = [false; 2];
-            for (k, solution) in solutions.iter().enumerate() {
-                self.trials[k].clear();
-                self.trials[k].extend_from_slice(&self.correspondences);
-                estimates[k] = Some(*solution);
-                refining[k] = true;
-            }
-            for _ in 0..REFINE_PASSES {
-                for k in 0..2 {
-                    let Some(estimate) = estimates[k].as_mut().filter(|_| refining[k]) else {
+                let t = Instant::now();
+                let ok = self
+                    .family
+                    .keypoints(id, frame, &self.camera, &mut self.correspondences);
+                timings.keypoints_ms += ms_since(t);
+                let t = Instant::now();
+                let solutions = if ok {
+                    solve_planar(&self.correspondences, &self.camera, &self.params.lm)
+                        .unwrap_or_default()
+                } else {
+                    Default::default()
+                };
+                let up = self.family.context().up_camera;
+                // Each planar solution, with its keypoints refined for it where the family
+                // depends on the pose (circle centres under perspective): the smaller final
+                // error wins. The solutions take their passes in turn, and one whose error after
+                // a pass is over `DROP_RATIO` times the other's is refined no further and lost.
+                let mut estimates = [None; 2];
+                let mut refining = [false; 2];
+                for (k, solution) in solutions.iter().enumerate() {
+                    self.trials[k].clear();
+                    self.trials[k].extend_from_slice(&self.correspondences);
+                    estimates[k] = Some(*solution);
+                    refining[k] = true;
+                }
+                for _ in 0..REFINE_PASSES {
+                    for k in 0..2 {
+                        let Some(estimate) = estimates[k].as_mut().filter(|_| refining[k]) else {
+                            continue;
+                        };
+                        if !self.family.refine_keypoints(
+                            id,
+                            &self.camera,
+                            &estimate.marker_to_camera,
+                            &mut self.trials[k],
+                        ) {
+                            refining[k] = false;
+                            continue;
+                        }
+                        *estimate = refine_lm(
+                            &self.trials[k],
+                            &self.camera,
+                            &estimate.marker_to_camera,
+                            &self.params.lm,
+                        );
+                    }
+                    if let [Some(a), Some(b)] = estimates {
+                        if a.reproj_err_px > DROP_RATIO * b.reproj_err_px {
+                            estimates[0] = None;
+                        } else if b.reproj_err_px > DROP_RATIO * a.reproj_err_px {
+                            estimates[1] = None;
+                        }
+                    }
+                    if !refining
+                        .iter()
+                        .zip(&estimates)
+                        .any(|(r, e)| *r && e.is_some())
+                    {
+                        break;
+                    }
+                }
+                let mut best: Option<(usize, PoseEstimate)> = None;
+                for (k, estimate) in estimates.iter().enumerate() {
+                    let Some(estimate) = *estimate else {
                         continue;
                     };
-                    if !self.family.refine_keypoints(
-                        id,
-                        &self.camera,
-                        &estimate.marker_to_camera,
-                        &mut self.trials[k],
-                    ) {
-                        refining[k] = false;
-                        continue;
-                    }
-                    *estimate = refine_lm(
-                        &self.trials[k],
-                        &self.camera,
-                        &estimate.marker_to_camera,
-                        &self.params.lm,
-                    );
-                }
-                if let [Some(a), Some(b)] = estimates {
-                    if a.reproj_err_px > DROP_RATIO * b.reproj_err_px {
-                        estimates[0] = None;
-                    } else if b.reproj_err_px > DROP_RATIO * a.reproj_err_px {
-                        estimates[1] = None;
+                    if best.is_none_or(|(_, b)| {
+                        better_planar_pose(
+                            &estimate,
+                            &b,
+                            up.as_ref(),
+                            self.params.max_reproj_err_px,
+                        )
+                    }) {
+                        best = Some((k, estimate));
                     }
                 }
-                if !refining
-                    .iter()
-                    .zip(&estimates)
-                    .any(|(r, e)| *r && e.is_some())
-                {
-                    break;
+                // Copied, not swapped: each buffer keeps its own capacity, so a warm detector
+                // allocates nothing.
+                self.chosen.clear();
+                if let Some((k, _)) = best {
+                    self.chosen.extend_from_slice(&self.trials[k]);
                 }
-            }
-            let mut best: Option<(usize, PoseEstimate)> = None;
-            for (k, estimate) in estimates.iter().enumerate() {
-                let Some(estimate) = *estimate else {
-                    continue;
-                };
-                if best.is_none_or(|(_, b)| {
-                    better_planar_pose(&estimate, &b, up.as_ref(), self.params.max_reproj_err_px)
-                }) {
-                    best = Some((k, estimate));
+                let mut best = best.map(|(_, b)| b);
+                if let Some(b) = best.as_mut() {
+                    b.covariance = self.family.covariance(&self.camera, &self.chosen, b);
                 }
-            }
-            // Copied, not swapped: each buffer keeps its own capacity, so a warm detector
-            // allocates nothing.
-            self.chosen.clear();
-            if let Some((k, _)) = best {
-                self.chosen.extend_from_slice(&self.trials[k]);
-            }
-            let mut best = best.map(|(_, b)| b);
-            if let Some(b) = best.as_mut() {
-                b.covariance = self.family.covariance(&self.camera, &self.chosen, b);
-            }
-            let mut found = self.checked(best);
-            // The keypoints come first; a family's outline points follow them.
-            let mut keypoints_from = self.correspondences.len().min(self.chosen.len());
-            if found.is_none() {
-                // No keypoint pose: a pose measured another way, if the family has one; its
-                // keypoints are all it leaves in `chosen`.
-                let direct = self
-                    .family
-                    .direct_pose(id, frame, &self.camera, &mut self.chosen);
-                found = self.checked(direct);
-                keypoints_from = self.chosen.len();
-            }
+                let mut found = self.checked(best);
+                // The keypoints come first; a family's outline points follow them.
+                let mut keypoints_from = self.correspondences.len().min(self.chosen.len());
+                if found.is_none() {
+                    // No keypoint pose: a pose measured another way, if the family has one; its
+                    // keypoints are all it leaves in `chosen`.
+                    let direct = self
+                        .family
+                        .direct_pose(id, frame, &self.camera, &mut self.chosen);
+                    found = self.checked(direct);
+                    keypoints_from = self.chosen.len();
+                }
+                (t, found, keypoints_from)
+            };
             timings.pose_ms += ms_since(t);
             if let Some((estimate, center_px, direction_deg)) = found {
                 detection = Some(Detection {

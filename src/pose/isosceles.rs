@@ -196,7 +196,8 @@ impl IsoscelesTriangle {
     }
 }
 
-/// Eq. 3 as the paper writes it (c₂ with tan²γ, see the module docs), in x = x_M − x_C, units of the half base, B about C
+/// Eq. 3 as the paper writes it (c₂ with tan²γ, see the module docs), in x = x_M − x_C,
+/// units of the half base, B about C
 /// (B² = x_B² + y_B²); kept to check [`quartic_in_x_m`] against.
 #[cfg(test)]
 fn paper_eq3(t2: f64, x_c: f64, x_b: f64, y_b: f64, rw: f64) -> [f64; 5] {
