@@ -4,8 +4,10 @@
 //! among lamps, a decoy of four lamps and sunlit glints.
 
 use touchdown::detector::{Detector, DetectorParams};
+use touchdown::geometry::transform::CameraMount;
 use touchdown::markers::leds::DEFAULT_SIDE_M;
 use touchdown::markers::{Family, NoteValue};
+use touchdown::random::SplitMix64;
 use touchdown::sim::{PointPattern, Renderer, Scenario, ScenarioName};
 
 struct Score {
@@ -24,7 +26,16 @@ fn median(v: &[f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-fn fly(name: ScenarioName, frames: usize, marker: bool, seed: u64) -> Score {
+/// A flight of `frames` frames; with `attitude_deg`, the detector is told "up" from the
+/// vehicle's true roll and pitch each off by that much noise (σ, degrees), as `run` is from an
+/// autopilot.
+fn fly(
+    name: ScenarioName,
+    frames: usize,
+    marker: bool,
+    seed: u64,
+    attitude_deg: Option<f64>,
+) -> Score {
     let side = DEFAULT_SIDE_M;
     let family = Family::Leds.build(side).unwrap();
     let camera = name.camera_preset().camera().unwrap();
@@ -42,7 +53,15 @@ fn fly(name: ScenarioName, frames: usize, marker: bool, seed: u64) -> Score {
         rotation_deg: vec![],
         confidence: vec![],
     };
+    let mount = CameraMount::default();
+    let mut noise = SplitMix64::new(seed ^ 0x5eed);
     for i in 0..frames {
+        if let Some(sigma) = attitude_deg.map(f64::to_radians) {
+            let ned = scenario.poses[i].body_ned(&mount);
+            let mut jitter = || noise.gaussian() * sigma;
+            let (roll, pitch) = (ned.roll + jitter(), ned.pitch + jitter());
+            det.set_up_hint(Some(mount.up_in_camera(roll, pitch, ned.yaw)));
+        }
         let (img, truth) = scenario.render_frame(i, &renderer, &scene);
         let r = det.detect(&img.view()).unwrap();
         let Some(d) = r.detection else { continue };
@@ -74,7 +93,7 @@ fn every_flight_is_found_in_99_percent_of_its_frames_with_no_false_pattern() {
         ScenarioName::Night,
         ScenarioName::Dusk,
     ] {
-        let s = fly(name, 100, true, 1);
+        let s = fly(name, 100, true, 1, None);
         assert_eq!(s.false_positives, 0, "{name:?}");
         assert!(s.found >= 99, "{name:?}: {} of {}", s.found, s.frames);
         // Eq. 4's confidence is reported with every detection.
@@ -97,11 +116,38 @@ fn every_flight_is_found_in_99_percent_of_its_frames_with_no_false_pattern() {
 #[test]
 fn no_pattern_on_empty_ground_among_lamps_and_glints_by_day_and_night() {
     for name in [ScenarioName::Empty, ScenarioName::Night] {
-        let s = fly(name, 300, false, 2);
+        let s = fly(name, 300, false, 2, None);
         assert_eq!(
             s.false_positives, 0,
             "{name:?}: {} of 300",
             s.false_positives
         );
+    }
+}
+
+#[test]
+fn with_the_autopilots_attitude_the_rotation_is_within_a_degree() {
+    // Four points tens of pixels apart show the board's tilt barely (a degree moves them by
+    // hundredths of a pixel at 5 m); an attitude good to half a degree fixes it, and the
+    // image the yaw and the position.
+    for name in [
+        ScenarioName::LandingDay,
+        ScenarioName::HoverMoving,
+        ScenarioName::Night,
+        ScenarioName::Dusk,
+    ] {
+        let s = fly(name, 100, true, 1, Some(0.5));
+        assert_eq!(s.false_positives, 0, "{name:?}");
+        assert!(s.found >= 99, "{name:?}: {} of {}", s.found, s.frames);
+        let (pos, rot) = (median(&s.position_pct), median(&s.rotation_deg));
+        eprintln!(
+            "{name:?} with attitude: {}/{} found, position {pos:.2}% of range, rotation {rot:.2}° (medians)",
+            s.found, s.frames
+        );
+        assert!(
+            pos <= 1.0,
+            "{name:?}: median position error {pos}% of the range"
+        );
+        assert!(rot <= 1.0, "{name:?}: median rotation error {rot}°");
     }
 }

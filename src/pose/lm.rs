@@ -320,6 +320,55 @@ where
     })
 }
 
+/// A soft prior on a level marker's normal: the marker's +Z in camera coordinates should be
+/// `up_camera` (from the vehicle's attitude and the camera's mount), within `sigma_rad`. Far
+/// or small, a plane's tilt is nearly invisible to the image (a tilt δθ moves four points
+/// 0.46 m apart, 5 m away, by about f·(0.23 m)²/Z²·δθ: 0.02 px a degree at f = 500 px), while
+/// an autopilot knows its roll and pitch to a fraction of a degree; the prior lets each
+/// source fix what it sees (the image the yaw and the position, the attitude the tilt), as a
+/// MAP estimate with both noises.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalPrior {
+    /// The expected normal, a unit vector in camera coordinates.
+    pub up_camera: Vector3<f64>,
+    /// Its uncertainty, radians.
+    pub sigma_rad: f64,
+    /// The image points' noise, pixels (the prior's weight is `sigma_px / sigma_rad` pixels a
+    /// radian).
+    pub sigma_px: f64,
+}
+
+impl NormalPrior {
+    /// The prior's weight, pixels a radian.
+    fn weight(&self) -> f64 {
+        self.sigma_px / self.sigma_rad.max(1e-9)
+    }
+
+    /// Its share of the squared error at `pose`, px².
+    pub fn cost(&self, pose: &MarkerToCamera) -> f64 {
+        let n = pose.rotation * Vector3::z();
+        (self.weight() * (self.up_camera - n)).norm_squared()
+    }
+
+    /// Adds its residual and rows to (SSE, JᵀJ, Jᵀr): the residual w·(u − n) with n = R·ẑ,
+    /// whose Jacobian under R ← exp([ω]×)·R is w·[0 | −[n]×].
+    fn add_to(&self, pose: &MarkerToCamera, lin: &mut (f64, Matrix6<f64>, Vector6<f64>)) {
+        let w = self.weight();
+        let n = pose.rotation * Vector3::z();
+        let res = w * (self.up_camera - n);
+        let j = -w * crate::geometry::skew(&n);
+        lin.0 += res.norm_squared();
+        let jtj = j.transpose() * j;
+        let jtr = j.transpose() * res;
+        for a in 0..3 {
+            lin.2[3 + a] += jtr[a];
+            for b in 0..3 {
+                lin.1[(3 + a, 3 + b)] += jtj[(a, b)];
+            }
+        }
+    }
+}
+
 /// Refines `initial` to a local minimum of the pixel reprojection error over `corrs`.
 /// Never returns a pose worse than `initial`. With fewer than 3 points the pose is returned
 /// unrefined, without covariance.
@@ -328,6 +377,19 @@ pub fn refine_lm(
     camera: &Camera,
     initial: &MarkerToCamera,
     params: &LmParams,
+) -> PoseEstimate {
+    refine_lm_with_prior(corrs, camera, initial, params, None)
+}
+
+/// [`refine_lm`] with, when given, a [`NormalPrior`] on the marker's normal added to the
+/// squared error (its two degrees of freedom count as two measurements in the covariance's
+/// noise estimate). The estimate's `reproj_err_px` stays the image points' RMS alone.
+pub fn refine_lm_with_prior(
+    corrs: &[Correspondence],
+    camera: &Camera,
+    initial: &MarkerToCamera,
+    params: &LmParams,
+    prior: Option<&NormalPrior>,
 ) -> PoseEstimate {
     let unrefined = |pose: MarkerToCamera| PoseEstimate {
         marker_to_camera: pose,
@@ -343,25 +405,32 @@ pub fn refine_lm(
         min_step: params.min_step,
         relative_tolerance: RELATIVE_TOLERANCE,
     };
-    let Some(out) = levenberg_marquardt(
-        *initial,
-        |pose| linearize(corrs, camera, pose),
-        apply_update,
-        &rules,
-    ) else {
+    let evaluate = |pose: &MarkerToCamera| {
+        let mut lin = linearize(corrs, camera, pose)?;
+        if let Some(p) = prior {
+            p.add_to(pose, &mut lin);
+        }
+        Some(lin)
+    };
+    let Some(out) = levenberg_marquardt(*initial, evaluate, apply_update, &rules) else {
         return unrefined(*initial);
     };
     let (pose, sse, jtj) = (out.state, out.sse, out.normal);
-    let dof = 2 * corrs.len() as i64 - 6;
+    let prior_rows = if prior.is_some() { 2 } else { 0 };
+    let dof = 2 * corrs.len() as i64 + prior_rows - 6;
     let sigma2 = if dof > 0 { sse / dof as f64 } else { 0.0 };
     let sigma2 = sigma2.max(params.min_sigma_px * params.min_sigma_px);
     let covariance = jtj
         .try_inverse()
         .map(|inv| inv * sigma2)
         .filter(|c| c.iter().all(|v| v.is_finite()) && (0..6).all(|i| c[(i, i)] > 0.0));
+    let reproj_err_px = match prior {
+        None => (sse / corrs.len() as f64).sqrt(),
+        Some(_) => reprojection_rms_px(corrs, camera, &pose),
+    };
     PoseEstimate {
         marker_to_camera: pose,
-        reproj_err_px: (sse / corrs.len() as f64).sqrt(),
+        reproj_err_px,
         covariance,
         inliers: corrs.len(),
     }
@@ -568,5 +637,110 @@ mod tests {
             proptest::prop_assert!((jtj - jtj_ref).amax() <= 1e-12 * scale);
             proptest::prop_assert!((jtr - jtr_ref).amax() <= 1e-9 * jtr_ref.amax().max(1.0));
         }
+    }
+
+    /// Four coplanar points 0.38 m across, 8 m under a 640-pixel camera, with 0.3 px noise.
+    fn far_pattern(seed: u64) -> (Camera, MarkerToCamera, Vec<Correspondence>) {
+        let cam = Camera::from_hfov(640, 480, 70.0).unwrap();
+        let pts: Vec<_> = [(-0.19, -0.08), (0.0, 0.16), (0.19, -0.08), (0.06, 0.0)]
+            .iter()
+            .map(|&(x, y)| Vector3::new(x, y, 0.0))
+            .collect();
+        let truth = pose(8.0, 5.0, 40.0, Vector2::new(0.3, -0.2));
+        let mut corrs = project_all(&pts, &cam, &truth);
+        let noise = gaussian_noise(seed, 2 * corrs.len(), 0.3);
+        for (c, n) in corrs.iter_mut().zip(noise.chunks(2)) {
+            c.image_px += Vector2::new(n[0], n[1]);
+        }
+        (cam, truth, corrs)
+    }
+
+    #[test]
+    fn a_normal_prior_fixes_the_tilt_the_image_barely_shows() {
+        // Far away the image's tilt is noise; with the true "up" (within 1 degree) LM keeps
+        // the tilt near it, and the points still fix the yaw and the position.
+        let (mut without, mut with) = (Vec::new(), Vec::new());
+        for seed in 0..20 {
+            let (cam, truth, corrs) = far_pattern(seed);
+            let prior = NormalPrior {
+                up_camera: truth.rotation * Vector3::z(),
+                sigma_rad: 1f64.to_radians(),
+                sigma_px: 0.3,
+            };
+            let params = LmParams::default();
+            let free = refine_lm(&corrs, &cam, &truth, &params);
+            let held = refine_lm_with_prior(&corrs, &cam, &truth, &params, Some(&prior));
+            // The tilt: the angle between the estimate's normal and the true one.
+            let tilt = |e: &PoseEstimate| {
+                let n = e.marker_to_camera.rotation * Vector3::z();
+                n.angle(&(truth.rotation * Vector3::z())).to_degrees()
+            };
+            without.push(tilt(&free));
+            with.push(tilt(&held));
+            let off = (held.marker_to_camera.translation - truth.translation).norm();
+            assert!(off < 0.3, "seed {seed}: position off by {off} m at 8 m");
+            assert!(held.covariance.is_some());
+            // The error reported is the points' alone.
+            let rms = reprojection_rms_px(&corrs, &cam, &held.marker_to_camera);
+            assert!((held.reproj_err_px - rms).abs() < 1e-12);
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (free, held) = (median(&mut without), median(&mut with));
+        eprintln!("tilt medians: free {free} deg, with the prior {held} deg");
+        assert!(held < 0.5, "tilt median with the prior {held} deg");
+        assert!(free > 3.0 * held, "without {free} deg, with {held} deg");
+    }
+
+    #[test]
+    fn a_normal_prior_agreeing_with_exact_points_changes_nothing() {
+        let (cam, truth, mut corrs) = far_pattern(0);
+        corrs = project_all(
+            &corrs.iter().map(|c| c.marker_m).collect::<Vec<_>>(),
+            &cam,
+            &truth,
+        );
+        let prior = NormalPrior {
+            up_camera: truth.rotation * Vector3::z(),
+            sigma_rad: 0.01,
+            sigma_px: 0.3,
+        };
+        let start = MarkerToCamera {
+            rotation: Rotation3::from_scaled_axis(Vector3::new(0.02, -0.03, 0.05)) * truth.rotation,
+            translation: truth.translation + Vector3::new(0.1, 0.05, -0.3),
+        };
+        let est = refine_lm_with_prior(&corrs, &cam, &start, &LmParams::default(), Some(&prior));
+        assert!(est.marker_to_camera.rotation_error(&truth) < 1e-8);
+        assert!((est.marker_to_camera.translation - truth.translation).norm() < 1e-8);
+        assert!(prior.cost(&est.marker_to_camera) < 1e-12);
+    }
+
+    #[test]
+    fn a_normal_priors_rows_are_its_residuals_derivative() {
+        // Numerically: moving R by exp([ω]×) changes w·(u − R·ẑ) by J·ω to first order.
+        let truth = pose(3.0, 20.0, 30.0, Vector2::new(0.1, -0.1));
+        let prior = NormalPrior {
+            up_camera: Vector3::new(0.1, -0.2, 1.0).normalize(),
+            sigma_rad: 0.05,
+            sigma_px: 0.5,
+        };
+        let mut lin = (0.0, Matrix6::zeros(), Vector6::zeros());
+        prior.add_to(&truth, &mut lin);
+        let w = prior.weight();
+        let res = |p: &MarkerToCamera| w * (prior.up_camera - p.rotation * Vector3::z());
+        let r0 = res(&truth);
+        assert!((lin.0 - r0.norm_squared()).abs() < 1e-12);
+        let h = 1e-6;
+        let mut j = nalgebra::Matrix3x6::zeros();
+        for k in 0..6 {
+            let mut d = Vector6::zeros();
+            d[k] = h;
+            // The residual's Jacobian is minus the prediction's.
+            j.set_column(k, &(-(res(&apply_update(&truth, &d)) - r0) / h));
+        }
+        assert!((j.transpose() * j - lin.1).amax() < 1e-3 * lin.1.amax());
+        assert!((j.transpose() * r0 - lin.2).amax() < 1e-3 * lin.2.amax().max(1.0));
     }
 }

@@ -29,7 +29,7 @@ use nalgebra::{Matrix6, Vector2, Vector3};
 use crate::geometry::{Camera, MarkerToCamera};
 
 pub use ippe::TwoPoses;
-pub use lm::{refine_lm, LmParams};
+pub use lm::{refine_lm, refine_lm_with_prior, LmParams, NormalPrior};
 pub use ransac::{solve_ransac, RansacParams};
 
 /// A marker point and where it was seen.

@@ -31,9 +31,12 @@
 //! 2. identify — ranks the verified patterns by their confidence;
 //! 3. pose (the family's own, [`MarkerFamily::direct_pose`]; its points are not on the board's
 //!    plane): LM on all four points from the two best P3P solutions (the plane's two poses,
-//!    which a far or face-on pattern barely tells apart; "up", when known, settles them), and
-//!    the covariance scaled by 1/c (the filter trusts a doubtful pattern less, as the paper's
-//!    Kalman gain does).
+//!    which a far or face-on pattern barely tells apart), and the covariance scaled by 1/c (the
+//!    filter trusts a doubtful pattern less, as the paper's Kalman gain does). When the
+//!    vehicle's attitude gives "up", LM weighs the board's tilt against a level board
+//!    ([`crate::pose::NormalPrior`], [`LedParams::level_sigma_deg`]): four points a few tens
+//!    of pixels apart show their yaw and position well but their tilt barely, which the
+//!    autopilot knows.
 //!
 //! The confidence is in the output line (`confidence`, with `spots`, the bright spots found).
 //! With `--track` the detector searches the region round the predicted board first (shared
@@ -52,7 +55,7 @@ use super::{
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, GrayImage};
 use crate::pose::isosceles::IsoscelesTriangle;
-use crate::pose::{better_planar_pose, refine_lm, Correspondence, LmParams, PoseEstimate};
+use crate::pose::{refine_lm_with_prior, Correspondence, LmParams, NormalPrior, PoseEstimate};
 
 /// The pattern's unit: S/46 (a centimetre on the paper's 46 cm board).
 pub const UNIT: f64 = 1.0 / 46.0;
@@ -98,6 +101,7 @@ impl LedLayout {
 
 /// Detection parameters of the `leds` family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct LedParams {
     /// Bright spots.
     pub spots: SpotParams,
@@ -116,6 +120,13 @@ pub struct LedParams {
     /// normal, degrees (default 60). Four bright things on the ground fit the pattern, if at
     /// all, mostly from a grazing view (those of our night flights at 56°–67°).
     pub max_view_angle_deg: f64,
+    /// When the vehicle's attitude gives "up", the board is taken as level within this,
+    /// degrees (default 2: an autopilot's roll and pitch, a board laid on ground that is not
+    /// quite flat), a prior on the pose's tilt, which the image of four points barely shows
+    /// far away ([`crate::pose::NormalPrior`]).
+    pub level_sigma_deg: f64,
+    /// The spots' centre noise the prior is weighed against, pixels (default 0.3).
+    pub spot_sigma_px: f64,
 }
 
 impl Default for LedParams {
@@ -127,6 +138,8 @@ impl Default for LedParams {
             min_confidence: 0.3,
             min_base_px: 5.0,
             max_view_angle_deg: 60.0,
+            level_sigma_deg: 2.0,
+            spot_sigma_px: 0.3,
         }
     }
 }
@@ -483,21 +496,30 @@ impl MarkerFamily for LedMarker {
     ) -> Option<PoseEstimate> {
         self.keypoints(frame, camera, identified, scratch, out);
         let q = &identified.candidate;
-        // LM on all four points from each of the two; the smaller error wins, or, where the
-        // two fit alike, the one whose normal is nearer "up" when it is known.
+        // LM on all four points from each of the two. Without "up" the smaller error wins;
+        // with it, LM also weighs the board's tilt against the level one "up" gives
+        // (a prior of level_sigma_deg), and the smaller total wins.
         let lm = LmParams::default();
-        let up = scratch.context.up_camera;
-        let mut best: Option<PoseEstimate> = None;
+        let prior = scratch.context.up_camera.map(|up| NormalPrior {
+            up_camera: up,
+            sigma_rad: self.params.level_sigma_deg.to_radians(),
+            sigma_px: self.params.spot_sigma_px,
+        });
+        let mut best: Option<(PoseEstimate, f64)> = None;
         for (pose, sum) in q.poses.iter().flatten() {
             if (-sum / self.params.sigma2_px2).exp() < self.params.min_confidence {
                 continue;
             }
-            let e = refine_lm(out, camera, pose, &lm);
-            if best.is_none_or(|b| better_planar_pose(&e, &b, up.as_ref(), MAX_AMBIGUOUS_PX)) {
-                best = Some(e);
+            let e = refine_lm_with_prior(out, camera, pose, &lm, prior.as_ref());
+            let cost = match &prior {
+                Some(p) => e.reproj_err_px.powi(2) * out.len() as f64 + p.cost(&e.marker_to_camera),
+                None => e.reproj_err_px,
+            };
+            if best.as_ref().is_none_or(|(_, c)| cost < *c) {
+                best = Some((e, cost));
             }
         }
-        let mut estimate = best?;
+        let (mut estimate, _) = best?;
         if let Some(c) = estimate.covariance.as_mut() {
             *c *= (1.0 / q.confidence).min(MAX_NOISE_SCALE);
         }
@@ -513,9 +535,6 @@ impl MarkerFamily for LedMarker {
         }
     }
 }
-
-/// Both poses within this RMS error count as the plane's ambiguity for the "up" hint.
-const MAX_AMBIGUOUS_PX: f64 = 1.5;
 
 /// The covariance of a detection grows by 1/c, at most this much.
 pub const MAX_NOISE_SCALE: f64 = 100.0;
