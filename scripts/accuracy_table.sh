@@ -2,7 +2,7 @@
 # The accuracy rows at the top of BENCHMARKS.md: `touchdown demo` (tracked, global640, 90
 # frames at 15 fps, seed 1) for every family over every scenario, one markdown row each.
 #
-#   cargo build --release && scripts/accuracy_table.sh [TOUCHDOWN_BINARY] [SCENARIOS...]
+#   cargo build --release && [FAMILIES='leds'] scripts/accuracy_table.sh [TOUCHDOWN_BINARY] [SCENARIOS...]
 set -euo pipefail
 # shellcheck source=eval_cells.sh
 . "$(dirname "$0")/eval_cells.sh"
@@ -14,7 +14,7 @@ if [ ${#scenarios[@]} -eq 0 ]; then
 fi
 echo "| family | scenario | TP / FP / FN | position % of range, median | rotation °, median | detector ms, median |"
 echo "|---|---|---|---|---|---|"
-for fam in square concentric helipad; do
+for fam in ${FAMILIES:-square concentric helipad leds}; do
     for scen in "${scenarios[@]}"; do
         table=$("$bin" demo --family "$fam" --scenario "$scen" --frames 90 --fps 15)
         echo "| $fam | $scen | $(cell 'TP / FP / FN') | $(median 'position error % of range') | $(median 'rotation error deg') | $(median 'elapsed ms (mean / median / p95)') |"

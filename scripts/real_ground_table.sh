@@ -16,7 +16,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 echo "| family | ground | colour | TP / FP / FN | position % of range, median | rotation °, median | detect ms, median |"
 echo "|---|---|---|---|---|---|---|"
-for fam in square concentric helipad; do
+for fam in ${FAMILIES:-square concentric helipad leds}; do
     for p in "${photos[@]}"; do
         set -- $p
         for color in gray rgb bayer; do
@@ -25,7 +25,7 @@ for fam in square concentric helipad; do
                 --ground-photo "$ground/$1" --ground-m-per-px "$2" -o "$d" >/dev/null
             extra=()
             [ "$color" = bayer ] && extra=(--bayer RGGB)
-            "$bin" detect --family "$fam" --side-m 1 --camera "$d/camera.yaml" "${extra[@]}" \
+            "$bin" detect --family "$fam" --side-m "$(side_of "$fam")" --camera "$d/camera.yaml" "${extra[@]}" \
                 "$d" -o "$d/det.jsonl" 2>/dev/null || true
             table=$("$bin" eval --gt "$d/gt.jsonl" "$d/det.jsonl")
             echo "| $fam | $1 | $color | $(cell 'TP / FP / FN') | $(median 'position error % of range') | $(median 'rotation error deg') | $(median 'elapsed ms (mean / median / p95)') |"

@@ -10,7 +10,7 @@ set -euo pipefail
 . "$(dirname "$0")/eval_cells.sh"
 bin=$(realpath "${1:-target/release/touchdown}")
 frames=${2:-45}
-families=${3:-square concentric helipad}
+families=${3:-square concentric helipad leds}
 scenarios=${4:-clutter-real clutter-real:no-marker occlusion-real night-fisheye blur-fast oblique-far hover-real}
 tmp=${KEEP_DIR:-$(mktemp -d)}
 [ -z "${KEEP_DIR:-}" ] && trap 'rm -rf "$tmp"' EXIT
@@ -25,7 +25,7 @@ for fam in $families; do
         if [ ! -f "$d/gt.jsonl" ]; then
             "$bin" sim --family "$fam" --scenario "$scen" --frames "$frames" "${extra[@]}" -o "$d" >/dev/null
         fi
-        "$bin" detect --family "$fam" --side-m 1 --camera "$d/camera.yaml" "$d" \
+        "$bin" detect --family "$fam" --side-m "$(side_of "$fam")" --camera "$d/camera.yaml" "$d" \
             -o "$d/det.jsonl" 2>/dev/null || true
         table=$("$bin" eval --gt "$d/gt.jsonl" "$d/det.jsonl")
         recall=$(cell 'precision / recall / F1' | awk -F' / ' '{print $2}')

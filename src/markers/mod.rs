@@ -29,6 +29,7 @@
 pub mod concentric;
 pub mod helipad;
 pub mod leds;
+pub mod quartet;
 pub mod square;
 
 use nalgebra::{Vector2, Vector3};

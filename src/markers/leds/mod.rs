@@ -44,26 +44,24 @@
 
 pub mod spots;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use self::spots::{find_spots, Spot, SpotParams, SpotScratch};
+use super::quartet::{QuartetParams, QuartetSolver, Verified};
 use super::{
     check_positive, render_print, Identified, Input, MarkerError, MarkerFamily, NoteValue, Notes,
     Scratch,
 };
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, GrayImage};
-use crate::pose::isosceles::IsoscelesTriangle;
-use crate::pose::{refine_lm_with_prior, Correspondence, LmParams, NormalPrior, PoseEstimate};
+use crate::pose::{Correspondence, PoseEstimate};
 
-/// The pattern's unit: S/46 (a centimetre on the paper's 46 cm board).
-pub const UNIT: f64 = 1.0 / 46.0;
+pub use super::quartet::{LAYOUT, UNIT};
+
 /// The paper's board: 46 cm, for a 38 cm pattern.
 pub const DEFAULT_SIDE_M: f64 = 0.46;
 
-/// The four LEDs' layout in units of [`UNIT`]·S: L, M, R, V (x, y on the board).
-pub const LAYOUT: [(f64, f64); 4] = [(-19.0, -8.0), (0.0, 16.0), (19.0, -8.0), (6.0, 0.0)];
 /// Height of the LEDs' centres above the board, units.
 pub const LED_HEIGHT: f64 = 1.0;
 /// Radius of an LED's emitting disc, units.
@@ -89,8 +87,7 @@ pub struct LedLayout {
 impl LedLayout {
     /// The LEDs' centres L, M, R, V, marker frame, metres.
     pub fn centers_m(&self) -> [Vector3<f64>; 4] {
-        let u = UNIT * self.side_m;
-        LAYOUT.map(|(x, y)| Vector3::new(x * u, y * u, LED_HEIGHT * u))
+        super::quartet::layout_m(self.side_m, LED_HEIGHT)
     }
 
     /// Radius of an LED's emitting disc, metres.
@@ -100,49 +97,16 @@ impl LedLayout {
 }
 
 /// Detection parameters of the `leds` family.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct LedParams {
     /// Bright spots.
     pub spots: SpotParams,
-    /// V may lie this far (a share of |LR| in the image) from where the affine map of L, M, R
-    /// puts it (default 0.2: perspective moves it up to 0.09 from 0.7 m at 70° off the
-    /// normal, and a 5-pixel base's noise another few hundredths).
-    pub affine_tolerance: f64,
-    /// σ² of eq. 4, px² (default 2: four points each off by 0.35 px give c = 0.5).
-    pub sigma2_px2: f64,
-    /// Patterns with a lower confidence are rejected (default 0.3: Σeᵢ up to 2.4 px; the
-    /// pattern's own sit above 0.45 in our flights, four lamps that happen to fit below 0.32).
-    pub min_confidence: f64,
-    /// Shortest base |LR| in the image, pixels (default 5).
-    pub min_base_px: f64,
-    /// The operating range: the camera sees the board from at most this angle off its
-    /// normal, degrees (default 60). Four bright things on the ground fit the pattern, if at
-    /// all, mostly from a grazing view (those of our night flights at 56°–67°).
-    pub max_view_angle_deg: f64,
-    /// When the vehicle's attitude gives "up", the board is taken as level within this,
-    /// degrees (default 2: an autopilot's roll and pitch, a board laid on ground that is not
-    /// quite flat), a prior on the pose's tilt, which the image of four points barely shows
-    /// far away ([`crate::pose::NormalPrior`]).
-    pub level_sigma_deg: f64,
-    /// The spots' centre noise the prior is weighed against, pixels (default 0.3).
-    pub spot_sigma_px: f64,
+    /// The labelling, the verification and the pose (shared with `balls`).
+    #[serde(flatten)]
+    pub quartet: QuartetParams,
 }
 
-impl Default for LedParams {
-    fn default() -> Self {
-        Self {
-            spots: SpotParams::default(),
-            affine_tolerance: 0.2,
-            sigma2_px2: 2.0,
-            min_confidence: 0.3,
-            min_base_px: 5.0,
-            max_view_angle_deg: 60.0,
-            level_sigma_deg: 2.0,
-            spot_sigma_px: 0.3,
-        }
-    }
-}
 
 /// Four spots labelled L, M, R, V; once verified, with the pose the fourth confirms.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -178,58 +142,20 @@ pub struct LedScratch {
 pub struct LedMarker {
     layout: LedLayout,
     params: LedParams,
-    keypoints_m: [Vector3<f64>; 4],
-    triangle: IsoscelesTriangle,
-    /// V in the affine frame of L, M, R: V = L + a(R − L) + b(M − L).
-    affine: (f64, f64),
-    cos_max_view: f64,
+    solver: QuartetSolver,
 }
 
 impl LedMarker {
     /// The pattern on a board of side `side_m` metres.
     pub fn new(side_m: f64, params: LedParams) -> Result<Self, MarkerError> {
         check_positive("side_m", side_m)?;
-        check_positive("affine_tolerance", params.affine_tolerance)?;
-        check_positive("sigma2_px2", params.sigma2_px2)?;
-        check_positive("min_base_px", params.min_base_px)?;
         check_positive("spots.isolation", params.spots.isolation)?;
-        if !(params.min_confidence >= 0.0 && params.min_confidence < 1.0) {
-            return Err(MarkerError::Invalid {
-                name: "min_confidence",
-                value: params.min_confidence,
-                must: "in [0, 1)",
-            });
-        }
         let layout = LedLayout { side_m };
-        let keypoints_m = layout.centers_m();
-        let [l, m, r, _] = keypoints_m;
-        let triangle = IsoscelesTriangle::new(l, m, r).ok_or(MarkerError::Invalid {
-            name: "layout",
-            value: side_m,
-            must: "an isosceles L, M, R",
-        })?;
-        let [(lx, ly), (mx, my), (rx, ry), (vx, vy)] = LAYOUT;
-        // Solve V − L = a(R − L) + b(M − L).
-        let (e1, e2, d) = ((rx - lx, ry - ly), (mx - lx, my - ly), (vx - lx, vy - ly));
-        let det = e1.0 * e2.1 - e1.1 * e2.0;
-        let affine = (
-            (d.0 * e2.1 - d.1 * e2.0) / det,
-            (e1.0 * d.1 - e1.1 * d.0) / det,
-        );
-        if !(params.max_view_angle_deg > 0.0 && params.max_view_angle_deg <= 90.0) {
-            return Err(MarkerError::Invalid {
-                name: "max_view_angle_deg",
-                value: params.max_view_angle_deg,
-                must: "in (0, 90]",
-            });
-        }
+        let solver = QuartetSolver::new(layout.centers_m(), params.quartet)?;
         Ok(Self {
             layout,
             params,
-            keypoints_m,
-            triangle,
-            affine,
-            cos_max_view: params.max_view_angle_deg.to_radians().cos(),
+            solver,
         })
     }
 
@@ -237,106 +163,6 @@ impl LedMarker {
     pub fn layout(&self) -> LedLayout {
         self.layout
     }
-
-    /// The quartets of `spots` (sorted by x here) into `out` (cleared first), best affine
-    /// fit first.
-    fn quartets(&self, spots: &mut [Spot], out: &mut Vec<([u8; 4], f64)>) {
-        out.clear();
-        spots.sort_unstable_by(|a, b| a.center_px.x.total_cmp(&b.center_px.x));
-        let n = spots.len();
-        let (a, b) = self.affine;
-        let tol = self.params.affine_tolerance;
-        for l in 0..n {
-            for r in 0..n {
-                if r == l {
-                    continue;
-                }
-                if !alike2(&spots[l], &spots[r]) {
-                    continue;
-                }
-                let (pl, pr) = (spots[l].center_px, spots[r].center_px);
-                let e1 = pr - pl;
-                let base = e1.norm();
-                if base < self.params.min_base_px {
-                    continue;
-                }
-                let reach = tol * base;
-                for m in 0..n {
-                    if m == l
-                        || m == r
-                        || !alike2(&spots[l], &spots[m])
-                        || !alike2(&spots[m], &spots[r])
-                    {
-                        continue;
-                    }
-                    let e2 = spots[m].center_px - pl;
-                    // M off the base line (a triangle, not a row of lamps), and on the side
-                    // of it a view of the board's front puts it: L → R → M turns
-                    // counter-clockwise on the board, clockwise on screen (v grows down),
-                    // whatever the view, since a view keeps the order of points in front.
-                    let cross = e1.x * e2.y - e1.y * e2.x;
-                    if cross > -0.05 * base * base {
-                        continue;
-                    }
-                    let predicted = pl + e1 * a + e2 * b;
-                    // The spots within reach of the prediction in x (sorted), then in the plane.
-                    let first = spots.partition_point(|s| s.center_px.x < predicted.x - reach);
-                    for v in first..n {
-                        if spots[v].center_px.x > predicted.x + reach {
-                            break;
-                        }
-                        if v == l || v == r || v == m {
-                            continue;
-                        }
-                        let pv = spots[v].center_px;
-                        let residual = (pv - predicted).norm() / base;
-                        if residual > tol || !inside(pv, pl, pr, spots[m].center_px) {
-                            continue;
-                        }
-                        if !alike(&[spots[l], spots[m], spots[r], spots[v]]) {
-                            continue;
-                        }
-                        // Kept sorted, the best MAX_QUARTETS only.
-                        if out.len() == MAX_QUARTETS && out.last().is_some_and(|w| w.1 <= residual)
-                        {
-                            continue;
-                        }
-                        let at = out.partition_point(|o| o.1 <= residual);
-                        out.insert(at, ([l as u8, m as u8, r as u8, v as u8], residual));
-                        out.truncate(MAX_QUARTETS);
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// Most labelled quartets handed on from a frame.
-pub const MAX_QUARTETS: usize = 96;
-
-/// Four LEDs at about the same range look about the same: their areas within a factor 2
-/// (at 1 m and 60° off the normal the nearest is a third nearer than the farthest; tiny
-/// spots are all alike, within 4 pixels). Lamps, glints and the pattern's LEDs mostly
-/// differ more.
-/// Whether `p` lies inside the triangle a, b, c (either orientation): V does, in every view.
-fn inside(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>, c: Vector2<f64>) -> bool {
-    let side = |u: Vector2<f64>, v: Vector2<f64>| (v - u).perp(&(p - u));
-    let (d1, d2, d3) = (side(a, b), side(b, c), side(c, a));
-    (d1 >= 0.0 && d2 >= 0.0 && d3 >= 0.0) || (d1 <= 0.0 && d2 <= 0.0 && d3 <= 0.0)
-}
-
-/// Two spots alike (see [`alike`]).
-fn alike2(a: &Spot, b: &Spot) -> bool {
-    let (lo, hi) = (a.area_px.min(b.area_px), a.area_px.max(b.area_px));
-    hi <= 2 * lo + 4
-}
-
-/// [`alike2`] for all four.
-fn alike(four: &[Spot; 4]) -> bool {
-    let (lo, hi) = four.iter().fold((u32::MAX, 0), |(lo, hi), s| {
-        (lo.min(s.area_px), hi.max(s.area_px))
-    });
-    hi <= 2 * lo + 4
 }
 
 impl MarkerFamily for LedMarker {
@@ -395,7 +221,7 @@ impl MarkerFamily for LedMarker {
     }
 
     fn keypoints_m(&self) -> &[Vector3<f64>] {
-        &self.keypoints_m
+        self.solver.keypoints_m()
     }
 
     fn start_frame(&self, scratch: &mut Scratch<LedScratch>) {
@@ -423,7 +249,7 @@ impl MarkerFamily for LedMarker {
             &mut own.spots,
             &mut own.found,
         );
-        self.quartets(&mut own.found, &mut own.labelled);
+        self.solver.labellings(&mut own.found, &mut own.labelled);
         own.rays.clear();
         own.rays
             .extend(own.found.iter().map(|s| camera.unproject(s.center_px)));
@@ -445,7 +271,7 @@ impl MarkerFamily for LedMarker {
                 own.best_confidence
                     .map_or(v.confidence, |c| c.max(v.confidence)),
             );
-            if v.confidence >= self.params.min_confidence {
+            if v.confidence >= self.params.quartet.min_confidence {
                 let at = out.partition_point(|o| o.confidence >= v.confidence);
                 out.insert(at, v);
             }
@@ -477,7 +303,7 @@ impl MarkerFamily for LedMarker {
                 .candidate
                 .spots
                 .iter()
-                .zip(&self.keypoints_m)
+                .zip(self.solver.keypoints_m())
                 .map(|(s, m)| Correspondence {
                     marker_m: *m,
                     image_px: s.center_px,
@@ -496,33 +322,13 @@ impl MarkerFamily for LedMarker {
     ) -> Option<PoseEstimate> {
         self.keypoints(frame, camera, identified, scratch, out);
         let q = &identified.candidate;
-        // LM on all four points from each of the two. Without "up" the smaller error wins;
-        // with it, LM also weighs the board's tilt against the level one "up" gives
-        // (a prior of level_sigma_deg), and the smaller total wins.
-        let lm = LmParams::default();
-        let prior = scratch.context.up_camera.map(|up| NormalPrior {
-            up_camera: up,
-            sigma_rad: self.params.level_sigma_deg.to_radians(),
-            sigma_px: self.params.spot_sigma_px,
-        });
-        let mut best: Option<(PoseEstimate, f64)> = None;
-        for (pose, sum) in q.poses.iter().flatten() {
-            if (-sum / self.params.sigma2_px2).exp() < self.params.min_confidence {
-                continue;
-            }
-            let e = refine_lm_with_prior(out, camera, pose, &lm, prior.as_ref());
-            let cost = match &prior {
-                Some(p) => e.reproj_err_px.powi(2) * out.len() as f64 + p.cost(&e.marker_to_camera),
-                None => e.reproj_err_px,
-            };
-            if best.as_ref().is_none_or(|(_, c)| cost < *c) {
-                best = Some((e, cost));
-            }
-        }
-        let (mut estimate, _) = best?;
-        if let Some(c) = estimate.covariance.as_mut() {
-            *c *= (1.0 / q.confidence).min(MAX_NOISE_SCALE);
-        }
+        let verified = Verified {
+            poses: q.poses,
+            confidence: q.confidence,
+        };
+        let estimate = self
+            .solver
+            .refine(out, camera, &verified, scratch.context.up_camera)?;
         scratch.own.confidence = Some(q.confidence);
         Some(estimate)
     }
@@ -536,14 +342,9 @@ impl MarkerFamily for LedMarker {
     }
 }
 
-/// The covariance of a detection grows by 1/c, at most this much.
-pub const MAX_NOISE_SCALE: f64 = 100.0;
-
 impl LedMarker {
-    /// The quartet verified: the isosceles P3P on L, M, R, every solution in the operating
-    /// range (the camera in front of the board, within the view angle) ranked by the four
-    /// points' reprojection errors, eq. 4's confidence from the best, and the checks of the
-    /// spots' size and the board's darkness. `None` when no solution is in range or a check
+    /// The quartet verified ([`QuartetSolver::verify`]: the isosceles P3P, eq. 4's confidence),
+    /// then the checks of the spots' size and the board's darkness. `None` when no solution is in range or a check
     /// fails (the confidence is not checked here).
     fn verify(
         &self,
@@ -553,42 +354,9 @@ impl LedMarker {
         camera: &Camera,
         threshold: u8,
     ) -> Option<Quartet> {
-        let [Some(l), Some(m), Some(r), Some(_)] = rays else {
-            return None;
-        };
-        // V first: its error alone rules most labellings out.
-        let limit = -self.params.min_confidence.ln() * self.params.sigma2_px2;
-        let sum_errors = |pose: &MarkerToCamera| -> f64 {
-            let mut sum = 0.0;
-            for (s, p) in q.spots.iter().zip(&self.keypoints_m).rev() {
-                match camera.project(&pose.apply(p)) {
-                    Some(uv) => sum += (uv - s.center_px).norm(),
-                    None => return f64::INFINITY,
-                }
-                if sum > limit {
-                    return f64::INFINITY;
-                }
-            }
-            sum
-        };
-        let mut two: [Option<(MarkerToCamera, f64)>; 2] = [None; 2];
-        for pose in self.triangle.solve(&l, &m, &r).iter() {
-            let eye = pose.rotation.inverse() * (-pose.translation);
-            if eye.z <= self.keypoints_m[0].z || eye.z < self.cos_max_view * eye.norm() {
-                continue;
-            }
-            let sum = sum_errors(pose);
-            if !sum.is_finite() {
-                continue;
-            }
-            if two[0].is_none_or(|(_, b)| sum < b) {
-                two[1] = two[0];
-                two[0] = Some((*pose, sum));
-            } else if two[1].is_none_or(|(_, b)| sum < b) {
-                two[1] = Some((*pose, sum));
-            }
-        }
-        let (pose, sum) = two[0]?;
+        let centers = q.spots.map(|s| s.center_px);
+        let verified = self.solver.verify(&centers, &rays, camera)?;
+        let (pose, _) = verified.poses[0]?;
         // The spots fit the pattern's size in the image: none wider than a quarter of the
         // base (plus the blur of a few pixels).
         let base = (q.spots[2].center_px - q.spots[0].center_px).norm();
@@ -599,9 +367,8 @@ impl LedMarker {
             return None;
         }
         Some(Quartet {
-            poses: two,
-            // Eq. 4.
-            confidence: (-sum / self.params.sigma2_px2).exp(),
+            poses: verified.poses,
+            confidence: verified.confidence,
             ..*q
         })
     }

@@ -79,6 +79,16 @@ pub struct Spot {
     pub size_px: f64,
 }
 
+impl crate::markers::quartet::Blob for Spot {
+    fn center_px(&self) -> Vector2<f64> {
+        self.center_px
+    }
+
+    fn area_px(&self) -> u32 {
+        self.area_px
+    }
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 struct Run {
     row: u32,
