@@ -38,6 +38,8 @@ pub trait Blob {
     fn center_px(&self) -> Vector2<f64>;
     /// Its area, pixels.
     fn area_px(&self) -> u32;
+    /// Its bounding box's width and height, pixels.
+    fn box_px(&self) -> (u32, u32);
 }
 
 /// Parameters of the labelling, the verification and the pose.
@@ -345,19 +347,24 @@ fn inside(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>, c: Vector2<f64>) ->
 
 /// Four points at about the same range look about the same: their areas within a factor 2
 /// (at 1 m and 60° off the normal the nearest is a third nearer than the farthest; tiny
-/// blobs are all alike, within 4 pixels). Lamps, glints and the pattern's own points mostly
-/// differ more. Two blobs alike:
+/// blobs are all alike, within 4 pixels), and so are their boxes' widths and heights, within
+/// a factor 2 and 2 pixels (motion blur streaks all four alike; the pieces of a streak broken
+/// up, a lamp beside a glint, do not). Two blobs alike:
 fn alike2<B: Blob>(a: &B, b: &B) -> bool {
-    let (a, b) = (a.area_px(), b.area_px());
-    a.max(b) <= 2 * a.min(b) + 4
+    let close = |a: u32, b: u32, slack: u32| a.max(b) <= 2 * a.min(b) + slack;
+    let ((aw, ah), (bw, bh)) = (a.box_px(), b.box_px());
+    close(a.area_px(), b.area_px(), 4) && close(aw, bw, 2) && close(ah, bh, 2)
 }
 
 /// [`alike2`] for all four.
 fn alike<B: Blob>(four: &[&B; 4]) -> bool {
-    let (lo, hi) = four.iter().fold((u32::MAX, 0), |(lo, hi), s| {
-        (lo.min(s.area_px()), hi.max(s.area_px()))
-    });
-    hi <= 2 * lo + 4
+    let span = |f: &dyn Fn(&B) -> u32, slack: u32| {
+        let (lo, hi) = four
+            .iter()
+            .fold((u32::MAX, 0), |(lo, hi), s| (lo.min(f(s)), hi.max(f(s))));
+        hi <= 2 * lo + slack
+    };
+    span(&|s| s.area_px(), 4) && span(&|s| s.box_px().0, 2) && span(&|s| s.box_px().1, 2)
 }
 
 #[cfg(test)]
@@ -373,6 +380,9 @@ mod tests {
         }
         fn area_px(&self) -> u32 {
             self.1
+        }
+        fn box_px(&self) -> (u32, u32) {
+            (3, 4)
         }
     }
 

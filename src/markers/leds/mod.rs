@@ -27,7 +27,10 @@
 //!    in front of the board, within [`LedParams::max_view_angle_deg`] of its normal) ranked by
 //!    the four points' reprojection errors eᵢ (pixels), the confidence c = exp(−Σeᵢ/σ²) of
 //!    eq. 4 from the best, at least [`LedParams::min_confidence`]; no spot too big for the
-//!    pattern's size in the image; by day a board darker than the ground round it;
+//!    pattern's size in the image; by day a board darker than the ground round it, and at
+//!    any time a board that holds no bright thing but the LEDs (a grid of samples over it:
+//!    four specks of a printed chessboard or of gravel fit now and then, their ground is
+//!    never black);
 //! 2. identify — ranks the verified patterns by their confidence;
 //! 3. pose (the family's own, [`MarkerFamily::direct_pose`]; its points are not on the board's
 //!    plane): LM on all four points from the two best P3P solutions (the plane's two poses,
@@ -106,7 +109,6 @@ pub struct LedParams {
     #[serde(flatten)]
     pub quartet: QuartetParams,
 }
-
 
 /// Four spots labelled L, M, R, V; once verified, with the pose the fourth confirms.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -358,12 +360,18 @@ impl LedMarker {
         let verified = self.solver.verify(&centers, &rays, camera)?;
         let (pose, _) = verified.poses[0]?;
         // The spots fit the pattern's size in the image: none wider than a quarter of the
-        // base (plus the blur of a few pixels).
+        // base (plus the blur of a few pixels) across, nor a motion blur's streak longer
+        // than 0.6 of it (the pattern moved by more than half its size in one exposure).
         let base = (q.spots[2].center_px - q.spots[0].center_px).norm();
-        if q.spots.iter().any(|s| s.size_px > 0.25 * base + 4.0) {
+        if q.spots.iter().any(|s| {
+            let (w, h) = s.box_px;
+            f64::from(w.min(h)) > 0.25 * base + 4.0 || f64::from(w.max(h)) > 0.6 * base + 4.0
+        }) {
             return None;
         }
-        if !self.board_is_dark(gray, camera, &pose, threshold) {
+        if !self.board_is_dark(gray, camera, &pose, threshold)
+            || !self.board_is_clear(gray, camera, &pose, threshold, &q.spots)
+        {
             return None;
         }
         Some(Quartet {
@@ -414,6 +422,79 @@ impl LedMarker {
                 .is_none_or(|ground| ground < dark || board < BOARD_VS_GROUND * ground)
     }
 }
+
+impl LedMarker {
+    /// Whether the board holds no bright thing but its four LEDs: of a grid of
+    /// [`CLEAR_GRID`]² points over it, those clear of the LEDs (by [`CLEAR_UNITS`] on the
+    /// board, and by their spot's half size and [`CLEAR_PX`] in the image, past the bloom),
+    /// at most [`MAX_BRIGHT_SAMPLES`] at or above [`BRIGHT`] of the spots' threshold. Four
+    /// specks of a printed chessboard, of a polka-dot poster or of sunlit gravel fit the
+    /// pattern now and then; the board round them is never black.
+    fn board_is_clear(
+        &self,
+        gray: &crate::image::ImageView<'_, u8>,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        threshold: u8,
+        spots: &[Spot; 4],
+    ) -> bool {
+        if gray.width() < 2 || gray.height() < 2 {
+            return true;
+        }
+        let u = UNIT * self.layout.side_m;
+        let (w, h) = (gray.width() as f64 - 1.0, gray.height() as f64 - 1.0);
+        let bright = BRIGHT * f64::from(threshold);
+        let mut count = 0;
+        for i in 0..CLEAR_GRID {
+            for j in 0..CLEAR_GRID {
+                let step = 2.0 * CLEAR_HALF_UNITS / (CLEAR_GRID - 1) as f64;
+                let (x, y) = (
+                    -CLEAR_HALF_UNITS + i as f64 * step,
+                    -CLEAR_HALF_UNITS + j as f64 * step,
+                );
+                if LAYOUT
+                    .iter()
+                    .any(|&(lx, ly)| (x - lx).powi(2) + (y - ly).powi(2) < CLEAR_UNITS.powi(2))
+                {
+                    continue;
+                }
+                let Some(p) = camera.project(&pose.apply(&Vector3::new(x * u, y * u, 0.0))) else {
+                    continue;
+                };
+                if !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w && p.y <= h) {
+                    continue;
+                }
+                if spots
+                    .iter()
+                    .any(|s| (p - s.center_px).norm() < 0.5 * s.size_px + CLEAR_PX)
+                {
+                    continue;
+                }
+                if sample_bilinear(gray, p.x, p.y) >= bright {
+                    count += 1;
+                    if count > MAX_BRIGHT_SAMPLES {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+}
+
+/// The grid of [`LedMarker::board_is_clear`]: points a side...
+const CLEAR_GRID: usize = 9;
+/// ... over ±this many units (the board's edge is at ±23; a pose whose tilt is off by some
+/// degrees, as a far pattern's is, must not put a sample on the ground beyond it).
+const CLEAR_HALF_UNITS: f64 = 16.0;
+/// Points this close to an LED on the board, units, are not sampled...
+const CLEAR_UNITS: f64 = 3.0;
+/// ... nor those this far past a spot's half size in the image, pixels (the bloom).
+const CLEAR_PX: f64 = 4.0;
+/// A sample this share of the spots' threshold is bright...
+const BRIGHT: f64 = 0.6;
+/// ... and the board may hold this many (a glint, a leaf).
+const MAX_BRIGHT_SAMPLES: usize = 2;
 
 /// The board is dark below this share of the spots' threshold (our renderer's black board
 /// by day: 58 of 215, 0.27)...

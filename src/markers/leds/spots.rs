@@ -4,10 +4,11 @@
 //! and by day only sunlit glints and white things do. So:
 //! 1. the threshold is relative to the frame: T = max(`min_level`, brightest − `drop`), and a
 //!    frame whose brightest pixel is below `min_level` has no spots;
-//! 2. pixels ≥ T are grouped into 8-connected components by runs: each row's runs are found
-//!    (32-pixel blocks below T are skipped whole) and joined to the previous row's runs they
-//!    touch through a union–find on run indices, so the cost follows the bright area, not the
-//!    frame (a frame with more runs than [`MAX_RUNS`] is a sunlit scene the LEDs cannot be told
+//! 2. pixels ≥ T are grouped into components by runs: each row's runs are found (32-pixel
+//!    blocks below T are skipped whole) and joined to the runs of this row and the two above
+//!    that they touch or nearly touch (gaps up to 2 pixels and one row: a motion-blurred LED's
+//!    streak broken into dashes is one spot) through a union–find on run indices, so the cost
+//!    follows the bright area, not the frame (a frame with more runs than [`MAX_RUNS`] is a sunlit scene the LEDs cannot be told
 //!    from: it gives no spots, rather than unbounded work);
 //! 3. each component is checked: not larger than `max_area_px`, round enough
 //!    (bounding-box fill and aspect, from `round_from_px` up: motion blur stretches an LED,
@@ -16,7 +17,11 @@
 //!    its peak (an LED on its black board; a glint on a white roof fails);
 //! 4. its centre (`spot_center`): the centroid, above the ring's lower quartile, of the
 //!    pixels reached from its core by walking downhill: the saturated core and its bloom fall
-//!    off from their centre, a bright edge beside them rises again and is left out.
+//!    off from their centre, a bright edge beside them rises again and is left out (a streak,
+//!    more than [`STREAK_ASPECT`] long, is centred on its pixels above T);
+//! 5. the spots are ranked by how much they stand out from their ring (an LED one pixel wide
+//!    at 10 m as much as a near one; the white specks of a print, however many, less) and the
+//!    first [`MAX_SPOTS`] kept.
 //!
 //! The buffers live in [`SpotScratch`] and are reused from frame to frame.
 
@@ -29,8 +34,13 @@ use crate::image::ImageView;
 pub const MAX_RUNS: usize = 20_000;
 /// Most spots kept from a frame (the brightest by their summed excess over T).
 pub const MAX_SPOTS: usize = 32;
-/// Longest side over shortest of a spot's box.
-pub const MAX_ASPECT: f64 = 4.0;
+/// Longest side over shortest of a spot's box (a motion-blurred LED is a streak).
+pub const MAX_ASPECT: f64 = 10.0;
+/// A spot this elongated is a streak: centred on its pixels above the threshold (its ends
+/// and middle need not fall off from one core).
+pub const STREAK_ASPECT: f64 = 2.0;
+/// Bright pixels this far apart in a row, or a row apart, are one spot.
+const GAP: u32 = 2;
 /// Least share of a spot's box it fills.
 pub const MIN_FILL: f64 = 0.3;
 
@@ -77,6 +87,11 @@ pub struct Spot {
     pub weight: f64,
     /// Its box's larger side, pixels.
     pub size_px: f64,
+    /// Its box's width and height, pixels.
+    pub box_px: (u32, u32),
+    /// Its peak above the mean of the ring round it: how much it stands out (an LED on its
+    /// black board by day: about 175 of 255; a white square of a printed chessboard: 85).
+    pub contrast: f64,
 }
 
 impl crate::markers::quartet::Blob for Spot {
@@ -86,6 +101,10 @@ impl crate::markers::quartet::Blob for Spot {
 
     fn area_px(&self) -> u32 {
         self.area_px
+    }
+
+    fn box_px(&self) -> (u32, u32) {
+        self.box_px
     }
 }
 
@@ -188,9 +207,10 @@ fn spot_center(image: &ImageView<'_, u8>, b: &Blob, t: u8, bg: f64) -> Option<Ve
         return None;
     }
     let core = Vector2::new(su / sw, sv / sw);
-    let half = (b.c1 - b.c0).max(b.r1 - b.r0) as i32 / 2;
+    let (bw, bh) = (b.c1 - b.c0, b.r1 - b.r0);
+    let half = bw.max(bh) as i32 / 2;
     let reach = half + 3;
-    if reach > MAX_REACH {
+    if reach > MAX_REACH || f64::from(bw.max(bh)) > STREAK_ASPECT * f64::from(bw.min(bh)) {
         return Some(core);
     }
     let (cc, cr) = (core.x.round() as i32, core.y.round() as i32);
@@ -228,7 +248,8 @@ fn spot_center(image: &ImageView<'_, u8>, b: &Blob, t: u8, bg: f64) -> Option<Ve
     })
 }
 
-/// The spots of `image` into `out` (cleared first), brightest first, at most [`MAX_SPOTS`].
+/// The spots of `image` into `out` (cleared first), the most LED-like first (the most
+/// contrast with the ring round them), at most [`MAX_SPOTS`].
 pub fn find_spots(
     image: &ImageView<'_, u8>,
     params: &SpotParams,
@@ -257,9 +278,13 @@ pub fn find_spots(
     let parent = &mut scratch.parent;
     runs.clear();
     parent.clear();
-    let mut prev = 0..0;
+    // The runs of the two rows above: a streak broken up (an LED's light crossing a rolling
+    // shutter's rows, a motion-blurred one between its brighter ends) is joined across gaps
+    // of up to GAP pixels and one row.
+    let (mut prev, mut prev2) = (0..0, 0..0);
     for r in 0..h {
         if scratch.row_max[r] < t {
+            prev2 = prev;
             prev = runs.len()..runs.len();
             continue;
         }
@@ -290,10 +315,20 @@ pub fn find_spots(
                 c1: c as u32,
             });
             parent.push(id);
-            // 8-connected: a run of the row above touching [c0 − 1, c].
-            for j in prev.clone() {
+            // 8-connected and across gaps: a run of this row ending at most GAP before c0, of
+            // the two rows above touching [c0 − 1 − GAP, c + GAP].
+            let same_row = if id as usize > start {
+                id as usize - 1
+            } else {
+                id as usize
+            };
+            for j in prev2
+                .clone()
+                .chain(prev.clone())
+                .chain(same_row..id as usize)
+            {
                 let p = runs[j];
-                if p.c1 + 1 > c0 as u32 && p.c0 < c as u32 + 1 {
+                if p.c1 + 1 + GAP > c0 as u32 && p.c0 < c as u32 + 1 + GAP {
                     let (a, b) = (find(parent, j as u32), find(parent, id));
                     if a != b {
                         parent[a.max(b) as usize] = a.min(b);
@@ -301,6 +336,7 @@ pub fn find_spots(
                 }
             }
         }
+        prev2 = prev;
         prev = start..runs.len();
     }
 
@@ -401,17 +437,23 @@ pub fn find_spots(
             peak: b.peak,
             weight: b.excess as f64 + f64::from(b.area),
             size_px: bw.max(bh),
+            box_px: (b.c1 - b.c0, b.r1 - b.r0),
+            contrast: f64::from(b.peak) - ring_sum as f64 / f64::from(ring_n.max(1)),
         });
     }
-    // Brightest first (insertion sort: a handful), at most MAX_SPOTS.
-    for i in 1..out.len() {
-        let mut j = i;
-        while j > 0 && out[j - 1].weight < out[j].weight {
-            out.swap(j - 1, j);
-            j -= 1;
-        }
+    // The most LED-like first, at most MAX_SPOTS: those that stand out most from the ring
+    // round them (an LED one pixel wide at 10 m stands out as much as a near one; a white
+    // print's specks, however large, do not), then the brightest by their excess.
+    let order = |a: &Spot, b: &Spot| {
+        b.contrast
+            .total_cmp(&a.contrast)
+            .then(b.weight.total_cmp(&a.weight))
+    };
+    if out.len() > MAX_SPOTS {
+        out.select_nth_unstable_by(MAX_SPOTS - 1, order);
+        out.truncate(MAX_SPOTS);
     }
-    out.truncate(MAX_SPOTS);
+    out.sort_unstable_by(order);
 }
 
 #[cfg(test)]
@@ -450,15 +492,37 @@ mod tests {
         find_spots(&img.view(), &params, &mut scratch, &mut out);
         assert_eq!(scratch.threshold, 215);
         assert_eq!(out.len(), 2, "{out:?}");
-        // The bigger first.
+        // The one that stands out most from its ring first (255 against 250).
         assert!(
-            (out[0].center_px - Vector2::new(150.0, 20.0)).norm() < 0.1,
+            (out[1].center_px - Vector2::new(150.0, 20.0)).norm() < 0.1,
             "{out:?}"
         );
         assert!(
-            (out[1].center_px - Vector2::new(30.3, 40.6)).norm() < 0.3,
+            (out[0].center_px - Vector2::new(30.3, 40.6)).norm() < 0.3,
             "{out:?}"
         );
+        assert!(out[0].contrast > out[1].contrast);
+    }
+
+    #[test]
+    fn a_streak_broken_into_dashes_is_one_spot_centred_on_its_middle() {
+        // A motion-blurred LED as a renderer's (or a rolling shutter's) dashes: 2 px gaps.
+        let mut img = GrayImage::from_fn(120, 60, |c, r| ((c * 7 + r * 13) % 40) as u8);
+        for (x0, x1) in [(40, 44), (46, 52), (54, 57), (59, 64)] {
+            for x in x0..x1 {
+                for r in 30..33 {
+                    img.row_mut(r)[x] = 255;
+                }
+            }
+        }
+        let mut scratch = SpotScratch::default();
+        let mut out = Vec::new();
+        find_spots(&img.view(), &SpotParams::default(), &mut scratch, &mut out);
+        assert_eq!(out.len(), 1, "{out:?}");
+        assert_eq!(out[0].box_px, (24, 3));
+        assert!((out[0].center_px.y - 31.0).abs() < 1e-9);
+        // The dashes' pixels' mean: 927 / 18.
+        assert!((out[0].center_px.x - 51.5).abs() < 1e-9, "{out:?}");
     }
 
     #[test]
