@@ -98,7 +98,7 @@ fn every_flight_is_found_in_99_percent_of_its_frames_with_no_false_pattern() {
         assert!(s.found >= 99, "{name:?}: {} of {}", s.found, s.frames);
         // Eq. 4's confidence is reported with every detection.
         assert_eq!(s.confidence.len(), s.found);
-        assert!(s.confidence.iter().all(|c| (0.3..=1.0).contains(c)));
+        assert!(s.confidence.iter().all(|c| (0.42..=1.0).contains(c)));
         let pos = median(&s.position_pct);
         assert!(
             pos <= 1.0,

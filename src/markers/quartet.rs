@@ -52,8 +52,9 @@ pub struct QuartetParams {
     pub affine_tolerance: f64,
     /// σ² of eq. 4, px² (default 2: four points each off by 0.35 px give c = 0.5).
     pub sigma2_px2: f64,
-    /// Patterns with a lower confidence are rejected (default 0.3: Σeᵢ up to 2.4 px; the
-    /// pattern's own sit above 0.45 in our flights, four lamps that happen to fit below 0.32).
+    /// Patterns with a lower confidence are rejected (default 0.42: Σeᵢ up to 1.7 px; the
+    /// pattern's own sit above 0.45 in our flights and 0.52 on the real-ground ones, four
+    /// lamps that happen to fit below 0.35, a lamp decoy through the night fisheye too).
     pub min_confidence: f64,
     /// Shortest base |LR| in the image, pixels (default 5).
     pub min_base_px: f64,
@@ -75,7 +76,7 @@ impl Default for QuartetParams {
         Self {
             affine_tolerance: 0.2,
             sigma2_px2: 2.0,
-            min_confidence: 0.3,
+            min_confidence: 0.42,
             min_base_px: 5.0,
             max_view_angle_deg: 60.0,
             level_sigma_deg: 2.0,
