@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 pub use crate::geometry::center_and_direction;
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{region_of_box, FrameView, GrayImage, ImageView, Rgb};
-use crate::markers::{AnyFamily, Input, Notes};
+use crate::markers::{AnyFamily, Input, Notes, Reads};
 use crate::pose::{
     better_planar_pose, refine_lm, solve_planar, Correspondence, LmParams, PoseEstimate,
 };
@@ -319,6 +319,7 @@ impl Detector {
             let gray_view = match frame {
                 _ if !reads.gray() => ImageView::default(),
                 FrameView::Gray(v) => *v,
+                FrameView::Bayer(v, _) if reads == Reads::GrayOrMosaic => *v,
                 other => {
                     let t = Instant::now();
                     other.gray_into(&mut self.mosaic_rows, &mut gray);

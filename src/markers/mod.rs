@@ -204,6 +204,11 @@ pub enum Reads {
     Colour,
     /// Both.
     GrayAndColour,
+    /// The gray view, except that a raw Bayer mosaic is read as it came, one photosite a
+    /// pixel, without the gray view's filter (`leds`: an LED saturates every photosite, and
+    /// one that is a pixel wide far away keeps its peak in the mosaic; the gray view's 5-tap
+    /// filter spreads it to 0.39 of it in linear light, below the frame's bright ground).
+    GrayOrMosaic,
 }
 
 impl Reads {
@@ -214,7 +219,7 @@ impl Reads {
 
     /// Whether the family reads colour.
     pub fn colour(&self) -> bool {
-        !matches!(self, Reads::Gray)
+        matches!(self, Reads::Colour | Reads::GrayAndColour)
     }
 }
 

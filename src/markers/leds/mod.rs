@@ -54,7 +54,7 @@ use self::spots::{find_spots, Spot, SpotParams, SpotScratch};
 use super::quartet::{QuartetParams, QuartetSolver, Verified};
 use super::{
     check_positive, render_print, Identified, Input, MarkerError, MarkerFamily, NoteValue, Notes,
-    Scratch,
+    Reads, Scratch,
 };
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{sample_bilinear, GrayImage};
@@ -224,6 +224,10 @@ impl MarkerFamily for LedMarker {
 
     fn keypoints_m(&self) -> &[Vector3<f64>] {
         self.solver.keypoints_m()
+    }
+
+    fn reads(&self) -> Reads {
+        Reads::GrayOrMosaic
     }
 
     fn start_frame(&self, scratch: &mut Scratch<LedScratch>) {

@@ -63,3 +63,32 @@ fn a_rendered_pattern_is_found_with_its_pose() {
         assert!(matches!(c, Some(NoteValue::Number(c)) if c > 0.1), "{c:?}");
     }
 }
+
+#[test]
+fn a_far_pattern_is_found_in_the_raw_mosaic() {
+    // At 9 m each LED is about a photosite wide: the mosaic keeps its saturated peak, which
+    // the gray view's filter would spread below bright ground (sunlit concrete).
+    use crate::sim::{ColorMode, FrameExtras};
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let scene = Scene::with_points(PointPattern::IrLeds, Ground::Concrete, 5);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let family = LedMarker::new(DEFAULT_SIDE_M, LedParams::default()).unwrap();
+    let mut det = Detector::new(plug(family), camera, DetectorParams::default()).unwrap();
+    assert_eq!(det.family().reads(), crate::markers::Reads::GrayOrMosaic);
+    let pos = Vector3::new(0.3, -0.2, 9.0);
+    let truth = MarkerToCamera::look_at(&pos, &Vector3::zeros(), &Vector3::y()).unwrap();
+    let frame = renderer.render_exposure(
+        &scene,
+        std::slice::from_ref(&truth),
+        &SensorParams::default(),
+        11,
+        &FrameExtras::default(),
+        ColorMode::Bayer,
+    );
+    let r = det.detect_frame(&frame.view_as(ColorMode::Bayer)).unwrap();
+    let d = r.detection.expect("found in the mosaic");
+    let err = (d.estimate.marker_to_camera.translation - truth.translation).norm();
+    // Each LED a photosite or two, its centre within about half a pixel on a 23-pixel base:
+    // the range within a few percent.
+    assert!(err < 0.04 * pos.norm(), "{err} m at {} m", pos.norm());
+}
