@@ -74,17 +74,21 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
         .flight
         .scenario(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
     let options = a.options.options()?;
-    // The leds family is its LEDs on the paper's board, rendered self-luminous.
-    let side = match a.family {
-        Family::Leds => crate::markers::leds::DEFAULT_SIDE_M,
-        _ => DEMO_SIDE_M,
-    };
+    // A point family is its points on the paper's board (the LEDs self-luminous, the balls
+    // as spheres).
+    let points = super::family::family_points(a.family);
+    let side = points.map_or(DEMO_SIDE_M, crate::sim::PointPattern::board_side_m);
     let family = a.family.build_with(side, &options)?;
     let symmetry = family.rotational_symmetry();
     let mut scene = scenario.scene(family.as_ref(), 2048);
-    if a.family == Family::Leds {
-        scene = scenario.with_points(scene, crate::sim::PointPattern::IrLeds, side);
+    if let Some(p) = points {
+        scene = scenario.with_points(scene, p, side);
     }
+    // A family that reads colour is shown colour frames.
+    let color = match a.color {
+        ColorMode::Gray if family.reads().colour() => ColorMode::Rgb,
+        c => c,
+    };
     let renderer = Renderer::new(camera.clone(), 3);
     let mut pipeline = FramePipeline {
         detector: Detector::new(
@@ -132,7 +136,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
                 .set_up_hint(Some(mount.up_in_camera(roll, pitch, yaw)));
         }
         let t = Instant::now();
-        let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, a.color);
+        let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, color);
         render_s += t.elapsed().as_secs_f64();
         let name = format!("frame_{i:05}.png");
         let pose = scenario.marker_present.then_some(&scenario.poses[i]);
@@ -143,7 +147,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             &truth,
             pose,
         ));
-        let view = image.view_as(a.color);
+        let view = image.view_as(color);
         let super::detect::Processed { record, result, .. } =
             pipeline.process(i, name.clone(), scenario.time_s(i), Ok(view));
         if let Some(r) = result {

@@ -6,7 +6,9 @@ use clap::Args;
 
 use crate::error::Error;
 use crate::image::{BayerPattern, FrameFormat};
-use crate::markers::{AnyFamily, FamilyOptions, LightMode};
+use crate::markers::balls::colour::HsvRange;
+use crate::markers::{AnyFamily, Family, FamilyOptions, LightMode};
+use crate::sim::PointPattern;
 
 /// The family's options.
 #[derive(Clone, Debug, Args)]
@@ -18,14 +20,28 @@ pub(crate) struct FamilyOptionArgs {
     /// --landing paper003`'s phases.
     #[arg(long, default_value_t = 1.0)]
     pub(crate) delta_m: f64,
+    /// The balls' colours (`balls`): hue from, hue to (degrees, may wrap through 0), least
+    /// saturation and least value (0–1), e.g. `8,45,0.45,0.12` (the default: orange
+    /// table-tennis balls in sun and shade).
+    #[arg(long, value_name = "H0,H1,S,V")]
+    pub(crate) ball_hsv: Option<String>,
 }
 
 impl FamilyOptionArgs {
     /// The options, checked.
     pub(crate) fn options(&self) -> Result<FamilyOptions, Error> {
+        let ball_hsv = match &self.ball_hsv {
+            None => HsvRange::default(),
+            Some(text) => HsvRange::parse(text).ok_or_else(|| {
+                Error::Usage(format!(
+                    "--ball-hsv must be H0,H1,S,V with hues in [0, 360] and S, V in [0, 1], got {text:?}"
+                ))
+            })?,
+        };
         Ok(FamilyOptions {
             light: self.mode,
             delta_m: super::positive("delta-m", self.delta_m)?,
+            ball_hsv,
         })
     }
 }
@@ -47,6 +63,16 @@ impl FrameArgs {
             colour: family.reads().colour(),
             bayer: self.bayer,
         }
+    }
+}
+
+/// The point pattern a point family is rendered as (`sim` and `demo`: the family's own
+/// objects, not a printed marker), `None` for the printed families.
+pub(crate) fn family_points(family: Family) -> Option<PointPattern> {
+    match family {
+        Family::Leds => Some(PointPattern::IrLeds),
+        Family::Balls => Some(PointPattern::Balls),
+        _ => None,
     }
 }
 

@@ -116,10 +116,8 @@ impl FlightGroundArgs {
 }
 
 pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
-    // The leds family is its LEDs: rendered as the point pattern, self-luminous.
-    let points = a
-        .points
-        .or((a.family == Family::Leds).then_some(PointPattern::IrLeds));
+    // A point family is its points: rendered as the point pattern.
+    let points = a.points.or(super::family::family_points(a.family));
     let side = super::positive(
         "side-m",
         a.side_m

@@ -26,6 +26,7 @@
 //! candidates, keypoints paired with marker points, optionally a pose of its own, and its
 //! per-frame [`Notes`], flattened into the output line.
 
+pub mod balls;
 pub mod concentric;
 pub mod helipad;
 pub mod leds;
@@ -41,6 +42,7 @@ use crate::imgproc::contours::Contours;
 use crate::imgproc::integral::RowBand;
 use crate::pose::{Correspondence, PoseEstimate};
 
+pub use balls::{BallMarker, BallParams};
 pub use concentric::{ConcentricMarker, ConcentricParams};
 pub use helipad::{HelipadMarker, HelipadParams};
 pub use leds::{LedMarker, LedParams};
@@ -62,6 +64,9 @@ pub enum Family {
     /// Paper 002's four infrared LEDs on a black board: an isosceles triangle and a fourth
     /// for the confidence.
     Leds,
+    /// Paper 002's four orange table-tennis balls on black cardboard, read from colour or
+    /// the raw Bayer mosaic.
+    Balls,
 }
 
 impl Family {
@@ -72,6 +77,7 @@ impl Family {
             Family::Concentric => "concentric",
             Family::Helipad => "helipad",
             Family::Leds => "leds",
+            Family::Balls => "balls",
         }
     }
 
@@ -99,6 +105,13 @@ impl Family {
                 },
             )?),
             Family::Leds => plug(LedMarker::new(side_m, LedParams::default())?),
+            Family::Balls => plug(BallMarker::new(
+                side_m,
+                BallParams {
+                    hsv: options.ball_hsv,
+                    ..BallParams::default()
+                },
+            )?),
         })
     }
 }
@@ -110,6 +123,8 @@ pub struct FamilyOptions {
     pub light: LightMode,
     /// Paper 003's altitude unit Δ in metres (`helipad`).
     pub delta_m: f64,
+    /// The balls' colours (`balls`).
+    pub ball_hsv: balls::colour::HsvRange,
 }
 
 impl Default for FamilyOptions {
@@ -117,6 +132,7 @@ impl Default for FamilyOptions {
         Self {
             light: LightMode::Auto,
             delta_m: 1.0,
+            ball_hsv: balls::colour::HsvRange::default(),
         }
     }
 }

@@ -106,7 +106,7 @@ pub enum PointPattern {
     /// an isosceles triangle (L, M, R) and a fourth (V) for the confidence check.
     IrLeds,
     /// Paper 002 §4.2: four orange table-tennis balls (40 mm) on black cardboard, spanning
-    /// 40 cm.
+    /// 40 cm, in the `leds` layout (the `balls` family's own, [`crate::markers::balls::BallLayout`]).
     Balls,
     /// Paper 004: red, green, blue and yellow circles on white paper.
     Dots,
@@ -121,7 +121,7 @@ impl PointPattern {
     pub fn board_side_m(self) -> f64 {
         match self {
             PointPattern::IrLeds => crate::markers::leds::DEFAULT_SIDE_M,
-            PointPattern::Balls => 0.48,
+            PointPattern::Balls => crate::markers::balls::DEFAULT_SIDE_M,
             PointPattern::Dots => 0.30,
         }
     }
@@ -168,6 +168,14 @@ impl PointPattern {
             }
             return o;
         }
+        if let PointPattern::Balls = self {
+            let layout = crate::markers::balls::BallLayout { side_m };
+            for (ball, c) in o.balls.iter_mut().zip(layout.centers_m()) {
+                ball.center_m = (c.x, c.y);
+                ball.radius_m = layout.ball_radius_m();
+            }
+            return o;
+        }
         for b in &mut o.balls {
             b.center_m = (b.center_m.0 * scale, b.center_m.1 * scale);
             b.radius_m *= scale;
@@ -195,17 +203,14 @@ impl PointPattern {
                 }
             }
             PointPattern::Balls => {
-                // On a 20 cm circle at 0°, 90°, 200° and 300°.
-                let ball = |deg: f64| {
-                    let a = deg.to_radians();
-                    Ball {
-                        center_m: (0.2 * a.cos(), 0.2 * a.sin()),
-                        radius_m: 0.02,
-                        albedo: ORANGE,
-                    }
+                // Placed by `objects_sized` from the family's layout.
+                let ball = Ball {
+                    center_m: (0.0, 0.0),
+                    radius_m: 0.0,
+                    albedo: ORANGE,
                 };
                 PointObjects {
-                    balls: vec![ball(0.0), ball(90.0), ball(200.0), ball(300.0)],
+                    balls: vec![ball; 4],
                     ..Default::default()
                 }
             }

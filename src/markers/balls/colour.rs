@@ -1,0 +1,228 @@
+//! The balls' colour: a binary look-up table of candidate ball colours (paper 002 §4.2), 32
+//! levels a channel (32³ bits, 4 KiB), built from a range of hue, saturation and value.
+//!
+//! A colour (R, G, B), 8-bit as the camera encodes it, is a ball's when its hue lies in
+//! [`HsvRange::hue_deg`] (degrees, 0 red, 60 yellow), its saturation (max − min)/max is at
+//! least [`HsvRange::min_saturation`] and its value max/255 at least [`HsvRange::min_value`].
+//! The table answers for the centre of each 8×8×8 cell of the RGB cube (the levels 4, 12, …,
+//! 252), so a colour within 4 levels of the range's border may fall either way. The default
+//! is an orange table-tennis ball in daylight and shade: hue 8°–45° (the ball in sunlight sits
+//! near 30°; its shaded side and a warm dusk move it toward red), saturation from 0.45 (the
+//! highlight desaturates it), value from 0.12 (shade and dusk).
+
+use serde::{Deserialize, Serialize};
+
+use crate::markers::MarkerError;
+
+/// Levels a channel in the table.
+pub const LEVELS: usize = 32;
+
+/// A range of colours in HSV.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HsvRange {
+    /// Hue from, to, degrees (the range may wrap through 0: (340, 20) is red).
+    pub hue_deg: (f64, f64),
+    /// Least saturation, in [0, 1].
+    pub min_saturation: f64,
+    /// Least value (the brightest channel over 255), in [0, 1].
+    pub min_value: f64,
+}
+
+impl Default for HsvRange {
+    fn default() -> Self {
+        Self {
+            hue_deg: (8.0, 45.0),
+            min_saturation: 0.45,
+            min_value: 0.12,
+        }
+    }
+}
+
+impl HsvRange {
+    /// Parses `H0,H1,S,V` (degrees, degrees, share, share), the `--ball-hsv` option.
+    pub fn parse(text: &str) -> Option<Self> {
+        let v: Vec<f64> = text
+            .split(',')
+            .map(|s| s.trim().parse::<f64>().ok())
+            .collect::<Option<_>>()?;
+        let [h0, h1, s, val] = v[..] else {
+            return None;
+        };
+        let r = Self {
+            hue_deg: (h0, h1),
+            min_saturation: s,
+            min_value: val,
+        };
+        r.check().ok().map(|_| r)
+    }
+
+    /// Whether the range is usable: hues in [0, 360], shares in [0, 1].
+    pub fn check(&self) -> Result<(), MarkerError> {
+        let hue = |name, v: f64| {
+            if (0.0..=360.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(MarkerError::Invalid {
+                    name,
+                    value: v,
+                    must: "a hue in [0, 360] degrees",
+                })
+            }
+        };
+        let share = |name, v: f64| {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(MarkerError::Invalid {
+                    name,
+                    value: v,
+                    must: "in [0, 1]",
+                })
+            }
+        };
+        hue("ball_hsv.hue_from", self.hue_deg.0)?;
+        hue("ball_hsv.hue_to", self.hue_deg.1)?;
+        share("ball_hsv.min_saturation", self.min_saturation)?;
+        share("ball_hsv.min_value", self.min_value)
+    }
+
+    /// Whether the colour (R, G, B) lies in the range (exactly, not through the table).
+    pub fn contains(&self, rgb: [u8; 3]) -> bool {
+        let [r, g, b] = rgb.map(f64::from);
+        let max = r.max(g).max(b);
+        let min = r.min(g).min(b);
+        if max <= 0.0 || max / 255.0 < self.min_value {
+            return false;
+        }
+        let s = (max - min) / max;
+        if s < self.min_saturation || max == min {
+            return false;
+        }
+        let d = max - min;
+        let h = if max == r {
+            60.0 * ((g - b) / d)
+        } else if max == g {
+            60.0 * ((b - r) / d + 2.0)
+        } else {
+            60.0 * ((r - g) / d + 4.0)
+        }
+        .rem_euclid(360.0);
+        let (h0, h1) = self.hue_deg;
+        if h0 <= h1 {
+            (h0..=h1).contains(&h)
+        } else {
+            h >= h0 || h <= h1
+        }
+    }
+}
+
+/// The binary table: bit (r >> 3, g >> 3, b >> 3) says whether that cell is a ball's colour.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColourTable {
+    bits: Vec<u64>,
+}
+
+impl ColourTable {
+    /// The table of `range`.
+    pub fn new(range: &HsvRange) -> Self {
+        let mut bits = vec![0u64; LEVELS * LEVELS * LEVELS / 64];
+        for r in 0..LEVELS {
+            for g in 0..LEVELS {
+                for b in 0..LEVELS {
+                    let centre = |i: usize| (i * 8 + 4) as u8;
+                    if range.contains([centre(r), centre(g), centre(b)]) {
+                        let i = (r * LEVELS + g) * LEVELS + b;
+                        bits[i / 64] |= 1 << (i % 64);
+                    }
+                }
+            }
+        }
+        Self { bits }
+    }
+
+    /// Whether (R, G, B) is a ball's colour.
+    #[inline(always)]
+    pub fn test(&self, r: u8, g: u8, b: u8) -> bool {
+        let i =
+            ((usize::from(r >> 3) * LEVELS) + usize::from(g >> 3)) * LEVELS + usize::from(b >> 3);
+        self.bits[i / 64] >> (i % 64) & 1 == 1
+    }
+
+    /// How many of the 32³ cells are a ball's.
+    pub fn count(&self) -> u32 {
+        self.bits.iter().map(|w| w.count_ones()).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_agrees_with_the_range_on_a_grid_of_colours() {
+        let range = HsvRange::default();
+        let table = ColourTable::new(&range);
+        // Every cell centre exactly; off-centre colours only where no corner of their cell
+        // lies on the other side of the range's border.
+        let mut checked = 0;
+        for r in (0..=255u32).step_by(5) {
+            for g in (0..=255u32).step_by(5) {
+                for b in (0..=255u32).step_by(5) {
+                    let c = [r as u8, g as u8, b as u8];
+                    let cell = c.map(|v| v & !7);
+                    let corners: Vec<bool> = (0..8)
+                        .map(|k| {
+                            let pick = |i: usize| cell[i] + if k >> i & 1 == 1 { 7 } else { 0 };
+                            range.contains([pick(0), pick(1), pick(2)])
+                        })
+                        .collect();
+                    if corners.iter().all(|&x| x == corners[0]) {
+                        assert_eq!(table.test(c[0], c[1], c[2]), corners[0], "{c:?}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 100_000, "{checked}");
+    }
+
+    #[test]
+    fn orange_is_a_balls_colour_and_its_neighbours_are_not() {
+        let table = ColourTable::new(&HsvRange::default());
+        // The renderer's ball, sunlit and shaded; a dusk-lit one.
+        for c in [[237, 149, 56], [120, 70, 20], [90, 40, 12]] {
+            assert!(table.test(c[0], c[1], c[2]), "{c:?}");
+        }
+        // Red, yellow, white, gray, brown soil, skin-like low saturation, grass, sky.
+        for c in [
+            [220, 30, 30],
+            [230, 220, 40],
+            [250, 250, 250],
+            [128, 128, 128],
+            [120, 100, 80],
+            [200, 160, 140],
+            [60, 140, 40],
+            [90, 140, 220],
+        ] {
+            assert!(!table.test(c[0], c[1], c[2]), "{c:?}");
+        }
+        assert!(table.count() > 0 && table.count() < 32 * 32 * 32 / 10);
+    }
+
+    #[test]
+    fn the_option_parses_and_checks() {
+        let r = HsvRange::parse("350, 20, 0.5, 0.2").unwrap();
+        assert_eq!(r.hue_deg, (350.0, 20.0));
+        assert!(r.contains([220, 30, 40]), "a red through 0");
+        for bad in [
+            "",
+            "1,2,3",
+            "10,40,1.5,0.2",
+            "10,400,0.5,0.2",
+            "a,b,c,d",
+            "1,2,3,4,5",
+        ] {
+            assert!(HsvRange::parse(bad).is_none(), "{bad}");
+        }
+    }
+}

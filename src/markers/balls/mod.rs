@@ -1,0 +1,432 @@
+//! The `balls` family: paper 002's four orange table-tennis balls on black cardboard (§4.2),
+//! read straight from a colour frame or the raw Bayer mosaic, never demosaiced.
+//!
+//! The pattern ([`BallLayout`], one definition for the family and the renderer's
+//! `--points balls`): the `leds` layout ([`super::quartet`]: L (−19, −8), M (0, 16),
+//! R (19, −8), V (6, 0) in units of S/46) on a board of side S = 0.4842 m, which makes it 40 cm
+//! across as in the paper; each ball 1.9 units in radius (the 40 mm ball at that size), resting
+//! on the board, so its centre, the keypoint, stands a radius above it: the four are coplanar
+//! with one another, not with the board.
+//!
+//! Detection (each step a tested function):
+//! 1. regions ([`regions`]): the ball colour's binary table ([`colour`], from an HSV range,
+//!    `--ball-hsv`) tested every 4th pixel in x and y (every 2nd 2×2 cell of a mosaic, its
+//!    colour read from the cell), a flood fill from each hit with its bounding box and contour;
+//! 2. each region of a feasible size tested for a circle by the Randomized Hough Transform
+//!    ([`rht`]) on its contour; its centre then corrected for the sphere ([`sphere_center`]:
+//!    the image of a sphere is not centred on the image of its centre: by a pixel and more
+//!    within half a metre near the edge of a wide lens, which the paper's bounding-box centre
+//!    ignores);
+//! 3. the largest circles (at most [`MAX_BALLS`]) labelled and verified as the `leds` four
+//!    are ([`super::quartet`]: the isosceles P3P on L, M, R, the fourth as eq. 4's confidence),
+//!    then LM with the balls' 3D centres.
+
+pub mod colour;
+pub mod regions;
+pub mod rht;
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use self::colour::{ColourTable, HsvRange};
+use self::regions::{colour_centroid, find_regions, Region, RegionScratch};
+use self::rht::{find_circle, RhtParams, RhtScratch};
+use super::quartet::{Blob, QuartetParams, QuartetSolver, Verified, UNIT};
+use super::{
+    check_positive, render_print_levels, Identified, Input, MarkerError, MarkerFamily, NoteValue,
+    Notes, Reads, Scratch,
+};
+use crate::geometry::Camera;
+use crate::image::{FrameView, GrayImage};
+use crate::pose::{Correspondence, PoseEstimate};
+
+/// The board for the paper's 40 cm pattern: 0.40 · 46/38 m.
+pub const DEFAULT_SIDE_M: f64 = 0.40 * 46.0 / 38.0;
+/// A ball's radius, units (a 40 mm ball on the default board).
+pub const BALL_RADIUS: f64 = 1.9;
+/// Most ball candidates kept from a frame (the largest).
+pub const MAX_BALLS: usize = 24;
+
+/// The pattern for a board of side `side_m`, the one definition the family and the renderer
+/// share.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallLayout {
+    /// Board side, metres.
+    pub side_m: f64,
+}
+
+impl BallLayout {
+    /// The balls' centres L, M, R, V, marker frame, metres (a radius above the board).
+    pub fn centers_m(&self) -> [Vector3<f64>; 4] {
+        super::quartet::layout_m(self.side_m, BALL_RADIUS)
+    }
+
+    /// A ball's radius, metres.
+    pub fn ball_radius_m(&self) -> f64 {
+        BALL_RADIUS * UNIT * self.side_m
+    }
+}
+
+/// Detection parameters of the `balls` family.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BallParams {
+    /// The balls' colours.
+    pub hsv: HsvRange,
+    /// Smallest ball's radius, pixels (default 2.5: the 4-pixel grid hits every ball from 3).
+    pub min_radius_px: f64,
+    /// Largest ball's radius, pixels (default 120).
+    pub max_radius_px: f64,
+    /// Regions up to this radius, pixels, are too small for a circle test and pass on their
+    /// shape alone (default 4: a box near square and filled as a disc fills it).
+    pub small_radius_px: f64,
+    /// The circle test.
+    pub rht: RhtParams,
+    /// Correct each ball's image centre for the sphere (default true).
+    pub sphere_correction: bool,
+    /// The labelling, verification and pose (shared with `leds`).
+    #[serde(flatten)]
+    pub quartet: QuartetParams,
+}
+
+impl Default for BallParams {
+    fn default() -> Self {
+        Self {
+            hsv: HsvRange::default(),
+            min_radius_px: 2.5,
+            max_radius_px: 120.0,
+            small_radius_px: 4.0,
+            rht: RhtParams::default(),
+            sphere_correction: true,
+            quartet: QuartetParams::default(),
+        }
+    }
+}
+
+/// A ball found in the image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ball {
+    /// The image of its centre (sphere-corrected when enabled), pixels.
+    pub center_px: Vector2<f64>,
+    /// The outline circle's centre, pixels.
+    pub circle_center_px: Vector2<f64>,
+    /// The outline circle's radius, pixels.
+    pub radius_px: f64,
+    /// Its region's area, pixels.
+    pub area_px: u32,
+    /// Its region's box, pixels.
+    pub box_px: (u32, u32),
+}
+
+impl Blob for Ball {
+    fn center_px(&self) -> Vector2<f64> {
+        self.center_px
+    }
+
+    fn area_px(&self) -> u32 {
+        self.area_px
+    }
+
+    fn box_px(&self) -> (u32, u32) {
+        self.box_px
+    }
+}
+
+/// Four balls labelled L, M, R, V; once verified, with the poses the fourth confirms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallQuartet {
+    /// The balls, L, M, R, V.
+    pub balls: [Ball; 4],
+    /// The verification.
+    pub verified: Verified,
+}
+
+/// The family's per-frame state.
+#[derive(Clone, Debug, Default)]
+pub struct BallScratch {
+    regions: RegionScratch,
+    found_regions: Vec<Region>,
+    rht: RhtScratch,
+    balls: Vec<Ball>,
+    labelled: Vec<([u8; 4], f64)>,
+    /// The detection's confidence (eq. 4), when there was one.
+    pub confidence: Option<f64>,
+}
+
+/// The `balls` pattern on a board of a given side.
+#[derive(Clone, Debug)]
+pub struct BallMarker {
+    layout: BallLayout,
+    params: BallParams,
+    table: ColourTable,
+    solver: QuartetSolver,
+}
+
+impl BallMarker {
+    /// The pattern on a board of side `side_m` metres.
+    pub fn new(side_m: f64, params: BallParams) -> Result<Self, MarkerError> {
+        check_positive("side_m", side_m)?;
+        check_positive("min_radius_px", params.min_radius_px)?;
+        check_positive("max_radius_px", params.max_radius_px)?;
+        params.hsv.check()?;
+        let layout = BallLayout { side_m };
+        Ok(Self {
+            layout,
+            params,
+            table: ColourTable::new(&params.hsv),
+            solver: QuartetSolver::new(layout.centers_m(), params.quartet)?,
+        })
+    }
+
+    /// The layout.
+    pub fn layout(&self) -> BallLayout {
+        self.layout
+    }
+
+    /// The ball a region holds, if it is one: a feasible size, then a circle by the RHT
+    /// (small regions by their box's shape), its centre corrected for the sphere.
+    fn ball_of(
+        &self,
+        frame: &FrameView<'_>,
+        region: &Region,
+        camera: &Camera,
+        seed: u64,
+        rht: &mut RhtScratch,
+    ) -> Option<Ball> {
+        if region.truncated {
+            return None;
+        }
+        let p = &self.params;
+        let [x0, x1, y0, y1] = region.box_px;
+        let (bw, bh) = (x1 - x0, y1 - y0);
+        let r_area = (region.area_px() / std::f64::consts::PI).sqrt();
+        if !(r_area >= 0.8 * p.min_radius_px && r_area <= p.max_radius_px) {
+            return None;
+        }
+        let circle = if r_area <= p.small_radius_px {
+            // Too few contour points for a circle test: a box near square, filled as a disc,
+            // centred on its colour (sub-pixel, where its box is whole sites).
+            let (lo, hi) = (bw.min(bh) as f64, bw.max(bh) as f64);
+            let fill = region.area_px() / (lo * hi);
+            if hi > 1.6 * lo + 1.0 || fill < 0.5 {
+                return None;
+            }
+            let centre = colour_centroid(frame, region).unwrap_or(region.box_center_px());
+            (centre, r_area)
+        } else {
+            let site = f64::from(region.site_px);
+            let range = (0.6 * r_area, 1.6 * r_area + site);
+            let c = find_circle(&region.contour, site, range, &p.rht, seed, rht)?;
+            // The contour's sites lie half a site inside the outline.
+            (c.center, c.radius + 0.5 * site)
+        };
+        let (center, radius) = circle;
+        let corrected = if p.sphere_correction {
+            sphere_center(camera, center, radius).unwrap_or(center)
+        } else {
+            center
+        };
+        Some(Ball {
+            center_px: corrected,
+            circle_center_px: center,
+            radius_px: radius,
+            area_px: region.area_px() as u32,
+            box_px: (bw, bh),
+        })
+    }
+}
+
+/// The image of a sphere's centre from its outline's circle (`center`, `radius`, pixels).
+/// The outline is the image of a cone of rays tangent to the sphere, whose axis passes through
+/// the sphere's centre; in the plane holding the axis and the optical axis the cone's two
+/// extreme rays are symmetric about the axis. They are the rays through the outline's two
+/// points on the line from the principal point through `center` (the radial direction, along
+/// which perspective stretches the outline): their bisector is the axis, projected back
+/// through the camera (its distortion included). `None` when a ray does not exist.
+pub fn sphere_center(camera: &Camera, center: Vector2<f64>, radius: f64) -> Option<Vector2<f64>> {
+    let pp = Vector2::new(camera.cx(), camera.cy());
+    let radial = center - pp;
+    let dir = if radial.norm() > 1e-9 {
+        radial / radial.norm()
+    } else {
+        return Some(center);
+    };
+    let a = camera.unproject(center - radius * dir)?.normalize();
+    let b = camera.unproject(center + radius * dir)?.normalize();
+    camera.project(&(a + b))
+}
+
+impl MarkerFamily for BallMarker {
+    type Candidate = BallQuartet;
+    type Scratch = BallScratch;
+
+    fn name(&self) -> &'static str {
+        "balls"
+    }
+
+    fn side_m(&self) -> f64 {
+        self.layout.side_m
+    }
+
+    fn texture(&self, px: usize) -> GrayImage {
+        // The board black, each ball's disc at the luminance of its orange.
+        let centers = self.layout.centers_m();
+        let r2 = self.layout.ball_radius_m().powi(2);
+        render_print_levels(px, self.layout.side_m, 0, 165, |x, y| {
+            centers
+                .iter()
+                .any(|c| (x - c.x).powi(2) + (y - c.y).powi(2) <= r2)
+        })
+    }
+
+    fn svg(&self) -> String {
+        // A gluing template: the board, each ball's footprint with a cross at its centre, and
+        // the centres in millimetres from the board's centre (x right, y up).
+        let s = self.layout.side_m * 1000.0;
+        let rad = self.layout.ball_radius_m() * 1000.0;
+        let mut out = format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{s}mm\" height=\"{s}mm\" viewBox=\"0 0 {s} {s}\">\n\
+<rect x=\"0\" y=\"0\" width=\"{s}\" height=\"{s}\" fill=\"#000\"/>\n"
+        );
+        let font = s / 60.0;
+        for (c, name) in self.layout.centers_m().iter().zip(["L", "M", "R", "V"]) {
+            let (x, y) = (c.x * 1000.0, c.y * 1000.0);
+            let (u, v) = (s / 2.0 + x, s / 2.0 - y);
+            out.push_str(&format!(
+                "<circle cx=\"{u:.2}\" cy=\"{v:.2}\" r=\"{rad:.2}\" fill=\"none\" stroke=\"#f80\" stroke-width=\"{sw:.2}\"/>\n\
+<path d=\"M{a:.2} {v:.2}H{b:.2}M{u:.2} {c:.2}V{d:.2}\" stroke=\"#fff\" stroke-width=\"{sw:.2}\"/>\n\
+<text x=\"{tx:.2}\" y=\"{ty:.2}\" text-anchor=\"{anchor}\" fill=\"#fff\" font-family=\"sans-serif\" font-size=\"{font:.2}\">{name} ({x:.1}, {y:.1}) mm</text>\n",
+                a = u - 0.3 * rad,
+                b = u + 0.3 * rad,
+                c = v - 0.3 * rad,
+                d = v + 0.3 * rad,
+                sw = rad / 20.0,
+                tx = if x > 0.0 { u - 1.2 * rad } else { u + 1.2 * rad },
+                anchor = if x > 0.0 { "end" } else { "start" },
+                ty = v - 1.2 * rad,
+            ));
+        }
+        out.push_str("</svg>\n");
+        out
+    }
+
+    fn keypoints_m(&self) -> &[Vector3<f64>] {
+        self.solver.keypoints_m()
+    }
+
+    fn reads(&self) -> Reads {
+        Reads::Colour
+    }
+
+    fn start_frame(&self, scratch: &mut Scratch<BallScratch>) {
+        scratch.own.confidence = None;
+    }
+
+    fn solves_own_pose(&self) -> bool {
+        true
+    }
+
+    fn candidates(
+        &self,
+        input: &Input<'_>,
+        scratch: &mut Scratch<BallScratch>,
+        out: &mut Vec<BallQuartet>,
+    ) {
+        let (Some(camera), Some(frame)) = (scratch.context.camera.clone(), input.colour) else {
+            return;
+        };
+        let own = &mut scratch.own;
+        find_regions(
+            &frame,
+            &self.table,
+            &mut own.regions,
+            &mut own.found_regions,
+        );
+        own.balls.clear();
+        for (k, region) in own.found_regions.iter().enumerate() {
+            if let Some(b) = self.ball_of(&frame, region, &camera, k as u64, &mut own.rht) {
+                own.balls.push(b);
+            }
+        }
+        // The largest first (the paper takes the four largest that pass), at most MAX_BALLS.
+        own.balls
+            .sort_unstable_by(|a, b| b.radius_px.total_cmp(&a.radius_px));
+        own.balls.truncate(MAX_BALLS);
+        self.solver.labellings(&mut own.balls, &mut own.labelled);
+        let min = self.params.quartet.min_confidence;
+        for &(ids, _) in own.labelled.iter() {
+            let balls = ids.map(|i| own.balls[usize::from(i)]);
+            let centers = balls.map(|b| b.center_px);
+            let rays = centers.map(|c| camera.unproject(c));
+            let Some(v) = self.solver.verify(&centers, &rays, &camera) else {
+                continue;
+            };
+            if v.confidence >= min {
+                let at = out.partition_point(|o| o.verified.confidence >= v.confidence);
+                out.insert(at, BallQuartet { balls, verified: v });
+            }
+        }
+    }
+
+    fn identify(
+        &self,
+        _frame: &Input<'_>,
+        _scratch: &mut Scratch<BallScratch>,
+        candidate: &BallQuartet,
+    ) -> Option<Identified<BallQuartet>> {
+        Some(Identified {
+            candidate: *candidate,
+            score: candidate.verified.confidence,
+        })
+    }
+
+    fn keypoints(
+        &self,
+        _frame: &Input<'_>,
+        _camera: &Camera,
+        identified: &Identified<BallQuartet>,
+        _scratch: &mut Scratch<BallScratch>,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.extend(
+            identified
+                .candidate
+                .balls
+                .iter()
+                .zip(self.solver.keypoints_m())
+                .map(|(b, m)| Correspondence {
+                    marker_m: *m,
+                    image_px: b.center_px,
+                }),
+        );
+        true
+    }
+
+    fn direct_pose(
+        &self,
+        frame: &Input<'_>,
+        camera: &Camera,
+        identified: &Identified<BallQuartet>,
+        scratch: &mut Scratch<BallScratch>,
+        out: &mut Vec<Correspondence>,
+    ) -> Option<PoseEstimate> {
+        self.keypoints(frame, camera, identified, scratch, out);
+        let v = &identified.candidate.verified;
+        let estimate = self
+            .solver
+            .refine(out, camera, v, scratch.context.up_camera)?;
+        scratch.own.confidence = Some(v.confidence);
+        Some(estimate)
+    }
+
+    fn notes(&self, scratch: &Scratch<BallScratch>, out: &mut Notes) {
+        let own = &scratch.own;
+        out.set("balls", NoteValue::Number(own.balls.len() as f64));
+        if let Some(c) = own.confidence {
+            out.set("confidence", NoteValue::Number(c));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
