@@ -260,6 +260,73 @@ pub fn lamp_distractors(side_m: f64, daylight: bool, seed: u64) -> Vec<Led> {
     out
 }
 
+/// Orange things that are not the `balls` pattern, for its false-positive tests (marker frame,
+/// round a board of side `side_m`): a single table-tennis ball, three in a row, two traffic
+/// cones seen from above (orange discs 13 cm in radius), six autumn leaves (each two or three
+/// overlapping discs of an orange-brown, an elongated blob), and a decoy of four balls laid
+/// out as the pattern 1.3 times larger with its fourth mirrored.
+pub fn orange_distractors(side_m: f64, seed: u64) -> PointObjects {
+    let mut rng = SplitMix64::new(seed ^ 0x0000_FA11_5EED);
+    let orange = [0.85, 0.30, 0.04];
+    let ball = |x: f64, y: f64| Ball {
+        center_m: (x, y),
+        radius_m: 0.02,
+        albedo: orange,
+    };
+    let away = |rng: &mut SplitMix64, near: f64, far: f64| {
+        let r = rng.range(near, far);
+        let a = rng.range(0.0, std::f64::consts::TAU);
+        (r * a.cos(), r * a.sin())
+    };
+    let near = 0.75 * side_m + 0.3;
+    let mut out = PointObjects::default();
+    let (x, y) = away(&mut rng, near, near + 1.5);
+    out.balls.push(ball(x, y));
+    let (x, y) = away(&mut rng, near, near + 1.5);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    for k in -1..=1 {
+        let d = 0.15 * f64::from(k);
+        out.balls.push(ball(x + d * turn.cos(), y + d * turn.sin()));
+    }
+    for _ in 0..2 {
+        let (x, y) = away(&mut rng, near + 0.3, near + 2.0);
+        out.dots.push(Dot {
+            center_m: (x, y),
+            radius_m: 0.13,
+            albedo: [0.90, 0.28, 0.03],
+        });
+    }
+    for _ in 0..6 {
+        let (x, y) = away(&mut rng, near, near + 2.0);
+        let turn = rng.range(0.0, std::f64::consts::TAU);
+        let r = rng.range(0.015, 0.03);
+        let albedo = [
+            rng.range(0.5, 0.8),
+            rng.range(0.18, 0.3),
+            rng.range(0.02, 0.06),
+        ];
+        for k in 0..rng.below(2) + 2 {
+            let d = 1.2 * r * k as f64;
+            out.dots.push(Dot {
+                center_m: (x + d * turn.cos(), y + d * turn.sin()),
+                radius_m: r,
+                albedo,
+            });
+        }
+    }
+    // The decoy: the pattern's L, M, R scaled by 1.3, its V mirrored across the axis.
+    let (ox, oy) = away(&mut rng, near + 0.8, near + 2.0);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    let u = crate::markers::quartet::UNIT * side_m * 1.3;
+    let [l, m, r, v] = crate::markers::quartet::LAYOUT;
+    for (x, y) in [l, m, r, (-v.0, v.1)] {
+        let (s, c) = f64::sin_cos(turn);
+        let (x, y) = (x * u, y * u);
+        out.balls.push(ball(ox + c * x - s * y, oy + s * x + c * y));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

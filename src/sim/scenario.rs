@@ -172,6 +172,9 @@ pub enum CameraPreset {
     Phantom720,
     /// 1280×1024, 140° equidistant fisheye, as in paper 003.
     Fisheye1280,
+    /// 640×480, 48° across the diagonal (39.2° horizontal): paper 002's PointGrey FireFly
+    /// colour camera for the table-tennis balls (a ball 3 px in radius at 6 m).
+    Firefly640,
 }
 
 impl CameraPreset {
@@ -188,6 +191,12 @@ impl CameraPreset {
                 })
             }
             CameraPreset::Phantom720 => Camera::from_hfov(1280, 720, 94.0),
+            // tan(39.2°/2) = tan(24°)·640/800.
+            CameraPreset::Firefly640 => Camera::from_hfov(
+                640,
+                480,
+                2.0 * (24f64.to_radians().tan() * 0.8).atan().to_degrees(),
+            ),
             CameraPreset::Fisheye1280 => Camera::from_hfov_with_lens(
                 1280,
                 1024,
@@ -875,7 +884,8 @@ impl Scenario {
     /// pattern among the scenario's prints and objects, or, where the marker is absent
     /// (`empty`, `--no-marker`), nothing but the board's side for the truth. An `ir-leds`
     /// scene also holds lamps, a decoy and by day glints ([`super::clutter::lamp_distractors`]),
-    /// whether the pattern is there or not.
+    /// a `balls` one orange things ([`super::clutter::orange_distractors`]), whether the
+    /// pattern is there or not.
     pub fn with_points(&self, scene: Scene, pattern: PointPattern, side_m: f64) -> Scene {
         let mut out = if self.marker_present {
             let mut with = Scene {
@@ -894,6 +904,11 @@ impl Scenario {
             out.points.leds.extend(super::clutter::lamp_distractors(
                 side_m, daylight, self.seed,
             ));
+        }
+        if pattern == PointPattern::Balls {
+            let orange = super::clutter::orange_distractors(side_m, self.seed);
+            out.points.balls.extend(orange.balls);
+            out.points.dots.extend(orange.dots);
         }
         out
     }

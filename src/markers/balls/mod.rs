@@ -19,7 +19,8 @@
 //!    ignores);
 //! 3. the largest circles (at most [`MAX_BALLS`]) labelled and verified as the `leds` four
 //!    are ([`super::quartet`]: the isosceles P3P on L, M, R, the fourth as eq. 4's confidence),
-//!    then LM with the balls' 3D centres.
+//!    on a board darker than the ground round it (black cardboard: four orange things on the
+//!    ground are no pattern), then LM with the balls' 3D centres.
 
 pub mod colour;
 pub mod regions;
@@ -29,14 +30,14 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use self::colour::{ColourTable, HsvRange};
-use self::regions::{colour_centroid, find_regions, Region, RegionScratch};
+use self::regions::{colour_centroid, find_regions, luminance_at, Region, RegionScratch};
 use self::rht::{find_circle, RhtParams, RhtScratch};
 use super::quartet::{Blob, QuartetParams, QuartetSolver, Verified, UNIT};
 use super::{
     check_positive, render_print_levels, Identified, Input, MarkerError, MarkerFamily, NoteValue,
     Notes, Reads, Scratch,
 };
-use crate::geometry::Camera;
+use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{FrameView, GrayImage};
 use crate::pose::{Correspondence, PoseEstimate};
 
@@ -236,6 +237,88 @@ impl BallMarker {
     }
 }
 
+impl BallMarker {
+    /// Whether the board under the balls is black cardboard: of a grid of [`BOARD_GRID`]²
+    /// points over ±[`BOARD_HALF_UNITS`] (clear of the balls by [`BOARD_CLEAR_UNITS`]), the
+    /// mean luminance darker than the mean round the board by [`MIN_CONTRAST`] of it (and
+    /// [`MIN_CONTRAST_LEVELS`]), as a difference: a dim sensor's floor lifts the black board
+    /// as much as the ground; and at most [`MAX_BRIGHT_SAMPLES`] samples brighter than the
+    /// board's mean by half that contrast. Four orange things on grass or paving are no
+    /// pattern, however well they fit. True when too few samples fall in the frame to tell.
+    fn board_is_black(
+        &self,
+        frame: &FrameView<'_>,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+    ) -> bool {
+        let u = UNIT * self.layout.side_m;
+        let centers = super::quartet::LAYOUT;
+        let at = |x: f64, y: f64| {
+            let p = camera.project(&pose.apply(&Vector3::new(x * u, y * u, 0.0)))?;
+            luminance_at(frame, p.x, p.y)
+        };
+        let mut ground = (0.0, 0);
+        for k in 0..16 {
+            let a = f64::from(k) * std::f64::consts::TAU / 16.0;
+            if let Some(v) = at(GROUND_UNITS * a.cos(), GROUND_UNITS * a.sin()) {
+                ground.0 += v;
+                ground.1 += 1;
+            }
+        }
+        let mut board = Vec::with_capacity(BOARD_GRID * BOARD_GRID);
+        let step = 2.0 * BOARD_HALF_UNITS / (BOARD_GRID - 1) as f64;
+        for i in 0..BOARD_GRID {
+            for j in 0..BOARD_GRID {
+                let (x, y) = (
+                    -BOARD_HALF_UNITS + i as f64 * step,
+                    -BOARD_HALF_UNITS + j as f64 * step,
+                );
+                let clear = centers.iter().all(|&(cx, cy)| {
+                    (x - cx).powi(2) + (y - cy).powi(2) >= BOARD_CLEAR_UNITS.powi(2)
+                });
+                if clear {
+                    if let Some(v) = at(x, y) {
+                        board.push(v);
+                    }
+                }
+            }
+        }
+        if ground.1 < 4 || board.len() < 8 {
+            return true;
+        }
+        let ground = ground.0 / f64::from(ground.1);
+        let mean = board.iter().sum::<f64>() / board.len() as f64;
+        let contrast = ground - mean;
+        if contrast < (MIN_CONTRAST * ground).max(MIN_CONTRAST_LEVELS) {
+            return false;
+        }
+        let bright = board
+            .iter()
+            .filter(|&&v| v >= mean + 0.5 * contrast)
+            .count();
+        bright <= MAX_BRIGHT_SAMPLES
+    }
+}
+
+/// The board's grid: points a side...
+const BOARD_GRID: usize = 9;
+/// ... over ±this many units (the board's edge at ±23; a far pose's tilt may be off by some
+/// degrees)...
+const BOARD_HALF_UNITS: f64 = 16.0;
+/// ... clear of a ball's centre by this much (its radius is 1.9; its shadow and blur).
+const BOARD_CLEAR_UNITS: f64 = 4.5;
+/// The ground round the board is sampled on a circle this far out, units.
+const GROUND_UNITS: f64 = 32.0;
+/// The board is darker than the ground round it by this share of the ground's level (black
+/// cardboard reflects a few percent; grass, paving and soil 10–40%: 0.7 and more of the
+/// ground by day, 0.4 at dusk through the sensor's floor)...
+const MIN_CONTRAST: f64 = 0.25;
+/// ... and by this many levels.
+const MIN_CONTRAST_LEVELS: f64 = 8.0;
+/// Board samples brighter than its mean by half the contrast may occur this often (a leaf
+/// on the board).
+const MAX_BRIGHT_SAMPLES: usize = 3;
+
 /// The image of a sphere's centre from its outline's circle (`center`, `radius`, pixels).
 /// The outline is the image of a cone of rays tangent to the sphere, whose axis passes through
 /// the sphere's centre; in the plane holding the axis and the optical axis the cone's two
@@ -361,6 +444,12 @@ impl MarkerFamily for BallMarker {
             let Some(v) = self.solver.verify(&centers, &rays, &camera) else {
                 continue;
             };
+            let Some((pose, _)) = v.poses[0] else {
+                continue;
+            };
+            if !self.board_is_black(&frame, &camera, &pose) {
+                continue;
+            }
             if v.confidence >= min {
                 let at = out.partition_point(|o| o.verified.confidence >= v.confidence);
                 out.insert(at, BallQuartet { balls, verified: v });

@@ -243,6 +243,24 @@ fn flood(
     region.box_px = [x0 as u32 * s, x1 as u32 * s, y0 as u32 * s, y1 as u32 * s];
 }
 
+/// The luminance (BT.601) at pixel (`x`, `y`) of a colour frame: the pixel's of an RGB frame,
+/// the cell's of a mosaic. `None` outside the frame or for a gray one.
+pub fn luminance_at(frame: &FrameView<'_>, x: f64, y: f64) -> Option<f64> {
+    let sites = match frame {
+        FrameView::Rgb(v) => Sites::Rgb(*v),
+        FrameView::Bayer(v, p) => Sites::Mosaic(*v, *p),
+        FrameView::Gray(_) => return None,
+    };
+    let (w, h) = sites.size();
+    let s = sites.site_px() as f64;
+    let (sx, sy) = ((x + 0.5) / s, (y + 0.5) / s);
+    if !(sx >= 0.0 && sy >= 0.0 && sx < w as f64 && sy < h as f64) {
+        return None;
+    }
+    let [r, g, b] = sites.colour(sx as usize, sy as usize).map(f64::from);
+    Some(0.299 * r + 0.587 * g + 0.114 * b)
+}
+
 /// The centroid of a small region's colour, pixels: each site of its box grown by one site
 /// weighed by how much its R − B (the ball's orange against grays, greens and blues) exceeds
 /// the mean along the grown box's border. Sub-site where the box centre is whole sites (a

@@ -2,7 +2,6 @@
 
 use super::*;
 use crate::detector::{Detector, DetectorParams};
-use crate::geometry::MarkerToCamera;
 use crate::markers::plug;
 use crate::sim::{
     CameraPreset, ColorMode, FrameExtras, Ground, PointPattern, Renderer, Scene, SensorParams,

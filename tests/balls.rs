@@ -1,0 +1,102 @@
+//! The `balls` family on rendered flights through paper 002's camera (640×480, 48° across the
+//! diagonal), in RGB and the raw mosaic: found in the frames where the pattern is 1–6 m away,
+//! and no pattern among orange things (a ball, three in a row, cones, leaves, a decoy of four)
+//! on empty ground or in the clutter flight.
+
+use touchdown::detector::{Detector, DetectorParams};
+use touchdown::markers::balls::DEFAULT_SIDE_M;
+use touchdown::markers::Family;
+use touchdown::sim::{CameraPreset, ColorMode, PointPattern, Renderer, Scenario, ScenarioName};
+
+struct Score {
+    /// Frames showing the whole pattern 1–6 m away.
+    in_range: usize,
+    /// Of those, found.
+    found: usize,
+    /// Detections more than diag/8 from the true centre, or with no pattern.
+    false_positives: usize,
+    position_pct: Vec<f64>,
+    rotation_deg: Vec<f64>,
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn fly(name: ScenarioName, frames: usize, marker: bool, seed: u64, mode: ColorMode) -> Score {
+    let side = DEFAULT_SIDE_M;
+    let family = Family::Balls.build(side).unwrap();
+    let camera = CameraPreset::Firefly640.camera().unwrap();
+    let mut scenario = Scenario::new(name, camera.clone(), frames, 15.0, seed).unwrap();
+    scenario.marker_present &= marker;
+    let scene = scenario.scene(family.as_ref(), 64);
+    let scene = scenario.with_points(scene, PointPattern::Balls, side);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
+    let mut s = Score {
+        in_range: 0,
+        found: 0,
+        false_positives: 0,
+        position_pct: vec![],
+        rotation_deg: vec![],
+    };
+    for i in 0..frames {
+        let (img, truth) = scenario.render_frame_as(i, &renderer, &scene, mode);
+        let r = det.detect_frame(&img.view_as(mode)).unwrap();
+        let t = &scenario.poses[i];
+        let range = t.translation.norm();
+        let counted = scenario.marker_present
+            && truth.visible_fraction >= 1.0
+            && (1.0..=6.0).contains(&range);
+        s.in_range += usize::from(counted);
+        let Some(d) = r.detection else { continue };
+        let near = truth
+            .center_px
+            .is_some_and(|c| (c - d.center_px).norm() <= truth.marker_diag_px / 8.0);
+        if !(scenario.marker_present && near) {
+            s.false_positives += 1;
+            continue;
+        }
+        if counted {
+            s.found += 1;
+            let m = &d.estimate.marker_to_camera;
+            s.position_pct
+                .push(100.0 * (m.translation - t.translation).norm() / range);
+            s.rotation_deg.push(m.rotation_error(t).to_degrees());
+        }
+    }
+    s
+}
+
+#[test]
+fn the_pattern_is_found_at_1_to_6_m_by_day_and_dusk_in_rgb_and_the_mosaic() {
+    for name in [ScenarioName::LandingDay, ScenarioName::Dusk] {
+        for mode in [ColorMode::Rgb, ColorMode::Bayer] {
+            let s = fly(name, 100, true, 1, mode);
+            let recall = s.found as f64 / s.in_range as f64;
+            eprintln!(
+                "{name:?} {mode:?}: {}/{} in range found, {} false, position {:.2}% of range, rotation {:.2}° (medians)",
+                s.found,
+                s.in_range,
+                s.false_positives,
+                median(&s.position_pct),
+                median(&s.rotation_deg)
+            );
+            assert!(s.in_range >= 30, "{name:?}: {} frames in range", s.in_range);
+            assert_eq!(s.false_positives, 0, "{name:?} {mode:?}");
+            assert!(recall >= 0.99, "{name:?} {mode:?}: recall {recall}");
+            let pos = median(&s.position_pct);
+            assert!(pos <= 1.0, "{name:?} {mode:?}: position {pos}%");
+        }
+    }
+}
+
+#[test]
+fn no_pattern_among_orange_things_on_empty_ground() {
+    for mode in [ColorMode::Rgb, ColorMode::Bayer] {
+        let s = fly(ScenarioName::Empty, 300, false, 2, mode);
+        assert_eq!(s.false_positives, 0, "{mode:?}");
+    }
+}
