@@ -115,6 +115,49 @@ fn leds_benches(c: &mut Criterion) {
     g.finish();
 }
 
+/// The `balls` family end to end through paper 002's camera (640×480, 48° diagonal), on the
+/// raw mosaic and RGB, with the pattern and without it (the orange things alone); and the
+/// colour scan alone, the 4-pixel grid against a full scan of the same frame.
+fn balls_benches(c: &mut Criterion) {
+    use touchdown::markers::balls::colour::{ColourTable, HsvRange};
+    use touchdown::markers::balls::regions::{find_regions_every, RegionScratch};
+    use touchdown::sim::{CameraPreset, ColorMode};
+    let mut g = c.benchmark_group("balls");
+    g.sample_size(30);
+    let side = touchdown::markers::balls::DEFAULT_SIDE_M;
+    let cam = CameraPreset::Firefly640.camera().unwrap();
+    for (name, mode) in [("bayer", ColorMode::Bayer), ("rgb", ColorMode::Rgb)] {
+        for (what, pattern) in [("balls", true), ("empty", false)] {
+            let image = common::balls_frame(&cam, pattern, mode);
+            let frame = image.view_as(mode);
+            let family = Family::Balls.build(side).unwrap();
+            let mut det = Detector::new(family, cam.clone(), DetectorParams::default()).unwrap();
+            let found = det.detect_frame(&frame).unwrap().detection.is_some();
+            assert_eq!(
+                found, pattern,
+                "{name} {what}: the frame must hold what it says"
+            );
+            g.bench_function(
+                BenchmarkId::new("detect_end_to_end", format!("640x480_{name}_{what}")),
+                |b| b.iter(|| det.detect_frame(black_box(&frame)).unwrap()),
+            );
+        }
+        let image = common::balls_frame(&cam, true, mode);
+        let frame = image.view_as(mode);
+        let table = ColourTable::new(&HsvRange::default());
+        let mut scratch = RegionScratch::default();
+        let mut out = Vec::new();
+        for (scan, step) in [("grid4", 4), ("full", 1)] {
+            g.bench_function(BenchmarkId::new(format!("regions_{scan}"), name), |b| {
+                b.iter(|| {
+                    find_regions_every(black_box(&frame), &table, step, &mut scratch, &mut out)
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
 fn render_bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim");
     g.sample_size(10);
@@ -133,6 +176,7 @@ fn pipeline(c: &mut Criterion) {
         family_benches(c, kind);
     }
     leds_benches(c);
+    balls_benches(c);
     render_bench(c);
 }
 

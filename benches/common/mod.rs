@@ -60,3 +60,30 @@ pub fn leds_frame(camera: &Camera, daylight: bool) -> GrayImage {
     };
     Renderer::new(camera.clone(), 3).render(&scene, &pose(), &sensor, 11)
 }
+
+/// A rendered frame of the `balls` pattern (paper 002's 40 cm board) on grass among the
+/// renderer's orange things (a ball, three in a row, cones, leaves, a decoy), or of the orange
+/// things alone (`pattern` false), as `mode` delivers it (RGB or the raw RGGB mosaic).
+pub fn balls_frame(
+    camera: &Camera,
+    pattern: bool,
+    mode: touchdown::sim::ColorMode,
+) -> touchdown::sim::RenderedImage {
+    use touchdown::sim::{clutter::orange_distractors, FrameExtras, PointPattern};
+    let side = touchdown::markers::balls::DEFAULT_SIDE_M;
+    let mut scene = Scene::with_points_sized(PointPattern::Balls, side, Ground::Grass, 3);
+    if !pattern {
+        scene.points.balls.clear();
+    }
+    let orange = orange_distractors(side, 5);
+    scene.points.balls.extend(orange.balls);
+    scene.points.dots.extend(orange.dots);
+    Renderer::new(camera.clone(), 3).render_exposure(
+        &scene,
+        std::slice::from_ref(&pose()),
+        &SensorParams::default(),
+        11,
+        &FrameExtras::default(),
+        mode,
+    )
+}

@@ -75,7 +75,85 @@ pub struct RegionScratch {
 #[derive(Clone, Copy)]
 enum Sites<'a> {
     Rgb(ImageView<'a, Rgb>),
-    Mosaic(ImageView<'a, u8>, BayerPattern),
+    /// The mosaic, and where in a cell (top-left, top-right, bottom-left, bottom-right) its
+    /// R, its two G and its B lie.
+    Mosaic(ImageView<'a, u8>, [usize; 4]),
+}
+
+/// Where a `pattern` cell's R, G, G and B lie, as [`Sites::Mosaic`] keeps them.
+fn cell_layout(pattern: BayerPattern) -> [usize; 4] {
+    let at = [(0, 0), (1, 0), (0, 1), (1, 1)];
+    let mut out = [0; 4];
+    let mut greens = 1;
+    for (k, &(c, r)) in at.iter().enumerate() {
+        match pattern.channel(c, r) {
+            0 => out[0] = k,
+            2 => out[3] = k,
+            _ => {
+                out[greens] = k;
+                greens += 1;
+            }
+        }
+    }
+    out
+}
+
+/// The colours of a frame's sites, for the scan and the flood (one implementation each for
+/// RGB frames and mosaics, so the hot loops are compiled for each without a branch on the
+/// kind of frame).
+trait SiteColour: Copy {
+    fn size(&self) -> (usize, usize);
+    fn site_px(&self) -> usize;
+    fn colour(&self, x: usize, y: usize) -> [u8; 3];
+}
+
+#[derive(Clone, Copy)]
+struct RgbSites<'a>(ImageView<'a, Rgb>);
+
+impl SiteColour for RgbSites<'_> {
+    fn size(&self) -> (usize, usize) {
+        (self.0.width(), self.0.height())
+    }
+    fn site_px(&self) -> usize {
+        1
+    }
+    #[inline(always)]
+    fn colour(&self, x: usize, y: usize) -> [u8; 3] {
+        self.0.row(y)[x]
+    }
+}
+
+#[derive(Clone, Copy)]
+struct MosaicSites<'a>(ImageView<'a, u8>, [usize; 4]);
+
+impl SiteColour for MosaicSites<'_> {
+    fn size(&self) -> (usize, usize) {
+        (self.0.width() / 2, self.0.height() / 2)
+    }
+    fn site_px(&self) -> usize {
+        2
+    }
+    #[inline(always)]
+    fn colour(&self, x: usize, y: usize) -> [u8; 3] {
+        let (c, at) = (2 * x, self.1);
+        let (top, bottom) = (
+            &self.0.row(2 * y)[c..c + 2],
+            &self.0.row(2 * y + 1)[c..c + 2],
+        );
+        let px = [top[0], top[1], bottom[0], bottom[1]];
+        let g = (u16::from(px[at[1]]) + u16::from(px[at[2]])) / 2;
+        [px[at[0]], g as u8, px[at[3]]]
+    }
+}
+
+impl<'a> Sites<'a> {
+    fn of(frame: &FrameView<'a>) -> Option<Self> {
+        match frame {
+            FrameView::Rgb(v) => Some(Sites::Rgb(*v)),
+            FrameView::Bayer(v, p) => Some(Sites::Mosaic(*v, cell_layout(*p))),
+            FrameView::Gray(_) => None,
+        }
+    }
 }
 
 impl Sites<'_> {
@@ -97,22 +175,13 @@ impl Sites<'_> {
     fn colour(&self, x: usize, y: usize) -> [u8; 3] {
         match self {
             Sites::Rgb(v) => v.row(y)[x],
-            Sites::Mosaic(v, p) => {
+            Sites::Mosaic(v, at) => {
                 let (c, r) = (2 * x, 2 * y);
-                let (top, bottom) = (v.row(r), v.row(r + 1));
-                let px = [top[c], top[c + 1], bottom[c], bottom[c + 1]];
-                let ch = [
-                    p.channel(0, 0),
-                    p.channel(1, 0),
-                    p.channel(0, 1),
-                    p.channel(1, 1),
-                ];
-                let mut rgb = [0u16; 3];
-                for (v, ch) in px.iter().zip(ch) {
-                    rgb[ch] += u16::from(*v);
-                }
+                let (top, bottom) = (&v.row(r)[c..c + 2], &v.row(r + 1)[c..c + 2]);
+                let px = [top[0], top[1], bottom[0], bottom[1]];
                 // Two greens a cell.
-                [rgb[0] as u8, (rgb[1] / 2) as u8, rgb[2] as u8]
+                let g = (u16::from(px[at[1]]) + u16::from(px[at[2]])) / 2;
+                [px[at[0]], g as u8, px[at[3]]]
             }
         }
     }
@@ -126,13 +195,35 @@ pub fn find_regions(
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
 ) {
+    find_regions_every(frame, table, SCAN_STEP_PX, scratch, out);
+}
+
+/// [`find_regions`] testing every `step_px`-th pixel (rounded to whole sites, at least every
+/// site): 1 is the full scan the 4-pixel grid is measured against.
+pub fn find_regions_every(
+    frame: &FrameView<'_>,
+    table: &ColourTable,
+    step_px: usize,
+    scratch: &mut RegionScratch,
+    out: &mut Vec<Region>,
+) {
     scratch.spare.append(out);
     scratch.tests = 0;
-    let sites = match frame {
-        FrameView::Rgb(v) => Sites::Rgb(*v),
-        FrameView::Bayer(v, p) => Sites::Mosaic(*v, *p),
-        FrameView::Gray(_) => return,
-    };
+    match Sites::of(frame) {
+        Some(Sites::Rgb(v)) => scan(RgbSites(v), table, step_px, scratch, out),
+        Some(Sites::Mosaic(v, at)) => scan(MosaicSites(v, at), table, step_px, scratch, out),
+        None => {}
+    }
+}
+
+/// The scan of [`find_regions_every`] over `sites`.
+fn scan<S: SiteColour>(
+    sites: S,
+    table: &ColourTable,
+    step_px: usize,
+    scratch: &mut RegionScratch,
+    out: &mut Vec<Region>,
+) {
     let (w, h) = sites.size();
     if w == 0 || h == 0 {
         return;
@@ -149,32 +240,29 @@ pub fn find_regions(
     }
     let gen = scratch.generation;
     let s = sites.site_px();
-    let step = SCAN_STEP_PX / s;
+    let step = (step_px / s).max(1);
     // The grid's sites, offset to the middle of each step.
     let start = step / 2;
     for y in (start..h).step_by(step) {
+        scratch.tests += (w - start).div_ceil(step);
         for x in (start..w).step_by(step) {
-            scratch.tests += 1;
-            if scratch.visited[y * w + x] == gen {
-                continue;
-            }
             let [r, g, b] = sites.colour(x, y);
-            if !table.test(r, g, b) {
+            if !table.test(r, g, b) || scratch.visited[y * w + x] == gen {
                 continue;
             }
             if out.len() >= MAX_REGIONS {
                 return;
             }
             let mut region = scratch.spare.pop().unwrap_or_default();
-            flood(&sites, table, x, y, gen, scratch, &mut region);
+            flood(sites, table, x, y, gen, scratch, &mut region);
             out.push(region);
         }
     }
 }
 
 /// Grows the region of the site (`x`, `y`) into `region`.
-fn flood(
-    sites: &Sites<'_>,
+fn flood<S: SiteColour>(
+    sites: S,
     table: &ColourTable,
     x: usize,
     y: usize,
@@ -246,11 +334,7 @@ fn flood(
 /// The luminance (BT.601) at pixel (`x`, `y`) of a colour frame: the pixel's of an RGB frame,
 /// the cell's of a mosaic. `None` outside the frame or for a gray one.
 pub fn luminance_at(frame: &FrameView<'_>, x: f64, y: f64) -> Option<f64> {
-    let sites = match frame {
-        FrameView::Rgb(v) => Sites::Rgb(*v),
-        FrameView::Bayer(v, p) => Sites::Mosaic(*v, *p),
-        FrameView::Gray(_) => return None,
-    };
+    let sites = Sites::of(frame)?;
     let (w, h) = sites.size();
     let s = sites.site_px() as f64;
     let (sx, sy) = ((x + 0.5) / s, (y + 0.5) / s);
@@ -266,11 +350,7 @@ pub fn luminance_at(frame: &FrameView<'_>, x: f64, y: f64) -> Option<f64> {
 /// the mean along the grown box's border. Sub-site where the box centre is whole sites (a
 /// ball 3 px in radius spans three cells of a mosaic). `None` for a gray frame or no weight.
 pub fn colour_centroid(frame: &FrameView<'_>, region: &Region) -> Option<Vector2<f64>> {
-    let sites = match frame {
-        FrameView::Rgb(v) => Sites::Rgb(*v),
-        FrameView::Bayer(v, p) => Sites::Mosaic(*v, *p),
-        FrameView::Gray(_) => return None,
-    };
+    let sites = Sites::of(frame)?;
     let (w, h) = sites.size();
     let s = region.site_px as usize;
     let [x0, x1, y0, y1] = region.box_px.map(|v| v as usize / s);
