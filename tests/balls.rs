@@ -100,3 +100,22 @@ fn no_pattern_among_orange_things_on_empty_ground() {
         assert_eq!(s.false_positives, 0, "{mode:?}");
     }
 }
+
+#[test]
+fn motion_blur_and_the_clutter_flight_give_no_false_pattern() {
+    // Issue 27 asks 95% under blur: not met yet (87.5% of the frames in range here; streaks
+    // are taken, but some quartets of them are not confirmed). This guards what there is.
+    for (name, least) in [(ScenarioName::Blur, 0.85), (ScenarioName::Clutter, 0.99)] {
+        let s = fly(name, 100, true, 1, ColorMode::Bayer);
+        let recall = s.found as f64 / s.in_range as f64;
+        eprintln!(
+            "{name:?}: {}/{} in range found, {} false, position {:.2}% (median)",
+            s.found,
+            s.in_range,
+            s.false_positives,
+            median(&s.position_pct)
+        );
+        assert_eq!(s.false_positives, 0, "{name:?}");
+        assert!(recall >= least, "{name:?}: recall {recall}");
+    }
+}

@@ -210,16 +210,22 @@ impl BallMarker {
             let (lo, hi) = (bw.min(bh) as f64, bw.max(bh) as f64);
             let fill = region.area_px() / (lo * hi);
             if hi > 1.6 * lo + 1.0 || fill < 0.5 {
-                return None;
+                // Or a small ball's streak.
+                let (_, radius) = streak(region)?;
+                let centre = colour_centroid(frame, region).unwrap_or(region.box_center_px());
+                (centre, radius)
+            } else {
+                let centre = colour_centroid(frame, region).unwrap_or(region.box_center_px());
+                (centre, r_area)
             }
-            let centre = colour_centroid(frame, region).unwrap_or(region.box_center_px());
-            (centre, r_area)
         } else {
             let site = f64::from(region.site_px);
             let range = (0.6 * r_area, 1.6 * r_area + site);
-            let c = find_circle(&region.contour, site, range, &p.rht, seed, rht)?;
-            // The contour's sites lie half a site inside the outline.
-            (c.center, c.radius + 0.5 * site)
+            match find_circle(&region.contour, site, range, &p.rht, seed, rht) {
+                // The contour's sites lie half a site inside the outline.
+                Some(c) => (c.center, c.radius + 0.5 * site),
+                None => streak(region)?,
+            }
         };
         let (center, radius) = circle;
         let corrected = if p.sphere_correction {
@@ -299,6 +305,59 @@ impl BallMarker {
         bright <= MAX_BRIGHT_SAMPLES
     }
 }
+
+/// A motion-blurred ball: the disc swept along a line, a stadium, whose contour no circle
+/// holds. Accepted when the region's area is that of the stadium its contour spans (width W
+/// across its principal axis, length L along it: W·(L − W) + π·W²/4, within 25%) and it is at
+/// most [`MAX_STREAK`] times as long as wide; its centre (the ball at mid-exposure) the
+/// contour's mean, its radius W/2.
+fn streak(region: &Region) -> Option<(Vector2<f64>, f64)> {
+    let n = region.contour.len() as f64;
+    if n < 6.0 {
+        return None;
+    }
+    let mean = region.contour.iter().sum::<Vector2<f64>>() / n;
+    let mut cov = nalgebra::Matrix2::zeros();
+    for p in &region.contour {
+        let d = p - mean;
+        cov += d * d.transpose();
+    }
+    let eig = nalgebra::SymmetricEigen::new(cov / n);
+    let (major, minor) = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
+        (
+            eig.eigenvectors.column(0).into_owned(),
+            eig.eigenvectors.column(1).into_owned(),
+        )
+    } else {
+        (
+            eig.eigenvectors.column(1).into_owned(),
+            eig.eigenvectors.column(0).into_owned(),
+        )
+    };
+    let extent = |axis: &Vector2<f64>| {
+        let (lo, hi) = region
+            .contour
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                let t = (p - mean).dot(axis);
+                (lo.min(t), hi.max(t))
+            });
+        // The boundary sites' centres lie half a site inside the outline on each side.
+        hi - lo + f64::from(region.site_px)
+    };
+    let (length, width) = (extent(&major), extent(&minor));
+    if !(width > 0.0 && length <= MAX_STREAK * width) {
+        return None;
+    }
+    let stadium = width * (length - width).max(0.0) + std::f64::consts::PI * width * width / 4.0;
+    let ratio = region.area_px() / stadium;
+    (0.75..=1.25)
+        .contains(&ratio)
+        .then_some((mean, 0.5 * width))
+}
+
+/// A streak at most this many times as long as wide.
+const MAX_STREAK: f64 = 5.0;
 
 /// The board's grid: points a side...
 const BOARD_GRID: usize = 9;
