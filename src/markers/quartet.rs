@@ -164,6 +164,20 @@ impl QuartetSolver {
         &self.keypoints_m
     }
 
+    /// The four points' correspondences, L, M, R, V, appended to `out`: the keypoints paired
+    /// with `centers_px`, the image of each.
+    pub fn correspondences(&self, centers_px: [Vector2<f64>; 4], out: &mut Vec<Correspondence>) {
+        out.extend(
+            centers_px
+                .iter()
+                .zip(&self.keypoints_m)
+                .map(|(c, m)| Correspondence {
+                    marker_m: *m,
+                    image_px: *c,
+                }),
+        );
+    }
+
     /// Every labelling of four of `blobs` (sorted by x here) as L, M, R, V into `out`
     /// (cleared first), the best [`MAX_QUARTETS`] by the affine fit, best first: L → R → M
     /// turns as a view of the board's front does, V lies inside the triangle L M R and within

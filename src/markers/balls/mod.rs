@@ -536,17 +536,8 @@ impl MarkerFamily for BallMarker {
         _scratch: &mut Scratch<BallScratch>,
         out: &mut Vec<Correspondence>,
     ) -> bool {
-        out.extend(
-            identified
-                .candidate
-                .balls
-                .iter()
-                .zip(self.solver.keypoints_m())
-                .map(|(b, m)| Correspondence {
-                    marker_m: *m,
-                    image_px: b.center_px,
-                }),
-        );
+        let centers = identified.candidate.balls.map(|b| b.center_px);
+        self.solver.correspondences(centers, out);
         true
     }
 

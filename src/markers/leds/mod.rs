@@ -304,17 +304,8 @@ impl MarkerFamily for LedMarker {
         _scratch: &mut Scratch<LedScratch>,
         out: &mut Vec<Correspondence>,
     ) -> bool {
-        out.extend(
-            identified
-                .candidate
-                .spots
-                .iter()
-                .zip(self.solver.keypoints_m())
-                .map(|(s, m)| Correspondence {
-                    marker_m: *m,
-                    image_px: s.center_px,
-                }),
-        );
+        let centers = identified.candidate.spots.map(|s| s.center_px);
+        self.solver.correspondences(centers, out);
         true
     }
 
