@@ -350,6 +350,35 @@ impl QuartetSolver {
     }
 }
 
+/// Points of the board's plane where it should look plain (the families' board checks): a
+/// grid of `n`² points over ±`half_units` (units of S/46 on a board of side `side_m`), those
+/// at least `clear_units` from each of the pattern's points, as the camera sees them under
+/// `pose`, pixels (points that do not project are left out).
+pub fn board_grid<'a>(
+    camera: &'a Camera,
+    pose: &'a MarkerToCamera,
+    side_m: f64,
+    n: usize,
+    half_units: f64,
+    clear_units: f64,
+) -> impl Iterator<Item = Vector2<f64>> + 'a {
+    let u = UNIT * side_m;
+    let step = 2.0 * half_units / (n.max(2) - 1) as f64;
+    (0..n * n).filter_map(move |k| {
+        let (x, y) = (
+            -half_units + (k / n) as f64 * step,
+            -half_units + (k % n) as f64 * step,
+        );
+        let clear = LAYOUT
+            .iter()
+            .all(|&(lx, ly)| (x - lx).powi(2) + (y - ly).powi(2) >= clear_units.powi(2));
+        if !clear {
+            return None;
+        }
+        camera.project(&pose.apply(&Vector3::new(x * u, y * u, 0.0)))
+    })
+}
+
 /// The covariance of a detection grows by 1/c, at most this much.
 pub const MAX_NOISE_SCALE: f64 = 100.0;
 

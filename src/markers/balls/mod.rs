@@ -32,7 +32,7 @@ use serde::{Deserialize, Serialize};
 use self::colour::{ColourTable, HsvRange};
 use self::regions::{colour_centroid, find_regions, luminance_at, Region, RegionScratch};
 use self::rht::{find_circle, RhtParams, RhtScratch};
-use super::quartet::{Blob, QuartetParams, QuartetSolver, Verified, UNIT};
+use super::quartet::{board_grid, Blob, QuartetParams, QuartetSolver, Verified, UNIT};
 use super::{
     check_positive, render_print_levels, Identified, Input, MarkerError, MarkerFamily, NoteValue,
     Notes, Reads, Scratch,
@@ -258,7 +258,6 @@ impl BallMarker {
         pose: &MarkerToCamera,
     ) -> bool {
         let u = UNIT * self.layout.side_m;
-        let centers = super::quartet::LAYOUT;
         let at = |x: f64, y: f64| {
             let p = camera.project(&pose.apply(&Vector3::new(x * u, y * u, 0.0)))?;
             luminance_at(frame, p.x, p.y)
@@ -271,24 +270,22 @@ impl BallMarker {
                 ground.1 += 1;
             }
         }
-        let mut board = Vec::with_capacity(BOARD_GRID * BOARD_GRID);
-        let step = 2.0 * BOARD_HALF_UNITS / (BOARD_GRID - 1) as f64;
-        for i in 0..BOARD_GRID {
-            for j in 0..BOARD_GRID {
-                let (x, y) = (
-                    -BOARD_HALF_UNITS + i as f64 * step,
-                    -BOARD_HALF_UNITS + j as f64 * step,
-                );
-                let clear = centers.iter().all(|&(cx, cy)| {
-                    (x - cx).powi(2) + (y - cy).powi(2) >= BOARD_CLEAR_UNITS.powi(2)
-                });
-                if clear {
-                    if let Some(v) = at(x, y) {
-                        board.push(v);
-                    }
-                }
-            }
+        // On the stack: this runs for every labelling that the fourth ball confirms.
+        let mut samples = [0.0; BOARD_GRID * BOARD_GRID];
+        let mut len = 0;
+        let grid = board_grid(
+            camera,
+            pose,
+            self.layout.side_m,
+            BOARD_GRID,
+            BOARD_HALF_UNITS,
+            BOARD_CLEAR_UNITS,
+        );
+        for v in grid.filter_map(|p| luminance_at(frame, p.x, p.y)) {
+            samples[len] = v;
+            len += 1;
         }
+        let board = &samples[..len];
         if ground.1 < 4 || board.len() < 8 {
             return true;
         }

@@ -51,7 +51,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use self::spots::{find_spots, Spot, SpotParams, SpotScratch};
-use super::quartet::{QuartetParams, QuartetSolver, Verified};
+use super::quartet::{board_grid, QuartetParams, QuartetSolver, Verified};
 use super::{
     check_positive, render_print, Identified, Input, MarkerError, MarkerFamily, NoteValue, Notes,
     Reads, Scratch,
@@ -110,18 +110,13 @@ pub struct LedParams {
     pub quartet: QuartetParams,
 }
 
-/// Four spots labelled L, M, R, V; once verified, with the pose the fourth confirms.
+/// Four spots labelled L, M, R, V, verified: with the poses the fourth confirms.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Quartet {
     /// The spots, L, M, R, V.
     pub spots: [Spot; 4],
-    /// |V − affine prediction| / |LR|.
-    pub affine_residual: f64,
-    /// The isosceles P3P's two best solutions in the operating range with the sum of the four
-    /// points' reprojection errors (pixels), best first.
-    pub poses: [Option<(MarkerToCamera, f64)>; 2],
-    /// Eq. 4 on the best solution.
-    pub confidence: f64,
+    /// The isosceles P3P's solutions and eq. 4's confidence.
+    pub verified: Verified,
 }
 
 /// The family's per-frame state.
@@ -262,24 +257,17 @@ impl MarkerFamily for LedMarker {
         // The fourth point confirms (or not) each labelling: verified ones only, the most
         // confident first.
         let threshold = own.spots.threshold;
-        for &(ids, residual) in own.labelled.iter() {
-            let q = Quartet {
-                spots: ids.map(|i| own.found[usize::from(i)]),
-                affine_residual: residual,
-                poses: [None; 2],
-                confidence: 0.0,
-            };
+        for &(ids, _) in own.labelled.iter() {
+            let spots = ids.map(|i| own.found[usize::from(i)]);
             let rays = ids.map(|i| own.rays[usize::from(i)]);
-            let Some(v) = self.verify(&q, rays, &input.gray, &camera, threshold) else {
+            let Some(verified) = self.verify(&spots, rays, &input.gray, &camera, threshold) else {
                 continue;
             };
-            own.best_confidence = Some(
-                own.best_confidence
-                    .map_or(v.confidence, |c| c.max(v.confidence)),
-            );
-            if v.confidence >= self.params.quartet.min_confidence {
-                let at = out.partition_point(|o| o.confidence >= v.confidence);
-                out.insert(at, v);
+            let c = verified.confidence;
+            own.best_confidence = Some(own.best_confidence.map_or(c, |b| b.max(c)));
+            if c >= self.params.quartet.min_confidence {
+                let at = out.partition_point(|o| o.verified.confidence >= c);
+                out.insert(at, Quartet { spots, verified });
             }
         }
     }
@@ -292,7 +280,7 @@ impl MarkerFamily for LedMarker {
     ) -> Option<Identified<Quartet>> {
         Some(Identified {
             candidate: *candidate,
-            score: candidate.confidence,
+            score: candidate.verified.confidence,
         })
     }
 
@@ -318,15 +306,11 @@ impl MarkerFamily for LedMarker {
         out: &mut Vec<Correspondence>,
     ) -> Option<PoseEstimate> {
         self.keypoints(frame, camera, identified, scratch, out);
-        let q = &identified.candidate;
-        let verified = Verified {
-            poses: q.poses,
-            confidence: q.confidence,
-        };
+        let v = &identified.candidate.verified;
         let estimate = self
             .solver
-            .refine(out, camera, &verified, scratch.context.up_camera)?;
-        scratch.own.confidence = Some(q.confidence);
+            .refine(out, camera, v, scratch.context.up_camera)?;
+        scratch.own.confidence = Some(v.confidence);
         Some(estimate)
     }
 
@@ -345,35 +329,31 @@ impl LedMarker {
     /// fails (the confidence is not checked here).
     fn verify(
         &self,
-        q: &Quartet,
+        spots: &[Spot; 4],
         rays: [Option<Vector3<f64>>; 4],
         gray: &crate::image::ImageView<'_, u8>,
         camera: &Camera,
         threshold: u8,
-    ) -> Option<Quartet> {
-        let centers = q.spots.map(|s| s.center_px);
+    ) -> Option<Verified> {
+        let centers = spots.map(|s| s.center_px);
         let verified = self.solver.verify(&centers, &rays, camera)?;
         let (pose, _) = verified.poses[0]?;
         // The spots fit the pattern's size in the image: none wider than a quarter of the
         // base (plus the blur of a few pixels) across, nor a motion blur's streak longer
         // than 0.6 of it (the pattern moved by more than half its size in one exposure).
-        let base = (q.spots[2].center_px - q.spots[0].center_px).norm();
-        if q.spots.iter().any(|s| {
+        let base = (spots[2].center_px - spots[0].center_px).norm();
+        if spots.iter().any(|s| {
             let (w, h) = s.box_px;
             f64::from(w.min(h)) > 0.25 * base + 4.0 || f64::from(w.max(h)) > 0.6 * base + 4.0
         }) {
             return None;
         }
         if !self.board_is_dark(gray, camera, &pose, threshold)
-            || !self.board_is_clear(gray, camera, &pose, threshold, &q.spots)
+            || !self.board_is_clear(gray, camera, &pose, threshold, spots)
         {
             return None;
         }
-        Some(Quartet {
-            poses: verified.poses,
-            confidence: verified.confidence,
-            ..*q
-        })
+        Some(verified)
     }
 
     /// Whether the board is dark: the mean of its samples that fall in the image below
@@ -436,44 +416,26 @@ impl LedMarker {
         if gray.width() < 2 || gray.height() < 2 {
             return true;
         }
-        let u = UNIT * self.layout.side_m;
         let (w, h) = (gray.width() as f64 - 1.0, gray.height() as f64 - 1.0);
         let bright = BRIGHT * f64::from(threshold);
-        let mut count = 0;
-        for i in 0..CLEAR_GRID {
-            for j in 0..CLEAR_GRID {
-                let step = 2.0 * CLEAR_HALF_UNITS / (CLEAR_GRID - 1) as f64;
-                let (x, y) = (
-                    -CLEAR_HALF_UNITS + i as f64 * step,
-                    -CLEAR_HALF_UNITS + j as f64 * step,
-                );
-                if LAYOUT
-                    .iter()
-                    .any(|&(lx, ly)| (x - lx).powi(2) + (y - ly).powi(2) < CLEAR_UNITS.powi(2))
-                {
-                    continue;
-                }
-                let Some(p) = camera.project(&pose.apply(&Vector3::new(x * u, y * u, 0.0))) else {
-                    continue;
-                };
-                if !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w && p.y <= h) {
-                    continue;
-                }
-                if spots
-                    .iter()
-                    .any(|s| (p - s.center_px).norm() < 0.5 * s.size_px + CLEAR_PX)
-                {
-                    continue;
-                }
-                if sample_bilinear(gray, p.x, p.y) >= bright {
-                    count += 1;
-                    if count > MAX_BRIGHT_SAMPLES {
-                        return false;
-                    }
-                }
-            }
-        }
-        true
+        let side = self.layout.side_m;
+        board_grid(
+            camera,
+            pose,
+            side,
+            CLEAR_GRID,
+            CLEAR_HALF_UNITS,
+            CLEAR_UNITS,
+        )
+        .filter(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= w && p.y <= h)
+        .filter(|p| {
+            spots
+                .iter()
+                .all(|s| (p - s.center_px).norm() >= 0.5 * s.size_px + CLEAR_PX)
+        })
+        .filter(|p| sample_bilinear(gray, p.x, p.y) >= bright)
+        .nth(MAX_BRIGHT_SAMPLES)
+        .is_none()
     }
 }
 
