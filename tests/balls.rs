@@ -6,6 +6,7 @@
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::markers::balls::DEFAULT_SIDE_M;
 use touchdown::markers::Family;
+use touchdown::sim::photo::{GroundLibrary, GroundPhoto};
 use touchdown::sim::{CameraPreset, ColorMode, PointPattern, Renderer, Scenario, ScenarioName};
 
 struct Score {
@@ -26,13 +27,30 @@ fn median(v: &[f64]) -> f64 {
 }
 
 fn fly(name: ScenarioName, frames: usize, marker: bool, seed: u64, mode: ColorMode) -> Score {
+    fly_over(name, frames, marker, seed, mode, None)
+}
+
+/// [`fly`] over a photographed ground from `data/ground` when `photo` is given.
+fn fly_over(
+    name: ScenarioName,
+    frames: usize,
+    marker: bool,
+    seed: u64,
+    mode: ColorMode,
+    photo: Option<&str>,
+) -> Score {
     let side = DEFAULT_SIDE_M;
     let family = Family::Balls.build(side).unwrap();
     let camera = CameraPreset::Firefly640.camera().unwrap();
     let mut scenario = Scenario::new(name, camera.clone(), frames, 15.0, seed).unwrap();
     scenario.marker_present &= marker;
     let scene = scenario.scene(family.as_ref(), 64);
-    let scene = scenario.with_points(scene, PointPattern::Balls, side);
+    let mut scene = scenario.with_points(scene, PointPattern::Balls, side);
+    if let Some(name) = photo {
+        let library = GroundLibrary::locate(None).expect("data/ground");
+        let image = library.load(name).expect("a ground photo");
+        scene.ground_photo = Some(GroundPhoto::new(&image, 0.005));
+    }
     let renderer = Renderer::new(camera.clone(), 2);
     let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
     let mut s = Score {
@@ -89,6 +107,35 @@ fn the_pattern_is_found_at_1_to_6_m_by_day_and_dusk_in_rgb_and_the_mosaic() {
             assert!(recall >= 0.99, "{name:?} {mode:?}: recall {recall}");
             let pos = median(&s.position_pct);
             assert!(pos <= 1.0, "{name:?} {mode:?}: position {pos}%");
+            // Issue 27: 1.5°. With no attitude given, the mosaic's median is near it (1.3–1.4°
+            // here): some of its frames 5–7 m away take the pose mirrored in tilt.
+            let rot = median(&s.rotation_deg);
+            assert!(rot <= 1.5, "{name:?} {mode:?}: rotation {rot}°");
+        }
+    }
+}
+
+#[test]
+fn the_pattern_is_found_over_photographed_ground_in_the_mosaic() {
+    // A mosaic's cells take false colours at a photographed texture's edges: specks of orange
+    // that once filled the region list before the scan reached the balls (10 of 45 frames
+    // found over gimp_rock).
+    for photo in ["gimp_rock.png", "mate_dune.jpg"] {
+        for mode in [ColorMode::Rgb, ColorMode::Bayer] {
+            let s = fly_over(ScenarioName::LandingDay, 60, true, 3, mode, Some(photo));
+            let recall = s.found as f64 / s.in_range as f64;
+            eprintln!(
+                "{photo} {mode:?}: {}/{} in range found, {} false, position {:.2}%, rotation {:.2}° (medians)",
+                s.found,
+                s.in_range,
+                s.false_positives,
+                median(&s.position_pct),
+                median(&s.rotation_deg)
+            );
+            assert!(s.in_range >= 20, "{photo}: {} frames in range", s.in_range);
+            assert_eq!(s.false_positives, 0, "{photo} {mode:?}");
+            assert!(recall >= 0.99, "{photo} {mode:?}: recall {recall}");
+            assert!(median(&s.position_pct) <= 1.0, "{photo} {mode:?}");
         }
     }
 }

@@ -30,7 +30,10 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use self::colour::{ColourTable, HsvRange};
-use self::regions::{colour_centroid, find_regions, luminance_at, Region, RegionScratch};
+use self::regions::{
+    colour_centroid, disc_centroid, find_regions, luminance_at, Region, RegionScratch,
+    SATURATE_SMALL, SATURATE_WHOLE,
+};
 use self::rht::{find_circle, RhtParams, RhtScratch};
 use super::quartet::{board_grid, Blob, QuartetParams, QuartetSolver, Verified, UNIT};
 use super::{
@@ -90,6 +93,14 @@ pub struct BallParams {
     pub quartet: QuartetParams,
 }
 
+impl BallParams {
+    /// The smallest region that may be a ball, pixels: a disc of 0.8 × [`Self::min_radius_px`]
+    /// (a small ball's region loses sites at its edge).
+    pub fn min_area_px(&self) -> f64 {
+        std::f64::consts::PI * (0.8 * self.min_radius_px).powi(2)
+    }
+}
+
 impl Default for BallParams {
     fn default() -> Self {
         Self {
@@ -117,6 +128,9 @@ pub struct Ball {
     pub area_px: u32,
     /// Its region's box, pixels.
     pub box_px: (u32, u32),
+    /// The saturation its disc is still to be measured with ([`disc_centroid`]), if it is a
+    /// whole disc not measured yet.
+    pub disc: Option<f64>,
 }
 
 impl Blob for Ball {
@@ -201,45 +215,70 @@ impl BallMarker {
         let [x0, x1, y0, y1] = region.box_px;
         let (bw, bh) = (x1 - x0, y1 - y0);
         let r_area = (region.area_px() / std::f64::consts::PI).sqrt();
-        if !(r_area >= 0.8 * p.min_radius_px && r_area <= p.max_radius_px) {
+        if !(region.area_px() >= p.min_area_px() && r_area <= p.max_radius_px) {
             return None;
         }
-        let circle = if r_area <= p.small_radius_px {
+        // The circle, and the saturation its disc is to be measured with (none when the
+        // outline is not a whole disc's).
+        let (center, radius, disc) = if r_area <= p.small_radius_px {
             // Too few contour points for a circle test: a box near square, filled as a disc,
             // centred on its colour (sub-pixel, where its box is whole sites).
             let (lo, hi) = (bw.min(bh) as f64, bw.max(bh) as f64);
             let fill = region.area_px() / (lo * hi);
+            let rough = colour_centroid(frame, region).unwrap_or(region.box_center_px());
             if hi > 1.6 * lo + 1.0 || fill < 0.5 {
                 // Or a small ball's streak.
                 let (_, radius) = streak(region)?;
-                let centre = colour_centroid(frame, region).unwrap_or(region.box_center_px());
-                (centre, radius)
+                (rough, radius, None)
             } else {
-                let centre = colour_centroid(frame, region).unwrap_or(region.box_center_px());
-                (centre, r_area)
+                (rough, r_area, Some(SATURATE_SMALL))
             }
         } else {
             let site = f64::from(region.site_px);
             let range = (0.6 * r_area, 1.6 * r_area + site);
             match find_circle(&region.contour, site, range, &p.rht, seed, rht) {
                 // The contour's sites lie half a site inside the outline.
-                Some(c) => (c.center, c.radius + 0.5 * site),
-                None => streak(region)?,
+                Some(c) => {
+                    let radius = c.radius + 0.5 * site;
+                    let whole = c.support >= WHOLE_OUTLINE;
+                    (c.center, radius, whole.then(|| saturation(radius)))
+                }
+                None => {
+                    let (center, radius) = streak(region)?;
+                    (center, radius, None)
+                }
             }
         };
-        let (center, radius) = circle;
-        let corrected = if p.sphere_correction {
-            sphere_center(camera, center, radius).unwrap_or(center)
-        } else {
-            center
-        };
         Some(Ball {
-            center_px: corrected,
+            center_px: self.image_of_centre(camera, center, radius),
             circle_center_px: center,
             radius_px: radius,
             area_px: region.area_px() as u32,
             box_px: (bw, bh),
+            disc,
         })
+    }
+
+    /// The image of a ball's centre from its outline's (`center`, `radius`).
+    fn image_of_centre(&self, camera: &Camera, center: Vector2<f64>, radius: f64) -> Vector2<f64> {
+        if self.params.sphere_correction {
+            sphere_center(camera, center, radius).unwrap_or(center)
+        } else {
+            center
+        }
+    }
+
+    /// A whole ball's centre from its disc's photosites ([`disc_centroid`]: the disc places
+    /// it better than the region's sites do, a mosaic's two pixels apart), once: only for the
+    /// balls a labelling holds, which the verification then weighs.
+    fn refine(&self, frame: &FrameView<'_>, camera: &Camera, ball: &mut Ball) {
+        let Some(saturate) = ball.disc.take() else {
+            return;
+        };
+        if let Some(c) = disc_centroid(frame, ball.circle_center_px, ball.radius_px, saturate) {
+            ball.circle_center_px = c;
+            ball.center_px = self.image_of_centre(camera, c, ball.radius_px);
+        }
     }
 }
 
@@ -352,6 +391,23 @@ fn streak(region: &Region) -> Option<(Vector2<f64>, f64)> {
         .contains(&ratio)
         .then_some((mean, 0.5 * width))
 }
+
+/// [`disc_centroid`]'s saturation for a disc of `radius` pixels: linear below
+/// [`SATURATED_FROM_PX`], where the sampling grid matters more than the shading.
+fn saturation(radius: f64) -> f64 {
+    if radius < SATURATED_FROM_PX {
+        SATURATE_SMALL
+    } else {
+        SATURATE_WHOLE
+    }
+}
+
+/// Discs from this radius, pixels, are weighed saturated (see [`disc_centroid`]).
+const SATURATED_FROM_PX: f64 = 6.0;
+
+/// A circle holding this share of its region's contour is a whole ball's outline (nothing
+/// in front of it): its centre is its disc's.
+const WHOLE_OUTLINE: f64 = 0.9;
 
 /// A streak at most this many times as long as wide.
 const MAX_STREAK: f64 = 5.0;
@@ -478,6 +534,7 @@ impl MarkerFamily for BallMarker {
         find_regions(
             &frame,
             &self.table,
+            self.params.min_area_px(),
             &mut own.regions,
             &mut own.found_regions,
         );
@@ -494,6 +551,9 @@ impl MarkerFamily for BallMarker {
         self.solver.labellings(&mut own.balls, &mut own.labelled);
         let min = self.params.quartet.min_confidence;
         for &(ids, _) in own.labelled.iter() {
+            for i in ids {
+                self.refine(&frame, &camera, &mut own.balls[usize::from(i)]);
+            }
             let balls = ids.map(|i| own.balls[usize::from(i)]);
             let centers = balls.map(|b| b.center_px);
             let rays = centers.map(|c| camera.unproject(c));

@@ -25,7 +25,7 @@ use crate::image::{BayerPattern, FrameView, ImageView, Rgb};
 pub const MAX_REGION_SITES: usize = 20_000;
 /// Most contour points kept of a region.
 pub const MAX_CONTOUR: usize = 4096;
-/// Most regions kept from a frame.
+/// Most regions kept from a frame: when more are found, the largest.
 pub const MAX_REGIONS: usize = 64;
 /// The scan's step, pixels.
 pub const SCAN_STEP_PX: usize = 4;
@@ -39,7 +39,8 @@ pub struct Region {
     pub box_px: [u32; 4],
     /// Pixels a site spans on each axis (1 RGB, 2 mosaic).
     pub site_px: u32,
-    /// Its contour: the boundary sites' centres, pixels (pixel centres at integers).
+    /// Its contour: the boundary sites' anchors (where their colour test is decided, see
+    /// `Sites::anchor`), pixels (pixel centres at integers).
     pub contour: Vec<Vector2<f64>>,
     /// Whether it is larger than [`MAX_REGION_SITES`] (its contour is not kept).
     pub truncated: bool,
@@ -98,12 +99,20 @@ fn cell_layout(pattern: BayerPattern) -> [usize; 4] {
     out
 }
 
+/// The red photosite's place in a cell ([`cell_layout`]'s `at`), pixels from its top-left.
+fn red_at(at: [usize; 4]) -> [f64; 2] {
+    [(at[0] % 2) as f64, (at[0] / 2) as f64]
+}
+
 /// The colours of a frame's sites, for the scan and the flood (one implementation each for
 /// RGB frames and mosaics, so the hot loops are compiled for each without a branch on the
 /// kind of frame).
 trait SiteColour: Copy {
     fn size(&self) -> (usize, usize);
     fn site_px(&self) -> usize;
+    /// Where in its site a site's colour test is decided, pixels from the site's top-left
+    /// pixel's centre: see [`Sites::anchor`].
+    fn anchor(&self) -> [f64; 2];
     fn colour(&self, x: usize, y: usize) -> [u8; 3];
 }
 
@@ -116,6 +125,9 @@ impl SiteColour for RgbSites<'_> {
     }
     fn site_px(&self) -> usize {
         1
+    }
+    fn anchor(&self) -> [f64; 2] {
+        [0.0, 0.0]
     }
     #[inline(always)]
     fn colour(&self, x: usize, y: usize) -> [u8; 3] {
@@ -132,6 +144,9 @@ impl SiteColour for MosaicSites<'_> {
     }
     fn site_px(&self) -> usize {
         2
+    }
+    fn anchor(&self) -> [f64; 2] {
+        red_at(self.1)
     }
     #[inline(always)]
     fn colour(&self, x: usize, y: usize) -> [u8; 3] {
@@ -171,6 +186,21 @@ impl Sites<'_> {
         }
     }
 
+    /// Where in a site its colour test is decided, pixels from its top-left pixel's centre:
+    /// a pixel's own place in an RGB frame; in a mosaic, its cell's red photosite. An orange
+    /// ball against its black board differs from it mostly in red, so a cell across the
+    /// ball's outline passes the test when its red photosite lies inside the outline, fails
+    /// when it lies outside, wherever the cell's centre is: a cell's region is the ball
+    /// sampled at the red photosites. Taken at the cells' centres instead, an RGGB mosaic's
+    /// regions (and the circles fitted to them) sat 0.43 px right of and below the RGB
+    /// frame's on the same flight (`landing-day`, 31 frames, all four balls).
+    fn anchor(&self) -> [f64; 2] {
+        match self {
+            Sites::Rgb(_) => [0.0, 0.0],
+            Sites::Mosaic(_, at) => red_at(*at),
+        }
+    }
+
     #[inline(always)]
     fn colour(&self, x: usize, y: usize) -> [u8; 3] {
         match self {
@@ -187,15 +217,22 @@ impl Sites<'_> {
     }
 }
 
-/// The ball-coloured regions of `frame` into `out` (cleared first, at most [`MAX_REGIONS`], in
-/// the order the scan met them). A gray frame has none.
+/// The ball-coloured regions of `frame` of at least `min_area_px` pixels into `out` (cleared
+/// first; at most [`MAX_REGIONS`], the largest when there are more; in the order the scan met
+/// them, but for those that replaced smaller ones). A gray frame has none.
+///
+/// The smaller regions are dropped as they are found, before they count against the cap: over
+/// a photographed ground a mosaic's 2×2 cells take false colours at the texture's edges (R, G
+/// and B read at different places), dozens of one- and two-cell specks of orange that would
+/// otherwise fill the list before the scan reaches the balls.
 pub fn find_regions(
     frame: &FrameView<'_>,
     table: &ColourTable,
+    min_area_px: f64,
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
 ) {
-    find_regions_every(frame, table, SCAN_STEP_PX, scratch, out);
+    find_regions_every(frame, table, SCAN_STEP_PX, min_area_px, scratch, out);
 }
 
 /// [`find_regions`] testing every `step_px`-th pixel (rounded to whole sites, at least every
@@ -204,14 +241,22 @@ pub fn find_regions_every(
     frame: &FrameView<'_>,
     table: &ColourTable,
     step_px: usize,
+    min_area_px: f64,
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
 ) {
     scratch.spare.append(out);
     scratch.tests = 0;
     match Sites::of(frame) {
-        Some(Sites::Rgb(v)) => scan(RgbSites(v), table, step_px, scratch, out),
-        Some(Sites::Mosaic(v, at)) => scan(MosaicSites(v, at), table, step_px, scratch, out),
+        Some(Sites::Rgb(v)) => scan(RgbSites(v), table, step_px, min_area_px, scratch, out),
+        Some(Sites::Mosaic(v, at)) => scan(
+            MosaicSites(v, at),
+            table,
+            step_px,
+            min_area_px,
+            scratch,
+            out,
+        ),
         None => {}
     }
 }
@@ -221,6 +266,7 @@ fn scan<S: SiteColour>(
     sites: S,
     table: &ColourTable,
     step_px: usize,
+    min_area_px: f64,
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
 ) {
@@ -250,12 +296,25 @@ fn scan<S: SiteColour>(
             if !table.test(r, g, b) || scratch.visited[y * w + x] == gen {
                 continue;
             }
-            if out.len() >= MAX_REGIONS {
-                return;
-            }
             let mut region = scratch.spare.pop().unwrap_or_default();
             flood(sites, table, x, y, gen, scratch, &mut region);
-            out.push(region);
+            if region.area_px() < min_area_px {
+                scratch.spare.push(region);
+            } else if out.len() < MAX_REGIONS {
+                out.push(region);
+            } else {
+                // Full: the new one replaces the smallest kept, if it is larger.
+                let (k, smallest) = out
+                    .iter()
+                    .enumerate()
+                    .min_by_key(|(_, r)| r.area_sites)
+                    .map(|(k, r)| (k, r.area_sites))
+                    .unwrap_or((0, u32::MAX));
+                if region.area_sites > smallest {
+                    std::mem::swap(&mut out[k], &mut region);
+                }
+                scratch.spare.push(region);
+            }
         }
     }
 }
@@ -272,6 +331,7 @@ fn flood<S: SiteColour>(
 ) {
     let (w, h) = sites.size();
     let s = sites.site_px() as u32;
+    let anchor = sites.anchor();
     region.contour.clear();
     region.truncated = false;
     region.site_px = s;
@@ -319,8 +379,10 @@ fn flood<S: SiteColour>(
             }
         }
         if boundary && area <= MAX_REGION_SITES && region.contour.len() < MAX_CONTOUR {
-            let c = |v: usize| f64::from(v as u32 * s) + 0.5 * f64::from(s - 1);
-            region.contour.push(Vector2::new(c(cx), c(cy)));
+            let c = |v: usize, a: f64| f64::from(v as u32 * s) + a;
+            region
+                .contour
+                .push(Vector2::new(c(cx, anchor[0]), c(cy, anchor[1])));
         }
     }
     region.truncated = area > MAX_REGION_SITES;
@@ -384,9 +446,162 @@ pub fn colour_centroid(frame: &FrameView<'_>, region: &Region) -> Option<Vector2
             }
         }
     }
-    let c = |v: f64| v * s as f64 + 0.5 * (s as f64 - 1.0);
-    (sw > 0.0).then(|| Vector2::new(c(sx / sw), c(sy / sw)))
+    let [ax, ay] = sites.anchor();
+    let c = |v: f64, a: f64| v * s as f64 + a;
+    (sw > 0.0).then(|| Vector2::new(c(sx / sw, ax), c(sy / sw, ay)))
 }
+
+/// The centre of a ball's disc from its photosites, pixels, given its outline's circle
+/// roughly (`centre`, `radius`, pixels): each photosite within [`DISC_SLACK_PX`] of the
+/// circle, in its own channel (an RGB pixel's three, a mosaic's one: every photosite at its
+/// own place, none read at its cell's), weighed by how far it rises from the board (the
+/// median of a ring [`RING_PX`] wide just outside) towards the ball's level in that channel
+/// (the mean of the disc's inner half), in shares of that rise up to `saturate`. At a half
+/// ([`SATURATE_WHOLE`]) the disc's photosites count whole and its outline's by their cover,
+/// whatever the shading above half the level (a Lambertian sphere's lit side and its limb
+/// then weigh alike): for discs large enough that the shading would move a linear centroid.
+/// Linear ([`SATURATE_SMALL`]) for discs a few photosites across, which a saturated weight
+/// quantises to the sampling grid. On `landing-day` (45 frames, every ball against the truth,
+/// the std of x and y): balls 4.5–7.5 m away (2.4–4 px in radius) 0.13–0.16 px saturated
+/// against 0.08–0.13 px linear in the mosaic (RGB 0.04–0.05 against 0.02–0.03 px); nearer
+/// (4–15 px) linear 0.10 px (RGB) and 0.12 px (mosaic), saturated 0.03 and 0.07 px. Each
+/// channel weighs by the square of its rise (an orange ball rises mostly in red, least in
+/// blue, whose noise would otherwise count as much). A circle, not the box, so that the
+/// ground beyond the board's edge (a ball's outline is some pixels from it far away) stays
+/// out. `None` for a gray frame, a disc off the frame or no contrast.
+pub fn disc_centroid(
+    frame: &FrameView<'_>,
+    centre: Vector2<f64>,
+    radius: f64,
+    saturate: f64,
+) -> Option<Vector2<f64>> {
+    // The circle about the rough centre clips the disc on the far side of it: again about
+    // the centroid, while that moves.
+    let mut at = centre;
+    for _ in 0..DISC_PASSES {
+        let next = disc_centroid_once(frame, at, radius, saturate)?;
+        let moved = (next - at).norm();
+        at = next;
+        if moved < 0.1 {
+            break;
+        }
+    }
+    Some(at)
+}
+
+/// `f(x, y, d², channel, value)` for each photosite of the pixel box `[x0, x1) × [y0, y1)`
+/// of a colour frame, d² its squared distance from `centre`.
+#[inline(always)]
+fn photosites(
+    frame: &FrameView<'_>,
+    [x0, x1, y0, y1]: [usize; 4],
+    centre: Vector2<f64>,
+    mut f: impl FnMut(usize, usize, f64, usize, f64),
+) {
+    for y in y0..y1 {
+        let dy2 = (y as f64 - centre.y).powi(2);
+        match frame {
+            FrameView::Rgb(v) => {
+                for (x, px) in (x0..x1).zip(&v.row(y)[x0..x1]) {
+                    let d2 = (x as f64 - centre.x).powi(2) + dy2;
+                    for (c, &value) in px.iter().enumerate() {
+                        f(x, y, d2, c, f64::from(value));
+                    }
+                }
+            }
+            FrameView::Bayer(v, pattern) => {
+                for (x, &value) in (x0..x1).zip(&v.row(y)[x0..x1]) {
+                    let d2 = (x as f64 - centre.x).powi(2) + dy2;
+                    f(x, y, d2, pattern.channel(x, y), f64::from(value));
+                }
+            }
+            FrameView::Gray(_) => {}
+        }
+    }
+}
+
+/// Passes of [`disc_centroid`] at most.
+const DISC_PASSES: usize = 2;
+
+/// One pass of [`disc_centroid`] about `centre`.
+fn disc_centroid_once(
+    frame: &FrameView<'_>,
+    centre: Vector2<f64>,
+    radius: f64,
+    saturate: f64,
+) -> Option<Vector2<f64>> {
+    let (w, h) = match frame {
+        FrameView::Rgb(v) => (v.width(), v.height()),
+        FrameView::Bayer(v, _) => (v.width(), v.height()),
+        FrameView::Gray(_) => return None,
+    };
+    let (inner, outer) = (radius + DISC_SLACK_PX, radius + DISC_SLACK_PX + RING_PX);
+    let lo = |c: f64| (c - outer).floor().max(0.0) as usize;
+    let hi = |c: f64, n: usize| ((c + outer).ceil() as usize + 1).min(n);
+    let (x0, x1, y0, y1) = (lo(centre.x), hi(centre.x, w), lo(centre.y), hi(centre.y, h));
+    if !(centre.x >= 0.0 && centre.y >= 0.0) || x1 < x0 + 3 || y1 < y0 + 3 {
+        return None;
+    }
+    let area = [x0, x1, y0, y1];
+    // The board's level per channel (the ring's median: a few pixels of ground or of a
+    // neighbour do not move it) and the ball's (its inner half's mean).
+    let mut ring = [[0u8; MAX_RING]; 3];
+    let (mut rn, mut core, mut cn) = ([0usize; 3], [0.0; 3], [0.0; 3]);
+    let (inner2, outer2, core2) = (inner * inner, outer * outer, 0.25 * radius * radius);
+    photosites(frame, area, centre, |_, _, d2, c, v| {
+        if d2 > inner2 && d2 <= outer2 && rn[c] < MAX_RING {
+            ring[c][rn[c]] = v as u8;
+            rn[c] += 1;
+        } else if d2 <= core2.max(CORE_LEAST_PX * CORE_LEAST_PX) {
+            core[c] += v;
+            cn[c] += 1.0;
+        }
+    });
+    let (mut board, mut rises, mut weight) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+    for c in 0..3 {
+        if rn[c] == 0 || cn[c] == 0.0 {
+            continue;
+        }
+        let values = &mut ring[c][..rn[c]];
+        let mid = values.len() / 2;
+        board[c] = f64::from(*values.select_nth_unstable(mid).1);
+        let rise = core[c] / cn[c] - board[c];
+        // A channel that hardly rises is noise.
+        if rise >= MIN_RISE {
+            rises[c] = rise;
+            weight[c] = rise * rise;
+        }
+    }
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    photosites(frame, area, centre, |x, y, d2, c, v| {
+        if d2 <= inner2 && weight[c] > 0.0 {
+            let cover = ((v - board[c]) / rises[c]).clamp(0.0, saturate) * weight[c];
+            sw += cover;
+            sx += cover * x as f64;
+            sy += cover * y as f64;
+        }
+    });
+    (sw > 0.0).then(|| Vector2::new(sx / sw, sy / sw))
+}
+
+/// [`disc_centroid`]'s weight for a ball's whole outline (the RHT's circle): saturating at
+/// half the rise...
+pub const SATURATE_WHOLE: f64 = 0.5;
+/// ... and for a small ball's (linear).
+pub const SATURATE_SMALL: f64 = f64::INFINITY;
+/// [`disc_centroid`] counts the photosites within this many pixels outside the circle (its
+/// radius is rough; the outline's blur)...
+pub const DISC_SLACK_PX: f64 = 1.5;
+/// ... and takes the board's level from a ring this wide outside them.
+pub const RING_PX: f64 = 1.5;
+/// The ball's level is taken within at least this radius, pixels (any disc of 1.5 px holds
+/// a mosaic's every channel).
+const CORE_LEAST_PX: f64 = 1.5;
+/// Most photosites of a channel kept of the ring.
+const MAX_RING: usize = 512;
+/// A channel rising less than this many levels from the board to the ball is left out of
+/// [`disc_centroid`].
+const MIN_RISE: f64 = 12.0;
 
 #[cfg(test)]
 mod tests {
@@ -414,6 +629,145 @@ mod tests {
         })
     }
 
+    /// An orange ball on a black board, its outline anti-aliased (8×8 samples a pixel), lit
+    /// from the left: 1 at its left edge down to `dark` at its right.
+    fn shaded_ball(w: usize, h: usize, c: (f64, f64), r: f64, dark: f64) -> RgbImage {
+        RgbImage::from_fn(w, h, |x, y| {
+            let (mut cover, mut light) = (0.0, 0.0);
+            for k in 0..64 {
+                let sx = x as f64 - 0.5 + ((k % 8) as f64 + 0.5) / 8.0;
+                let sy = y as f64 - 0.5 + ((k / 8) as f64 + 0.5) / 8.0;
+                if (sx - c.0).powi(2) + (sy - c.1).powi(2) <= r * r {
+                    cover += 1.0 / 64.0;
+                    light += (1.0 - (1.0 - dark) * (sx - c.0 + r) / (2.0 * r)) / 64.0;
+                }
+            }
+            let level = |ball: f64, board: f64| (board * (1.0 - cover) + ball * light) as u8;
+            [level(230.0, 25.0), level(140.0, 25.0), level(40.0, 25.0)]
+        })
+    }
+
+    #[test]
+    fn the_disc_centroid_finds_a_ball_to_a_tenth_of_a_pixel_in_rgb_and_the_mosaic() {
+        // Small balls (linear weights) and large ones (saturated, under shading that moves a
+        // plain centroid towards the light), at sub-pixel offsets, from a rough centre a pixel
+        // off (and for the small ones a radius 10% short). The worst errors, RGB and mosaic:
+        // a 3 px ball a sampling grid's aliasing off in the mosaic, the shading's pull on the
+        // limb's cover for both.
+        for (r, saturate, dark, rough_r, bound) in [
+            (3.0, SATURATE_SMALL, 0.8, 0.9, [0.12, 0.3]),
+            (12.0, SATURATE_WHOLE, 0.5, 1.0, [0.15, 0.15]),
+        ] {
+            let mut worst = [0.0f64; 2];
+            for k in 0..9 {
+                let c = (
+                    30.0 + (k % 3) as f64 / 3.0 + 0.1,
+                    30.0 + (k / 3) as f64 / 3.0,
+                );
+                let img = shaded_ball(64, 64, c, r, dark);
+                let truth = Vector2::new(c.0, c.1);
+                let rough = truth + Vector2::new(0.7, -0.6);
+                let m = mosaic(&img);
+                for (i, frame) in [
+                    FrameView::Rgb(img.view()),
+                    FrameView::Bayer(m.view(), BayerPattern::Rggb),
+                ]
+                .iter()
+                .enumerate()
+                {
+                    let got = disc_centroid(frame, rough, rough_r * r, saturate).unwrap();
+                    worst[i] = worst[i].max((got - truth).norm());
+                }
+            }
+            assert!(
+                worst[0] < bound[0] && worst[1] < bound[1],
+                "radius {r}: worst {worst:?} px (RGB, mosaic)"
+            );
+        }
+        // A plain centroid is pulled towards the light by the shading.
+        let img = shaded_ball(64, 64, (30.0, 30.0), 12.0, 0.5);
+        let plain = disc_centroid(
+            &FrameView::Rgb(img.view()),
+            Vector2::new(30.0, 30.0),
+            12.0,
+            SATURATE_SMALL,
+        )
+        .unwrap();
+        assert!(plain.x < 29.5, "{plain:?}");
+        let gray = crate::image::GrayImage::new(64, 64);
+        let gray = FrameView::Gray(gray.view());
+        assert!(disc_centroid(&gray, Vector2::new(30.0, 30.0), 5.0, SATURATE_WHOLE).is_none());
+    }
+
+    #[test]
+    fn specks_of_false_colour_neither_fill_the_list_nor_hide_a_ball() {
+        // A mosaic's cells take false colours at a texture's edges: hundreds of one-cell
+        // specks above the ball. Dropped by size, they leave the ball in the list; with more
+        // regions than the list holds, the largest are kept.
+        let specks: Vec<(f64, f64, f64)> = (0..300)
+            .map(|k| {
+                (
+                    2.0 + (k % 30) as f64 * 4.0,
+                    2.0 + (k / 30) as f64 * 4.0,
+                    0.5,
+                )
+            })
+            .collect();
+        let mut discs = specks.clone();
+        discs.push((60.0, 100.0, 6.0));
+        let img = disc_frame(124, 120, &discs);
+        let table = ColourTable::new(&HsvRange::default());
+        let mut scratch = RegionScratch::default();
+        let mut out = Vec::new();
+        let frame = FrameView::Rgb(img.view());
+        find_regions(&frame, &table, 0.0, &mut scratch, &mut out);
+        assert_eq!(out.len(), MAX_REGIONS);
+        assert!(
+            out.iter().any(|r| r.area_px() > 100.0),
+            "the largest kept when full"
+        );
+        find_regions(&frame, &table, 12.0, &mut scratch, &mut out);
+        assert_eq!(out.len(), 1);
+        assert!((out[0].box_center_px() - Vector2::new(60.0, 100.0)).norm() < 1.0);
+    }
+
+    #[test]
+    fn a_mosaic_region_is_sampled_at_its_cells_red_photosites() {
+        // Read at the cells' centres, the RGGB contour of a disc sat half a pixel right of
+        // and below it; at the red photosites it is centred within a sampling grid's
+        // aliasing (the circle fitted to it, over 16 sub-pixel offsets).
+        for pattern in [BayerPattern::Rggb, BayerPattern::Bggr, BayerPattern::Grbg] {
+            let mut bias = Vector2::zeros();
+            for k in 0..16 {
+                let c = (
+                    30.0 + (k % 4) as f64 * 0.5 + 0.25,
+                    30.0 + (k / 4) as f64 * 0.5,
+                );
+                let img = disc_frame(64, 64, &[(c.0, c.1, 9.0)]);
+                let m = crate::image::GrayImage::from_fn(64, 64, |x, y| {
+                    img.get(x, y).unwrap()[pattern.channel(x, y)]
+                });
+                let table = ColourTable::new(&HsvRange::default());
+                let mut scratch = RegionScratch::default();
+                let mut out = Vec::new();
+                find_regions(
+                    &FrameView::Bayer(m.view(), pattern),
+                    &table,
+                    0.0,
+                    &mut scratch,
+                    &mut out,
+                );
+                assert_eq!(out.len(), 1);
+                let (centre, _) =
+                    crate::markers::balls::rht::fit_circle(out[0].contour.iter().copied()).unwrap();
+                bias += (centre - Vector2::new(c.0, c.1)) / 16.0;
+            }
+            // At the cells' centres the bias would be half a pixel more, towards the cell's
+            // red photosite's opposite corner.
+            assert!(bias.norm() < 0.2, "{pattern:?}: {bias:?} px");
+        }
+    }
+
     #[test]
     fn every_ball_of_radius_three_is_hit_by_the_grid() {
         // Discs of radius 3 at every sub-step offset: each is found, with its box round it.
@@ -426,7 +780,13 @@ mod tests {
                 20.0 + (k / 4) as f64 * 0.5,
             );
             let img = disc_frame(48, 48, &[(cx, cy, 3.0)]);
-            find_regions(&FrameView::Rgb(img.view()), &table, &mut scratch, &mut out);
+            find_regions(
+                &FrameView::Rgb(img.view()),
+                &table,
+                0.0,
+                &mut scratch,
+                &mut out,
+            );
             assert_eq!(out.len(), 1, "offset {k}");
             let c = out[0].box_center_px();
             assert!(
@@ -444,11 +804,18 @@ mod tests {
         let table = ColourTable::new(&HsvRange::default());
         let mut scratch = RegionScratch::default();
         let (mut rgb, mut bayer) = (Vec::new(), Vec::new());
-        find_regions(&FrameView::Rgb(img.view()), &table, &mut scratch, &mut rgb);
+        find_regions(
+            &FrameView::Rgb(img.view()),
+            &table,
+            0.0,
+            &mut scratch,
+            &mut rgb,
+        );
         let m = mosaic(&img);
         find_regions(
             &FrameView::Bayer(m.view(), BayerPattern::Rggb),
             &table,
+            0.0,
             &mut scratch,
             &mut bayer,
         );
@@ -468,13 +835,20 @@ mod tests {
         let table = ColourTable::new(&HsvRange::default());
         let mut scratch = RegionScratch::default();
         let mut out = Vec::new();
-        find_regions(&FrameView::Rgb(img.view()), &table, &mut scratch, &mut out);
+        find_regions(
+            &FrameView::Rgb(img.view()),
+            &table,
+            0.0,
+            &mut scratch,
+            &mut out,
+        );
         assert_eq!(out.len(), 1);
         assert!(out[0].truncated && out[0].contour.is_empty());
         let gray = crate::image::GrayImage::new(10, 10);
         find_regions(
             &FrameView::Gray(gray.view()),
             &table,
+            0.0,
             &mut scratch,
             &mut out,
         );
