@@ -150,19 +150,22 @@ fn no_pattern_among_orange_things_on_empty_ground() {
 
 #[test]
 fn motion_blur_and_the_clutter_flight_give_no_false_pattern() {
-    // Issue 27 asks 95% under blur: not met yet (87.5% of the frames in range here; streaks
-    // are taken, but some quartets of them are not confirmed). This guards what there is.
-    for (name, least) in [(ScenarioName::Blur, 0.85), (ScenarioName::Clutter, 0.99)] {
-        let s = fly(name, 100, true, 1, ColorMode::Bayer);
+    // Issue 27: 95% under blur (a streak is placed by its photosites along its sweep).
+    for (name, mode, least) in [
+        (ScenarioName::Blur, ColorMode::Bayer, 0.95),
+        (ScenarioName::Blur, ColorMode::Rgb, 0.95),
+        (ScenarioName::Clutter, ColorMode::Bayer, 0.99),
+    ] {
+        let s = fly(name, 100, true, 1, mode);
         let recall = s.found as f64 / s.in_range as f64;
         eprintln!(
-            "{name:?}: {}/{} in range found, {} false, position {:.2}% (median)",
+            "{name:?} {mode:?}: {}/{} in range found, {} false, position {:.2}% (median)",
             s.found,
             s.in_range,
             s.false_positives,
             median(&s.position_pct)
         );
-        assert_eq!(s.false_positives, 0, "{name:?}");
-        assert!(recall >= least, "{name:?}: recall {recall}");
+        assert_eq!(s.false_positives, 0, "{name:?} {mode:?}");
+        assert!(recall >= least, "{name:?} {mode:?}: recall {recall}");
     }
 }

@@ -129,8 +129,10 @@ pub struct Ball {
     /// Its region's box, pixels.
     pub box_px: (u32, u32),
     /// The saturation its disc is still to be measured with ([`disc_centroid`]), if it is a
-    /// whole disc not measured yet.
+    /// whole disc (or streak) not measured yet.
     pub disc: Option<f64>,
+    /// Half a streak's sweep (zero for a ball's disc), pixels.
+    pub sweep_px: Vector2<f64>,
 }
 
 impl Blob for Ball {
@@ -218,9 +220,10 @@ impl BallMarker {
         if !(region.area_px() >= p.min_area_px() && r_area <= p.max_radius_px) {
             return None;
         }
-        // The circle, and the saturation its disc is to be measured with (none when the
-        // outline is not a whole disc's).
-        let (center, radius, disc) = if r_area <= p.small_radius_px {
+        // The outline (centre, radius, the sweep of a streak), and the saturation its disc is
+        // to be measured with (none when it is not a whole disc's or streak's).
+        let none = Vector2::zeros();
+        let (center, radius, axis, disc) = if r_area <= p.small_radius_px {
             // Too few contour points for a circle test: a box near square, filled as a disc,
             // centred on its colour (sub-pixel, where its box is whole sites).
             let (lo, hi) = (bw.min(bh) as f64, bw.max(bh) as f64);
@@ -228,25 +231,31 @@ impl BallMarker {
             let rough = colour_centroid(frame, region).unwrap_or(region.box_center_px());
             if hi > 1.6 * lo + 1.0 || fill < 0.5 {
                 // Or a small ball's streak.
-                let (_, radius) = streak(region)?;
-                (rough, radius, None)
+                let s = streak(region)?;
+                (rough, s.radius, s.half_axis, Some(SATURATE_SMALL))
             } else {
-                (rough, r_area, Some(SATURATE_SMALL))
+                (rough, r_area, none, Some(SATURATE_SMALL))
             }
         } else {
             let site = f64::from(region.site_px);
             let range = (0.6 * r_area, 1.6 * r_area + site);
-            match find_circle(&region.contour, site, range, &p.rht, seed, rht) {
+            let circle = find_circle(&region.contour, site, range, &p.rht, seed, rht);
+            match circle {
                 // The contour's sites lie half a site inside the outline.
-                Some(c) => {
+                Some(c) if c.support >= WHOLE_OUTLINE => {
                     let radius = c.radius + 0.5 * site;
-                    let whole = c.support >= WHOLE_OUTLINE;
-                    (c.center, radius, whole.then(|| saturation(radius)))
+                    (c.center, radius, none, Some(saturation(radius)))
                 }
-                None => {
-                    let (center, radius) = streak(region)?;
-                    (center, radius, None)
-                }
+                // A streak (a circle holds one end of it, not its middle), else a ball partly
+                // hidden: its circle.
+                _ => match (streak(region).filter(Streak::swept), circle) {
+                    (Some(s), _) => (s.center, s.radius, s.half_axis, Some(SATURATE_SMALL)),
+                    (None, Some(c)) => (c.center, c.radius + 0.5 * site, none, None),
+                    (None, None) => {
+                        let s = streak(region)?;
+                        (s.center, s.radius, s.half_axis, Some(SATURATE_SMALL))
+                    }
+                },
             }
         };
         Some(Ball {
@@ -256,6 +265,7 @@ impl BallMarker {
             area_px: region.area_px() as u32,
             box_px: (bw, bh),
             disc,
+            sweep_px: axis,
         })
     }
 
@@ -275,7 +285,8 @@ impl BallMarker {
         let Some(saturate) = ball.disc.take() else {
             return;
         };
-        if let Some(c) = disc_centroid(frame, ball.circle_center_px, ball.radius_px, saturate) {
+        let (c, r) = (ball.circle_center_px, ball.radius_px);
+        if let Some(c) = disc_centroid(frame, c, ball.sweep_px, r, saturate) {
             ball.circle_center_px = c;
             ball.center_px = self.image_of_centre(camera, c, ball.radius_px);
         }
@@ -346,8 +357,8 @@ impl BallMarker {
 /// holds. Accepted when the region's area is that of the stadium its contour spans (width W
 /// across its principal axis, length L along it: W·(L − W) + π·W²/4, within 25%) and it is at
 /// most [`MAX_STREAK`] times as long as wide; its centre (the ball at mid-exposure) the
-/// contour's mean, its radius W/2.
-fn streak(region: &Region) -> Option<(Vector2<f64>, f64)> {
+/// contour's mean, its radius W/2, half its sweep ±(L − W)/2 along the axis.
+fn streak(region: &Region) -> Option<Streak> {
     let n = region.contour.len() as f64;
     if n < 6.0 {
         return None;
@@ -387,10 +398,31 @@ fn streak(region: &Region) -> Option<(Vector2<f64>, f64)> {
     }
     let stadium = width * (length - width).max(0.0) + std::f64::consts::PI * width * width / 4.0;
     let ratio = region.area_px() / stadium;
-    (0.75..=1.25)
-        .contains(&ratio)
-        .then_some((mean, 0.5 * width))
+    (0.75..=1.25).contains(&ratio).then(|| Streak {
+        center: mean,
+        half_axis: major * (0.5 * (length - width).max(0.0)),
+        radius: 0.5 * width,
+    })
 }
+
+/// A ball's streak ([`streak`]).
+#[derive(Clone, Copy, Debug)]
+struct Streak {
+    center: Vector2<f64>,
+    half_axis: Vector2<f64>,
+    radius: f64,
+}
+
+impl Streak {
+    /// Whether it is longer than a ball by [`MIN_SWEEP`] of its radius (a disc's region, a
+    /// little out of round, is not a streak).
+    fn swept(&self) -> bool {
+        2.0 * self.half_axis.norm() >= MIN_SWEEP * self.radius
+    }
+}
+
+/// A streak is swept when its length exceeds its width by this share of its radius.
+const MIN_SWEEP: f64 = 0.5;
 
 /// [`disc_centroid`]'s saturation for a disc of `radius` pixels: linear below
 /// [`SATURATED_FROM_PX`], where the sampling grid matters more than the shading.

@@ -469,9 +469,14 @@ pub fn colour_centroid(frame: &FrameView<'_>, region: &Region) -> Option<Vector2
 /// blue, whose noise would otherwise count as much). A circle, not the box, so that the
 /// ground beyond the board's edge (a ball's outline is some pixels from it far away) stays
 /// out. `None` for a gray frame, a disc off the frame or no contrast.
+///
+/// A motion-blurred ball, a disc swept along a line, is the same with the circle swept along
+/// the segment `centre ± half_axis` (zero for a disc): linear weights then give the ball's
+/// place at mid-exposure.
 pub fn disc_centroid(
     frame: &FrameView<'_>,
     centre: Vector2<f64>,
+    half_axis: Vector2<f64>,
     radius: f64,
     saturate: f64,
 ) -> Option<Vector2<f64>> {
@@ -479,7 +484,7 @@ pub fn disc_centroid(
     // the centroid, while that moves.
     let mut at = centre;
     for _ in 0..DISC_PASSES {
-        let next = disc_centroid_once(frame, at, radius, saturate)?;
+        let next = disc_centroid_once(frame, at, half_axis, radius, saturate)?;
         let moved = (next - at).norm();
         at = next;
         if moved < 0.1 {
@@ -490,20 +495,30 @@ pub fn disc_centroid(
 }
 
 /// `f(x, y, d², channel, value)` for each photosite of the pixel box `[x0, x1) × [y0, y1)`
-/// of a colour frame, d² its squared distance from `centre`.
+/// of a colour frame, d² its squared distance from the segment `centre ± half_axis`.
 #[inline(always)]
 fn photosites(
     frame: &FrameView<'_>,
     [x0, x1, y0, y1]: [usize; 4],
     centre: Vector2<f64>,
+    half_axis: Vector2<f64>,
     mut f: impl FnMut(usize, usize, f64, usize, f64),
 ) {
+    let aa = half_axis.norm_squared();
+    let d2 = |x: usize, y: usize| {
+        let d = Vector2::new(x as f64, y as f64) - centre;
+        if aa > 0.0 {
+            let t = (d.dot(&half_axis) / aa).clamp(-1.0, 1.0);
+            (d - t * half_axis).norm_squared()
+        } else {
+            d.norm_squared()
+        }
+    };
     for y in y0..y1 {
-        let dy2 = (y as f64 - centre.y).powi(2);
         match frame {
             FrameView::Rgb(v) => {
                 for (x, px) in (x0..x1).zip(&v.row(y)[x0..x1]) {
-                    let d2 = (x as f64 - centre.x).powi(2) + dy2;
+                    let d2 = d2(x, y);
                     for (c, &value) in px.iter().enumerate() {
                         f(x, y, d2, c, f64::from(value));
                     }
@@ -511,8 +526,7 @@ fn photosites(
             }
             FrameView::Bayer(v, pattern) => {
                 for (x, &value) in (x0..x1).zip(&v.row(y)[x0..x1]) {
-                    let d2 = (x as f64 - centre.x).powi(2) + dy2;
-                    f(x, y, d2, pattern.channel(x, y), f64::from(value));
+                    f(x, y, d2(x, y), pattern.channel(x, y), f64::from(value));
                 }
             }
             FrameView::Gray(_) => {}
@@ -527,6 +541,7 @@ const DISC_PASSES: usize = 2;
 fn disc_centroid_once(
     frame: &FrameView<'_>,
     centre: Vector2<f64>,
+    half_axis: Vector2<f64>,
     radius: f64,
     saturate: f64,
 ) -> Option<Vector2<f64>> {
@@ -536,9 +551,10 @@ fn disc_centroid_once(
         FrameView::Gray(_) => return None,
     };
     let (inner, outer) = (radius + DISC_SLACK_PX, radius + DISC_SLACK_PX + RING_PX);
-    let lo = |c: f64| (c - outer).floor().max(0.0) as usize;
-    let hi = |c: f64, n: usize| ((c + outer).ceil() as usize + 1).min(n);
-    let (x0, x1, y0, y1) = (lo(centre.x), hi(centre.x, w), lo(centre.y), hi(centre.y, h));
+    let lo = |c: f64, a: f64| (c - a.abs() - outer).floor().max(0.0) as usize;
+    let hi = |c: f64, a: f64, n: usize| ((c + a.abs() + outer).ceil() as usize + 1).min(n);
+    let (a, c) = (half_axis, centre);
+    let (x0, x1, y0, y1) = (lo(c.x, a.x), hi(c.x, a.x, w), lo(c.y, a.y), hi(c.y, a.y, h));
     if !(centre.x >= 0.0 && centre.y >= 0.0) || x1 < x0 + 3 || y1 < y0 + 3 {
         return None;
     }
@@ -548,7 +564,7 @@ fn disc_centroid_once(
     let mut ring = [[0u8; MAX_RING]; 3];
     let (mut rn, mut core, mut cn) = ([0usize; 3], [0.0; 3], [0.0; 3]);
     let (inner2, outer2, core2) = (inner * inner, outer * outer, 0.25 * radius * radius);
-    photosites(frame, area, centre, |_, _, d2, c, v| {
+    photosites(frame, area, centre, half_axis, |_, _, d2, c, v| {
         if d2 > inner2 && d2 <= outer2 && rn[c] < MAX_RING {
             ring[c][rn[c]] = v as u8;
             rn[c] += 1;
@@ -573,7 +589,7 @@ fn disc_centroid_once(
         }
     }
     let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
-    photosites(frame, area, centre, |x, y, d2, c, v| {
+    photosites(frame, area, centre, half_axis, |x, y, d2, c, v| {
         if d2 <= inner2 && weight[c] > 0.0 {
             let cover = ((v - board[c]) / rises[c]).clamp(0.0, saturate) * weight[c];
             sw += cover;
@@ -675,7 +691,8 @@ mod tests {
                 .iter()
                 .enumerate()
                 {
-                    let got = disc_centroid(frame, rough, rough_r * r, saturate).unwrap();
+                    let got = disc_centroid(frame, rough, Vector2::zeros(), rough_r * r, saturate)
+                        .unwrap();
                     worst[i] = worst[i].max((got - truth).norm());
                 }
             }
@@ -689,6 +706,7 @@ mod tests {
         let plain = disc_centroid(
             &FrameView::Rgb(img.view()),
             Vector2::new(30.0, 30.0),
+            Vector2::zeros(),
             12.0,
             SATURATE_SMALL,
         )
@@ -696,7 +714,47 @@ mod tests {
         assert!(plain.x < 29.5, "{plain:?}");
         let gray = crate::image::GrayImage::new(64, 64);
         let gray = FrameView::Gray(gray.view());
-        assert!(disc_centroid(&gray, Vector2::new(30.0, 30.0), 5.0, SATURATE_WHOLE).is_none());
+        assert!(disc_centroid(
+            &gray,
+            Vector2::new(30.0, 30.0),
+            Vector2::zeros(),
+            5.0,
+            SATURATE_WHOLE
+        )
+        .is_none());
+    }
+
+    #[test]
+    fn a_streak_is_placed_at_mid_exposure_along_its_sweep() {
+        // A ball of 5 px swept 12 px diagonally over the exposure (9 sub-frames averaged),
+        // from a rough centre a pixel off: the swept circle's photosites give the middle.
+        let (r, sweep) = (5.0, Vector2::new(9.6, 7.2));
+        let mid = Vector2::new(31.3, 30.6);
+        let frames: Vec<RgbImage> = (0..9)
+            .map(|k| {
+                let p = mid + sweep * ((k as f64 - 4.0) / 8.0);
+                shaded_ball(64, 64, (p.x, p.y), r, 1.0)
+            })
+            .collect();
+        let img = RgbImage::from_fn(64, 64, |x, y| {
+            let sum = frames.iter().fold([0u32; 3], |acc, f| {
+                let p = f.get(x, y).unwrap();
+                [0, 1, 2].map(|c| acc[c] + u32::from(p[c]))
+            });
+            sum.map(|v| (v / 9) as u8)
+        });
+        let m = mosaic(&img);
+        let rough = mid + Vector2::new(-0.8, 0.6);
+        for frame in [
+            FrameView::Rgb(img.view()),
+            FrameView::Bayer(m.view(), BayerPattern::Rggb),
+        ] {
+            let got = disc_centroid(&frame, rough, 0.5 * sweep, r, SATURATE_SMALL).unwrap();
+            assert!((got - mid).norm() < 0.15, "{got:?}");
+            // As a disc, its circle clips the sweep's ends.
+            let disc = disc_centroid(&frame, rough, Vector2::zeros(), r, SATURATE_SMALL).unwrap();
+            assert!((disc - mid).norm() > (got - mid).norm());
+        }
     }
 
     #[test]
