@@ -169,3 +169,61 @@ fn motion_blur_and_the_clutter_flight_give_no_false_pattern() {
         assert!(recall >= least, "{name:?} {mode:?}: recall {recall}");
     }
 }
+
+/// Each keypoint's error against the true ball centre's image, pixels, over the frames of
+/// the `touchdown` flight (down to 0.3 m) through a 75° lens in which the whole pattern is at
+/// most `max_range_m` away, with and without the sphere correction.
+fn close_range_errors(max_range_m: f64, sphere_correction: bool) -> Vec<f64> {
+    use touchdown::markers::balls::{BallMarker, BallParams};
+    let side = DEFAULT_SIDE_M;
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let family = Family::Balls.build(side).unwrap();
+    let scenario = Scenario::new(ScenarioName::Touchdown, camera.clone(), 150, 15.0, 4).unwrap();
+    let scene = scenario.scene(family.as_ref(), 64);
+    let scene = scenario.with_points(scene, PointPattern::Balls, side);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let params = BallParams {
+        sphere_correction,
+        ..BallParams::default()
+    };
+    let marker = touchdown::markers::plug(BallMarker::new(side, params).unwrap());
+    let mut det = Detector::new(marker, camera.clone(), DetectorParams::default()).unwrap();
+    let mut errors = Vec::new();
+    for i in 0..scenario.poses.len() {
+        let t = &scenario.poses[i];
+        if t.translation.norm() > max_range_m {
+            continue;
+        }
+        let (img, truth) = scenario.render_frame_as(i, &renderer, &scene, ColorMode::Rgb);
+        if truth.visible_fraction < 1.0 {
+            continue;
+        }
+        let r = det.detect_frame(&img.view_as(ColorMode::Rgb)).unwrap();
+        let Some(d) = r.detection else { continue };
+        for k in d.keypoints.iter() {
+            let seen = camera.project(&t.apply(&k.marker_m)).unwrap();
+            errors.push((seen - k.image_px).norm());
+        }
+    }
+    errors
+}
+
+#[test]
+fn the_sphere_correction_places_the_balls_better_at_close_range() {
+    // A ball's outline is the image of a cone tangent to it, whose centre lies outward of the
+    // image of the ball's centre: by about f·tanθ·(ρ/D)², a few tenths of a pixel here below
+    // 1.2 m on a wide lens.
+    let with = close_range_errors(1.2, true);
+    let without = close_range_errors(1.2, false);
+    assert!(with.len() >= 40, "{} keypoints", with.len());
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    eprintln!(
+        "close range, {} keypoints: error mean {:.3} px, median {:.3} px with the correction; {:.3} / {:.3} px without",
+        with.len(),
+        mean(&with),
+        median(&with),
+        mean(&without),
+        median(&without)
+    );
+    assert!(median(&with) < median(&without));
+}

@@ -363,21 +363,25 @@ fn bad_camera_file_or_flag_stops_with_status_2() {
 fn sim_renders_point_patterns_with_their_boards_truth() {
     let dir = tempfile::tempdir().unwrap();
     let mut diags = Vec::new();
-    for (pattern, color) in [
-        (None, "gray"),
-        (Some("dots"), "rgb"),
-        (Some("ir-leds"), "gray"),
+    // The colour as given, or by default: rgb for coloured points and colour families.
+    for (pattern, color, family, channels) in [
+        (None, Some("gray"), None, 1),
+        (Some("dots"), Some("rgb"), None, 3),
+        (Some("ir-leds"), Some("gray"), None, 1),
+        (Some("dots"), None, None, 3),
+        (None, None, Some("balls"), 3),
+        (None, None, None, 1),
     ] {
-        let o = dir.path().join(pattern.unwrap_or("marker"));
-        let mut args = vec![
-            "sim",
-            "--scenario",
-            "hover-moving",
-            "--frames",
-            "2",
-            "--color",
-            color,
-        ];
+        let o = dir
+            .path()
+            .join(format!("{pattern:?}{color:?}{family:?}").replace(['"', '(', ')'], ""));
+        let mut args = vec!["sim", "--scenario", "hover-moving", "--frames", "2"];
+        if let Some(c) = color {
+            args.extend(["--color", c]);
+        }
+        if let Some(f) = family {
+            args.extend(["--family", f]);
+        }
         if let Some(p) = pattern {
             args.extend(["--points", p]);
         }
@@ -387,10 +391,7 @@ fn sim_renders_point_patterns_with_their_boards_truth() {
         assert_eq!(gt.len(), 2);
         diags.push(gt[0]["marker_diag_px"].as_f64().unwrap());
         let img = image::open(o.join("frame_00000.png")).unwrap();
-        assert_eq!(
-            img.color().channel_count(),
-            if color == "rgb" { 3 } else { 1 }
-        );
+        assert_eq!(img.color().channel_count(), channels, "{args:?}");
     }
     // The truth measures the pattern's board (0.30 m and 0.46 m), not a 1 m marker.
     assert!((diags[1] / diags[0] - 0.30).abs() < 0.01, "{diags:?}");

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::Args;
 
 use crate::error::Error;
-use crate::image::save_gray;
+use crate::image::{save_gray, save_rgb};
 use crate::markers::Family;
 
 /// Largest texture the command writes, pixels per side.
@@ -40,7 +40,11 @@ pub(crate) fn run(a: &MarkerArgs) -> Result<ExitCode, Error> {
         )));
     }
     let family = a.family.build(side)?;
-    save_gray(&a.output, &family.texture(a.px))?;
+    // A coloured print (balls) in RGB, the others in gray.
+    match family.texture_rgb(a.px) {
+        Some(rgb) => save_rgb(&a.output, &rgb)?,
+        None => save_gray(&a.output, &family.texture(a.px))?,
+    }
     if let Some(svg) = &a.svg {
         std::fs::write(svg, family.svg()).map_err(|e| Error::io("cannot write", svg, e))?;
     }

@@ -63,9 +63,10 @@ pub(crate) struct SimArgs {
     #[arg(long, default_value_t = 2048)]
     texture_px: usize,
     /// What the sensor delivers: gray, rgb, or bayer (the raw RGGB mosaic, one 8-bit value
-    /// per photosite, R at even rows and columns).
-    #[arg(long, value_enum, default_value = "gray")]
-    color: ColorMode,
+    /// per photosite, R at even rows and columns). Default: rgb for a family that reads colour
+    /// (`balls`) and for coloured points (`--points balls|dots`), gray otherwise.
+    #[arg(long, value_enum)]
+    color: Option<ColorMode>,
     /// A photograph of the ground (any image; its central square, as gray) tiled over the
     /// plane instead of the scenario's procedural ground.
     #[arg(long)]
@@ -143,6 +144,12 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
             .camera()?,
     };
     let family = a.family.build(side)?;
+    let coloured = matches!(points, Some(PointPattern::Balls | PointPattern::Dots));
+    let color = a.color.unwrap_or(if coloured || family.reads().colour() {
+        ColorMode::Rgb
+    } else {
+        ColorMode::Gray
+    });
     let scenario = a
         .flight
         .scenario(a.scenario, camera.clone(), a.frames, a.fps, a.seed)?;
@@ -177,7 +184,7 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     }
     let mut progress = Progress::new("sim", Some(a.frames));
     for i in 0..a.frames {
-        let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, a.color);
+        let (image, truth) = scenario.render_frame_as(i, &renderer, &scene, color);
         let name = format!("frame_{i:05}.png");
         match &image {
             RenderedImage::Gray(g) => save_gray(&a.output.join(&name), g)?,

@@ -37,7 +37,7 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{FrameView, GrayImage, ImageView};
+use crate::image::{FrameView, GrayImage, ImageView, RgbImage};
 use crate::imgproc::contours::Contours;
 use crate::imgproc::integral::RowBand;
 use crate::pose::{Correspondence, PoseEstimate};
@@ -183,23 +183,57 @@ pub(crate) fn render_print_levels(
     bright: u8,
     is_bright: impl Fn(f64, f64) -> bool,
 ) -> GrayImage {
-    const SS: usize = 4;
-    let n = px as f64;
     let span = usize::from(bright.saturating_sub(dark));
     GrayImage::from_fn(px, px, |c, r| {
-        let mut on = 0;
-        for sy in 0..SS {
-            for sx in 0..SS {
-                let u = c as f64 + (sx as f64 + 0.5) / SS as f64;
-                let v = r as f64 + (sy as f64 + 0.5) / SS as f64;
-                on += usize::from(is_bright(
-                    u / n * side_m - side_m / 2.0,
-                    side_m / 2.0 - v / n * side_m,
-                ));
-            }
-        }
-        dark + ((on * span + SS * SS / 2) / (SS * SS)) as u8
+        let on = print_cover(px, side_m, c, r, &is_bright);
+        dark + ((on * span + PRINT_SS * PRINT_SS / 2) / (PRINT_SS * PRINT_SS)) as u8
     })
+}
+
+/// [`render_print_levels`] in colour: `dark` where `is_bright` is false, `bright` where it is
+/// true, mixed by cover at the edges.
+pub(crate) fn render_print_colours(
+    px: usize,
+    side_m: f64,
+    dark: [u8; 3],
+    bright: [u8; 3],
+    is_bright: impl Fn(f64, f64) -> bool,
+) -> RgbImage {
+    let n = PRINT_SS * PRINT_SS;
+    RgbImage::from_fn(px, px, |c, r| {
+        let on = print_cover(px, side_m, c, r, &is_bright);
+        [0, 1, 2].map(|k| {
+            let (d, b) = (usize::from(dark[k]), usize::from(bright[k]));
+            ((d * (n - on) + b * on + n / 2) / n) as u8
+        })
+    })
+}
+
+/// Supersampling of a print's texels, per axis.
+const PRINT_SS: usize = 4;
+
+/// Of texel (`c`, `r`)'s [`PRINT_SS`]² samples, how many `is_bright` takes (texel convention
+/// as [`MarkerFamily::texture`]).
+fn print_cover(
+    px: usize,
+    side_m: f64,
+    c: usize,
+    r: usize,
+    is_bright: &impl Fn(f64, f64) -> bool,
+) -> usize {
+    let n = px as f64;
+    let mut on = 0;
+    for sy in 0..PRINT_SS {
+        for sx in 0..PRINT_SS {
+            let u = c as f64 + (sx as f64 + 0.5) / PRINT_SS as f64;
+            let v = r as f64 + (sy as f64 + 0.5) / PRINT_SS as f64;
+            on += usize::from(is_bright(
+                u / n * side_m - side_m / 2.0,
+                side_m / 2.0 - v / n * side_m,
+            ));
+        }
+    }
+    on
 }
 
 /// A candidate that passed identification, with its orientation fixed.
@@ -485,6 +519,12 @@ pub trait MarkerFamily: Send + Sync + 'static {
     /// The marker as an SVG document, in millimetres.
     fn svg(&self) -> String;
 
+    /// The printable marker in colour (the same texels as [`Self::texture`]), for a family
+    /// whose print is coloured; `None` (the default) where the gray texture is the print.
+    fn texture_rgb(&self, _px: usize) -> Option<RgbImage> {
+        None
+    }
+
     /// The 3D keypoints in the marker frame, metres, in the order [`Self::keypoints`] returns them.
     fn keypoints_m(&self) -> &[Vector3<f64>];
 
@@ -612,6 +652,8 @@ pub trait AnyFamily: Send + Sync {
     fn texture(&self, px: usize) -> GrayImage;
     /// See [`MarkerFamily::svg`].
     fn svg(&self) -> String;
+    /// See [`MarkerFamily::texture_rgb`].
+    fn texture_rgb(&self, px: usize) -> Option<RgbImage>;
     /// See [`MarkerFamily::keypoints_m`].
     fn keypoints_m(&self) -> &[Vector3<f64>];
     /// See [`MarkerFamily::rotational_symmetry`].
@@ -707,6 +749,10 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
 
     fn svg(&self) -> String {
         self.family.svg()
+    }
+
+    fn texture_rgb(&self, px: usize) -> Option<RgbImage> {
+        self.family.texture_rgb(px)
     }
 
     fn keypoints_m(&self) -> &[Vector3<f64>] {

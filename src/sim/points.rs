@@ -113,7 +113,7 @@ pub enum PointPattern {
 }
 
 /// Orange of a table-tennis ball, linear RGB.
-const ORANGE: [f64; 3] = [0.85, 0.30, 0.04];
+const ORANGE: [f64; 3] = crate::markers::balls::BALL_ALBEDO;
 
 impl PointPattern {
     /// Side of the square board under the points at the papers' sizes, metres: the scene's

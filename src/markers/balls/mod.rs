@@ -37,17 +37,22 @@ use self::regions::{
 use self::rht::{find_circle, RhtParams, RhtScratch};
 use super::quartet::{board_grid, Blob, QuartetParams, QuartetSolver, Verified, UNIT};
 use super::{
-    check_positive, render_print_levels, Identified, Input, MarkerError, MarkerFamily, NoteValue,
-    Notes, Reads, Scratch,
+    check_positive, render_print_colours, render_print_levels, Identified, Input, MarkerError,
+    MarkerFamily, NoteValue, Notes, Reads, Scratch,
 };
 use crate::geometry::{Camera, MarkerToCamera};
-use crate::image::{FrameView, GrayImage};
+use crate::image::{FrameView, GrayImage, RgbImage};
 use crate::pose::{Correspondence, PoseEstimate};
 
 /// The board for the paper's 40 cm pattern: 0.40 · 46/38 m.
 pub const DEFAULT_SIDE_M: f64 = 0.40 * 46.0 / 38.0;
 /// A ball's radius, units (a 40 mm ball on the default board).
 pub const BALL_RADIUS: f64 = 1.9;
+/// The balls' reflectance in R, G and B (linear; an orange table-tennis ball): the renderer's
+/// balls and the printed board's discs ([`BALL_PRINT_SRGB`]).
+pub const BALL_ALBEDO: [f64; 3] = [0.85, 0.30, 0.04];
+/// [`BALL_ALBEDO`] as an 8-bit sRGB colour, the discs of `touchdown marker balls`.
+pub const BALL_PRINT_SRGB: [u8; 3] = [237, 149, 56];
 /// Most ball candidates kept from a frame (the largest).
 pub const MAX_BALLS: usize = 24;
 
@@ -493,6 +498,23 @@ impl MarkerFamily for BallMarker {
 
     fn side_m(&self) -> f64 {
         self.layout.side_m
+    }
+
+    fn texture_rgb(&self, px: usize) -> Option<RgbImage> {
+        // The board black, each ball's disc orange.
+        let centers = self.layout.centers_m();
+        let r2 = self.layout.ball_radius_m().powi(2);
+        Some(render_print_colours(
+            px,
+            self.layout.side_m,
+            [0; 3],
+            BALL_PRINT_SRGB,
+            |x, y| {
+                centers
+                    .iter()
+                    .any(|c| (x - c.x).powi(2) + (y - c.y).powi(2) <= r2)
+            },
+        ))
     }
 
     fn texture(&self, px: usize) -> GrayImage {

@@ -108,3 +108,31 @@ fn the_sphere_correction_moves_the_centre_outward_near_the_edge() {
     let fixed = sphere_center(&camera, outline_centre, outline_radius).unwrap();
     assert!((fixed - truth).norm() < 0.01, "{}", (fixed - truth).norm());
 }
+
+#[test]
+fn the_print_is_orange_discs_on_black_at_the_balls_places() {
+    let marker = BallMarker::new(DEFAULT_SIDE_M, BallParams::default()).unwrap();
+    let px = 460;
+    let rgb = marker.texture_rgb(px).expect("a coloured print");
+    let gray = marker.texture(px);
+    assert_eq!((rgb.width(), rgb.height()), (px, px));
+    // Texel (c, r) covers X = (c + 0.5)/N·S − S/2, Y = S/2 − (r + 0.5)/N·S.
+    let texel = |x: f64, y: f64| {
+        let s = DEFAULT_SIDE_M;
+        let c = ((x + s / 2.0) / s * px as f64).floor() as usize;
+        let r = ((s / 2.0 - y) / s * px as f64).floor() as usize;
+        (c, r)
+    };
+    for c in marker.layout().centers_m() {
+        let (u, v) = texel(c.x, c.y);
+        assert_eq!(rgb.get(u, v), Some(BALL_PRINT_SRGB), "a ball at {c:?}");
+        assert!(gray.get(u, v).unwrap() > 100);
+        // A radius and a half away: the board.
+        let (u, v) = texel(c.x + 1.5 * marker.layout().ball_radius_m(), c.y);
+        assert_eq!(rgb.get(u, v), Some([0, 0, 0]));
+    }
+    // The print's orange is the family's own colour.
+    let table = ColourTable::new(&HsvRange::default());
+    let [r, g, b] = BALL_PRINT_SRGB;
+    assert!(table.test(r, g, b));
+}
