@@ -500,4 +500,41 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn a_face_on_view_keeps_its_true_solution_under_a_tenth_of_a_pixel_of_noise() {
+        // `clutter-real` frame 30: the balls' board 1.3 m below a 94° camera, nearly face on;
+        // the centres found within 0.1 px of the truth split the quartic's double root into
+        // a complex pair 0.03 of the half base off the real axis, and the pose lost its two
+        // true-side solutions (the fourth ball 2.5 px off both that were left).
+        let camera = Camera::from_hfov(
+            1280,
+            720,
+            2.0 * (639.5f64 / 596.8096551281035).atan().to_degrees(),
+        )
+        .unwrap();
+        let truth = MarkerToCamera::from_rvec_tvec(
+            &Vector3::new(
+                2.4457716977797053,
+                1.8654584930914346,
+                0.0036534870747077985,
+            ),
+            &Vector3::new(-0.2114917428908355, 0.07889124849190825, 1.2869491175725551),
+        );
+        let solver =
+            QuartetSolver::new(layout_m(0.40 * 46.0 / 38.0, 1.9), QuartetParams::default())
+                .unwrap();
+        let centers = [
+            Vector2::new(477.3928325783436, 315.92843434449196),
+            Vector2::new(616.871823294951, 375.15841811905267),
+            Vector2::new(525.9049105354148, 498.75330904199586),
+            Vector2::new(547.9715044761411, 424.98842734328736),
+        ];
+        let rays = centers.map(|c| camera.unproject(c));
+        let v = solver.verify(&centers, &rays, &camera).expect("verified");
+        assert!(v.confidence > 0.9, "{}", v.confidence);
+        let (pose, _) = v.poses[0].unwrap();
+        let eye = |p: &MarkerToCamera| p.rotation.inverse() * (-p.translation);
+        assert!((eye(&pose) - eye(&truth)).norm() < 0.03, "{:?}", eye(&pose));
+    }
 }

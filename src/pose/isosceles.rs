@@ -390,7 +390,8 @@ fn quartic_roots_in(c: &[f64; 5], lo: f64, hi: f64, out: &mut [(f64, bool); 4]) 
             push(y2 - s, false, &mut n);
         } else {
             let x = -0.5 * bq - s;
-            if f(x).abs() <= NEAR_MISS * size(x) {
+            let imag = 0.5 * (-disc).sqrt();
+            if f(x).abs() <= NEAR_MISS * size(x) || imag <= NEAR_MISS_IMAG * (hi - lo) {
                 push(x, true, &mut n);
             }
         }
@@ -400,8 +401,15 @@ fn quartic_roots_in(c: &[f64; 5], lo: f64, hi: f64, out: &mut [(f64, bool); 4]) 
 }
 
 /// A complex pair of the quartic's roots whose real part zeroes it within this share of
-/// the size of its terms counts as a (double) root.
+/// the size of its terms counts as a (double) root...
 const NEAR_MISS: f64 = 1e-3;
+/// ... and so does one whose imaginary part is within this share of the range searched. A
+/// face-on view's double root splits under noise by about the square root of it: a pair
+/// 0.03 of the half base off the real axis (f 1.3% of its terms) came from centres within
+/// 0.1 px of the truth on a ball pattern 320 px across at 1.3 m (`clutter-real`), whose two
+/// true-side solutions were then missing. A pair kept in error is a pose the fourth point
+/// and the four points' reprojection reject.
+const NEAR_MISS_IMAG: f64 = 0.05;
 
 #[cfg(test)]
 mod tests {
