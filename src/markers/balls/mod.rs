@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use self::colour::{ColourTable, HsvRange};
 use self::regions::{
-    colour_centroid, disc_centroid, find_regions, luminance_at, Region, RegionScratch,
+    colour_centroid, disc_centroid, find_regions, luminance_at, Region, RegionScratch, SweptDisc,
     SATURATE_SMALL, SATURATE_WHOLE,
 };
 use self::rht::{find_circle, RhtParams, RhtScratch};
@@ -290,8 +290,12 @@ impl BallMarker {
         let Some(saturate) = ball.disc.take() else {
             return;
         };
-        let (c, r) = (ball.circle_center_px, ball.radius_px);
-        if let Some(c) = disc_centroid(frame, c, ball.sweep_px, r, saturate) {
+        let disc = SweptDisc {
+            centre: ball.circle_center_px,
+            half_axis: ball.sweep_px,
+            radius: ball.radius_px,
+        };
+        if let Some(c) = disc_centroid(frame, disc, saturate) {
             ball.circle_center_px = c;
             ball.center_px = self.image_of_centre(camera, c, ball.radius_px);
         }

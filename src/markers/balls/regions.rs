@@ -452,7 +452,7 @@ pub fn colour_centroid(frame: &FrameView<'_>, region: &Region) -> Option<Vector2
 }
 
 /// The centre of a ball's disc from its photosites, pixels, given its outline's circle
-/// roughly (`centre`, `radius`, pixels): each photosite within [`DISC_SLACK_PX`] of the
+/// roughly (`disc`: centre, radius, pixels): each photosite within [`DISC_SLACK_PX`] of the
 /// circle, in its own channel (an RGB pixel's three, a mosaic's one: every photosite at its
 /// own place, none read at its cell's), weighed by how far it rises from the board (the
 /// median of a ring [`RING_PX`] wide just outside) towards the ball's level in that channel
@@ -471,20 +471,18 @@ pub fn colour_centroid(frame: &FrameView<'_>, region: &Region) -> Option<Vector2
 /// out. `None` for a gray frame, a disc off the frame or no contrast.
 ///
 /// A motion-blurred ball, a disc swept along a line, is the same with the circle swept along
-/// the segment `centre ± half_axis` (zero for a disc): linear weights then give the ball's
+/// the segment `centre ± half_axis` of `disc` (zero for a still ball): linear weights then give the ball's
 /// place at mid-exposure.
 pub fn disc_centroid(
     frame: &FrameView<'_>,
-    centre: Vector2<f64>,
-    half_axis: Vector2<f64>,
-    radius: f64,
+    disc: SweptDisc,
     saturate: f64,
 ) -> Option<Vector2<f64>> {
     // The circle about the rough centre clips the disc on the far side of it: again about
     // the centroid, while that moves.
-    let mut at = centre;
+    let mut at = disc.centre;
     for _ in 0..DISC_PASSES {
-        let next = disc_centroid_once(frame, at, half_axis, radius, saturate)?;
+        let next = disc_centroid_once(frame, SweptDisc { centre: at, ..disc }, saturate)?;
         let moved = (next - at).norm();
         at = next;
         if moved < 0.1 {
@@ -537,14 +535,29 @@ fn photosites(
 /// Passes of [`disc_centroid`] at most.
 const DISC_PASSES: usize = 2;
 
-/// One pass of [`disc_centroid`] about `centre`.
+/// A ball's outline for [`disc_centroid`]: a circle swept along a segment (a disc when the
+/// segment is a point), pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweptDisc {
+    /// The segment's middle: the ball at mid-exposure.
+    pub centre: Vector2<f64>,
+    /// Half the segment (zero for a still ball).
+    pub half_axis: Vector2<f64>,
+    /// The circle's radius.
+    pub radius: f64,
+}
+
+/// One pass of [`disc_centroid`] about `disc.centre`.
 fn disc_centroid_once(
     frame: &FrameView<'_>,
-    centre: Vector2<f64>,
-    half_axis: Vector2<f64>,
-    radius: f64,
+    disc: SweptDisc,
     saturate: f64,
 ) -> Option<Vector2<f64>> {
+    let SweptDisc {
+        centre,
+        half_axis,
+        radius,
+    } = disc;
     let (w, h) = match frame {
         FrameView::Rgb(v) => (v.width(), v.height()),
         FrameView::Bayer(v, _) => (v.width(), v.height()),
@@ -645,6 +658,15 @@ mod tests {
         })
     }
 
+    /// A still ball's outline.
+    fn still(centre: Vector2<f64>, radius: f64) -> SweptDisc {
+        SweptDisc {
+            centre,
+            half_axis: Vector2::zeros(),
+            radius,
+        }
+    }
+
     /// An orange ball on a black board, its outline anti-aliased (8×8 samples a pixel), lit
     /// from the left: 1 at its left edge down to `dark` at its right.
     fn shaded_ball(w: usize, h: usize, c: (f64, f64), r: f64, dark: f64) -> RgbImage {
@@ -691,8 +713,7 @@ mod tests {
                 .iter()
                 .enumerate()
                 {
-                    let got = disc_centroid(frame, rough, Vector2::zeros(), rough_r * r, saturate)
-                        .unwrap();
+                    let got = disc_centroid(frame, still(rough, rough_r * r), saturate).unwrap();
                     worst[i] = worst[i].max((got - truth).norm());
                 }
             }
@@ -705,23 +726,16 @@ mod tests {
         let img = shaded_ball(64, 64, (30.0, 30.0), 12.0, 0.5);
         let plain = disc_centroid(
             &FrameView::Rgb(img.view()),
-            Vector2::new(30.0, 30.0),
-            Vector2::zeros(),
-            12.0,
+            still(Vector2::new(30.0, 30.0), 12.0),
             SATURATE_SMALL,
         )
         .unwrap();
         assert!(plain.x < 29.5, "{plain:?}");
         let gray = crate::image::GrayImage::new(64, 64);
         let gray = FrameView::Gray(gray.view());
-        assert!(disc_centroid(
-            &gray,
-            Vector2::new(30.0, 30.0),
-            Vector2::zeros(),
-            5.0,
-            SATURATE_WHOLE
-        )
-        .is_none());
+        assert!(
+            disc_centroid(&gray, still(Vector2::new(30.0, 30.0), 5.0), SATURATE_WHOLE).is_none()
+        );
     }
 
     #[test]
@@ -749,10 +763,15 @@ mod tests {
             FrameView::Rgb(img.view()),
             FrameView::Bayer(m.view(), BayerPattern::Rggb),
         ] {
-            let got = disc_centroid(&frame, rough, 0.5 * sweep, r, SATURATE_SMALL).unwrap();
+            let swept = SweptDisc {
+                centre: rough,
+                half_axis: 0.5 * sweep,
+                radius: r,
+            };
+            let got = disc_centroid(&frame, swept, SATURATE_SMALL).unwrap();
             assert!((got - mid).norm() < 0.15, "{got:?}");
             // As a disc, its circle clips the sweep's ends.
-            let disc = disc_centroid(&frame, rough, Vector2::zeros(), r, SATURATE_SMALL).unwrap();
+            let disc = disc_centroid(&frame, still(rough, r), SATURATE_SMALL).unwrap();
             assert!((disc - mid).norm() > (got - mid).norm());
         }
     }
