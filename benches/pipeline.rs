@@ -150,7 +150,14 @@ fn balls_benches(c: &mut Criterion) {
         for (scan, step) in [("grid4", 4), ("full", 1)] {
             g.bench_function(BenchmarkId::new(format!("regions_{scan}"), name), |b| {
                 b.iter(|| {
-                    find_regions_every(black_box(&frame), &table, step, 0.0, &mut scratch, &mut out)
+                    find_regions_every(
+                        black_box(&frame),
+                        &table,
+                        step,
+                        &|_| true,
+                        &mut scratch,
+                        &mut out,
+                    )
                 })
             });
         }

@@ -3,34 +3,20 @@
 //! and no pattern among orange things (a ball, three in a row, cones, leaves, a decoy of four)
 //! on empty ground or in the clutter flight.
 
+mod common;
+
+use common::{median, Flight, Score};
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::markers::balls::DEFAULT_SIDE_M;
 use touchdown::markers::Family;
-use touchdown::sim::photo::{GroundLibrary, GroundPhoto};
 use touchdown::sim::{CameraPreset, ColorMode, PointPattern, Renderer, Scenario, ScenarioName};
-
-struct Score {
-    /// Frames showing the whole pattern 1–6 m away.
-    in_range: usize,
-    /// Of those, found.
-    found: usize,
-    /// Detections more than diag/8 from the true centre, or with no pattern.
-    false_positives: usize,
-    position_pct: Vec<f64>,
-    rotation_deg: Vec<f64>,
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-}
 
 fn fly(name: ScenarioName, frames: usize, marker: bool, seed: u64, mode: ColorMode) -> Score {
     fly_over(name, frames, marker, seed, mode, None)
 }
 
-/// [`fly`] over a photographed ground from `data/ground` when `photo` is given.
+/// A flight through paper 002's camera, counted 1–6 m away, over a photographed ground from
+/// `data/ground` when `photo` is given.
 fn fly_over(
     name: ScenarioName,
     frames: usize,
@@ -39,53 +25,19 @@ fn fly_over(
     mode: ColorMode,
     photo: Option<&str>,
 ) -> Score {
-    let side = DEFAULT_SIDE_M;
-    let family = Family::Balls.build(side).unwrap();
-    let camera = CameraPreset::Firefly640.camera().unwrap();
-    let mut scenario = Scenario::new(name, camera.clone(), frames, 15.0, seed).unwrap();
-    scenario.marker_present &= marker;
-    let scene = scenario.scene(family.as_ref(), 64);
-    let mut scene = scenario.with_points(scene, PointPattern::Balls, side);
-    if let Some(name) = photo {
-        let library = GroundLibrary::locate(None).expect("data/ground");
-        let image = library.load(name).expect("a ground photo");
-        scene.ground_photo = Some(GroundPhoto::new(&image, 0.005));
-    }
-    let renderer = Renderer::new(camera.clone(), 2);
-    let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
-    let mut s = Score {
-        in_range: 0,
-        found: 0,
-        false_positives: 0,
-        position_pct: vec![],
-        rotation_deg: vec![],
-    };
-    for i in 0..frames {
-        let (img, truth) = scenario.render_frame_as(i, &renderer, &scene, mode);
-        let r = det.detect_frame(&img.view_as(mode)).unwrap();
-        let t = &scenario.poses[i];
-        let range = t.translation.norm();
-        let counted = scenario.marker_present
-            && truth.visible_fraction >= 1.0
-            && (1.0..=6.0).contains(&range);
-        s.in_range += usize::from(counted);
-        let Some(d) = r.detection else { continue };
-        let near = truth
-            .center_px
-            .is_some_and(|c| (c - d.center_px).norm() <= truth.marker_diag_px / 8.0);
-        if !(scenario.marker_present && near) {
-            s.false_positives += 1;
-            continue;
-        }
-        if counted {
-            s.found += 1;
-            let m = &d.estimate.marker_to_camera;
-            s.position_pct
-                .push(100.0 * (m.translation - t.translation).norm() / range);
-            s.rotation_deg.push(m.rotation_error(t).to_degrees());
-        }
-    }
-    s
+    common::fly(&Flight {
+        family: Family::Balls,
+        pattern: PointPattern::Balls,
+        side_m: DEFAULT_SIDE_M,
+        camera: CameraPreset::Firefly640.camera().unwrap(),
+        scenario: name,
+        frames,
+        marker,
+        seed,
+        mode,
+        photo,
+        counted: &|range| (1.0..=6.0).contains(&range),
+    })
 }
 
 #[test]
@@ -93,7 +45,7 @@ fn the_pattern_is_found_at_1_to_6_m_by_day_and_dusk_in_rgb_and_the_mosaic() {
     for name in [ScenarioName::LandingDay, ScenarioName::Dusk] {
         for mode in [ColorMode::Rgb, ColorMode::Bayer] {
             let s = fly(name, 100, true, 1, mode);
-            let recall = s.found as f64 / s.in_range as f64;
+            let recall = s.recall();
             eprintln!(
                 "{name:?} {mode:?}: {}/{} in range found, {} false, position {:.2}% of range, rotation {:.2}° (medians)",
                 s.found,
@@ -123,7 +75,7 @@ fn the_pattern_is_found_over_photographed_ground_in_the_mosaic() {
     for photo in ["gimp_rock.png", "mate_dune.jpg"] {
         for mode in [ColorMode::Rgb, ColorMode::Bayer] {
             let s = fly_over(ScenarioName::LandingDay, 60, true, 3, mode, Some(photo));
-            let recall = s.found as f64 / s.in_range as f64;
+            let recall = s.recall();
             eprintln!(
                 "{photo} {mode:?}: {}/{} in range found, {} false, position {:.2}%, rotation {:.2}° (medians)",
                 s.found,
@@ -157,7 +109,7 @@ fn motion_blur_and_the_clutter_flight_give_no_false_pattern() {
         (ScenarioName::Clutter, ColorMode::Bayer, 0.99),
     ] {
         let s = fly(name, 100, true, 1, mode);
-        let recall = s.found as f64 / s.in_range as f64;
+        let recall = s.recall();
         eprintln!(
             "{name:?} {mode:?}: {}/{} in range found, {} false, position {:.2}% (median)",
             s.found,

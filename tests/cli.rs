@@ -393,8 +393,8 @@ fn sim_renders_point_patterns_with_their_boards_truth() {
         let img = image::open(o.join("frame_00000.png")).unwrap();
         assert_eq!(img.color().channel_count(), channels, "{args:?}");
     }
-    // The truth measures the pattern's board (0.30 m and 0.46 m), not a 1 m marker.
-    assert!((diags[1] / diags[0] - 0.30).abs() < 0.01, "{diags:?}");
+    // The truth measures the pattern's board (0.21 m and 0.46 m), not a 1 m marker.
+    assert!((diags[1] / diags[0] - 0.21).abs() < 0.01, "{diags:?}");
     assert!((diags[2] / diags[0] - 0.46).abs() < 0.01, "{diags:?}");
     let out = touchdown(&["sim", "--points", "stars", "-o", s(&dir.path().join("x"))]);
     assert_eq!(out.status.code(), Some(2));

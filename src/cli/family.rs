@@ -72,6 +72,7 @@ pub(crate) fn family_points(family: Family) -> Option<PointPattern> {
     match family {
         Family::Leds => Some(PointPattern::IrLeds),
         Family::Balls => Some(PointPattern::Balls),
+        Family::Dots => Some(PointPattern::Dots),
         _ => None,
     }
 }

@@ -28,7 +28,8 @@ pub(crate) struct SimArgs {
     #[arg(long, value_enum, default_value = "square")]
     family: Family,
     /// Marker side in metres (default 1; for a point pattern its board at the paper's size:
-    /// 0.46 for `ir-leds` and the `leds` family, 0.48 for `balls`, 0.30 for `dots`).
+    /// 0.46 for `ir-leds` and the `leds` family, 0.48 for `balls`, 0.21 for `dots` and the
+    /// `dots` family, an A4 sheet's short side).
     #[arg(long)]
     side_m: Option<f64>,
     /// Render a point pattern instead of the family's marker: `ir-leds` (paper 002's four

@@ -28,6 +28,7 @@
 
 pub mod balls;
 pub mod concentric;
+pub mod dots;
 pub mod helipad;
 pub mod leds;
 pub mod quartet;
@@ -44,6 +45,7 @@ use crate::pose::{Correspondence, PoseEstimate};
 
 pub use balls::{BallMarker, BallParams};
 pub use concentric::{ConcentricMarker, ConcentricParams};
+pub use dots::{DotMarker, DotParams};
 pub use helipad::{HelipadMarker, HelipadParams};
 pub use leds::{LedMarker, LedParams};
 pub use square::{SquareMarker, SquareParams};
@@ -67,6 +69,8 @@ pub enum Family {
     /// Paper 002's four orange table-tennis balls on black cardboard, read from colour or
     /// the raw Bayer mosaic.
     Balls,
+    /// Paper 004's red, green, blue and yellow circles on white paper, read from colour.
+    Dots,
 }
 
 impl Family {
@@ -78,6 +82,7 @@ impl Family {
             Family::Helipad => "helipad",
             Family::Leds => "leds",
             Family::Balls => "balls",
+            Family::Dots => "dots",
         }
     }
 
@@ -112,6 +117,7 @@ impl Family {
                     ..BallParams::default()
                 },
             )?),
+            Family::Dots => plug(DotMarker::new(side_m, DotParams::default())?),
         })
     }
 }
@@ -210,11 +216,11 @@ pub(crate) fn render_print_colours(
 }
 
 /// Supersampling of a print's texels, per axis.
-const PRINT_SS: usize = 4;
+pub(crate) const PRINT_SS: usize = 4;
 
 /// Of texel (`c`, `r`)'s [`PRINT_SS`]² samples, how many `is_bright` takes (texel convention
 /// as [`MarkerFamily::texture`]).
-fn print_cover(
+pub(crate) fn print_cover(
     px: usize,
     side_m: f64,
     c: usize,

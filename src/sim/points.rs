@@ -122,7 +122,7 @@ impl PointPattern {
         match self {
             PointPattern::IrLeds => crate::markers::leds::DEFAULT_SIDE_M,
             PointPattern::Balls => crate::markers::balls::DEFAULT_SIDE_M,
-            PointPattern::Dots => 0.30,
+            PointPattern::Dots => crate::markers::dots::DEFAULT_SIDE_M,
         }
     }
 
@@ -158,7 +158,6 @@ impl PointPattern {
     /// The pattern's objects on a board of side `side_m`: the layout scales with the board.
     /// The LEDs' layout is the `leds` family's own ([`crate::markers::leds::LedLayout`]).
     pub fn objects_sized(self, side_m: f64) -> PointObjects {
-        let scale = side_m / self.board_side_m();
         let mut o = self.objects_at_paper_size();
         if let PointPattern::IrLeds = self {
             let layout = crate::markers::leds::LedLayout { side_m };
@@ -176,13 +175,10 @@ impl PointPattern {
             }
             return o;
         }
-        for b in &mut o.balls {
-            b.center_m = (b.center_m.0 * scale, b.center_m.1 * scale);
-            b.radius_m *= scale;
-        }
-        for d in &mut o.dots {
-            d.center_m = (d.center_m.0 * scale, d.center_m.1 * scale);
-            d.radius_m *= scale;
+        let layout = crate::markers::dots::DotLayout { side_m };
+        for (dot, c) in o.dots.iter_mut().zip(layout.centers_m()) {
+            dot.center_m = (c.x, c.y);
+            dot.radius_m = layout.dot_radius_m();
         }
         o
     }
@@ -215,18 +211,17 @@ impl PointPattern {
                 }
             }
             PointPattern::Dots => {
-                let dot = |x: f64, y: f64, albedo: [f64; 3]| Dot {
-                    center_m: (x, y),
-                    radius_m: 0.03,
-                    albedo,
-                };
+                // Placed by `objects_sized` from the family's layout.
+                let dots = crate::markers::dots::ALBEDO
+                    .iter()
+                    .map(|&albedo| Dot {
+                        center_m: (0.0, 0.0),
+                        radius_m: 0.0,
+                        albedo,
+                    })
+                    .collect();
                 PointObjects {
-                    dots: vec![
-                        dot(-0.09, 0.09, [0.60, 0.05, 0.05]),
-                        dot(0.09, 0.09, [0.06, 0.45, 0.10]),
-                        dot(0.09, -0.09, [0.05, 0.10, 0.55]),
-                        dot(-0.09, -0.09, [0.70, 0.60, 0.05]),
-                    ],
+                    dots,
                     ..Default::default()
                 }
             }

@@ -175,6 +175,9 @@ pub enum CameraPreset {
     /// 640×480, 48° across the diagonal (39.2° horizontal): paper 002's PointGrey FireFly
     /// colour camera for the table-tennis balls (a ball 3 px in radius at 6 m).
     Firefly640,
+    /// 3280×2464, 62.2° × 48.8°: paper 004's Raspberry Pi camera v2.1 (IMX219, 8 MP) for the
+    /// coloured dots.
+    Picam8mp,
 }
 
 impl CameraPreset {
@@ -197,6 +200,7 @@ impl CameraPreset {
                 480,
                 2.0 * (24f64.to_radians().tan() * 0.8).atan().to_degrees(),
             ),
+            CameraPreset::Picam8mp => Camera::from_hfov(3280, 2464, 62.2),
             CameraPreset::Fisheye1280 => Camera::from_hfov_with_lens(
                 1280,
                 1024,

@@ -44,6 +44,8 @@ pub struct Region {
     pub contour: Vec<Vector2<f64>>,
     /// Whether it is larger than [`MAX_REGION_SITES`] (its contour is not kept).
     pub truncated: bool,
+    /// The mean of its sites' anchors, pixels: the region's centroid.
+    pub centroid_px: Vector2<f64>,
 }
 
 impl Region {
@@ -232,31 +234,39 @@ pub fn find_regions(
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
 ) {
-    find_regions_every(frame, table, SCAN_STEP_PX, min_area_px, scratch, out);
+    let keep = |r: &Region| r.area_px() >= min_area_px;
+    find_regions_every(frame, table, SCAN_STEP_PX, &keep, scratch, out);
 }
 
-/// [`find_regions`] testing every `step_px`-th pixel (rounded to whole sites, at least every
-/// site): 1 is the full scan the 4-pixel grid is measured against.
+/// [`find_regions`] keeping the regions `keep` accepts (instead of those of a least area):
+/// the others are dropped as they are found, before they count against the cap. A family whose
+/// colour the ground may hold in large patches (the `dots`' green on grass) keeps only the
+/// regions that could be its points, so that the cap's largest are not the ground's.
+pub fn find_regions_kept(
+    frame: &FrameView<'_>,
+    table: &ColourTable,
+    keep: &dyn Fn(&Region) -> bool,
+    scratch: &mut RegionScratch,
+    out: &mut Vec<Region>,
+) {
+    find_regions_every(frame, table, SCAN_STEP_PX, keep, scratch, out);
+}
+
+/// [`find_regions_kept`] testing every `step_px`-th pixel (rounded to whole sites, at least
+/// every site): 1 is the full scan the 4-pixel grid is measured against.
 pub fn find_regions_every(
     frame: &FrameView<'_>,
     table: &ColourTable,
     step_px: usize,
-    min_area_px: f64,
+    keep: &dyn Fn(&Region) -> bool,
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
 ) {
     scratch.spare.append(out);
     scratch.tests = 0;
     match Sites::of(frame) {
-        Some(Sites::Rgb(v)) => scan(RgbSites(v), table, step_px, min_area_px, scratch, out),
-        Some(Sites::Mosaic(v, at)) => scan(
-            MosaicSites(v, at),
-            table,
-            step_px,
-            min_area_px,
-            scratch,
-            out,
-        ),
+        Some(Sites::Rgb(v)) => scan(RgbSites(v), table, step_px, keep, scratch, out),
+        Some(Sites::Mosaic(v, at)) => scan(MosaicSites(v, at), table, step_px, keep, scratch, out),
         None => {}
     }
 }
@@ -266,7 +276,7 @@ fn scan<S: SiteColour>(
     sites: S,
     table: &ColourTable,
     step_px: usize,
-    min_area_px: f64,
+    keep: &dyn Fn(&Region) -> bool,
     scratch: &mut RegionScratch,
     out: &mut Vec<Region>,
 ) {
@@ -298,7 +308,7 @@ fn scan<S: SiteColour>(
             }
             let mut region = scratch.spare.pop().unwrap_or_default();
             flood(sites, table, x, y, gen, scratch, &mut region);
-            if region.area_px() < min_area_px {
+            if !keep(&region) {
                 scratch.spare.push(region);
             } else if out.len() < MAX_REGIONS {
                 out.push(region);
@@ -337,6 +347,7 @@ fn flood<S: SiteColour>(
     region.site_px = s;
     let (mut x0, mut x1, mut y0, mut y1) = (x, x + 1, y, y + 1);
     let mut area = 0usize;
+    let (mut sx, mut sy) = (0usize, 0usize);
     let visited = &mut scratch.visited;
     let stack = &mut scratch.stack;
     stack.clear();
@@ -349,6 +360,8 @@ fn flood<S: SiteColour>(
     while let Some((cx, cy)) = stack.pop() {
         let (cx, cy) = (cx as usize, cy as usize);
         area += 1;
+        sx += cx;
+        sy += cy;
         x0 = x0.min(cx);
         x1 = x1.max(cx + 1);
         y0 = y0.min(cy);
@@ -390,6 +403,8 @@ fn flood<S: SiteColour>(
         region.contour.clear();
     }
     region.area_sites = area as u32;
+    let mean = |v: usize, a: f64| (v as f64 / area as f64) * f64::from(s) + a;
+    region.centroid_px = Vector2::new(mean(sx, anchor[0]), mean(sy, anchor[1]));
     region.box_px = [x0 as u32 * s, x1 as u32 * s, y0 as u32 * s, y1 as u32 * s];
 }
 

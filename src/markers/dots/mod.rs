@@ -1,0 +1,516 @@
+//! Paper 004's pattern: four filled circles, red, green, blue and yellow, printed on white
+//! paper (`dots`). Colour names each point, so there is no labelling to search; the pose is
+//! the shared planar solution refined by LM (paper 004's small-rotation update,
+//! [`crate::pose::refine_lm`]), which the detector runs on the four centres.
+//!
+//! The layout, in units of S (the side of the board's square): the dots' centres at
+//! (±0.3, ±0.3) S, each 0.1 S in radius, red at top left, green top right, blue bottom right,
+//! yellow bottom left (x right, y up, seen from the front). The default S is 0.21 m, the short
+//! side of an A4 sheet: dots 42 mm across, their centres 126 mm apart. `touchdown sim --points
+//! dots` renders the same [`DotLayout`].
+//!
+//! Pipeline: for each colour its binary table ([`ColourTable`], an HSV range:
+//! [`DotColours`]); the 4-pixel grid scan and flood fill of the `balls` family
+//! ([`find_regions_kept`]) for each, keeping the regions that are dots: a feasible size, and
+//! filling its box as an ellipse does (grass is green in large patches); its centre the
+//! region's centroid. Candidates: one dot of each
+//! colour (the largest few of each tried), the four in the layout's cyclic order (a view of
+//! the print's front keeps it), of alike sizes, with white paper between them (the sheet's
+//! centre and the middles of its sides low in saturation and brighter than the dots).
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::balls::colour::{ColourTable, HsvRange};
+use super::balls::regions::{find_regions_kept, Region, RegionScratch};
+use super::{
+    check_positive, print_cover, render_print_levels, Identified, Input, MarkerError, MarkerFamily,
+    NoteValue, Notes, Reads, Scratch, PRINT_SS,
+};
+use crate::geometry::Camera;
+use crate::image::{FrameView, GrayImage, RgbImage};
+use crate::pose::Correspondence;
+
+/// The default board: an A4 sheet's short side, metres.
+pub const DEFAULT_SIDE_M: f64 = 0.21;
+/// A dot's centre is this far from the sheet's centre on each axis, units of S.
+pub const DOT_OFFSET: f64 = 0.3;
+/// A dot's radius, units of S.
+pub const DOT_RADIUS: f64 = 0.1;
+/// The dots' colours in layout order, for messages and notes.
+pub const NAMES: [&str; 4] = ["red", "green", "blue", "yellow"];
+/// The dots' reflectance in R, G and B (linear): the renderer's dots and, as sRGB, the print.
+pub const ALBEDO: [[f64; 3]; 4] = [
+    [0.60, 0.05, 0.05],
+    [0.06, 0.45, 0.10],
+    [0.05, 0.10, 0.55],
+    [0.70, 0.60, 0.05],
+];
+/// [`ALBEDO`] as 8-bit sRGB, the print's colours.
+pub const PRINT_SRGB: [[u8; 3]; 4] = [[203, 63, 63], [69, 179, 89], [63, 89, 196], [218, 203, 63]];
+
+/// The dots' places on a board of side `side_m`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DotLayout {
+    /// The board's side, metres.
+    pub side_m: f64,
+}
+
+impl DotLayout {
+    /// The dots' centres, red, green, blue, yellow, marker frame, metres (on the paper, z = 0).
+    pub fn centers_m(&self) -> [Vector3<f64>; 4] {
+        let d = DOT_OFFSET * self.side_m;
+        [(-d, d), (d, d), (d, -d), (-d, -d)].map(|(x, y)| Vector3::new(x, y, 0.0))
+    }
+
+    /// A dot's radius, metres.
+    pub fn dot_radius_m(&self) -> f64 {
+        DOT_RADIUS * self.side_m
+    }
+}
+
+/// The four colours' ranges, red, green, blue, yellow (`--dot-hsv` is not yet an option; the
+/// defaults are the print's colours by day and at dusk, from the renderer's camera).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DotColours(pub [HsvRange; 4]);
+
+impl Default for DotColours {
+    fn default() -> Self {
+        let range = |h0, h1| HsvRange {
+            hue_deg: (h0, h1),
+            min_saturation: 0.4,
+            min_value: 0.15,
+        };
+        // Red wraps through 0; yellow's hue sits near 50°, green's near 130°, blue's near 225°.
+        Self([
+            range(340.0, 18.0),
+            range(90.0, 170.0),
+            range(195.0, 260.0),
+            range(38.0, 70.0),
+        ])
+    }
+}
+
+/// Detection parameters of the `dots` family.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DotParams {
+    /// The colours.
+    pub colours: DotColours,
+    /// Smallest dot's radius, pixels (default 2.5: the 4-pixel grid hits every dot from 3).
+    pub min_radius_px: f64,
+    /// Largest dot's radius, pixels (default 400: the paper's camera at half a metre).
+    pub max_radius_px: f64,
+    /// A dot's region fills at least this share of its box (an ellipse fills π/4 of it; its
+    /// digital outline and blur a little less; default 0.55).
+    pub min_fill: f64,
+    /// The four dots' areas within this factor of each other (default 4: a sheet tilted 60°
+    /// and seen from its edge's side).
+    pub max_area_ratio: f64,
+    /// The regions of each colour tried with each dot of the colour found least often, the
+    /// nearest to it (default 6).
+    pub per_colour: usize,
+}
+
+impl Default for DotParams {
+    fn default() -> Self {
+        Self {
+            colours: DotColours::default(),
+            min_radius_px: 2.5,
+            max_radius_px: 400.0,
+            min_fill: 0.55,
+            max_area_ratio: 4.0,
+            per_colour: 6,
+        }
+    }
+}
+
+/// A dot found in the image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dot {
+    /// Its centre, pixels.
+    pub center_px: Vector2<f64>,
+    /// Its area, pixels.
+    pub area_px: f64,
+}
+
+/// One dot of each colour, red, green, blue, yellow.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DotQuad {
+    /// The dots.
+    pub dots: [Dot; 4],
+    /// How alike their sizes are (the smallest area over the largest).
+    pub alike: f64,
+}
+
+/// The family's per-frame state.
+#[derive(Clone, Debug, Default)]
+pub struct DotScratch {
+    regions: RegionScratch,
+    found: Vec<Region>,
+    /// Per colour, its dots.
+    dots: [Vec<Dot>; 4],
+    /// Per colour, the dots tried with one anchor.
+    near: [Vec<Dot>; 4],
+}
+
+/// The `dots` pattern on a board of a given side.
+#[derive(Clone, Debug)]
+pub struct DotMarker {
+    layout: DotLayout,
+    params: DotParams,
+    tables: [ColourTable; 4],
+    keypoints: [Vector3<f64>; 4],
+    /// The sign of the image's signed area of red → green → blue → yellow, in any view of the
+    /// print's front.
+    orientation: f64,
+}
+
+impl DotMarker {
+    /// The pattern on a board of side `side_m` metres.
+    pub fn new(side_m: f64, params: DotParams) -> Result<Self, MarkerError> {
+        check_positive("side_m", side_m)?;
+        check_positive("min_radius_px", params.min_radius_px)?;
+        check_positive("max_radius_px", params.max_radius_px)?;
+        check_positive("max_area_ratio", params.max_area_ratio)?;
+        if !(params.min_fill > 0.0 && params.min_fill < 1.0) {
+            return Err(MarkerError::Invalid {
+                name: "min_fill",
+                value: params.min_fill,
+                must: "in (0, 1)",
+            });
+        }
+        for range in &params.colours.0 {
+            range.check()?;
+        }
+        let layout = DotLayout { side_m };
+        let keypoints = layout.centers_m();
+        // The marker frame has y up, the image y down: a view of the front flips the sign.
+        let xy = keypoints.map(|p| Vector2::new(p.x, p.y));
+        let orientation = -signed_area(&xy).signum();
+        Ok(Self {
+            layout,
+            params,
+            tables: params.colours.0.map(|r| ColourTable::new(&r)),
+            keypoints,
+            orientation,
+        })
+    }
+
+    /// The layout.
+    pub fn layout(&self) -> DotLayout {
+        self.layout
+    }
+
+    /// The dot a region holds, if it is one: a feasible size, an ellipse's fill of its box.
+    fn dot_of(&self, region: &Region) -> Option<Dot> {
+        if region.truncated {
+            return None;
+        }
+        let p = &self.params;
+        let area = region.area_px();
+        let r_area = (area / std::f64::consts::PI).sqrt();
+        if !(r_area >= 0.8 * p.min_radius_px && r_area <= p.max_radius_px) {
+            return None;
+        }
+        let [x0, x1, y0, y1] = region.box_px.map(f64::from);
+        let (bw, bh) = (x1 - x0, y1 - y0);
+        let fill = area / (bw * bh);
+        // An ellipse fills π/4 of its box whatever its axes; a thin sliver or an L fills less.
+        if fill < p.min_fill || bw.max(bh) > 6.0 * bw.min(bh) + 2.0 {
+            return None;
+        }
+        Some(Dot {
+            center_px: region.centroid_px,
+            area_px: area,
+        })
+    }
+
+    /// Four dots, red, green, blue, yellow, into `out` (sorted by how alike their sizes are)
+    /// when they are the sheet's: sizes alike, the layout's cyclic order, spaced as on the
+    /// sheet, white paper between them.
+    fn consider(&self, dots: [Dot; 4], frame: &FrameView<'_>, out: &mut Vec<DotQuad>) {
+        let (lo, hi) = dots.iter().fold((f64::MAX, 0.0f64), |(lo, hi), d| {
+            (lo.min(d.area_px), hi.max(d.area_px))
+        });
+        if hi > self.params.max_area_ratio * lo {
+            return;
+        }
+        let centres = dots.map(|d| d.center_px);
+        if !convex_with(&centres, self.orientation) || !spaced(&dots) {
+            return;
+        }
+        if !self.paper_is_white(frame, &dots) || out.len() >= MAX_QUADS {
+            return;
+        }
+        let alike = lo / hi;
+        let at = out.partition_point(|o| o.alike >= alike);
+        out.insert(at, DotQuad { dots, alike });
+    }
+
+    /// Whether the paper between the dots is white: at the quad's centre and the middles of
+    /// its sides, the colour low in saturation and brighter than the dots' own brightest
+    /// channel's level by a margin. `true` when a sample falls outside the frame.
+    fn paper_is_white(&self, frame: &FrameView<'_>, dots: &[Dot; 4]) -> bool {
+        let centre = dots.iter().map(|d| d.center_px).sum::<Vector2<f64>>() / 4.0;
+        let mut samples = [centre; 5];
+        for k in 0..4 {
+            samples[k + 1] = 0.5 * (dots[k].center_px + dots[(k + 1) % 4].center_px);
+        }
+        samples.iter().all(|p| match colour_at(frame, *p) {
+            Some([r, g, b]) => {
+                let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
+                // Paper: near gray, and at least as bright as a pale print.
+                hi > 0.0 && (hi - lo) / hi <= PAPER_SATURATION && hi >= PAPER_MIN_VALUE
+            }
+            None => true,
+        })
+    }
+}
+
+/// The anchor colour's dots tried at most.
+const MAX_ANCHORS: usize = 8;
+/// Candidates kept at most.
+const MAX_QUADS: usize = 16;
+
+/// Paper's largest saturation between the dots.
+const PAPER_SATURATION: f64 = 0.25;
+/// Paper's least brightest channel, levels (a white sheet in shade at dusk still reads over
+/// this on the renderer's camera).
+const PAPER_MIN_VALUE: f64 = 40.0;
+
+/// The colour at pixel `p` of an RGB frame, or of a mosaic's cell there; `None` outside or
+/// for a gray frame.
+fn colour_at(frame: &FrameView<'_>, p: Vector2<f64>) -> Option<[f64; 3]> {
+    let (x, y) = (p.x.round(), p.y.round());
+    if !(x >= 0.0 && y >= 0.0) {
+        return None;
+    }
+    let (x, y) = (x as usize, y as usize);
+    match frame {
+        FrameView::Rgb(v) => {
+            let px = v.row(y.min(v.height().saturating_sub(1))).get(x)?;
+            (y < v.height()).then(|| px.map(f64::from))
+        }
+        FrameView::Bayer(v, pattern) => {
+            let (c, r) = (x & !1, y & !1);
+            if c + 1 >= v.width() || r + 1 >= v.height() {
+                return None;
+            }
+            let mut sum = [0.0; 3];
+            let mut n = [0.0; 3];
+            for (dc, dr) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let ch = pattern.channel(c + dc, r + dr);
+                sum[ch] += f64::from(v.row(r + dr)[c + dc]);
+                n[ch] += 1.0;
+            }
+            Some([0, 1, 2].map(|k| sum[k] / n[k]))
+        }
+        FrameView::Gray(_) => None,
+    }
+}
+
+/// Whether neighbouring dots lie as far apart as the print's do for their sizes: on the sheet
+/// three diameters (126 mm between 42 mm dots); seen tilted, between [`MIN_SPACING`] and
+/// [`MAX_SPACING`] times the sum of their radii.
+fn spaced(dots: &[Dot; 4]) -> bool {
+    let radius = |d: &Dot| (d.area_px / std::f64::consts::PI).sqrt();
+    (0..4).all(|i| {
+        let (a, b) = (&dots[i], &dots[(i + 1) % 4]);
+        let gap = (a.center_px - b.center_px).norm() / (radius(a) + radius(b));
+        (MIN_SPACING..=MAX_SPACING).contains(&gap)
+    })
+}
+
+/// Neighbouring dots' least distance over the sum of their radii (3 on the sheet)...
+const MIN_SPACING: f64 = 1.2;
+/// ... and the most.
+const MAX_SPACING: f64 = 8.0;
+
+/// Twice the signed area of the polygon `p` (shoelace), in its own axes.
+fn signed_area(p: &[Vector2<f64>]) -> f64 {
+    (0..p.len())
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum()
+}
+
+/// Whether the quadrilateral `p` is convex and turns the way `orientation` says at every
+/// corner.
+fn convex_with(p: &[Vector2<f64>; 4], orientation: f64) -> bool {
+    (0..4).all(|i| {
+        let (a, b, c) = (p[i], p[(i + 1) % 4], p[(i + 2) % 4]);
+        let cross = (b - a).perp(&(c - b));
+        cross * orientation > 0.0
+    })
+}
+
+impl MarkerFamily for DotMarker {
+    type Candidate = DotQuad;
+    type Scratch = DotScratch;
+
+    fn name(&self) -> &'static str {
+        "dots"
+    }
+
+    fn side_m(&self) -> f64 {
+        self.layout.side_m
+    }
+
+    fn texture(&self, px: usize) -> GrayImage {
+        // The dots at the luminance of their colours would need four levels; the gray print
+        // is the sheet with the dots dark, for a gray printer's proof.
+        let centers = self.layout.centers_m();
+        let r2 = self.layout.dot_radius_m().powi(2);
+        render_print_levels(px, self.layout.side_m, 255, 100, |x, y| {
+            centers
+                .iter()
+                .any(|c| (x - c.x).powi(2) + (y - c.y).powi(2) <= r2)
+        })
+    }
+
+    fn texture_rgb(&self, px: usize) -> Option<RgbImage> {
+        // White paper, each dot in its colour, mixed by cover at its edge (the dots are far
+        // apart: a texel holds at most the nearest one).
+        let centers = self.layout.centers_m();
+        let (side, r2) = (self.layout.side_m, self.layout.dot_radius_m().powi(2));
+        let n = PRINT_SS * PRINT_SS;
+        Some(RgbImage::from_fn(px, px, |c, r| {
+            let x = (c as f64 + 0.5) / px as f64 * side - side / 2.0;
+            let y = side / 2.0 - (r as f64 + 0.5) / px as f64 * side;
+            let (k, centre) = centers
+                .iter()
+                .enumerate()
+                .min_by(|a, b| {
+                    let d = |p: &Vector3<f64>| (p.x - x).powi(2) + (p.y - y).powi(2);
+                    d(a.1).total_cmp(&d(b.1))
+                })
+                .unwrap_or((0, &centers[0]));
+            let on = print_cover(px, side, c, r, &|x, y| {
+                (x - centre.x).powi(2) + (y - centre.y).powi(2) <= r2
+            });
+            [0, 1, 2].map(|ch| {
+                let ink = usize::from(PRINT_SRGB[k][ch]);
+                ((255 * (n - on) + ink * on + n / 2) / n) as u8
+            })
+        }))
+    }
+
+    fn svg(&self) -> String {
+        let s = self.layout.side_m * 1000.0;
+        let rad = self.layout.dot_radius_m() * 1000.0;
+        let mut out = format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{s}mm\" height=\"{s}mm\" viewBox=\"0 0 {s} {s}\">\n\
+<rect x=\"0\" y=\"0\" width=\"{s}\" height=\"{s}\" fill=\"#fff\"/>\n"
+        );
+        for (c, [r, g, b]) in self.layout.centers_m().iter().zip(PRINT_SRGB) {
+            let (u, v) = (s / 2.0 + c.x * 1000.0, s / 2.0 - c.y * 1000.0);
+            out.push_str(&format!(
+                "<circle cx=\"{u:.2}\" cy=\"{v:.2}\" r=\"{rad:.2}\" fill=\"#{r:02x}{g:02x}{b:02x}\"/>\n"
+            ));
+        }
+        out.push_str("</svg>\n");
+        out
+    }
+
+    fn keypoints_m(&self) -> &[Vector3<f64>] {
+        &self.keypoints
+    }
+
+    fn reads(&self) -> Reads {
+        Reads::Colour
+    }
+
+    fn candidates(
+        &self,
+        input: &Input<'_>,
+        scratch: &mut Scratch<DotScratch>,
+        out: &mut Vec<DotQuad>,
+    ) {
+        let Some(frame) = input.colour else {
+            return;
+        };
+        let own = &mut scratch.own;
+        let keep = |r: &Region| self.dot_of(r).is_some();
+        for (k, table) in self.tables.iter().enumerate() {
+            find_regions_kept(&frame, table, &keep, &mut own.regions, &mut own.found);
+            let dots = &mut own.dots[k];
+            dots.clear();
+            dots.extend(own.found.iter().filter_map(|r| self.dot_of(r)));
+        }
+        // Anchored on the colour found least often: of each other colour the dots nearest to
+        // each of its dots (of a size alike), so that the ground's own specks of a colour
+        // (green on grass) far from the sheet do not crowd out the sheet's.
+        let Some(anchor) = (0..4).min_by_key(|&k| own.dots[k].len()) else {
+            return;
+        };
+        let ratio = self.params.max_area_ratio;
+        for a in 0..own.dots[anchor].len().min(MAX_ANCHORS) {
+            let da = own.dots[anchor][a];
+            for k in 0..4 {
+                let near = &mut own.near[k];
+                near.clear();
+                if k == anchor {
+                    near.push(da);
+                    continue;
+                }
+                near.extend(own.dots[k].iter().copied().filter(|d| {
+                    d.area_px <= ratio * da.area_px && da.area_px <= ratio * d.area_px
+                }));
+                let dist = |d: &Dot| (d.center_px - da.center_px).norm_squared();
+                near.sort_unstable_by(|x, y| dist(x).total_cmp(&dist(y)));
+                near.truncate(self.params.per_colour);
+            }
+            let [r, g, b, y] = &own.near;
+            for &dr in r {
+                for &dg in g {
+                    for &db in b {
+                        for &dy in y {
+                            self.consider([dr, dg, db, dy], &frame, out);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn identify(
+        &self,
+        _frame: &Input<'_>,
+        _scratch: &mut Scratch<DotScratch>,
+        candidate: &DotQuad,
+    ) -> Option<Identified<DotQuad>> {
+        Some(Identified {
+            candidate: *candidate,
+            score: candidate.alike,
+        })
+    }
+
+    fn keypoints(
+        &self,
+        _frame: &Input<'_>,
+        _camera: &Camera,
+        identified: &Identified<DotQuad>,
+        _scratch: &mut Scratch<DotScratch>,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.clear();
+        for (d, m) in identified.candidate.dots.iter().zip(&self.keypoints) {
+            out.push(Correspondence {
+                marker_m: *m,
+                image_px: d.center_px,
+            });
+        }
+        true
+    }
+
+    fn notes(&self, scratch: &Scratch<DotScratch>, out: &mut Notes) {
+        let n: usize = scratch.own.dots.iter().map(Vec::len).sum();
+        out.set("dots", NoteValue::Number(n as f64));
+    }
+}
+
+#[cfg(test)]
+mod tests;

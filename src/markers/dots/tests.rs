@@ -1,0 +1,120 @@
+//! The `dots` family on small synthetic and rendered scenes.
+
+use super::*;
+use crate::detector::{Detector, DetectorParams};
+use crate::geometry::MarkerToCamera;
+use crate::markers::plug;
+use crate::sim::{ColorMode, FrameExtras, Ground, PointPattern, Renderer, Scene, SensorParams};
+
+#[test]
+fn the_layout_is_the_renderers_and_an_a4_sheets() {
+    let layout = DotLayout {
+        side_m: DEFAULT_SIDE_M,
+    };
+    let c = layout.centers_m();
+    assert!(((c[1] - c[0]).norm() - 0.126).abs() < 1e-12, "126 mm apart");
+    assert!(
+        (layout.dot_radius_m() - 0.021).abs() < 1e-12,
+        "42 mm across"
+    );
+    assert!((PointPattern::Dots.board_side_m() - 0.21).abs() < 1e-12);
+    let objects = PointPattern::Dots.objects();
+    for ((dot, c), albedo) in objects.dots.iter().zip(c).zip(ALBEDO) {
+        assert_eq!(dot.center_m, (c.x, c.y));
+        assert!((dot.radius_m - layout.dot_radius_m()).abs() < 1e-15);
+        assert_eq!(dot.albedo, albedo);
+    }
+}
+
+#[test]
+fn each_print_colour_passes_its_own_table_and_no_other() {
+    let marker = DotMarker::new(DEFAULT_SIDE_M, DotParams::default()).unwrap();
+    for (k, [r, g, b]) in PRINT_SRGB.iter().copied().enumerate() {
+        for (j, table) in marker.tables.iter().enumerate() {
+            assert_eq!(
+                table.test(r, g, b),
+                j == k,
+                "{} in {}'s table",
+                NAMES[k],
+                NAMES[j]
+            );
+        }
+    }
+    // White paper, gray, black: none.
+    for v in [0u8, 128, 255] {
+        assert!(marker.tables.iter().all(|t| !t.test(v, v, v)));
+    }
+}
+
+#[test]
+fn the_cyclic_order_is_that_of_a_view_of_the_front() {
+    let marker = DotMarker::new(DEFAULT_SIDE_M, DotParams::default()).unwrap();
+    // A face-on view: image x along the marker's x, image y against its y.
+    let seen = marker.keypoints.map(|p| Vector2::new(p.x, -p.y));
+    assert!(convex_with(&seen, marker.orientation));
+    // Seen from behind (mirrored), or with two colours swapped: not the pattern.
+    let mirrored = seen.map(|p| Vector2::new(-p.x, p.y));
+    assert!(!convex_with(&mirrored, marker.orientation));
+    let swapped = [seen[1], seen[0], seen[2], seen[3]];
+    assert!(!convex_with(&swapped, marker.orientation));
+}
+
+#[test]
+fn the_print_is_white_with_the_four_colours_at_their_places() {
+    let marker = DotMarker::new(DEFAULT_SIDE_M, DotParams::default()).unwrap();
+    let px = 420;
+    let rgb = marker.texture_rgb(px).unwrap();
+    let s = DEFAULT_SIDE_M;
+    let texel = |x: f64, y: f64| {
+        (
+            ((x + s / 2.0) / s * px as f64) as usize,
+            ((s / 2.0 - y) / s * px as f64) as usize,
+        )
+    };
+    for (c, colour) in marker.layout().centers_m().iter().zip(PRINT_SRGB) {
+        let (u, v) = texel(c.x, c.y);
+        assert_eq!(rgb.get(u, v), Some(colour));
+    }
+    let (u, v) = texel(0.0, 0.0);
+    assert_eq!(rgb.get(u, v), Some([255; 3]));
+    assert!(marker.svg().contains("#cb3f3f"));
+}
+
+#[test]
+fn a_rendered_sheet_is_found_at_its_pose() {
+    let camera = crate::geometry::Camera::from_hfov(1280, 720, 70.0).unwrap();
+    let scene = Scene::with_points(PointPattern::Dots, Ground::Grass, 3);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let family = DotMarker::new(DEFAULT_SIDE_M, DotParams::default()).unwrap();
+    let mut det = Detector::new(plug(family), camera, DetectorParams::default()).unwrap();
+    for (k, (pos, yaw)) in [
+        (Vector3::new(0.1, -0.05, 1.0), 0.0),
+        (Vector3::new(-0.2, 0.1, 2.0), 1.3),
+        (Vector3::new(0.3, 0.2, 1.5), -2.4),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let up = Vector3::new(-f64::sin(yaw), f64::cos(yaw), 0.0);
+        let pose = MarkerToCamera::look_at(&pos, &Vector3::new(0.02, 0.0, 0.0), &up).unwrap();
+        let image = renderer.render_exposure(
+            &scene,
+            std::slice::from_ref(&pose),
+            &SensorParams::default(),
+            k as u64,
+            &FrameExtras::default(),
+            ColorMode::Rgb,
+        );
+        let r = det.detect_frame(&image.view_as(ColorMode::Rgb)).unwrap();
+        let d = r.detection.unwrap_or_else(|| panic!("pose {k}"));
+        let m: &MarkerToCamera = &d.estimate.marker_to_camera;
+        let range = pos.norm();
+        assert!(
+            (m.translation - pose.translation).norm() < 0.01 * range,
+            "pose {k}: {:?} vs {:?}",
+            m.translation,
+            pose.translation
+        );
+        assert!(m.rotation_error(&pose).to_degrees() < 2.0, "pose {k}");
+    }
+}

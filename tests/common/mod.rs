@@ -1,0 +1,105 @@
+//! Rendered flights of a point pattern (`balls`, `dots`) scored as the issues count them:
+//! recall over the frames a rule counts, false patterns, the pose's errors.
+
+#![allow(dead_code)]
+
+use touchdown::detector::{Detector, DetectorParams};
+use touchdown::geometry::Camera;
+use touchdown::markers::Family;
+use touchdown::sim::photo::{GroundLibrary, GroundPhoto};
+use touchdown::sim::{ColorMode, PointPattern, Renderer, Scenario, ScenarioName};
+
+/// What a flight found.
+pub struct Score {
+    /// Frames the flight's rule counts (the whole pattern in view, in the family's range).
+    pub in_range: usize,
+    /// Of those, found.
+    pub found: usize,
+    /// Detections more than diag/8 from the true centre, or with no pattern.
+    pub false_positives: usize,
+    /// Per counted detection, the position's error, % of the range.
+    pub position_pct: Vec<f64>,
+    /// Per counted detection, the rotation's error, degrees.
+    pub rotation_deg: Vec<f64>,
+}
+
+impl Score {
+    /// Found over counted.
+    pub fn recall(&self) -> f64 {
+        self.found as f64 / self.in_range as f64
+    }
+}
+
+/// The median of `v` (NaN when empty).
+pub fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// A flight of a point family over its pattern.
+pub struct Flight<'a> {
+    pub family: Family,
+    pub pattern: PointPattern,
+    pub side_m: f64,
+    pub camera: Camera,
+    pub scenario: ScenarioName,
+    pub frames: usize,
+    /// Whether the pattern is on the ground.
+    pub marker: bool,
+    pub seed: u64,
+    pub mode: ColorMode,
+    /// A photographed ground from `data/ground`, instead of the scenario's own.
+    pub photo: Option<&'a str>,
+    /// Whether a frame showing the whole pattern counts for recall, from its range, metres.
+    pub counted: &'a dyn Fn(f64) -> bool,
+}
+
+/// Flies `f`, untracked.
+pub fn fly(f: &Flight) -> Score {
+    let family = f.family.build(f.side_m).unwrap();
+    let camera = f.camera.clone();
+    let mut scenario = Scenario::new(f.scenario, camera.clone(), f.frames, 15.0, f.seed).unwrap();
+    scenario.marker_present &= f.marker;
+    let scene = scenario.scene(family.as_ref(), 64);
+    let mut scene = scenario.with_points(scene, f.pattern, f.side_m);
+    if let Some(name) = f.photo {
+        let library = GroundLibrary::locate(None).expect("data/ground");
+        let image = library.load(name).expect("a ground photo");
+        scene.ground_photo = Some(GroundPhoto::new(&image, 0.005));
+    }
+    let renderer = Renderer::new(camera.clone(), 2);
+    let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
+    let mut s = Score {
+        in_range: 0,
+        found: 0,
+        false_positives: 0,
+        position_pct: vec![],
+        rotation_deg: vec![],
+    };
+    for i in 0..f.frames {
+        let (img, truth) = scenario.render_frame_as(i, &renderer, &scene, f.mode);
+        let r = det.detect_frame(&img.view_as(f.mode)).unwrap();
+        let t = &scenario.poses[i];
+        let range = t.translation.norm();
+        let counted =
+            scenario.marker_present && truth.visible_fraction >= 1.0 && (f.counted)(range);
+        s.in_range += usize::from(counted);
+        let Some(d) = r.detection else { continue };
+        let near = truth
+            .center_px
+            .is_some_and(|c| (c - d.center_px).norm() <= truth.marker_diag_px / 8.0);
+        if !(scenario.marker_present && near) {
+            s.false_positives += 1;
+            continue;
+        }
+        if counted {
+            s.found += 1;
+            let m = &d.estimate.marker_to_camera;
+            s.position_pct
+                .push(100.0 * (m.translation - t.translation).norm() / range);
+            s.rotation_deg.push(m.rotation_error(t).to_degrees());
+        }
+    }
+    s
+}
