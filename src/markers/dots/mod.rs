@@ -240,17 +240,22 @@ impl DotMarker {
         if !convex_with(&centres, self.orientation) || !spaced(&dots) {
             return;
         }
-        if !self.paper_is_white(frame, &dots) || out.len() >= MAX_QUADS {
+        let alike = lo / hi;
+        // The best MAX_QUADS kept.
+        if out.len() >= MAX_QUADS && out.last().is_some_and(|o| o.alike >= alike) {
             return;
         }
-        let alike = lo / hi;
+        if !self.paper_is_white(frame, &dots) {
+            return;
+        }
         let at = out.partition_point(|o| o.alike >= alike);
         out.insert(at, DotQuad { dots, alike });
+        out.truncate(MAX_QUADS);
     }
 
     /// Whether the paper between the dots is white: at the quad's centre and the middles of
-    /// its sides, the colour low in saturation and brighter than the dots' own brightest
-    /// channel's level by a margin. `true` when a sample falls outside the frame.
+    /// its sides, the colour at most [`PAPER_SATURATION`] saturated and its brightest channel
+    /// at least [`PAPER_MIN_VALUE`]. `true` when a sample falls outside the frame.
     fn paper_is_white(&self, frame: &FrameView<'_>, dots: &[Dot; 4]) -> bool {
         let centre = dots.iter().map(|d| d.center_px).sum::<Vector2<f64>>() / 4.0;
         let mut samples = [centre; 5];
@@ -270,7 +275,7 @@ impl DotMarker {
 
 /// The anchor colour's dots tried at most.
 const MAX_ANCHORS: usize = 8;
-/// Candidates kept at most.
+/// Candidates kept at most (the most alike in size).
 const MAX_QUADS: usize = 16;
 
 /// Paper's largest saturation between the dots.
@@ -289,8 +294,10 @@ fn colour_at(frame: &FrameView<'_>, p: Vector2<f64>) -> Option<[f64; 3]> {
     let (x, y) = (x as usize, y as usize);
     match frame {
         FrameView::Rgb(v) => {
-            let px = v.row(y.min(v.height().saturating_sub(1))).get(x)?;
-            (y < v.height()).then(|| px.map(f64::from))
+            if y >= v.height() {
+                return None;
+            }
+            v.row(y).get(x).map(|px| px.map(f64::from))
         }
         FrameView::Bayer(v, pattern) => {
             let (c, r) = (x & !1, y & !1);
