@@ -46,14 +46,7 @@ fn the_pattern_is_found_at_1_to_6_m_by_day_and_dusk_in_rgb_and_the_mosaic() {
         for mode in [ColorMode::Rgb, ColorMode::Bayer] {
             let s = fly(name, 100, true, 1, mode);
             let recall = s.recall();
-            eprintln!(
-                "{name:?} {mode:?}: {}/{} in range found, {} false, position {:.2}% of range, rotation {:.2}° (medians)",
-                s.found,
-                s.in_range,
-                s.false_positives,
-                median(&s.position_pct),
-                median(&s.rotation_deg)
-            );
+            eprintln!("{name:?} {mode:?}: {}", s.summary());
             assert!(s.in_range >= 30, "{name:?}: {} frames in range", s.in_range);
             assert_eq!(s.false_positives, 0, "{name:?} {mode:?}");
             assert!(recall >= 0.99, "{name:?} {mode:?}: recall {recall}");
@@ -76,14 +69,7 @@ fn the_pattern_is_found_over_photographed_ground_in_the_mosaic() {
         for mode in [ColorMode::Rgb, ColorMode::Bayer] {
             let s = fly_over(ScenarioName::LandingDay, 60, true, 3, mode, Some(photo));
             let recall = s.recall();
-            eprintln!(
-                "{photo} {mode:?}: {}/{} in range found, {} false, position {:.2}%, rotation {:.2}° (medians)",
-                s.found,
-                s.in_range,
-                s.false_positives,
-                median(&s.position_pct),
-                median(&s.rotation_deg)
-            );
+            eprintln!("{photo} {mode:?}: {}", s.summary());
             assert!(s.in_range >= 20, "{photo}: {} frames in range", s.in_range);
             assert_eq!(s.false_positives, 0, "{photo} {mode:?}");
             assert!(recall >= 0.99, "{photo} {mode:?}: recall {recall}");
@@ -110,13 +96,7 @@ fn motion_blur_and_the_clutter_flight_give_no_false_pattern() {
     ] {
         let s = fly(name, 100, true, 1, mode);
         let recall = s.recall();
-        eprintln!(
-            "{name:?} {mode:?}: {}/{} in range found, {} false, position {:.2}% (median)",
-            s.found,
-            s.in_range,
-            s.false_positives,
-            median(&s.position_pct)
-        );
+        eprintln!("{name:?} {mode:?}: {}", s.summary());
         assert_eq!(s.false_positives, 0, "{name:?} {mode:?}");
         assert!(recall >= least, "{name:?} {mode:?}: recall {recall}");
     }

@@ -40,14 +40,7 @@ fn the_sheet_is_found_on_the_landing_and_the_moving_hover() {
     for name in [ScenarioName::LandingDay, ScenarioName::HoverMoving] {
         let s = fly(name, 60, true, 1);
         let recall = s.recall();
-        eprintln!(
-            "{name:?}: {}/{} in range found, {} false, position {:.2}% of range, rotation {:.2}° (medians)",
-            s.found,
-            s.in_range,
-            s.false_positives,
-            median(&s.position_pct),
-            median(&s.rotation_deg)
-        );
+        eprintln!("{name:?}: {}", s.summary());
         assert!(s.in_range >= 15, "{name:?}: {} frames in range", s.in_range);
         assert_eq!(s.false_positives, 0, "{name:?}");
         assert!(recall >= 0.99, "{name:?}: recall {recall}");
@@ -60,10 +53,7 @@ fn no_sheet_on_empty_ground_or_in_the_clutter_flight() {
     let s = fly(ScenarioName::Empty, 150, false, 2);
     assert_eq!(s.false_positives, 0, "empty");
     let s = fly(ScenarioName::Clutter, 60, true, 1);
-    eprintln!(
-        "Clutter: {}/{} in range found, {} false",
-        s.found, s.in_range, s.false_positives
-    );
+    eprintln!("Clutter: {}", s.summary());
     assert_eq!(s.false_positives, 0, "clutter");
 }
 

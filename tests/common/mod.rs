@@ -28,6 +28,18 @@ impl Score {
     pub fn recall(&self) -> f64 {
         self.found as f64 / self.in_range as f64
     }
+
+    /// One line for the test's log: found, false, the medians.
+    pub fn summary(&self) -> String {
+        format!(
+            "{}/{} in range found, {} false, position {:.2}% of range, rotation {:.2}° (medians)",
+            self.found,
+            self.in_range,
+            self.false_positives,
+            median(&self.position_pct),
+            median(&self.rotation_deg)
+        )
+    }
 }
 
 /// The median of `v` (NaN when empty).

@@ -175,16 +175,16 @@ impl<'a> Sites<'a> {
 
 impl Sites<'_> {
     fn size(&self) -> (usize, usize) {
-        match self {
-            Sites::Rgb(v) => (v.width(), v.height()),
-            Sites::Mosaic(v, _) => (v.width() / 2, v.height() / 2),
+        match *self {
+            Sites::Rgb(v) => RgbSites(v).size(),
+            Sites::Mosaic(v, at) => MosaicSites(v, at).size(),
         }
     }
 
     fn site_px(&self) -> usize {
-        match self {
-            Sites::Rgb(_) => 1,
-            Sites::Mosaic(..) => 2,
+        match *self {
+            Sites::Rgb(v) => RgbSites(v).site_px(),
+            Sites::Mosaic(v, at) => MosaicSites(v, at).site_px(),
         }
     }
 
@@ -197,24 +197,16 @@ impl Sites<'_> {
     /// regions (and the circles fitted to them) sat 0.43 px right of and below the RGB
     /// frame's on the same flight (`landing-day`, 31 frames, all four balls).
     fn anchor(&self) -> [f64; 2] {
-        match self {
-            Sites::Rgb(_) => [0.0, 0.0],
-            Sites::Mosaic(_, at) => red_at(*at),
+        match *self {
+            Sites::Rgb(v) => RgbSites(v).anchor(),
+            Sites::Mosaic(v, at) => MosaicSites(v, at).anchor(),
         }
     }
 
-    #[inline(always)]
     fn colour(&self, x: usize, y: usize) -> [u8; 3] {
-        match self {
-            Sites::Rgb(v) => v.row(y)[x],
-            Sites::Mosaic(v, at) => {
-                let (c, r) = (2 * x, 2 * y);
-                let (top, bottom) = (&v.row(r)[c..c + 2], &v.row(r + 1)[c..c + 2]);
-                let px = [top[0], top[1], bottom[0], bottom[1]];
-                // Two greens a cell.
-                let g = (u16::from(px[at[1]]) + u16::from(px[at[2]])) / 2;
-                [px[at[0]], g as u8, px[at[3]]]
-            }
+        match *self {
+            Sites::Rgb(v) => RgbSites(v).colour(x, y),
+            Sites::Mosaic(v, at) => MosaicSites(v, at).colour(x, y),
         }
     }
 }
@@ -411,6 +403,14 @@ fn flood<S: SiteColour>(
 /// The luminance (BT.601) at pixel (`x`, `y`) of a colour frame: the pixel's of an RGB frame,
 /// the cell's of a mosaic. `None` outside the frame or for a gray one.
 pub fn luminance_at(frame: &FrameView<'_>, x: f64, y: f64) -> Option<f64> {
+    let [r, g, b] = colour_at(frame, x, y)?.map(f64::from);
+    Some(0.299 * r + 0.587 * g + 0.114 * b)
+}
+
+/// The colour (R, G, B) at pixel (`x`, `y`) of a colour frame: the pixel's of an RGB frame,
+/// the cell's of a mosaic (its R, the mean of its two G, its B). `None` outside the frame or
+/// for a gray one.
+pub fn colour_at(frame: &FrameView<'_>, x: f64, y: f64) -> Option<[u8; 3]> {
     let sites = Sites::of(frame)?;
     let (w, h) = sites.size();
     let s = sites.site_px() as f64;
@@ -418,8 +418,7 @@ pub fn luminance_at(frame: &FrameView<'_>, x: f64, y: f64) -> Option<f64> {
     if !(sx >= 0.0 && sy >= 0.0 && sx < w as f64 && sy < h as f64) {
         return None;
     }
-    let [r, g, b] = sites.colour(sx as usize, sy as usize).map(f64::from);
-    Some(0.299 * r + 0.587 * g + 0.114 * b)
+    Some(sites.colour(sx as usize, sy as usize))
 }
 
 /// The centroid of a small region's colour, pixels: each site of its box grown by one site

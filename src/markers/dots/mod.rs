@@ -22,7 +22,7 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::balls::colour::{ColourTable, HsvRange};
-use super::balls::regions::{find_regions_kept, Region, RegionScratch};
+use super::balls::regions::{colour_at, find_regions_kept, Region, RegionScratch};
 use super::{
     check_positive, print_cover, render_print_levels, Identified, Input, MarkerError, MarkerFamily,
     NoteValue, Notes, Reads, Scratch, PRINT_SS,
@@ -262,8 +262,9 @@ impl DotMarker {
         for k in 0..4 {
             samples[k + 1] = 0.5 * (dots[k].center_px + dots[(k + 1) % 4].center_px);
         }
-        samples.iter().all(|p| match colour_at(frame, *p) {
-            Some([r, g, b]) => {
+        samples.iter().all(|p| match colour_at(frame, p.x, p.y) {
+            Some(rgb) => {
+                let [r, g, b] = rgb.map(f64::from);
                 let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
                 // Paper: near gray, and at least as bright as a pale print.
                 hi > 0.0 && (hi - lo) / hi <= PAPER_SATURATION && hi >= PAPER_MIN_VALUE
@@ -283,39 +284,6 @@ const PAPER_SATURATION: f64 = 0.25;
 /// Paper's least brightest channel, levels (a white sheet in shade at dusk still reads over
 /// this on the renderer's camera).
 const PAPER_MIN_VALUE: f64 = 40.0;
-
-/// The colour at pixel `p` of an RGB frame, or of a mosaic's cell there; `None` outside or
-/// for a gray frame.
-fn colour_at(frame: &FrameView<'_>, p: Vector2<f64>) -> Option<[f64; 3]> {
-    let (x, y) = (p.x.round(), p.y.round());
-    if !(x >= 0.0 && y >= 0.0) {
-        return None;
-    }
-    let (x, y) = (x as usize, y as usize);
-    match frame {
-        FrameView::Rgb(v) => {
-            if y >= v.height() {
-                return None;
-            }
-            v.row(y).get(x).map(|px| px.map(f64::from))
-        }
-        FrameView::Bayer(v, pattern) => {
-            let (c, r) = (x & !1, y & !1);
-            if c + 1 >= v.width() || r + 1 >= v.height() {
-                return None;
-            }
-            let mut sum = [0.0; 3];
-            let mut n = [0.0; 3];
-            for (dc, dr) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                let ch = pattern.channel(c + dc, r + dr);
-                sum[ch] += f64::from(v.row(r + dr)[c + dc]);
-                n[ch] += 1.0;
-            }
-            Some([0, 1, 2].map(|k| sum[k] / n[k]))
-        }
-        FrameView::Gray(_) => None,
-    }
-}
 
 /// Whether neighbouring dots lie as far apart as the print's do for their sizes: on the sheet
 /// three diameters (126 mm between 42 mm dots); seen tilted, between [`MIN_SPACING`] and
