@@ -85,3 +85,100 @@ fn the_papers_camera_gives_the_height_within_the_issues_bound() {
     eprintln!("picam8mp hover: height error {errors:?} %");
     assert!(median(&errors) <= 0.3, "{errors:?}");
 }
+
+/// Degrees wrapped into [−180, 180).
+fn wrap_deg(a: f64) -> f64 {
+    (a + 180.0).rem_euclid(360.0) - 180.0
+}
+
+#[test]
+fn run_corrects_the_gyros_yaw_drift_over_a_ten_minute_tethered_hover() {
+    // Paper 004's purpose: a 10-minute tethered hover (1–3 m) whose autopilot yaw comes from a
+    // gyro drifting 1°/min plus a random walk (`touchdown sim` writes it to attitude.csv),
+    // replayed through `run`: the corrected yaw stays within 1° of the truth all along while
+    // the gyro's drifts by about 10°. Shortened: one frame every 2 s (300 frames) at 1280×720.
+    use touchdown::geometry::{CameraMount, MarkerToCamera};
+    let exe = env!("CARGO_BIN_EXE_touchdown");
+    let dir = tempfile::tempdir().expect("tmp");
+    let flight = dir.path().join("flight");
+    let ok = std::process::Command::new(exe)
+        .args(["sim", "--scenario", "tethered-hover", "--family", "dots"])
+        .args([
+            "--camera-preset",
+            "phantom720",
+            "--frames",
+            "300",
+            "--fps",
+            "0.5",
+        ])
+        .args(["--supersample", "2", "--seed", "3", "-o"])
+        .arg(&flight)
+        .output()
+        .expect("sim");
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let out = std::process::Command::new(exe)
+        .args([
+            "run", "--family", "dots", "--side-m", "0.21", "--fps", "0.5",
+        ])
+        .args(["--pace", "every-frame", "--source"])
+        .arg(&flight)
+        .arg("--camera")
+        .arg(flight.join("camera.yaml"))
+        .arg("--attitude")
+        .arg(flight.join("attitude.csv"))
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let gt: Vec<serde_json::Value> = std::fs::read_to_string(flight.join("gt.jsonl"))
+        .expect("gt")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    let v3 = |v: &serde_json::Value| {
+        let a: Vec<f64> = v
+            .as_array()
+            .expect("array")
+            .iter()
+            .map(|x| x.as_f64().expect("number"))
+            .collect();
+        nalgebra::Vector3::new(a[0], a[1], a[2])
+    };
+    let mount = CameraMount::default();
+    let (mut corrected_worst, mut gyro_worst, mut lines) = (0.0f64, 0.0f64, 0);
+    let mut gyro_end = 0.0;
+    for l in String::from_utf8_lossy(&out.stdout).lines() {
+        let l: serde_json::Value = serde_json::from_str(l).expect("json");
+        let i = l["frame"].as_u64().expect("frame") as usize;
+        let truth = MarkerToCamera::from_rvec_tvec(&v3(&gt[i]["rvec"]), &v3(&gt[i]["tvec"]))
+            .body_ned(&mount)
+            .yaw
+            .to_degrees();
+        let a = &l["attitude"];
+        let corrected = a["yaw_corrected_deg"]
+            .as_f64()
+            .expect("a corrected yaw every frame");
+        let gyro = a["rpy_deg"][2].as_f64().expect("gyro yaw");
+        corrected_worst = corrected_worst.max(wrap_deg(corrected - truth).abs());
+        gyro_end = wrap_deg(gyro - truth);
+        gyro_worst = gyro_worst.max(gyro_end.abs());
+        lines += 1;
+    }
+    eprintln!(
+        "tethered hover, 10 min: corrected yaw within {corrected_worst:.3}° of the truth; \
+         the gyro's {gyro_end:.2}° off at the end, {gyro_worst:.2}° at worst"
+    );
+    assert_eq!(lines, 300, "every frame processed (--pace every-frame)");
+    assert!(gyro_worst >= 8.0, "the gyro drifts: {gyro_worst}°");
+    assert!(
+        corrected_worst <= 1.0,
+        "corrected yaw off by {corrected_worst}°"
+    );
+}

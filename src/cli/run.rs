@@ -49,8 +49,8 @@ use crate::link::{
     ardupilot_fields, px4_fields, target_in_body, target_relative, Autopilot, TargetObservation,
 };
 use crate::markers::Family;
-use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
-use crate::tracking::attitude::{target_level_ned, AttitudeTrack, YawOffsetFilter};
+use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, Scenario, ScenarioName};
+use crate::tracking::attitude::{target_level_ned, wrap_angle, AttitudeTrack, YawOffsetFilter};
 use crate::tracking::image_plane::CenterFilter;
 use crate::tracking::landing::{LandingInput, LandingLogic, LandingPolicy, Phase};
 use crate::tracking::{MissPolicy, PoseTracker, TrackParams};
@@ -108,6 +108,11 @@ pub(crate) struct RunArgs {
     /// Seed of a sim scenario.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// How files, videos and a sim: source are played: `realtime` at --fps (a pipeline slower
+    /// than that drops frames, as on the vehicle), or `every-frame`: each frame as soon as the
+    /// one before was taken, none dropped, still stamped index/fps (replays for tuning, tests).
+    #[arg(long, value_enum, default_value = "realtime")]
+    pace: Pace,
     /// Rotation of the image about the optical axis: its top points this many degrees
     /// clockwise (seen from above) from the nose. The camera looks straight down.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
@@ -166,6 +171,15 @@ pub(crate) struct RunArgs {
     overlay: Option<PathBuf>,
 }
 
+/// How a replay is played.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Pace {
+    /// At the frame rate, dropping what the pipeline cannot keep up with.
+    Realtime,
+    /// Every frame, as fast as the pipeline takes them.
+    EveryFrame,
+}
+
 /// The miss policies on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum OnMiss {
@@ -208,7 +222,7 @@ struct RunRecord {
     phase: Phase,
     /// The marker centre through paper 001's image-plane Kalman filter, pixels.
     center_filtered_px: Option<[f64; 2]>,
-    /// With an attitude source and a valid estimate: the level-frame target and the yaw offset.
+    /// With an attitude source: the level-frame target and the yaw offset and correction.
     #[serde(skip_serializing_if = "Option::is_none")]
     attitude: Option<AttitudeRecord>,
     /// Whether this frame's target messages were handed to the link's sender (which writes
@@ -229,10 +243,17 @@ struct AttitudeRecord {
     source: &'static str,
     /// The attitude used, degrees.
     rpy_deg: [f64; 3],
-    /// North, east, down metres from the vehicle to the marker.
-    target_ned_m: [f64; 3],
-    /// Autopilot yaw minus the vision yaw relative to the marker, filtered (paper 004).
+    /// North, east, down metres from the vehicle to the marker in the autopilot's frame (its
+    /// attitude, yaw included, applied to the target in body axes); null without a valid
+    /// estimate.
+    target_ned_m: Option<[f64; 3]>,
+    /// Autopilot yaw minus the vision yaw relative to the marker, filtered (paper 004): the
+    /// marker's heading in the autopilot's frame plus the gyro's drift.
     yaw_offset_deg: Option<f64>,
+    /// The vehicle's heading relative to the marker from the autopilot's yaw less the offset:
+    /// drift-free like the vision yaw, smooth like the gyro's, and kept between detections.
+    /// VISION_POSITION_ESTIMATE sends it.
+    yaw_corrected_deg: Option<f64>,
 }
 
 /// The summary on stderr at the end.
@@ -373,10 +394,17 @@ fn run_source(slot: &LatestSlot<Captured>, state: &SourceState, body: impl FnOnc
     slot.close();
 }
 
-/// When a frame due `time_s` after `start` (its time on the replay's clock) is delivered: at
-/// that time, waiting for it, or now if that is later (a renderer or a decoder slower than the
-/// frame rate delivers late, and the frame is as old as its delivery).
-fn deliver_at(start: Instant, time_s: f64) -> Instant {
+/// When a frame due `time_s` after `start` (its time on the replay's clock) is delivered into
+/// `slot`: at `Realtime`, at that time, waiting for it, or now if that is later (a renderer or
+/// a decoder slower than the frame rate delivers late, and the frame is as old as its
+/// delivery); at `EveryFrame`, now, once the frame before has been taken.
+fn deliver<T>(pace: Pace, slot: &LatestSlot<T>, start: Instant, time_s: f64) -> Instant {
+    if pace == Pace::EveryFrame {
+        while slot.has_value() {
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        return Instant::now();
+    }
     let due = Duration::try_from_secs_f64(time_s)
         .ok()
         .and_then(|d| start.checked_add(d));
@@ -402,19 +430,33 @@ fn spawn_sim(
     let camera = a.camera_preset.unwrap_or(name.camera_preset()).camera()?;
     let scenario = Scenario::new(name, camera.clone(), a.frames, a.fps, a.seed)?;
     let marker = family.build(side)?;
+    // A point family sees its points, a family that reads colour colour frames (as `sim`).
+    let points = super::family::family_points(family);
+    let color = if marker.reads().colour() {
+        ColorMode::Rgb
+    } else {
+        ColorMode::Gray
+    };
+    let pace = a.pace;
     std::thread::spawn(move || {
         run_source(&slot, &state, || {
             let renderer = Renderer::new(scenario.camera.clone(), 2);
-            let scene = scenario.scene(marker.as_ref(), 1024);
+            let mut scene = scenario.scene(marker.as_ref(), 1024);
+            if let Some(p) = points {
+                scene = scenario.with_points(scene, p, side);
+            }
             for i in 0..scenario.poses.len() {
-                let (image, _) = scenario.render_frame(i, &renderer, &scene);
-                let capture = deliver_at(start, scenario.time_s(i));
+                let image = match scenario.render_frame_as(i, &renderer, &scene, color).0 {
+                    RenderedImage::Gray(g) => Pixels::Gray(g),
+                    RenderedImage::Rgb(c) => Pixels::Rgb(c),
+                };
+                let capture = deliver(pace, &slot, start, scenario.time_s(i));
                 slot.put(Captured {
                     index: i,
                     source: format!("sim:{}#{i}", scenario.name.name()),
                     time_s: scenario.time_s(i),
                     capture,
-                    image: Ok(Pixels::Gray(image)),
+                    image: Ok(image),
                 });
             }
         });
@@ -431,12 +473,12 @@ fn spawn_files(
     start: Instant,
 ) {
     let items = expand_inputs(&[PathBuf::from(&a.source)]);
-    let fps = a.fps;
+    let (fps, pace) = (a.fps, a.pace);
     std::thread::spawn(move || {
         run_source(&slot, &state, || {
             for frame in FrameReader::from_items(items).with_format(format) {
                 let time_s = frame.index as f64 / fps;
-                let capture = deliver_at(start, time_s);
+                let capture = deliver(pace, &slot, start, time_s);
                 slot.put(Captured {
                     index: frame.index,
                     source: frame.source,
@@ -793,6 +835,14 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
             side_m: side,
         });
         let track = estimate.filter(|t| t.measurement_accepted);
+        // Paper 004: the vision heading of an accepted measurement against the autopilot's
+        // drifting yaw; the corrected yaw is what VISION_POSITION_ESTIMATE sends.
+        if let (Some((_, rpy)), Some(t)) = (attitude, track) {
+            yaw_offset.step(frame.time_s, t.marker_to_camera.body_ned(&mount).yaw, rpy.2);
+        }
+        let yaw_corrected = attitude
+            .zip(yaw_offset.offset())
+            .map(|((_, rpy), offset)| wrap_angle(rpy.2 - offset));
         let mut queued = false;
         let mut not_sent = None;
         if detection.is_some() {
@@ -812,7 +862,11 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                     // Stamped with the capture time in touchdown's clock (PX4 converts it).
                     let usec = link.local_time_usec(frame.capture);
                     let vision = a.vision_position.then(|| {
-                        vision_position_message(&t.marker_to_camera.body_ned(&mount), usec)
+                        let mut body = t.marker_to_camera.body_ned(&mount);
+                        if let Some(yaw) = yaw_corrected {
+                            body.yaw = yaw;
+                        }
+                        vision_position_message(&body, usec)
                     });
                     let messages = match a.autopilot {
                         Autopilot::Ardupilot => Some([
@@ -868,25 +922,19 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                 }
             }),
         );
-        let attitude = match (attitude, estimate.zip(observation)) {
-            (Some((source, rpy)), Some((t, obs))) => {
-                let (body, _) = target_in_body(&obs, &mount);
-                let ned = target_level_ned(&body, rpy);
-                let vision_yaw = t.marker_to_camera.body_ned(&mount).yaw;
-                let offset = if t.measurement_accepted {
-                    yaw_offset.step(frame.time_s, vision_yaw, rpy.2)
-                } else {
-                    yaw_offset.offset()
-                };
-                Some(AttitudeRecord {
-                    source,
-                    rpy_deg: [rpy.0.to_degrees(), rpy.1.to_degrees(), rpy.2.to_degrees()],
-                    target_ned_m: [ned.x, ned.y, ned.z],
-                    yaw_offset_deg: offset.map(f64::to_degrees),
-                })
+        let attitude = attitude.map(|(source, rpy)| {
+            let target = observation.map(|obs| {
+                let ned = target_level_ned(&target_in_body(&obs, &mount).0, rpy);
+                [ned.x, ned.y, ned.z]
+            });
+            AttitudeRecord {
+                source,
+                rpy_deg: [rpy.0.to_degrees(), rpy.1.to_degrees(), rpy.2.to_degrees()],
+                target_ned_m: target,
+                yaw_offset_deg: yaw_offset.offset().map(f64::to_degrees),
+                yaw_corrected_deg: yaw_corrected.map(f64::to_degrees),
             }
-            _ => None,
-        };
+        });
         let latency_ms = frame.capture.elapsed().as_secs_f64() * 1000.0;
         latencies.push(latency_ms);
         if let (Some(dir), Ok(pixels)) = (&a.overlay, &frame.image) {

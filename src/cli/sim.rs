@@ -79,7 +79,8 @@ pub(crate) struct SimArgs {
     flight: FlightGroundArgs,
     /// Output folder (created if needed): frame_NNNNN.png, gt.jsonl, camera.yaml, and
     /// attitude.csv (the vehicle's roll, pitch and yaw for a camera looking straight down,
-    /// image top toward the nose, as `detect --attitude` and `run --attitude` read it).
+    /// image top toward the nose, as `detect --attitude` and `run --attitude` read it; in
+    /// `tethered-hover` the yaw is a drifting gyro's, as the autopilot would report it).
     #[arg(short, long)]
     output: PathBuf,
 }
@@ -174,6 +175,15 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     );
     writeln!(att, "time_s,roll_deg,pitch_deg,yaw_deg")
         .map_err(|e| Error::io("cannot write", &att_path, e))?;
+    if !scenario.gyro_yaw_drift.is_empty() {
+        writeln!(
+            att,
+            "# the yaw is a drifting gyro's ({}°/min of bias, a random walk of {}°/√s); the true one is gt.jsonl's rvec",
+            crate::sim::scenario::GYRO_YAW_BIAS_DEG_PER_S * 60.0,
+            crate::sim::scenario::GYRO_YAW_WALK_DEG_PER_SQRT_S
+        )
+        .map_err(|e| Error::io("cannot write", &att_path, e))?;
+    }
     let mount = CameraMount::default();
     let renderer = Renderer::new(camera, a.supersample);
     let mut scene = scenario.scene(family.as_ref(), a.texture_px);
@@ -200,13 +210,14 @@ pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
         // The flight is over level ground with or without the marker: its frame is the
         // landing site's.
         let ned = scenario.poses[i].body_ned(&mount);
+        let yaw = ned.yaw + scenario.gyro_yaw_drift.get(i).copied().unwrap_or(0.0);
         writeln!(
             att,
             "{},{},{},{}",
             scenario.time_s(i),
             ned.roll.to_degrees(),
             ned.pitch.to_degrees(),
-            ned.yaw.to_degrees()
+            yaw.to_degrees()
         )
         .map_err(|e| Error::io("cannot write", &att_path, e))?;
         progress.tick(i + 1);

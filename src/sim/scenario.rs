@@ -110,6 +110,12 @@ pub enum ScenarioName {
     /// A hover at 10 m over real ground while the marker is slid and spun under the vehicle
     /// (as `hover-moving`, from four times as high). 1280×720 by default.
     HoverReal,
+    /// Paper 004's tethered quadcopter over its sheet: up and down between about 1 m and 3 m
+    /// (a 90 s cycle, starting low), a few centimetres of sway, a slow heading wander, roll
+    /// and pitch under 1.5°. The autopilot's yaw comes from a gyro that drifts, 1°/min of bias
+    /// plus a random walk of 0.03°/√s ([`Scenario::gyro_yaw_drift`], added to the yaw
+    /// `touchdown sim` writes to attitude.csv). The paper's 8 MP camera by default.
+    TetheredHover,
 }
 
 impl ScenarioName {
@@ -130,6 +136,7 @@ impl ScenarioName {
     pub fn camera_preset(&self) -> CameraPreset {
         match self {
             ScenarioName::NightFisheye => CameraPreset::Fisheye1280,
+            ScenarioName::TetheredHover => CameraPreset::Picam8mp,
             s if s.real_ground() => CameraPreset::Phantom720,
             _ => CameraPreset::Global640,
         }
@@ -157,6 +164,7 @@ impl ScenarioName {
             ScenarioName::BlurFast => "blur-fast",
             ScenarioName::ObliqueFar => "oblique-far",
             ScenarioName::HoverReal => "hover-real",
+            ScenarioName::TetheredHover => "tethered-hover",
         }
     }
 }
@@ -245,6 +253,30 @@ pub struct Scenario {
     /// A real-ground scenario's prints (texture, side in metres), placed around the marker by
     /// [`Self::scene`].
     pub prints: Vec<(Arc<MipMap>, f64)>,
+    /// Per frame: how far the autopilot's gyro yaw has drifted from the truth, radians (empty:
+    /// the autopilot's yaw is the truth). `tethered-hover` has one.
+    pub gyro_yaw_drift: Vec<f64>,
+}
+
+/// `tethered-hover`'s gyro: yaw bias, degrees per second (1°/min).
+pub const GYRO_YAW_BIAS_DEG_PER_S: f64 = 1.0 / 60.0;
+/// `tethered-hover`'s gyro: yaw random walk, degrees per √second.
+pub const GYRO_YAW_WALK_DEG_PER_SQRT_S: f64 = 0.03;
+
+/// A gyro's yaw drift at each of `frames` frames `1/fps` apart: `bias` (rad/s) times the time
+/// plus a random walk of `walk` rad/√s, starting at zero.
+fn gyro_drift(frames: usize, fps: f64, bias: f64, walk: f64, seed: u64) -> Vec<f64> {
+    let mut rng = crate::random::SplitMix64::new(seed ^ 0x6E0D);
+    let dt = 1.0 / fps;
+    let mut wander = 0.0;
+    (0..frames)
+        .map(|i| {
+            if i > 0 {
+                wander += walk * dt.sqrt() * rng.gaussian();
+            }
+            bias * i as f64 * dt + wander
+        })
+        .collect()
 }
 
 /// The real-ground scenarios' day ground: photos and their scales (metres per pixel).
@@ -464,6 +496,19 @@ impl Scenario {
                     let pitch = 0.04 * (1.1 * t + ph[0]).cos();
                     over_moving_marker(eye, hover_marker_placement(t, &ph), yaw0, roll, pitch)
                 }
+                ScenarioName::TetheredHover => {
+                    // 1.05 m to 2.95 m and back every 90 s; the tether keeps the sway small.
+                    let alt = 2.0 - 0.95 * (std::f64::consts::TAU * t / 90.0).cos();
+                    let pos = Vector3::new(
+                        0.03 * (0.4 * t + ph[0]).sin() + 0.01 * (1.7 * t + ph[1]).sin(),
+                        0.03 * (0.3 * t + ph[1]).cos() + 0.01 * (1.3 * t + ph[2]).cos(),
+                        alt,
+                    );
+                    let yaw = yaw0 + 0.3 * (0.02 * t + ph[2]).sin() + 0.03 * (0.5 * t).sin();
+                    let roll = 0.025 * (0.9 * t + ph[3]).sin();
+                    let pitch = 0.025 * (0.7 * t + ph[0]).cos();
+                    downward_pose(pos, yaw, roll, pitch)
+                }
                 ScenarioName::HoverReal => {
                     let eye = Vector3::new(
                         0.3 * (0.7 * t + ph[0]).sin(),
@@ -659,7 +704,7 @@ impl Scenario {
                     ..SensorParams::default()
                 },
             ),
-            ScenarioName::Oblique | ScenarioName::FreeFlight => {
+            ScenarioName::Oblique | ScenarioName::FreeFlight | ScenarioName::TetheredHover => {
                 (Ground::Concrete, SensorParams::default())
             }
             ScenarioName::ClutterReal
@@ -806,6 +851,17 @@ impl Scenario {
             exposure_poses,
             ground_photo,
             prints,
+            gyro_yaw_drift: if name == ScenarioName::TetheredHover {
+                gyro_drift(
+                    frames,
+                    fps,
+                    GYRO_YAW_BIAS_DEG_PER_S.to_radians(),
+                    GYRO_YAW_WALK_DEG_PER_SQRT_S.to_radians(),
+                    seed,
+                )
+            } else {
+                Vec::new()
+            },
         })
     }
 

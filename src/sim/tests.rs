@@ -675,3 +675,44 @@ fn dots_have_their_colours_and_their_luminance_in_gray() {
         "{paper:?}"
     );
 }
+
+#[test]
+fn the_tethered_hover_stays_between_one_and_three_metres_and_its_gyro_drifts_a_degree_a_minute() {
+    use super::scenario::{GYRO_YAW_BIAS_DEG_PER_S, GYRO_YAW_WALK_DEG_PER_SQRT_S};
+    let camera = Camera::from_hfov(640, 480, 60.0).unwrap();
+    // Ten minutes at 2 fps, four seeds.
+    let mut ends = Vec::new();
+    for seed in 1..=4 {
+        let s =
+            Scenario::new(ScenarioName::TetheredHover, camera.clone(), 1200, 2.0, seed).unwrap();
+        let heights: Vec<f64> = s.poses.iter().map(|p| p.camera_position_m().z).collect();
+        let (lo, hi) = heights
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &h| (a.min(h), b.max(h)));
+        assert!(
+            lo > 0.95 && lo < 1.15 && hi > 2.85 && hi < 3.05,
+            "{lo}..{hi}"
+        );
+        // Sway within a few centimetres.
+        assert!(s
+            .poses
+            .iter()
+            .all(|p| p.camera_position_m().xy().norm() < 0.06));
+        assert_eq!(s.gyro_yaw_drift.len(), 1200);
+        assert_eq!(s.gyro_yaw_drift[0], 0.0);
+        ends.push(s.gyro_yaw_drift[1199].to_degrees());
+    }
+    // The bias's 10° by the end, the walk's spread about it (σ 0.03°·√600 ≈ 0.7°).
+    let bias_end = GYRO_YAW_BIAS_DEG_PER_S * 599.5;
+    let walk = GYRO_YAW_WALK_DEG_PER_SQRT_S * 600f64.sqrt();
+    for e in &ends {
+        assert!((e - bias_end).abs() < 4.0 * walk, "{ends:?}");
+    }
+    assert!(
+        ends.windows(2).any(|w| w[0] != w[1]),
+        "the walk is random: {ends:?}"
+    );
+    // Other scenarios report the true yaw.
+    let s = Scenario::new(ScenarioName::HoverMoving, camera, 4, 15.0, 1).unwrap();
+    assert!(s.gyro_yaw_drift.is_empty());
+}

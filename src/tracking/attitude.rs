@@ -8,7 +8,7 @@
 //!   the marker is compared with the autopilot's yaw, and a one-state Kalman filter follows
 //!   their difference (the marker's heading in the autopilot's frame plus the yaw drift). When
 //!   the autopilot's yaw drifts, this offset moves with it; the corrected yaw is
-//!   vision yaw + offset.
+//!   autopilot yaw − offset, the vehicle's heading relative to the marker.
 
 use std::path::Path;
 
@@ -48,7 +48,8 @@ pub struct AttitudeTrack {
     samples: Vec<AttitudeSample>,
 }
 
-fn wrap(a: f64) -> f64 {
+/// `a` wrapped into [−π, π).
+pub fn wrap_angle(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
@@ -119,7 +120,7 @@ impl AttitudeTrack {
         Some((
             lerp(a.rpy.0, b.rpy.0),
             lerp(a.rpy.1, b.rpy.1),
-            wrap(a.rpy.2 + wrap(b.rpy.2 - a.rpy.2) * f),
+            wrap_angle(a.rpy.2 + wrap_angle(b.rpy.2 - a.rpy.2) * f),
         ))
     }
 }
@@ -157,7 +158,7 @@ impl YawOffsetFilter {
         if !(vision_yaw.is_finite() && autopilot_yaw.is_finite() && time_s.is_finite()) {
             return self.offset();
         }
-        let z = wrap(autopilot_yaw - vision_yaw);
+        let z = wrap_angle(autopilot_yaw - vision_yaw);
         let dt = self
             .last_time_s
             .map_or(0.0, |t| (time_s - t).clamp(0.0, 10.0));
@@ -167,7 +168,7 @@ impl YawOffsetFilter {
             Some((x, p)) => {
                 let p = p + self.drift_var_per_s * dt;
                 let k = p / (p + self.vision_var);
-                (wrap(x + k * wrap(z - x)), (1.0 - k) * p)
+                (wrap_angle(x + k * wrap_angle(z - x)), (1.0 - k) * p)
             }
         };
         self.state = Some((x, p));
