@@ -154,6 +154,40 @@ impl ColourTable {
     }
 }
 
+/// Several colours' tables in one: per cell of the 32³ cube the first table holding it, as
+/// its index + 1 (0: none), so that one look-up classes a site for several colours at once.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassTable {
+    cells: Vec<u8>,
+}
+
+impl ClassTable {
+    /// The classes of `tables` (at most 255), in their order.
+    pub fn new(tables: &[ColourTable]) -> Self {
+        let mut cells = vec![0u8; LEVELS * LEVELS * LEVELS];
+        for (i, cell) in cells.iter_mut().enumerate() {
+            let level = |v: usize| (v << 3) as u8;
+            let (r, g, b) = (i / (LEVELS * LEVELS), i / LEVELS % LEVELS, i % LEVELS);
+            if let Some(k) = tables
+                .iter()
+                .take(255)
+                .position(|t| t.test(level(r), level(g), level(b)))
+            {
+                *cell = k as u8 + 1;
+            }
+        }
+        Self { cells }
+    }
+
+    /// The class of (R, G, B): its first table's index + 1, 0 for none.
+    #[inline(always)]
+    pub fn class(&self, r: u8, g: u8, b: u8) -> u8 {
+        let i =
+            ((usize::from(r >> 3) * LEVELS) + usize::from(g >> 3)) * LEVELS + usize::from(b >> 3);
+        self.cells[i]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

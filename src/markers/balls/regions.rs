@@ -18,7 +18,7 @@
 
 use nalgebra::Vector2;
 
-use super::colour::ColourTable;
+use super::colour::{ClassTable, ColourTable};
 use crate::image::{BayerPattern, FrameView, ImageView, Rgb};
 
 /// Largest region kept as a ball's candidate, sites.
@@ -230,22 +230,10 @@ pub fn find_regions(
     find_regions_every(frame, table, SCAN_STEP_PX, &keep, scratch, out);
 }
 
-/// [`find_regions`] keeping the regions `keep` accepts (instead of those of a least area):
-/// the others are dropped as they are found, before they count against the cap. A family whose
-/// colour the ground may hold in large patches (the `dots`' green on grass) keeps only the
-/// regions that could be its points, so that the cap's largest are not the ground's.
-pub fn find_regions_kept(
-    frame: &FrameView<'_>,
-    table: &ColourTable,
-    keep: &dyn Fn(&Region) -> bool,
-    scratch: &mut RegionScratch,
-    out: &mut Vec<Region>,
-) {
-    find_regions_every(frame, table, SCAN_STEP_PX, keep, scratch, out);
-}
-
-/// [`find_regions_kept`] testing every `step_px`-th pixel (rounded to whole sites, at least
-/// every site): 1 is the full scan the 4-pixel grid is measured against.
+/// [`find_regions`] keeping the regions `keep` accepts (instead of those of a least area: the
+/// others are dropped as they are found, before they count against the cap), testing every
+/// `step_px`-th pixel (rounded to whole sites, at least every site): 1 is the full scan the
+/// 4-pixel grid is measured against.
 pub fn find_regions_every(
     frame: &FrameView<'_>,
     table: &ColourTable,
@@ -263,6 +251,246 @@ pub fn find_regions_every(
     }
 }
 
+/// Where [`find_regions_seeded`] grows a region: from the site holding pixel `px`, within the
+/// pixels `within_px` ([x0, x1) × [y0, y1)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Seed {
+    /// The seed pixel.
+    pub px: [usize; 2],
+    /// The box the region must stay in.
+    pub within_px: [usize; 4],
+}
+
+/// [`find_regions_every`]'s regions grown only from `seeds` (each that passes `table` and is not yet in a
+/// region): the full-resolution regions round the hits of a coarser search
+/// ([`grid_patches`]). A region that reaches out of its seed's box is left there, flagged
+/// [`Region::truncated`] (a dot on the grid, joined at full resolution to a field of its
+/// colour, is the field's), so that no seed floods more than its box.
+pub fn find_regions_seeded(
+    frame: &FrameView<'_>,
+    table: &ColourTable,
+    seeds: &[Seed],
+    keep: &dyn Fn(&Region) -> bool,
+    scratch: &mut RegionScratch,
+    out: &mut Vec<Region>,
+) {
+    scratch.spare.append(out);
+    scratch.tests = 0;
+    match Sites::of(frame) {
+        Some(Sites::Rgb(v)) => seeded(RgbSites(v), table, seeds, keep, scratch, out),
+        Some(Sites::Mosaic(v, at)) => seeded(MosaicSites(v, at), table, seeds, keep, scratch, out),
+        None => {}
+    }
+}
+
+/// Starts a frame's scan: the visited marks sized for `sites` and a new generation.
+fn next_generation(scratch: &mut RegionScratch, w: usize, h: usize) -> u16 {
+    if scratch.visited.len() != w * h {
+        scratch.visited.clear();
+        scratch.visited.resize(w * h, 0);
+        scratch.generation = 0;
+    }
+    scratch.generation = scratch.generation.wrapping_add(1);
+    if scratch.generation == 0 {
+        scratch.visited.fill(0);
+        scratch.generation = 1;
+    }
+    scratch.generation
+}
+
+/// Floods the region of site (`x`, `y`) (within the sites `within`, see [`flood`]) when it
+/// passes `table` and is not yet in one, and keeps it in `out` as [`find_regions`] says (at
+/// most [`MAX_REGIONS`], the largest).
+#[allow(clippy::too_many_arguments)]
+fn grow<S: SiteColour>(
+    sites: S,
+    table: &ColourTable,
+    x: usize,
+    y: usize,
+    within: Option<[usize; 4]>,
+    gen: u16,
+    keep: &dyn Fn(&Region) -> bool,
+    scratch: &mut RegionScratch,
+    out: &mut Vec<Region>,
+) {
+    let (w, h) = sites.size();
+    let [r, g, b] = sites.colour(x, y);
+    if !table.test(r, g, b) || scratch.visited[y * w + x] == gen {
+        return;
+    }
+    let mut region = scratch.spare.pop().unwrap_or_default();
+    let within = within.unwrap_or([0, w, 0, h]);
+    flood(sites, table, x, y, within, gen, scratch, &mut region);
+    if !keep(&region) {
+        scratch.spare.push(region);
+    } else if out.len() < MAX_REGIONS {
+        out.push(region);
+    } else {
+        // Full: the new one replaces the smallest kept, if it is larger.
+        let (k, smallest) = out
+            .iter()
+            .enumerate()
+            .min_by_key(|(_, r)| r.area_sites)
+            .map(|(k, r)| (k, r.area_sites))
+            .unwrap_or((0, u32::MAX));
+        if region.area_sites > smallest {
+            std::mem::swap(&mut out[k], &mut region);
+        }
+        scratch.spare.push(region);
+    }
+}
+
+/// The seeded growth of [`find_regions_seeded`] over `sites`.
+fn seeded<S: SiteColour>(
+    sites: S,
+    table: &ColourTable,
+    seeds: &[Seed],
+    keep: &dyn Fn(&Region) -> bool,
+    scratch: &mut RegionScratch,
+    out: &mut Vec<Region>,
+) {
+    let (w, h) = sites.size();
+    if w == 0 || h == 0 {
+        return;
+    }
+    let gen = next_generation(scratch, w, h);
+    let s = sites.site_px();
+    for seed in seeds {
+        let (x, y) = (seed.px[0] / s, seed.px[1] / s);
+        let [x0, x1, y0, y1] = seed.within_px;
+        // The box in sites: those it overlaps.
+        let within = [x0 / s, x1.div_ceil(s).min(w), y0 / s, y1.div_ceil(s).min(h)];
+        if x < w && y < h {
+            scratch.tests += 1;
+            grow(sites, table, x, y, Some(within), gen, keep, scratch, out);
+        }
+    }
+}
+
+/// A 4-connected patch of one class on the scan grid ([`grid_patches`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GridPatch {
+    /// Its class ([`ClassTable::class`]: the table's index + 1).
+    pub class: u8,
+    /// Its grid points.
+    pub points: u32,
+    /// Its bounding box on the grid, points, [x0, x1) × [y0, y1).
+    pub box_points: [u32; 4],
+    /// One of its points, pixels (the top-left pixel of the point's site).
+    pub seed_px: [usize; 2],
+    /// The pixels within two grid steps of its points, [x0, x1) × [y0, y1): where a convex
+    /// region whose grid points are the patch's lies (a disc's edge may cross the next row of
+    /// points between two of them, and reach a little beyond it).
+    pub near_px: [usize; 4],
+}
+
+/// Buffers of [`grid_patches`].
+#[derive(Clone, Debug, Default)]
+pub struct GridScratch {
+    /// Per grid point its class, cleared as the patches are taken.
+    classes: Vec<u8>,
+    stack: Vec<(u32, u32)>,
+}
+
+/// The grid of [`find_regions_every`] classed at once for several colours (`classes`), and its
+/// 4-connected patches of one class into `out` (cleared first): a coarse view of the frame's
+/// coloured regions (a patch's points times the step squared is about its area) in one pass,
+/// from which a caller floods at full resolution only the patches that could be what it looks
+/// for ([`find_regions_seeded`]). The grid's points are every `step_px`-th pixel (whole sites)
+/// as in [`find_regions_every`].
+pub fn grid_patches(
+    frame: &FrameView<'_>,
+    classes: &ClassTable,
+    step_px: usize,
+    scratch: &mut GridScratch,
+    out: &mut Vec<GridPatch>,
+) {
+    out.clear();
+    match Sites::of(frame) {
+        Some(Sites::Rgb(v)) => patches(RgbSites(v), classes, step_px, scratch, out),
+        Some(Sites::Mosaic(v, at)) => patches(MosaicSites(v, at), classes, step_px, scratch, out),
+        None => {}
+    }
+}
+
+fn patches<S: SiteColour>(
+    sites: S,
+    classes: &ClassTable,
+    step_px: usize,
+    scratch: &mut GridScratch,
+    out: &mut Vec<GridPatch>,
+) {
+    let (w, h) = sites.size();
+    let s = sites.site_px();
+    let step = (step_px / s).max(1);
+    let start = step / 2;
+    if w <= start || h <= start {
+        return;
+    }
+    let (gw, gh) = ((w - start).div_ceil(step), (h - start).div_ceil(step));
+    let grid = &mut scratch.classes;
+    grid.clear();
+    grid.reserve(gw * gh);
+    for gy in 0..gh {
+        let y = start + gy * step;
+        grid.extend((0..gw).map(|gx| {
+            let [r, g, b] = sites.colour(start + gx * step, y);
+            classes.class(r, g, b)
+        }));
+    }
+    let site_px = |g: usize| (start + g * step) * s;
+    // Two steps before the first point, to two steps after the last (in sites), as pixels.
+    let near = |g0: u32, g1: u32, n: usize| {
+        let (g0, g1) = (g0 as usize, g1 as usize);
+        [
+            (start + g0 * step).saturating_sub(2 * step) * s,
+            (start + (g1 + 1) * step + 1).min(n) * s,
+        ]
+    };
+    for i in 0..gw * gh {
+        let class = grid[i];
+        if class == 0 {
+            continue;
+        }
+        let (x, y) = (i % gw, i / gw);
+        let mut patch = GridPatch {
+            class,
+            points: 0,
+            box_points: [x as u32, x as u32 + 1, y as u32, y as u32 + 1],
+            seed_px: [site_px(x), site_px(y)],
+            near_px: [0; 4],
+        };
+        grid[i] = 0;
+        scratch.stack.clear();
+        scratch.stack.push((x as u32, y as u32));
+        while let Some((cx, cy)) = scratch.stack.pop() {
+            patch.points += 1;
+            let b = &mut patch.box_points;
+            b[0] = b[0].min(cx);
+            b[1] = b[1].max(cx + 1);
+            b[2] = b[2].min(cy);
+            b[3] = b[3].max(cy + 1);
+            let (cx, cy) = (cx as usize, cy as usize);
+            let neighbours = [
+                (cx.wrapping_sub(1), cy),
+                (cx + 1, cy),
+                (cx, cy.wrapping_sub(1)),
+                (cx, cy + 1),
+            ];
+            for (nx, ny) in neighbours {
+                if nx < gw && ny < gh && grid[ny * gw + nx] == class {
+                    grid[ny * gw + nx] = 0;
+                    scratch.stack.push((nx as u32, ny as u32));
+                }
+            }
+        }
+        let [x0, x1, y0, y1] = patch.box_points;
+        let ([a, b], [c, d]) = (near(x0, x1, w), near(y0, y1, h));
+        patch.near_px = [a, b, c, d];
+        out.push(patch);
+    }
+}
+
 /// The scan of [`find_regions_every`] over `sites`.
 fn scan<S: SiteColour>(
     sites: S,
@@ -276,17 +504,7 @@ fn scan<S: SiteColour>(
     if w == 0 || h == 0 {
         return;
     }
-    if scratch.visited.len() != w * h {
-        scratch.visited.clear();
-        scratch.visited.resize(w * h, 0);
-        scratch.generation = 0;
-    }
-    scratch.generation = scratch.generation.wrapping_add(1);
-    if scratch.generation == 0 {
-        scratch.visited.fill(0);
-        scratch.generation = 1;
-    }
-    let gen = scratch.generation;
+    let gen = next_generation(scratch, w, h);
     let s = sites.site_px();
     let step = (step_px / s).max(1);
     // The grid's sites, offset to the middle of each step.
@@ -294,39 +512,21 @@ fn scan<S: SiteColour>(
     for y in (start..h).step_by(step) {
         scratch.tests += (w - start).div_ceil(step);
         for x in (start..w).step_by(step) {
-            let [r, g, b] = sites.colour(x, y);
-            if !table.test(r, g, b) || scratch.visited[y * w + x] == gen {
-                continue;
-            }
-            let mut region = scratch.spare.pop().unwrap_or_default();
-            flood(sites, table, x, y, gen, scratch, &mut region);
-            if !keep(&region) {
-                scratch.spare.push(region);
-            } else if out.len() < MAX_REGIONS {
-                out.push(region);
-            } else {
-                // Full: the new one replaces the smallest kept, if it is larger.
-                let (k, smallest) = out
-                    .iter()
-                    .enumerate()
-                    .min_by_key(|(_, r)| r.area_sites)
-                    .map(|(k, r)| (k, r.area_sites))
-                    .unwrap_or((0, u32::MAX));
-                if region.area_sites > smallest {
-                    std::mem::swap(&mut out[k], &mut region);
-                }
-                scratch.spare.push(region);
-            }
+            grow(sites, table, x, y, None, gen, keep, scratch, out);
         }
     }
 }
 
-/// Grows the region of the site (`x`, `y`) into `region`.
+/// Grows the region of the site (`x`, `y`) into `region`; when it reaches a site outside
+/// `within` ([x0, x1) × [y0, y1), sites), the growth stops there and the region is flagged
+/// truncated.
+#[allow(clippy::too_many_arguments)]
 fn flood<S: SiteColour>(
     sites: S,
     table: &ColourTable,
     x: usize,
     y: usize,
+    within: [usize; 4],
     gen: u16,
     scratch: &mut RegionScratch,
     region: &mut Region,
@@ -349,7 +549,11 @@ fn flood<S: SiteColour>(
         let [r, g, b] = sites.colour(x, y);
         table.test(r, g, b)
     };
+    let mut spilled = false;
     while let Some((cx, cy)) = stack.pop() {
+        if spilled {
+            break;
+        }
         let (cx, cy) = (cx as usize, cy as usize);
         area += 1;
         sx += cx;
@@ -377,6 +581,10 @@ fn flood<S: SiteColour>(
                 continue;
             }
             if is_ball(nx, ny) {
+                if !(within[0] <= nx && nx < within[1] && within[2] <= ny && ny < within[3]) {
+                    spilled = true;
+                    break;
+                }
                 visited[i] = gen;
                 stack.push((nx as u32, ny as u32));
             } else {
@@ -390,7 +598,7 @@ fn flood<S: SiteColour>(
                 .push(Vector2::new(c(cx, anchor[0]), c(cy, anchor[1])));
         }
     }
-    region.truncated = area > MAX_REGION_SITES;
+    region.truncated = spilled || area > MAX_REGION_SITES;
     if region.truncated {
         region.contour.clear();
     }
@@ -944,5 +1152,61 @@ mod tests {
             &mut out,
         );
         assert!(out.is_empty());
+    }
+
+    #[test]
+    fn the_grid_patches_class_every_colour_at_once_and_seeds_grow_the_same_regions() {
+        // Two discs, one of radius 3 (a point or two of the grid) and one of 9, on an RGB frame
+        // and its mosaic: one patch each, of the orange class, near boxes round them; grown
+        // from their seeds, the regions of the full scan.
+        let img = disc_frame(80, 60, &[(20.3, 20.6, 3.0), (55.0, 35.0, 9.0)]);
+        let orange = ColourTable::new(&HsvRange::default());
+        let blue = ColourTable::new(&HsvRange {
+            hue_deg: (200.0, 250.0),
+            min_saturation: 0.4,
+            min_value: 0.15,
+        });
+        let classes = ClassTable::new(&[blue.clone(), orange.clone()]);
+        assert_eq!(classes.class(230, 140, 40), 2);
+        assert_eq!(classes.class(40, 60, 220), 1);
+        assert_eq!(classes.class(30, 30, 30), 0);
+        let m = mosaic(&img);
+        for frame in [
+            FrameView::Rgb(img.view()),
+            FrameView::Bayer(m.view(), BayerPattern::Rggb),
+        ] {
+            let (mut grid, mut patches) = (GridScratch::default(), Vec::new());
+            grid_patches(&frame, &classes, SCAN_STEP_PX, &mut grid, &mut patches);
+            assert_eq!(patches.len(), 2, "{patches:?}");
+            let mut scratch = RegionScratch::default();
+            let (mut full, mut grown) = (Vec::new(), Vec::new());
+            find_regions(&frame, &orange, 0.0, &mut scratch, &mut full);
+            for (p, (cx, cy, r)) in patches.iter().zip([(20.3, 20.6, 3.0), (55.0, 35.0, 9.0)]) {
+                assert_eq!(p.class, 2);
+                let [x0, x1, y0, y1] = p.near_px.map(|v| v as f64);
+                assert!(
+                    x0 <= cx - r && cx + r < x1 && y0 <= cy - r && cy + r < y1,
+                    "{p:?}"
+                );
+            }
+            let seeds: Vec<Seed> = patches
+                .iter()
+                .map(|p| Seed {
+                    px: p.seed_px,
+                    within_px: p.near_px,
+                })
+                .collect();
+            find_regions_seeded(&frame, &orange, &seeds, &|_| true, &mut scratch, &mut grown);
+            assert_eq!(grown, full);
+            assert!(grown.iter().all(|r| !r.truncated));
+            // A seed boxed tighter than its region leaves it flagged, grown no further.
+            let tight = [Seed {
+                px: patches[1].seed_px,
+                within_px: [50, 60, 30, 40],
+            }];
+            find_regions_seeded(&frame, &orange, &tight, &|_| true, &mut scratch, &mut grown);
+            assert_eq!(grown.len(), 1);
+            assert!(grown[0].truncated && grown[0].area_px() < full[1].area_px());
+        }
     }
 }

@@ -9,20 +9,26 @@
 //! side of an A4 sheet: dots 42 mm across, their centres 126 mm apart. `touchdown sim --points
 //! dots` renders the same [`DotLayout`].
 //!
-//! Pipeline: for each colour its binary table ([`ColourTable`], an HSV range:
-//! [`DotColours`]); the 4-pixel grid scan and flood fill of the `balls` family
-//! ([`find_regions_kept`]) for each, keeping the regions that are dots: a feasible size, and
-//! filling its box as an ellipse does (grass is green in large patches); its centre the
-//! region's centroid. Candidates: one dot of each
-//! colour (the largest few of each tried), the four in the layout's cyclic order (a view of
-//! the print's front keeps it), of alike sizes, with white paper between them (the sheet's
-//! centre and the middles of its sides low in saturation and brighter than the dots).
+//! Pipeline: the four colours' HSV ranges ([`DotColours`]) as one class table
+//! ([`ClassTable`]), which classes the `balls` family's 4-pixel grid in one pass; its patches
+//! of one colour ([`grid_patches`]) that could be dots (no larger than the largest, filling
+//! their box as a disc's points do), and of those only the ones near a patch of the colour
+//! found least often (the sheet's dots lie within 48 radii of each other), are grown at full
+//! resolution ([`find_regions_seeded`], each within two grid steps of its patch: a speck of
+//! grass joined to the field it is part of stops there); the regions kept are dots: a feasible
+//! size, filling their box as an ellipse does, each centred on its centroid. Candidates: one
+//! dot of each colour (the largest few of each tried), the four in the layout's cyclic order
+//! (a view of the print's front keeps it), of alike sizes, with white paper between them (the
+//! sheet's centre and the middles of its sides low in saturation and brighter than the dots).
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::balls::colour::{ColourTable, HsvRange};
-use super::balls::regions::{colour_at, find_regions_kept, Region, RegionScratch};
+use super::balls::colour::{ClassTable, ColourTable, HsvRange};
+use super::balls::regions::{
+    colour_at, find_regions_seeded, grid_patches, GridPatch, GridScratch, Region, RegionScratch,
+    Seed, SCAN_STEP_PX,
+};
 use super::{
     check_positive, print_cover, render_print_levels, Identified, Input, MarkerError, MarkerFamily,
     NoteValue, Notes, Reads, Scratch, PRINT_SS,
@@ -146,6 +152,12 @@ pub struct DotQuad {
 /// The family's per-frame state.
 #[derive(Clone, Debug, Default)]
 pub struct DotScratch {
+    grid: GridScratch,
+    patches: Vec<GridPatch>,
+    /// Per colour, the grid patches that could be dots.
+    by_colour: [Vec<GridPatch>; 4],
+    /// Per colour, where to grow the regions of those near a dot of the anchor colour.
+    seeds: [Vec<Seed>; 4],
     regions: RegionScratch,
     found: Vec<Region>,
     /// Per colour, its dots.
@@ -160,6 +172,8 @@ pub struct DotMarker {
     layout: DotLayout,
     params: DotParams,
     tables: [ColourTable; 4],
+    /// The four tables in one, for the grid.
+    classes: ClassTable,
     keypoints: [Vector3<f64>; 4],
     /// The sign of the image's signed area of red → green → blue → yellow, in any view of the
     /// print's front.
@@ -188,10 +202,12 @@ impl DotMarker {
         // The marker frame has y up, the image y down: a view of the front flips the sign.
         let xy = keypoints.map(|p| Vector2::new(p.x, p.y));
         let orientation = -signed_area(&xy).signum();
+        let tables = params.colours.0.map(|r| ColourTable::new(&r));
         Ok(Self {
             layout,
             params,
-            tables: params.colours.0.map(|r| ColourTable::new(&r)),
+            classes: ClassTable::new(&tables),
+            tables,
             keypoints,
             orientation,
         })
@@ -200,6 +216,36 @@ impl DotMarker {
     /// The layout.
     pub fn layout(&self) -> DotLayout {
         self.layout
+    }
+
+    /// Whether a patch of the grid could be a dot: not larger than the largest dot, and when it
+    /// spans several points each way, filling its box as a sampled ellipse does. A field of
+    /// grass is one large patch, or many ragged ones: rejected here at a sixteenth of a flood's
+    /// cost.
+    fn patch_could_be_dot(&self, patch: &GridPatch) -> bool {
+        let [x0, x1, y0, y1] = patch.box_points.map(f64::from);
+        let (bw, bh) = (x1 - x0, y1 - y0);
+        let step = SCAN_STEP_PX as f64;
+        if bw.min(bh) * step > 2.0 * self.params.max_radius_px + 2.0 * step {
+            return false;
+        }
+        if bw.min(bh) < PATCH_SHAPE_POINTS {
+            return true;
+        }
+        f64::from(patch.points) >= PATCH_MIN_FILL * bw * bh && bw.max(bh) <= 6.0 * bw.min(bh) + 2.0
+    }
+
+    /// How far from the grid patch `a` the other dots of a sheet may lie, pixels: with the
+    /// dots' radii within a factor 2 of each other (areas within [`DotParams::max_area_ratio`]
+    /// = 4) and neighbours at most [`MAX_SPACING`] times the sum of their radii apart, the
+    /// diagonal one twice that, 2·8·(r + 2r) = 48 r of `a`'s radius r, taken at its largest
+    /// for the patch (its points span one step less than the disc at most).
+    fn reach_px(&self, a: &GridPatch) -> f64 {
+        let [x0, x1, y0, y1] = a.box_points.map(f64::from);
+        let step = SCAN_STEP_PX as f64;
+        let radius = 0.5 * ((x1 - x0).max(y1 - y0) + 1.0) * step;
+        let ratio = self.params.max_area_ratio.sqrt();
+        2.0 * MAX_SPACING * (radius + ratio * radius) + 2.0 * step
     }
 
     /// The dot a region holds, if it is one: a feasible size, an ellipse's fill of its box.
@@ -272,6 +318,24 @@ impl DotMarker {
             None => true,
         })
     }
+}
+
+/// A grid patch spanning fewer points than this on a side is too small for its shape to say
+/// anything.
+const PATCH_SHAPE_POINTS: f64 = 4.0;
+/// A larger patch fills at least this share of its box (a disc's points fill about π/4 of it).
+const PATCH_MIN_FILL: f64 = 0.4;
+
+/// The anchor colour's grid patches the others are sought near, at most.
+const MAX_PATCH_ANCHORS: usize = 256;
+
+/// The distance between two grid patches' box centres, pixels (in grid points times the step).
+fn patch_distance_px(a: &GridPatch, b: &GridPatch) -> f64 {
+    let centre = |p: &GridPatch| {
+        let [x0, x1, y0, y1] = p.box_points.map(f64::from);
+        Vector2::new(x0 + x1, y0 + y1) * 0.5
+    };
+    (centre(a) - centre(b)).norm() * SCAN_STEP_PX as f64
 }
 
 /// The anchor colour's dots tried at most.
@@ -408,9 +472,62 @@ impl MarkerFamily for DotMarker {
             return;
         };
         let own = &mut scratch.own;
+        // One pass of the grid for the four colours; the dots' regions at full resolution
+        // grown only from the patches that could be dots.
+        grid_patches(
+            &frame,
+            &self.classes,
+            SCAN_STEP_PX,
+            &mut own.grid,
+            &mut own.patches,
+        );
+        for k in 0..4 {
+            own.seeds[k].clear();
+            own.by_colour[k].clear();
+            own.dots[k].clear();
+        }
+        for patch in &own.patches {
+            if self.patch_could_be_dot(patch) {
+                own.by_colour[usize::from(patch.class - 1)].push(*patch);
+            }
+        }
+        // A sheet has a dot of each colour, every one near a dot of the colour found least
+        // often: only those patches are grown (a field of grass holds tens of thousands of
+        // green specks, and seldom a red, a blue and a yellow one together).
+        let Some(anchor) = (0..4).min_by_key(|&k| own.by_colour[k].len()) else {
+            return;
+        };
+        if own.by_colour[anchor].is_empty() {
+            return;
+        }
+        let anchors = &own.by_colour[anchor][..own.by_colour[anchor].len().min(MAX_PATCH_ANCHORS)];
+        for k in 0..4 {
+            let near_an_anchor = |p: &GridPatch| {
+                k == anchor
+                    || anchors
+                        .iter()
+                        .any(|a| patch_distance_px(a, p) <= self.reach_px(a))
+            };
+            own.seeds[k].extend(
+                own.by_colour[k]
+                    .iter()
+                    .filter(|p| near_an_anchor(p))
+                    .map(|p| Seed {
+                        px: p.seed_px,
+                        within_px: p.near_px,
+                    }),
+            );
+        }
         let keep = |r: &Region| self.dot_of(r).is_some();
         for (k, table) in self.tables.iter().enumerate() {
-            find_regions_kept(&frame, table, &keep, &mut own.regions, &mut own.found);
+            find_regions_seeded(
+                &frame,
+                table,
+                &own.seeds[k],
+                &keep,
+                &mut own.regions,
+                &mut own.found,
+            );
             let dots = &mut own.dots[k];
             dots.clear();
             dots.extend(own.found.iter().filter_map(|r| self.dot_of(r)));
