@@ -10,6 +10,8 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
+use super::{Camera, MarkerToCamera};
+
 /// A conic pᵀQp = 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Conic {
@@ -367,6 +369,79 @@ pub fn fit_ellipse(points: &[Vector2<f64>]) -> Option<Conic> {
     k.iter()
         .all(|v| v.is_finite())
         .then(|| Conic::from_coefficients(k))
+}
+
+/// The homography of marker-plane points (metres) to ideal (undistorted) pixels.
+pub fn ideal_homography(camera: &Camera, pose: &MarkerToCamera) -> Matrix3<f64> {
+    let k = Matrix3::new(
+        camera.fx(),
+        0.0,
+        camera.cx(),
+        0.0,
+        camera.fy(),
+        camera.cy(),
+        0.0,
+        0.0,
+        1.0,
+    );
+    let r = pose.rotation.matrix();
+    let m = Matrix3::from_columns(&[
+        r.column(0).into_owned(),
+        r.column(1).into_owned(),
+        pose.translation,
+    ]);
+    k * m
+}
+
+/// Image of a marker-plane circle's centre minus the centre of its image ellipse, ideal pixels
+/// (`h` from [`ideal_homography`]): what to add to a circle's measured centre (its ellipse's,
+/// or its region's centroid, the same for a filled ellipse) for the image of its centre.
+pub fn circle_centre_bias(
+    h: &Matrix3<f64>,
+    center_m: Vector2<f64>,
+    radius_m: f64,
+) -> Option<Vector2<f64>> {
+    let (x, y) = (center_m.x, center_m.y);
+    let circle = Matrix3::new(
+        1.0,
+        0.0,
+        -x,
+        0.0,
+        1.0,
+        -y,
+        -x,
+        -y,
+        x * x + y * y - radius_m * radius_m,
+    );
+    let hinv = h.try_inverse()?;
+    let image = Conic {
+        q: hinv.transpose() * circle * hinv,
+    };
+    let e = image.ellipse()?;
+    let p = h * Vector3::new(x, y, 1.0);
+    if p.z.abs() < 1e-12 {
+        return None;
+    }
+    Some(Vector2::new(p.x / p.z, p.y / p.z) - e.center)
+}
+
+/// A pixel as an ideal (undistorted) pixel of the same camera's pinhole; `None` where the
+/// lens model does not invert.
+pub fn ideal_from_pixel(camera: &Camera, p: Vector2<f64>) -> Option<Vector2<f64>> {
+    camera.normalized_from_pixel(p).map(|n| {
+        Vector2::new(
+            camera.fx() * n.x + camera.cx(),
+            camera.fy() * n.y + camera.cy(),
+        )
+    })
+}
+
+/// An ideal (undistorted) pixel back through the camera's lens.
+pub fn pixel_from_ideal(camera: &Camera, q: Vector2<f64>) -> Vector2<f64> {
+    camera.pixel_from_normalized(Vector2::new(
+        (q.x - camera.cx()) / camera.fx(),
+        (q.y - camera.cy()) / camera.fy(),
+    ))
 }
 
 #[cfg(test)]

@@ -85,7 +85,7 @@ use serde::{Deserialize, Serialize};
 use super::{
     check_positive, render_print, Identified, Input, MarkerError, MarkerFamily, Notes, Scratch,
 };
-use crate::geometry::conic::{concentric_centre, fit_ellipse, Conic, Ellipse};
+use crate::geometry::conic::{concentric_centre, fit_ellipse, Ellipse};
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{region_of_box, sample_bilinear, GrayImage, ImageView};
 use crate::imgproc::canny::{

@@ -6,73 +6,9 @@
 
 use super::*;
 
-/// The homography of marker-plane points (metres) to ideal (undistorted) pixels.
-pub(super) fn ideal_homography(camera: &Camera, pose: &MarkerToCamera) -> Matrix3<f64> {
-    let k = Matrix3::new(
-        camera.fx(),
-        0.0,
-        camera.cx(),
-        0.0,
-        camera.fy(),
-        camera.cy(),
-        0.0,
-        0.0,
-        1.0,
-    );
-    let r = pose.rotation.matrix();
-    let m = Matrix3::from_columns(&[
-        r.column(0).into_owned(),
-        r.column(1).into_owned(),
-        pose.translation,
-    ]);
-    k * m
-}
-
-/// Image of a marker-plane circle's centre minus the centre of its image ellipse, ideal pixels.
-pub(super) fn centre_bias(
-    h: &Matrix3<f64>,
-    center_m: Vector2<f64>,
-    radius_m: f64,
-) -> Option<Vector2<f64>> {
-    let (x, y) = (center_m.x, center_m.y);
-    let circle = Matrix3::new(
-        1.0,
-        0.0,
-        -x,
-        0.0,
-        1.0,
-        -y,
-        -x,
-        -y,
-        x * x + y * y - radius_m * radius_m,
-    );
-    let hinv = h.try_inverse()?;
-    let image = Conic {
-        q: hinv.transpose() * circle * hinv,
-    };
-    let e = image.ellipse()?;
-    let p = h * Vector3::new(x, y, 1.0);
-    if p.z.abs() < 1e-12 {
-        return None;
-    }
-    Some(Vector2::new(p.x / p.z, p.y / p.z) - e.center)
-}
-
-pub(super) fn ideal_from_pixel(camera: &Camera, p: Vector2<f64>) -> Option<Vector2<f64>> {
-    camera.normalized_from_pixel(p).map(|n| {
-        Vector2::new(
-            camera.fx() * n.x + camera.cx(),
-            camera.fy() * n.y + camera.cy(),
-        )
-    })
-}
-
-pub(super) fn pixel_from_ideal(camera: &Camera, q: Vector2<f64>) -> Vector2<f64> {
-    camera.pixel_from_normalized(Vector2::new(
-        (q.x - camera.cx()) / camera.fx(),
-        (q.y - camera.cy()) / camera.fy(),
-    ))
-}
+pub(super) use crate::geometry::conic::{
+    circle_centre_bias as centre_bias, ideal_from_pixel, ideal_homography, pixel_from_ideal,
+};
 
 /// Fewest sub-pixel edge points for an ellipse refit from profiles.
 pub(super) const MIN_SUBPIXEL_POINTS: usize = 10;

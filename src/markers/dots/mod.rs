@@ -33,7 +33,10 @@ use super::{
     check_positive, print_cover, render_print_levels, Identified, Input, MarkerError, MarkerFamily,
     NoteValue, Notes, Reads, Scratch, PRINT_SS,
 };
-use crate::geometry::Camera;
+use crate::geometry::conic::{
+    circle_centre_bias, ideal_from_pixel, ideal_homography, pixel_from_ideal,
+};
+use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{FrameView, GrayImage, RgbImage};
 use crate::pose::Correspondence;
 
@@ -116,6 +119,9 @@ pub struct DotParams {
     /// The regions of each colour tried with each dot of the colour found least often, the
     /// nearest to it (default 6).
     pub per_colour: usize,
+    /// Move each dot's centroid to the image of its centre once a pose is known (the
+    /// perspective bias of a circle's centre; default on).
+    pub correct_perspective: bool,
 }
 
 impl Default for DotParams {
@@ -127,6 +133,7 @@ impl Default for DotParams {
             min_fill: 0.55,
             max_area_ratio: 4.0,
             per_colour: 6,
+            correct_perspective: true,
         }
     }
 }
@@ -325,6 +332,9 @@ impl DotMarker {
 const PATCH_SHAPE_POINTS: f64 = 4.0;
 /// A larger patch fills at least this share of its box (a disc's points fill about π/4 of it).
 const PATCH_MIN_FILL: f64 = 0.4;
+
+/// A refinement pass that moves no keypoint further than this, pixels, is the last.
+const REFINE_SETTLED_PX: f64 = 1e-3;
 
 /// The anchor colour's grid patches the others are sought near, at most.
 const MAX_PATCH_ANCHORS: usize = 256;
@@ -596,6 +606,41 @@ impl MarkerFamily for DotMarker {
             });
         }
         true
+    }
+
+    fn refine_keypoints(
+        &self,
+        camera: &Camera,
+        identified: &Identified<DotQuad>,
+        pose: &MarkerToCamera,
+        _scratch: &mut Scratch<DotScratch>,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        // A circle's image is an ellipse whose centre (the region's centroid) is not the image
+        // of the circle's centre: each dot's centroid moved by the bias the pose gives, from
+        // the centroid measured (not the last pass's), so that the passes converge.
+        if !self.params.correct_perspective || out.len() != 4 {
+            return false;
+        }
+        let h = ideal_homography(camera, pose);
+        let radius = self.layout.dot_radius_m();
+        let mut moved = 0.0f64;
+        for ((corr, dot), centre) in out
+            .iter_mut()
+            .zip(&identified.candidate.dots)
+            .zip(&self.keypoints)
+        {
+            let (Some(ideal), Some(bias)) = (
+                ideal_from_pixel(camera, dot.center_px),
+                circle_centre_bias(&h, centre.xy(), radius),
+            ) else {
+                return false;
+            };
+            let at = pixel_from_ideal(camera, ideal + bias);
+            moved = moved.max((at - corr.image_px).norm());
+            corr.image_px = at;
+        }
+        moved > REFINE_SETTLED_PX
     }
 
     fn notes(&self, scratch: &Scratch<DotScratch>, out: &mut Notes) {

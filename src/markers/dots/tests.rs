@@ -118,3 +118,49 @@ fn a_rendered_sheet_is_found_at_its_pose() {
         assert!(m.rotation_error(&pose).to_degrees() < 2.0, "pose {k}");
     }
 }
+
+#[test]
+fn the_perspective_bias_of_the_dots_centres_is_corrected_once_a_pose_is_known() {
+    // Close and steep (0.3 m away, 55° from the sheet's normal): a dot's centroid, the centre
+    // of its image ellipse, lies off the image of its centre by a good part of a pixel. With
+    // the correction the keypoints are the images of the centres.
+    let camera = crate::geometry::Camera::from_hfov(1280, 720, 70.0).unwrap();
+    let scene = Scene::with_points(PointPattern::Dots, Ground::Concrete, 3);
+    let renderer = Renderer::new(camera.clone(), 4);
+    let tilt = 55f64.to_radians();
+    let pos = Vector3::new(0.0, -0.3 * tilt.sin(), 0.3 * tilt.cos());
+    let pose = MarkerToCamera::look_at(&pos, &Vector3::zeros(), &Vector3::y()).unwrap();
+    let image = renderer.render_exposure(
+        &scene,
+        std::slice::from_ref(&pose),
+        &SensorParams {
+            read_noise_e: 0.0,
+            ..SensorParams::default()
+        },
+        1,
+        &FrameExtras::default(),
+        ColorMode::Rgb,
+    );
+    let mut worst = [0.0f64; 2];
+    for (k, correct) in [false, true].into_iter().enumerate() {
+        let params = DotParams {
+            correct_perspective: correct,
+            ..DotParams::default()
+        };
+        let family = DotMarker::new(DEFAULT_SIDE_M, params).unwrap();
+        let mut det =
+            Detector::new(plug(family), camera.clone(), DetectorParams::default()).unwrap();
+        let r = det.detect_frame(&image.view_as(ColorMode::Rgb)).unwrap();
+        let d = r.detection.expect("the sheet");
+        for c in d.keypoints.iter() {
+            let truth = camera.project(&pose.apply(&c.marker_m)).unwrap();
+            worst[k] = worst[k].max((c.image_px - truth).norm());
+        }
+    }
+    eprintln!(
+        "keypoint error, worst of four: {:.3} px raw, {:.3} px corrected",
+        worst[0], worst[1]
+    );
+    assert!(worst[0] > 0.3, "the bias shows: {worst:?}");
+    assert!(worst[1] < 0.5 * worst[0], "{worst:?}");
+}
