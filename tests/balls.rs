@@ -37,6 +37,7 @@ fn fly_over(
         mode,
         photo,
         counted: &|range| (1.0..=6.0).contains(&range),
+        cast: None,
     })
 }
 

@@ -13,6 +13,17 @@ use touchdown::sim::{CameraPreset, ColorMode, PointPattern, Renderer, Scenario, 
 /// A flight at 1280×720, counted where each dot is at least 3 px in radius (the grid's floor
 /// with a margin).
 fn fly(name: ScenarioName, frames: usize, marker: bool, seed: u64) -> Score {
+    fly_cast(name, frames, marker, seed, None)
+}
+
+/// [`fly`] through a camera whose white balance is off by `cast`.
+fn fly_cast(
+    name: ScenarioName,
+    frames: usize,
+    marker: bool,
+    seed: u64,
+    cast: Option<[f64; 3]>,
+) -> Score {
     let camera = CameraPreset::Phantom720.camera().unwrap();
     let far = camera.fx()
         * DotLayout {
@@ -32,6 +43,7 @@ fn fly(name: ScenarioName, frames: usize, marker: bool, seed: u64) -> Score {
         mode: ColorMode::Rgb,
         photo: None,
         counted: &|range| range <= far,
+        cast,
     })
 }
 
@@ -181,4 +193,19 @@ fn run_corrects_the_gyros_yaw_drift_over_a_ten_minute_tethered_hover() {
         corrected_worst <= 1.0,
         "corrected yaw off by {corrected_worst}°"
     );
+}
+
+#[test]
+fn a_warm_or_a_cool_white_balance_does_not_move_the_colours_out_of_their_ranges() {
+    // The camera's white balance left at daylight under tungsten light (white paper reads
+    // R : G : B = 1 : 0.7 : 0.4), or at tungsten in the shade (0.75 : 0.87 : 1): the ranges
+    // are referenced to the paper's white, so the sheet is found all the same.
+    for (what, cast) in [("warm", [1.0, 0.7, 0.4]), ("cool", [0.75, 0.87, 1.0])] {
+        let s = fly_cast(ScenarioName::HoverMoving, 40, true, 4, Some(cast));
+        eprintln!("{what}: {}", s.summary());
+        assert_eq!(s.false_positives, 0, "{what}");
+        assert!(s.recall() >= 0.95, "{what}: recall {}", s.recall());
+        let s = fly_cast(ScenarioName::Empty, 60, false, 5, Some(cast));
+        assert_eq!(s.false_positives, 0, "{what}: empty");
+    }
 }

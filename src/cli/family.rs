@@ -7,6 +7,7 @@ use clap::Args;
 use crate::error::Error;
 use crate::image::{BayerPattern, FrameFormat};
 use crate::markers::balls::colour::HsvRange;
+use crate::markers::dots::{self, DotColours};
 use crate::markers::{AnyFamily, Family, FamilyOptions, LightMode};
 use crate::sim::PointPattern;
 
@@ -25,6 +26,12 @@ pub(crate) struct FamilyOptionArgs {
     /// table-tennis balls in sun and shade).
     #[arg(long, value_name = "H0,H1,S,V")]
     pub(crate) ball_hsv: Option<String>,
+    /// One of the dots' colours (`dots`), repeated for several: red, green, blue or yellow,
+    /// then its range as for --ball-hsv, e.g. `green=80,170,0.35,0.15`. The defaults: red
+    /// 340,18,0.4,0.15; green 90,170,0.4,0.15; blue 195,260,0.4,0.15; yellow 38,70,0.4,0.15,
+    /// for a neutral white (the ranges follow the sheet's paper when the white balance is off).
+    #[arg(long, value_name = "COLOUR=H0,H1,S,V")]
+    pub(crate) dot_hsv: Vec<String>,
 }
 
 impl FamilyOptionArgs {
@@ -38,10 +45,26 @@ impl FamilyOptionArgs {
                 ))
             })?,
         };
+        let mut dot_colours = DotColours::default();
+        for text in &self.dot_hsv {
+            let bad = || {
+                Error::Usage(format!(
+                    "--dot-hsv must be COLOUR=H0,H1,S,V with COLOUR one of {}, hues in [0, 360] and S, V in [0, 1], got {text:?}",
+                    dots::NAMES.join(", ")
+                ))
+            };
+            let (name, range) = text.split_once('=').ok_or_else(bad)?;
+            let k = dots::NAMES
+                .iter()
+                .position(|n| n.eq_ignore_ascii_case(name.trim()))
+                .ok_or_else(bad)?;
+            dot_colours.0[k] = HsvRange::parse(range).ok_or_else(bad)?;
+        }
         Ok(FamilyOptions {
             light: self.mode,
             delta_m: super::positive("delta-m", self.delta_m)?,
             ball_hsv,
+            dot_colours,
         })
     }
 }

@@ -117,7 +117,13 @@ impl Family {
                     ..BallParams::default()
                 },
             )?),
-            Family::Dots => plug(DotMarker::new(side_m, DotParams::default())?),
+            Family::Dots => plug(DotMarker::new(
+                side_m,
+                DotParams {
+                    colours: options.dot_colours,
+                    ..DotParams::default()
+                },
+            )?),
         })
     }
 }
@@ -131,6 +137,8 @@ pub struct FamilyOptions {
     pub delta_m: f64,
     /// The balls' colours (`balls`).
     pub ball_hsv: balls::colour::HsvRange,
+    /// The dots' colours (`dots`).
+    pub dot_colours: dots::DotColours,
 }
 
 impl Default for FamilyOptions {
@@ -139,6 +147,7 @@ impl Default for FamilyOptions {
             light: LightMode::Auto,
             delta_m: 1.0,
             ball_hsv: balls::colour::HsvRange::default(),
+            dot_colours: dots::DotColours::default(),
         }
     }
 }

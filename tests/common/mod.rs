@@ -65,6 +65,24 @@ pub struct Flight<'a> {
     pub photo: Option<&'a str>,
     /// Whether a frame showing the whole pattern counts for recall, from its range, metres.
     pub counted: &'a dyn Fn(f64) -> bool,
+    /// A white balance off neutral: the camera's gains on R, G and B (linear light) relative to
+    /// a neutral one, applied to RGB frames (`None`: neutral).
+    pub cast: Option<[f64; 3]>,
+}
+
+/// `image` (sRGB) as a camera whose white balance multiplies R, G and B by `gains` (linear).
+pub fn with_cast(image: &mut touchdown::image::RgbImage, gains: [f64; 3]) {
+    let lut: Vec<[u8; 3]> = (0..256)
+        .map(|v| {
+            let lin = (v as f64 / 255.0).powf(2.2);
+            gains.map(|g| (255.0 * (lin * g).min(1.0).powf(1.0 / 2.2)).round() as u8)
+        })
+        .collect();
+    for y in 0..image.height() {
+        for px in image.row_mut(y) {
+            *px = [0, 1, 2].map(|c| lut[usize::from(px[c])][c]);
+        }
+    }
 }
 
 /// Flies `f`, untracked.
@@ -90,7 +108,10 @@ pub fn fly(f: &Flight) -> Score {
         rotation_deg: vec![],
     };
     for i in 0..f.frames {
-        let (img, truth) = scenario.render_frame_as(i, &renderer, &scene, f.mode);
+        let (mut img, truth) = scenario.render_frame_as(i, &renderer, &scene, f.mode);
+        if let (Some(gains), touchdown::sim::RenderedImage::Rgb(rgb)) = (f.cast, &mut img) {
+            with_cast(rgb, gains);
+        }
         let r = det.detect_frame(&img.view_as(f.mode)).unwrap();
         let t = &scenario.poses[i];
         let range = t.translation.norm();

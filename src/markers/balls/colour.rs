@@ -122,15 +122,87 @@ pub struct ColourTable {
     bits: Vec<u64>,
 }
 
+/// A white balance: gains on R, G and B in linear light (sRGB decoded), applied to a colour
+/// before it is tested. [`WhiteBalance::NEUTRAL`] changes nothing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WhiteBalance(pub [f64; 3]);
+
+impl WhiteBalance {
+    /// No correction.
+    pub const NEUTRAL: Self = Self([1.0; 3]);
+
+    /// The balance that makes `white` (a white surface's colour as the camera gave it, 8-bit
+    /// sRGB) neutral gray of the same mean linear level; `None` for a white too dark or with a
+    /// black channel to tell.
+    pub fn from_white(white: [f64; 3]) -> Option<Self> {
+        let lin = white.map(|v| srgb_to_linear(v / 255.0));
+        let mean = lin.iter().sum::<f64>() / 3.0;
+        if lin.iter().any(|&c| c < 0.02) {
+            return None;
+        }
+        Some(Self(lin.map(|c| mean / c)))
+    }
+
+    /// `rgb` corrected: each channel's linear level times its gain, clipped, as 8-bit sRGB.
+    pub fn apply(&self, rgb: [u8; 3]) -> [u8; 3] {
+        [0, 1, 2].map(|c| self.channel(c, rgb[c]))
+    }
+
+    /// Channel `c`'s 8-bit value `v` corrected.
+    fn channel(&self, c: usize, v: u8) -> u8 {
+        if self.0[c] == 1.0 {
+            return v;
+        }
+        let lin = srgb_to_linear(f64::from(v) / 255.0) * self.0[c];
+        (255.0 * linear_to_srgb(lin.min(1.0))).round() as u8
+    }
+
+    /// The largest ratio between a channel's gain here and in `other` (1: the same balance).
+    pub fn distance(&self, other: &Self) -> f64 {
+        (0..3)
+            .map(|c| {
+                let r = self.0[c] / other.0[c];
+                r.max(1.0 / r)
+            })
+            .fold(1.0, f64::max)
+    }
+}
+
+/// sRGB's decoding, [0, 1] → linear.
+fn srgb_to_linear(v: f64) -> f64 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// sRGB's encoding, linear → [0, 1].
+fn linear_to_srgb(v: f64) -> f64 {
+    if v <= 0.0031308 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
 impl ColourTable {
     /// The table of `range`.
     pub fn new(range: &HsvRange) -> Self {
+        Self::balanced(range, WhiteBalance::NEUTRAL)
+    }
+
+    /// The table of `range` for colours seen through a camera whose white balance `balance`
+    /// corrects: a cell is in the table when its colour, corrected, is in the range.
+    pub fn balanced(range: &HsvRange, balance: WhiteBalance) -> Self {
         let mut bits = vec![0u64; LEVELS * LEVELS * LEVELS / 64];
+        // The balance acts on each channel alone: each cell centre's corrected level, once.
+        let level: [[u8; LEVELS]; 3] =
+            std::array::from_fn(|c| std::array::from_fn(|i| balance.channel(c, (i * 8 + 4) as u8)));
         for r in 0..LEVELS {
             for g in 0..LEVELS {
                 for b in 0..LEVELS {
-                    let centre = |i: usize| (i * 8 + 4) as u8;
-                    if range.contains([centre(r), centre(g), centre(b)]) {
+                    if range.contains([level[0][r], level[1][g], level[2][b]]) {
                         let i = (r * LEVELS + g) * LEVELS + b;
                         bits[i / 64] |= 1 << (i % 64);
                     }
@@ -258,5 +330,37 @@ mod tests {
         ] {
             assert!(HsvRange::parse(bad).is_none(), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_white_balance_makes_its_white_gray_and_its_table_follows_it() {
+        // Paper under warm light: its white read (250, 205, 150).
+        let b = WhiteBalance::from_white([250.0, 205.0, 150.0]).unwrap();
+        let [r, g, bl] = b.apply([250, 205, 150]).map(i32::from);
+        assert!((r - g).abs() <= 2 && (g - bl).abs() <= 2, "{r} {g} {bl}");
+        assert_eq!(
+            WhiteBalance::NEUTRAL.apply([250, 205, 150]),
+            [250, 205, 150]
+        );
+        assert!(b.distance(&WhiteBalance::NEUTRAL) > 1.5 && b.distance(&b) == 1.0);
+        assert!(WhiteBalance::from_white([250.0, 205.0, 0.0]).is_none());
+        // That paper is orange to a neutral table of oranges, and no colour to the balanced
+        // one.
+        let orange = HsvRange {
+            hue_deg: (20.0, 45.0),
+            min_saturation: 0.35,
+            min_value: 0.15,
+        };
+        assert!(ColourTable::new(&orange).test(250, 205, 150));
+        assert!(!ColourTable::balanced(&orange, b).test(250, 205, 150));
+        let blue = HsvRange {
+            hue_deg: (195.0, 260.0),
+            min_saturation: 0.4,
+            min_value: 0.15,
+        };
+        assert_eq!(
+            ColourTable::balanced(&blue, WhiteBalance::NEUTRAL),
+            ColourTable::new(&blue)
+        );
     }
 }

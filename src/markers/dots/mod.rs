@@ -20,11 +20,20 @@
 //! dot of each colour (the largest few of each tried), the four in the layout's cyclic order
 //! (a view of the print's front keeps it), of alike sizes, with white paper between them (the
 //! sheet's centre and the middles of its sides low in saturation and brighter than the dots).
+//!
+//! The colours are referenced to the paper's white, beyond the paper: the tables are built for
+//! a white balance ([`BalancedTables`]), the paper's colour between the dots of the sheet found
+//! is measured every frame, and the next frame's tables correct it to gray (a camera whose
+//! white balance is warm or cool shifts the dots' hues and the paper's saturation alike). With
+//! no sheet in view the balance falls back, a frame at a time, through a few presets
+//! ([`PRESET_WHITES`]: neutral, warm, cool), so that a sheet under a strong cast is found
+//! within three frames. Once a pose is known each dot's centre is corrected for the
+//! perspective bias of a circle's centre ([`crate::geometry::conic::circle_centre_bias`]).
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::balls::colour::{ClassTable, ColourTable, HsvRange};
+use super::balls::colour::{ClassTable, ColourTable, HsvRange, WhiteBalance};
 use super::balls::regions::{
     colour_at, find_regions_seeded, grid_patches, GridPatch, GridScratch, Region, RegionScratch,
     Seed, SCAN_STEP_PX,
@@ -78,8 +87,9 @@ impl DotLayout {
     }
 }
 
-/// The four colours' ranges, red, green, blue, yellow (`--dot-hsv` is not yet an option; the
-/// defaults are the print's colours by day and at dusk, from the renderer's camera).
+/// The four colours' ranges, red, green, blue, yellow, for a neutral white (`--dot-hsv`; the
+/// defaults are the print's colours by day and at dusk, from the renderer's camera). They are
+/// referenced to the paper's white: see [`BalancedTables`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DotColours(pub [HsvRange; 4]);
 
@@ -156,9 +166,120 @@ pub struct DotQuad {
     pub alike: f64,
 }
 
+/// The four colours' tables for one white balance.
+#[derive(Clone, Debug)]
+pub struct BalancedTables {
+    /// The balance they correct.
+    pub balance: WhiteBalance,
+    /// Per colour, its table.
+    pub colours: [ColourTable; 4],
+    /// The four in one, for the grid.
+    pub classes: ClassTable,
+}
+
+impl BalancedTables {
+    /// The tables of `colours` seen through `balance`.
+    pub fn new(colours: &DotColours, balance: WhiteBalance) -> Self {
+        let tables = colours.0.map(|r| ColourTable::balanced(&r, balance));
+        Self {
+            balance,
+            classes: ClassTable::new(&tables),
+            colours: tables,
+        }
+    }
+}
+
+/// The white balances tried in turn while no sheet is in view, as the white they make neutral
+/// (R, G, B, linear): none; a camera left at daylight under warm light (tungsten, a low sun);
+/// one set for warm light in daylight or shade.
+pub const PRESET_WHITES: [[f64; 3]; 3] = [[1.0, 1.0, 1.0], [1.0, 0.75, 0.5], [0.8, 0.9, 1.0]];
+
+/// The balance of preset `k` of [`PRESET_WHITES`].
+fn preset_balance(k: usize) -> WhiteBalance {
+    let [r, g, b] = PRESET_WHITES[k];
+    let mean = (r + g + b) / 3.0;
+    WhiteBalance([mean / r, mean / g, mean / b])
+}
+
+/// A measured white is used while a sheet was found within this many frames; then the presets
+/// are tried again, one a frame.
+const KEEP_MEASURED_FRAMES: u32 = 3;
+/// The tables of a measured white are rebuilt when it moves by more than this ratio on a
+/// channel.
+const REBALANCE_RATIO: f64 = 1.05;
+/// A measured balance's gains stay within this factor of 1 (a sheet of any other colour is
+/// not white paper).
+const MAX_GAIN: f64 = 3.0;
+
+/// The white balance across frames: the presets' tables, built when first tried, and those of
+/// the white of the last sheet found.
+#[derive(Clone, Debug, Default)]
+struct Balance {
+    presets: [Option<BalancedTables>; 3],
+    /// The preset in use while no white is measured.
+    preset: usize,
+    measured: Option<BalancedTables>,
+    /// Frames since a sheet was last found.
+    misses: u32,
+}
+
+impl Balance {
+    /// This frame's tables: the measured white's, else the preset's in use.
+    fn pick(&mut self, colours: &DotColours) -> &BalancedTables {
+        if self.measured.is_some() {
+            return self.measured.as_ref().expect("checked");
+        }
+        let k = self.preset;
+        self.presets[k].get_or_insert_with(|| BalancedTables::new(colours, preset_balance(k)))
+    }
+
+    /// After a frame: whether a sheet was found, and the white of its paper (8-bit sRGB as the
+    /// camera gave it). A white within [`REBALANCE_RATIO`] of the balance in use keeps it; one
+    /// within that of a preset takes the preset's tables (a neutral camera stays on the
+    /// neutral tables); another gets its own. A measured white is kept while sheets are found
+    /// and for [`KEEP_MEASURED_FRAMES`] frames without; then, and while no white has been
+    /// measured, each frame without a sheet moves on to the next preset.
+    fn update(&mut self, colours: &DotColours, found: bool, white: Option<[f64; 3]>) {
+        if !found {
+            self.misses = self.misses.saturating_add(1);
+            if self.misses >= KEEP_MEASURED_FRAMES {
+                self.measured = None;
+            }
+            if self.measured.is_none() {
+                self.preset = (self.preset + 1) % PRESET_WHITES.len();
+            }
+            return;
+        }
+        self.misses = 0;
+        let Some(balance) = white
+            .and_then(WhiteBalance::from_white)
+            .filter(|b| b.distance(&WhiteBalance::NEUTRAL) <= MAX_GAIN)
+        else {
+            return;
+        };
+        let in_use = match &self.measured {
+            Some(m) => m.balance,
+            None => preset_balance(self.preset),
+        };
+        if in_use.distance(&balance) <= REBALANCE_RATIO {
+            return;
+        }
+        match (0..PRESET_WHITES.len())
+            .find(|&k| preset_balance(k).distance(&balance) <= REBALANCE_RATIO)
+        {
+            Some(k) => {
+                self.preset = k;
+                self.measured = None;
+            }
+            None => self.measured = Some(BalancedTables::new(colours, balance)),
+        }
+    }
+}
+
 /// The family's per-frame state.
 #[derive(Clone, Debug, Default)]
 pub struct DotScratch {
+    balance: Balance,
     grid: GridScratch,
     patches: Vec<GridPatch>,
     /// Per colour, the grid patches that could be dots.
@@ -178,9 +299,6 @@ pub struct DotScratch {
 pub struct DotMarker {
     layout: DotLayout,
     params: DotParams,
-    tables: [ColourTable; 4],
-    /// The four tables in one, for the grid.
-    classes: ClassTable,
     keypoints: [Vector3<f64>; 4],
     /// The sign of the image's signed area of red → green → blue → yellow, in any view of the
     /// print's front.
@@ -209,12 +327,9 @@ impl DotMarker {
         // The marker frame has y up, the image y down: a view of the front flips the sign.
         let xy = keypoints.map(|p| Vector2::new(p.x, p.y));
         let orientation = -signed_area(&xy).signum();
-        let tables = params.colours.0.map(|r| ColourTable::new(&r));
         Ok(Self {
             layout,
             params,
-            classes: ClassTable::new(&tables),
-            tables,
             keypoints,
             orientation,
         })
@@ -223,6 +338,110 @@ impl DotMarker {
     /// The layout.
     pub fn layout(&self) -> DotLayout {
         self.layout
+    }
+
+    /// The candidates of `frame` through `tables` (see [`MarkerFamily::candidates`]).
+    fn search(
+        &self,
+        frame: &FrameView<'_>,
+        tables: &BalancedTables,
+        own: &mut DotScratch,
+        out: &mut Vec<DotQuad>,
+    ) {
+        // One pass of the grid for the four colours; the dots' regions at full resolution
+        // grown only from the patches that could be dots.
+        grid_patches(
+            frame,
+            &tables.classes,
+            SCAN_STEP_PX,
+            &mut own.grid,
+            &mut own.patches,
+        );
+        for k in 0..4 {
+            own.seeds[k].clear();
+            own.by_colour[k].clear();
+            own.dots[k].clear();
+        }
+        for patch in &own.patches {
+            if self.patch_could_be_dot(patch) {
+                own.by_colour[usize::from(patch.class - 1)].push(*patch);
+            }
+        }
+        // A sheet has a dot of each colour, every one near a dot of the colour found least
+        // often: only those patches are grown (a field of grass holds tens of thousands of
+        // green specks, and seldom a red, a blue and a yellow one together).
+        let Some(anchor) = (0..4).min_by_key(|&k| own.by_colour[k].len()) else {
+            return;
+        };
+        if own.by_colour[anchor].is_empty() {
+            return;
+        }
+        let anchors = &own.by_colour[anchor][..own.by_colour[anchor].len().min(MAX_PATCH_ANCHORS)];
+        for k in 0..4 {
+            let near_an_anchor = |p: &GridPatch| {
+                k == anchor
+                    || anchors
+                        .iter()
+                        .any(|a| patch_distance_px(a, p) <= self.reach_px(a))
+            };
+            own.seeds[k].extend(
+                own.by_colour[k]
+                    .iter()
+                    .filter(|p| near_an_anchor(p))
+                    .map(|p| Seed {
+                        px: p.seed_px,
+                        within_px: p.near_px,
+                    }),
+            );
+        }
+        let keep = |r: &Region| self.dot_of(r).is_some();
+        for (k, table) in tables.colours.iter().enumerate() {
+            find_regions_seeded(
+                frame,
+                table,
+                &own.seeds[k],
+                &keep,
+                &mut own.regions,
+                &mut own.found,
+            );
+            let dots = &mut own.dots[k];
+            dots.clear();
+            dots.extend(own.found.iter().filter_map(|r| self.dot_of(r)));
+        }
+        // Anchored on the colour found least often: of each other colour the dots nearest to
+        // each of its dots (of a size alike), so that the ground's own specks of a colour
+        // (green on grass) far from the sheet do not crowd out the sheet's.
+        let Some(anchor) = (0..4).min_by_key(|&k| own.dots[k].len()) else {
+            return;
+        };
+        let ratio = self.params.max_area_ratio;
+        for a in 0..own.dots[anchor].len().min(MAX_ANCHORS) {
+            let da = own.dots[anchor][a];
+            for k in 0..4 {
+                let near = &mut own.near[k];
+                near.clear();
+                if k == anchor {
+                    near.push(da);
+                    continue;
+                }
+                near.extend(own.dots[k].iter().copied().filter(|d| {
+                    d.area_px <= ratio * da.area_px && da.area_px <= ratio * d.area_px
+                }));
+                let dist = |d: &Dot| (d.center_px - da.center_px).norm_squared();
+                near.sort_unstable_by(|x, y| dist(x).total_cmp(&dist(y)));
+                near.truncate(self.params.per_colour);
+            }
+            let [r, g, b, y] = &own.near;
+            for &dr in r {
+                for &dg in g {
+                    for &db in b {
+                        for &dy in y {
+                            self.consider([dr, dg, db, dy], frame, &tables.balance, out);
+                        }
+                    }
+                }
+            }
+        }
     }
 
     /// Whether a patch of the grid could be a dot: not larger than the largest dot, and when it
@@ -282,7 +501,13 @@ impl DotMarker {
     /// Four dots, red, green, blue, yellow, into `out` (sorted by how alike their sizes are)
     /// when they are the sheet's: sizes alike, the layout's cyclic order, spaced as on the
     /// sheet, white paper between them.
-    fn consider(&self, dots: [Dot; 4], frame: &FrameView<'_>, out: &mut Vec<DotQuad>) {
+    fn consider(
+        &self,
+        dots: [Dot; 4],
+        frame: &FrameView<'_>,
+        balance: &WhiteBalance,
+        out: &mut Vec<DotQuad>,
+    ) {
         let (lo, hi) = dots.iter().fold((f64::MAX, 0.0f64), |(lo, hi), d| {
             (lo.min(d.area_px), hi.max(d.area_px))
         });
@@ -298,7 +523,7 @@ impl DotMarker {
         if out.len() >= MAX_QUADS && out.last().is_some_and(|o| o.alike >= alike) {
             return;
         }
-        if !self.paper_is_white(frame, &dots) {
+        if !self.paper_is_white(frame, &dots, balance) {
             return;
         }
         let at = out.partition_point(|o| o.alike >= alike);
@@ -307,23 +532,26 @@ impl DotMarker {
     }
 
     /// Whether the paper between the dots is white: at the quad's centre and the middles of
-    /// its sides, the colour at most [`PAPER_SATURATION`] saturated and its brightest channel
-    /// at least [`PAPER_MIN_VALUE`]. `true` when a sample falls outside the frame.
-    fn paper_is_white(&self, frame: &FrameView<'_>, dots: &[Dot; 4]) -> bool {
-        let centre = dots.iter().map(|d| d.center_px).sum::<Vector2<f64>>() / 4.0;
-        let mut samples = [centre; 5];
-        for k in 0..4 {
-            samples[k + 1] = 0.5 * (dots[k].center_px + dots[(k + 1) % 4].center_px);
-        }
-        samples.iter().all(|p| match colour_at(frame, p.x, p.y) {
-            Some(rgb) => {
-                let [r, g, b] = rgb.map(f64::from);
-                let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
-                // Paper: near gray, and at least as bright as a pale print.
-                hi > 0.0 && (hi - lo) / hi <= PAPER_SATURATION && hi >= PAPER_MIN_VALUE
-            }
-            None => true,
-        })
+    /// its sides ([`paper_samples`]), the colour (through `balance`) at most
+    /// [`PAPER_SATURATION`] saturated and its brightest channel at least [`PAPER_MIN_VALUE`].
+    /// `true` when a sample falls outside the frame.
+    fn paper_is_white(
+        &self,
+        frame: &FrameView<'_>,
+        dots: &[Dot; 4],
+        balance: &WhiteBalance,
+    ) -> bool {
+        paper_samples(dots)
+            .iter()
+            .all(|p| match colour_at(frame, p.x, p.y) {
+                Some(rgb) => {
+                    let [r, g, b] = balance.apply(rgb).map(f64::from);
+                    let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
+                    // Paper: near gray, and at least as bright as a pale print.
+                    hi > 0.0 && (hi - lo) / hi <= PAPER_SATURATION && hi >= PAPER_MIN_VALUE
+                }
+                None => true,
+            })
     }
 }
 
@@ -335,6 +563,33 @@ const PATCH_MIN_FILL: f64 = 0.4;
 
 /// A refinement pass that moves no keypoint further than this, pixels, is the last.
 const REFINE_SETTLED_PX: f64 = 1e-3;
+
+/// Where the paper between four dots is sampled: the quad's centre and the middles of its
+/// sides.
+fn paper_samples(dots: &[Dot; 4]) -> [Vector2<f64>; 5] {
+    let centre = dots.iter().map(|d| d.center_px).sum::<Vector2<f64>>() / 4.0;
+    let mut samples = [centre; 5];
+    for k in 0..4 {
+        samples[k + 1] = 0.5 * (dots[k].center_px + dots[(k + 1) % 4].center_px);
+    }
+    samples
+}
+
+/// The paper's colour between four dots as the camera gave it: the mean of its samples inside
+/// the frame.
+fn paper_white(frame: &FrameView<'_>, dots: &[Dot; 4]) -> Option<[f64; 3]> {
+    let mut sum = [0.0; 3];
+    let mut n = 0.0;
+    for p in paper_samples(dots) {
+        if let Some(rgb) = colour_at(frame, p.x, p.y) {
+            for c in 0..3 {
+                sum[c] += f64::from(rgb[c]);
+            }
+            n += 1.0;
+        }
+    }
+    (n > 0.0).then(|| sum.map(|v| v / n))
+}
 
 /// The anchor colour's grid patches the others are sought near, at most.
 const MAX_PATCH_ANCHORS: usize = 256;
@@ -482,100 +737,14 @@ impl MarkerFamily for DotMarker {
             return;
         };
         let own = &mut scratch.own;
-        // One pass of the grid for the four colours; the dots' regions at full resolution
-        // grown only from the patches that could be dots.
-        grid_patches(
-            &frame,
-            &self.classes,
-            SCAN_STEP_PX,
-            &mut own.grid,
-            &mut own.patches,
-        );
-        for k in 0..4 {
-            own.seeds[k].clear();
-            own.by_colour[k].clear();
-            own.dots[k].clear();
-        }
-        for patch in &own.patches {
-            if self.patch_could_be_dot(patch) {
-                own.by_colour[usize::from(patch.class - 1)].push(*patch);
-            }
-        }
-        // A sheet has a dot of each colour, every one near a dot of the colour found least
-        // often: only those patches are grown (a field of grass holds tens of thousands of
-        // green specks, and seldom a red, a blue and a yellow one together).
-        let Some(anchor) = (0..4).min_by_key(|&k| own.by_colour[k].len()) else {
-            return;
-        };
-        if own.by_colour[anchor].is_empty() {
-            return;
-        }
-        let anchors = &own.by_colour[anchor][..own.by_colour[anchor].len().min(MAX_PATCH_ANCHORS)];
-        for k in 0..4 {
-            let near_an_anchor = |p: &GridPatch| {
-                k == anchor
-                    || anchors
-                        .iter()
-                        .any(|a| patch_distance_px(a, p) <= self.reach_px(a))
-            };
-            own.seeds[k].extend(
-                own.by_colour[k]
-                    .iter()
-                    .filter(|p| near_an_anchor(p))
-                    .map(|p| Seed {
-                        px: p.seed_px,
-                        within_px: p.near_px,
-                    }),
-            );
-        }
-        let keep = |r: &Region| self.dot_of(r).is_some();
-        for (k, table) in self.tables.iter().enumerate() {
-            find_regions_seeded(
-                &frame,
-                table,
-                &own.seeds[k],
-                &keep,
-                &mut own.regions,
-                &mut own.found,
-            );
-            let dots = &mut own.dots[k];
-            dots.clear();
-            dots.extend(own.found.iter().filter_map(|r| self.dot_of(r)));
-        }
-        // Anchored on the colour found least often: of each other colour the dots nearest to
-        // each of its dots (of a size alike), so that the ground's own specks of a colour
-        // (green on grass) far from the sheet do not crowd out the sheet's.
-        let Some(anchor) = (0..4).min_by_key(|&k| own.dots[k].len()) else {
-            return;
-        };
-        let ratio = self.params.max_area_ratio;
-        for a in 0..own.dots[anchor].len().min(MAX_ANCHORS) {
-            let da = own.dots[anchor][a];
-            for k in 0..4 {
-                let near = &mut own.near[k];
-                near.clear();
-                if k == anchor {
-                    near.push(da);
-                    continue;
-                }
-                near.extend(own.dots[k].iter().copied().filter(|d| {
-                    d.area_px <= ratio * da.area_px && da.area_px <= ratio * d.area_px
-                }));
-                let dist = |d: &Dot| (d.center_px - da.center_px).norm_squared();
-                near.sort_unstable_by(|x, y| dist(x).total_cmp(&dist(y)));
-                near.truncate(self.params.per_colour);
-            }
-            let [r, g, b, y] = &own.near;
-            for &dr in r {
-                for &dg in g {
-                    for &db in b {
-                        for &dy in y {
-                            self.consider([dr, dg, db, dy], &frame, out);
-                        }
-                    }
-                }
-            }
-        }
+        // The colours referenced to the paper's white: the last sheet's, else a preset's; the
+        // white of the best sheet found is measured for the next frame.
+        let mut balance = std::mem::take(&mut own.balance);
+        let tables = balance.pick(&self.params.colours);
+        self.search(&frame, tables, own, out);
+        let white = out.first().and_then(|q| paper_white(&frame, &q.dots));
+        balance.update(&self.params.colours, !out.is_empty(), white);
+        own.balance = balance;
     }
 
     fn identify(

@@ -28,9 +28,9 @@ fn the_layout_is_the_renderers_and_an_a4_sheets() {
 
 #[test]
 fn each_print_colour_passes_its_own_table_and_no_other() {
-    let marker = DotMarker::new(DEFAULT_SIDE_M, DotParams::default()).unwrap();
+    let tables = BalancedTables::new(&DotColours::default(), WhiteBalance::NEUTRAL);
     for (k, [r, g, b]) in PRINT_SRGB.iter().copied().enumerate() {
-        for (j, table) in marker.tables.iter().enumerate() {
+        for (j, table) in tables.colours.iter().enumerate() {
             assert_eq!(
                 table.test(r, g, b),
                 j == k,
@@ -42,7 +42,7 @@ fn each_print_colour_passes_its_own_table_and_no_other() {
     }
     // White paper, gray, black: none.
     for v in [0u8, 128, 255] {
-        assert!(marker.tables.iter().all(|t| !t.test(v, v, v)));
+        assert!(tables.colours.iter().all(|t| !t.test(v, v, v)));
     }
 }
 
