@@ -226,11 +226,10 @@ struct Balance {
 impl Balance {
     /// This frame's tables: the measured white's, else the preset's in use.
     fn pick(&mut self, colours: &DotColours) -> &BalancedTables {
-        if self.measured.is_some() {
-            return self.measured.as_ref().expect("checked");
-        }
         let k = self.preset;
-        self.presets[k].get_or_insert_with(|| BalancedTables::new(colours, preset_balance(k)))
+        let preset =
+            self.presets[k].get_or_insert_with(|| BalancedTables::new(colours, preset_balance(k)));
+        self.measured.as_ref().unwrap_or(preset)
     }
 
     /// After a frame: whether a sheet was found, and the white of its paper (8-bit sRGB as the
