@@ -1,6 +1,8 @@
 //! The `dots` family (paper 004's red, green, blue and yellow circles on an A4 sheet) on
-//! rendered flights in RGB: found wherever each dot is at least 3 px in radius and the whole
-//! sheet in view, and no pattern on empty ground or in the clutter flight.
+//! rendered flights in RGB (the renderer's coloured posters about the sheet): found wherever
+//! each dot is at least 3 px in radius and the whole sheet in view, and no pattern on empty
+//! ground or in the clutter flight; through a warm and a cool white balance; the gyro's yaw
+//! drift corrected through `run`.
 
 mod common;
 
@@ -62,7 +64,11 @@ fn the_sheet_is_found_on_the_landing_and_the_moving_hover() {
 
 #[test]
 fn no_sheet_on_empty_ground_or_in_the_clutter_flight() {
-    let s = fly(ScenarioName::Empty, 150, false, 2);
+    // The empty descent's 300 frames hold the renderer's coloured posters
+    // (`sim::clutter::dot_distractors`: a game mat of 4×4 dots of the four colours, a poster of
+    // dots strewn, the sheet printed mirrored, the four colours in a row, four caps on the
+    // ground).
+    let s = fly(ScenarioName::Empty, 300, false, 2);
     assert_eq!(s.false_positives, 0, "empty");
     let s = fly(ScenarioName::Clutter, 60, true, 1);
     eprintln!("Clutter: {}", s.summary());

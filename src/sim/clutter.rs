@@ -327,6 +327,92 @@ pub fn orange_distractors(side_m: f64, seed: u64) -> PointObjects {
     out
 }
 
+/// Coloured things that are not the `dots` sheet, for its false-positive tests (marker frame,
+/// round a sheet of side `side_m`), each colour one of the sheet's: a round white mat with a
+/// 4×4 grid of dots, a row of each colour (a game mat: one dot of each colour wherever four
+/// rows are taken); a white poster of 14 dots of the four colours strewn at random; the sheet
+/// printed mirrored (its colours in the other cyclic order), on white; the four colours in a
+/// row on a white strip; four bottle caps of the four colours in a square on the bare ground.
+/// The white papers are discs of paper (listed after the dots on them, which the renderer
+/// draws first).
+pub fn dot_distractors(side_m: f64, seed: u64) -> PointObjects {
+    use crate::markers::dots::{DotLayout, ALBEDO};
+    let mut rng = SplitMix64::new(seed ^ 0x000D_0751_5EED);
+    let paper = [0.85, 0.85, 0.85];
+    let away = |rng: &mut SplitMix64, near: f64, far: f64| {
+        let r = rng.range(near, far);
+        let a = rng.range(0.0, std::f64::consts::TAU);
+        (r * a.cos(), r * a.sin())
+    };
+    let near = 0.75 * side_m + 0.5;
+    let mut out = PointObjects::default();
+    let on_paper = |out: &mut PointObjects, centre: (f64, f64), radius: f64, dots: &[Dot]| {
+        out.dots.extend_from_slice(dots);
+        out.dots.push(Dot {
+            center_m: centre,
+            radius_m: radius,
+            albedo: paper,
+        });
+    };
+    let dot = |(x, y): (f64, f64), radius_m: f64, k: usize| Dot {
+        center_m: (x, y),
+        radius_m,
+        albedo: ALBEDO[k % 4],
+    };
+    let turned = |(ox, oy): (f64, f64), turn: f64, (x, y): (f64, f64)| {
+        let (s, c) = turn.sin_cos();
+        (ox + c * x - s * y, oy + s * x + c * y)
+    };
+    // The game mat: 4 rows of 4, 0.16 m apart, dots of 0.05 m.
+    let at = away(&mut rng, near + 0.7, near + 2.0);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    let mut mat = Vec::new();
+    for row in 0..4 {
+        for col in 0..4 {
+            let p = (0.16 * (col as f64 - 1.5), 0.16 * (row as f64 - 1.5));
+            mat.push(dot(turned(at, turn, p), 0.05, row));
+        }
+    }
+    on_paper(&mut out, at, 0.48, &mat);
+    // The polka poster.
+    let at = away(&mut rng, near + 0.4, near + 2.0);
+    let poster: Vec<Dot> = (0..14)
+        .map(|k| {
+            let (r, a) = (rng.range(0.0, 0.3), rng.range(0.0, std::f64::consts::TAU));
+            dot(
+                (at.0 + r * a.cos(), at.1 + r * a.sin()),
+                rng.range(0.012, 0.035),
+                k,
+            )
+        })
+        .collect();
+    on_paper(&mut out, at, 0.36, &poster);
+    // The mirrored sheet, the strip and the caps.
+    let layout = DotLayout { side_m };
+    let at = away(&mut rng, near, near + 1.5);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    let mirrored: Vec<Dot> = layout
+        .centers_m()
+        .iter()
+        .enumerate()
+        .map(|(k, c)| dot(turned(at, turn, (-c.x, c.y)), layout.dot_radius_m(), k))
+        .collect();
+    on_paper(&mut out, at, 0.6 * side_m, &mirrored);
+    let at = away(&mut rng, near, near + 1.5);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    let strip: Vec<Dot> = (0..4)
+        .map(|k| dot(turned(at, turn, (0.08 * (k as f64 - 1.5), 0.0)), 0.02, k))
+        .collect();
+    on_paper(&mut out, at, 0.18, &strip);
+    let at = away(&mut rng, near, near + 1.5);
+    let turn = rng.range(0.0, std::f64::consts::TAU);
+    for (k, c) in layout.centers_m().iter().enumerate() {
+        let p = turned(at, turn, (c.x * 0.13 / 0.126, c.y * 0.13 / 0.126));
+        out.dots.push(dot(p, 0.02, k));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -970,6 +970,11 @@ impl Scenario {
             out.points.balls.extend(orange.balls);
             out.points.dots.extend(orange.dots);
         }
+        if pattern == PointPattern::Dots {
+            out.points
+                .dots
+                .extend(super::clutter::dot_distractors(side_m, self.seed).dots);
+        }
         out
     }
 }

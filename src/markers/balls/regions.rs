@@ -252,20 +252,23 @@ pub fn find_regions_every(
 }
 
 /// Where [`find_regions_seeded`] grows a region: from the site holding pixel `px`, within the
-/// pixels `within_px` ([x0, x1) × [y0, y1)).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// pixels `within_px` ([x0, x1) × [y0, y1)) and up to `max_area_px` pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Seed {
     /// The seed pixel.
     pub px: [usize; 2],
     /// The box the region must stay in.
     pub within_px: [usize; 4],
+    /// The largest region, pixels.
+    pub max_area_px: f64,
 }
 
 /// [`find_regions_every`]'s regions grown only from `seeds` (each that passes `table` and is not yet in a
 /// region): the full-resolution regions round the hits of a coarser search
-/// ([`grid_patches`]). A region that reaches out of its seed's box is left there, flagged
-/// [`Region::truncated`] (a dot on the grid, joined at full resolution to a field of its
-/// colour, is the field's), so that no seed floods more than its box.
+/// ([`grid_patches`]). A region that reaches out of its seed's box or grows larger than its
+/// area is left there, flagged [`Region::truncated`] (a dot on the grid, joined at full
+/// resolution to a field of its colour, is the field's), so that no seed floods more than
+/// that.
 pub fn find_regions_seeded(
     frame: &FrameView<'_>,
     table: &ColourTable,
@@ -298,7 +301,7 @@ fn next_generation(scratch: &mut RegionScratch, w: usize, h: usize) -> u16 {
     scratch.generation
 }
 
-/// Floods the region of site (`x`, `y`) (within the sites `within`, see [`flood`]) when it
+/// Floods the region of site (`x`, `y`) (within the sites and size `within`, see [`flood`]) when it
 /// passes `table` and is not yet in one, and keeps it in `out` as [`find_regions`] says (at
 /// most [`MAX_REGIONS`], the largest).
 #[allow(clippy::too_many_arguments)]
@@ -307,7 +310,7 @@ fn grow<S: SiteColour>(
     table: &ColourTable,
     x: usize,
     y: usize,
-    within: Option<[usize; 4]>,
+    within: Option<([usize; 4], usize)>,
     gen: u16,
     keep: &dyn Fn(&Region) -> bool,
     scratch: &mut RegionScratch,
@@ -319,7 +322,7 @@ fn grow<S: SiteColour>(
         return;
     }
     let mut region = scratch.spare.pop().unwrap_or_default();
-    let within = within.unwrap_or([0, w, 0, h]);
+    let within = within.unwrap_or(([0, w, 0, h], usize::MAX));
     flood(sites, table, x, y, within, gen, scratch, &mut region);
     if !keep(&region) {
         scratch.spare.push(region);
@@ -360,9 +363,20 @@ fn seeded<S: SiteColour>(
         let [x0, x1, y0, y1] = seed.within_px;
         // The box in sites: those it overlaps.
         let within = [x0 / s, x1.div_ceil(s).min(w), y0 / s, y1.div_ceil(s).min(h)];
+        let most = (seed.max_area_px / (s * s) as f64).clamp(1.0, 1e9) as usize;
         if x < w && y < h {
             scratch.tests += 1;
-            grow(sites, table, x, y, Some(within), gen, keep, scratch, out);
+            grow(
+                sites,
+                table,
+                x,
+                y,
+                Some((within, most)),
+                gen,
+                keep,
+                scratch,
+                out,
+            );
         }
     }
 }
@@ -378,6 +392,10 @@ pub struct GridPatch {
     pub box_points: [u32; 4],
     /// One of its points, pixels (the top-left pixel of the point's site).
     pub seed_px: [usize; 2],
+    /// Its outermost points, pixels: first and last column, first and last row.
+    pub points_px: [usize; 4],
+    /// The grid's step, pixels.
+    pub step_px: usize,
     /// The pixels within two grid steps of its points, [x0, x1) × [y0, y1): where a convex
     /// region whose grid points are the patch's lies (a disc's edge may cross the next row of
     /// points between two of them, and reach a little beyond it).
@@ -458,6 +476,8 @@ fn patches<S: SiteColour>(
             points: 0,
             box_points: [x as u32, x as u32 + 1, y as u32, y as u32 + 1],
             seed_px: [site_px(x), site_px(y)],
+            points_px: [0; 4],
+            step_px: step * s,
             near_px: [0; 4],
         };
         grid[i] = 0;
@@ -487,6 +507,8 @@ fn patches<S: SiteColour>(
         let [x0, x1, y0, y1] = patch.box_points;
         let ([a, b], [c, d]) = (near(x0, x1, w), near(y0, y1, h));
         patch.near_px = [a, b, c, d];
+        let p = |g: u32| site_px(g as usize);
+        patch.points_px = [p(x0), p(x1 - 1), p(y0), p(y1 - 1)];
         out.push(patch);
     }
 }
@@ -518,15 +540,15 @@ fn scan<S: SiteColour>(
 }
 
 /// Grows the region of the site (`x`, `y`) into `region`; when it reaches a site outside
-/// `within` ([x0, x1) × [y0, y1), sites), the growth stops there and the region is flagged
-/// truncated.
+/// `within`'s box ([x0, x1) × [y0, y1), sites) or more sites than its count, the growth stops
+/// there and the region is flagged truncated.
 #[allow(clippy::too_many_arguments)]
 fn flood<S: SiteColour>(
     sites: S,
     table: &ColourTable,
     x: usize,
     y: usize,
-    within: [usize; 4],
+    (within, most): ([usize; 4], usize),
     gen: u16,
     scratch: &mut RegionScratch,
     region: &mut Region,
@@ -551,7 +573,8 @@ fn flood<S: SiteColour>(
     };
     let mut spilled = false;
     while let Some((cx, cy)) = stack.pop() {
-        if spilled {
+        if spilled || area >= most {
+            spilled = true;
             break;
         }
         let (cx, cy) = (cx as usize, cy as usize);
@@ -1194,6 +1217,7 @@ mod tests {
                 .map(|p| Seed {
                     px: p.seed_px,
                     within_px: p.near_px,
+                    max_area_px: f64::INFINITY,
                 })
                 .collect();
             find_regions_seeded(&frame, &orange, &seeds, &|_| true, &mut scratch, &mut grown);
@@ -1203,6 +1227,7 @@ mod tests {
             let tight = [Seed {
                 px: patches[1].seed_px,
                 within_px: [50, 60, 30, 40],
+                max_area_px: f64::INFINITY,
             }];
             find_regions_seeded(&frame, &orange, &tight, &|_| true, &mut scratch, &mut grown);
             assert_eq!(grown.len(), 1);

@@ -164,6 +164,9 @@ pub struct DotQuad {
     pub dots: [Dot; 4],
     /// How alike their sizes are (the smallest area over the largest).
     pub alike: f64,
+    /// How like the sheet they are, in (0, 1]: [`Self::alike`] times how near each
+    /// neighbouring pair's spacing is to the sheet's ([`spacing_likeness`]).
+    pub score: f64,
 }
 
 /// The four colours' tables for one white balance.
@@ -283,6 +286,8 @@ pub struct DotScratch {
     patches: Vec<GridPatch>,
     /// Per colour, the grid patches that could be dots.
     by_colour: [Vec<GridPatch>; 4],
+    /// The anchor colour's patches with paper beside them.
+    anchors: Vec<GridPatch>,
     /// Per colour, where to grow the regions of those near a dot of the anchor colour.
     seeds: [Vec<Seed>; 4],
     regions: RegionScratch,
@@ -372,26 +377,35 @@ impl DotMarker {
         let Some(anchor) = (0..4).min_by_key(|&k| own.by_colour[k].len()) else {
             return;
         };
-        if own.by_colour[anchor].is_empty() {
+        // Paper beside each (tested last, for the fewest).
+        let balance = &tables.balance;
+        own.anchors.clear();
+        own.anchors.extend(
+            own.by_colour[anchor]
+                .iter()
+                .filter(|p| paper_beside(frame, p, balance))
+                .take(MAX_PATCH_ANCHORS),
+        );
+        if own.anchors.is_empty() {
             return;
         }
-        let anchors = &own.by_colour[anchor][..own.by_colour[anchor].len().min(MAX_PATCH_ANCHORS)];
+        let anchors = &own.anchors;
         for k in 0..4 {
-            let near_an_anchor = |p: &GridPatch| {
+            let wanted = |p: &GridPatch| {
                 k == anchor
-                    || anchors
-                        .iter()
-                        .any(|a| patch_distance_px(a, p) <= self.reach_px(a))
+                    || (anchors.iter().any(|a| self.could_pair(a, p))
+                        && paper_beside(frame, p, balance))
             };
-            own.seeds[k].extend(
-                own.by_colour[k]
-                    .iter()
-                    .filter(|p| near_an_anchor(p))
-                    .map(|p| Seed {
-                        px: p.seed_px,
-                        within_px: p.near_px,
-                    }),
-            );
+            let from = if k == anchor {
+                &own.anchors
+            } else {
+                &own.by_colour[k]
+            };
+            own.seeds[k].extend(from.iter().filter(|p| wanted(p)).map(|p| Seed {
+                px: p.seed_px,
+                within_px: p.near_px,
+                max_area_px: largest_area_px(p),
+            }));
         }
         let keep = |r: &Region| self.dot_of(r).is_some();
         for (k, table) in tables.colours.iter().enumerate() {
@@ -460,17 +474,18 @@ impl DotMarker {
         f64::from(patch.points) >= PATCH_MIN_FILL * bw * bh && bw.max(bh) <= 6.0 * bw.min(bh) + 2.0
     }
 
-    /// How far from the grid patch `a` the other dots of a sheet may lie, pixels: with the
-    /// dots' radii within a factor 2 of each other (areas within [`DotParams::max_area_ratio`]
-    /// = 4) and neighbours at most [`MAX_SPACING`] times the sum of their radii apart, the
-    /// diagonal one twice that, 2·8·(r + 2r) = 48 r of `a`'s radius r, taken at its largest
-    /// for the patch (its points span one step less than the disc at most).
-    fn reach_px(&self, a: &GridPatch) -> f64 {
-        let [x0, x1, y0, y1] = a.box_points.map(f64::from);
-        let step = SCAN_STEP_PX as f64;
-        let radius = 0.5 * ((x1 - x0).max(y1 - y0) + 1.0) * step;
-        let ratio = self.params.max_area_ratio.sqrt();
-        2.0 * MAX_SPACING * (radius + ratio * radius) + 2.0 * step
+    /// Whether the grid patches `a` and `b` could be two dots of one sheet: their radii (as
+    /// far as the grid tells them, [`patch_radius_px`]) within a factor of [`PATCH_SIZE_RATIO`]
+    /// (the areas of a sheet's dots are within [`DotParams::max_area_ratio`] = 4, a factor 2
+    /// in radius, and the grid blurs it), and no further apart than diagonal dots can be:
+    /// twice [`MAX_SPACING`] times the sum of their radii.
+    fn could_pair(&self, a: &GridPatch, b: &GridPatch) -> bool {
+        let ((alo, ahi), (blo, bhi)) = (patch_radius_px(a), patch_radius_px(b));
+        let ratio = PATCH_SIZE_RATIO * self.params.max_area_ratio.sqrt() / 2.0;
+        bhi * ratio >= alo
+            && ahi * ratio >= blo
+            && patch_distance_px(a, b)
+                <= 2.0 * MAX_SPACING * (ahi + bhi) + 2.0 * SCAN_STEP_PX as f64
     }
 
     /// The dot a region holds, if it is one: a feasible size, an ellipse's fill of its box.
@@ -497,7 +512,7 @@ impl DotMarker {
         })
     }
 
-    /// Four dots, red, green, blue, yellow, into `out` (sorted by how alike their sizes are)
+    /// Four dots, red, green, blue, yellow, into `out` (sorted by [`DotQuad::score`])
     /// when they are the sheet's: sizes alike, the layout's cyclic order, spaced as on the
     /// sheet, white paper between them.
     fn consider(
@@ -518,15 +533,16 @@ impl DotMarker {
             return;
         }
         let alike = lo / hi;
+        let score = alike * spacing_likeness(&dots);
         // The best MAX_QUADS kept.
-        if out.len() >= MAX_QUADS && out.last().is_some_and(|o| o.alike >= alike) {
+        if out.len() >= MAX_QUADS && out.last().is_some_and(|o| o.score >= score) {
             return;
         }
         if !self.paper_is_white(frame, &dots, balance) {
             return;
         }
-        let at = out.partition_point(|o| o.alike >= alike);
-        out.insert(at, DotQuad { dots, alike });
+        let at = out.partition_point(|o| o.score >= score);
+        out.insert(at, DotQuad { dots, alike, score });
         out.truncate(MAX_QUADS);
     }
 
@@ -593,6 +609,52 @@ fn paper_white(frame: &FrameView<'_>, dots: &[Dot; 4]) -> Option<[f64; 3]> {
 /// The anchor colour's grid patches the others are sought near, at most.
 const MAX_PATCH_ANCHORS: usize = 256;
 
+/// The least and the largest radius (semi-major axis) of a disc whose grid points are the
+/// patch's, pixels: its points span one step less than its diameter at most, one step more at
+/// least.
+fn patch_radius_px(p: &GridPatch) -> (f64, f64) {
+    let [x0, x1, y0, y1] = p.box_points.map(f64::from);
+    let span = (x1 - x0).max(y1 - y0);
+    let step = SCAN_STEP_PX as f64;
+    (0.5 * (span - 1.0) * step, 0.5 * (span + 1.0) * step)
+}
+
+/// Whether there is paper beside a grid patch: of the points one and two grid steps out from
+/// the middle of each side of its box, one at least near gray and bright (through `balance`).
+/// A dot of the sheet has paper toward the sheet's middle (four of its radii to the next dot)
+/// whatever its size and turn; a speck of grass has grass all round.
+fn paper_beside(frame: &FrameView<'_>, p: &GridPatch, balance: &WhiteBalance) -> bool {
+    let [x0, x1, y0, y1] = p.points_px.map(|v| v as f64);
+    let (mx, my) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let step = p.step_px as f64;
+    (1..=2).any(|k| {
+        let d = k as f64 * step;
+        [(x0 - d, my), (x1 + d, my), (mx, y0 - d), (mx, y1 + d)]
+            .iter()
+            .any(|&(x, y)| {
+                colour_at(frame, x, y).is_some_and(|rgb| {
+                    let [r, g, b] = balance.apply(rgb).map(f64::from);
+                    let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
+                    hi >= PAPER_MIN_VALUE && (hi - lo) / hi <= BESIDE_SATURATION
+                })
+            })
+    })
+}
+
+/// Paper's largest saturation beside a dot's patch (looser than between the dots: a blurred
+/// dot's colour reaches into it).
+const BESIDE_SATURATION: f64 = 0.35;
+
+/// Two patches' radii may differ by twice this more than the dots' areas allow.
+const PATCH_SIZE_RATIO: f64 = 2.5;
+
+/// The largest region a grid patch's dot can be, pixels: the disc of its largest radius, with
+/// a quarter more for the blur of its edge.
+fn largest_area_px(p: &GridPatch) -> f64 {
+    let radius = patch_radius_px(p).1;
+    1.25 * std::f64::consts::PI * radius * radius + 4.0
+}
+
 /// The distance between two grid patches' box centres, pixels (in grid points times the step).
 fn patch_distance_px(a: &GridPatch, b: &GridPatch) -> f64 {
     let centre = |p: &GridPatch| {
@@ -603,8 +665,8 @@ fn patch_distance_px(a: &GridPatch, b: &GridPatch) -> f64 {
 }
 
 /// The anchor colour's dots tried at most.
-const MAX_ANCHORS: usize = 8;
-/// Candidates kept at most (the most alike in size).
+const MAX_ANCHORS: usize = 32;
+/// Candidates kept at most (the most sheet-like, [`DotQuad::score`]).
 const MAX_QUADS: usize = 16;
 
 /// Paper's largest saturation between the dots.
@@ -624,6 +686,24 @@ fn spaced(dots: &[Dot; 4]) -> bool {
         (MIN_SPACING..=MAX_SPACING).contains(&gap)
     })
 }
+
+/// How near each neighbouring pair's spacing (distance over the sum of radii) is to the
+/// sheet's 3, in (0, 1]: the product over the four sides of min(g/3, 3/g). A tilt foreshortens
+/// it one way and stretches it the other (0.84 a side at 45°); a game mat's or a poster's four
+/// dots of the four colours lie much nearer or further for their sizes.
+fn spacing_likeness(dots: &[Dot; 4]) -> f64 {
+    let radius = |d: &Dot| (d.area_px / std::f64::consts::PI).sqrt();
+    (0..4)
+        .map(|i| {
+            let (a, b) = (&dots[i], &dots[(i + 1) % 4]);
+            let gap = (a.center_px - b.center_px).norm() / (radius(a) + radius(b));
+            (gap / SHEET_SPACING).min(SHEET_SPACING / gap)
+        })
+        .product()
+}
+
+/// Neighbouring dots' distance over the sum of their radii on the sheet.
+const SHEET_SPACING: f64 = 3.0;
 
 /// Neighbouring dots' least distance over the sum of their radii (3 on the sheet)...
 const MIN_SPACING: f64 = 1.2;
@@ -754,7 +834,7 @@ impl MarkerFamily for DotMarker {
     ) -> Option<Identified<DotQuad>> {
         Some(Identified {
             candidate: *candidate,
-            score: candidate.alike,
+            score: candidate.score,
         })
     }
 
