@@ -132,6 +132,9 @@ pub struct DotParams {
     /// Move each dot's centroid to the image of its centre once a pose is known (the
     /// perspective bias of a circle's centre; default on).
     pub correct_perspective: bool,
+    /// The grid's step, pixels; 0 (the default) for 4 up to 3 megapixels and 8 above (a dot of
+    /// radius 0.71 step always holds a point of it).
+    pub grid_step_px: usize,
 }
 
 impl Default for DotParams {
@@ -144,6 +147,7 @@ impl Default for DotParams {
             max_area_ratio: 4.0,
             per_colour: 6,
             correct_perspective: true,
+            grid_step_px: 0,
         }
     }
 }
@@ -357,7 +361,7 @@ impl DotMarker {
         grid_patches(
             frame,
             &tables.classes,
-            SCAN_STEP_PX,
+            self.grid_step_px(frame.width(), frame.height()),
             &mut own.grid,
             &mut own.patches,
         );
@@ -437,8 +441,17 @@ impl DotMarker {
                     near.push(da);
                     continue;
                 }
+                // Of a size alike, and as far from the anchor as a neighbour on the sheet can be
+                // (the colours next to it in the cyclic order), or the diagonal one.
+                let (lo, hi) = if (k + 2) % 4 == anchor {
+                    (MIN_SPACING, 2.0 * MAX_SPACING)
+                } else {
+                    (MIN_SPACING, MAX_SPACING)
+                };
                 near.extend(own.dots[k].iter().copied().filter(|d| {
-                    d.area_px <= ratio * da.area_px && da.area_px <= ratio * d.area_px
+                    d.area_px <= ratio * da.area_px
+                        && da.area_px <= ratio * d.area_px
+                        && (lo..=hi).contains(&pair_gap(&da, d))
                 }));
                 let dist = |d: &Dot| (d.center_px - da.center_px).norm_squared();
                 near.sort_unstable_by(|x, y| dist(x).total_cmp(&dist(y)));
@@ -457,6 +470,17 @@ impl DotMarker {
         }
     }
 
+    /// The grid's step for a frame of `width` × `height`: [`DotParams::grid_step_px`], or by
+    /// default 4 px ([`SCAN_STEP_PX`]) up to 3 megapixels (a dot of 2.9 px radius always holds
+    /// a point) and 8 px above (the paper's 8 MP camera: from 5.7 px, its sheet to 10 m).
+    fn grid_step_px(&self, width: usize, height: usize) -> usize {
+        match self.params.grid_step_px {
+            0 if width * height > 3_000_000 => 2 * SCAN_STEP_PX,
+            0 => SCAN_STEP_PX,
+            step => step,
+        }
+    }
+
     /// Whether a patch of the grid could be a dot: not larger than the largest dot, and when it
     /// spans several points each way, filling its box as a sampled ellipse does. A field of
     /// grass is one large patch, or many ragged ones: rejected here at a sixteenth of a flood's
@@ -464,7 +488,7 @@ impl DotMarker {
     fn patch_could_be_dot(&self, patch: &GridPatch) -> bool {
         let [x0, x1, y0, y1] = patch.box_points.map(f64::from);
         let (bw, bh) = (x1 - x0, y1 - y0);
-        let step = SCAN_STEP_PX as f64;
+        let step = patch.step_px as f64;
         if bw.min(bh) * step > 2.0 * self.params.max_radius_px + 2.0 * step {
             return false;
         }
@@ -484,8 +508,7 @@ impl DotMarker {
         let ratio = PATCH_SIZE_RATIO * self.params.max_area_ratio.sqrt() / 2.0;
         bhi * ratio >= alo
             && ahi * ratio >= blo
-            && patch_distance_px(a, b)
-                <= 2.0 * MAX_SPACING * (ahi + bhi) + 2.0 * SCAN_STEP_PX as f64
+            && patch_distance_px(a, b) <= 2.0 * MAX_SPACING * (ahi + bhi) + 2.0 * a.step_px as f64
     }
 
     /// The dot a region holds, if it is one: a feasible size, an ellipse's fill of its box.
@@ -615,7 +638,7 @@ const MAX_PATCH_ANCHORS: usize = 256;
 fn patch_radius_px(p: &GridPatch) -> (f64, f64) {
     let [x0, x1, y0, y1] = p.box_points.map(f64::from);
     let span = (x1 - x0).max(y1 - y0);
-    let step = SCAN_STEP_PX as f64;
+    let step = p.step_px as f64;
     (0.5 * (span - 1.0) * step, 0.5 * (span + 1.0) * step)
 }
 
@@ -661,7 +684,7 @@ fn patch_distance_px(a: &GridPatch, b: &GridPatch) -> f64 {
         let [x0, x1, y0, y1] = p.box_points.map(f64::from);
         Vector2::new(x0 + x1, y0 + y1) * 0.5
     };
-    (centre(a) - centre(b)).norm() * SCAN_STEP_PX as f64
+    (centre(a) - centre(b)).norm() * a.step_px as f64
 }
 
 /// The anchor colour's dots tried at most.
@@ -679,12 +702,13 @@ const PAPER_MIN_VALUE: f64 = 40.0;
 /// three diameters (126 mm between 42 mm dots); seen tilted, between [`MIN_SPACING`] and
 /// [`MAX_SPACING`] times the sum of their radii.
 fn spaced(dots: &[Dot; 4]) -> bool {
+    (0..4).all(|i| (MIN_SPACING..=MAX_SPACING).contains(&pair_gap(&dots[i], &dots[(i + 1) % 4])))
+}
+
+/// Two dots' distance over the sum of their radii (3 for neighbours on the sheet).
+fn pair_gap(a: &Dot, b: &Dot) -> f64 {
     let radius = |d: &Dot| (d.area_px / std::f64::consts::PI).sqrt();
-    (0..4).all(|i| {
-        let (a, b) = (&dots[i], &dots[(i + 1) % 4]);
-        let gap = (a.center_px - b.center_px).norm() / (radius(a) + radius(b));
-        (MIN_SPACING..=MAX_SPACING).contains(&gap)
-    })
+    (a.center_px - b.center_px).norm() / (radius(a) + radius(b))
 }
 
 /// How near each neighbouring pair's spacing (distance over the sum of radii) is to the
@@ -692,11 +716,9 @@ fn spaced(dots: &[Dot; 4]) -> bool {
 /// it one way and stretches it the other (0.84 a side at 45°); a game mat's or a poster's four
 /// dots of the four colours lie much nearer or further for their sizes.
 fn spacing_likeness(dots: &[Dot; 4]) -> f64 {
-    let radius = |d: &Dot| (d.area_px / std::f64::consts::PI).sqrt();
     (0..4)
         .map(|i| {
-            let (a, b) = (&dots[i], &dots[(i + 1) % 4]);
-            let gap = (a.center_px - b.center_px).norm() / (radius(a) + radius(b));
+            let gap = pair_gap(&dots[i], &dots[(i + 1) % 4]);
             (gap / SHEET_SPACING).min(SHEET_SPACING / gap)
         })
         .product()
