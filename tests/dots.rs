@@ -75,35 +75,6 @@ fn no_sheet_on_empty_ground_or_in_the_clutter_flight() {
     assert_eq!(s.false_positives, 0, "clutter");
 }
 
-#[test]
-fn the_papers_camera_gives_the_height_within_the_issues_bound() {
-    // Paper 004's camera (3280×2464, 62.2° × 48.8°) over the sheet 2.5 m below, slid and spun
-    // under the vehicle: the height (the camera's distance along the sheet's normal) within
-    // 0.3% (issue 28; the paper: "within about 2%").
-    let side = DEFAULT_SIDE_M;
-    let family = Family::Dots.build(side).unwrap();
-    let camera = CameraPreset::Picam8mp.camera().unwrap();
-    let scenario = Scenario::new(ScenarioName::HoverMoving, camera.clone(), 4, 15.0, 1).unwrap();
-    let scene = scenario.scene(family.as_ref(), 64);
-    let scene = scenario.with_points(scene, PointPattern::Dots, side);
-    let renderer = Renderer::new(camera.clone(), 1);
-    let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
-    let mut errors = Vec::new();
-    for i in 0..scenario.poses.len() {
-        let (img, _) = scenario.render_frame_as(i, &renderer, &scene, ColorMode::Rgb);
-        let r = det.detect_frame(&img.view_as(ColorMode::Rgb)).unwrap();
-        let d = r.detection.unwrap_or_else(|| panic!("frame {i}"));
-        let t = &scenario.poses[i];
-        // The height: the camera's distance from the sheet's plane.
-        let height =
-            |m: &touchdown::geometry::MarkerToCamera| (m.rotation.inverse() * (-m.translation)).z;
-        let truth = height(t);
-        errors.push(100.0 * (height(&d.estimate.marker_to_camera) - truth).abs() / truth);
-    }
-    eprintln!("picam8mp hover: height error {errors:?} %");
-    assert!(median(&errors) <= 0.3, "{errors:?}");
-}
-
 /// Degrees wrapped into [−180, 180).
 fn wrap_deg(a: f64) -> f64 {
     (a + 180.0).rem_euclid(360.0) - 180.0
@@ -214,4 +185,84 @@ fn a_warm_or_a_cool_white_balance_does_not_move_the_colours_out_of_their_ranges(
         let s = fly_cast(ScenarioName::Empty, 60, false, 5, Some(cast));
         assert_eq!(s.false_positives, 0, "{what}: empty");
     }
+}
+
+/// The paper's camera over the sheet at `height` m, `frames` frames of a still (or, with
+/// `sway`, a slowly swaying and turning) hover: the height (the camera's distance from the
+/// sheet's plane) each frame found, and each frame's truth.
+fn heights_over_the_sheet(height: f64, frames: usize, sway: bool) -> Vec<(f64, f64)> {
+    use touchdown::geometry::MarkerToCamera;
+    let side = DEFAULT_SIDE_M;
+    let family = Family::Dots.build(side).unwrap();
+    let camera = CameraPreset::Picam8mp.camera().unwrap();
+    let mut scenario =
+        Scenario::new(ScenarioName::TetheredHover, camera.clone(), frames, 1.0, 7).unwrap();
+    scenario.poses = (0..frames)
+        .map(|i| {
+            let t = if sway { i as f64 } else { 0.0 };
+            let eye =
+                nalgebra::Vector3::new(0.03 * (0.7 * t).sin(), 0.02 * (0.5 * t).cos(), height);
+            let target = nalgebra::Vector3::new(0.01 * (0.3 * t).cos(), 0.0, 0.0);
+            let yaw = 0.4 + 0.5 * (0.2 * t).sin();
+            let up = nalgebra::Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
+            MarkerToCamera::look_at(&eye, &target, &up).unwrap()
+        })
+        .collect();
+    let scene = scenario.scene(family.as_ref(), 64);
+    let scene = scenario.with_points(scene, PointPattern::Dots, side);
+    let renderer = Renderer::new(camera.clone(), 1);
+    let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
+    let height_of = |m: &MarkerToCamera| (m.rotation.inverse() * (-m.translation)).z;
+    let mut first = None;
+    (0..frames)
+        .map(|i| {
+            let (img, _) = scenario.render_frame_as(i, &renderer, &scene, ColorMode::Rgb);
+            // A still hover's frames differ by their sensor noise only.
+            match &first {
+                None => first = Some(img.clone()),
+                Some(f) => assert!(sway || *f != img, "frame {i} is frame 0"),
+            }
+            let r = det.detect_frame(&img.view_as(ColorMode::Rgb)).unwrap();
+            let d = r
+                .detection
+                .unwrap_or_else(|| panic!("{height} m, frame {i}"));
+            (
+                height_of(&d.estimate.marker_to_camera),
+                height_of(&scenario.poses[i]),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_height_at_one_two_and_three_metres_and_the_spread_of_a_still_hover() {
+    // Paper 004's test of the height ("within about 2%"), on its camera: the median error
+    // within 0.3% at 1, 2 and 3 m (issue 28), and over a still hover at 1 m (30 frames, each
+    // with its own sensor noise) a spread within 1 mm. The dots' regions are their pixels of the
+    // dots' colours: noise well inside the colours' margins leaves them, and the height, as
+    // they are.
+    for h in [1.0, 2.0, 3.0] {
+        let errors: Vec<f64> = heights_over_the_sheet(h, 4, true)
+            .iter()
+            .map(|(got, truth)| 100.0 * (got - truth).abs() / truth)
+            .collect();
+        eprintln!("picam8mp at {h} m: height error {errors:.3?} %");
+        assert!(median(&errors) <= 0.3, "{h} m: {errors:?}");
+    }
+    let still: Vec<f64> = heights_over_the_sheet(1.0, 30, false)
+        .iter()
+        .map(|(got, _)| *got)
+        .collect();
+    let (lo, hi) = still
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &h| (a.min(h), b.max(h)));
+    let truth = heights_over_the_sheet(1.0, 1, false)[0].1;
+    eprintln!(
+        "picam8mp still hover at 1 m: {} frames, height {:.6}..{:.6} m (truth {truth:.6}), spread {:.1} µm",
+        still.len(),
+        lo,
+        hi,
+        1e6 * (hi - lo)
+    );
+    assert!(hi - lo <= 0.001, "spread {} mm", 1000.0 * (hi - lo));
 }
