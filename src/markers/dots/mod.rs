@@ -292,6 +292,8 @@ pub struct DotScratch {
     by_colour: [Vec<GridPatch>; 4],
     /// The anchor colour's patches with paper beside them.
     anchors: Vec<GridPatch>,
+    /// Their centres and radii.
+    anchor_spans: Vec<PatchSpan>,
     /// Per colour, where to grow the regions of those near a dot of the anchor colour.
     seeds: [Vec<Seed>; 4],
     regions: RegionScratch,
@@ -393,12 +395,18 @@ impl DotMarker {
         if own.anchors.is_empty() {
             return;
         }
-        let anchors = &own.anchors;
+        own.anchor_spans.clear();
+        own.anchor_spans
+            .extend(own.anchors.iter().map(PatchSpan::of));
+        let spans = &own.anchor_spans;
+        let ratio = PATCH_SIZE_RATIO * self.params.max_area_ratio.sqrt() / 2.0;
         for k in 0..4 {
             let wanted = |p: &GridPatch| {
-                k == anchor
-                    || (anchors.iter().any(|a| self.could_pair(a, p))
-                        && paper_beside(frame, p, balance))
+                if k == anchor {
+                    return true;
+                }
+                let b = PatchSpan::of(p);
+                spans.iter().any(|a| a.could_pair(&b, ratio)) && paper_beside(frame, p, balance)
             };
             let from = if k == anchor {
                 &own.anchors
@@ -496,19 +504,6 @@ impl DotMarker {
             return true;
         }
         f64::from(patch.points) >= PATCH_MIN_FILL * bw * bh && bw.max(bh) <= 6.0 * bw.min(bh) + 2.0
-    }
-
-    /// Whether the grid patches `a` and `b` could be two dots of one sheet: their radii (as
-    /// far as the grid tells them, [`patch_radius_px`]) within a factor of [`PATCH_SIZE_RATIO`]
-    /// (the areas of a sheet's dots are within [`DotParams::max_area_ratio`] = 4, a factor 2
-    /// in radius, and the grid blurs it), and no further apart than diagonal dots can be:
-    /// twice [`MAX_SPACING`] times the sum of their radii.
-    fn could_pair(&self, a: &GridPatch, b: &GridPatch) -> bool {
-        let ((alo, ahi), (blo, bhi)) = (patch_radius_px(a), patch_radius_px(b));
-        let ratio = PATCH_SIZE_RATIO * self.params.max_area_ratio.sqrt() / 2.0;
-        bhi * ratio >= alo
-            && ahi * ratio >= blo
-            && patch_distance_px(a, b) <= 2.0 * MAX_SPACING * (ahi + bhi) + 2.0 * a.step_px as f64
     }
 
     /// The dot a region holds, if it is one: a feasible size, an ellipse's fill of its box.
@@ -668,6 +663,41 @@ fn paper_beside(frame: &FrameView<'_>, p: &GridPatch, balance: &WhiteBalance) ->
 /// dot's colour reaches into it).
 const BESIDE_SATURATION: f64 = 0.35;
 
+/// A grid patch's box centre and the least and largest radius of its disc
+/// ([`patch_radius_px`]), pixels, for [`PatchSpan::could_pair`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct PatchSpan {
+    centre: Vector2<f64>,
+    lo: f64,
+    hi: f64,
+    step: f64,
+}
+
+impl PatchSpan {
+    fn of(p: &GridPatch) -> Self {
+        let [x0, x1, y0, y1] = p.box_points.map(f64::from);
+        let step = p.step_px as f64;
+        let (lo, hi) = patch_radius_px(p);
+        Self {
+            centre: Vector2::new(x0 + x1, y0 + y1) * (0.5 * step),
+            lo,
+            hi,
+            step,
+        }
+    }
+
+    /// Whether the patches could be two dots of one sheet: their radii within a factor of
+    /// `ratio` ([`PATCH_SIZE_RATIO`] over 2 times the dots' radius ratio, 2 for areas within
+    /// [`DotParams::max_area_ratio`] = 4: the grid blurs it), and no further apart than
+    /// diagonal dots can be, twice [`MAX_SPACING`] times the sum of their radii.
+    fn could_pair(&self, b: &PatchSpan, ratio: f64) -> bool {
+        let reach = 2.0 * MAX_SPACING * (self.hi + b.hi) + 2.0 * self.step;
+        b.hi * ratio >= self.lo
+            && self.hi * ratio >= b.lo
+            && (self.centre - b.centre).norm_squared() <= reach * reach
+    }
+}
+
 /// Two patches' radii may differ by twice this more than the dots' areas allow.
 const PATCH_SIZE_RATIO: f64 = 2.5;
 
@@ -676,15 +706,6 @@ const PATCH_SIZE_RATIO: f64 = 2.5;
 fn largest_area_px(p: &GridPatch) -> f64 {
     let radius = patch_radius_px(p).1;
     1.25 * std::f64::consts::PI * radius * radius + 4.0
-}
-
-/// The distance between two grid patches' box centres, pixels (in grid points times the step).
-fn patch_distance_px(a: &GridPatch, b: &GridPatch) -> f64 {
-    let centre = |p: &GridPatch| {
-        let [x0, x1, y0, y1] = p.box_points.map(f64::from);
-        Vector2::new(x0 + x1, y0 + y1) * 0.5
-    };
-    (centre(a) - centre(b)).norm() * a.step_px as f64
 }
 
 /// The anchor colour's dots tried at most.
