@@ -138,8 +138,17 @@ pub struct YawOffsetFilter {
     pub drift_var_per_s: f64,
     /// Variance of one vision heading, rad².
     pub vision_var: f64,
+    /// A vision heading further than this many standard deviations from the offset is an
+    /// outlier (a view whose planar pose took the wrong one of its two solutions) and skipped;
+    /// [`YAW_GATE_RESET`] in a row start the filter again from the newest.
+    pub gate_sigmas: f64,
     last_time_s: Option<f64>,
+    rejected: u32,
 }
+
+/// Vision headings rejected in a row after which the offset filter starts again from the
+/// newest (the offset itself moved: the marker was turned).
+pub const YAW_GATE_RESET: u32 = 10;
 
 impl Default for YawOffsetFilter {
     fn default() -> Self {
@@ -147,7 +156,9 @@ impl Default for YawOffsetFilter {
             state: None,
             drift_var_per_s: (0.2f64.to_radians()).powi(2),
             vision_var: (1.0f64.to_radians()).powi(2),
+            gate_sigmas: 5.0,
             last_time_s: None,
+            rejected: 0,
         }
     }
 }
@@ -167,8 +178,21 @@ impl YawOffsetFilter {
             None => (z, self.vision_var),
             Some((x, p)) => {
                 let p = p + self.drift_var_per_s * dt;
+                let innovation = wrap_angle(z - x);
+                if innovation.abs() > self.gate_sigmas * (p + self.vision_var).sqrt() {
+                    self.rejected += 1;
+                    if self.rejected < YAW_GATE_RESET {
+                        self.state = Some((x, p));
+                        return Some(x);
+                    }
+                    // The offset itself moved: start again from this heading.
+                    self.rejected = 0;
+                    self.state = Some((z, self.vision_var));
+                    return Some(z);
+                }
+                self.rejected = 0;
                 let k = p / (p + self.vision_var);
-                (wrap_angle(x + k * wrap_angle(z - x)), (1.0 - k) * p)
+                (wrap_angle(x + k * innovation), (1.0 - k) * p)
             }
         };
         self.state = Some((x, p));
@@ -224,6 +248,25 @@ mod tests {
             last.to_degrees(),
             want.to_degrees()
         );
+    }
+
+    #[test]
+    fn a_wild_vision_heading_is_skipped_and_a_lasting_change_taken() {
+        let mut f = YawOffsetFilter::default();
+        for i in 0..100 {
+            f.step(i as f64 * 0.1, 0.0, 0.5);
+        }
+        // One heading 25° off (the wrong planar solution): the offset stays.
+        let after = f.step(10.0, 25f64.to_radians(), 0.5).expect("offset");
+        assert!((after - 0.5).abs() < 1e-3, "{after}");
+        // The marker turned by 30° for good: taken after YAW_GATE_RESET headings.
+        let mut last = after;
+        for i in 0..YAW_GATE_RESET {
+            last = f
+                .step(10.1 + 0.1 * i as f64, -30f64.to_radians(), 0.5)
+                .expect("offset");
+        }
+        assert!((last - (0.5 + 30f64.to_radians())).abs() < 1e-6, "{last}");
     }
 
     #[test]

@@ -431,7 +431,16 @@ impl DotMarker {
             );
             let dots = &mut own.dots[k];
             dots.clear();
-            dots.extend(own.found.iter().filter_map(|r| self.dot_of(r)));
+            let shift = mosaic_shift(frame, k);
+            dots.extend(
+                own.found
+                    .iter()
+                    .filter_map(|r| self.dot_of(r))
+                    .map(|mut d| {
+                        d.center_px += shift;
+                        d
+                    }),
+            );
         }
         // Anchored on the colour found least often: of each other colour the dots nearest to
         // each of its dots (of a size alike), so that the ground's own specks of a colour
@@ -564,27 +573,44 @@ impl DotMarker {
         out.truncate(MAX_QUADS);
     }
 
-    /// Whether the paper between the dots is white: at the quad's centre and the middles of
-    /// its sides ([`paper_samples`]), the colour (through `balance`) at most
-    /// [`PAPER_SATURATION`] saturated and its brightest channel at least [`PAPER_MIN_VALUE`].
-    /// `true` when a sample falls outside the frame.
+    /// Whether the paper between the dots is white: at the quad's centre, the middles of its
+    /// sides and halfway from the centre to each dot ([`paper_samples`]), the colour (through
+    /// `balance`) at most [`PAPER_SATURATION`] saturated, its brightest channel at least
+    /// [`PAPER_MIN_VALUE`], as bright everywhere within [`PAPER_EVENNESS`], and smooth: at all
+    /// samples but one as bright [`PAPER_GRAIN_PX`] across and down within [`PAPER_GRAIN`]
+    /// (four caps of the four colours on pale gravel have its grain between them). A sample
+    /// outside the frame is not held against it.
     fn paper_is_white(
         &self,
         frame: &FrameView<'_>,
         dots: &[Dot; 4],
         balance: &WhiteBalance,
     ) -> bool {
-        paper_samples(dots)
-            .iter()
-            .all(|p| match colour_at(frame, p.x, p.y) {
-                Some(rgb) => {
-                    let [r, g, b] = balance.apply(rgb).map(f64::from);
-                    let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
-                    // Paper: near gray, and at least as bright as a pale print.
-                    hi > 0.0 && (hi - lo) / hi <= PAPER_SATURATION && hi >= PAPER_MIN_VALUE
-                }
-                None => true,
-            })
+        let (mut lo, mut hi, mut grainy) = (f64::MAX, 0.0f64, 0);
+        let value =
+            |x: f64, y: f64| colour_at(frame, x, y).map(|c| f64::from(c[0].max(c[1]).max(c[2])));
+        for p in paper_samples(dots) {
+            let Some(rgb) = colour_at(frame, p.x, p.y) else {
+                continue;
+            };
+            let [r, g, b] = balance.apply(rgb).map(f64::from);
+            let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+            // Paper: near gray, and at least as bright as a pale print.
+            if !(max > 0.0 && (max - min) / max <= PAPER_SATURATION && max >= PAPER_MIN_VALUE) {
+                return false;
+            }
+            lo = lo.min(max);
+            hi = hi.max(max);
+            // And smooth: as bright a few pixels across and down (gravel has grain).
+            let v = f64::from(rgb[0].max(rgb[1]).max(rgb[2]));
+            let off = [(PAPER_GRAIN_PX, 0.0), (0.0, PAPER_GRAIN_PX)];
+            if off.iter().any(|(dx, dy)| {
+                value(p.x + dx, p.y + dy).is_some_and(|w| (w - v).abs() > PAPER_GRAIN * v)
+            }) {
+                grainy += 1;
+            }
+        }
+        (hi <= PAPER_EVENNESS * lo || hi == 0.0) && grainy <= 1
     }
 }
 
@@ -597,16 +623,52 @@ const PATCH_MIN_FILL: f64 = 0.4;
 /// A refinement pass that moves no keypoint further than this, pixels, is the last.
 const REFINE_SETTLED_PX: f64 = 1e-3;
 
-/// Where the paper between four dots is sampled: the quad's centre and the middles of its
-/// sides.
-fn paper_samples(dots: &[Dot; 4]) -> [Vector2<f64>; 5] {
+/// Where the paper between four dots is sampled: the quad's centre, the middles of its sides,
+/// and halfway from the centre to each dot (2.1 dot radii from the dot's centre on the sheet).
+fn paper_samples(dots: &[Dot; 4]) -> [Vector2<f64>; 9] {
     let centre = dots.iter().map(|d| d.center_px).sum::<Vector2<f64>>() / 4.0;
-    let mut samples = [centre; 5];
+    let mut samples = [centre; 9];
     for k in 0..4 {
         samples[k + 1] = 0.5 * (dots[k].center_px + dots[(k + 1) % 4].center_px);
+        samples[k + 5] = 0.5 * (dots[k].center_px + centre);
     }
     samples
 }
+
+/// Where a mosaic's regions of dot colour `k` are centred, from where they are placed: a
+/// region is its cells' red photosites ([`find_regions_seeded`]), but whether a cell across a
+/// dot's outline passes is decided by the channels the ink darkens against the paper (a red dot
+/// is paper less its green and blue, a yellow one paper less its blue), read at their own
+/// photosites. The shift from the red photosite to those photosites' mean; zero for RGB. (On an
+/// RGGB mosaic a yellow dot's region sat a pixel left of and above its blue's; the pose tilted
+/// by 20°.)
+fn mosaic_shift(frame: &FrameView<'_>, k: usize) -> Vector2<f64> {
+    let FrameView::Bayer(_, pattern) = frame else {
+        return Vector2::zeros();
+    };
+    // Each channel's photosites in the 2×2 cell, their mean place.
+    let mut at = [Vector2::zeros(); 3];
+    let mut n = [0.0; 3];
+    for (c, r) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+        let ch = pattern.channel(c, r);
+        at[ch] += Vector2::new(c as f64, r as f64);
+        n[ch] += 1.0;
+    }
+    for ch in 0..3 {
+        at[ch] /= n[ch];
+    }
+    let dark: Vec<usize> = (0..3).filter(|&ch| PRINT_SRGB[k][ch] < 128).collect();
+    let decided = dark.iter().map(|&ch| at[ch]).sum::<Vector2<f64>>() / dark.len().max(1) as f64;
+    decided - at[0]
+}
+
+/// The brightest paper sample over the dimmest, at most (shade across a sheet, vignetting).
+const PAPER_EVENNESS: f64 = 1.3;
+/// Paper is as bright this far across and down from a sample...
+const PAPER_GRAIN_PX: f64 = 2.0;
+/// ... within this share of its value, at all samples but one (noise is a few levels; a shadow's
+/// edge may cross one sample).
+const PAPER_GRAIN: f64 = 0.1;
 
 /// The paper's colour between four dots as the camera gave it: the mean of its samples inside
 /// the frame.
