@@ -70,6 +70,11 @@ fn no_sheet_on_empty_ground_or_in_the_clutter_flight() {
     // ground).
     let s = fly(ScenarioName::Empty, 300, false, 2);
     assert_eq!(s.false_positives, 0, "empty");
+    // The moving hover's pale gravel without the sheet: four caps of the four colours in the
+    // sheet's layout lie on it, its grain between them (6 false in 60 before the paper had to
+    // be smooth).
+    let s = fly(ScenarioName::HoverMoving, 60, false, 1);
+    assert_eq!(s.false_positives, 0, "gravel");
     let s = fly(ScenarioName::Clutter, 60, true, 1);
     eprintln!("Clutter: {}", s.summary());
     assert_eq!(s.false_positives, 0, "clutter");

@@ -565,7 +565,7 @@ impl DotMarker {
         if out.len() >= MAX_QUADS && out.last().is_some_and(|o| o.score >= score) {
             return;
         }
-        if !self.paper_is_white(frame, &dots, balance) {
+        if !self.paper_is_white(frame, &dots, balance) || !self.sized_as_spaced(&dots) {
             return;
         }
         let at = out.partition_point(|o| o.score >= score);
@@ -573,13 +573,34 @@ impl DotMarker {
         out.truncate(MAX_QUADS);
     }
 
+    /// Whether the dots are as large as the sheet's would be where they lie: the homography
+    /// that takes the sheet's four centres to theirs scales a dot's area by its Jacobian there
+    /// (det H / w³), and each dot's region is within [`AREA_TOLERANCE`] of that. Any four
+    /// points in convex position are the image of a square, but not with the dots' sizes: a
+    /// game mat's dots are twice as large for their spacing as the sheet's.
+    fn sized_as_spaced(&self, dots: &[Dot; 4]) -> bool {
+        let sheet = self.keypoints.map(|p| p.xy());
+        let image = dots.map(|d| d.center_px);
+        let Some(h) = crate::pose::homography::fit_homography(&sheet, &image) else {
+            return false;
+        };
+        let det = h.determinant();
+        let disc = std::f64::consts::PI * self.layout.dot_radius_m().powi(2);
+        sheet.iter().zip(dots).all(|(m, d)| {
+            let w = h[(2, 0)] * m.x + h[(2, 1)] * m.y + h[(2, 2)];
+            let predicted = disc * (det / (w * w * w)).abs();
+            let ratio = d.area_px / predicted;
+            ratio.is_finite() && (1.0 / AREA_TOLERANCE..=AREA_TOLERANCE).contains(&ratio)
+        })
+    }
+
     /// Whether the paper between the dots is white: at the quad's centre, the middles of its
     /// sides and halfway from the centre to each dot ([`paper_samples`]), the colour (through
     /// `balance`) at most [`PAPER_SATURATION`] saturated, its brightest channel at least
     /// [`PAPER_MIN_VALUE`], as bright everywhere within [`PAPER_EVENNESS`], and smooth: at all
-    /// samples but one as bright [`PAPER_GRAIN_PX`] across and down within [`PAPER_GRAIN`]
-    /// (four caps of the four colours on pale gravel have its grain between them). A sample
-    /// outside the frame is not held against it.
+    /// samples but [`PAPER_GRAINY_SAMPLES`] as bright [`PAPER_GRAIN_PX`] away within
+    /// [`PAPER_GRAIN`] (four caps of the four colours on pale gravel have its grain between
+    /// them). A sample outside the frame is not held against it.
     fn paper_is_white(
         &self,
         frame: &FrameView<'_>,
@@ -601,16 +622,20 @@ impl DotMarker {
             }
             lo = lo.min(max);
             hi = hi.max(max);
-            // And smooth: as bright a few pixels across and down (gravel has grain).
+            // And smooth: as bright a few pixels across, down and aslant (gravel has grain).
             let v = f64::from(rgb[0].max(rgb[1]).max(rgb[2]));
-            let off = [(PAPER_GRAIN_PX, 0.0), (0.0, PAPER_GRAIN_PX)];
-            if off.iter().any(|(dx, dy)| {
-                value(p.x + dx, p.y + dy).is_some_and(|w| (w - v).abs() > PAPER_GRAIN * v)
-            }) {
+            let g = PAPER_GRAIN_PX;
+            if [(g, 0.0), (0.0, g), (g, g), (g, -g)]
+                .iter()
+                .any(|(dx, dy)| {
+                    value(p.x + dx, p.y + dy)
+                        .is_some_and(|w| (w - v).abs() > PAPER_GRAIN * v + PAPER_GRAIN_LEVELS)
+                })
+            {
                 grainy += 1;
             }
         }
-        (hi <= PAPER_EVENNESS * lo || hi == 0.0) && grainy <= 1
+        (hi <= PAPER_EVENNESS * lo || hi == 0.0) && grainy <= PAPER_GRAINY_SAMPLES
     }
 }
 
@@ -624,13 +649,14 @@ const PATCH_MIN_FILL: f64 = 0.4;
 const REFINE_SETTLED_PX: f64 = 1e-3;
 
 /// Where the paper between four dots is sampled: the quad's centre, the middles of its sides,
-/// and halfway from the centre to each dot (2.1 dot radii from the dot's centre on the sheet).
+/// and a third of the way from the centre to each dot (2.8 dot radii from the dot's centre on
+/// the sheet, clear of its blurred edge).
 fn paper_samples(dots: &[Dot; 4]) -> [Vector2<f64>; 9] {
     let centre = dots.iter().map(|d| d.center_px).sum::<Vector2<f64>>() / 4.0;
     let mut samples = [centre; 9];
     for k in 0..4 {
         samples[k + 1] = 0.5 * (dots[k].center_px + dots[(k + 1) % 4].center_px);
-        samples[k + 5] = 0.5 * (dots[k].center_px + centre);
+        samples[k + 5] = centre + (dots[k].center_px - centre) / 3.0;
     }
     samples
 }
@@ -662,13 +688,21 @@ fn mosaic_shift(frame: &FrameView<'_>, k: usize) -> Vector2<f64> {
     decided - at[0]
 }
 
+/// A dot's region's area over the area the sheet's homography gives it, within this factor
+/// either way (the colour test's edge, blur, the grid's smallest dots).
+const AREA_TOLERANCE: f64 = 2.5;
+
 /// The brightest paper sample over the dimmest, at most (shade across a sheet, vignetting).
 const PAPER_EVENNESS: f64 = 1.3;
-/// Paper is as bright this far across and down from a sample...
+/// Paper is as bright this far across, down and aslant from a sample...
 const PAPER_GRAIN_PX: f64 = 2.0;
-/// ... within this share of its value, at all samples but one (noise is a few levels; a shadow's
-/// edge may cross one sample).
-const PAPER_GRAIN: f64 = 0.1;
+/// ... within this share of its value and [`PAPER_GRAIN_LEVELS`] (the rendered sheet varies by
+/// under 2%, the pale gravel round four caps by 5–14%)...
+const PAPER_GRAIN: f64 = 0.05;
+/// ... and these levels (noise)...
+const PAPER_GRAIN_LEVELS: f64 = 3.0;
+/// ... at all samples but this many (a shadow's edge, a crease).
+const PAPER_GRAINY_SAMPLES: usize = 1;
 
 /// The paper's colour between four dots as the camera gave it: the mean of its samples inside
 /// the frame.
