@@ -13,13 +13,17 @@
 //! ([`ClassTable`]), which classes the `balls` family's 4-pixel grid in one pass; its patches
 //! of one colour ([`grid_patches`]) that could be dots (no larger than the largest, filling
 //! their box as a disc's points do), and of those only the ones near a patch of the colour
-//! found least often (the sheet's dots lie within 48 radii of each other), are grown at full
+//! found least often, of a size to pair with it and with paper beside them, are grown at full
 //! resolution ([`find_regions_seeded`], each within two grid steps of its patch: a speck of
 //! grass joined to the field it is part of stops there); the regions kept are dots: a feasible
 //! size, filling their box as an ellipse does, each centred on its centroid. Candidates: one
-//! dot of each colour (the largest few of each tried), the four in the layout's cyclic order
-//! (a view of the print's front keeps it), of alike sizes, with white paper between them (the
-//! sheet's centre and the middles of its sides low in saturation and brighter than the dots).
+//! dot of each colour (the nearest few of each to a dot of the rarest colour), the four in the
+//! layout's cyclic order (a view of the print's front keeps it), of alike sizes, spaced as on
+//! the sheet, with white paper between them (near gray, even and smooth at nine places: not
+//! the grain of pale gravel), each dot as large as the homography of the sheet's centres makes
+//! it there (not a game mat's larger dots), ranked by how like the sheet their sizes and
+//! spacing are ([`DotQuad::score`]). On a raw mosaic each dot's centre is moved to the
+//! photosites of the channels its ink darkens (`mosaic_shift`).
 //!
 //! The colours are referenced to the paper's white, beyond the paper: the tables are built for
 //! a white balance ([`BalancedTables`]), the paper's colour between the dots of the sheet found
