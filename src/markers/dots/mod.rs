@@ -237,10 +237,11 @@ struct Balance {
 impl Balance {
     /// This frame's tables: the measured white's, else the preset's in use.
     fn pick(&mut self, colours: &DotColours) -> &BalancedTables {
+        if let Some(m) = &self.measured {
+            return m;
+        }
         let k = self.preset;
-        let preset =
-            self.presets[k].get_or_insert_with(|| BalancedTables::new(colours, preset_balance(k)));
-        self.measured.as_ref().unwrap_or(preset)
+        self.presets[k].get_or_insert_with(|| BalancedTables::new(colours, preset_balance(k)))
     }
 
     /// After a frame: whether a sheet was found, and the white of its paper (8-bit sRGB as the
@@ -433,10 +434,9 @@ impl DotMarker {
                 &mut own.regions,
                 &mut own.found,
             );
-            let dots = &mut own.dots[k];
-            dots.clear();
+            // (Cleared at the start, for the early returns.)
             let shift = mosaic_shift(frame, k);
-            dots.extend(
+            own.dots[k].extend(
                 own.found
                     .iter()
                     .filter_map(|r| self.dot_of(r))
@@ -687,9 +687,12 @@ fn mosaic_shift(frame: &FrameView<'_>, k: usize) -> Vector2<f64> {
     for ch in 0..3 {
         at[ch] /= n[ch];
     }
-    let dark: Vec<usize> = (0..3).filter(|&ch| PRINT_SRGB[k][ch] < 128).collect();
-    let decided = dark.iter().map(|&ch| at[ch]).sum::<Vector2<f64>>() / dark.len().max(1) as f64;
-    decided - at[0]
+    let (mut decided, mut dark) = (Vector2::zeros(), 0.0);
+    for ch in (0..3).filter(|&ch| PRINT_SRGB[k][ch] < 128) {
+        decided += at[ch];
+        dark += 1.0;
+    }
+    decided / f64::max(dark, 1.0) - at[0]
 }
 
 /// A dot's region's area over the area the sheet's homography gives it, within this factor
