@@ -639,7 +639,13 @@ impl DotMarker {
                 grainy += 1;
             }
         }
-        (hi <= PAPER_EVENNESS * lo || hi == 0.0) && grainy <= PAPER_GRAINY_SAMPLES
+        // Whiter than any ink: yellow reflects red and green about as paper does, a pale
+        // gray ground less (four caps on a smooth pale floor).
+        let yellow = colour_at(frame, dots[3].center_px.x, dots[3].center_px.y)
+            .map_or(0.0, |c| f64::from(c[0].max(c[1]).max(c[2])));
+        (hi <= PAPER_EVENNESS * lo || hi == 0.0)
+            && grainy <= PAPER_GRAINY_SAMPLES
+            && (hi == 0.0 || lo >= PAPER_OVER_YELLOW * yellow)
     }
 }
 
@@ -701,6 +707,9 @@ const AREA_TOLERANCE: f64 = 2.5;
 
 /// The brightest paper sample over the dimmest, at most (shade across a sheet, vignetting).
 const PAPER_EVENNESS: f64 = 1.3;
+/// The dimmest paper sample is at least this share of the yellow dot's brightest channel.
+const PAPER_OVER_YELLOW: f64 = 0.85;
+
 /// Paper is as bright this far across, down and aslant from a sample...
 const PAPER_GRAIN_PX: f64 = 2.0;
 /// ... within this share of its value and [`PAPER_GRAIN_LEVELS`] (the rendered sheet varies by
