@@ -1,8 +1,8 @@
 //! The `dots` family (paper 004's red, green, blue and yellow circles on an A4 sheet) on
 //! rendered flights in RGB (the renderer's coloured posters about the sheet): found wherever
 //! each dot is at least 3 px in radius and the whole sheet in view, and no pattern on empty
-//! ground or in the clutter flight; through a warm and a cool white balance; the gyro's yaw
-//! drift corrected through `run`.
+//! ground or in the clutter flight; the pose's covariance honest; through a warm and a cool
+//! white balance; the gyro's yaw drift corrected through `run`.
 
 mod common;
 
@@ -59,6 +59,22 @@ fn the_sheet_is_found_on_the_landing_and_the_moving_hover() {
         assert_eq!(s.false_positives, 0, "{name:?}");
         assert!(recall >= 0.99, "{name:?}: recall {recall}");
         assert!(median(&s.position_pct) <= 1.0, "{name:?}");
+        // The covariance from the LM's Jacobian is honest: the position's error in units of
+        // it is χ² with 3 degrees of freedom (median 2.37, 7.81 at 95%), here within a factor
+        // of 3 (√3 in σ), and rarely far beyond.
+        let nees = median(&s.position_nees);
+        let beyond = s.position_nees.iter().filter(|&&e| e > 3.0 * 7.81).count();
+        eprintln!("{name:?}: NEES median {nees:.2}, {beyond} over 3 × the 95% bound");
+        assert_eq!(
+            s.position_nees.len(),
+            s.found,
+            "{name:?}: a detection without covariance"
+        );
+        assert!(
+            (2.37 / 3.0..=2.37 * 3.0).contains(&nees),
+            "{name:?}: NEES {nees}"
+        );
+        assert!(beyond * 10 <= s.found, "{name:?}: {beyond} far beyond");
     }
 }
 

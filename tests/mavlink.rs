@@ -531,3 +531,133 @@ fn run_on_a_folder_reports_a_corrupt_frame_and_goes_on() {
     assert_eq!(lines.iter().filter(|l| l["detected"] == true).count(), 3);
     assert!(String::from_utf8_lossy(&out.stderr).contains("frame 2"));
 }
+
+#[test]
+fn vision_position_estimate_carries_the_drift_corrected_yaw_of_a_tethered_hover() {
+    // Paper 004 through the link: the `dots` sheet under a tethered hover whose autopilot yaw
+    // (attitude.csv, written by `sim`) drifts 1°/min plus a random walk. What ArduPilot gets
+    // as VISION_POSITION_ESTIMATE's yaw is the run's corrected yaw (the gyro's less the
+    // vision-filtered offset): close to the truth, where the gyro's has drifted away.
+    use touchdown::geometry::MarkerToCamera;
+    let _one = serial();
+    ensure_pymavlink();
+    let exe = env!("CARGO_BIN_EXE_touchdown");
+    let dir = tempfile::tempdir().expect("tmp");
+    let flight = dir.path().join("flight");
+    // 4 minutes at one frame every 4 s.
+    let sim = Command::new(exe)
+        .args(["sim", "--scenario", "tethered-hover", "--family", "dots"])
+        .args([
+            "--camera-preset",
+            "phantom720",
+            "--frames",
+            "60",
+            "--fps",
+            "0.25",
+        ])
+        .args(["--supersample", "1", "--seed", "5", "-o"])
+        .arg(&flight)
+        .output()
+        .expect("sim");
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let port = free_udp_port();
+    let out = dir.path().join("peer.json");
+    let mut peer = Command::new(python())
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peer/mavlink_peer.py"))
+        .args(["--port", &port.to_string(), "--duration", "12"])
+        .args(["--out", out.to_str().expect("utf8")])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("peer starts");
+    let mut ready = String::new();
+    BufReader::new(peer.stdout.take().expect("stdout"))
+        .read_line(&mut ready)
+        .expect("peer says ready");
+    assert_eq!(ready.trim(), "ready");
+    let run = Command::new(exe)
+        .args([
+            "run", "--family", "dots", "--side-m", "0.21", "--fps", "0.25",
+        ])
+        .args([
+            "--pace",
+            "every-frame",
+            "--autopilot",
+            "ardupilot",
+            "--vision-position",
+        ])
+        // Frames 4 s apart, beyond the tracker's timeout: each accepted one confirms.
+        .args(["--confirm-after", "1"])
+        .args(["--mavlink", &format!("udpout:127.0.0.1:{port}")])
+        .arg("--source")
+        .arg(&flight)
+        .arg("--camera")
+        .arg(flight.join("camera.yaml"))
+        .arg("--attitude")
+        .arg(flight.join("attitude.csv"))
+        .output()
+        .expect("run");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(peer.wait().expect("peer ends").success());
+    let peer: Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).expect("peer output")).expect("json");
+    let gt: Vec<Value> = std::fs::read_to_string(flight.join("gt.jsonl"))
+        .expect("gt")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    let v3 = |v: &Value| {
+        let a: Vec<f64> = (0..3).map(|k| v[k].as_f64().expect("number")).collect();
+        Vector3::new(a[0], a[1], a[2])
+    };
+    let wrap = |a: f64| {
+        (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    };
+    // Per queued frame: its corrected yaw, the gyro's and the truth, radians.
+    let mount = CameraMount::default();
+    let queued: Vec<(f64, f64, f64)> = String::from_utf8_lossy(&run.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).expect("json line"))
+        .filter(|l| l["queued"] == true)
+        .map(|l| {
+            let i = l["frame"].as_u64().expect("frame") as usize;
+            let truth = MarkerToCamera::from_rvec_tvec(&v3(&gt[i]["rvec"]), &v3(&gt[i]["tvec"]))
+                .body_ned(&mount)
+                .yaw;
+            let a = &l["attitude"];
+            let corrected = a["yaw_corrected_deg"].as_f64().expect("corrected yaw");
+            let gyro = a["rpy_deg"][2].as_f64().expect("gyro yaw");
+            (corrected.to_radians(), gyro.to_radians(), truth)
+        })
+        .collect();
+    assert!(queued.len() >= 50, "{} of 60 frames queued", queued.len());
+    let vision = messages(&peer, "VISION_POSITION_ESTIMATE");
+    assert!(!vision.is_empty());
+    let (mut corrected_worst, mut gyro_last) = (0.0f64, 0.0f64);
+    for v in &vision {
+        let yaw = f(v, "yaw");
+        // A float on the wire: the frame whose corrected yaw it is.
+        let &(_, gyro, truth) = queued
+            .iter()
+            .find(|(c, _, _)| wrap(c - yaw).abs() < 1e-5)
+            .unwrap_or_else(|| panic!("yaw {yaw} is no frame's corrected yaw"));
+        corrected_worst = corrected_worst.max(wrap(yaw - truth).abs());
+        gyro_last = wrap(gyro - truth);
+    }
+    eprintln!(
+        "{} VISION_POSITION_ESTIMATE: yaw within {:.3}° of the truth; the gyro's {:.2}° off at \
+         the last",
+        vision.len(),
+        corrected_worst.to_degrees(),
+        gyro_last.to_degrees()
+    );
+    assert!(corrected_worst.to_degrees() <= 1.0);
+    assert!(gyro_last.abs().to_degrees() >= 2.0, "the gyro drifts");
+}

@@ -21,6 +21,10 @@ pub struct Score {
     pub position_pct: Vec<f64>,
     /// Per counted detection, the rotation's error, degrees.
     pub rotation_deg: Vec<f64>,
+    /// Per counted detection with a covariance, the position's error squared in units of the
+    /// stated covariance (eᵀΣₜ⁻¹e, χ² with 3 degrees of freedom when the covariance is honest:
+    /// median 2.37).
+    pub position_nees: Vec<f64>,
 }
 
 impl Score {
@@ -32,12 +36,14 @@ impl Score {
     /// One line for the test's log: found, false, the medians.
     pub fn summary(&self) -> String {
         format!(
-            "{}/{} in range found, {} false, position {:.2}% of range, rotation {:.2}° (medians)",
+            "{}/{} in range found, {} false, position {:.2}% of range, rotation {:.2}°, \
+             position NEES {:.2} (medians)",
             self.found,
             self.in_range,
             self.false_positives,
             median(&self.position_pct),
-            median(&self.rotation_deg)
+            median(&self.rotation_deg),
+            median(&self.position_nees)
         )
     }
 }
@@ -106,6 +112,7 @@ pub fn fly(f: &Flight) -> Score {
         false_positives: 0,
         position_pct: vec![],
         rotation_deg: vec![],
+        position_nees: vec![],
     };
     for i in 0..f.frames {
         let (mut img, truth) = scenario.render_frame_as(i, &renderer, &scene, f.mode);
@@ -132,6 +139,13 @@ pub fn fly(f: &Flight) -> Score {
             s.position_pct
                 .push(100.0 * (m.translation - t.translation).norm() / range);
             s.rotation_deg.push(m.rotation_error(t).to_degrees());
+            if let Some(c) = d.estimate.covariance {
+                let e = m.translation - t.translation;
+                let sigma_t: nalgebra::Matrix3<f64> = c.fixed_view::<3, 3>(0, 0).into_owned();
+                if let Some(inv) = sigma_t.try_inverse() {
+                    s.position_nees.push((e.transpose() * inv * e)[0]);
+                }
+            }
         }
     }
     s
