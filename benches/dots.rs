@@ -138,7 +138,15 @@ fn dots(c: &mut Criterion) {
     g.sample_size(10)
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3));
+    // A scene the filter leaves out is not rendered either (the 8 MP ones take a while).
+    let filter = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     for spec in &SCENES {
+        if filter
+            .as_ref()
+            .is_some_and(|f| !spec.label.contains(f.as_str()))
+        {
+            continue;
+        }
         let (images, renderer) = frames(spec);
         let views: Vec<_> = images.iter().map(|i| i.view_as(ColorMode::Rgb)).collect();
         let family = Family::Dots.build(DEFAULT_SIDE_M).unwrap();

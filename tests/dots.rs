@@ -287,3 +287,17 @@ fn the_height_at_one_two_and_three_metres_and_the_spread_of_a_still_hover() {
     );
     assert!(hi - lo <= 0.001, "spread {} mm", 1000.0 * (hi - lo));
 }
+
+#[test]
+fn a_sheet_half_in_a_shadow_is_still_the_sheet() {
+    // occlusion-real: a bag and a board cross the sheet over photographed ground, their
+    // shadows ahead of them; between the two, a shadow's edge crosses the sheet (paper on one
+    // side twice as bright as on the other, the yellow dot lit and the paper in shade). Every
+    // frame with the whole sheet in view and the dots 3 px in radius or more is found (13 of
+    // 16 before the shadow's edge was allowed), none falsely.
+    let s = fly(ScenarioName::OcclusionReal, 45, true, 1);
+    eprintln!("occlusion-real: {}", s.summary());
+    assert!(s.in_range >= 12, "{} frames in range", s.in_range);
+    assert_eq!(s.false_positives, 0);
+    assert_eq!(s.found, s.in_range);
+}

@@ -148,6 +148,14 @@ impl WhiteBalance {
         [0, 1, 2].map(|c| self.channel(c, rgb[c]))
     }
 
+    /// The correction tabulated for every 8-bit level: [`BalanceLut::apply`] gives what
+    /// [`Self::apply`] does without its six powers a colour (a frame tests a few hundred).
+    pub fn lut(&self) -> BalanceLut {
+        BalanceLut(std::array::from_fn(|c| {
+            std::array::from_fn(|v| self.channel(c, v as u8))
+        }))
+    }
+
     /// Channel `c`'s 8-bit value `v` corrected.
     fn channel(&self, c: usize, v: u8) -> u8 {
         if self.0[c] == 1.0 {
@@ -165,6 +173,19 @@ impl WhiteBalance {
                 r.max(1.0 / r)
             })
             .fold(1.0, f64::max)
+    }
+}
+
+/// A [`WhiteBalance`] tabulated ([`WhiteBalance::lut`]): per channel, each 8-bit level's
+/// corrected level.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BalanceLut([[u8; 256]; 3]);
+
+impl BalanceLut {
+    /// `rgb` corrected, as [`WhiteBalance::apply`] corrects it.
+    #[inline]
+    pub fn apply(&self, rgb: [u8; 3]) -> [u8; 3] {
+        [0, 1, 2].map(|c| self.0[c][usize::from(rgb[c])])
     }
 }
 
@@ -329,6 +350,28 @@ mod tests {
             "1,2,3,4,5",
         ] {
             assert!(HsvRange::parse(bad).is_none(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_tabulated_balance_corrects_every_level_as_the_balance_does() {
+        for b in [
+            WhiteBalance::NEUTRAL,
+            WhiteBalance::from_white([250.0, 205.0, 150.0]).unwrap(),
+            WhiteBalance::from_white([160.0, 190.0, 240.0]).unwrap(),
+        ] {
+            let lut = b.lut();
+            for v in 0..=255u8 {
+                for rgb in [
+                    [v, 0, 0],
+                    [0, v, 0],
+                    [0, 0, v],
+                    [v, v, v],
+                    [v, 255 - v, v / 2],
+                ] {
+                    assert_eq!(lut.apply(rgb), b.apply(rgb), "{b:?} {rgb:?}");
+                }
+            }
         }
     }
 

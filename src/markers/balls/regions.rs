@@ -116,6 +116,19 @@ trait SiteColour: Copy {
     /// pixel's centre: see [`Sites::anchor`].
     fn anchor(&self) -> [f64; 2];
     fn colour(&self, x: usize, y: usize) -> [u8; 3];
+    /// The classes of `n` sites of row `y`, every `step` from `start`, onto `out`.
+    fn classify_row(
+        &self,
+        y: usize,
+        (start, step, n): (usize, usize, usize),
+        classes: &ClassTable,
+        out: &mut Vec<u8>,
+    ) {
+        out.extend((0..n).map(|k| {
+            let [r, g, b] = self.colour(start + k * step, y);
+            classes.class(r, g, b)
+        }));
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -134,6 +147,21 @@ impl SiteColour for RgbSites<'_> {
     #[inline(always)]
     fn colour(&self, x: usize, y: usize) -> [u8; 3] {
         self.0.row(y)[x]
+    }
+    // The row's slice once, stepped through (the grid's hot loop).
+    fn classify_row(
+        &self,
+        y: usize,
+        (start, step, n): (usize, usize, usize),
+        classes: &ClassTable,
+        out: &mut Vec<u8>,
+    ) {
+        let row = &self.0.row(y)[start..];
+        let from = out.len();
+        out.resize(from + n, 0);
+        for (class, &[r, g, b]) in out[from..].iter_mut().zip(row.iter().step_by(step)) {
+            *class = classes.class(r, g, b);
+        }
     }
 }
 
@@ -450,11 +478,7 @@ fn patches<S: SiteColour>(
     grid.clear();
     grid.reserve(gw * gh);
     for gy in 0..gh {
-        let y = start + gy * step;
-        grid.extend((0..gw).map(|gx| {
-            let [r, g, b] = sites.colour(start + gx * step, y);
-            classes.class(r, g, b)
-        }));
+        sites.classify_row(start + gy * step, (start, step, gw), classes, grid);
     }
     let site_px = |g: usize| (start + g * step) * s;
     // Two steps before the first point, to two steps after the last (in sites), as pixels.

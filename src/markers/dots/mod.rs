@@ -20,7 +20,8 @@
 //! dot of each colour (the nearest few of each to a dot of the rarest colour), the four in the
 //! layout's cyclic order (a view of the print's front keeps it), of alike sizes, spaced as on
 //! the sheet, with white paper between them (near gray, even and smooth at nine places: not
-//! the grain of pale gravel), each dot as large as the homography of the sheet's centres makes
+//! the grain of pale gravel; even on either side of a straight edge where a shadow crosses
+//! the sheet, and whiter than the yellow ink beside it or round the yellow dot), each dot as large as the homography of the sheet's centres makes
 //! it there (not a game mat's larger dots), ranked by how like the sheet their sizes and
 //! spacing are ([`DotQuad::score`]). On a raw mosaic each dot's centre is moved to the
 //! photosites of the channels its ink darkens (`mosaic_shift`).
@@ -37,7 +38,7 @@
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::balls::colour::{ClassTable, ColourTable, HsvRange, WhiteBalance};
+use super::balls::colour::{BalanceLut, ClassTable, ColourTable, HsvRange, WhiteBalance};
 use super::balls::regions::{
     colour_at, find_regions_seeded, grid_patches, GridPatch, GridScratch, Region, RegionScratch,
     Seed, SCAN_STEP_PX,
@@ -182,6 +183,8 @@ pub struct DotQuad {
 pub struct BalancedTables {
     /// The balance they correct.
     pub balance: WhiteBalance,
+    /// The balance tabulated, for the paper's colours.
+    pub lut: BalanceLut,
     /// Per colour, its table.
     pub colours: [ColourTable; 4],
     /// The four in one, for the grid.
@@ -194,6 +197,7 @@ impl BalancedTables {
         let tables = colours.0.map(|r| ColourTable::balanced(&r, balance));
         Self {
             balance,
+            lut: balance.lut(),
             classes: ClassTable::new(&tables),
             colours: tables,
         }
@@ -389,7 +393,7 @@ impl DotMarker {
             return;
         };
         // Paper beside each (tested last, for the fewest).
-        let balance = &tables.balance;
+        let balance = &tables.lut;
         own.anchors.clear();
         own.anchors.extend(
             own.by_colour[anchor]
@@ -483,7 +487,7 @@ impl DotMarker {
                 for &dg in g {
                     for &db in b {
                         for &dy in y {
-                            self.consider([dr, dg, db, dy], frame, &tables.balance, out);
+                            self.consider([dr, dg, db, dy], frame, &tables.lut, out);
                         }
                     }
                 }
@@ -550,7 +554,7 @@ impl DotMarker {
         &self,
         dots: [Dot; 4],
         frame: &FrameView<'_>,
-        balance: &WhiteBalance,
+        balance: &BalanceLut,
         out: &mut Vec<DotQuad>,
     ) {
         let (lo, hi) = dots.iter().fold((f64::MAX, 0.0f64), |(lo, hi), d| {
@@ -601,20 +605,20 @@ impl DotMarker {
     /// Whether the paper between the dots is white: at the quad's centre, the middles of its
     /// sides and halfway from the centre to each dot ([`paper_samples`]), the colour (through
     /// `balance`) at most [`PAPER_SATURATION`] saturated, its brightest channel at least
-    /// [`PAPER_MIN_VALUE`], as bright everywhere within [`PAPER_EVENNESS`], and smooth: at all
-    /// samples but [`PAPER_GRAINY_SAMPLES`] as bright [`PAPER_GRAIN_PX`] away within
-    /// [`PAPER_GRAIN`] (four caps of the four colours on pale gravel have its grain between
-    /// them). A sample outside the frame is not held against it.
-    fn paper_is_white(
-        &self,
-        frame: &FrameView<'_>,
-        dots: &[Dot; 4],
-        balance: &WhiteBalance,
-    ) -> bool {
-        let (mut lo, mut hi, mut grainy) = (f64::MAX, 0.0f64, 0);
+    /// [`PAPER_MIN_VALUE`], as bright everywhere within [`PAPER_EVENNESS`] (or on either side
+    /// of a shadow's straight edge, [`shadow_split`]), and smooth: at all samples but
+    /// [`PAPER_GRAINY_SAMPLES`] as bright [`PAPER_GRAIN_PX`] away within [`PAPER_GRAIN`] (four
+    /// caps of the four colours on pale gravel have its grain between them). A sample outside
+    /// the frame is not held against it.
+    fn paper_is_white(&self, frame: &FrameView<'_>, dots: &[Dot; 4], balance: &BalanceLut) -> bool {
+        let mut grainy = 0;
+        // The samples in the frame: where, and their brightest channel (balanced); and
+        // which of them is the one nearest the yellow dot.
+        let mut seen = [(Vector2::zeros(), 0.0); 9];
+        let (mut n, mut near_yellow) = (0, None);
         let value =
             |x: f64, y: f64| colour_at(frame, x, y).map(|c| f64::from(c[0].max(c[1]).max(c[2])));
-        for p in paper_samples(dots) {
+        for (k, p) in paper_samples(dots).into_iter().enumerate() {
             let Some(rgb) = colour_at(frame, p.x, p.y) else {
                 continue;
             };
@@ -624,8 +628,11 @@ impl DotMarker {
             if !(max > 0.0 && (max - min) / max <= PAPER_SATURATION && max >= PAPER_MIN_VALUE) {
                 return false;
             }
-            lo = lo.min(max);
-            hi = hi.max(max);
+            if k == 8 {
+                near_yellow = Some(n);
+            }
+            seen[n] = (p, max);
+            n += 1;
             // And smooth: as bright a few pixels across, down and aslant (gravel has grain).
             let v = f64::from(rgb[0].max(rgb[1]).max(rgb[2]));
             let g = PAPER_GRAIN_PX;
@@ -639,15 +646,134 @@ impl DotMarker {
                 grainy += 1;
             }
         }
+        if n == 0 {
+            return grainy <= PAPER_GRAINY_SAMPLES;
+        }
+        let seen = &seen[..n];
+        let (lo, hi) = seen.iter().fold((f64::MAX, 0.0f64), |(lo, hi), &(_, v)| {
+            (lo.min(v), hi.max(v))
+        });
+        // The paper the yellow dot is held against: all of it when evenly lit, else the side
+        // of the shadow's edge the sample nearest the yellow dot is on.
+        let (paper, grain_allowed) = if hi <= PAPER_EVENNESS * lo {
+            (lo, PAPER_GRAINY_SAMPLES)
+        } else {
+            let Some(threshold) = shadow_split(seen) else {
+                return false;
+            };
+            let side = |v: f64| v >= threshold;
+            let Some(v_near) = near_yellow.map(|k| seen[k].1) else {
+                return false;
+            };
+            let paper = seen
+                .iter()
+                .filter(|&&(_, v)| side(v) == side(v_near))
+                .map(|&(_, v)| v)
+                .fold(f64::MAX, f64::min);
+            // The edge itself is grain to the samples beside it.
+            (paper, PAPER_GRAINY_SAMPLES + SHADOW_EDGE_SAMPLES)
+        };
         // Whiter than any ink: yellow reflects red and green about as paper does, a pale
-        // gray ground less (four caps on a smooth pale floor).
+        // gray ground less (four caps on a smooth pale floor). Held against the paper found
+        // above or, where a shadow's edge leaves the yellow dot lit and the paper between the
+        // dots in shade, the paper round the yellow dot.
         let yellow = colour_at(frame, dots[3].center_px.x, dots[3].center_px.y)
             .map_or(0.0, |c| f64::from(c[0].max(c[1]).max(c[2])));
-        (hi <= PAPER_EVENNESS * lo || hi == 0.0)
-            && grainy <= PAPER_GRAINY_SAMPLES
-            && (hi == 0.0 || lo >= PAPER_OVER_YELLOW * yellow)
+        grainy <= grain_allowed
+            && (paper >= PAPER_OVER_YELLOW * yellow
+                || paper_round(frame, &dots[3], balance) >= PAPER_OVER_YELLOW * yellow)
     }
 }
+
+/// The brightest paper-coloured sample (near gray, [`PAPER_SATURATION`]) of eight round `dot`
+/// at [`PAPER_ROUND_RADII`] of its radius, its brightest channel through `balance`; 0 where
+/// none is.
+fn paper_round(frame: &FrameView<'_>, dot: &Dot, balance: &BalanceLut) -> f64 {
+    let r = PAPER_ROUND_RADII * (dot.area_px / std::f64::consts::PI).sqrt();
+    (0..8)
+        .filter_map(|k| {
+            let a = k as f64 * std::f64::consts::FRAC_PI_4;
+            let p = dot.center_px + r * Vector2::new(a.cos(), a.sin());
+            let [r, g, b] = balance.apply(colour_at(frame, p.x, p.y)?).map(f64::from);
+            let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+            (max > 0.0 && (max - min) / max <= PAPER_SATURATION).then_some(max)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Where round a dot [`paper_round`] looks, in dot radii (clear of its blurred edge, well
+/// inside the sheet's margin).
+const PAPER_ROUND_RADII: f64 = 2.0;
+
+/// Where paper samples of uneven brightness are a sheet with a shadow's edge across it: the
+/// brighter and the darker ones each within [`PAPER_EVENNESS`], the darker at least
+/// [`SHADOW_MIN_SHARE`] of the brighter, and the two on either side of a straight line. The
+/// least brightness of the lit side, or `None`.
+fn shadow_split(seen: &[(Vector2<f64>, f64)]) -> Option<f64> {
+    let mut sorted = [0.0; 9];
+    for (k, &(_, v)) in seen.iter().enumerate() {
+        sorted[k] = v;
+    }
+    let sorted = &mut sorted[..seen.len()];
+    sorted.sort_by(f64::total_cmp);
+    // The split at the largest gap between consecutive brightnesses.
+    let k = (1..sorted.len())
+        .max_by(|&a, &b| (sorted[a] / sorted[a - 1]).total_cmp(&(sorted[b] / sorted[b - 1])))?;
+    let (dark, lit) = sorted.split_at(k);
+    let (dark_lo, dark_hi, lit_lo, lit_hi) =
+        (dark[0], dark[dark.len() - 1], lit[0], lit[lit.len() - 1]);
+    if dark_hi > PAPER_EVENNESS * dark_lo
+        || lit_hi > PAPER_EVENNESS * lit_lo
+        || dark_lo < SHADOW_MIN_SHARE * lit_hi
+    {
+        return None;
+    }
+    let threshold = lit_lo;
+    // A line through two of the samples with every lit one on one side and every dark one on
+    // the other (those on it either way).
+    let side = |a: Vector2<f64>, b: Vector2<f64>, p: Vector2<f64>| {
+        let d = b - a;
+        let c = d.x * (p.y - a.y) - d.y * (p.x - a.x);
+        if c.abs() <= 1e-9 * d.norm_squared().max(1.0) {
+            0
+        } else if c > 0.0 {
+            1
+        } else {
+            -1
+        }
+    };
+    let separates = |a: Vector2<f64>, b: Vector2<f64>| {
+        let (mut lit_side, mut dark_side) = (0, 0);
+        for &(p, v) in seen {
+            let s = side(a, b, p);
+            if s == 0 {
+                continue;
+            }
+            let own = if v >= threshold {
+                &mut lit_side
+            } else {
+                &mut dark_side
+            };
+            if *own == 0 {
+                *own = s;
+            } else if *own != s {
+                return false;
+            }
+        }
+        lit_side == 0 || dark_side == 0 || lit_side != dark_side
+    };
+    let n = seen.len();
+    (0..n)
+        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+        .any(|(i, j)| separates(seen[i].0, seen[j].0))
+        .then_some(threshold)
+}
+
+/// A shadowed side of the sheet is at least this share of its lit side's brightness (a shadow
+/// in sunlight keeps the sky's light).
+const SHADOW_MIN_SHARE: f64 = 0.2;
+/// Samples a shadow's straight edge may pass beside (the centre and two on a diagonal).
+const SHADOW_EDGE_SAMPLES: usize = 3;
 
 /// A grid patch spanning fewer points than this on a side is too small for its shape to say
 /// anything.
@@ -753,7 +879,7 @@ fn patch_radius_px(p: &GridPatch) -> (f64, f64) {
 /// the middle of each side of its box, one at least near gray and bright (through `balance`).
 /// A dot of the sheet has paper toward the sheet's middle (four of its radii to the next dot)
 /// whatever its size and turn; a speck of grass has grass all round.
-fn paper_beside(frame: &FrameView<'_>, p: &GridPatch, balance: &WhiteBalance) -> bool {
+fn paper_beside(frame: &FrameView<'_>, p: &GridPatch, balance: &BalanceLut) -> bool {
     let [x0, x1, y0, y1] = p.points_px.map(|v| v as f64);
     let (mx, my) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
     let step = p.step_px as f64;

@@ -164,3 +164,44 @@ fn the_perspective_bias_of_the_dots_centres_is_corrected_once_a_pose_is_known() 
     assert!(worst[0] > 0.3, "the bias shows: {worst:?}");
     assert!(worst[1] < 0.5 * worst[0], "{worst:?}");
 }
+
+#[test]
+fn a_shadows_straight_edge_splits_the_paper_and_a_patchwork_does_not() {
+    // The nine samples of a square sheet 20 px across: centre, sides' middles, inner points.
+    let at = [
+        (0.0, 0.0),
+        (0.0, -10.0),
+        (10.0, 0.0),
+        (0.0, 10.0),
+        (-10.0, 0.0),
+        (-3.3, -3.3),
+        (3.3, -3.3),
+        (3.3, 3.3),
+        (-3.3, 3.3),
+    ]
+    .map(|(x, y)| Vector2::new(x, y));
+    let with = |value: &dyn Fn(Vector2<f64>) -> f64| at.map(|p| (p, value(p)));
+    // A diagonal edge: lit above the line x + y = 4, half as bright below.
+    let shadowed = with(&|p| if p.x + p.y > 4.0 { 230.0 } else { 115.0 });
+    assert_eq!(shadow_split(&shadowed), Some(230.0));
+    // The same two levels in a checker: no straight edge between them.
+    let checker = with(&|p| {
+        if (p.x > 0.0) == (p.y > 0.0) {
+            230.0
+        } else {
+            115.0
+        }
+    });
+    assert_eq!(shadow_split(&checker), None);
+    // A shade too deep for sunlit paper, or a side itself uneven.
+    let deep = with(&|p| if p.x + p.y > 4.0 { 230.0 } else { 30.0 });
+    assert_eq!(shadow_split(&deep), None);
+    let uneven = with(&|p| {
+        if p.x + p.y > 4.0 {
+            230.0
+        } else {
+            80.0 + 4.0 * (p.x + 10.0)
+        }
+    });
+    assert_eq!(shadow_split(&uneven), None);
+}
