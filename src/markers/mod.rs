@@ -32,6 +32,7 @@ pub mod dots;
 pub mod helipad;
 pub mod leds;
 pub mod quartet;
+pub mod sectors;
 pub mod square;
 
 use nalgebra::{Vector2, Vector3};
