@@ -2,9 +2,10 @@
 //! zones about the centre, read by adaptive template matching and the profile checker.
 //!
 //! In progress: this part is the marker's geometry ([`SectorLayout`]: its print, its SVG),
-//! the profile checker ([`profile`]) and the correlation-coefficient matching ([`atm`]), each
-//! tested on its own; the family behind [`super::MarkerFamily`] (candidates, keypoints,
-//! pose, the night path) comes next.
+//! the profile checker ([`profile`]), the correlation-coefficient matching ([`atm`]) and the
+//! search with no altitude known ([`search`]: where the fan edges meet, then circles read over
+//! radii), each tested on its own; the family behind [`super::MarkerFamily`] (tracking by
+//! ATM, keypoints, pose, the night path) comes next.
 //!
 //! # The geometry (units of the side S; marker frame X right, Y up, the print's face +Z)
 //!
@@ -38,6 +39,7 @@
 
 pub mod atm;
 pub mod profile;
+pub mod search;
 
 use std::f64::consts::TAU;
 
