@@ -2,16 +2,18 @@
 //! the GPS altitude at the start): where its straight fan edges meet, then the profile checker
 //! over radii.
 //!
-//! 1. [`vote_centres`]: on the quarter frame, every strong edge pixel votes along its edge's
-//!    line (perpendicular to its gradient) out to a reach; the marker's 16 rays and zone 1's 8
-//!    fan edges all run through its centre, which gathers their votes, while a straight edge
-//!    elsewhere spreads its votes along itself. The local maxima, most votes first, are the
-//!    candidate centres.
+//! 1. [`vote_centres`]: on the quarter frame, every strong edge pixel on its edge's crest votes
+//!    along its edge's line (perpendicular to its gradient) out to a reach; the marker's 16 rays and zone 1's 8
+//!    fan edges all run through its centre, which gathers their votes from a dozen directions,
+//!    while a straight edge elsewhere spreads its votes along itself and a chessboard's corner
+//!    gathers two. The local maxima with votes from enough directions, most votes first, are
+//!    the candidate centres.
 //! 2. [`read_at`]: at a candidate, circles of growing radius are read by the profile checker;
 //!    zone 2 is the run of radii whose circles read as the marker (14 sub-profiles, the wide
 //!    white clear of the rest), and its middle gives the scale. The centre is then taken from
 //!    the lines through opposite boundaries ([`super::profile::centre_from_diameters`]) and the
-//!    circles read again about it.
+//!    circles read again about it: each boundary must sit at one angle on every circle (the
+//!    fan edges are straight lines through the centre under any perspective).
 
 use nalgebra::Vector2;
 
@@ -26,15 +28,23 @@ use crate::image::ImageView;
 pub struct Peak {
     /// Its place, pixels of the frame voted on.
     pub at: Vector2<f64>,
-    /// Its votes (edge pixels whose lines pass within half a pixel, weighed by their strength).
+    /// Its votes: edge pixels whose lines pass through its 5×5 neighbourhood.
     pub votes: f64,
+    /// Of 16 bins of edge direction (over 180°), how many voted there: a marker's fans meet
+    /// from a dozen, a chessboard's corner gathers two.
+    pub directions: u32,
 }
 
 /// Buffers of [`vote_centres`].
 #[derive(Clone, Debug, Default)]
 pub struct VoteScratch {
+    grad: Vec<(f32, f32)>,
     votes: Vec<f32>,
     smooth: Vec<f32>,
+    /// Per cell, the edge directions (16 bins over 180°) that voted for it; then OR-ed over
+    /// 5×5.
+    directions: Vec<u16>,
+    spread: Vec<u16>,
 }
 
 /// Parameters of [`vote_centres`].
@@ -46,6 +56,8 @@ pub struct VoteParams {
     pub reach_px: usize,
     /// Peaks kept at most.
     pub max_peaks: usize,
+    /// Least number of edge directions (of 16 bins) among a peak's votes.
+    pub min_directions: u32,
 }
 
 impl Default for VoteParams {
@@ -54,6 +66,7 @@ impl Default for VoteParams {
             min_gradient: 120.0,
             reach_px: 48,
             max_peaks: 8,
+            min_directions: 7,
         }
     }
 }
@@ -75,7 +88,14 @@ pub fn vote_centres(
     let votes = &mut scratch.votes;
     votes.clear();
     votes.resize(w * h, 0.0);
+    let directions = &mut scratch.directions;
+    directions.clear();
+    directions.resize(w * h, 0);
     let px = |x: usize, y: usize| f32::from(frame.row(y)[x]);
+    // The Sobel gradient of every inner pixel.
+    let grad = &mut scratch.grad;
+    grad.clear();
+    grad.resize(w * h, (0.0, 0.0));
     for y in 1..h - 1 {
         for x in 1..w - 1 {
             let gx = px(x + 1, y - 1) + 2.0 * px(x + 1, y) + px(x + 1, y + 1)
@@ -86,24 +106,67 @@ pub fn vote_centres(
                 - px(x - 1, y - 1)
                 - 2.0 * px(x, y - 1)
                 - px(x + 1, y - 1);
-            let mag = gx.abs() + gy.abs();
-            if mag < params.min_gradient {
+            grad[y * w + x] = (gx, gy);
+        }
+    }
+    let mag = |i: usize| grad[i].0.abs() + grad[i].1.abs();
+    let reach = params.reach_px as f32;
+    for y in 2..h - 2 {
+        for x in 2..w - 2 {
+            let i = y * w + x;
+            let m = mag(i);
+            if m < params.min_gradient {
                 continue;
             }
-            // Along the edge: perpendicular to the gradient.
+            // Only the edge's crest votes: at least as strong as both neighbours across it (the
+            // gradient's direction, to the nearest of the four).
+            let (gx, gy) = grad[i];
+            let across = if gx.abs() > 2.4 * gy.abs() {
+                1
+            } else if gy.abs() > 2.4 * gx.abs() {
+                w
+            } else if (gx > 0.0) == (gy > 0.0) {
+                w + 1
+            } else {
+                w - 1
+            };
+            if m < mag(i - across) || m < mag(i + across) {
+                continue;
+            }
+            // Along the edge: perpendicular to the gradient; both ways, from 2 px out to the
+            // reach or the frame's edge, in 16.16 fixed point.
             let norm = (gx * gx + gy * gy).sqrt();
             let (dx, dy) = (-gy / norm, gx / norm);
-            for sign in [-1.0f32, 1.0] {
-                for t in 2..=params.reach_px {
-                    let (vx, vy) = (
-                        x as f32 + sign * dx * t as f32,
-                        y as f32 + sign * dy * t as f32,
-                    );
-                    if vx < 0.0 || vy < 0.0 || vx >= w as f32 - 0.5 || vy >= h as f32 - 0.5 {
-                        break;
+            let bin =
+                ((dy.atan2(dx).rem_euclid(std::f32::consts::PI) / std::f32::consts::PI * 16.0)
+                    as u32)
+                    .min(15);
+            let bit = 1u16 << bin;
+            for (dx, dy) in [(dx, dy), (-dx, -dy)] {
+                let room = |p: f32, d: f32, n: usize| {
+                    if d > 1e-6 {
+                        (n as f32 - 1.0 - p) / d
+                    } else if d < -1e-6 {
+                        p / -d
+                    } else {
+                        f32::MAX
                     }
-                    let i = (vy + 0.5) as usize * w + (vx + 0.5) as usize;
-                    votes[i] += 1.0;
+                };
+                let t_max = reach.min(room(x as f32, dx, w)).min(room(y as f32, dy, h));
+                if t_max < 2.0 {
+                    continue;
+                }
+                let (sx, sy) = ((dx * 65536.0) as i64, (dy * 65536.0) as i64);
+                let (mut fx, mut fy) = (
+                    ((x as i64) << 16) + 2 * sx + 32768,
+                    ((y as i64) << 16) + 2 * sy + 32768,
+                );
+                for _ in 2..=t_max as usize {
+                    let cell = (fy >> 16) as usize * w + (fx >> 16) as usize;
+                    votes[cell] += 1.0;
+                    directions[cell] |= bit;
+                    fx += sx;
+                    fy += sy;
                 }
             }
         }
@@ -140,6 +203,25 @@ pub fn vote_centres(
         }
     }
     let votes = &*smooth;
+    // The directions OR-ed over the same 5×5.
+    let spread = &mut scratch.spread;
+    spread.clear();
+    spread.resize(w * h, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let (a, b) = (x.saturating_sub(2), (x + 2).min(w - 1));
+            spread[y * w + x] = directions[y * w + a..=y * w + b]
+                .iter()
+                .fold(0, |m, d| m | d);
+        }
+    }
+    directions.copy_from_slice(spread);
+    for y in 0..h {
+        for x in 0..w {
+            let (a, b) = (y.saturating_sub(2), (y + 2).min(h - 1));
+            spread[y * w + x] = (a..=b).fold(0, |m, yy| m | directions[yy * w + x]);
+        }
+    }
     for y in 2..h - 2 {
         for x in 2..w - 2 {
             let v = votes[y * w + x];
@@ -157,7 +239,8 @@ pub fn vote_centres(
                     }
                 }
             }
-            if !is_max {
+            let n_directions = spread[y * w + x].count_ones();
+            if !is_max || n_directions < params.min_directions {
                 continue;
             }
             let (mut sx, mut sy, mut s) = (0.0f64, 0.0f64, 0.0f64);
@@ -172,6 +255,7 @@ pub fn vote_centres(
             let peak = Peak {
                 at: Vector2::new(sx / s, sy / s),
                 votes: f64::from(v),
+                directions: n_directions,
             };
             let at = out.partition_point(|p| p.votes >= peak.votes);
             if at < params.max_peaks {
@@ -205,6 +289,9 @@ pub struct ReadScratch {
 
 /// Radii tried grow by this factor (zone 2 spans R3/R2 = 1.6: about eight of them).
 const RADIUS_STEP: f64 = 1.06;
+/// A boundary's angles about the centre on two circles of zone 2 differ by at most this,
+/// degrees (the marker's rays are straight lines through it; noise moves them a fraction).
+const MAX_BEND_DEG: f64 = 3.0;
 /// Least contrast (max − min of a circle's values) for a reading, levels.
 const MIN_CONTRAST: f64 = 30.0;
 
@@ -264,6 +351,19 @@ pub fn read_at(
         if moved < 0.05 {
             break;
         }
+    }
+    // About the marker's centre each fan edge is a straight line through it under any
+    // perspective: its boundary sits at one angle on every circle. Chance runs of fourteen
+    // stripes (a circle across a chessboard and a print) do not.
+    let (a, b) = (reading_at(centre, ra)?, reading_at(centre, rb)?);
+    let bend = a
+        .boundaries_deg
+        .iter()
+        .zip(&b.boundaries_deg)
+        .map(|(p, q)| ((p - q + 180.0).rem_euclid(360.0) - 180.0).abs())
+        .fold(0.0, f64::max);
+    if bend > MAX_BEND_DEG {
+        return None;
     }
     let radius = (ra * rb).sqrt();
     let reading = reading_at(centre, radius)?;
