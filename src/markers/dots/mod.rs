@@ -21,10 +21,11 @@
 //! layout's cyclic order (a view of the print's front keeps it), of alike sizes, spaced as on
 //! the sheet, with white paper between them (near gray, even and smooth at nine places: not
 //! the grain of pale gravel; even on either side of a straight edge where a shadow crosses
-//! the sheet, and whiter than the yellow ink beside it or round the yellow dot), each dot as large as the homography of the sheet's centres makes
-//! it there (not a game mat's larger dots), ranked by how like the sheet their sizes and
-//! spacing are ([`DotQuad::score`]). On a raw mosaic each dot's centre is moved to the
-//! photosites of the channels its ink darkens (`mosaic_shift`).
+//! the sheet, and whiter than the yellow ink beside it or round the yellow dot), each dot as
+//! large as the homography of the sheet's centres makes it there (not a game mat's larger
+//! dots), ranked by how like the sheet their sizes and spacing are ([`DotQuad::score`]). On a
+//! raw mosaic each dot's centre is moved to the photosites of the channels its ink darkens
+//! (`mosaic_shift`).
 //!
 //! The colours are referenced to the paper's white, beyond the paper: the tables are built for
 //! a white balance ([`BalancedTables`]), the paper's colour between the dots of the sheet found
