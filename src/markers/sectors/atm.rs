@@ -5,7 +5,8 @@
 //!
 //! The score at offset (x, y) is Σ T′·I′ / √(Σ T′² · Σ I′²), T′ the template less its mean, I′
 //! the window less its own: the window sums Σ I and Σ I² come from integral images, so only
-//! Σ T′·I (which equals Σ T′·I′, as Σ T′ = 0) costs a pass over the template per offset.
+//! Σ T·I (Σ T′·I′ = Σ T·I − Σ T·Σ I / n) costs a pass over the template per offset, in
+//! integers.
 
 use crate::image::{GrayImage, ImageView, Rgb};
 
@@ -41,6 +42,9 @@ pub fn reduce4(frame: &ImageView<'_, u8>, out: &mut GrayImage) {
     }
 }
 
+/// The widest template [`Matcher::best`] takes: a row's Σ T·I of 255² a pixel fits in u32.
+pub const MAX_TEMPLATE_WIDTH: usize = 66_000;
+
 /// The best match of a template and its score ([`Matcher::best`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Match {
@@ -63,8 +67,8 @@ pub struct Matcher {
     sum: Vec<u64>,
     sum_sq: Vec<u64>,
     image: Vec<u8>,
-    /// The template less its mean, and Σ T′².
-    template: Vec<f64>,
+    /// The template's pixels, row after row.
+    template: Vec<u16>,
     scores: Vec<f64>,
 }
 
@@ -106,7 +110,7 @@ impl Matcher {
 
     /// The best offset of `template` with its top-left corner in [x0, x1] × [y0, y1] (clamped
     /// to where it fits in the image), and its score; `None` when it fits nowhere there or the
-    /// template is flat. A flat window scores 0.
+    /// template is flat or wider than [`MAX_TEMPLATE_WIDTH`]. A flat window scores 0.
     pub fn best(
         &mut self,
         template: &ImageView<'_, u8>,
@@ -114,7 +118,7 @@ impl Matcher {
         (x1, y1): (usize, usize),
     ) -> Option<Match> {
         let (tw, th) = (template.width(), template.height());
-        if tw == 0 || th == 0 || tw > self.width || th > self.height {
+        if tw == 0 || th == 0 || tw > self.width || th > self.height || tw > MAX_TEMPLATE_WIDTH {
             return None;
         }
         let (x1, y1) = (x1.min(self.width - tw), y1.min(self.height - th));
@@ -122,17 +126,19 @@ impl Matcher {
             return None;
         }
         let n = (tw * th) as f64;
-        let mean = (0..th)
-            .map(|y| template.row(y).iter().map(|&v| f64::from(v)).sum::<f64>())
-            .sum::<f64>()
-            / n;
         self.template.clear();
         for y in 0..th {
             self.template
-                .extend(template.row(y).iter().map(|&v| f64::from(v) - mean));
+                .extend(template.row(y).iter().map(|&v| u16::from(v)));
         }
-        let t_sq: f64 = self.template.iter().map(|v| v * v).sum();
-        if !(t_sq > 0.0) {
+        // Σ T′·I′ = Σ T·I − Σ T·Σ I / n, with Σ T·I summed in integers (vectorised); Σ T′² the
+        // same way.
+        let (t_sum, t_sum_sq) = self.template.iter().fold((0u64, 0u64), |(a, b), &v| {
+            (a + u64::from(v), b + u64::from(v) * u64::from(v))
+        });
+        let t_sum = t_sum as f64;
+        let t_sq = t_sum_sq as f64 - t_sum * t_sum / n;
+        if !(t_sq > 1e-9) {
             return None;
         }
         let (nx, ny) = (x1 - x0 + 1, y1 - y0 + 1);
@@ -146,17 +152,19 @@ impl Matcher {
                 let s2 = self.window(&self.sum_sq, x, y, tw, th) as f64;
                 let i_sq = s2 - s * s / n;
                 let score = if i_sq > 1e-9 {
-                    let mut dot = 0.0;
+                    let mut dot = 0u64;
                     for ty in 0..th {
                         let row = &self.image[(y + ty) * self.width + x..][..tw];
                         let t = &self.template[ty * tw..][..tw];
-                        dot += row
-                            .iter()
-                            .zip(t)
-                            .map(|(&i, &t)| f64::from(i) * t)
-                            .sum::<f64>();
+                        // At most 255² a pixel: a row fits in u32 (MAX_TEMPLATE_WIDTH).
+                        dot += u64::from(
+                            row.iter()
+                                .zip(t)
+                                .map(|(&i, &t)| u32::from(i) * u32::from(t))
+                                .sum::<u32>(),
+                        );
                     }
-                    dot / (t_sq * i_sq).sqrt()
+                    (dot as f64 - t_sum * s / n) / (t_sq * i_sq).sqrt()
                 } else {
                     0.0
                 };
