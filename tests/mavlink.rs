@@ -59,13 +59,9 @@ fn free_udp_port() -> u16 {
         .port()
 }
 
-/// Runs the peer and `touchdown run`; returns the peer's record and the run's JSON lines.
-fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
-    let _one = serial();
-    ensure_pymavlink();
-    let port = free_udp_port();
-    let out = dir.join(format!("peer_{autopilot}.json"));
-    let duration = FRAMES as f64 / FPS + 3.0;
+/// Starts the pymavlink peer on `port` for `duration` seconds (as PX4 with `px4`), writing its
+/// record to `out`; returns once it says it is ready.
+fn start_peer(port: u16, duration: f64, px4: bool, out: &Path) -> std::process::Child {
     let mut peer = Command::new(python())
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peer/mavlink_peer.py"))
         .args([
@@ -75,11 +71,7 @@ fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
             &duration.to_string(),
         ])
         .args(["--out", out.to_str().expect("utf8")])
-        .args(if autopilot == "px4" {
-            vec!["--px4"]
-        } else {
-            vec![]
-        })
+        .args(if px4 { vec!["--px4"] } else { vec![] })
         .stdout(Stdio::piped())
         .spawn()
         .expect("peer starts");
@@ -88,6 +80,23 @@ fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
         .read_line(&mut ready)
         .expect("peer says ready");
     assert_eq!(ready.trim(), "ready");
+    peer
+}
+
+/// Waits for the peer to end and reads what it recorded.
+fn peer_record(mut peer: std::process::Child, out: &Path) -> Value {
+    assert!(peer.wait().expect("peer ends").success());
+    serde_json::from_str(&std::fs::read_to_string(out).expect("peer output")).expect("json")
+}
+
+/// Runs the peer and `touchdown run`; returns the peer's record and the run's JSON lines.
+fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
+    let _one = serial();
+    ensure_pymavlink();
+    let port = free_udp_port();
+    let out = dir.join(format!("peer_{autopilot}.json"));
+    let duration = FRAMES as f64 / FPS + 3.0;
+    let peer = start_peer(port, duration, autopilot == "px4", &out);
     let lines = dir.join(format!("run_{autopilot}.jsonl"));
     let run = Command::new(env!("CARGO_BIN_EXE_touchdown"))
         .args(["run", "--family", "square", "--side-m", "1"])
@@ -112,9 +121,7 @@ fn fly(autopilot: &str, dir: &Path) -> (Value, Vec<Value>) {
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    assert!(peer.wait().expect("peer ends").success());
-    let peer: Value =
-        serde_json::from_str(&std::fs::read_to_string(&out).expect("peer output")).expect("json");
+    let peer = peer_record(peer, &out);
     let lines = std::fs::read_to_string(&lines)
         .expect("run output")
         .lines()
@@ -566,18 +573,7 @@ fn vision_position_estimate_carries_the_drift_corrected_yaw_of_a_tethered_hover(
     );
     let port = free_udp_port();
     let out = dir.path().join("peer.json");
-    let mut peer = Command::new(python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peer/mavlink_peer.py"))
-        .args(["--port", &port.to_string(), "--duration", "12"])
-        .args(["--out", out.to_str().expect("utf8")])
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("peer starts");
-    let mut ready = String::new();
-    BufReader::new(peer.stdout.take().expect("stdout"))
-        .read_line(&mut ready)
-        .expect("peer says ready");
-    assert_eq!(ready.trim(), "ready");
+    let peer = start_peer(port, 12.0, false, &out);
     let run = Command::new(exe)
         .args([
             "run", "--family", "dots", "--side-m", "0.21", "--fps", "0.25",
@@ -605,9 +601,7 @@ fn vision_position_estimate_carries_the_drift_corrected_yaw_of_a_tethered_hover(
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    assert!(peer.wait().expect("peer ends").success());
-    let peer: Value =
-        serde_json::from_str(&std::fs::read_to_string(&out).expect("peer output")).expect("json");
+    let peer = peer_record(peer, &out);
     let gt: Vec<Value> = std::fs::read_to_string(flight.join("gt.jsonl"))
         .expect("gt")
         .lines()

@@ -623,12 +623,12 @@ impl DotMarker {
             let Some(rgb) = colour_at(frame, p.x, p.y) else {
                 continue;
             };
-            let [r, g, b] = balance.apply(rgb).map(f64::from);
-            let (max, min) = (r.max(g).max(b), r.min(g).min(b));
             // Paper: near gray, and at least as bright as a pale print.
-            if !(max > 0.0 && (max - min) / max <= PAPER_SATURATION && max >= PAPER_MIN_VALUE) {
+            let Some(max) =
+                paper_value(balance, rgb, PAPER_SATURATION).filter(|&v| v >= PAPER_MIN_VALUE)
+            else {
                 return false;
-            }
+            };
             if k == 8 {
                 near_yellow = Some(n);
             }
@@ -686,6 +686,14 @@ impl DotMarker {
     }
 }
 
+/// `rgb`'s brightest channel through `balance` where it is near gray (saturation at most
+/// `max_saturation`): a paper sample's value; `None` for a colour or black.
+fn paper_value(balance: &BalanceLut, rgb: [u8; 3], max_saturation: f64) -> Option<f64> {
+    let [r, g, b] = balance.apply(rgb).map(f64::from);
+    let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+    (max > 0.0 && (max - min) / max <= max_saturation).then_some(max)
+}
+
 /// The brightest paper-coloured sample (near gray, [`PAPER_SATURATION`]) of eight round `dot`
 /// at [`PAPER_ROUND_RADII`] of its radius, its brightest channel through `balance`; 0 where
 /// none is.
@@ -695,9 +703,7 @@ fn paper_round(frame: &FrameView<'_>, dot: &Dot, balance: &BalanceLut) -> f64 {
         .filter_map(|k| {
             let a = k as f64 * std::f64::consts::FRAC_PI_4;
             let p = dot.center_px + r * Vector2::new(a.cos(), a.sin());
-            let [r, g, b] = balance.apply(colour_at(frame, p.x, p.y)?).map(f64::from);
-            let (max, min) = (r.max(g).max(b), r.min(g).min(b));
-            (max > 0.0 && (max - min) / max <= PAPER_SATURATION).then_some(max)
+            paper_value(balance, colour_at(frame, p.x, p.y)?, PAPER_SATURATION)
         })
         .fold(0.0, f64::max)
 }
@@ -889,11 +895,9 @@ fn paper_beside(frame: &FrameView<'_>, p: &GridPatch, balance: &BalanceLut) -> b
         [(x0 - d, my), (x1 + d, my), (mx, y0 - d), (mx, y1 + d)]
             .iter()
             .any(|&(x, y)| {
-                colour_at(frame, x, y).is_some_and(|rgb| {
-                    let [r, g, b] = balance.apply(rgb).map(f64::from);
-                    let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
-                    hi >= PAPER_MIN_VALUE && (hi - lo) / hi <= BESIDE_SATURATION
-                })
+                colour_at(frame, x, y)
+                    .and_then(|rgb| paper_value(balance, rgb, BESIDE_SATURATION))
+                    .is_some_and(|v| v >= PAPER_MIN_VALUE)
             })
     })
 }
