@@ -1,20 +1,29 @@
-//! The `sectors` marker's stages (issue 25, in progress) on a 1280×720 frame: the quarter
-//! frame, the vote for the fans' meeting point and the circles read at its peaks (over a
-//! synthetic checker and three photographed grounds from `data/ground`), and the
-//! correlation-coefficient match of a template in a region of interest round it.
+//! The `sectors` family (issue 25). Its stages on a 1280×720 frame: the quarter frame, the vote
+//! for the fans' meeting point and the circles read at its peaks (over a synthetic checker and
+//! three photographed grounds from `data/ground`), and the correlation-coefficient match of a
+//! template in a region of interest round it. Then the family end to end at 1280×720 on
+//! rendered flights (procedural and photographed ground, and without the marker): tracked (the
+//! frame after the one before it, so ATM searches round the last pose) and acquired (after a
+//! frame without the marker, so the whole frame is searched); the spread across frames
+//! (median, p90, worst; each frame's own median of repeated runs) is printed.
 //!
 //!   cargo bench --bench sectors
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector2;
 use std::hint::black_box;
+use std::time::Instant;
+use touchdown::detector::{Detector, DetectorParams};
 use touchdown::image::{sample_bilinear, GrayImage};
 use touchdown::markers::sectors::atm::{reduce4, Matcher};
 use touchdown::markers::sectors::search::{
     read_at, vote_centres, ReadScratch, VoteParams, VoteScratch,
 };
 use touchdown::markers::sectors::SectorLayout;
+use touchdown::markers::Family;
 use touchdown::sim::photo::GroundLibrary;
+use touchdown::sim::photo::GroundPhoto;
+use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 
 /// A 1280×720 frame: the ground (a photographed texture from `data/ground`, tiled, or with
 /// `None` a synthetic one with a checker's straight edges) and the marker 240 px wide at
@@ -117,5 +126,90 @@ fn sectors(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, sectors);
+/// Frames of a flight at 1280×720 rendered for the family bench, and how many of them.
+const FLIGHT_FRAMES: usize = 16;
+/// Runs of each timed frame (its median is the frame's time).
+const RUNS: usize = 7;
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The family end to end, per frame: tracked and acquired.
+fn family(_c: &mut Criterion) {
+    let library = GroundLibrary::locate(None).expect("data/ground");
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let renderer = Renderer::new(camera.clone(), 1);
+    let scenes: [(&str, ScenarioName, Option<&str>, bool); 5] = [
+        ("landing-day", ScenarioName::LandingDay, None, true),
+        ("hover-moving", ScenarioName::HoverMoving, None, true),
+        (
+            "hover-moving_gimp_rock",
+            ScenarioName::HoverMoving,
+            Some("gimp_rock.png"),
+            true,
+        ),
+        (
+            "hover-moving_mate_dune",
+            ScenarioName::HoverMoving,
+            Some("mate_dune.jpg"),
+            true,
+        ),
+        ("empty", ScenarioName::Empty, None, false),
+    ];
+    let blank = GrayImage::from_fn(camera.width(), camera.height(), |_, _| 128);
+    for (label, name, photo, marker) in scenes {
+        let mut scenario = Scenario::new(name, camera.clone(), FLIGHT_FRAMES, 15.0, 1).unwrap();
+        scenario.marker_present = marker;
+        let family = Family::Sectors.build(1.0).unwrap();
+        let mut scene = scenario.scene(family.as_ref(), 1024);
+        if let Some(p) = photo {
+            scene.ground_photo = Some(GroundPhoto::new(&library.load(p).unwrap(), 0.005));
+        }
+        let frames: Vec<GrayImage> = (0..FLIGHT_FRAMES)
+            .map(|i| scenario.render_frame(i, &renderer, &scene).0)
+            .collect();
+        let mut det = Detector::new(family, camera.clone(), DetectorParams::default()).unwrap();
+        let mut time = |before: &GrayImage, k: usize, found: &mut usize| {
+            let mut t: Vec<f64> = (0..RUNS)
+                .map(|_| {
+                    det.detect(&before.view()).unwrap();
+                    let start = Instant::now();
+                    let r = det.detect(&frames[k].view()).unwrap();
+                    let ms = start.elapsed().as_secs_f64() * 1e3;
+                    *found += usize::from(r.detection.is_some());
+                    ms
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            t[RUNS / 2]
+        };
+        let (mut tracked, mut acquired) = (Vec::new(), Vec::new());
+        let (mut found_tracked, mut found_acquired) = (0, 0);
+        for k in 1..FLIGHT_FRAMES {
+            tracked.push(time(&frames[k - 1], k, &mut found_tracked));
+            acquired.push(time(&blank, k, &mut found_acquired));
+        }
+        for v in [&mut tracked, &mut acquired] {
+            v.sort_by(f64::total_cmp);
+        }
+        let spread = |v: &[f64]| {
+            format!(
+                "median {:.2}, p90 {:.2}, max {:.2}",
+                quantile(v, 0.5),
+                quantile(v, 0.9),
+                v[v.len() - 1]
+            )
+        };
+        let n = (FLIGHT_FRAMES - 1) * RUNS;
+        eprintln!(
+            "sectors/{label}_1280x720: per frame ms tracked {} ({found_tracked}/{n} found); \
+             acquired {} ({found_acquired}/{n} found)",
+            spread(&tracked),
+            spread(&acquired)
+        );
+    }
+}
+
+criterion_group!(benches, sectors, family);
 criterion_main!(benches);

@@ -65,7 +65,12 @@ fn frames(family: Family) -> Vec<GrayImage> {
 
 #[test]
 fn a_warm_detector_allocates_nothing_per_frame() {
-    for family in [Family::Square, Family::Concentric, Family::Helipad] {
+    for family in [
+        Family::Square,
+        Family::Concentric,
+        Family::Helipad,
+        Family::Sectors,
+    ] {
         let frames = frames(family);
         // The same frames in colour (each gray value on all three channels) and as mosaics.
         let rgb: Vec<RgbImage> = frames

@@ -27,7 +27,7 @@ fn fly_over(
 ) -> Score {
     common::fly(&Flight {
         family: Family::Balls,
-        pattern: PointPattern::Balls,
+        pattern: Some(PointPattern::Balls),
         side_m: DEFAULT_SIDE_M,
         camera: CameraPreset::Firefly640.camera().unwrap(),
         scenario: name,

@@ -35,7 +35,7 @@ fn fly_cast(
         / 3.0;
     common::fly(&Flight {
         family: Family::Dots,
-        pattern: PointPattern::Dots,
+        pattern: Some(PointPattern::Dots),
         side_m: DEFAULT_SIDE_M,
         camera,
         scenario: name,

@@ -190,6 +190,15 @@ impl<P: Copy + Default> Image<P> {
         self.data.resize(width * height, P::default());
     }
 
+    /// Makes room for `width`×`height` pixels, so that a later [`Self::resize`] within that
+    /// allocates nothing; the image itself is unchanged.
+    pub fn reserve(&mut self, width: usize, height: usize) {
+        let n = width * height;
+        if self.data.capacity() < n {
+            self.data.reserve(n - self.data.len());
+        }
+    }
+
     /// Width in pixels.
     pub fn width(&self) -> usize {
         self.width

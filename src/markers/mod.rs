@@ -49,6 +49,7 @@ pub use concentric::{ConcentricMarker, ConcentricParams};
 pub use dots::{DotMarker, DotParams};
 pub use helipad::{HelipadMarker, HelipadParams};
 pub use leds::{LedMarker, LedParams};
+pub use sectors::{SectorMarker, SectorParams};
 pub use square::{SquareMarker, SquareParams};
 
 /// The marker families this build can detect. New families add a variant here.
@@ -72,6 +73,9 @@ pub enum Family {
     Balls,
     /// Paper 004's red, green, blue and yellow circles on white paper, read from colour.
     Dots,
+    /// Paper 001's fan-shaped black and white sectors in three zones, read by the profile
+    /// checker and tracked by adaptive template matching.
+    Sectors,
 }
 
 impl Family {
@@ -84,6 +88,7 @@ impl Family {
             Family::Leds => "leds",
             Family::Balls => "balls",
             Family::Dots => "dots",
+            Family::Sectors => "sectors",
         }
     }
 
@@ -125,6 +130,7 @@ impl Family {
                     ..DotParams::default()
                 },
             )?),
+            Family::Sectors => plug(SectorMarker::new(side_m, SectorParams::default())?),
         })
     }
 }

@@ -1,5 +1,6 @@
-//! Rendered flights of a point pattern (`balls`, `dots`) scored as the issues count them:
-//! recall over the frames a rule counts, false patterns, the pose's errors.
+//! Rendered flights of a point pattern (`balls`, `dots`) or a printed marker (`sectors`)
+//! scored as the issues count them: recall over the frames a rule counts, false patterns, the
+//! pose's errors.
 
 #![allow(dead_code)]
 
@@ -25,6 +26,10 @@ pub struct Score {
     /// stated covariance (eᵀΣₜ⁻¹e, χ² with 3 degrees of freedom when the covariance is honest:
     /// median 2.37).
     pub position_nees: Vec<f64>,
+    /// Per counted detection, the centre's error, pixels (the centre location error).
+    pub centre_px: Vec<f64>,
+    /// Per counted detection, the direction's error, degrees.
+    pub direction_deg: Vec<f64>,
 }
 
 impl Score {
@@ -55,10 +60,11 @@ pub fn median(v: &[f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-/// A flight of a point family over its pattern.
+/// A flight of a family over its pattern or its print.
 pub struct Flight<'a> {
     pub family: Family,
-    pub pattern: PointPattern,
+    /// The point pattern rendered (`None`: the family's print).
+    pub pattern: Option<PointPattern>,
     pub side_m: f64,
     pub camera: Camera,
     pub scenario: ScenarioName,
@@ -98,7 +104,10 @@ pub fn fly(f: &Flight) -> Score {
     let mut scenario = Scenario::new(f.scenario, camera.clone(), f.frames, 15.0, f.seed).unwrap();
     scenario.marker_present &= f.marker;
     let scene = scenario.scene(family.as_ref(), 64);
-    let mut scene = scenario.with_points(scene, f.pattern, f.side_m);
+    let mut scene = match f.pattern {
+        Some(p) => scenario.with_points(scene, p, f.side_m),
+        None => scene,
+    };
     if let Some(name) = f.photo {
         let library = GroundLibrary::locate(None).expect("data/ground");
         let image = library.load(name).expect("a ground photo");
@@ -113,6 +122,8 @@ pub fn fly(f: &Flight) -> Score {
         position_pct: vec![],
         rotation_deg: vec![],
         position_nees: vec![],
+        centre_px: vec![],
+        direction_deg: vec![],
     };
     for i in 0..f.frames {
         let (mut img, truth) = scenario.render_frame_as(i, &renderer, &scene, f.mode);
@@ -139,6 +150,11 @@ pub fn fly(f: &Flight) -> Score {
             s.position_pct
                 .push(100.0 * (m.translation - t.translation).norm() / range);
             s.rotation_deg.push(m.rotation_error(t).to_degrees());
+            if let (Some(c), Some(dir)) = (truth.center_px, truth.direction_deg) {
+                s.centre_px.push((c - d.center_px).norm());
+                s.direction_deg
+                    .push(((d.direction_deg - dir + 180.0).rem_euclid(360.0) - 180.0).abs());
+            }
             if let Some(c) = d.estimate.covariance {
                 let e = m.translation - t.translation;
                 let sigma_t: nalgebra::Matrix3<f64> = c.fixed_view::<3, 3>(0, 0).into_owned();

@@ -42,6 +42,23 @@ pub fn reduce4(frame: &ImageView<'_, u8>, out: &mut GrayImage) {
     }
 }
 
+/// `frame` reduced ÷2 on each axis (the mean of each 2×2 block, rounded; a partial block at
+/// the right or bottom edge dropped), into `out`.
+pub fn reduce2(frame: &ImageView<'_, u8>, out: &mut GrayImage) {
+    let (w, h) = (frame.width() / 2, frame.height() / 2);
+    out.resize(w, h);
+    for y in 0..h {
+        let (a, b) = (frame.row(2 * y), frame.row(2 * y + 1));
+        for (x, o) in out.row_mut(y).iter_mut().enumerate() {
+            let sum = u32::from(a[2 * x])
+                + u32::from(a[2 * x + 1])
+                + u32::from(b[2 * x])
+                + u32::from(b[2 * x + 1]);
+            *o = ((sum + 2) / 4) as u8;
+        }
+    }
+}
+
 /// The widest template [`Matcher::best`] takes: a row's Σ T·I of 255² a pixel fits in u32.
 pub const MAX_TEMPLATE_WIDTH: usize = 66_000;
 
@@ -73,6 +90,22 @@ pub struct Matcher {
 }
 
 impl Matcher {
+    /// Makes room for images up to `width`×`height` and templates up to `template_px` pixels,
+    /// so that later calls within those sizes allocate nothing.
+    pub fn reserve(&mut self, width: usize, height: usize, template_px: usize) {
+        fn room<T>(v: &mut Vec<T>, n: usize) {
+            if v.capacity() < n {
+                v.reserve(n - v.len());
+            }
+        }
+        let n = (width + 1) * (height + 1);
+        room(&mut self.sum, n);
+        room(&mut self.sum_sq, n);
+        room(&mut self.image, n);
+        room(&mut self.scores, n);
+        room(&mut self.template, template_px);
+    }
+
     /// Takes `image`'s pixels and integral images.
     pub fn set_image(&mut self, image: &ImageView<'_, u8>) {
         let (w, h) = (image.width(), image.height());

@@ -1,11 +1,21 @@
 //! The `sectors` marker (paper 001, issue 25): fan-shaped black and white areas in three
 //! zones about the centre, read by adaptive template matching and the profile checker.
 //!
-//! In progress: this part is the marker's geometry ([`SectorLayout`]: its print, its SVG),
-//! the profile checker ([`profile`]), the correlation-coefficient matching ([`atm`]) and the
-//! search with no altitude known ([`search`]: where the fan edges meet, then circles read over
-//! radii), each tested on its own; the family behind [`super::MarkerFamily`] (tracking by
-//! ATM, keypoints, pose, the night path) comes next.
+//! The family ([`SectorMarker`], `--family sectors`), day path; the night path and the day/night
+//! choice come next (issue 25). A frame is searched in one of two ways:
+//!
+//! - **Tracked** (after a frame whose pose was accepted): paper 001's adaptive template
+//!   matching ([`atm`]) of the last accepted frame's quarter-frame template in a (w + 2m)²
+//!   region about where the last pose puts the marker, then the profile checker
+//!   ([`search::read_at`]) at the match over zone 2's radii as the pose sizes them.
+//! - **Acquired** (beyond the paper, which needs the GPS altitude): where the fans' straight
+//!   edges meet ([`search::vote_centres`], on a frame reduced to about 320 px wide), then the
+//!   profile checker over all radii at the best peaks.
+//!
+//! Identification: zone 1 about the found centre must cross its eight fans. Keypoints
+//! ([`corners`]): the fourteen fan edges' lines from the circles across zone 2, the outer
+//! circle's image from the black slices' outer arcs, and where each edge meets it, with the
+//! centre: fifteen points of known marker coordinates for the shared planar pose.
 //!
 //! # The geometry (units of the side S; marker frame X right, Y up, the print's face +Z)
 //!
@@ -38,12 +48,23 @@
 //! which puts Table 6's points at P4, P6, P12 and P14 (see [`SectorLayout::boundary_deg`]).
 
 pub mod atm;
+pub mod corners;
 pub mod profile;
 pub mod search;
 
 use std::f64::consts::TAU;
 
-use crate::image::GrayImage;
+use nalgebra::{Vector2, Vector3};
+
+use self::atm::{reduce2, reduce4, Matcher};
+use self::corners::{CornerScratch, Corners};
+use self::search::{read_at, vote_centres, Found, Peak, ReadScratch, VoteParams, VoteScratch};
+use super::{
+    check_positive, Identified, Input, MarkerError, MarkerFamily, NoteValue, Notes, Scratch,
+};
+use crate::geometry::{Camera, MarkerToCamera};
+use crate::image::{GrayImage, ImageView};
+use crate::pose::Correspondence;
 
 /// Outer radius of zone 0 (the direction's black fan), units of S.
 pub const R1: f64 = 0.15;
@@ -210,6 +231,385 @@ fn zone2_slice(a: f64) -> usize {
             }
         })
         .unwrap_or(0)
+}
+
+/// ATM's template is at most this many quarter-frame pixels wide (a marker over 660 px across
+/// is matched by its middle).
+pub const MAX_TEMPLATE_PX: usize = 160;
+
+/// Parameters of the `sectors` family.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SectorParams {
+    /// The search for the fans' meeting point on the quarter frame (acquisition).
+    pub vote: VoteParams,
+    /// ATM's search margin, quarter-frame pixels: a (w + 2m)² region about the predicted
+    /// centre is searched for the w×w template, m this plus w/8.
+    pub atm_margin_px: usize,
+    /// Least correlation coefficient for ATM's match to be the guess; below it the predicted
+    /// centre is.
+    pub min_atm_score: f64,
+}
+
+impl Default for SectorParams {
+    fn default() -> Self {
+        Self {
+            vote: VoteParams::default(),
+            atm_margin_px: 8,
+            min_atm_score: 0.5,
+        }
+    }
+}
+
+/// How the marker was looked for in a frame (the `search` note).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SectorSearch {
+    /// Not found.
+    #[default]
+    None,
+    /// About where the last pose puts it: ATM with the last accepted frame's template, then the
+    /// profile checker at its match.
+    Tracked,
+    /// Over the whole frame: where the fans meet, then the profile checker over radii.
+    Acquired,
+}
+
+impl SectorSearch {
+    /// Its name in the notes.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SectorSearch::None => "none",
+            SectorSearch::Tracked => "tracked",
+            SectorSearch::Acquired => "acquired",
+        }
+    }
+}
+
+/// The family's buffers and what it keeps from frame to frame.
+#[derive(Clone, Debug, Default)]
+pub struct SectorScratch {
+    small: GrayImage,
+    votes: VoteScratch,
+    peaks: Vec<Peak>,
+    read: ReadScratch,
+    corners: CornerScratch,
+    values: Vec<f64>,
+    subs: Vec<profile::SubProfile>,
+    matcher: Matcher,
+    /// ATM's template (the quarter frame about the marker in the last accepted frame; empty
+    /// for none) and the marker centre's offset from its top-left corner, full pixels.
+    template: GrayImage,
+    template_offset: Vector2<f64>,
+    /// The template cut from this frame's keypoints, kept when the frame's pose is accepted.
+    pending: GrayImage,
+    pending_offset: Vector2<f64>,
+    /// The last accepted pose.
+    last: Option<MarkerToCamera>,
+    /// How this frame was searched.
+    pub search: SectorSearch,
+    /// ATM's best score this frame.
+    pub atm_score: Option<f64>,
+    /// The keypoints found last.
+    pub corners_found: Option<Corners>,
+}
+
+/// Paper 001's fan marker as a detection family.
+#[derive(Clone, Debug)]
+pub struct SectorMarker {
+    layout: SectorLayout,
+    params: SectorParams,
+    keypoints_m: [Vector3<f64>; SUB_PROFILES + 1],
+}
+
+impl SectorMarker {
+    /// The family for a marker of side `side_m` metres.
+    pub fn new(side_m: f64, params: SectorParams) -> Result<Self, MarkerError> {
+        check_positive("side_m", side_m)?;
+        check_positive("min_atm_score", params.min_atm_score + 1.0)?;
+        let layout = SectorLayout { side_m };
+        Ok(Self {
+            layout,
+            params,
+            keypoints_m: corners::marker_points(&layout),
+        })
+    }
+
+    /// The marker's geometry.
+    pub fn layout(&self) -> SectorLayout {
+        self.layout
+    }
+
+    /// The marker near where `pose` puts it in `frame` (seen through `camera`): ATM's match
+    /// about the projected centre, then the profile checker there (or at the projected centre
+    /// when ATM has no template or no good match).
+    fn track(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        own: &mut SectorScratch,
+    ) -> Option<Found> {
+        let centre = camera.project(&pose.translation)?;
+        let half = 0.5 * self.layout.side_m;
+        let (mut lo, mut hi) = (f64::MAX, 0.0f64);
+        for (x, y) in [(half, 0.0), (-half, 0.0), (0.0, half), (0.0, -half)] {
+            let p = camera.project(&pose.apply(&Vector3::new(x, y, 0.0)))?;
+            let d = 2.0 * (p - centre).norm();
+            (lo, hi) = (lo.min(d), hi.max(d));
+        }
+        // Zone 2's radii as the pose puts them, a little in from either end (the circles
+        // must stay in it for the run).
+        let radii = (1.03 * R2 * lo, 0.97 * R3 * hi);
+        let guess = self.atm(frame, centre, own);
+        if let Some(g) = guess {
+            if let Some(f) = read_at(frame, g, radii, &mut own.read) {
+                return Some(f);
+            }
+        }
+        read_at(frame, centre, radii, &mut own.read)
+    }
+
+    /// ATM: the last template's best match in a (w + 2m)² region of the quarter frame about
+    /// `centre`, as the marker centre it puts in the frame; `None` without a template or a
+    /// match scoring [`SectorParams::min_atm_score`].
+    fn atm(
+        &self,
+        frame: &ImageView<'_, u8>,
+        centre: Vector2<f64>,
+        own: &mut SectorScratch,
+    ) -> Option<Vector2<f64>> {
+        let (tw, th) = (own.template.width(), own.template.height());
+        if tw == 0 || th == 0 {
+            return None;
+        }
+        let m = (self.params.atm_margin_px + tw / 8) as f64;
+        // The region, full pixels: the template's footprint about the predicted centre, grown
+        // by m quarter pixels each way.
+        let top_left = centre - own.template_offset;
+        let x0 = (top_left.x - 4.0 * m).floor().max(0.0) as usize;
+        let y0 = (top_left.y - 4.0 * m).floor().max(0.0) as usize;
+        let x1 = ((top_left.x + 4.0 * (tw as f64 + m)).ceil() as usize).min(frame.width());
+        let y1 = ((top_left.y + 4.0 * (th as f64 + m)).ceil() as usize).min(frame.height());
+        if x1 < x0 + 4 * tw || y1 < y0 + 4 * th {
+            return None;
+        }
+        // Room for the largest region and template once (no allocation per frame).
+        let most = MAX_TEMPLATE_PX + 2 * (self.params.atm_margin_px + MAX_TEMPLATE_PX / 8);
+        own.matcher
+            .reserve(most + 1, most + 1, MAX_TEMPLATE_PX * MAX_TEMPLATE_PX);
+        own.small.reserve(most + 1, most + 1);
+        let region = frame.roi(x0, y0, x1 - x0, y1 - y0).ok()?;
+        reduce4(&region, &mut own.small);
+        own.matcher.set_image(&own.small.view());
+        let best = own.matcher.best(
+            &own.template.view(),
+            (0, 0),
+            (own.small.width(), own.small.height()),
+        )?;
+        own.atm_score = Some(best.score);
+        (best.score >= self.params.min_atm_score).then(|| {
+            Vector2::new(x0 as f64 + 4.0 * best.x, y0 as f64 + 4.0 * best.y) + own.template_offset
+        })
+    }
+
+    /// Acquisition: the marker wherever the fans meet in `frame`, into `out`.
+    fn acquire(&self, frame: &ImageView<'_, u8>, own: &mut SectorScratch, out: &mut Vec<Found>) {
+        let (w, h) = (frame.width(), frame.height());
+        if w < 32 || h < 32 {
+            return;
+        }
+        // The votes on a frame about 320 pixels wide (the quarter frame from 1280 up, the
+        // half below): markers at one altitude span the same there at any resolution.
+        let k = if w >= 960 { 4 } else { 2 };
+        if k == 4 {
+            reduce4(frame, &mut own.small);
+        } else {
+            reduce2(frame, &mut own.small);
+        }
+        vote_centres(
+            &own.small.view(),
+            &self.params.vote,
+            &mut own.votes,
+            &mut own.peaks,
+        );
+        let max_radius = 0.5 * w.min(h) as f64;
+        let near = |out: &[Found], p: Vector2<f64>| {
+            out.iter().any(|f| (f.centre - p).norm() < 0.25 * f.side_px)
+        };
+        for p in 0..own.peaks.len() {
+            // A reduced pixel's centre, in the frame.
+            let half = 0.5 * (k as f64 - 1.0);
+            let guess = own.peaks[p].at * k as f64 + Vector2::new(half, half);
+            if near(out, guess) {
+                continue;
+            }
+            if let Some(f) = read_at(frame, guess, (8.0, max_radius), &mut own.read) {
+                if !near(out, f.centre) {
+                    out.push(f);
+                }
+            }
+        }
+    }
+
+    /// Zone 1 about `found`: a circle through it crosses its eight fans, alternately white and
+    /// black, about 45° each (a partial copy of the profile's zone does not have them).
+    fn zone1_reads(
+        &self,
+        frame: &ImageView<'_, u8>,
+        found: &Found,
+        own: &mut SectorScratch,
+    ) -> bool {
+        own.values.resize(profile::SAMPLES, 0.0);
+        let Ok(values) = <&mut [f64; profile::SAMPLES]>::try_from(own.values.as_mut_slice()) else {
+            return false;
+        };
+        // Zone 2's circle sits about √(R2·R3) of the side out; zone 1's middle (R1 + R2)/2.
+        let r = found.radius * 0.5 * (R1 + R2) / (R2 * R3).sqrt();
+        if !profile::sample_circle(frame, found.centre, r, values)
+            || profile::sub_profiles(values, &mut own.subs) < search::MIN_CONTRAST
+        {
+            return false;
+        }
+        own.subs.len() == 8
+            && own
+                .subs
+                .iter()
+                .all(|s| (20.0..=75.0).contains(&s.width_deg()))
+    }
+
+    /// Cuts ATM's template for the marker at `corners` from `frame` into `own.pending` (left
+    /// empty when it does not fit in the frame).
+    fn cut_template(&self, frame: &ImageView<'_, u8>, found: &Found, own: &mut SectorScratch) {
+        own.pending.resize(0, 0);
+        own.pending.reserve(MAX_TEMPLATE_PX, MAX_TEMPLATE_PX);
+        own.template.reserve(MAX_TEMPLATE_PX, MAX_TEMPLATE_PX);
+        let tw = ((2.0 * R3 * found.side_px / 4.0).round() as usize).clamp(4, MAX_TEMPLATE_PX);
+        let half = 2.0 * tw as f64;
+        let (x0, y0) = (
+            (found.centre.x - half).round(),
+            (found.centre.y - half).round(),
+        );
+        if x0 < 0.0 || y0 < 0.0 {
+            return;
+        }
+        if let Ok(region) = frame.roi(x0 as usize, y0 as usize, 4 * tw, 4 * tw) {
+            reduce4(&region, &mut own.pending);
+            own.pending_offset = found.centre - Vector2::new(x0, y0);
+        }
+    }
+}
+
+impl MarkerFamily for SectorMarker {
+    type Candidate = Found;
+    type Scratch = SectorScratch;
+
+    fn name(&self) -> &'static str {
+        "sectors"
+    }
+
+    fn side_m(&self) -> f64 {
+        self.layout.side_m
+    }
+
+    fn texture(&self, px: usize) -> GrayImage {
+        self.layout.texture(px)
+    }
+
+    fn svg(&self) -> String {
+        self.layout.svg()
+    }
+
+    fn keypoints_m(&self) -> &[Vector3<f64>] {
+        &self.keypoints_m
+    }
+
+    fn start_frame(&self, scratch: &mut Scratch<SectorScratch>) {
+        let own = &mut scratch.own;
+        own.search = SectorSearch::None;
+        own.atm_score = None;
+        own.corners_found = None;
+    }
+
+    fn candidates(
+        &self,
+        input: &Input<'_>,
+        scratch: &mut Scratch<SectorScratch>,
+        out: &mut Vec<Found>,
+    ) {
+        let frame = &input.gray;
+        let own = &mut scratch.own;
+        if let (Some(pose), Some(camera)) = (own.last, scratch.context.camera.as_ref()) {
+            if let Some(found) = self.track(frame, camera, &pose, own) {
+                own.search = SectorSearch::Tracked;
+                out.push(found);
+                return;
+            }
+        }
+        self.acquire(frame, own, out);
+        if !out.is_empty() {
+            own.search = SectorSearch::Acquired;
+        }
+    }
+
+    fn identify(
+        &self,
+        input: &Input<'_>,
+        scratch: &mut Scratch<SectorScratch>,
+        candidate: &Found,
+    ) -> Option<Identified<Found>> {
+        self.zone1_reads(&input.gray, candidate, &mut scratch.own)
+            .then_some(Identified {
+                candidate: *candidate,
+                score: candidate.reading.wide_ratio,
+            })
+    }
+
+    fn keypoints(
+        &self,
+        input: &Input<'_>,
+        _camera: &Camera,
+        identified: &Identified<Found>,
+        scratch: &mut Scratch<SectorScratch>,
+        out: &mut Vec<Correspondence>,
+    ) -> bool {
+        out.clear();
+        let own = &mut scratch.own;
+        let found = &identified.candidate;
+        let Some(c) = corners::find(&input.gray, found, &mut own.corners) else {
+            return false;
+        };
+        out.push(Correspondence {
+            marker_m: self.keypoints_m[0],
+            image_px: c.centre,
+        });
+        for (m, p) in self.keypoints_m[1..].iter().zip(&c.corners) {
+            out.push(Correspondence {
+                marker_m: *m,
+                image_px: *p,
+            });
+        }
+        own.corners_found = Some(c);
+        self.cut_template(&input.gray, found, own);
+        true
+    }
+
+    fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch<SectorScratch>) {
+        let own = &mut scratch.own;
+        own.last = pose.copied();
+        if pose.is_some() {
+            std::mem::swap(&mut own.template, &mut own.pending);
+            own.template_offset = own.pending_offset;
+        } else {
+            own.search = SectorSearch::None;
+        }
+    }
+
+    fn notes(&self, scratch: &Scratch<SectorScratch>, out: &mut Notes) {
+        out.set("light", NoteValue::Text("day"));
+        out.set("search", NoteValue::Text(scratch.own.search.name()));
+        if let Some(s) = scratch.own.atm_score {
+            out.set("atm_score", NoteValue::Number(s));
+        }
+    }
 }
 
 #[cfg(test)]

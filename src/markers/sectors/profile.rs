@@ -56,15 +56,66 @@ pub fn sample_circle(
     {
         return false;
     }
-    for (k, v) in out.iter_mut().enumerate() {
-        let a = (k as f64).to_radians();
-        *v = sample_bilinear(
-            frame,
-            centre.x + radius * a.cos(),
-            centre.y - radius * a.sin(),
-        );
+    for (v, (c, s)) in out.iter_mut().zip(unit_circle()) {
+        *v = sample_bilinear(frame, centre.x + radius * c, centre.y - radius * s);
     }
     true
+}
+
+/// Every third sample of [`sample_circle`]'s circle: whether its code (at the mean of its
+/// extremes) changes between [`COARSE_CHANGES`] times round it, contrast at least
+/// `min_contrast`: a cheap test before the full profile (most circles a search reads are not
+/// the marker's). False where the circle leaves the frame.
+pub fn coarse_could_read(
+    frame: &ImageView<'_, u8>,
+    centre: Vector2<f64>,
+    radius: f64,
+    min_contrast: f64,
+) -> bool {
+    let (w, h) = (frame.width() as f64, frame.height() as f64);
+    if !(radius > 0.0)
+        || centre.x - radius < 0.0
+        || centre.y - radius < 0.0
+        || centre.x + radius > w - 1.0
+        || centre.y + radius > h - 1.0
+    {
+        return false;
+    }
+    let mut values = [0.0; SAMPLES / 3];
+    for (v, (c, s)) in values.iter_mut().zip(unit_circle().iter().step_by(3)) {
+        *v = sample_bilinear(frame, centre.x + radius * c, centre.y - radius * s);
+    }
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    if hi - lo < min_contrast {
+        return false;
+    }
+    let th = 0.5 * (lo + hi);
+    let mut changes = 0;
+    let mut prev = values[values.len() - 1] >= th;
+    for &v in &values {
+        let code = v >= th;
+        changes += usize::from(code != prev);
+        prev = code;
+    }
+    COARSE_CHANGES.contains(&changes)
+}
+
+/// The code changes [`coarse_could_read`] accepts on a circle of the marker's zone 2 sampled
+/// every 3°: 14, or 12 when the narrowest sub-profiles (18.4° face-on, a third of it under a
+/// steep tilt) fall between samples, or 16 where noise splits one.
+pub const COARSE_CHANGES: std::ops::RangeInclusive<usize> = 10..=18;
+
+/// (cos k°, sin k°) for the [`SAMPLES`] angles, computed once.
+fn unit_circle() -> &'static [(f64, f64); SAMPLES] {
+    static UNIT: std::sync::OnceLock<[(f64, f64); SAMPLES]> = std::sync::OnceLock::new();
+    UNIT.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let a = (k as f64).to_radians();
+            (a.cos(), a.sin())
+        })
+    })
 }
 
 /// Steps 2–4: the threshold (max + min)/2, the binarised profile, and its sub-profiles into

@@ -18,7 +18,8 @@
 use nalgebra::Vector2;
 
 use super::profile::{
-    centre_from_diameters, read, sample_circle, sub_profiles, Reading, SubProfile, SAMPLES,
+    centre_from_diameters, coarse_could_read, read, sample_circle, sub_profiles, Reading,
+    SubProfile, SAMPLES,
 };
 use super::{R2, R3};
 use crate::image::ImageView;
@@ -293,7 +294,7 @@ const RADIUS_STEP: f64 = 1.06;
 /// degrees (the marker's rays are straight lines through it; noise moves them a fraction).
 const MAX_BEND_DEG: f64 = 3.0;
 /// Least contrast (max − min of a circle's values) for a reading, levels.
-const MIN_CONTRAST: f64 = 30.0;
+pub(crate) const MIN_CONTRAST: f64 = 30.0;
 
 /// Step 2: the marker about `guess` in `frame`, read on circles from `min_radius` to
 /// `max_radius` pixels; `None` when no run of at least three consecutive radii reads as the
@@ -308,7 +309,9 @@ pub fn read_at(
     values.resize(SAMPLES, 0.0);
     let values: &mut [f64; SAMPLES] = values.as_mut_slice().try_into().ok()?;
     let mut reading_at = |centre: Vector2<f64>, r: f64| -> Option<Reading> {
-        if !sample_circle(frame, centre, r, values) {
+        if !coarse_could_read(frame, centre, r, MIN_CONTRAST)
+            || !sample_circle(frame, centre, r, values)
+        {
             return None;
         }
         (sub_profiles(values, subs) >= MIN_CONTRAST)

@@ -1,0 +1,124 @@
+//! The `sectors` family (paper 001's fan marker) on rendered flights: found and measured on the
+//! day flights (centre, direction and pose within the targets), over photographed
+//! ground too; no marker on empty ground and none taken among the clutter flight's toy copies
+//! (a half copy and a 0.4-scale copy of the print beside it).
+
+mod common;
+
+use common::{median, Flight, Score};
+use touchdown::geometry::Camera;
+use touchdown::markers::Family;
+use touchdown::sim::{CameraPreset, ColorMode, ScenarioName};
+
+/// A flight of the 1 m marker through `camera`, every frame with the whole marker in view
+/// counted.
+fn fly(
+    name: ScenarioName,
+    camera: Camera,
+    frames: usize,
+    marker: bool,
+    photo: Option<&str>,
+) -> Score {
+    common::fly(&Flight {
+        family: Family::Sectors,
+        pattern: None,
+        side_m: 1.0,
+        camera,
+        scenario: name,
+        frames,
+        marker,
+        seed: 1,
+        mode: ColorMode::Gray,
+        photo,
+        counted: &|_| true,
+        cast: None,
+    })
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// Logs the flight's score, with the centre's and direction's errors.
+fn log(what: &str, s: &Score) {
+    eprintln!(
+        "{what}: {}; centre {:.3} px median, {:.3} mean; direction {:.3}° median",
+        s.summary(),
+        median(&s.centre_px),
+        mean(&s.centre_px),
+        median(&s.direction_deg)
+    );
+}
+
+/// The day targets: recall ≥ 99%, no false marker, the centre within 0.5 px (median)
+/// and 1 px (mean), the direction within 0.3°, the position within 1% of the range and the
+/// rotation within 1° (medians).
+fn assert_day_targets(what: &str, s: &Score) {
+    log(what, s);
+    assert!(s.in_range >= 30, "{what}: {} frames counted", s.in_range);
+    assert_eq!(s.false_positives, 0, "{what}");
+    assert!(s.recall() >= 0.99, "{what}: recall {}", s.recall());
+    assert!(median(&s.centre_px) <= 0.5, "{what}: centre");
+    assert!(mean(&s.centre_px) <= 1.0, "{what}: centre mean");
+    assert!(median(&s.direction_deg) <= 0.3, "{what}: direction");
+    assert!(median(&s.position_pct) <= 1.0, "{what}: position");
+    assert!(median(&s.rotation_deg) <= 1.0, "{what}: rotation");
+}
+
+#[test]
+fn the_marker_is_found_and_measured_on_the_day_flights() {
+    let camera = CameraPreset::Global640.camera().unwrap();
+    for name in [
+        ScenarioName::LandingDay,
+        ScenarioName::Dusk,
+        ScenarioName::HoverMoving,
+    ] {
+        let s = fly(name, camera.clone(), 60, true, None);
+        assert_day_targets(&format!("{name:?}"), &s);
+    }
+}
+
+#[test]
+fn the_marker_is_found_over_photographed_ground() {
+    // The hover at 2.5 m with the marker slid and spun under the vehicle (paper 001's
+    // sub-database 2) at 1280×720, over three photographs.
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    for photo in ["gimp_rock.png", "mate_dune.jpg", "gimp_brick.png"] {
+        let s = fly(
+            ScenarioName::HoverMoving,
+            camera.clone(),
+            30,
+            true,
+            Some(photo),
+        );
+        assert_day_targets(&format!("HoverMoving over {photo}"), &s);
+    }
+}
+
+#[test]
+fn no_marker_on_empty_ground_and_no_toy_copy_taken_for_it() {
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let s = fly(ScenarioName::Empty, camera.clone(), 300, false, None);
+    assert_eq!(s.false_positives, 0, "empty");
+    // The clutter flight: the marker with a half copy and a 0.4-scale copy of it 1.2 to 2.7 m
+    // away, a ring, a disc, a block "H" and a checker print.
+    let s = fly(ScenarioName::Clutter, camera.clone(), 60, true, None);
+    log("Clutter", &s);
+    assert_eq!(s.false_positives, 0, "clutter");
+    assert!(s.recall() >= 0.99, "clutter: recall {}", s.recall());
+    // The toys without the marker: neither copy is it.
+    let s = fly(ScenarioName::Clutter, camera, 60, false, None);
+    assert_eq!(s.false_positives, 0, "clutter without the marker");
+}
+
+#[test]
+fn blur_and_occlusion() {
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let s = fly(ScenarioName::Blur, camera.clone(), 60, true, None);
+    log("Blur", &s);
+    assert_eq!(s.false_positives, 0, "blur");
+    assert!(s.recall() >= 0.95, "blur: recall {}", s.recall());
+    let s = fly(ScenarioName::Occlusion, camera, 60, true, None);
+    log("Occlusion", &s);
+    assert_eq!(s.false_positives, 0, "occlusion");
+}
