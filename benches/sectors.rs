@@ -15,7 +15,8 @@ use std::hint::black_box;
 use std::time::Instant;
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::image::{sample_bilinear, GrayImage};
-use touchdown::markers::sectors::atm::{reduce4, Matcher};
+use touchdown::markers::sectors::atm::{reduce2, reduce4, Matcher};
+use touchdown::markers::sectors::rings::{ring_centres, RingParams, RingScratch};
 use touchdown::markers::sectors::search::{
     read_at, vote_centres, ReadScratch, VoteParams, VoteScratch,
 };
@@ -66,7 +67,36 @@ fn sectors(c: &mut Criterion) {
     let mut kept = None;
     for (name, photo) in grounds {
         let full = frame(photo);
+        let mut half = GrayImage::default();
+        reduce2(&full.view(), &mut half);
+        let (mut rings, mut ring_peaks) = (RingScratch::default(), Vec::new());
+        g.bench_function(format!("ring_centres_640x360_{name}"), |b| {
+            b.iter(|| {
+                ring_peaks.clear();
+                ring_centres(
+                    black_box(&half.view()),
+                    &[4.0, 6.4],
+                    &RingParams::default(),
+                    &mut rings,
+                    (2.0, 0.5),
+                    &mut ring_peaks,
+                )
+            })
+        });
         reduce4(&full.view(), &mut small);
+        g.bench_function(format!("ring_centres_320x180_{name}"), |b| {
+            b.iter(|| {
+                ring_peaks.clear();
+                ring_centres(
+                    black_box(&small.view()),
+                    &[5.1, 8.2, 13.1, 21.0],
+                    &RingParams::default(),
+                    &mut rings,
+                    (4.0, 1.5),
+                    &mut ring_peaks,
+                )
+            })
+        });
         g.bench_function(format!("vote_centres_320x180_{name}"), |b| {
             b.iter(|| vote_centres(black_box(&small.view()), &params, &mut votes, &mut peaks))
         });

@@ -6,9 +6,10 @@
 mod common;
 
 use common::{median, Flight, Score};
+use touchdown::detector::{Detector, DetectorParams};
 use touchdown::geometry::Camera;
 use touchdown::markers::Family;
-use touchdown::sim::{CameraPreset, ColorMode, ScenarioName};
+use touchdown::sim::{CameraPreset, ColorMode, Renderer, Scenario, ScenarioName};
 
 /// A flight of the 1 m marker through `camera`, every frame with the whole marker in view
 /// counted.
@@ -80,18 +81,15 @@ fn the_marker_is_found_and_measured_on_the_day_flights() {
 
 #[test]
 fn the_marker_is_found_over_photographed_ground() {
-    // The hover at 2.5 m with the marker slid and spun under the vehicle (paper 001's
-    // sub-database 2) at 1280×720, over three photographs.
+    // The hover with the marker slid and spun under the vehicle (paper 001's sub-database 2)
+    // at 1280×720 over three photographs: at 2.5 m, and at 10 m (`hover-real`: the marker about
+    // 60 px across, found by zone 1's rings on the half frame).
     let camera = CameraPreset::Phantom720.camera().unwrap();
     for photo in ["gimp_rock.png", "mate_dune.jpg", "gimp_brick.png"] {
-        let s = fly(
-            ScenarioName::HoverMoving,
-            camera.clone(),
-            30,
-            true,
-            Some(photo),
-        );
-        assert_day_targets(&format!("HoverMoving over {photo}"), &s);
+        for name in [ScenarioName::HoverMoving, ScenarioName::HoverReal] {
+            let s = fly(name, camera.clone(), 30, true, Some(photo));
+            assert_day_targets(&format!("{name:?} over {photo}"), &s);
+        }
     }
 }
 
@@ -106,9 +104,25 @@ fn no_marker_on_empty_ground_and_no_toy_copy_taken_for_it() {
     log("Clutter", &s);
     assert_eq!(s.false_positives, 0, "clutter");
     assert!(s.recall() >= 0.99, "clutter: recall {}", s.recall());
-    // The toys without the marker: neither copy is it.
-    let s = fly(ScenarioName::Clutter, camera, 60, false, None);
-    assert_eq!(s.false_positives, 0, "clutter without the marker");
+    // The toys without the marker, with the altitude known (paper 001 starts from the GPS
+    // altitude): neither copy is it. (Without it, the 0.4-scale copy is the marker 2.5 times
+    // as far away, to any camera.)
+    let mut scenario = Scenario::new(ScenarioName::Clutter, camera.clone(), 60, 15.0, 1).unwrap();
+    scenario.marker_present = false;
+    let family = Family::Sectors.build(1.0).unwrap();
+    let scene = scenario.scene(family.as_ref(), 64);
+    let renderer = Renderer::new(camera.clone(), 2);
+    let mut det = Detector::new(family, camera, DetectorParams::default()).unwrap();
+    let mut false_positives = 0;
+    for i in 0..scenario.poses.len() {
+        let (img, _) = scenario.render_frame(i, &renderer, &scene);
+        let pose = &scenario.poses[i];
+        // The camera's height over the ground: its centre in the marker (ground) frame.
+        let height = -(pose.rotation.inverse() * pose.translation).z;
+        det.set_altitude_hint(Some(height));
+        false_positives += usize::from(det.detect(&img.view()).unwrap().detection.is_some());
+    }
+    assert_eq!(false_positives, 0, "clutter without the marker");
 }
 
 #[test]

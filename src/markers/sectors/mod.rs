@@ -8,11 +8,15 @@
 //!   matching ([`atm`]) of the last accepted frame's quarter-frame template in a (w + 2m)²
 //!   region about where the last pose puts the marker, then the profile checker
 //!   ([`search::read_at`]) at the match over zone 2's radii as the pose sizes them.
-//! - **Acquired** (beyond the paper, which needs the GPS altitude): where the fans' straight
-//!   edges meet ([`search::vote_centres`], on a frame reduced to about 320 px wide), then the
-//!   profile checker over all radii at the best peaks.
+//! - **Acquired** (beyond the paper, which needs the GPS altitude): candidate centres where a
+//!   ring crosses zone 1's eight fans ([`rings`], on the half and the quarter frame), then the
+//!   profile checker over all radii at the best of them; where its circles do not read, the
+//!   fans' edges voted for at full resolution about it ([`search::vote_centres`]) put it right
+//!   first.
 //!
-//! Identification: zone 1 about the found centre must cross its eight fans. Keypoints
+//! Identification: zone 1 about the found centre must cross its eight fans, and with the
+//! altitude known the marker's size must agree with it (a smaller copy of the print reads like
+//! the marker farther away). Of several, the largest first. Keypoints
 //! ([`corners`]): the fourteen fan edges' lines from the circles across zone 2, the outer
 //! circle's image from the black slices' outer arcs, and where each edge meets it, with the
 //! centre: fifteen points of known marker coordinates for the shared planar pose.
@@ -50,6 +54,7 @@
 pub mod atm;
 pub mod corners;
 pub mod profile;
+pub mod rings;
 pub mod search;
 
 use std::f64::consts::TAU;
@@ -58,6 +63,7 @@ use nalgebra::{Vector2, Vector3};
 
 use self::atm::{reduce2, reduce4, Matcher};
 use self::corners::{CornerScratch, Corners};
+use self::rings::{ring_centres, RingParams, RingScratch};
 use self::search::{read_at, vote_centres, Found, Peak, ReadScratch, VoteParams, VoteScratch};
 use super::{
     check_positive, Identified, Input, MarkerError, MarkerFamily, NoteValue, Notes, Scratch,
@@ -237,10 +243,31 @@ fn zone2_slice(a: f64) -> usize {
 /// is matched by its middle).
 pub const MAX_TEMPLATE_PX: usize = 160;
 
+/// Zone 1's ring radii on the half frame, its pixels.
+const HALF_RADII: [f64; 2] = [4.0, 6.4];
+/// Zone 1's ring radii on the quarter frame, its pixels.
+const QUARTER_RADII: [f64; 4] = [5.1, 8.2, 13.1, 21.0];
+
+/// Of an acquisition's peaks, the first this many are voted on again at full resolution
+/// when their circles do not read ([`SectorMarker::refine_and_read`]).
+const REFINED_PEAKS: usize = 4;
+/// The side of that vote's window, pixels: a reduced peak's error (a quarter pixel or so is 4
+/// px) and the reach of a small marker's zone 0 and 1 edges about it.
+const REFINE_WINDOW_PX: usize = 64;
+
+/// With the altitude known, a candidate's side over the side the altitude gives a marker seen
+/// from straight above must lie in this range: as small as 0.55 of it (a view 50° off the
+/// nadir, and the candidate's side measured to ±10%), as large as 1.6 (the altitude a little
+/// high, or the marker on a raised pad).
+const ALTITUDE_SCALE: (f64, f64) = (0.55, 1.6);
+
 /// Parameters of the `sectors` family.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SectorParams {
-    /// The search for the fans' meeting point on the quarter frame (acquisition).
+    /// Acquisition's candidate centres: zone 1's rings.
+    pub rings: RingParams,
+    /// The vote for the fans' meeting point, at full resolution about a candidate whose
+    /// circles did not read.
     pub vote: VoteParams,
     /// ATM's search margin, quarter-frame pixels: a (w + 2m)² region about the predicted
     /// centre is searched for the w×w template, m this plus w/8.
@@ -253,6 +280,7 @@ pub struct SectorParams {
 impl Default for SectorParams {
     fn default() -> Self {
         Self {
+            rings: RingParams::default(),
             vote: VoteParams::default(),
             atm_margin_px: 8,
             min_atm_score: 0.5,
@@ -288,8 +316,11 @@ impl SectorSearch {
 #[derive(Clone, Debug, Default)]
 pub struct SectorScratch {
     small: GrayImage,
+    half: GrayImage,
+    rings: RingScratch,
     votes: VoteScratch,
     peaks: Vec<Peak>,
+    fine_peaks: Vec<Peak>,
     read: ReadScratch,
     corners: CornerScratch,
     values: Vec<f64>,
@@ -417,37 +448,86 @@ impl SectorMarker {
         if w < 32 || h < 32 {
             return;
         }
-        // The votes on a frame about 320 pixels wide (the quarter frame from 1280 up, the
-        // half below): markers at one altitude span the same there at any resolution.
-        let k = if w >= 960 { 4 } else { 2 };
-        if k == 4 {
-            reduce4(frame, &mut own.small);
-        } else {
-            reduce2(frame, &mut own.small);
-        }
-        vote_centres(
-            &own.small.view(),
-            &self.params.vote,
-            &mut own.votes,
+        // Zone 1's rings on the half frame (small markers) and the quarter frame (large ones):
+        // radii of 8 and 12.8 px, then 20.5 to 84 px, for markers of about 27 to 560 px.
+        reduce2(frame, &mut own.half);
+        reduce2(&own.half.view(), &mut own.small);
+        own.peaks.clear();
+        let rings = &self.params.rings;
+        ring_centres(
+            &own.half.view(),
+            &HALF_RADII,
+            rings,
+            &mut own.rings,
+            (2.0, 0.5),
             &mut own.peaks,
         );
+        ring_centres(
+            &own.small.view(),
+            &QUARTER_RADII,
+            rings,
+            &mut own.rings,
+            (4.0, 1.5),
+            &mut own.peaks,
+        );
+        own.peaks
+            .sort_unstable_by(|a, b| b.votes.total_cmp(&a.votes));
         let max_radius = 0.5 * w.min(h) as f64;
         let near = |out: &[Found], p: Vector2<f64>| {
             out.iter().any(|f| (f.centre - p).norm() < 0.25 * f.side_px)
         };
         for p in 0..own.peaks.len() {
-            // A reduced pixel's centre, in the frame.
-            let half = 0.5 * (k as f64 - 1.0);
-            let guess = own.peaks[p].at * k as f64 + Vector2::new(half, half);
+            let guess = own.peaks[p].at;
             if near(out, guess) {
                 continue;
             }
-            if let Some(f) = read_at(frame, guess, (8.0, max_radius), &mut own.read) {
+            let found = read_at(frame, guess, (8.0, max_radius), &mut own.read).or_else(|| {
+                (p < REFINED_PEAKS)
+                    .then(|| self.refine_and_read(frame, guess, max_radius, own))
+                    .flatten()
+            });
+            if let Some(f) = found {
                 if !near(out, f.centre) {
                     out.push(f);
                 }
             }
         }
+    }
+
+    /// A peak of the reduced frame's votes whose circles did not read: the votes again at full
+    /// resolution in a small window about it, and the circles read at the best of those. A
+    /// small marker's peak is a reduced pixel or so off (4 px at ÷4), and its zone 2 only a
+    /// few pixels wide: circles that far off its centre leave it.
+    fn refine_and_read(
+        &self,
+        frame: &ImageView<'_, u8>,
+        guess: Vector2<f64>,
+        max_radius: f64,
+        own: &mut SectorScratch,
+    ) -> Option<Found> {
+        let half = REFINE_WINDOW_PX as f64 / 2.0;
+        let x0 = (guess.x - half).round().max(0.0) as usize;
+        let y0 = (guess.y - half).round().max(0.0) as usize;
+        let w = REFINE_WINDOW_PX.min(frame.width().saturating_sub(x0));
+        let h = REFINE_WINDOW_PX.min(frame.height().saturating_sub(y0));
+        let window = frame.roi(x0, y0, w, h).ok()?;
+        let params = VoteParams {
+            reach_px: REFINE_WINDOW_PX / 2,
+            max_peaks: 2,
+            ..self.params.vote
+        };
+        vote_centres(&window, &params, &mut own.votes, &mut own.fine_peaks);
+        let offset = Vector2::new(x0 as f64, y0 as f64);
+        for k in 0..own.fine_peaks.len() {
+            let at = own.fine_peaks[k].at + offset;
+            if (at - guess).norm() > half / 2.0 {
+                continue;
+            }
+            if let Some(f) = read_at(frame, at, (8.0, max_radius), &mut own.read) {
+                return Some(f);
+            }
+        }
+        None
     }
 
     /// Zone 1 about `found`: a circle through it crosses its eight fans, alternately white and
@@ -556,10 +636,21 @@ impl MarkerFamily for SectorMarker {
         scratch: &mut Scratch<SectorScratch>,
         candidate: &Found,
     ) -> Option<Identified<Found>> {
+        // With the altitude known (`--altitude-m`, the autopilot: paper 001 starts from the GPS
+        // altitude), the marker's size must agree with it: a smaller copy of the print (a toy,
+        // a poster) reads like the marker farther away, and only the altitude tells them apart.
+        if let Some(altitude) = scratch.context.altitude_hint_m {
+            let expected = scratch.context.focal_px * self.layout.side_m / altitude;
+            if !(ALTITUDE_SCALE.0..=ALTITUDE_SCALE.1).contains(&(candidate.side_px / expected)) {
+                return None;
+            }
+        }
         self.zone1_reads(&input.gray, candidate, &mut scratch.own)
             .then_some(Identified {
                 candidate: *candidate,
-                score: candidate.reading.wide_ratio,
+                // Of look-alikes that all read as the marker, the largest first: a toy copy
+                // or a poster of the print is smaller than the marker it copies.
+                score: candidate.side_px,
             })
     }
 
