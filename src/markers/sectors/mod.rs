@@ -478,12 +478,20 @@ impl SectorMarker {
         };
         for p in 0..own.peaks.len() {
             let guess = own.peaks[p].at;
+            // A ring in zone 1 (0.15 to 0.30 of the side) bounds zone 2's radii (0.30 to
+            // 0.48): from its own radius to 3.2 times it, with some room.
+            let rho = own.peaks[p].ring_radius;
+            let radii = if rho > 0.0 {
+                ((0.8 * rho).max(8.0), (3.6 * rho).min(max_radius))
+            } else {
+                (8.0, max_radius)
+            };
             if near(out, guess) {
                 continue;
             }
-            let found = read_at(frame, guess, (8.0, max_radius), &mut own.read).or_else(|| {
+            let found = read_at(frame, guess, radii, &mut own.read).or_else(|| {
                 (p < REFINED_PEAKS)
-                    .then(|| self.refine_and_read(frame, guess, max_radius, own))
+                    .then(|| self.refine_and_read(frame, guess, radii, own))
                     .flatten()
             });
             if let Some(f) = found {
@@ -502,7 +510,7 @@ impl SectorMarker {
         &self,
         frame: &ImageView<'_, u8>,
         guess: Vector2<f64>,
-        max_radius: f64,
+        radii: (f64, f64),
         own: &mut SectorScratch,
     ) -> Option<Found> {
         let half = REFINE_WINDOW_PX as f64 / 2.0;
@@ -523,7 +531,7 @@ impl SectorMarker {
             if (at - guess).norm() > half / 2.0 {
                 continue;
             }
-            if let Some(f) = read_at(frame, at, (8.0, max_radius), &mut own.read) {
+            if let Some(f) = read_at(frame, at, radii, &mut own.read) {
                 return Some(f);
             }
         }

@@ -36,7 +36,7 @@ impl Default for RingParams {
         Self {
             min_share: 0.3,
             min_amplitude: 12.0,
-            max_peaks: 8,
+            max_peaks: 5,
         }
     }
 }
@@ -45,6 +45,8 @@ impl Default for RingParams {
 #[derive(Clone, Debug, Default)]
 pub struct RingScratch {
     share: Vec<f32>,
+    /// Per pixel, the radius whose share is `share`'s.
+    radius: Vec<f32>,
     re: Vec<i16>,
     im: Vec<i16>,
     hi: Vec<u8>,
@@ -63,9 +65,9 @@ fn ring_offsets(rho: f64) -> [(isize, isize); RING] {
 }
 
 /// Candidate centres in `frame` for rings of the `radii` (pixels of `frame`), best first,
-/// appended to `out` (not cleared; each peak's `votes` is its share, `directions` 0) with
-/// their places scaled by `scale` and shifted by `shift` (from `frame` to the frame the caller
-/// searches).
+/// appended to `out` (not cleared; each peak's `votes` is its share, `directions` 0,
+/// `ring_radius` its ring's) with their places and radii scaled by `scale` and the places
+/// shifted by `shift` (from `frame` to the frame the caller searches).
 ///
 /// The share is measured against the ring's range rather than its variance (a square wave of
 /// four cycles between two levels scores 1, a sinusoid 0.5, the samples of a noisy ground a few
@@ -82,6 +84,7 @@ pub fn ring_centres(
     let (w, h) = (frame.width(), frame.height());
     let RingScratch {
         share,
+        radius,
         re,
         im,
         hi,
@@ -89,6 +92,8 @@ pub fn ring_centres(
     } = scratch;
     share.clear();
     share.resize(w * h, 0.0);
+    radius.clear();
+    radius.resize(w * h, 0.0);
     // |X₄| of four square cycles between two levels is √32 times their difference.
     let min_range = 2.0 * params.min_amplitude;
     for &rho in radii {
@@ -127,6 +132,7 @@ pub fn ring_centres(
                 lo.iter_mut().zip(v).for_each(|(t, &p)| *t = (*t).min(p));
             }
             let out_row = &mut share[y * w + m..][..n];
+            let radius_row = &mut radius[y * w + m..][..n];
             for x in 0..n {
                 let range = f32::from(hi[x] - lo[x]);
                 if range < min_range {
@@ -136,6 +142,7 @@ pub fn ring_centres(
                 let v = (r * r + i * i) / (32.0 * range * range);
                 if v > out_row[x] {
                     out_row[x] = v;
+                    radius_row[x] = rho as f32;
                 }
             }
         }
@@ -180,6 +187,7 @@ pub fn ring_centres(
                 at: at * scale + Vector2::new(shift, shift),
                 votes: f64::from(v),
                 directions: 0,
+                ring_radius: f64::from(radius[y * w + x]) * scale,
             };
             let k = first + out[first..].partition_point(|p| p.votes >= peak.votes);
             if k < first + params.max_peaks {

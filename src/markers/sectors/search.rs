@@ -34,6 +34,9 @@ pub struct Peak {
     /// Of 16 bins of edge direction (over 180°), how many voted there: a marker's fans meet
     /// from a dozen, a chessboard's corner gathers two.
     pub directions: u32,
+    /// The radius of zone 1's ring that found it ([`super::rings`]), pixels of the frame
+    /// searched; 0 for a vote's peak (no scale known).
+    pub ring_radius: f64,
 }
 
 /// Buffers of [`vote_centres`].
@@ -257,6 +260,7 @@ pub fn vote_centres(
                 at: Vector2::new(sx / s, sy / s),
                 votes: f64::from(v),
                 directions: n_directions,
+                ring_radius: 0.0,
             };
             let at = out.partition_point(|p| p.votes >= peak.votes);
             if at < params.max_peaks {
