@@ -79,6 +79,7 @@ fn sectors(c: &mut Criterion) {
                     &RingParams::default(),
                     &mut rings,
                     (2.0, 0.5),
+                    2,
                     &mut ring_peaks,
                 )
             })
@@ -93,6 +94,7 @@ fn sectors(c: &mut Criterion) {
                     &RingParams::default(),
                     &mut rings,
                     (4.0, 1.5),
+                    1,
                     &mut ring_peaks,
                 )
             })

@@ -460,6 +460,7 @@ impl SectorMarker {
             rings,
             &mut own.rings,
             (2.0, 0.5),
+            2,
             &mut own.peaks,
         );
         ring_centres(
@@ -468,6 +469,7 @@ impl SectorMarker {
             rings,
             &mut own.rings,
             (4.0, 1.5),
+            1,
             &mut own.peaks,
         );
         own.peaks

@@ -67,7 +67,9 @@ fn ring_offsets(rho: f64) -> [(isize, isize); RING] {
 /// Candidate centres in `frame` for rings of the `radii` (pixels of `frame`), best first,
 /// appended to `out` (not cleared; each peak's `votes` is its share, `directions` 0,
 /// `ring_radius` its ring's) with their places and radii scaled by `scale` and the places
-/// shifted by `shift` (from `frame` to the frame the caller searches).
+/// shifted by `shift` (from `frame` to the frame the caller searches). Rings are centred on
+/// every `row_step`-th row only (2 halves the cost; a ring's share falls off slowly about
+/// the marker's centre, so a peak is not lost, only placed a row less finely).
 ///
 /// The share is measured against the ring's range rather than its variance (a square wave of
 /// four cycles between two levels scores 1, a sinusoid 0.5, the samples of a noisy ground a few
@@ -79,8 +81,10 @@ pub fn ring_centres(
     params: &RingParams,
     scratch: &mut RingScratch,
     (scale, shift): (f64, f64),
+    row_step: usize,
     out: &mut Vec<Peak>,
 ) {
+    let row_step = row_step.max(1);
     let (w, h) = (frame.width(), frame.height());
     let RingScratch {
         share,
@@ -111,7 +115,7 @@ pub fn ring_centres(
         im.resize(n, 0);
         hi.resize(n, 0);
         lo.resize(n, 0);
-        for y in m..h - m {
+        for y in (m..h - m).filter(|y| y % row_step == 0) {
             re.fill(0);
             im.fill(0);
             hi.fill(0);
@@ -133,17 +137,21 @@ pub fn ring_centres(
             }
             let out_row = &mut share[y * w + m..][..n];
             let radius_row = &mut radius[y * w + m..][..n];
-            for x in 0..n {
-                let range = f32::from(hi[x] - lo[x]);
-                if range < min_range {
-                    continue;
-                }
-                let (r, i) = (f32::from(re[x]), f32::from(im[x]));
-                let v = (r * r + i * i) / (32.0 * range * range);
-                if v > out_row[x] {
-                    out_row[x] = v;
-                    radius_row[x] = rho as f32;
-                }
+            // Branch-free, so that it runs in vector lanes.
+            let rho = rho as f32;
+            for (((o, rr), (&a, &b)), (&h, &l)) in out_row
+                .iter_mut()
+                .zip(radius_row.iter_mut())
+                .zip(re.iter().zip(im.iter()))
+                .zip(hi.iter().zip(lo.iter()))
+            {
+                let range = f32::from(h - l);
+                let (r, i) = (f32::from(a), f32::from(b));
+                let v = (r * r + i * i) / (32.0 * range * range).max(1.0);
+                let v = if range >= min_range { v } else { 0.0 };
+                let better = v > *o;
+                *o = if better { v } else { *o };
+                *rr = if better { rho } else { *rr };
             }
         }
     }
@@ -240,6 +248,7 @@ mod tests {
             &RingParams::default(),
             &mut RingScratch::default(),
             (1.0, 0.0),
+            1,
             &mut peaks,
         );
         let best = peaks.first().expect("a peak");
