@@ -2,12 +2,15 @@
 //! the GPS altitude at the start): where its straight fan edges meet, then the profile checker
 //! over radii.
 //!
-//! 1. [`vote_centres`]: on the quarter frame, every strong edge pixel on its edge's crest votes
+//! 1. [`vote_centres`]: every strong edge pixel on its edge's crest votes
 //!    along its edge's line (perpendicular to its gradient) out to a reach; the marker's 16
 //!    rays and zone 1's 8 fan edges all run through its centre, which gathers their votes from
 //!    a dozen directions, while a straight edge elsewhere spreads its votes along itself and a
 //!    chessboard's corner gathers two. The local maxima with votes from enough directions,
-//!    most votes first, are the candidate centres.
+//!    most votes first, are the candidate centres. (On a whole quarter frame a photographed
+//!    ground's edges outnumber a small marker's; the family finds its candidates by zone 1's
+//!    rings, [`super::rings`], and votes only in a small full-resolution window about one
+//!    whose circles do not read.)
 //! 2. [`read_at`]: at a candidate, circles of growing radius are read by the profile checker;
 //!    zone 2 is the run of radii whose circles read as the marker (14 sub-profiles, the wide
 //!    white clear of the rest), and its middle gives the scale. The centre is then taken from
