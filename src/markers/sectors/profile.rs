@@ -7,7 +7,7 @@
 //! even fan of look-alike stripes names no direction), and the centre comes from two circles:
 //! each boundary is where a fan edge (a straight ray from the marker's centre) crosses a circle,
 //! so the boundaries of one index on two circles give that edge's line, and the fourteen lines
-//! meet at the centre ([`centre_from_two`]). The paper's own construction (the lines M1M2 and
+//! meet at the centre ([`centre_from_diameters`]). The paper's own construction (the lines M1M2 and
 //! M3M4 through midpoints of chords) assumes the circle is centred already.
 
 use nalgebra::{Matrix2, Vector2};
