@@ -136,3 +136,26 @@ fn blur_and_occlusion() {
     log("Occlusion", &s);
     assert_eq!(s.false_positives, 0, "occlusion");
 }
+
+#[test]
+fn the_tilted_marker_is_read_square_on() {
+    // Seen 20° to 50° from the vertical the circles about the centre leave zone 2; tracked, the
+    // frame is resampled square-on through the last pose first. `oblique` at 640×480 and the
+    // real-ground `oblique-far` (12 m to 9 m away, 30° to 50°, about 60 px) at 1280×720.
+    let s = fly(
+        ScenarioName::Oblique,
+        CameraPreset::Global640.camera().unwrap(),
+        60,
+        true,
+        None,
+    );
+    assert_day_targets("Oblique", &s);
+    let s = fly(
+        ScenarioName::ObliqueFar,
+        CameraPreset::Phantom720.camera().unwrap(),
+        40,
+        true,
+        None,
+    );
+    assert_day_targets("ObliqueFar", &s);
+}

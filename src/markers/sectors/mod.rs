@@ -54,6 +54,7 @@
 pub mod atm;
 pub mod corners;
 pub mod profile;
+pub mod rectify;
 pub mod rings;
 pub mod search;
 
@@ -63,6 +64,7 @@ use nalgebra::{Vector2, Vector3};
 
 use self::atm::{reduce2, reduce4, Matcher};
 use self::corners::{CornerScratch, Corners};
+use self::rectify::Rectifier;
 use self::rings::{ring_centres, RingParams, RingScratch};
 use self::search::{read_at, vote_centres, Found, Peak, ReadScratch, VoteParams, VoteScratch};
 use super::{
@@ -261,6 +263,13 @@ const REFINE_WINDOW_PX: usize = 64;
 /// high, or the marker on a raised pad).
 const ALTITUDE_SCALE: (f64, f64) = (0.55, 1.6);
 
+/// A tracked marker seen more than this far from square-on (its normal against the line of
+/// sight, degrees) is read in the frame resampled square-on through the last pose
+/// ([`rectify`]).
+const RECTIFY_TILT_DEG: f64 = 25.0;
+/// The square-on patch's side, pixels: about the marker's largest projected side, within these.
+const RECTIFIED_PX: (usize, usize) = (96, 256);
+
 /// Parameters of the `sectors` family.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SectorParams {
@@ -288,6 +297,16 @@ impl Default for SectorParams {
     }
 }
 
+/// A marker the profile checker read: where, and in which image (the frame, or the last pose's
+/// square-on patch, [`rectify`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SectorCandidate {
+    /// The reading, in the pixels of the image it was read in.
+    pub found: Found,
+    /// Whether that image is the square-on patch (`SectorScratch`'s rectifier).
+    pub rectified: bool,
+}
+
 /// How the marker was looked for in a frame (the `search` note).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SectorSearch {
@@ -297,6 +316,9 @@ pub enum SectorSearch {
     /// About where the last pose puts it: ATM with the last accepted frame's template, then the
     /// profile checker at its match.
     Tracked,
+    /// About where the last pose puts it, seen steeply: the frame resampled square-on through
+    /// that pose, then the profile checker there.
+    TrackedSquareOn,
     /// Over the whole frame: where the fans meet, then the profile checker over radii.
     Acquired,
 }
@@ -307,6 +329,7 @@ impl SectorSearch {
         match self {
             SectorSearch::None => "none",
             SectorSearch::Tracked => "tracked",
+            SectorSearch::TrackedSquareOn => "tracked_square_on",
             SectorSearch::Acquired => "acquired",
         }
     }
@@ -326,6 +349,7 @@ pub struct SectorScratch {
     values: Vec<f64>,
     subs: Vec<profile::SubProfile>,
     matcher: Matcher,
+    rect: Rectifier,
     /// ATM's template (the quarter frame about the marker in the last accepted frame; empty
     /// for none) and the marker centre's offset from its top-left corner, full pixels.
     template: GrayImage,
@@ -378,7 +402,7 @@ impl SectorMarker {
         camera: &Camera,
         pose: &MarkerToCamera,
         own: &mut SectorScratch,
-    ) -> Option<Found> {
+    ) -> Option<SectorCandidate> {
         let centre = camera.project(&pose.translation)?;
         let half = 0.5 * self.layout.side_m;
         let (mut lo, mut hi) = (f64::MAX, 0.0f64);
@@ -387,16 +411,45 @@ impl SectorMarker {
             let d = 2.0 * (p - centre).norm();
             (lo, hi) = (lo.min(d), hi.max(d));
         }
+        // Seen steeply (the marker's normal over RECTIFY_TILT_DEG from the line of sight):
+        // square-on through the pose.
+        let normal = pose.rotation * Vector3::z();
+        let cos_tilt = normal.dot(&pose.translation.normalize()).abs();
+        if cos_tilt < RECTIFY_TILT_DEG.to_radians().cos() {
+            let n = ((hi * rectify::SPAN).round() as usize).clamp(RECTIFIED_PX.0, RECTIFIED_PX.1);
+            // Room for the largest patch once (no allocation per frame).
+            own.rect.image.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
+            if own.rect.build(camera, pose, self.layout.side_m, n) {
+                own.rect.warp(frame);
+                let s = (n - 1) as f64 / rectify::SPAN;
+                let c = Vector2::new(0.5 * (n - 1) as f64, 0.5 * (n - 1) as f64);
+                let found = read_at(
+                    &own.rect.image.view(),
+                    c,
+                    (0.9 * R2 * s, 1.05 * R3 * s),
+                    &mut own.read,
+                );
+                if let Some(found) = found {
+                    own.search = SectorSearch::TrackedSquareOn;
+                    return Some(SectorCandidate {
+                        found,
+                        rectified: true,
+                    });
+                }
+            }
+        }
         // Zone 2's radii as the pose puts them, a little in from either end (the circles
         // must stay in it for the run).
         let radii = (1.03 * R2 * lo, 0.97 * R3 * hi);
         let guess = self.atm(frame, centre, own);
-        if let Some(g) = guess {
-            if let Some(f) = read_at(frame, g, radii, &mut own.read) {
-                return Some(f);
-            }
-        }
-        read_at(frame, centre, radii, &mut own.read)
+        let found = guess
+            .and_then(|g| read_at(frame, g, radii, &mut own.read))
+            .or_else(|| read_at(frame, centre, radii, &mut own.read))?;
+        own.search = SectorSearch::Tracked;
+        Some(SectorCandidate {
+            found,
+            rectified: false,
+        })
     }
 
     /// ATM: the last template's best match in a (w + 2m)² region of the quarter frame about
@@ -443,7 +496,12 @@ impl SectorMarker {
     }
 
     /// Acquisition: the marker wherever the fans meet in `frame`, into `out`.
-    fn acquire(&self, frame: &ImageView<'_, u8>, own: &mut SectorScratch, out: &mut Vec<Found>) {
+    fn acquire(
+        &self,
+        frame: &ImageView<'_, u8>,
+        own: &mut SectorScratch,
+        out: &mut Vec<SectorCandidate>,
+    ) {
         let (w, h) = (frame.width(), frame.height());
         if w < 32 || h < 32 {
             return;
@@ -475,8 +533,9 @@ impl SectorMarker {
         own.peaks
             .sort_unstable_by(|a, b| b.votes.total_cmp(&a.votes));
         let max_radius = 0.5 * w.min(h) as f64;
-        let near = |out: &[Found], p: Vector2<f64>| {
-            out.iter().any(|f| (f.centre - p).norm() < 0.25 * f.side_px)
+        let near = |out: &[SectorCandidate], p: Vector2<f64>| {
+            out.iter()
+                .any(|c| (c.found.centre - p).norm() < 0.25 * c.found.side_px)
         };
         for p in 0..own.peaks.len() {
             let guess = own.peaks[p].at;
@@ -498,7 +557,10 @@ impl SectorMarker {
             });
             if let Some(f) = found {
                 if !near(out, f.centre) {
-                    out.push(f);
+                    out.push(SectorCandidate {
+                        found: f,
+                        rectified: false,
+                    });
                 }
             }
         }
@@ -589,7 +651,7 @@ impl SectorMarker {
 }
 
 impl MarkerFamily for SectorMarker {
-    type Candidate = Found;
+    type Candidate = SectorCandidate;
     type Scratch = SectorScratch;
 
     fn name(&self) -> &'static str {
@@ -623,13 +685,12 @@ impl MarkerFamily for SectorMarker {
         &self,
         input: &Input<'_>,
         scratch: &mut Scratch<SectorScratch>,
-        out: &mut Vec<Found>,
+        out: &mut Vec<SectorCandidate>,
     ) {
         let frame = &input.gray;
         let own = &mut scratch.own;
         if let (Some(pose), Some(camera)) = (own.last, scratch.context.camera.as_ref()) {
             if let Some(found) = self.track(frame, camera, &pose, own) {
-                own.search = SectorSearch::Tracked;
                 out.push(found);
                 return;
             }
@@ -644,23 +705,38 @@ impl MarkerFamily for SectorMarker {
         &self,
         input: &Input<'_>,
         scratch: &mut Scratch<SectorScratch>,
-        candidate: &Found,
-    ) -> Option<Identified<Found>> {
+        candidate: &SectorCandidate,
+    ) -> Option<Identified<SectorCandidate>> {
+        let own = &mut scratch.own;
+        if candidate.rectified {
+            // Tracked, square-on: its size is the patch's, and the pose it came from agreed
+            // with the altitude.
+            let patch = std::mem::take(&mut own.rect.image);
+            let ok = self.zone1_reads(&patch.view(), &candidate.found, own);
+            own.rect.image = patch;
+            return ok.then_some(Identified {
+                candidate: *candidate,
+                score: f64::MAX,
+            });
+        }
+        let candidate_found = &candidate.found;
         // With the altitude known (`--altitude-m`, the autopilot: paper 001 starts from the GPS
         // altitude), the marker's size must agree with it: a smaller copy of the print (a toy,
         // a poster) reads like the marker farther away, and only the altitude tells them apart.
         if let Some(altitude) = scratch.context.altitude_hint_m {
             let expected = scratch.context.focal_px * self.layout.side_m / altitude;
-            if !(ALTITUDE_SCALE.0..=ALTITUDE_SCALE.1).contains(&(candidate.side_px / expected)) {
+            if !(ALTITUDE_SCALE.0..=ALTITUDE_SCALE.1)
+                .contains(&(candidate_found.side_px / expected))
+            {
                 return None;
             }
         }
-        self.zone1_reads(&input.gray, candidate, &mut scratch.own)
+        self.zone1_reads(&input.gray, candidate_found, &mut scratch.own)
             .then_some(Identified {
                 candidate: *candidate,
                 // Of look-alikes that all read as the marker, the largest first: a toy copy
                 // or a poster of the print is smaller than the marker it copies.
-                score: candidate.side_px,
+                score: candidate_found.side_px,
             })
     }
 
@@ -668,15 +744,29 @@ impl MarkerFamily for SectorMarker {
         &self,
         input: &Input<'_>,
         _camera: &Camera,
-        identified: &Identified<Found>,
+        identified: &Identified<SectorCandidate>,
         scratch: &mut Scratch<SectorScratch>,
         out: &mut Vec<Correspondence>,
     ) -> bool {
         out.clear();
         let own = &mut scratch.own;
-        let found = &identified.candidate;
-        let Some(c) = corners::find(&input.gray, found, &mut own.corners) else {
-            return false;
+        let found = &identified.candidate.found;
+        let c = if identified.candidate.rectified {
+            // Found square-on: the keypoints mapped back into the frame through the patch's
+            // grid.
+            let Some(mut c) = corners::find(&own.rect.image.view(), found, &mut own.corners) else {
+                return false;
+            };
+            c.centre = own.rect.to_frame(c.centre);
+            for p in c.corners.iter_mut() {
+                *p = own.rect.to_frame(*p);
+            }
+            c
+        } else {
+            let Some(c) = corners::find(&input.gray, found, &mut own.corners) else {
+                return false;
+            };
+            c
         };
         out.push(Correspondence {
             marker_m: self.keypoints_m[0],
@@ -689,7 +779,13 @@ impl MarkerFamily for SectorMarker {
             });
         }
         own.corners_found = Some(c);
-        self.cut_template(&input.gray, found, own);
+        if identified.candidate.rectified {
+            // No template from a square-on frame (its ATM would search the frame, not the
+            // patch): the next frame starts from the pose.
+            own.pending.resize(0, 0);
+        } else {
+            self.cut_template(&input.gray, found, own);
+        }
         true
     }
 

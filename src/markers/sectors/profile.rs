@@ -47,13 +47,7 @@ pub fn sample_circle(
     radius: f64,
     out: &mut [f64; SAMPLES],
 ) -> bool {
-    let (w, h) = (frame.width() as f64, frame.height() as f64);
-    if !(radius > 0.0)
-        || centre.x - radius < 0.0
-        || centre.y - radius < 0.0
-        || centre.x + radius > w - 1.0
-        || centre.y + radius > h - 1.0
-    {
+    if !circle_inside(frame, centre, radius) {
         return false;
     }
     for (v, (c, s)) in out.iter_mut().zip(unit_circle()) {
@@ -72,13 +66,7 @@ pub fn coarse_could_read(
     radius: f64,
     min_contrast: f64,
 ) -> bool {
-    let (w, h) = (frame.width() as f64, frame.height() as f64);
-    if !(radius > 0.0)
-        || centre.x - radius < 0.0
-        || centre.y - radius < 0.0
-        || centre.x + radius > w - 1.0
-        || centre.y + radius > h - 1.0
-    {
+    if !circle_inside(frame, centre, radius) {
         return false;
     }
     let mut values = [0.0; SAMPLES / 3];
@@ -106,6 +94,17 @@ pub fn coarse_could_read(
 /// every 3°: 14, or 12 when the narrowest sub-profiles (18.4° face-on, a third of it under a
 /// steep tilt) fall between samples, or 16 where noise splits one.
 pub const COARSE_CHANGES: std::ops::RangeInclusive<usize> = 10..=18;
+
+/// Whether the circle of `radius` about `centre` lies inside `frame` (its samples need no
+/// clamping).
+fn circle_inside(frame: &ImageView<'_, u8>, centre: Vector2<f64>, radius: f64) -> bool {
+    let (w, h) = (frame.width() as f64, frame.height() as f64);
+    radius > 0.0
+        && centre.x - radius >= 0.0
+        && centre.y - radius >= 0.0
+        && centre.x + radius <= w - 1.0
+        && centre.y + radius <= h - 1.0
+}
 
 /// (cos k°, sin k°) for the [`SAMPLES`] angles, computed once.
 fn unit_circle() -> &'static [(f64, f64); SAMPLES] {
