@@ -135,6 +135,7 @@ fn blur_and_occlusion() {
     let s = fly(ScenarioName::Occlusion, camera, 60, true, None);
     log("Occlusion", &s);
     assert_eq!(s.false_positives, 0, "occlusion");
+    assert!(s.recall() >= 0.95, "occlusion: recall {}", s.recall());
 }
 
 #[test]

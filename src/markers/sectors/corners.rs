@@ -179,7 +179,7 @@ fn edge_along(
 }
 
 /// The positive distance along the unit `d` from `c` (inside the conic) to the conic.
-fn meet(conic: &Conic, c: Vector2<f64>, d: Vector2<f64>) -> Option<f64> {
+pub(super) fn meet(conic: &Conic, c: Vector2<f64>, d: Vector2<f64>) -> Option<f64> {
     let (p, q) = (Vector3::new(c.x, c.y, 1.0), Vector3::new(d.x, d.y, 0.0));
     let (a, b, k) = (
         q.dot(&(conic.q * q)),

@@ -53,6 +53,7 @@
 
 pub mod atm;
 pub mod corners;
+pub mod partial;
 pub mod profile;
 pub mod rectify;
 pub mod rings;
@@ -64,6 +65,7 @@ use nalgebra::{Vector2, Vector3};
 
 use self::atm::{reduce2, reduce4, Matcher};
 use self::corners::{CornerScratch, Corners};
+use self::partial::{Partial, PartialScratch};
 use self::rectify::Rectifier;
 use self::rings::{ring_centres, RingParams, RingScratch};
 use self::search::{read_at, vote_centres, Found, Peak, ReadScratch, VoteParams, VoteScratch};
@@ -305,6 +307,8 @@ pub struct SectorCandidate {
     pub found: Found,
     /// Whether that image is the square-on patch (`SectorScratch`'s rectifier).
     pub rectified: bool,
+    /// Whether it was read in part ([`partial`]): its keypoints are the scratch's.
+    pub partial: bool,
 }
 
 /// How the marker was looked for in a frame (the `search` note).
@@ -319,6 +323,9 @@ pub enum SectorSearch {
     /// About where the last pose puts it, seen steeply: the frame resampled square-on through
     /// that pose, then the profile checker there.
     TrackedSquareOn,
+    /// About where the last pose puts it, partly hidden or partly out of the frame: the fan
+    /// edges found square-on near where the layout puts them.
+    TrackedPartial,
     /// Over the whole frame: where the fans meet, then the profile checker over radii.
     Acquired,
 }
@@ -330,6 +337,7 @@ impl SectorSearch {
             SectorSearch::None => "none",
             SectorSearch::Tracked => "tracked",
             SectorSearch::TrackedSquareOn => "tracked_square_on",
+            SectorSearch::TrackedPartial => "tracked_partial",
             SectorSearch::Acquired => "acquired",
         }
     }
@@ -350,6 +358,11 @@ pub struct SectorScratch {
     subs: Vec<profile::SubProfile>,
     matcher: Matcher,
     rect: Rectifier,
+    partial: PartialScratch,
+    partial_found: Option<Partial>,
+    /// This frame's second round: the tracked reading gave no pose, so straight to the
+    /// partial reading.
+    only_partial: bool,
     /// ATM's template (the quarter frame about the marker in the last accepted frame; empty
     /// for none) and the marker centre's offset from its top-left corner, full pixels.
     template: GrayImage,
@@ -411,6 +424,9 @@ impl SectorMarker {
             let d = 2.0 * (p - centre).norm();
             (lo, hi) = (lo.min(d), hi.max(d));
         }
+        if own.only_partial {
+            return self.track_partial(frame, camera, pose, hi, own);
+        }
         // Seen steeply (the marker's normal over RECTIFY_TILT_DEG from the line of sight):
         // square-on through the pose.
         let normal = pose.rotation * Vector3::z();
@@ -419,7 +435,8 @@ impl SectorMarker {
             let n = ((hi * rectify::SPAN).round() as usize).clamp(RECTIFIED_PX.0, RECTIFIED_PX.1);
             // Room for the largest patch once (no allocation per frame).
             own.rect.image.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
-            if own.rect.build(camera, pose, self.layout.side_m, n) {
+            own.rect.valid.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
+            if own.rect.build(camera, pose, self.layout.side_m, n, false) {
                 own.rect.warp(frame);
                 let s = (n - 1) as f64 / rectify::SPAN;
                 let c = Vector2::new(0.5 * (n - 1) as f64, 0.5 * (n - 1) as f64);
@@ -434,6 +451,7 @@ impl SectorMarker {
                     return Some(SectorCandidate {
                         found,
                         rectified: true,
+                        partial: false,
                     });
                 }
             }
@@ -444,11 +462,55 @@ impl SectorMarker {
         let guess = self.atm(frame, centre, own);
         let found = guess
             .and_then(|g| read_at(frame, g, radii, &mut own.read))
-            .or_else(|| read_at(frame, centre, radii, &mut own.read))?;
-        own.search = SectorSearch::Tracked;
+            .or_else(|| read_at(frame, centre, radii, &mut own.read));
+        if let Some(found) = found {
+            own.search = SectorSearch::Tracked;
+            return Some(SectorCandidate {
+                found,
+                rectified: false,
+                partial: false,
+            });
+        }
+        self.track_partial(frame, camera, pose, hi, own)
+    }
+
+    /// The marker about where `pose` puts it (`hi` pixels across at most), partly hidden or
+    /// partly out of the frame: its fan edges found square-on one by one ([`partial`]).
+    fn track_partial(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        hi: f64,
+        own: &mut SectorScratch,
+    ) -> Option<SectorCandidate> {
+        let n = ((hi * rectify::SPAN).round() as usize).clamp(RECTIFIED_PX.0, RECTIFIED_PX.1);
+        own.rect.image.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
+        own.rect.valid.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
+        if !own.rect.build(camera, pose, self.layout.side_m, n, true) {
+            return None;
+        }
+        own.rect.warp(frame);
+        let s = (n - 1) as f64 / rectify::SPAN;
+        let c = Vector2::new(0.5 * (n - 1) as f64, 0.5 * (n - 1) as f64);
+        let read = partial::read(
+            &own.rect.image.view(),
+            &own.rect.valid.view(),
+            c,
+            s,
+            &mut own.partial,
+        )?;
+        own.partial_found = Some(read);
+        own.search = SectorSearch::TrackedPartial;
         Some(SectorCandidate {
-            found,
-            rectified: false,
+            found: Found {
+                centre: read.centre,
+                radius: PROFILE_RADIUS * s,
+                side_px: s,
+                reading: profile::Reading::default(),
+            },
+            rectified: true,
+            partial: true,
         })
     }
 
@@ -560,6 +622,7 @@ impl SectorMarker {
                     out.push(SectorCandidate {
                         found: f,
                         rectified: false,
+                        partial: false,
                     });
                 }
             }
@@ -679,6 +742,8 @@ impl MarkerFamily for SectorMarker {
         own.search = SectorSearch::None;
         own.atm_score = None;
         own.corners_found = None;
+        own.partial_found = None;
+        own.only_partial = false;
     }
 
     fn candidates(
@@ -708,6 +773,14 @@ impl MarkerFamily for SectorMarker {
         candidate: &SectorCandidate,
     ) -> Option<Identified<SectorCandidate>> {
         let own = &mut scratch.own;
+        if candidate.partial {
+            // Tracked, its edges found one by one where the last pose put them (zone 1 may be
+            // the part hidden); the reprojection check judges it.
+            return Some(Identified {
+                candidate: *candidate,
+                score: f64::MAX,
+            });
+        }
         if candidate.rectified {
             // Tracked, square-on: its size is the patch's, and the pose it came from agreed
             // with the altitude.
@@ -751,6 +824,31 @@ impl MarkerFamily for SectorMarker {
         out.clear();
         let own = &mut scratch.own;
         let found = &identified.candidate.found;
+        if identified.candidate.partial {
+            let Some(read) = own.partial_found else {
+                return false;
+            };
+            out.push(Correspondence {
+                marker_m: self.keypoints_m[0],
+                image_px: own.rect.to_frame(read.centre),
+            });
+            // The corners in view (a corner beyond the frame's edge is the lines' and the
+            // circle's extrapolation, not seen).
+            let (w, h) = (input.gray.width() as f64, input.gray.height() as f64);
+            for (m, p) in self.keypoints_m[1..].iter().zip(&read.corners) {
+                let Some(p) = p.map(|p| own.rect.to_frame(p)) else {
+                    continue;
+                };
+                if p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0 {
+                    out.push(Correspondence {
+                        marker_m: *m,
+                        image_px: p,
+                    });
+                }
+            }
+            own.pending.resize(0, 0);
+            return out.len() > partial::MIN_EDGES;
+        }
         let c = if identified.candidate.rectified {
             // Found square-on: the keypoints mapped back into the frame through the patch's
             // grid.
@@ -787,6 +885,19 @@ impl MarkerFamily for SectorMarker {
             self.cut_template(&input.gray, found, own);
         }
         true
+    }
+
+    fn widen_search(&self, scratch: &mut Scratch<SectorScratch>) -> bool {
+        // A tracked reading whose keypoints or pose failed (the outer circle cut by an occluder
+        // or the frame's edge): once more, reading the fan edges one by one.
+        let own = &mut scratch.own;
+        let again = !own.only_partial
+            && matches!(
+                own.search,
+                SectorSearch::Tracked | SectorSearch::TrackedSquareOn
+            );
+        own.only_partial |= again;
+        again
     }
 
     fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch<SectorScratch>) {

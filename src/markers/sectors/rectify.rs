@@ -29,14 +29,26 @@ pub struct Rectifier {
     /// The resampled patch, `n`×`n`: pixel (c, r) at marker ((c / (n − 1) − ½)·SPAN·S,
     /// (½ − r / (n − 1))·SPAN·S).
     pub image: GrayImage,
+    /// Per pixel of `image`, 255 where it comes from inside the frame, 0 where from outside
+    /// (only a patch built with `outside_ok` has any).
+    pub valid: GrayImage,
 }
 
 impl Rectifier {
     /// Sets up an `n`×`n` patch of the marker of side `side_m` at `pose` through `camera`;
-    /// false when a node does not project or falls outside the frame.
-    pub fn build(&mut self, camera: &Camera, pose: &MarkerToCamera, side_m: f64, n: usize) -> bool {
+    /// false when a node does not project, or falls outside the frame unless `outside_ok`
+    /// (the patch then marks what it could not see, [`Self::valid`]).
+    pub fn build(
+        &mut self,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        side_m: f64,
+        n: usize,
+        outside_ok: bool,
+    ) -> bool {
         self.n = n.max(2);
         self.nodes.clear();
+        self.nodes.reserve((GRID + 1) * (GRID + 1));
         let span = SPAN * side_m;
         let (w, h) = (camera.width() as f64, camera.height() as f64);
         for j in 0..=GRID {
@@ -48,7 +60,8 @@ impl Rectifier {
                 let Some(p) = camera.project(&pose.apply(&Vector3::new(x, y, 0.0))) else {
                     return false;
                 };
-                if !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0) {
+                let inside = p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0;
+                if !(inside || outside_ok) {
                     return false;
                 }
                 self.nodes.push(p);
@@ -80,10 +93,14 @@ impl Rectifier {
     pub fn warp(&mut self, frame: &ImageView<'_, u8>) {
         let n = self.n;
         self.image.resize(n, n);
+        self.valid.resize(n, n);
+        let (w, h) = (frame.width() as f64, frame.height() as f64);
         for r in 0..n {
             for c in 0..n {
                 let p = self.to_frame(Vector2::new(c as f64, r as f64));
+                let inside = p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0;
                 self.image.row_mut(r)[c] = sample_bilinear(frame, p.x, p.y).round() as u8;
+                self.valid.row_mut(r)[c] = if inside { 255 } else { 0 };
             }
         }
     }
