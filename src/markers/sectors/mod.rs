@@ -7,7 +7,10 @@
 //! - **Tracked** (after a frame whose pose was accepted): paper 001's adaptive template
 //!   matching ([`atm`]) of the last accepted frame's quarter-frame template in a (w + 2m)²
 //!   region about where the last pose puts the marker, then the profile checker
-//!   ([`search::read_at`]) at the match over zone 2's radii as the pose sizes them.
+//!   ([`search::read_at`]) at the match over zone 2's radii as the pose sizes them. Seen more
+//!   than 25° from square-on, the frame is first resampled square-on through the last pose
+//!   ([`rectify`]); partly hidden or partly out of the frame, the fan edges are found there one
+//!   by one ([`partial`]).
 //! - **Acquired** (beyond the paper, which needs the GPS altitude): candidate centres where a
 //!   ring crosses zone 1's eight fans ([`rings`], on the half and the quarter frame), then the
 //!   profile checker over all radii at the best of them; where its circles do not read, the
