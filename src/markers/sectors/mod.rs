@@ -329,7 +329,8 @@ pub enum SectorSearch {
     /// About where the last pose puts it, partly hidden or partly out of the frame: the fan
     /// edges found square-on near where the layout puts them.
     TrackedPartial,
-    /// Over the whole frame: where the fans meet, then the profile checker over radii.
+    /// Over the whole frame: where rings cross zone 1's fans, then the profile checker over
+    /// radii.
     Acquired,
 }
 
@@ -395,7 +396,13 @@ impl SectorMarker {
     /// The family for a marker of side `side_m` metres.
     pub fn new(side_m: f64, params: SectorParams) -> Result<Self, MarkerError> {
         check_positive("side_m", side_m)?;
-        check_positive("min_atm_score", params.min_atm_score + 1.0)?;
+        if !(-1.0..=1.0).contains(&params.min_atm_score) {
+            return Err(MarkerError::Invalid {
+                name: "min_atm_score",
+                value: params.min_atm_score,
+                must: "a correlation coefficient, in [-1, 1]",
+            });
+        }
         let layout = SectorLayout { side_m };
         Ok(Self {
             layout,
@@ -435,14 +442,7 @@ impl SectorMarker {
         let normal = pose.rotation * Vector3::z();
         let cos_tilt = normal.dot(&pose.translation.normalize()).abs();
         if cos_tilt < RECTIFY_TILT_DEG.to_radians().cos() {
-            let n = ((hi * rectify::SPAN).round() as usize).clamp(RECTIFIED_PX.0, RECTIFIED_PX.1);
-            // Room for the largest patch once (no allocation per frame).
-            own.rect.image.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
-            own.rect.valid.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
-            if own.rect.build(camera, pose, self.layout.side_m, n, false) {
-                own.rect.warp(frame);
-                let s = (n - 1) as f64 / rectify::SPAN;
-                let c = Vector2::new(0.5 * (n - 1) as f64, 0.5 * (n - 1) as f64);
+            if let Some((c, s)) = self.square_on(frame, camera, pose, hi, false, own) {
                 let found = read_at(
                     &own.rect.image.view(),
                     c,
@@ -477,6 +477,33 @@ impl SectorMarker {
         self.track_partial(frame, camera, pose, hi, own)
     }
 
+    /// `frame` resampled square-on through `pose` into the rectifier's patch (about `hi`
+    /// pixels wide, the marker's largest projected side; see [`Rectifier::build`] for
+    /// `outside_ok`): the patch's centre and its pixels to the marker's side.
+    fn square_on(
+        &self,
+        frame: &ImageView<'_, u8>,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+        hi: f64,
+        outside_ok: bool,
+        own: &mut SectorScratch,
+    ) -> Option<(Vector2<f64>, f64)> {
+        let n = ((hi * rectify::SPAN).round() as usize).clamp(RECTIFIED_PX.0, RECTIFIED_PX.1);
+        // Room for the largest patch once (no allocation per frame).
+        own.rect.image.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
+        own.rect.valid.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
+        if !own
+            .rect
+            .build(camera, pose, self.layout.side_m, n, outside_ok)
+        {
+            return None;
+        }
+        own.rect.warp(frame);
+        let mid = 0.5 * (n - 1) as f64;
+        Some((Vector2::new(mid, mid), (n - 1) as f64 / rectify::SPAN))
+    }
+
     /// The marker about where `pose` puts it (`hi` pixels across at most), partly hidden or
     /// partly out of the frame: its fan edges found square-on one by one ([`partial`]).
     fn track_partial(
@@ -487,15 +514,7 @@ impl SectorMarker {
         hi: f64,
         own: &mut SectorScratch,
     ) -> Option<SectorCandidate> {
-        let n = ((hi * rectify::SPAN).round() as usize).clamp(RECTIFIED_PX.0, RECTIFIED_PX.1);
-        own.rect.image.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
-        own.rect.valid.reserve(RECTIFIED_PX.1, RECTIFIED_PX.1);
-        if !own.rect.build(camera, pose, self.layout.side_m, n, true) {
-            return None;
-        }
-        own.rect.warp(frame);
-        let s = (n - 1) as f64 / rectify::SPAN;
-        let c = Vector2::new(0.5 * (n - 1) as f64, 0.5 * (n - 1) as f64);
+        let (c, s) = self.square_on(frame, camera, pose, hi, true, own)?;
         let read = partial::read(
             &own.rect.image.view(),
             &own.rect.valid.view(),
@@ -560,7 +579,8 @@ impl SectorMarker {
         })
     }
 
-    /// Acquisition: the marker wherever the fans meet in `frame`, into `out`.
+    /// Acquisition: the marker wherever zone 1's rings and the circles find it in `frame`,
+    /// into `out`.
     fn acquire(
         &self,
         frame: &ImageView<'_, u8>,
