@@ -121,7 +121,9 @@ pub fn find(
         for t in RAY_FRACTIONS {
             let a = (a0 + t * span).to_radians();
             let u = Vector2::new(a.cos(), -a.sin());
-            if let Some(p) = edge_along(frame, (w, h), c, u, found.radius, reach, threshold) {
+            let inside =
+                |p: Vector2<f64>| p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0;
+            if let Some(p) = edge_along(frame, inside, c, u, found.radius, reach, threshold) {
                 edge.push(p);
             }
         }
@@ -147,10 +149,11 @@ pub fn find(
 }
 
 /// Where the ray from `c` along `u`, starting dark at `start` pixels out, first reaches
-/// `threshold` (interpolated between steps), before `reach` pixels and inside the frame.
-fn edge_along(
+/// `threshold` (interpolated between steps), before `reach` pixels and where `seen` (the frame,
+/// or the part of a patch in view).
+pub(super) fn edge_along(
     frame: &ImageView<'_, u8>,
-    (w, h): (f64, f64),
+    seen: impl Fn(Vector2<f64>) -> bool,
     c: Vector2<f64>,
     u: Vector2<f64>,
     start: f64,
@@ -159,8 +162,7 @@ fn edge_along(
 ) -> Option<Vector2<f64>> {
     let at = |t: f64| -> Option<f64> {
         let p = c + t * u;
-        (p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0)
-            .then(|| sample_bilinear(frame, p.x, p.y))
+        seen(p).then(|| sample_bilinear(frame, p.x, p.y))
     };
     let (mut t, mut prev) = (start, at(start)?);
     if prev >= threshold {

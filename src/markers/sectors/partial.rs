@@ -8,7 +8,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 
-use super::corners::meet;
+use super::corners::{edge_along, meet};
 use super::profile::SAMPLES;
 use super::{SectorLayout, R2, R3, SUB_PROFILES};
 use crate::geometry::conic::Conic;
@@ -188,26 +188,12 @@ pub fn read(
         let (a0, a1) = (SectorLayout::boundary_deg(n), SectorLayout::boundary_deg(m));
         let span = (a1 - a0).rem_euclid(360.0);
         for t in [0.25, 0.5, 0.75] {
-            let deg = a0 + t * span;
-            let mut r = 0.5 * (R2 + R3) * s;
-            let mut prev: Option<f64> = None;
-            while r < 0.6 * s {
-                let p = at(centre, r, deg);
-                if !seen(p) {
-                    break;
-                }
-                let v = sample_bilinear(patch, p.x, p.y);
-                if let Some(u) = prev {
-                    if u < threshold && v >= threshold {
-                        let f = (threshold - u) / (v - u);
-                        edge.push(at(centre, r - 0.5 + 0.5 * f, deg));
-                        break;
-                    }
-                } else if v >= threshold {
-                    break;
-                }
-                prev = Some(v);
-                r += 0.5;
+            let a = (a0 + t * span).to_radians();
+            let u = Vector2::new(a.cos(), -a.sin());
+            // Out from mid zone 2, its last step short of 0.6 of the side.
+            let start = 0.5 * (R2 + R3) * s;
+            if let Some(p) = edge_along(patch, seen, centre, u, start, 0.6 * s - 0.5, threshold) {
+                edge.push(p);
             }
         }
     }

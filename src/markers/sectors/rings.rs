@@ -13,7 +13,7 @@
 
 use nalgebra::Vector2;
 
-use super::search::Peak;
+use super::search::{insert_best, is_local_max, Peak};
 use crate::image::ImageView;
 
 /// Samples on a ring.
@@ -163,17 +163,7 @@ pub fn ring_centres(
             if v < params.min_share {
                 continue;
             }
-            let mut is_max = true;
-            'n: for ny in y - 2..=y + 2 {
-                for nx in x - 2..=x + 2 {
-                    let u = share[ny * w + nx];
-                    if u > v || (u == v && (ny, nx) < (y, x)) {
-                        is_max = false;
-                        break 'n;
-                    }
-                }
-            }
-            if !is_max {
+            if !is_local_max(share, w, x, y) {
                 continue;
             }
             // The place: the share's centroid over the 3×3 (above the floor).
@@ -197,11 +187,7 @@ pub fn ring_centres(
                 directions: 0,
                 ring_radius: f64::from(radius[y * w + x]) * scale,
             };
-            let k = first + out[first..].partition_point(|p| p.votes >= peak.votes);
-            if k < first + params.max_peaks {
-                out.insert(k, peak);
-                out.truncate(first + params.max_peaks);
-            }
+            insert_best(out, first, peak, params.max_peaks);
         }
     }
 }

@@ -235,19 +235,8 @@ pub fn vote_centres(
             if v <= 0.0 {
                 continue;
             }
-            let mut is_max = true;
-            'n: for ny in y - 2..=y + 2 {
-                for nx in x - 2..=x + 2 {
-                    let u = votes[ny * w + nx];
-                    // Ties broken toward the first in raster order.
-                    if u > v || (u == v && (ny, nx) < (y, x)) {
-                        is_max = false;
-                        break 'n;
-                    }
-                }
-            }
             let n_directions = spread[y * w + x].count_ones();
-            if !is_max || n_directions < params.min_directions {
+            if !is_local_max(votes, w, x, y) || n_directions < params.min_directions {
                 continue;
             }
             let (mut sx, mut sy, mut s) = (0.0f64, 0.0f64, 0.0f64);
@@ -265,12 +254,29 @@ pub fn vote_centres(
                 directions: n_directions,
                 ring_radius: 0.0,
             };
-            let at = out.partition_point(|p| p.votes >= peak.votes);
-            if at < params.max_peaks {
-                out.insert(at, peak);
-                out.truncate(params.max_peaks);
-            }
+            insert_best(out, 0, peak, params.max_peaks);
         }
+    }
+}
+
+/// Whether `map[y·w + x]` is the largest over its 5×5 neighbourhood (which must lie inside
+/// the map), ties broken toward the first in raster order.
+pub(super) fn is_local_max(map: &[f32], w: usize, x: usize, y: usize) -> bool {
+    let v = map[y * w + x];
+    (y - 2..=y + 2).all(|ny| {
+        (x - 2..=x + 2).all(|nx| {
+            let u = map[ny * w + nx];
+            !(u > v || (u == v && (ny, nx) < (y, x)))
+        })
+    })
+}
+
+/// Inserts `peak` into `out[first..]`, kept most votes first and at most `max` long.
+pub(super) fn insert_best(out: &mut Vec<Peak>, first: usize, peak: Peak, max: usize) {
+    let k = first + out[first..].partition_point(|p| p.votes >= peak.votes);
+    if k < first + max {
+        out.insert(k, peak);
+        out.truncate(first + max);
     }
 }
 
