@@ -7,6 +7,9 @@
 //! frame without the marker, so the whole frame is searched); the spread across frames
 //! (median, p90, worst; each frame's own median of repeated runs) is printed.
 //!
+//! At night (1280×1024, the `night-fisheye` flight) the night path's stages and the family
+//! end to end by the night path and by the day path.
+//!
 //!   cargo bench --bench sectors
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -16,12 +19,15 @@ use std::time::Instant;
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::image::{sample_bilinear, GrayImage};
 use touchdown::markers::sectors::atm::{reduce2, reduce4, Matcher};
+use touchdown::markers::sectors::night::{
+    binarise, binarise_local, segment, threshold_of, NightScratch,
+};
 use touchdown::markers::sectors::rings::{ring_centres, RingParams, RingScratch};
 use touchdown::markers::sectors::search::{
     read_at, vote_centres, ReadScratch, VoteParams, VoteScratch,
 };
 use touchdown::markers::sectors::SectorLayout;
-use touchdown::markers::Family;
+use touchdown::markers::{Family, FamilyOptions, LightMode};
 use touchdown::sim::photo::GroundLibrary;
 use touchdown::sim::photo::GroundPhoto;
 use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
@@ -50,6 +56,7 @@ fn frame(photo: Option<&GrayImage>) -> GrayImage {
 }
 
 fn sectors(c: &mut Criterion) {
+    night_stages(c);
     let library = GroundLibrary::locate(None).expect("data/ground");
     let photos: Vec<(&str, GrayImage)> = ["gimp_rock.png", "mate_dune.jpg", "gimp_brick.png"]
         .iter()
@@ -158,6 +165,40 @@ fn sectors(c: &mut Criterion) {
     g.finish();
 }
 
+/// The night path's stages on a 1280×1024 `night-fisheye` frame halved (640×512): the
+/// threshold from the histogram, the ratio to the local mean, and the segmentation (the
+/// hit-and-miss cleaning, the dilation, the components).
+fn night_stages(c: &mut Criterion) {
+    let camera = CameraPreset::Fisheye1280.camera().unwrap();
+    let scenario = Scenario::new(ScenarioName::NightFisheye, camera.clone(), 40, 15.0, 1).unwrap();
+    let family = Family::Sectors.build(1.0).unwrap();
+    let scene = scenario.scene(family.as_ref(), 1024);
+    let renderer = Renderer::new(camera, 1);
+    let frame = scenario.render_frame(20, &renderer, &scene).0;
+    let mut half = GrayImage::new(0, 0);
+    reduce2(&frame.view(), &mut half);
+    let mut night = NightScratch::default();
+    let mut g = c.benchmark_group("sectors_night");
+    g.bench_function("reduce2_1280x1024", |b| {
+        let mut out = GrayImage::new(0, 0);
+        b.iter(|| reduce2(black_box(&frame.view()), &mut out))
+    });
+    g.bench_function("histogram_threshold_640x512", |b| {
+        b.iter(|| {
+            let t = threshold_of(black_box(&half.view()), 0, &mut night);
+            binarise(&half.view(), t, &mut night);
+        })
+    });
+    g.bench_function("local_threshold_640x512", |b| {
+        b.iter(|| binarise_local(black_box(&half.view()), 31, 1.3, 6, &mut night))
+    });
+    g.bench_function("segment_640x512", |b| {
+        binarise_local(&half.view(), 31, 1.3, 6, &mut night);
+        b.iter(|| segment(1, 24, &mut night))
+    });
+    g.finish();
+}
+
 /// Frames of a flight at 1280×720 rendered for the family bench, and how many of them.
 const FLIGHT_FRAMES: usize = 16;
 /// Runs of each timed frame (its median is the frame's time).
@@ -167,33 +208,98 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-/// The family end to end, per frame: tracked and acquired.
+/// The family end to end, per frame: tracked and acquired; by day at 1280×720, and at night
+/// (`night-fisheye`, 1280×1024 through the 140° fisheye) by the night path and, for
+/// comparison, the day path.
 fn family(_c: &mut Criterion) {
     let library = GroundLibrary::locate(None).expect("data/ground");
-    let camera = CameraPreset::Phantom720.camera().unwrap();
-    let renderer = Renderer::new(camera.clone(), 1);
-    let scenes: [(&str, ScenarioName, Option<&str>, bool); 5] = [
-        ("landing-day", ScenarioName::LandingDay, None, true),
-        ("hover-moving", ScenarioName::HoverMoving, None, true),
+    let day = CameraPreset::Phantom720;
+    let fisheye = CameraPreset::Fisheye1280;
+    type SceneRow<'a> = (
+        &'a str,
+        ScenarioName,
+        Option<&'a str>,
+        bool,
+        CameraPreset,
+        LightMode,
+    );
+    let scenes: [SceneRow; 8] = [
+        (
+            "landing-day",
+            ScenarioName::LandingDay,
+            None,
+            true,
+            day,
+            LightMode::Day,
+        ),
+        (
+            "hover-moving",
+            ScenarioName::HoverMoving,
+            None,
+            true,
+            day,
+            LightMode::Day,
+        ),
         (
             "hover-moving_gimp_rock",
             ScenarioName::HoverMoving,
             Some("gimp_rock.png"),
             true,
+            day,
+            LightMode::Day,
         ),
         (
             "hover-moving_mate_dune",
             ScenarioName::HoverMoving,
             Some("mate_dune.jpg"),
             true,
+            day,
+            LightMode::Day,
         ),
-        ("empty", ScenarioName::Empty, None, false),
+        (
+            "empty",
+            ScenarioName::Empty,
+            None,
+            false,
+            day,
+            LightMode::Day,
+        ),
+        (
+            "night-fisheye_night",
+            ScenarioName::NightFisheye,
+            None,
+            true,
+            fisheye,
+            LightMode::Night,
+        ),
+        (
+            "night-fisheye_day-path",
+            ScenarioName::NightFisheye,
+            None,
+            true,
+            fisheye,
+            LightMode::Day,
+        ),
+        (
+            "night-fisheye_empty",
+            ScenarioName::NightFisheye,
+            None,
+            false,
+            fisheye,
+            LightMode::Night,
+        ),
     ];
-    let blank = GrayImage::from_fn(camera.width(), camera.height(), |_, _| 128);
-    for (label, name, photo, marker) in scenes {
+    for (label, name, photo, marker, preset, light) in scenes {
+        let camera = preset.camera().unwrap();
+        let renderer = Renderer::new(camera.clone(), 1);
+        let blank = GrayImage::from_fn(camera.width(), camera.height(), |_, _| 128);
         let mut scenario = Scenario::new(name, camera.clone(), FLIGHT_FRAMES, 15.0, 1).unwrap();
         scenario.marker_present = marker;
-        let family = Family::Sectors.build(1.0).unwrap();
+        let options = FamilyOptions {
+            light,
+            ..FamilyOptions::default()
+        };
+        let family = Family::Sectors.build_with(1.0, &options).unwrap();
         let mut scene = scenario.scene(family.as_ref(), 1024);
         if let Some(p) = photo {
             scene.ground_photo = Some(GroundPhoto::new(&library.load(p).unwrap(), 0.005));
@@ -235,8 +341,10 @@ fn family(_c: &mut Criterion) {
         };
         let n = (FLIGHT_FRAMES - 1) * RUNS;
         eprintln!(
-            "sectors/{label}_1280x720: per frame ms tracked {} ({found_tracked}/{n} found); \
+            "sectors/{label}_{}x{}: per frame ms tracked {} ({found_tracked}/{n} found); \
              acquired {} ({found_acquired}/{n} found)",
+            camera.width(),
+            camera.height(),
             spread(&tracked),
             spread(&acquired)
         );

@@ -7,7 +7,7 @@ use std::cell::Cell;
 
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::image::{BayerPattern, FrameView, GrayImage, RgbImage};
-use touchdown::markers::Family;
+use touchdown::markers::{Family, FamilyOptions, LightMode};
 use touchdown::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
 
 struct Counting;
@@ -65,11 +65,21 @@ fn frames(family: Family) -> Vec<GrayImage> {
 
 #[test]
 fn a_warm_detector_allocates_nothing_per_frame() {
-    for family in [
-        Family::Square,
-        Family::Concentric,
-        Family::Helipad,
-        Family::Sectors,
+    let night = FamilyOptions {
+        light: LightMode::Night,
+        ..FamilyOptions::default()
+    };
+    // Sectors by day and by paper 001's night path, whatever the clock says.
+    let day = FamilyOptions {
+        light: LightMode::Day,
+        ..FamilyOptions::default()
+    };
+    for (family, options) in [
+        (Family::Square, FamilyOptions::default()),
+        (Family::Concentric, FamilyOptions::default()),
+        (Family::Helipad, FamilyOptions::default()),
+        (Family::Sectors, day),
+        (Family::Sectors, night),
     ] {
         let frames = frames(family);
         // The same frames in colour (each gray value on all three channels) and as mosaics.
@@ -79,7 +89,7 @@ fn a_warm_detector_allocates_nothing_per_frame() {
             .collect();
         let camera = CameraPreset::Global640.camera().unwrap();
         let mut detector = Detector::new(
-            family.build(1.0).unwrap(),
+            family.build_with(1.0, &options).unwrap(),
             camera,
             DetectorParams::default(),
         )
@@ -112,14 +122,16 @@ fn a_warm_detector_allocates_nothing_per_frame() {
         }
         assert!(
             found >= frames.len() / 2,
-            "{}: found in {found} of {} frames",
+            "{} {:?}: found in {found} of {} frames",
             family.name(),
+            options.light,
             frames.len()
         );
         assert!(
             counted.is_empty(),
-            "{}: allocations (frame, count) on the second round: {counted:?}",
-            family.name()
+            "{} {:?}: allocations (frame, count) on the second round: {counted:?}",
+            family.name(),
+            options.light
         );
     }
 }

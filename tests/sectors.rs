@@ -1,7 +1,9 @@
 //! The `sectors` family (paper 001's fan marker) on rendered flights: found and measured on the
 //! day flights (centre, direction and pose within the targets), over photographed
 //! ground too; no marker on empty ground and none taken among the clutter flight's toy copies
-//! (a half copy and a 0.4-scale copy of the print beside it).
+//! (a half copy and a 0.4-scale copy of the print beside it). At night, by paper 001's night
+//! path: found and measured on `night` and `night-fisheye`, nothing on the fisheye's night
+//! without the marker nor among the toys.
 
 mod common;
 
@@ -9,6 +11,7 @@ use common::{median, Flight, Score};
 use touchdown::detector::{Detector, DetectorParams};
 use touchdown::geometry::Camera;
 use touchdown::markers::Family;
+use touchdown::markers::{FamilyOptions, LightMode};
 use touchdown::sim::{CameraPreset, ColorMode, Renderer, Scenario, ScenarioName};
 
 /// A flight of the 1 m marker through `camera`, every frame with the whole marker in view
@@ -20,20 +23,39 @@ fn fly(
     marker: bool,
     photo: Option<&str>,
 ) -> Score {
-    common::fly(&Flight {
-        family: Family::Sectors,
-        pattern: None,
-        side_m: 1.0,
-        camera,
-        scenario: name,
-        frames,
-        marker,
-        seed: 1,
-        mode: ColorMode::Gray,
-        photo,
-        counted: &|_| true,
-        cast: None,
-    })
+    fly_in(LightMode::Day, name, camera, frames, marker, photo)
+}
+
+/// [`fly`] with the day or the night path (or the choice).
+fn fly_in(
+    light: LightMode,
+    name: ScenarioName,
+    camera: Camera,
+    frames: usize,
+    marker: bool,
+    photo: Option<&str>,
+) -> Score {
+    let options = FamilyOptions {
+        light,
+        ..FamilyOptions::default()
+    };
+    common::fly_with(
+        &Flight {
+            family: Family::Sectors,
+            pattern: None,
+            side_m: 1.0,
+            camera,
+            scenario: name,
+            frames,
+            marker,
+            seed: 1,
+            mode: ColorMode::Gray,
+            photo,
+            counted: &|_| true,
+            cast: None,
+        },
+        &options,
+    )
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -159,4 +181,192 @@ fn the_tilted_marker_is_read_square_on() {
         None,
     );
     assert_day_targets("ObliqueFar", &s);
+}
+
+/// The night targets: recall ≥ 95%, no false marker, the centre within 2 px and the
+/// direction within 1.5° (medians).
+fn assert_night_targets(what: &str, s: &Score) {
+    log(what, s);
+    assert!(s.in_range >= 30, "{what}: {} frames counted", s.in_range);
+    assert_eq!(s.false_positives, 0, "{what}");
+    assert!(s.recall() >= 0.95, "{what}: recall {}", s.recall());
+    assert!(median(&s.centre_px) <= 2.0, "{what}: centre");
+    assert!(median(&s.direction_deg) <= 1.5, "{what}: direction");
+}
+
+#[test]
+fn the_night_path_finds_the_marker_at_night() {
+    // `night` at 640×480 (about 5 lx, the lamp's light falling off to the left) and
+    // `night-fisheye` (the 140° fisheye at 1280×1024 over dark real ground with clutter,
+    // strong read noise, from 12 m), both by the night path.
+    let s = fly_in(
+        LightMode::Night,
+        ScenarioName::Night,
+        CameraPreset::Global640.camera().unwrap(),
+        60,
+        true,
+        None,
+    );
+    assert_night_targets("Night", &s);
+    let fisheye = CameraPreset::Fisheye1280.camera().unwrap();
+    let s = fly_in(
+        LightMode::Night,
+        ScenarioName::NightFisheye,
+        fisheye.clone(),
+        40,
+        true,
+        None,
+    );
+    assert_night_targets("NightFisheye", &s);
+    // Without the marker, nothing; nor among the clutter flight's toy copies.
+    let s = fly_in(
+        LightMode::Night,
+        ScenarioName::NightFisheye,
+        fisheye,
+        40,
+        false,
+        None,
+    );
+    assert_eq!(s.false_positives, 0, "night-fisheye without the marker");
+    let s = fly_in(
+        LightMode::Night,
+        ScenarioName::Clutter,
+        CameraPreset::Global640.camera().unwrap(),
+        60,
+        true,
+        None,
+    );
+    log("Clutter by the night path", &s);
+    assert_eq!(s.false_positives, 0, "clutter by the night path");
+}
+
+/// `touchdown run` on a rendered night flight with `args`: its lines.
+fn run_night(args: &[&str]) -> Result<Vec<serde_json::Value>, String> {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .args([
+            "run", "--family", "sectors", "--side-m", "1", "--frames", "6",
+        ])
+        .args(["--fps", "6", "--source", "sim:night"])
+        .args(args)
+        .output()
+        .expect("run");
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).into_owned());
+    }
+    Ok(String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect())
+}
+
+#[test]
+fn the_clock_and_the_brightness_choose_the_night_and_the_night_is_not_filtered() {
+    // Paper 001: night where the clock says night (19:00 to 06:00 unless --night-hours says
+    // otherwise) and the frame is dark; the centre's Kalman filter by day only.
+    for (args, light) in [
+        (&["--clock", "23:30"][..], "night"),
+        (&["--clock", "04:00"][..], "night"),
+        (&["--clock", "12:00"][..], "day"),
+        (&["--clock", "23:30", "--night-hours", "1-5"][..], "day"),
+        (&["--clock", "12:00", "--mode", "night"][..], "night"),
+        (&["--clock", "23:30", "--mode", "day"][..], "day"),
+    ] {
+        let lines = run_night(args).unwrap_or_else(|e| panic!("{args:?}: {e}"));
+        let detected: Vec<_> = lines.iter().filter(|l| l["detected"] == true).collect();
+        assert!(detected.len() >= 4, "{args:?}: {} detected", detected.len());
+        for l in &detected {
+            assert_eq!(l["light"], light, "{args:?}");
+            if light == "night" {
+                assert_eq!(l["center_filtered_px"], l["center_px"], "{args:?}");
+            }
+        }
+        if light == "day" {
+            // From the second detection on the filter smooths: not the measured centre.
+            assert!(
+                detected[1..]
+                    .iter()
+                    .any(|l| l["center_filtered_px"] != l["center_px"]),
+                "{args:?}"
+            );
+        }
+    }
+    for (args, says) in [
+        (&["--clock", "25:00"][..], "--clock"),
+        (&["--clock", "noon"][..], "--clock"),
+        (&["--night-hours", "19"][..], "--night-hours"),
+        (&["--night-hours", "6-6"][..], "--night-hours"),
+    ] {
+        let err = run_night(args).expect_err("a usage error");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn a_videos_creation_time_stands_for_the_clock() {
+    // CI installs ffmpeg (.ci/run).
+    let ffmpeg = std::process::Command::new("ffmpeg")
+        .arg("-version")
+        .output();
+    assert!(
+        ffmpeg.is_ok_and(|o| o.status.success()),
+        "this test needs ffmpeg (apt-get install ffmpeg)"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("night");
+    let touchdown = || std::process::Command::new(env!("CARGO_BIN_EXE_touchdown"));
+    let rendered = touchdown()
+        .args([
+            "sim",
+            "--scenario",
+            "night",
+            "--family",
+            "sectors",
+            "--frames",
+            "4",
+        ])
+        .arg("-o")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(rendered.status.success());
+    for (utc, light) in [
+        ("2026-12-24T23:30:00Z", "night"),
+        ("2026-12-24T12:00:00Z", "day"),
+    ] {
+        let video = dir.path().join(format!("night_{}.mov", &utc[11..13]));
+        let enc = std::process::Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-framerate", "15", "-i"])
+            .arg(sim.join("frame_%05d.png"))
+            .args(["-c:v", "png", "-metadata", &format!("creation_time={utc}")])
+            .arg(&video)
+            .output()
+            .unwrap();
+        assert!(
+            enc.status.success(),
+            "{}",
+            String::from_utf8_lossy(&enc.stderr)
+        );
+        // In UTC, whatever this machine's zone.
+        let out = touchdown()
+            .env("TZ", "UTC")
+            .args(["detect", "--family", "sectors", "--side-m", "1", "--camera"])
+            .arg(sim.join("camera.yaml"))
+            .arg(&video)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines.len(), 4, "{utc}");
+        for l in &lines {
+            assert_eq!(l["detected"], true, "{utc}");
+            assert_eq!(l["light"], light, "{utc}");
+        }
+    }
 }

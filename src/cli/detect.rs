@@ -133,7 +133,9 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let side = super::positive("side-m", a.side_m)?;
     let fps = super::positive("fps", a.fps)?;
     let camera = read_camera(&a.camera)?;
-    let family = a.family.build_with(side, &a.options.options()?)?;
+    let family = a
+        .family
+        .build_with(side, &a.options.options_for(a.family, &a.inputs)?)?;
     let format = a.frames.format(family.as_ref());
     let mut detector = Detector::new(family, camera, DetectorParams::default())?;
     if let Some(alt) = a.altitude_m {

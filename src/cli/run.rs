@@ -220,7 +220,9 @@ struct RunRecord {
     dropped: u64,
     /// Landing phase after this frame.
     phase: Phase,
-    /// The marker centre through paper 001's image-plane Kalman filter, pixels.
+    /// The marker centre through paper 001's image-plane Kalman filter, pixels (by day; at
+    /// night, the family's `light` note says, the centre as measured: the paper filters by
+    /// day only).
     center_filtered_px: Option<[f64; 2]>,
     /// With an attitude source: the level-frame target and the yaw offset and correction.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -673,7 +675,11 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
     if let Some(dir) = &a.overlay {
         std::fs::create_dir_all(dir).map_err(|e| Error::io("cannot create folder", dir, e))?;
     }
-    let family = a.family.build_with(side, &a.options.options()?)?;
+    let family = a.family.build_with(
+        side,
+        &a.options
+            .options_for(a.family, &[PathBuf::from(&a.source)])?,
+    )?;
     let start = Instant::now();
     let slot = Arc::new(LatestSlot::<Captured>::default());
     let source_state = Arc::new(SourceState::default());
@@ -909,9 +915,19 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
         if queued {
             queued_count += 1;
         }
-        let center = center_filter
-            .step(detection.map(|d| d.center_px), 0.0)
-            .map(|c| [c.x, c.y]);
+        // Paper 001 filters the centre by day only: at night (a family's `light` note) the
+        // measured centre as it is, and the filter starts afresh when day comes back.
+        let night = result
+            .as_ref()
+            .is_some_and(|r| r.notes.text("light") == Some("night"));
+        let center = if night {
+            center_filter = CenterFilter::new();
+            detection.map(|d| [d.center_px.x, d.center_px.y])
+        } else {
+            center_filter
+                .step(detection.map(|d| d.center_px), 0.0)
+                .map(|c| [c.x, c.y])
+        };
         let phase = landing.step(
             frame.time_s,
             estimate.map(|t| {

@@ -499,8 +499,10 @@ pub fn sample_bilinear_mapped(
     } else {
         0.0
     };
-    let c0 = u.floor() as usize;
-    let r0 = v.floor() as usize;
+    // u, v ≥ 0 here: truncation is the floor (a libm call on x86-64's baseline, which has no
+    // rounding instruction; this is the inner loop of every circle and warp).
+    let c0 = u as usize;
+    let r0 = v as usize;
     let c1 = (c0 + 1).min(view.width - 1);
     let r1 = (r0 + 1).min(view.height - 1);
     let fu = u - c0 as f64;

@@ -1,5 +1,5 @@
-//! Thresholds: adaptive local mean (box sums from the integral image's rows, slid down the
-//! frame as a [`RowBand`]) and Otsu's global threshold.
+//! Thresholds: adaptive local mean and ratio to it (box sums from the integral image's rows,
+//! slid down the frame as a [`RowBand`]) and Otsu's global threshold.
 
 use super::integral::RowBand;
 use crate::cpu::vectorised;
@@ -126,27 +126,82 @@ fn adaptive_threshold<const BRIGHT: bool>(
     }
 }
 
+/// Marks pixels bright against their surroundings: out(c, r) = 255 where in(c, r) > `ratio` ×
+/// mean(window around (c, r)) and in(c, r) > `floor`, else 0. A ratio, not an offset: under a
+/// lamp's fall-off at night a print and the ground round it dim together. The window (side
+/// `window_px`, forced odd and at least 3) is clipped at the border; `band` and `out` are reused.
+pub fn ratio_threshold_bright(
+    view: &ImageView<'_, u8>,
+    window_px: usize,
+    ratio: f64,
+    floor: u8,
+    band: &mut RowBand,
+    out: &mut GrayImage,
+) {
+    let (w, h) = (view.width(), view.height());
+    out.resize(w, h);
+    if w == 0 || h == 0 {
+        return;
+    }
+    band.reset(w);
+    let half = (window_px.max(3) | 1) / 2;
+    let ratio = ratio as f32;
+    for row in 0..h {
+        let r0 = row.saturating_sub(half);
+        let r1 = (row + half + 1).min(h);
+        band.slide(view, r0, r1);
+        let sums = band.sums();
+        let rows = (r1 - r0) as f32;
+        for (col, (d, &p)) in out.row_mut(row).iter_mut().zip(view.row(row)).enumerate() {
+            let c0 = col.saturating_sub(half);
+            let c1 = (col + half + 1).min(w);
+            // p > ratio · sum / n  ⟺  p · n > ratio · sum.
+            let sum = sums[c1].wrapping_sub(sums[c0]) as f32;
+            let n = (c1 - c0) as f32 * rows;
+            *d = if p > floor && f32::from(p) * n > ratio * sum {
+                255
+            } else {
+                0
+            };
+        }
+    }
+}
+
 /// Otsu's threshold (Otsu 1979): the level t maximising the between-class variance of
 /// {p ≤ t} and {p > t}. Returns 0 for an empty or constant view.
 pub fn otsu_threshold(view: &ImageView<'_, u8>) -> u8 {
     let mut hist = [0u64; 256];
+    histogram(view, &mut hist);
+    otsu_of_histogram(&hist, 0)
+}
+
+/// The brightness histogram of `view` into `hist` (cleared first).
+pub fn histogram(view: &ImageView<'_, u8>, hist: &mut [u64; 256]) {
+    hist.fill(0);
     for row in 0..view.height() {
         for &p in view.row(row) {
             hist[p as usize] += 1;
         }
     }
-    let total: u64 = hist.iter().sum();
+}
+
+/// Otsu's threshold of the levels `from` and above of a histogram (0 for all of it): the level
+/// t ≥ `from` maximising the between-class variance of {from ≤ p ≤ t} and {p > t}; `from` when
+/// those levels hold no pixels or one level only.
+pub fn otsu_of_histogram(hist: &[u64; 256], from: u8) -> u8 {
+    let levels = &hist[from as usize..];
+    let total: u64 = levels.iter().sum();
     if total == 0 {
-        return 0;
+        return from;
     }
-    let sum_all: f64 = hist
+    let sum_all: f64 = levels
         .iter()
         .enumerate()
         .map(|(i, &n)| i as f64 * n as f64)
         .sum();
     let (mut w0, mut sum0) = (0.0, 0.0);
-    let (mut best, mut best_t) = (-1.0, 0u8);
-    for (t, &n) in hist.iter().enumerate() {
+    let (mut best, mut best_t) = (-1.0, 0usize);
+    for (t, &n) in levels.iter().enumerate() {
         w0 += n as f64;
         sum0 += t as f64 * n as f64;
         let w1 = total as f64 - w0;
@@ -158,10 +213,10 @@ pub fn otsu_threshold(view: &ImageView<'_, u8>) -> u8 {
         let between = w0 * w1 * (m0 - m1) * (m0 - m1);
         if between > best {
             best = between;
-            best_t = t as u8;
+            best_t = t;
         }
     }
-    best_t
+    (from as usize + best_t) as u8
 }
 
 #[cfg(test)]
@@ -191,6 +246,41 @@ mod tests {
                 assert_eq!(out.get(c, r).unwrap() == 255, dark, "({c},{r})");
             }
         }
+    }
+
+    #[test]
+    fn ratio_threshold_follows_the_light() {
+        // The same print (a bright square on ground a third as bright) under light falling
+        // from 1 on the left to 0.3 on the right: a level threshold keeps only the lit side,
+        // the ratio both.
+        let img = GrayImage::from_fn(80, 20, |c, r| {
+            let light = 1.0 - 0.7 * c as f64 / 79.0;
+            let print = (8..14).contains(&r) && ((10..16).contains(&c) || (60..66).contains(&c));
+            ((if print { 200.0 } else { 60.0 }) * light) as u8
+        });
+        let (mut band, mut out) = (RowBand::default(), GrayImage::new(0, 0));
+        ratio_threshold_bright(&img.view(), 15, 1.4, 10, &mut band, &mut out);
+        for (c, r) in [(12, 10), (62, 10)] {
+            assert_eq!(out.view().at(c, r), 255, "print at ({c}, {r})");
+        }
+        for (c, r) in [(30, 10), (75, 3), (2, 2)] {
+            assert_eq!(out.view().at(c, r), 0, "ground at ({c}, {r})");
+        }
+    }
+
+    #[test]
+    fn otsu_above_a_level_splits_the_brighter_class() {
+        // Dark ground (20), mid stone (110) and a white print (220): the whole histogram
+        // splits dark from the rest; above that cut, stone from print.
+        let mut hist = [0u64; 256];
+        hist[20] = 5000;
+        hist[110] = 3000;
+        hist[220] = 400;
+        let t = otsu_of_histogram(&hist, 0);
+        assert!((20..110).contains(&t), "{t}");
+        let t2 = otsu_of_histogram(&hist, t + 1);
+        assert!((110..220).contains(&t2), "{t2}");
+        assert_eq!(otsu_of_histogram(&[0; 256], 7), 7);
     }
 
     #[test]

@@ -234,6 +234,30 @@ fn ffmpeg_program() -> String {
     std::env::var(FFMPEG_ENV).unwrap_or_else(|_| "ffmpeg".into())
 }
 
+/// The creation time ffmpeg reports for a video file (its `creation_time` tag, as written:
+/// ISO 8601, UTC in most containers), or `None` where it reports none or ffmpeg cannot be run.
+pub fn video_creation_time(path: &Path) -> Option<String> {
+    let out = Command::new(ffmpeg_program())
+        .args(["-hide_banner", "-nostdin", "-i"])
+        .arg(path)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .output()
+        .ok()?;
+    // With no output named ffmpeg fails, having printed the input's metadata.
+    creation_time_in(&String::from_utf8_lossy(&out.stderr))
+}
+
+/// The first `creation_time` tag in ffmpeg's description of an input.
+fn creation_time_in(report: &str) -> Option<String> {
+    report.lines().find_map(|l| {
+        let (key, value) = l.trim().split_once(':')?;
+        (key.trim() == "creation_time")
+            .then(|| value.trim().to_owned())
+            .filter(|v| !v.is_empty())
+    })
+}
+
 fn open_video(path: &Path, format: FrameFormat) -> Result<VideoStream, FrameError> {
     // Colour as RGB for a family that reads it; gray otherwise (a mosaic stays one channel).
     let (codec, pix_fmt) = if format.colour && format.bayer.is_none() {
@@ -576,6 +600,19 @@ mod tests {
             frames.iter().map(|f| f.index).collect::<Vec<_>>(),
             [0, 1, 2, 3]
         );
+    }
+
+    #[test]
+    fn the_creation_time_is_read_from_ffmpegs_report() {
+        let report =
+            "Input #0, mov,mp4, from 'a.mov':\n  Metadata:\n    major_brand     : qt\n    \
+                      creation_time   : 2026-12-24T23:30:00.000000Z\n  Duration: 00:00:01.00\n    \
+                      Metadata:\n      creation_time   : 2026-12-24T23:31:00.000000Z\n";
+        assert_eq!(
+            creation_time_in(report).as_deref(),
+            Some("2026-12-24T23:30:00.000000Z")
+        );
+        assert_eq!(creation_time_in("Input #0\n  Duration: N/A\n"), None);
     }
 
     #[test]

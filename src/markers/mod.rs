@@ -130,7 +130,15 @@ impl Family {
                     ..DotParams::default()
                 },
             )?),
-            Family::Sectors => plug(SectorMarker::new(side_m, SectorParams::default())?),
+            Family::Sectors => plug(SectorMarker::new(
+                side_m,
+                SectorParams {
+                    mode: options.light,
+                    night_hours: options.night_hours,
+                    clock: options.clock,
+                    ..SectorParams::default()
+                },
+            )?),
         })
     }
 }
@@ -138,7 +146,7 @@ impl Family {
 /// Family options a user can set on the command line.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FamilyOptions {
-    /// Day, night or automatic processing (`helipad`).
+    /// Day, night or automatic processing (`helipad`, `sectors`).
     pub light: LightMode,
     /// Paper 003's altitude unit Δ in metres (`helipad`).
     pub delta_m: f64,
@@ -146,6 +154,10 @@ pub struct FamilyOptions {
     pub ball_hsv: balls::colour::HsvRange,
     /// The dots' colours (`dots`).
     pub dot_colours: dots::DotColours,
+    /// The clock's night (`sectors`, with `light` auto).
+    pub night_hours: NightHours,
+    /// What tells the time of day (`sectors`, with `light` auto).
+    pub clock: Clock,
 }
 
 impl Default for FamilyOptions {
@@ -155,6 +167,8 @@ impl Default for FamilyOptions {
             delta_m: 1.0,
             ball_hsv: balls::colour::HsvRange::default(),
             dot_colours: dots::DotColours::default(),
+            night_hours: NightHours::default(),
+            clock: Clock::System,
         }
     }
 }
@@ -494,7 +508,7 @@ impl Serialize for Notes {
     }
 }
 
-/// Day or night processing (a family option: `helipad`).
+/// Day or night processing (a family option: `helipad`, `sectors`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
@@ -516,6 +530,124 @@ impl LightMode {
             LightMode::Auto => "auto",
         }
     }
+}
+
+/// Day (false) or night (true) from the mean gray level of a sparse grid of pixels (every 8th
+/// of every 8th row), with hysteresis: night below `night_below`, day above `day_above`,
+/// otherwise as before.
+pub fn choose_light(
+    frame: &ImageView<'_, u8>,
+    was_night: bool,
+    night_below: f64,
+    day_above: f64,
+) -> bool {
+    let (mut sum, mut n) = (0u64, 0u64);
+    for r in (0..frame.height()).step_by(8) {
+        for &v in frame.row(r).iter().step_by(8) {
+            sum += u64::from(v);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return was_night;
+    }
+    let mean = sum as f64 / n as f64;
+    if mean < night_below {
+        true
+    } else if mean > day_above {
+        false
+    } else {
+        was_night
+    }
+}
+
+/// The span of the day that the clock calls night (paper 001, section 3.1), minutes after
+/// midnight: from `start_min` up to `end_min`, through midnight when it ends earlier than it
+/// starts (`--night-hours 19-6`: 19:00 to 06:00).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NightHours {
+    /// Where night starts, minutes after midnight (0–1439).
+    pub start_min: u16,
+    /// Where it ends, minutes after midnight (0–1439).
+    pub end_min: u16,
+}
+
+impl Default for NightHours {
+    fn default() -> Self {
+        Self {
+            start_min: 19 * 60,
+            end_min: 6 * 60,
+        }
+    }
+}
+
+impl NightHours {
+    /// Whether `minute` (after midnight, 0–1439) is night.
+    pub fn contains(&self, minute: u16) -> bool {
+        let (s, e) = (self.start_min, self.end_min);
+        if s <= e {
+            (s..e).contains(&minute)
+        } else {
+            minute >= s || minute < e
+        }
+    }
+
+    /// `H-H` or `HH:MM-HH:MM` (`19-6`, `18:30-05:45`); `None` for anything else, or a span
+    /// that starts where it ends.
+    pub fn parse(text: &str) -> Option<Self> {
+        let (a, b) = text.trim().split_once('-')?;
+        let (start_min, end_min) = (parse_clock(a)?, parse_clock(b)?);
+        (start_min != end_min).then_some(Self { start_min, end_min })
+    }
+}
+
+/// `H`, `HH`, `H:MM` or `HH:MM` (24-hour) as minutes after midnight; `None` for anything else.
+pub fn parse_clock(text: &str) -> Option<u16> {
+    let text = text.trim();
+    let (h, m) = match text.split_once(':') {
+        Some((h, m)) if m.len() == 2 => (h, m),
+        Some(_) => return None,
+        None => (text, "0"),
+    };
+    let ok = |s: &str| !s.is_empty() && s.len() <= 2 && s.bytes().all(|b| b.is_ascii_digit());
+    if !ok(h) || !ok(m) {
+        return None;
+    }
+    let (h, m): (u16, u16) = (h.parse().ok()?, m.parse().ok()?);
+    (h < 24 && m < 60).then_some(h * 60 + m)
+}
+
+/// What tells the time of day for the clock's half of the day/night choice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Clock {
+    /// The system's clock, in its local time zone (the offset from UTC taken when the family is
+    /// built).
+    System,
+    /// A fixed time of day, minutes after midnight: the capture time of a replayed recording
+    /// (`--clock HH:MM`).
+    At(u16),
+}
+
+impl Clock {
+    /// Its reading now, minutes after midnight; `utc_offset_s` is the local zone's offset for
+    /// [`Clock::System`].
+    pub fn minute_of_day(&self, utc_offset_s: i64) -> u16 {
+        match *self {
+            Clock::At(m) => m,
+            Clock::System => {
+                let secs = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_secs() as i64)
+                    .unwrap_or(0);
+                ((secs + utc_offset_s).rem_euclid(86_400) / 60) as u16
+            }
+        }
+    }
+}
+
+/// The local time zone's offset from UTC now, seconds (0 where the system has no zone set).
+pub fn local_utc_offset_s() -> i64 {
+    i64::from(chrono::Local::now().offset().local_minus_utc())
 }
 
 /// A landing-marker family: what a family implements (see the module docs). The detector
@@ -905,6 +1037,37 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn night_hours_and_clock_times_parse_and_wrap_through_midnight() {
+        assert_eq!(parse_clock("7"), Some(420));
+        assert_eq!(parse_clock("07:05"), Some(425));
+        assert_eq!(parse_clock("23:59"), Some(1439));
+        for bad in ["24", "12:60", "1:5", "", "ab", "-1", "12:5x", "123"] {
+            assert_eq!(parse_clock(bad), None, "{bad:?}");
+        }
+        let night = NightHours::parse("19-6").unwrap();
+        assert_eq!(night, NightHours::default());
+        for (minute, is_night) in [
+            (18 * 60 + 59, false),
+            (19 * 60, true),
+            (0, true),
+            (359, true),
+            (360, false),
+            (720, false),
+        ] {
+            assert_eq!(night.contains(minute), is_night, "{minute}");
+        }
+        // A span within one day.
+        let evening = NightHours::parse("18:30-23:15").unwrap();
+        assert!(evening.contains(18 * 60 + 30) && !evening.contains(23 * 60 + 15));
+        assert!(!evening.contains(60));
+        for bad in ["19", "6-6", "19-25", "a-b", "19:00-"] {
+            assert_eq!(NightHours::parse(bad), None, "{bad:?}");
+        }
+        assert_eq!(Clock::At(321).minute_of_day(0), 321);
+        assert!(Clock::System.minute_of_day(local_utc_offset_s()) < 1440);
+    }
 
     #[test]
     fn note_names_are_the_serde_names() {

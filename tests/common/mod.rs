@@ -99,7 +99,12 @@ pub fn with_cast(image: &mut touchdown::image::RgbImage, gains: [f64; 3]) {
 
 /// Flies `f`, untracked.
 pub fn fly(f: &Flight) -> Score {
-    let family = f.family.build(f.side_m).unwrap();
+    fly_with(f, &touchdown::markers::FamilyOptions::default())
+}
+
+/// Flies `f`, untracked, its family built with `options`.
+pub fn fly_with(f: &Flight, options: &touchdown::markers::FamilyOptions) -> Score {
+    let family = f.family.build_with(f.side_m, options).unwrap();
     let camera = f.camera.clone();
     let mut scenario = Scenario::new(f.scenario, camera.clone(), f.frames, 15.0, f.seed).unwrap();
     scenario.marker_present &= f.marker;

@@ -57,6 +57,7 @@ pub mod cnn;
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+pub use super::choose_light;
 use super::{
     check_positive, render_print_levels, Identified, Input, LightMode, MarkerError, MarkerFamily,
     Notes, Scratch,
@@ -823,34 +824,6 @@ pub fn binarise<S>(window: usize, offset: f64, scratch: &mut Scratch<S>) {
         &mut scratch.binary,
     );
     scratch.contours.find(&scratch.binary.view());
-}
-
-/// Day (false) or night (true) from the mean gray level of a sparse grid of pixels, with
-/// hysteresis: night below `night_below`, day above `day_above`, otherwise as before.
-pub fn choose_light(
-    frame: &ImageView<'_, u8>,
-    was_night: bool,
-    night_below: f64,
-    day_above: f64,
-) -> bool {
-    let (mut sum, mut n) = (0u64, 0u64);
-    for r in (0..frame.height()).step_by(8) {
-        for &v in frame.row(r).iter().step_by(8) {
-            sum += u64::from(v);
-            n += 1;
-        }
-    }
-    if n == 0 {
-        return was_night;
-    }
-    let mean = sum as f64 / n as f64;
-    if mean < night_below {
-        true
-    } else if mean > day_above {
-        false
-    } else {
-        was_night
-    }
 }
 
 /// Paper 003's preprocessing into `scratch.blurred`: by night enhancement (into

@@ -1,8 +1,10 @@
 //! The `sectors` marker (paper 001, issue 25): fan-shaped black and white areas in three
 //! zones about the centre, read by adaptive template matching and the profile checker.
 //!
-//! The family ([`SectorMarker`], `--family sectors`), day path; the night path and the day/night
-//! choice come next (issue 25). A frame is searched in one of two ways:
+//! The family ([`SectorMarker`], `--family sectors`): paper 001's day path and its night path,
+//! the one or the other per frame as [`SectorParams::mode`] says (in `auto`, night where the
+//! clock says night and the frame is dark: section 3.1, [`SectorMarker::is_night`]). By day a
+//! frame is searched in one of two ways:
 //!
 //! - **Tracked** (after a frame whose pose was accepted): paper 001's adaptive template
 //!   matching ([`atm`]) of the last accepted frame's quarter-frame template in a (w + 2m)²
@@ -16,6 +18,16 @@
 //!   profile checker over all radii at the best of them; where its circles do not read, the
 //!   fans' edges voted for at full resolution about it ([`search::vote_centres`]) put it right
 //!   first.
+//!
+//! At night ([`night`], section 3.3), tracked in a region about where the last pose puts the
+//! marker, else over the whole frame: the region halved, thresholded (from its histogram, as
+//! the paper; over the whole frame at a ratio to the local mean first, which a lamp's fall-off
+//! does not move), its isolated noise points removed by the hit-and-miss transform, dilated and
+//! cut into components; at the centroids of the squarest, the profile checker over the radii
+//! their extents (or the last pose) allow, a reading kept where the direction from the arc AB
+//! of the widest white sub-profile at 0.4 of the width (the paper's K) agrees with it. No
+//! template and no Kalman filter at night (the paper's Figure 8); `run` reports the centre as
+//! measured there.
 //!
 //! Identification: zone 1 about the found centre must cross its eight fans, and with the
 //! altitude known the marker's size must agree with it (a smaller copy of the print reads like
@@ -56,6 +68,7 @@
 
 pub mod atm;
 pub mod corners;
+pub mod night;
 pub mod partial;
 pub mod profile;
 pub mod rectify;
@@ -68,12 +81,14 @@ use nalgebra::{Vector2, Vector3};
 
 use self::atm::{reduce2, reduce4, Matcher};
 use self::corners::{CornerScratch, Corners};
+use self::night::{arc_direction, binarise, binarise_local, segment, threshold_of, NightScratch};
 use self::partial::{Partial, PartialScratch};
 use self::rectify::Rectifier;
 use self::rings::{ring_centres, RingParams, RingScratch};
 use self::search::{read_at, vote_centres, Found, Peak, ReadScratch, VoteParams, VoteScratch};
 use super::{
-    check_positive, Identified, Input, MarkerError, MarkerFamily, NoteValue, Notes, Scratch,
+    check_positive, choose_light, local_utc_offset_s, Clock, Identified, Input, LightMode,
+    MarkerError, MarkerFamily, NightHours, NoteValue, Notes, Scratch,
 };
 use crate::geometry::{Camera, MarkerToCamera};
 use crate::image::{GrayImage, ImageView};
@@ -275,6 +290,28 @@ const RECTIFY_TILT_DEG: f64 = 25.0;
 /// The square-on patch's side, pixels: about the marker's largest projected side, within these.
 const RECTIFIED_PX: (usize, usize) = (96, 256);
 
+/// The night path's components cover at least this many pixels of the frame.
+const NIGHT_MIN_AREA_PX: usize = 96;
+/// And extend this far at least, pixels (a marker of about 14 px).
+const NIGHT_MIN_EXTENT_PX: f64 = 14.0;
+/// The night path's local threshold: the window's side, pixels of the frame.
+const NIGHT_WINDOW_PX: usize = 62;
+/// And the least level of a white pixel (the dark sensor's floor).
+const NIGHT_FLOOR: u8 = 6;
+/// Paper 001's night profile: at this fraction of the marker's width.
+const NIGHT_PROFILE: f64 = 0.4;
+
+/// How the night path binarises the region.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum NightCut {
+    /// At Otsu's level of the region's histogram.
+    Histogram,
+    /// At Otsu's level of the histogram above the last.
+    AboveHistogram,
+    /// At a ratio to the local mean.
+    Local,
+}
+
 /// Parameters of the `sectors` family.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SectorParams {
@@ -289,6 +326,27 @@ pub struct SectorParams {
     /// Least correlation coefficient for ATM's match to be the guess; below it the predicted
     /// centre is.
     pub min_atm_score: f64,
+    /// Day, night or the choice per frame (paper 001, section 3.1: night where the clock says
+    /// night and the frame is dark).
+    pub mode: LightMode,
+    /// The clock's night.
+    pub night_hours: NightHours,
+    /// What tells the time of day.
+    pub clock: Clock,
+    /// The frame is dark below this mean gray level, light above `day_above` (in between, as
+    /// the frame before).
+    pub night_below: f64,
+    /// See `night_below`.
+    pub day_above: f64,
+    /// The night path's dilation, a (2·n + 1)² square on the half frame.
+    pub night_dilate_px: usize,
+    /// The night path's local threshold: white over this ratio to the local mean.
+    pub night_ratio: f64,
+    /// The night path reads at most this many of a threshold's largest components.
+    pub night_blobs: usize,
+    /// At night the direction from the arc AB (paper 001's, at 0.4 of the width) and the
+    /// profile checker's must agree to this, degrees.
+    pub max_arc_gap_deg: f64,
 }
 
 impl Default for SectorParams {
@@ -298,6 +356,15 @@ impl Default for SectorParams {
             vote: VoteParams::default(),
             atm_margin_px: 8,
             min_atm_score: 0.5,
+            mode: LightMode::Auto,
+            night_hours: NightHours::default(),
+            clock: Clock::System,
+            night_below: 40.0,
+            day_above: 60.0,
+            night_dilate_px: 1,
+            night_ratio: 1.3,
+            night_blobs: 32,
+            max_arc_gap_deg: 20.0,
         }
     }
 }
@@ -332,6 +399,12 @@ pub enum SectorSearch {
     /// Over the whole frame: where rings cross zone 1's fans, then the profile checker over
     /// radii.
     Acquired,
+    /// At night, about where the last pose puts it: the region segmented (paper 001's night
+    /// path), then the profile checker at its components' centroids.
+    NightTracked,
+    /// At night over the whole frame: segmented, then the profile checker at its components'
+    /// centroids.
+    NightAcquired,
 }
 
 impl SectorSearch {
@@ -343,6 +416,8 @@ impl SectorSearch {
             SectorSearch::TrackedSquareOn => "tracked_square_on",
             SectorSearch::TrackedPartial => "tracked_partial",
             SectorSearch::Acquired => "acquired",
+            SectorSearch::NightTracked => "night_tracked",
+            SectorSearch::NightAcquired => "night_acquired",
         }
     }
 }
@@ -382,6 +457,9 @@ pub struct SectorScratch {
     pub atm_score: Option<f64>,
     /// The keypoints found last.
     pub corners_found: Option<Corners>,
+    night: NightScratch,
+    /// Whether this frame (or the last, before the choice) is processed as night.
+    pub is_night: bool,
 }
 
 /// Paper 001's fan marker as a detection family.
@@ -390,6 +468,9 @@ pub struct SectorMarker {
     layout: SectorLayout,
     params: SectorParams,
     keypoints_m: [Vector3<f64>; SUB_PROFILES + 1],
+    /// The local time zone's offset from UTC when the family was built, seconds (for
+    /// [`Clock::System`]).
+    utc_offset_s: i64,
 }
 
 impl SectorMarker {
@@ -403,11 +484,34 @@ impl SectorMarker {
                 must: "a correlation coefficient, in [-1, 1]",
             });
         }
+        for (name, value) in [
+            ("night_below", params.night_below),
+            ("day_above", params.day_above),
+        ] {
+            if !(0.0..=255.0).contains(&value) {
+                return Err(MarkerError::Invalid {
+                    name,
+                    value,
+                    must: "a gray level, in [0, 255]",
+                });
+            }
+        }
+        if params.day_above < params.night_below {
+            return Err(MarkerError::Invalid {
+                name: "day_above",
+                value: params.day_above,
+                must: "at least night_below",
+            });
+        }
         let layout = SectorLayout { side_m };
         Ok(Self {
             layout,
             params,
             keypoints_m: corners::marker_points(&layout),
+            utc_offset_s: match params.clock {
+                Clock::System => local_utc_offset_s(),
+                Clock::At(_) => 0,
+            },
         })
     }
 
@@ -426,14 +530,7 @@ impl SectorMarker {
         pose: &MarkerToCamera,
         own: &mut SectorScratch,
     ) -> Option<SectorCandidate> {
-        let centre = camera.project(&pose.translation)?;
-        let half = 0.5 * self.layout.side_m;
-        let (mut lo, mut hi) = (f64::MAX, 0.0f64);
-        for (x, y) in [(half, 0.0), (-half, 0.0), (0.0, half), (0.0, -half)] {
-            let p = camera.project(&pose.apply(&Vector3::new(x, y, 0.0)))?;
-            let d = 2.0 * (p - centre).norm();
-            (lo, hi) = (lo.min(d), hi.max(d));
-        }
+        let (centre, lo, hi) = self.projected(camera, pose)?;
         if own.only_partial {
             return self.track_partial(frame, camera, pose, hi, own);
         }
@@ -475,6 +572,250 @@ impl SectorMarker {
             });
         }
         self.track_partial(frame, camera, pose, hi, own)
+    }
+
+    /// Where `pose` puts the marker's centre in the image, and the least and the largest of
+    /// its projected widths through the centre along its axes, pixels.
+    fn projected(
+        &self,
+        camera: &Camera,
+        pose: &MarkerToCamera,
+    ) -> Option<(Vector2<f64>, f64, f64)> {
+        let centre = camera.project(&pose.translation)?;
+        let half = 0.5 * self.layout.side_m;
+        let (mut lo, mut hi) = (f64::MAX, 0.0f64);
+        for (x, y) in [(half, 0.0), (-half, 0.0), (0.0, half), (0.0, -half)] {
+            let p = camera.project(&pose.apply(&Vector3::new(x, y, 0.0)))?;
+            let d = 2.0 * (p - centre).norm();
+            (lo, hi) = (lo.min(d), hi.max(d));
+        }
+        Some((centre, lo, hi))
+    }
+
+    /// Whether this frame is processed as night (paper 001, section 3.1): as the mode says, or
+    /// in `auto` where the clock says night and the frame is dark (`was_night`: the frame
+    /// before, for the brightness's hysteresis).
+    pub fn is_night(&self, frame: &ImageView<'_, u8>, was_night: bool) -> bool {
+        let p = &self.params;
+        match p.mode {
+            LightMode::Day => false,
+            LightMode::Night => true,
+            LightMode::Auto => {
+                p.night_hours
+                    .contains(p.clock.minute_of_day(self.utc_offset_s))
+                    && choose_light(frame, was_night, p.night_below, p.day_above)
+            }
+        }
+    }
+
+    /// Paper 001's night path ([`night`]) into `out`: the region about `last` (the last pose's
+    /// centre and largest projected width, pixels; the whole frame without one) halved,
+    /// thresholded from its histogram, cleaned, dilated and cut into components; at the
+    /// centroids of the largest, the profile checker over the radii their extents allow, and
+    /// a reading kept where the direction from the arc AB at 0.4 of its width agrees with it.
+    /// Where a threshold's components give none, once more above it (a white print among lit
+    /// ground).
+    fn night(
+        &self,
+        frame: &ImageView<'_, u8>,
+        last: Option<(Vector2<f64>, f64, f64)>,
+        own: &mut SectorScratch,
+        out: &mut Vec<SectorCandidate>,
+    ) {
+        let (w, h) = (frame.width(), frame.height());
+        let (x0, y0, x1, y1) = match last {
+            // The marker moves less than its own width between frames: the region spans it
+            // there and anywhere it could have moved.
+            Some((c, _, hi)) => {
+                let r = (1.5 * hi).max(32.0);
+                (
+                    (c.x - r).floor().clamp(0.0, w as f64) as usize,
+                    (c.y - r).floor().clamp(0.0, h as f64) as usize,
+                    (c.x + r).ceil().clamp(0.0, w as f64) as usize,
+                    (c.y + r).ceil().clamp(0.0, h as f64) as usize,
+                )
+            }
+            None => (0, 0, w, h),
+        };
+        if x1 < x0 + 32 || y1 < y0 + 32 {
+            return;
+        }
+        let Ok(region) = frame.roi(x0, y0, x1 - x0, y1 - y0) else {
+            return;
+        };
+        // A region about the last pose halved, the whole frame (or a region over a quarter of
+        // it, about a marker near) quartered: the smallest marker read, about 27 px, is 7
+        // quarter pixels across, and there are a quarter of the pixels to cut.
+        let small_region = (x1 - x0) * (y1 - y0) * 4 <= w * h;
+        let scale = if last.is_some() && small_region { 2 } else { 4 };
+        // Room for the whole frame's half once (no allocation per frame).
+        own.half.reserve(w / 2, h / 2);
+        own.night.reserve(w / 2, h / 2);
+        let mut half = std::mem::take(&mut own.half);
+        if scale == 2 {
+            reduce2(&region, &mut half);
+        } else {
+            reduce4(&region, &mut half);
+        }
+        // A reduced pixel (x, y) covers full pixels scale·x to scale·x + scale − 1 of the
+        // region.
+        let half_step = 0.5 * (scale - 1) as f64;
+        let offset = Vector2::new(x0 as f64 + half_step, y0 as f64 + half_step);
+        let min_pixels = NIGHT_MIN_AREA_PX / (scale * scale);
+        let min_extent = NIGHT_MIN_EXTENT_PX / scale as f64;
+        let scale_f = scale as f64;
+        let dilate = self.params.night_dilate_px;
+        let near = |out: &[SectorCandidate], p: Vector2<f64>| {
+            out.iter()
+                .any(|c| (c.found.centre - p).norm() < 0.25 * c.found.side_px)
+        };
+        // The cuts, in turn until one gives the marker: tracked, the paper's threshold from
+        // the region's histogram (the marker fills much of it), then above that (the print
+        // brighter than lit ground that the first took with it), then the ratio to the local
+        // mean; over the whole frame, that ratio first (a lamp's light falls off across the
+        // frame, and the print is one bright thing of many), then the histogram's (a marker
+        // near, larger than the ratio's window, fills the frame), and above it.
+        let cuts: &[NightCut] = if last.is_some() {
+            &[
+                NightCut::Histogram,
+                NightCut::AboveHistogram,
+                NightCut::Local,
+            ]
+        } else {
+            &[
+                NightCut::Local,
+                NightCut::Histogram,
+                NightCut::AboveHistogram,
+            ]
+        };
+        let mut t = 0u8;
+        for &cut in cuts {
+            let threshold = match cut {
+                NightCut::Histogram => {
+                    t = threshold_of(&half.view(), 0, &mut own.night);
+                    binarise(&half.view(), t, &mut own.night);
+                    Some(f64::from(t))
+                }
+                NightCut::AboveHistogram => {
+                    if t == u8::MAX {
+                        continue;
+                    }
+                    t = threshold_of(&half.view(), t + 1, &mut own.night);
+                    binarise(&half.view(), t, &mut own.night);
+                    Some(f64::from(t))
+                }
+                NightCut::Local => {
+                    binarise_local(
+                        &half.view(),
+                        (NIGHT_WINDOW_PX / scale) | 1,
+                        self.params.night_ratio,
+                        NIGHT_FLOOR,
+                        &mut own.night,
+                    );
+                    None
+                }
+            };
+            segment(dilate, min_pixels, &mut own.night);
+            // The components the marker could be, the squarest and fullest first.
+            let grown = 2 * dilate;
+            let extent = |b: &night::Blob| {
+                (
+                    b.extent.0.saturating_sub(grown) as f64,
+                    b.extent.1.saturating_sub(grown) as f64,
+                )
+            };
+            let score = |b: &night::Blob| {
+                let (bw, bh) = extent(b);
+                b.fill() * bw.min(bh) / bw.max(bh).max(1.0)
+            };
+            own.night.blobs.retain(|b| {
+                let (bw, bh) = extent(b);
+                bw.min(bh) >= min_extent && bw.max(bh) <= 3.0 * bw.min(bh) && b.fill() >= 0.3
+            });
+            own.night
+                .blobs
+                .sort_unstable_by(|a, b| score(b).total_cmp(&score(a)));
+            for k in 0..own.night.blobs.len().min(self.params.night_blobs) {
+                let blob = own.night.blobs[k];
+                let (bw, bh) = extent(&blob);
+                // Zone 2's radii as the last pose sizes the marker (as by day), else as the
+                // component's extent does: a square's extent is its side seen square-on, √2 of
+                // it turned 45°.
+                let side = scale_f * bw.max(bh);
+                let radii = match last {
+                    Some((_, lo, hi)) => (1.03 * R2 * lo, 0.97 * R3 * hi),
+                    None => (
+                        (0.9 * R2 * side / std::f64::consts::SQRT_2).max(6.0),
+                        1.05 * R3 * side,
+                    ),
+                };
+                // The circles about the white pixels' centroid (the paper's centre); where
+                // they do not read, about the component's box (the print's outline is
+                // symmetric, its pattern not: a large marker's centroid sits off its centre
+                // toward the wide white), and tracked, where the last pose puts it.
+                let guesses = [
+                    Some(offset + scale_f * blob.centre),
+                    Some(offset + scale_f * blob.box_centre),
+                    last.map(|(c, _, _)| c),
+                ];
+                let mut found = None;
+                for (g, guess) in guesses.iter().enumerate() {
+                    let Some(guess) = *guess else { continue };
+                    let tried = guesses[..g]
+                        .iter()
+                        .flatten()
+                        .any(|p| (p - guess).norm() < 1.0);
+                    if tried || near(out, guess) {
+                        continue;
+                    }
+                    // Over the whole frame, most components are not the marker: their circles
+                    // first at three radii that the extent allows, 120 samples each.
+                    let could = last.is_some()
+                        || [std::f64::consts::FRAC_1_SQRT_2, 0.85, 1.0]
+                            .iter()
+                            .any(|k| {
+                                profile::coarse_could_read(
+                                    frame,
+                                    guess,
+                                    PROFILE_RADIUS * k * side,
+                                    search::MIN_CONTRAST,
+                                )
+                            });
+                    if !could {
+                        continue;
+                    }
+                    found = read_at(frame, guess, radii, &mut own.read);
+                    if found.is_some() {
+                        break;
+                    }
+                }
+                let Some(found) = found else {
+                    continue;
+                };
+                let arc = arc_direction(
+                    frame,
+                    found.centre,
+                    NIGHT_PROFILE * found.side_px,
+                    threshold,
+                    &mut own.night,
+                );
+                let agrees = arc.is_some_and(|(_, _, k)| {
+                    night::angle_gap_deg(k, found.reading.direction_deg)
+                        <= self.params.max_arc_gap_deg
+                });
+                if agrees && !near(out, found.centre) {
+                    out.push(SectorCandidate {
+                        found,
+                        rectified: false,
+                        partial: false,
+                    });
+                }
+            }
+            if !out.is_empty() {
+                break;
+            }
+        }
+        own.half = half;
     }
 
     /// `frame` resampled square-on through `pose` into the rectifier's patch (about `hi`
@@ -777,6 +1118,27 @@ impl MarkerFamily for SectorMarker {
     ) {
         let frame = &input.gray;
         let own = &mut scratch.own;
+        own.is_night = self.is_night(frame, own.is_night);
+        if own.is_night {
+            // Paper 001's night path, in the region about the last pose where there is one.
+            let last = own
+                .last
+                .zip(scratch.context.camera.as_ref())
+                .and_then(|(pose, camera)| self.projected(camera, &pose));
+            // Lost about the last pose (moved farther than the region allows): the whole frame.
+            if last.is_some() {
+                self.night(frame, last, own, out);
+                if !out.is_empty() {
+                    own.search = SectorSearch::NightTracked;
+                    return;
+                }
+            }
+            self.night(frame, None, own, out);
+            if !out.is_empty() {
+                own.search = SectorSearch::NightAcquired;
+            }
+            return;
+        }
         if let (Some(pose), Some(camera)) = (own.last, scratch.context.camera.as_ref()) {
             if let Some(found) = self.track(frame, camera, &pose, own) {
                 out.push(found);
@@ -935,7 +1297,8 @@ impl MarkerFamily for SectorMarker {
     }
 
     fn notes(&self, scratch: &Scratch<SectorScratch>, out: &mut Notes) {
-        out.set("light", NoteValue::Text("day"));
+        let light = if scratch.own.is_night { "night" } else { "day" };
+        out.set("light", NoteValue::Text(light));
         out.set("search", NoteValue::Text(scratch.own.search.name()));
         if let Some(s) = scratch.own.atm_score {
             out.set("atm_score", NoteValue::Number(s));

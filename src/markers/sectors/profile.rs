@@ -121,11 +121,18 @@ fn unit_circle() -> &'static [(f64, f64); SAMPLES] {
 /// `out` (cleared first), the first one starting at the first boundary after 0°. Their number
 /// C is `out.len()` (0 when the profile is all one code). Returns the contrast max − min.
 pub fn sub_profiles(values: &[f64; SAMPLES], out: &mut Vec<SubProfile>) -> f64 {
-    out.clear();
     let (lo, hi) = values
         .iter()
         .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-    let th = 0.5 * (lo + hi);
+    sub_profiles_at(values, 0.5 * (lo + hi), out);
+    hi - lo
+}
+
+/// Steps 3–4 with the threshold `th` given (the night path's, from the region's histogram):
+/// the sub-profiles of the profile binarised at `th` into `out` (cleared first), as
+/// [`sub_profiles`].
+pub fn sub_profiles_at(values: &[f64; SAMPLES], th: f64, out: &mut Vec<SubProfile>) {
+    out.clear();
     let code = |v: f64| v >= th;
     // Boundaries: where the code changes from sample k − 1 to k, at the crossing between them.
     let mut first: Option<(f64, bool)> = None;
@@ -158,7 +165,6 @@ pub fn sub_profiles(values: &[f64; SAMPLES], out: &mut Vec<SubProfile>) -> f64 {
             white,
         });
     }
-    hi - lo
 }
 
 /// What a profile with the marker's 14 sub-profiles says ([`read`]).

@@ -113,3 +113,100 @@ fn write_the_print() {
     let print = SectorLayout { side_m: 1.0 }.texture(400);
     crate::image::save_gray(std::path::Path::new("/tmp/sectors.png"), &print).unwrap();
 }
+
+/// A frame of the `night` flight (about 5 lx, the lamp's light falling off to the left) and
+/// one of the day's, at 640×480.
+fn night_and_day_frames() -> (GrayImage, GrayImage, crate::geometry::Camera) {
+    use crate::sim::{CameraPreset, Renderer, Scenario, ScenarioName};
+    let camera = CameraPreset::Global640.camera().unwrap();
+    let family = crate::markers::Family::Sectors.build(1.0).unwrap();
+    let renderer = Renderer::new(camera.clone(), 1);
+    let frame = |name| {
+        let scenario = Scenario::new(name, camera.clone(), 20, 15.0, 1).unwrap();
+        let scene = scenario.scene(family.as_ref(), 512);
+        scenario.render_frame(8, &renderer, &scene).0
+    };
+    (
+        frame(ScenarioName::Night),
+        frame(ScenarioName::LandingDay),
+        camera,
+    )
+}
+
+#[test]
+fn night_is_where_the_clock_says_night_and_the_frame_is_dark() {
+    use crate::detector::{Detector, DetectorParams};
+    let (night, day, camera) = night_and_day_frames();
+    let run = |mode, clock, frame: &GrayImage| {
+        let family = SectorMarker::new(
+            1.0,
+            SectorParams {
+                mode,
+                clock,
+                ..SectorParams::default()
+            },
+        )
+        .unwrap();
+        let mut det = Detector::new(
+            crate::markers::plug(family),
+            camera.clone(),
+            DetectorParams::default(),
+        )
+        .unwrap();
+        let r = det.detect(&frame.view()).unwrap();
+        (
+            r.detection.is_some(),
+            r.notes.text("light").unwrap(),
+            r.notes.text("search").unwrap(),
+        )
+    };
+    let at = |h: u16| Clock::At(h * 60);
+    // Night by the clock (19:00 to 06:00 by default) and dark: the night path, over the whole
+    // frame.
+    assert_eq!(
+        run(LightMode::Auto, at(23), &night),
+        (true, "night", "night_acquired")
+    );
+    assert_eq!(run(LightMode::Auto, at(3), &night).1, "night");
+    // Day by the clock, or a light frame: the day path (which reads this night too).
+    assert_eq!(
+        run(LightMode::Auto, at(12), &night),
+        (true, "day", "acquired")
+    );
+    assert_eq!(run(LightMode::Auto, at(23), &day).1, "day");
+    // Forced either way.
+    assert_eq!(run(LightMode::Night, at(12), &night).1, "night");
+    assert_eq!(run(LightMode::Night, at(12), &day).1, "night");
+    assert_eq!(run(LightMode::Day, at(23), &night).1, "day");
+}
+
+#[test]
+fn the_night_path_finds_the_marker_tracked_and_not() {
+    use crate::detector::{Detector, DetectorParams};
+    let (night, _, camera) = night_and_day_frames();
+    let family = SectorMarker::new(
+        1.0,
+        SectorParams {
+            mode: LightMode::Night,
+            ..SectorParams::default()
+        },
+    )
+    .unwrap();
+    let mut det = Detector::new(
+        crate::markers::plug(family),
+        camera,
+        DetectorParams::default(),
+    )
+    .unwrap();
+    let first = det.detect(&night.view()).unwrap();
+    let second = det.detect(&night.view()).unwrap();
+    assert_eq!(first.notes.text("search"), Some("night_acquired"));
+    assert_eq!(second.notes.text("search"), Some("night_tracked"));
+    let (a, b) = (first.detection.unwrap(), second.detection.unwrap());
+    assert!((a.center_px - b.center_px).norm() < 0.05);
+    assert!(
+        a.estimate.reproj_err_px < 0.5,
+        "{}",
+        a.estimate.reproj_err_px
+    );
+}
