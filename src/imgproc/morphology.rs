@@ -98,8 +98,8 @@ pub const ISOLATED_POINT: HitMiss = [
 
 /// The hit-and-miss transform (Gonzalez & Woods, 3rd ed., 9.4) of the binary `view` (non-zero
 /// = foreground) by `element`, into `out`: 255 where the element matches the 3×3 neighbourhood
-/// about the pixel, 0 elsewhere and on the one-pixel border. The centre is tested first, so a
-/// pixel the element's centre rules out costs one read.
+/// about the pixel, 0 elsewhere and on the one-pixel border. One pass over each row per
+/// position the element sets, each a plain loop the compiler vectorises.
 pub fn hit_and_miss(view: &ImageView<'_, u8>, element: &HitMiss, out: &mut GrayImage) {
     let (w, h) = (view.width(), view.height());
     out.resize(w, h);
@@ -107,18 +107,19 @@ pub fn hit_and_miss(view: &ImageView<'_, u8>, element: &HitMiss, out: &mut GrayI
     if w < 3 || h < 3 {
         return;
     }
-    // The centre first, then the neighbours.
-    const ORDER: [usize; 9] = [4, 0, 1, 2, 3, 5, 6, 7, 8];
     for row in 1..h - 1 {
-        let rows = [view.row(row - 1), view.row(row), view.row(row + 1)];
-        let dst = out.row_mut(row);
-        for (c, d) in dst.iter_mut().enumerate().take(w - 1).skip(1) {
-            let hit = ORDER.iter().all(|&k| match element[k] {
-                None => true,
-                Some(want) => (rows[k / 3][c + k % 3 - 1] != 0) == want,
-            });
-            if hit {
-                *d = 255;
+        let dst = &mut out.row_mut(row)[1..w - 1];
+        dst.fill(255);
+        for (k, want) in element.iter().enumerate() {
+            let Some(want) = *want else { continue };
+            // Position k's pixel for each interior column c: row − 1 + k / 3, column
+            // c − 1 + k % 3.
+            let src = &view.row(row + k / 3 - 1)[k % 3..k % 3 + w - 2];
+            // Branch-free: a pixel's level (0 or 255) against the wanted one keeps the match.
+            let wanted = if want { 255u8 } else { 0 };
+            for (d, &p) in dst.iter_mut().zip(src) {
+                let level = u8::from(p != 0).wrapping_neg();
+                *d &= !(level ^ wanted);
             }
         }
     }
@@ -196,6 +197,33 @@ mod tests {
         for r in 0..4 {
             dilate_square(&img.view(), r, &mut tmp, &mut out);
             assert_eq!(out, brute_dilate(&img, r), "radius {r}");
+        }
+    }
+
+    #[test]
+    fn hit_and_miss_matches_the_brute_force_transform() {
+        let mut rng = crate::random::SplitMix64::new(11);
+        let img = Image::from_fn(23, 17, |_, _| if rng.uniform() < 0.4 { 255 } else { 0 });
+        let mut out = GrayImage::new(0, 0);
+        for trial in 0..20 {
+            let element: HitMiss = std::array::from_fn(|_| match (rng.uniform() * 3.0) as u32 {
+                0 => None,
+                1 => Some(true),
+                _ => Some(false),
+            });
+            hit_and_miss(&img.view(), &element, &mut out);
+            for r in 0..17 {
+                for c in 0..23 {
+                    let inside = (1..16).contains(&r) && (1..22).contains(&c);
+                    let hit = inside
+                        && element.iter().enumerate().all(|(k, e)| {
+                            e.is_none_or(|want| {
+                                (img.view().at(c + k % 3 - 1, r + k / 3 - 1) != 0) == want
+                            })
+                        });
+                    assert_eq!(out.view().at(c, r) != 0, hit, "trial {trial} at ({c}, {r})");
+                }
+            }
         }
     }
 

@@ -301,6 +301,9 @@ const NIGHT_FLOOR: u8 = 6;
 /// Paper 001's night profile: at this fraction of the marker's width.
 const NIGHT_PROFILE: f64 = 0.4;
 
+/// The night path's thresholds (each [`NightCut`] once a frame at most).
+const NIGHT_CUTS: usize = 3;
+
 /// How the night path binarises the region.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum NightCut {
@@ -338,7 +341,7 @@ pub struct SectorParams {
     pub night_below: f64,
     /// See `night_below`.
     pub day_above: f64,
-    /// The night path's dilation, a (2·n + 1)² square on the half frame.
+    /// The night path's dilation, a (2·n + 1)² square on the reduced frame.
     pub night_dilate_px: usize,
     /// The night path's local threshold: white over this ratio to the local mean.
     pub night_ratio: f64,
@@ -458,6 +461,8 @@ pub struct SectorScratch {
     /// The keypoints found last.
     pub corners_found: Option<Corners>,
     night: NightScratch,
+    /// The night path's guesses read this frame, with the sides their components gave.
+    night_tried: Vec<(Vector2<f64>, f64)>,
     /// Whether this frame (or the last, before the choice) is processed as night.
     pub is_night: bool,
 }
@@ -609,12 +614,12 @@ impl SectorMarker {
     }
 
     /// Paper 001's night path ([`night`]) into `out`: the region about `last` (the last pose's
-    /// centre and largest projected width, pixels; the whole frame without one) halved,
-    /// thresholded from its histogram, cleaned, dilated and cut into components; at the
-    /// centroids of the largest, the profile checker over the radii their extents allow, and
-    /// a reading kept where the direction from the arc AB at 0.4 of its width agrees with it.
-    /// Where a threshold's components give none, once more above it (a white print among lit
-    /// ground).
+    /// centre and its least and largest projected widths, pixels; the whole frame without one)
+    /// reduced, thresholded (its histogram's levels, or a ratio to the local mean), cleaned,
+    /// dilated and cut into components; at the centroids of the squarest (then their boxes'
+    /// centres, and the pose's prediction), the profile checker over the radii their extents
+    /// (or the pose) allow, and a reading kept where the direction from the arc AB at 0.4 of
+    /// its width agrees with it. The thresholds in turn until one gives the marker.
     fn night(
         &self,
         frame: &ImageView<'_, u8>,
@@ -651,11 +656,14 @@ impl SectorMarker {
         // Room for the whole frame's half once (no allocation per frame).
         own.half.reserve(w / 2, h / 2);
         own.night.reserve(w / 2, h / 2);
-        let mut half = std::mem::take(&mut own.half);
+        own.night_tried.clear();
+        own.night_tried
+            .reserve(NIGHT_CUTS * 3 * self.params.night_blobs);
+        let mut reduced = std::mem::take(&mut own.half);
         if scale == 2 {
-            reduce2(&region, &mut half);
+            reduce2(&region, &mut reduced);
         } else {
-            reduce4(&region, &mut half);
+            reduce4(&region, &mut reduced);
         }
         // A reduced pixel (x, y) covers full pixels scale·x to scale·x + scale − 1 of the
         // region.
@@ -692,21 +700,21 @@ impl SectorMarker {
         for &cut in cuts {
             let threshold = match cut {
                 NightCut::Histogram => {
-                    t = threshold_of(&half.view(), 0, &mut own.night);
-                    binarise(&half.view(), t, &mut own.night);
+                    t = threshold_of(&reduced.view(), 0, &mut own.night);
+                    binarise(&reduced.view(), t, &mut own.night);
                     Some(f64::from(t))
                 }
                 NightCut::AboveHistogram => {
                     if t == u8::MAX {
                         continue;
                     }
-                    t = threshold_of(&half.view(), t + 1, &mut own.night);
-                    binarise(&half.view(), t, &mut own.night);
+                    t = threshold_of(&reduced.view(), t + 1, &mut own.night);
+                    binarise(&reduced.view(), t, &mut own.night);
                     Some(f64::from(t))
                 }
                 NightCut::Local => {
                     binarise_local(
-                        &half.view(),
+                        &reduced.view(),
                         (NIGHT_WINDOW_PX / scale) | 1,
                         self.params.night_ratio,
                         NIGHT_FLOOR,
@@ -759,15 +767,17 @@ impl SectorMarker {
                     last.map(|(c, _, _)| c),
                 ];
                 let mut found = None;
-                for (g, guess) in guesses.iter().enumerate() {
-                    let Some(guess) = *guess else { continue };
-                    let tried = guesses[..g]
+                for guess in guesses.into_iter().flatten() {
+                    // Read already this frame (the same component in an earlier cut, or its
+                    // centroid and box's centre together): once is enough.
+                    let tried = own
+                        .night_tried
                         .iter()
-                        .flatten()
-                        .any(|p| (p - guess).norm() < 1.0);
+                        .any(|&(p, s)| (p - guess).norm() < 1.0 && (s - side).abs() < 0.1 * side);
                     if tried || near(out, guess) {
                         continue;
                     }
+                    own.night_tried.push((guess, side));
                     // Over the whole frame, most components are not the marker: their circles
                     // first at three radii that the extent allows, 120 samples each.
                     let could = last.is_some()
@@ -815,7 +825,7 @@ impl SectorMarker {
                 break;
             }
         }
-        own.half = half;
+        own.half = reduced;
     }
 
     /// `frame` resampled square-on through `pose` into the rectifier's patch (about `hi`
