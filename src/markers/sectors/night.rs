@@ -11,7 +11,7 @@
 
 use nalgebra::Vector2;
 
-use super::profile::{sample_circle, sub_profiles_at, SubProfile, SAMPLES};
+use super::profile::{sample_circle, sub_profiles, sub_profiles_at, SubProfile, SAMPLES};
 use crate::image::{GrayImage, ImageView};
 use crate::imgproc::integral::RowBand;
 use crate::imgproc::morphology::{dilate_square, remove_hits, ISOLATED_POINT};
@@ -59,16 +59,6 @@ struct Stats {
 }
 
 impl Stats {
-    const EMPTY: Stats = Stats {
-        n: 0,
-        sx: 0,
-        sy: 0,
-        x0: u32::MAX,
-        x1: 0,
-        y0: u32::MAX,
-        y1: 0,
-    };
-
     fn merge(&mut self, o: &Stats) {
         self.n += o.n;
         self.sx += o.sx;
@@ -277,7 +267,6 @@ pub fn label_blobs(binary: &ImageView<'_, u8>, min_pixels: usize, scratch: &mut 
         if r != k {
             let s = scratch.stats[k];
             scratch.stats[r].merge(&s);
-            scratch.stats[k] = Stats::EMPTY;
         }
     }
     for (k, s) in scratch.stats.iter().enumerate() {
@@ -315,13 +304,12 @@ pub fn arc_direction(
     if !sample_circle(frame, centre, radius, values) {
         return None;
     }
-    let threshold = threshold.unwrap_or_else(|| {
-        let (lo, hi) = values
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-        0.5 * (lo + hi)
-    });
-    sub_profiles_at(values, threshold, &mut scratch.subs);
+    match threshold {
+        Some(t) => sub_profiles_at(values, t, &mut scratch.subs),
+        None => {
+            sub_profiles(values, &mut scratch.subs);
+        }
+    }
     let widest = scratch
         .subs
         .iter()
