@@ -116,6 +116,17 @@ fn the_marker_is_found_over_photographed_ground() {
 }
 
 #[test]
+fn the_kicked_marker_is_followed_among_its_toy_copies() {
+    // Paper 001's sub-database 2 at 10 m (Figure 15 d): the marker kicked across photographed
+    // ground every 3 s (up to 1.5 m, up to 1.5 turns), a half copy and a 0.4-scale copy of it
+    // lying near its path, at 15 fps: a kick moves it up to 14 px and turns it up to 90° from
+    // one frame to the next.
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let s = fly(ScenarioName::HoverKicked, camera, 90, true, None);
+    assert_day_targets("HoverKicked", &s);
+}
+
+#[test]
 fn no_marker_on_empty_ground_and_no_toy_copy_taken_for_it() {
     let camera = CameraPreset::Global640.camera().unwrap();
     let s = fly(ScenarioName::Empty, camera.clone(), 300, false, None);

@@ -110,6 +110,12 @@ pub enum ScenarioName {
     /// A hover at 10 m over real ground while the marker is slid and spun under the vehicle
     /// (as `hover-moving`, from four times as high). 1280×720 by default.
     HoverReal,
+    /// Paper 001's sub-database 2 at 10 m (its Figure 15 b, d, f): a hover at 10 m over real
+    /// ground while the marker is kicked across it, a kick every 3 s sliding it up to 1.5 m
+    /// (up to about 3.7 m/s) and spinning it by half a turn to a turn and a half, with two
+    /// toy copies of the marker (torn in half, and at 0.4 scale) lying 2.4 to 2.8 m from
+    /// where it starts. 1280×720 by default.
+    HoverKicked,
     /// Paper 004's tethered quadcopter over its sheet: up and down between about 1 m and 3 m
     /// (a 90 s cycle, starting low), a few centimetres of sway, a slow heading wander, roll
     /// and pitch under 1.5°. The autopilot's yaw comes from a gyro that drifts, 1°/min of bias
@@ -129,6 +135,7 @@ impl ScenarioName {
                 | ScenarioName::BlurFast
                 | ScenarioName::ObliqueFar
                 | ScenarioName::HoverReal
+                | ScenarioName::HoverKicked
         )
     }
 
@@ -164,6 +171,7 @@ impl ScenarioName {
             ScenarioName::BlurFast => "blur-fast",
             ScenarioName::ObliqueFar => "oblique-far",
             ScenarioName::HoverReal => "hover-real",
+            ScenarioName::HoverKicked => "hover-kicked",
             ScenarioName::TetheredHover => "tethered-hover",
         }
     }
@@ -337,11 +345,10 @@ fn downward_pose(position: Vector3<f64>, yaw: f64, roll: f64, pitch: f64) -> Mar
     }
 }
 
-/// The `clutter` scenario's prints: look-alikes of `family`'s marker and other shapes.
-pub fn clutter_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
-    let px = px.clamp(16, 1024);
+/// Paper 001's toy markers, as printed textures: `family`'s marker torn in half (its right half
+/// bare paper) and a whole copy (laid at a smaller scale).
+fn toy_prints(family: &dyn AnyFamily, px: usize) -> [Arc<MipMap>; 2] {
     let full = family.texture(px);
-    // A copy torn in half: its right half is bare paper.
     let half = GrayImage::from_fn(px, px, |c, r| {
         if c < px / 2 {
             full.view().at(c, r)
@@ -349,6 +356,36 @@ pub fn clutter_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
             255
         }
     });
+    [
+        Arc::new(MipMap::from_print(&half)),
+        Arc::new(MipMap::from_print(&full)),
+    ]
+}
+
+/// `hover-kicked`'s two toy copies of `family`'s marker on the ground, 2.4 and 2.8 marker
+/// sides from where the marker starts (clear of its path, which keeps within 1.2 sides plus
+/// its own half side): the copy torn in half and a 0.4-scale copy.
+pub fn toy_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
+    let [half, copy] = toy_prints(family, px.clamp(16, 1024));
+    let side = family.side_m();
+    [
+        (half, (2.0, -1.6), side, 2.1),
+        (copy, (-2.1, 1.4), 0.4 * side, 0.7),
+    ]
+    .into_iter()
+    .map(|(texture, (x, y), side_m, angle_rad)| Decal {
+        texture,
+        center_m: (x * side, y * side),
+        side_m,
+        angle_rad,
+    })
+    .collect()
+}
+
+/// The `clutter` scenario's prints: look-alikes of `family`'s marker and other shapes.
+pub fn clutter_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
+    let px = px.clamp(16, 1024);
+    let [half, copy] = toy_prints(family, px);
     let radius = |x: f64, y: f64| (x * x + y * y).sqrt();
     let ring = render_print(px, 1.0, |x, y| !(0.3..=0.42).contains(&radius(x, y)));
     let disc = render_print(px, 1.0, |x, y| radius(x, y) > 0.35);
@@ -361,10 +398,9 @@ pub fn clutter_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
         let inside = x.abs() <= 0.4 && y.abs() <= 0.4;
         !(inside && ((4.0 * x).floor() as i64 + (4.0 * y).floor() as i64).rem_euclid(2) == 0)
     });
-    let copy = Arc::new(MipMap::from_print(&full));
     let side = family.side_m();
     let mut decals = vec![
-        (Arc::new(MipMap::from_print(&half)), (2.2, 0.8), side, 0.5),
+        (half, (2.2, 0.8), side, 0.5),
         (copy, (-1.8, 1.5), 0.4 * side, 1.1),
     ];
     for (print, at, size, angle) in [
@@ -424,6 +460,39 @@ fn over_moving_marker(
     let rel = Vector3::new(cs * dx + sn * dy, -sn * dx + cs * dy, eye.z);
     downward_pose(rel, yaw0 - spin, roll, pitch)
 }
+
+/// The `hover-kicked` marker's placement on the ground at time t: (x, y, spin). A kick every
+/// [`KICK_PERIOD_S`] slides it, slowing as it goes, from one rest to the next (alternately near
+/// the centre and 1.2 m out, so up to 1.5 m) within [`KICK_SLIDE_S`], spinning it by 0.5 to
+/// 1.5 turns, alternately one way and the other.
+fn kicked_marker_placement(t: f64, ph: &[f64; 4]) -> (f64, f64, f64) {
+    let rest = |k: i64| {
+        let r = if k % 2 == 0 { 0.3 } else { 1.2 };
+        let a = ph[1] + 2.2 * k as f64;
+        (r * a.cos(), r * a.sin())
+    };
+    let turn = |k: i64| {
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        sign * std::f64::consts::PI * (2.0 + (ph[2] + 1.7 * k as f64).sin())
+    };
+    let t = t.max(0.0);
+    let k = (t / KICK_PERIOD_S).floor() as i64;
+    // Ease out: the kick's speed highest at its start, zero when the marker comes to rest.
+    let u = ((t - k as f64 * KICK_PERIOD_S) / KICK_SLIDE_S).min(1.0);
+    let e = 1.0 - (1.0 - u) * (1.0 - u);
+    let (from, to) = (rest(k), rest(k + 1));
+    let spin = ph[3] + (0..k).map(turn).sum::<f64>() + e * turn(k);
+    (
+        from.0 + e * (to.0 - from.0),
+        from.1 + e * (to.1 - from.1),
+        spin,
+    )
+}
+
+/// `hover-kicked`: a kick every this many seconds.
+const KICK_PERIOD_S: f64 = 3.0;
+/// `hover-kicked`: how long a kicked marker slides before it rests, seconds.
+const KICK_SLIDE_S: f64 = 0.8;
 
 /// The `hover-moving` marker's placement on the ground at time t: (x, y, spin).
 fn hover_marker_placement(t: f64, ph: &[f64; 4]) -> (f64, f64, f64) {
@@ -520,6 +589,16 @@ impl Scenario {
                     let roll = 0.05 * (1.3 * t + ph[3]).sin();
                     let pitch = 0.05 * (1.1 * t + ph[0]).cos();
                     over_moving_marker(eye, (3.0 * mx, 3.0 * my, spin), yaw0, roll, pitch)
+                }
+                ScenarioName::HoverKicked => {
+                    let eye = Vector3::new(
+                        0.3 * (0.7 * t + ph[0]).sin(),
+                        0.3 * (0.5 * t + ph[1]).cos(),
+                        10.0 + 0.4 * (0.3 * t + ph[2]).sin(),
+                    );
+                    let roll = 0.05 * (1.3 * t + ph[3]).sin();
+                    let pitch = 0.05 * (1.1 * t + ph[0]).cos();
+                    over_moving_marker(eye, kicked_marker_placement(t, &ph), yaw0, roll, pitch)
                 }
                 ScenarioName::NightFisheye => {
                     // Approach at 12 m from 7 m away over the first 30%, hover to 50%, then
@@ -711,7 +790,8 @@ impl Scenario {
             | ScenarioName::OcclusionReal
             | ScenarioName::BlurFast
             | ScenarioName::ObliqueFar
-            | ScenarioName::HoverReal => (Ground::Concrete, SensorParams::default()),
+            | ScenarioName::HoverReal
+            | ScenarioName::HoverKicked => (Ground::Concrete, SensorParams::default()),
             ScenarioName::NightFisheye => (
                 Ground::Asphalt,
                 SensorParams {
@@ -772,6 +852,11 @@ impl Scenario {
                             sun: None,
                         }
                     }
+                    ScenarioName::HoverKicked => FrameExtras {
+                        marker_on_ground: kicked_marker_placement(t, &ph),
+                        occluders: Vec::new(),
+                        sun: None,
+                    },
                     ScenarioName::OcclusionReal => FrameExtras {
                         marker_on_ground: (0.0, 0.0, 0.0),
                         occluders: vec![
@@ -893,8 +978,14 @@ impl Scenario {
             scene.ground_photo = Some(photo.clone());
             let side = family.side_m();
             scene.decals = place_prints(&self.prints, side, CLUTTER_REACH_M, self.seed);
+            if self.name == ScenarioName::HoverKicked {
+                scene.decals.extend(toy_decals(family, texture_px));
+            }
             // Objects lie in the marker's frame: none where the marker moves.
-            if self.name != ScenarioName::HoverReal {
+            if !matches!(
+                self.name,
+                ScenarioName::HoverReal | ScenarioName::HoverKicked
+            ) {
                 let objects = clutter_objects(side, CLUTTER_REACH_M, self.seed);
                 scene.points.dots.extend(objects.dots);
                 scene.points.balls.extend(objects.balls);
@@ -1032,6 +1123,7 @@ mod tests {
             ScenarioName::BlurFast,
             ScenarioName::ObliqueFar,
             ScenarioName::HoverReal,
+            ScenarioName::HoverKicked,
         ] {
             assert!(name.real_ground(), "{}", name.name());
             let cam = name.camera_preset().camera().unwrap();

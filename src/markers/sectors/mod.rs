@@ -454,6 +454,9 @@ pub struct SectorScratch {
     pending_offset: Vector2<f64>,
     /// The last accepted pose.
     last: Option<MarkerToCamera>,
+    /// How far the marker moved (its translation in the camera's frame, metres) from the
+    /// accepted frame before the last to the last one, where both were accepted.
+    moved: Option<Vector3<f64>>,
     /// How this frame was searched.
     pub search: SectorSearch,
     /// ATM's best score this frame.
@@ -565,9 +568,19 @@ impl SectorMarker {
         // must stay in it for the run).
         let radii = (1.03 * R2 * lo, 0.97 * R3 * hi);
         let guess = self.atm(frame, centre, own);
+        // Then where the last frame's motion carries it on (a marker kicked across the ground
+        // moves several pixels a frame and turns faster than the template can follow).
+        let ahead = || {
+            let mut on = *pose;
+            on.translation += own.moved?;
+            let (c, lo, hi) = self.projected(camera, &on)?;
+            ((c - centre).norm() > 1.0).then_some((c, (1.03 * R2 * lo, 0.97 * R3 * hi)))
+        };
+        let ahead = ahead();
         let found = guess
             .and_then(|g| read_at(frame, g, radii, &mut own.read))
-            .or_else(|| read_at(frame, centre, radii, &mut own.read));
+            .or_else(|| read_at(frame, centre, radii, &mut own.read))
+            .or_else(|| ahead.and_then(|(c, r)| read_at(frame, c, r, &mut own.read)));
         if let Some(found) = found {
             own.search = SectorSearch::Tracked;
             return Some(SectorCandidate {
@@ -1297,6 +1310,10 @@ impl MarkerFamily for SectorMarker {
 
     fn frame_done(&self, pose: Option<&MarkerToCamera>, scratch: &mut Scratch<SectorScratch>) {
         let own = &mut scratch.own;
+        own.moved = own
+            .last
+            .zip(pose)
+            .map(|(last, now)| now.translation - last.translation);
         own.last = pose.copied();
         if pose.is_some() {
             std::mem::swap(&mut own.template, &mut own.pending);
