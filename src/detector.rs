@@ -519,13 +519,16 @@ impl Detector {
         // 3–4. Keypoints and pose, until one passes the reprojection check.
         let mut detection = None;
         for id in 0..identified.min(self.params.max_identified) {
+            let limit = self
+                .family
+                .max_reproj_err_px(id, self.params.max_reproj_err_px);
             let (t, found, keypoints_from) = if self.family.solves_own_pose() {
                 // The family's own pose stands alone (keypoints and pose in one).
                 let t = Instant::now();
                 let direct = self
                     .family
                     .direct_pose(id, frame, &self.camera, &mut self.chosen);
-                (t, self.checked(direct), self.chosen.len())
+                (t, self.checked(direct, limit), self.chosen.len())
             } else {
                 let t = Instant::now();
                 let ok = self
@@ -593,14 +596,9 @@ impl Detector {
                     let Some(estimate) = *estimate else {
                         continue;
                     };
-                    if best.is_none_or(|(_, b)| {
-                        better_planar_pose(
-                            &estimate,
-                            &b,
-                            up.as_ref(),
-                            self.params.max_reproj_err_px,
-                        )
-                    }) {
+                    if best
+                        .is_none_or(|(_, b)| better_planar_pose(&estimate, &b, up.as_ref(), limit))
+                    {
                         best = Some((k, estimate));
                     }
                 }
@@ -614,7 +612,7 @@ impl Detector {
                 if let Some(b) = best.as_mut() {
                     b.covariance = self.family.covariance(&self.camera, &self.chosen, b);
                 }
-                let mut found = self.checked(best);
+                let mut found = self.checked(best, limit);
                 // The keypoints come first; a family's outline points follow them.
                 let mut keypoints_from = self.correspondences.len().min(self.chosen.len());
                 if found.is_none() {
@@ -623,7 +621,7 @@ impl Detector {
                     let direct = self
                         .family
                         .direct_pose(id, frame, &self.camera, &mut self.chosen);
-                    found = self.checked(direct);
+                    found = self.checked(direct, limit);
                     keypoints_from = self.chosen.len();
                 }
                 (t, found, keypoints_from)
@@ -644,10 +642,14 @@ impl Detector {
 }
 
 impl Detector {
-    /// `estimate` when it passes the reprojection check and the marker's centre projects,
-    /// with that centre and the direction (see the module docs).
-    fn checked(&self, estimate: Option<PoseEstimate>) -> Option<(PoseEstimate, Vector2<f64>, f64)> {
-        let e = estimate.filter(|e| e.reproj_err_px <= self.params.max_reproj_err_px)?;
+    /// `estimate` when it passes the reprojection check (an RMS error within `limit_px`) and
+    /// the marker's centre projects, with that centre and the direction (see the module docs).
+    fn checked(
+        &self,
+        estimate: Option<PoseEstimate>,
+        limit_px: f64,
+    ) -> Option<(PoseEstimate, Vector2<f64>, f64)> {
+        let e = estimate.filter(|e| e.reproj_err_px <= limit_px)?;
         center_and_direction(&self.camera, &e.marker_to_camera, self.family.side_m())
             .map(|(c, d)| (e, c, d))
     }

@@ -127,6 +127,27 @@ fn the_kicked_marker_is_followed_among_its_toy_copies() {
 }
 
 #[test]
+fn fast_passes_blurred_and_nothing_on_the_real_clutter_without_the_marker() {
+    // 6 m up at up to 7.6 m/s with a 20 ms exposure: up to about 15 px of blur on a marker
+    // 100 px across, which moves where its fan edges meet the outer circle by 2–3 px (the
+    // pose's reprojection error within 3% of the marker's width) and zone 1's edges by up to
+    // 11°: every frame found, the pose within 5% of the range.
+    let camera = CameraPreset::Phantom720.camera().unwrap();
+    let s = fly(ScenarioName::BlurFast, camera.clone(), 20, true, None);
+    log("BlurFast", &s);
+    assert_eq!(s.false_positives, 0, "blur-fast");
+    assert!(s.in_range >= 20, "blur-fast: {} frames counted", s.in_range);
+    assert!(s.recall() >= 0.95, "blur-fast: recall {}", s.recall());
+    assert!(median(&s.position_pct) <= 5.0, "blur-fast: position");
+    // Without the marker over the same clutter, with that looser reprojection check: nothing.
+    // (A chessboard read about one of its corners as zone 2 and zone 1, its zone 1 edges 13–15°
+    // from where zone 2's put them, is kept out by zone 1's check: frame 35 of `touchdown sim
+    // --scenario clutter-real --no-marker`, and the unit test on a print with zone 1 turned.)
+    let s = fly(ScenarioName::ClutterReal, camera, 60, false, None);
+    assert_eq!(s.false_positives, 0, "clutter-real without the marker");
+}
+
+#[test]
 fn no_marker_on_empty_ground_and_no_toy_copy_taken_for_it() {
     let camera = CameraPreset::Global640.camera().unwrap();
     let s = fly(ScenarioName::Empty, camera.clone(), 300, false, None);

@@ -737,6 +737,19 @@ pub trait MarkerFamily: Send + Sync + 'static {
         false
     }
 
+    /// The reprojection check's limit for the `identified` candidate's pose, pixels, given the
+    /// detector's own (`DetectorParams::max_reproj_err_px`): a family whose identification
+    /// already excludes look-alikes may allow more where its keypoints are known to shift (the
+    /// `sectors` fans' ends under motion blur). The default: the detector's.
+    fn max_reproj_err_px(
+        &self,
+        _identified: &Identified<Self::Candidate>,
+        _scratch: &Scratch<Self::Scratch>,
+        detector_px: f64,
+    ) -> f64 {
+        detector_px
+    }
+
     /// Whether the family gives its pose through [`Self::direct_pose`] alone: the detector then
     /// skips the planar solver (for keypoints off one plane, or a family with a minimal solver
     /// of its own, as `leds`' isosceles P3P). The default: no.
@@ -841,6 +854,9 @@ pub trait AnyFamily: Send + Sync {
         pose: &MarkerToCamera,
         out: &mut Vec<Correspondence>,
     ) -> bool;
+    /// See [`MarkerFamily::max_reproj_err_px`], for the `k`-th identified candidate
+    /// (`detector_px` where there is none).
+    fn max_reproj_err_px(&self, k: usize, detector_px: f64) -> f64;
     /// See [`MarkerFamily::solves_own_pose`].
     fn solves_own_pose(&self) -> bool;
     /// See [`MarkerFamily::direct_pose`], for the `k`-th identified candidate.
@@ -986,6 +1002,15 @@ impl<F: MarkerFamily> AnyFamily for Plugged<F> {
         };
         self.family
             .refine_keypoints(camera, id, pose, &mut self.scratch, out)
+    }
+
+    fn max_reproj_err_px(&self, k: usize, detector_px: f64) -> f64 {
+        match self.identified.get(k) {
+            Some(id) => self
+                .family
+                .max_reproj_err_px(id, &self.scratch, detector_px),
+            None => detector_px,
+        }
     }
 
     fn solves_own_pose(&self) -> bool {

@@ -287,6 +287,18 @@ const ALTITUDE_SCALE: (f64, f64) = (0.55, 1.6);
 /// sight, degrees) is read in the frame resampled square-on through the last pose
 /// ([`rectify`]).
 const RECTIFY_TILT_DEG: f64 = 25.0;
+
+/// The middle of zone 1's fan edges' offsets from where zone 2's edges put them must be
+/// within this many degrees ([`SectorMarker::zone1_reads`]; on the flights 0.1–4.5° for the
+/// marker, 13–15° for a chessboard that read as it).
+const ZONE1_EDGE_DEG: f64 = 6.0;
+
+/// A pose from a whole reading passes the reprojection check within this share of the
+/// marker's width in the image (where that is over the detector's limit): 10–15 px of motion
+/// blur across a 100 px marker (`blur-fast`) shift where its fan edges meet the outer circle by
+/// 2–3 px, to either side along the circle in turn, for an RMS of 2.1–2.4 px.
+const BLUR_REPROJ_SHARE: f64 = 0.03;
+
 /// The square-on patch's side, pixels: about the marker's largest projected side, within these.
 const RECTIFIED_PX: (usize, usize) = (96, 256);
 
@@ -1071,11 +1083,54 @@ impl SectorMarker {
         {
             return false;
         }
-        own.subs.len() == 8
+        if !(own.subs.len() == 8
             && own
                 .subs
                 .iter()
-                .all(|s| (20.0..=75.0).contains(&s.width_deg()))
+                .all(|s| (20.0..=75.0).contains(&s.width_deg())))
+        {
+            return false;
+        }
+        // Zone 1's fan edges lie on the rays at 22.5° + k·45° of the marker: about the centre
+        // each is a straight line, so its angle in the image lies between those of the two
+        // zone 2 edges about it (rays 4.1° and 22.5° away, in the marker), where interpolating
+        // between theirs puts it under any modest perspective. The one inside the wide white
+        // (63.4° between its edges) is not checked. Motion blur moves the edges across it
+        // (up to 11° on `blur-fast`, one edge or two); a chessboard read about one of
+        // its corners (zone 2's and zone 1's sub-profiles alike) has them all 13–15° off:
+        // the middle offset of the seven decides.
+        let b = &found.reading.boundaries_deg;
+        let wrap = |d: f64| (d + 180.0).rem_euclid(360.0) - 180.0;
+        let mut offsets = [f64::MAX; 8];
+        let mut count = 0;
+        for n in 1..=SUB_PROFILES {
+            // The sub-profile from Pₙ to Pₙ₊₁ (P14 to P1 last); P2–P3 is the wide white.
+            let m = n % SUB_PROFILES + 1;
+            if n == 2 {
+                continue;
+            }
+            let (from, span) = (
+                SectorLayout::boundary_deg(n),
+                wrap(SectorLayout::boundary_deg(m) - SectorLayout::boundary_deg(n)),
+            );
+            let image_span = wrap(b[m - 1] - b[n - 1]);
+            for k in 0..8 {
+                let t = wrap(22.5 + 45.0 * k as f64 - from) / span;
+                if !(0.0..1.0).contains(&t) || count == offsets.len() {
+                    continue;
+                }
+                let at = b[n - 1] + t * image_span;
+                offsets[count] = own
+                    .subs
+                    .iter()
+                    .map(|s| wrap(s.start_deg - at).abs())
+                    .fold(f64::MAX, f64::min);
+                count += 1;
+            }
+        }
+        let offsets = &mut offsets[..count];
+        offsets.sort_unstable_by(f64::total_cmp);
+        count > 0 && offsets[count / 2] <= ZONE1_EDGE_DEG
     }
 
     /// Cuts ATM's template for the marker at `corners` from `frame` into `own.pending` (left
@@ -1293,6 +1348,24 @@ impl MarkerFamily for SectorMarker {
             self.cut_template(&input.gray, found, own);
         }
         true
+    }
+
+    fn max_reproj_err_px(
+        &self,
+        identified: &Identified<SectorCandidate>,
+        _scratch: &Scratch<SectorScratch>,
+        detector_px: f64,
+    ) -> f64 {
+        // Read whole in the frame (14 sub-profiles on a run of circles with straight edges,
+        // zone 1's eight fans): motion blur shifts where the fan edges meet the outer circle,
+        // not whether it is the marker. A partial or square-on reading keeps the detector's
+        // limit (there the check judges it).
+        let c = &identified.candidate;
+        if c.partial || c.rectified {
+            detector_px
+        } else {
+            detector_px.max(BLUR_REPROJ_SHARE * c.found.side_px)
+        }
     }
 
     fn widen_search(&self, scratch: &mut Scratch<SectorScratch>) -> bool {

@@ -210,3 +210,50 @@ fn the_night_path_finds_the_marker_tracked_and_not() {
         a.estimate.reproj_err_px
     );
 }
+
+/// The print at `px`×`px` (the marker filling it) with zone 1 turned by `turn_deg` about the
+/// centre.
+fn print_with_zone1_turned(px: usize, turn_deg: f64) -> GrayImage {
+    let m = SectorLayout { side_m: 1.0 };
+    let (sn, cs) = turn_deg.to_radians().sin_cos();
+    GrayImage::from_fn(px, px, |c, r| {
+        let x = (c as f64 + 0.5) / px as f64 - 0.5;
+        let y = 0.5 - (r as f64 + 0.5) / px as f64;
+        let rad = x.hypot(y);
+        let white = if (R1..R2).contains(&rad) {
+            m.is_white(cs * x + sn * y, -sn * x + cs * y)
+        } else {
+            m.is_white(x, y)
+        };
+        if white {
+            230
+        } else {
+            25
+        }
+    })
+}
+
+#[test]
+fn zone_1s_edges_must_lie_where_zone_2s_put_them() {
+    let marker = SectorMarker::new(1.0, SectorParams::default()).unwrap();
+    let mut own = SectorScratch::default();
+    let mut read = search::ReadScratch::default();
+    let centre = nalgebra::Vector2::new(99.5, 99.5);
+    let mut reads = |turn: f64| {
+        let image = print_with_zone1_turned(200, turn);
+        let found = search::read_at(
+            &image.view(),
+            centre,
+            (0.9 * R2 * 200.0, 1.05 * R3 * 200.0),
+            &mut read,
+        )
+        .expect("zone 2 reads whatever zone 1 holds");
+        marker.zone1_reads(&image.view(), &found, &mut own)
+    };
+    // The marker as printed; zone 1 turned 3° (within the blur's shifts) still reads.
+    assert!(reads(0.0));
+    assert!(reads(3.0));
+    // Turned 12° or 15° (its edges where a chessboard read as the marker had them): not it.
+    assert!(!reads(12.0));
+    assert!(!reads(-15.0));
+}
