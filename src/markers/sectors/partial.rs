@@ -21,6 +21,8 @@ const CIRCLES: [f64; 5] = [0.33, 0.36, 0.39, 0.42, 0.45];
 const SEARCH_DEG: f64 = 6.0;
 /// A fan edge counts when found on at least this many circles.
 const MIN_CIRCLES: usize = 3;
+/// A fan edge's line must pass this share of the side from the guessed centre.
+const RADIAL_SHARE: f64 = 0.06;
 /// Least fan edges found for a reading.
 pub const MIN_EDGES: usize = 6;
 /// Least contrast of a circle's visible samples, levels.
@@ -162,8 +164,11 @@ pub fn read(
             continue;
         };
         let normal = Vector2::new(-dir.y, dir.x);
-        // Every point within half a pixel of it.
-        if pts.iter().any(|p| (p - mean).dot(&normal).abs() > 0.5) {
+        // Every point within half a pixel of it, and the line radial: through the centre to
+        // the last pose's error (an occluder's straight edge near a fan edge's angle is not).
+        if pts.iter().any(|p| (p - mean).dot(&normal).abs() > 0.5)
+            || (guess - mean).dot(&normal).abs() > RADIAL_SHARE * s
+        {
             continue;
         }
         ata += normal * normal.transpose();
