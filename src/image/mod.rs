@@ -474,6 +474,29 @@ pub fn sample_bilinear(view: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
     sample_bilinear_mapped(view, u, v, |p| p as f64)
 }
 
+/// [`sample_bilinear`] for a point inside the view, away from its last column and row (the
+/// inner loop of the circles the `sectors` family reads, which lie inside the frame): no
+/// clamping and one index for the four pixels. Elsewhere it is [`sample_bilinear`]; the value
+/// is the same either way, to the bit.
+#[inline]
+pub fn sample_bilinear_inside(view: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
+    // Truncation is the floor for u, v ≥ 0 (see `sample_bilinear_mapped`); through i32, whose
+    // conversions to and from f64 are one instruction each (usize's are several).
+    let (c0, r0) = (u as i32, v as i32);
+    if !(u >= 0.0 && v >= 0.0 && (c0 as usize) + 1 < view.width && (r0 as usize) + 1 < view.height)
+    {
+        return sample_bilinear(view, u, v);
+    }
+    let i = r0 as usize * view.stride + c0 as usize;
+    let (top_row, bottom_row) = (&view.data[i..i + 2], &view.data[i + view.stride..][..2]);
+    let (fu, fv) = (u - f64::from(c0), v - f64::from(r0));
+    let (p00, p10) = (f64::from(top_row[0]), f64::from(top_row[1]));
+    let (p01, p11) = (f64::from(bottom_row[0]), f64::from(bottom_row[1]));
+    let top = p00 + (p10 - p00) * fu;
+    let bottom = p01 + (p11 - p01) * fu;
+    top + (bottom - top) * fv
+}
+
 /// Bilinear sample of `map(pixel)` at (u, v): the pixels are mapped first, then interpolated
 /// (for example through an inverse-gamma table, to interpolate linear light). Clamped like
 /// [`sample_bilinear`].
@@ -519,6 +542,41 @@ pub fn sample_bilinear_mapped(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_inside_sampler_gives_the_bilinear_samples_value_to_the_bit() {
+        let image = GrayImage::from_fn(23, 17, |c, r| ((c * 37 + r * 101 + c * r) % 256) as u8);
+        // A view with a stride wider than its width, too.
+        let roi = image.view().roi(3, 2, 15, 11).unwrap();
+        let mut rng = crate::random::SplitMix64::new(7);
+        for view in [image.view(), roi] {
+            let (w, h) = (view.width() as f64, view.height() as f64);
+            for _ in 0..5000 {
+                let (u, v) = (rng.range(-2.0, w + 1.0), rng.range(-2.0, h + 1.0));
+                assert_eq!(
+                    sample_bilinear_inside(&view, u, v).to_bits(),
+                    sample_bilinear(&view, u, v).to_bits(),
+                    "({u}, {v})"
+                );
+            }
+            // The last column and row, the corners, and what is not a number.
+            for (u, v) in [
+                (w - 1.0, 0.5),
+                (0.5, h - 1.0),
+                (0.0, 0.0),
+                (w - 1.0, h - 1.0),
+            ] {
+                assert_eq!(
+                    sample_bilinear_inside(&view, u, v),
+                    sample_bilinear(&view, u, v)
+                );
+            }
+            assert_eq!(
+                sample_bilinear_inside(&view, f64::NAN, 1.0),
+                sample_bilinear(&view, f64::NAN, 1.0)
+            );
+        }
+    }
 
     #[test]
     fn a_box_becomes_the_whole_pixels_it_touches_within_the_image() {

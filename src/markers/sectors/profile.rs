@@ -13,7 +13,7 @@
 use nalgebra::{Matrix2, Vector2};
 
 use super::SUB_PROFILES;
-use crate::image::{sample_bilinear, ImageView};
+use crate::image::{sample_bilinear_inside, ImageView};
 
 /// Samples on a circle (the paper's 360: one a degree).
 pub const SAMPLES: usize = 360;
@@ -51,7 +51,7 @@ pub fn sample_circle(
         return false;
     }
     for (v, (c, s)) in out.iter_mut().zip(unit_circle()) {
-        *v = sample_bilinear(frame, centre.x + radius * c, centre.y - radius * s);
+        *v = sample_bilinear_inside(frame, centre.x + radius * c, centre.y - radius * s);
     }
     true
 }
@@ -71,7 +71,7 @@ pub fn coarse_could_read(
     }
     let mut values = [0.0; SAMPLES / 3];
     for (v, (c, s)) in values.iter_mut().zip(unit_circle().iter().step_by(3)) {
-        *v = sample_bilinear(frame, centre.x + radius * c, centre.y - radius * s);
+        *v = sample_bilinear_inside(frame, centre.x + radius * c, centre.y - radius * s);
     }
     let (lo, hi) = values
         .iter()
