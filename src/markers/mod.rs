@@ -79,6 +79,22 @@ pub enum Family {
 }
 
 impl Family {
+    /// Every family, in the order the command line lists them.
+    pub const ALL: [Family; 7] = [
+        Family::Square,
+        Family::Concentric,
+        Family::Helipad,
+        Family::Leds,
+        Family::Balls,
+        Family::Dots,
+        Family::Sectors,
+    ];
+
+    /// The family named `name` in the `detect` contract ([`Self::name`]).
+    pub fn from_name(name: &str) -> Option<Family> {
+        Self::ALL.into_iter().find(|f| f.name() == name)
+    }
+
     /// The family's name in the `detect` contract.
     pub fn name(&self) -> &'static str {
         match self {

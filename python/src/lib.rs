@@ -1,0 +1,458 @@
+//! Python bindings of touchdown (`import touchdown`): the `detect` contract from NumPy frames.
+//!
+//! The Python part of the package (`python/touchdown/__init__.py`) re-exports what this module
+//! defines; `touchdown/__init__.pyi` documents it for editors. A [`Detector`] releases the GIL
+//! while it processes a frame, so detectors in several threads run in parallel; one detector is
+//! used by one thread at a time (a second caller while it works gets a `RuntimeError`, not a
+//! crash).
+
+use std::path::PathBuf;
+
+use numpy::{PyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+
+use touchdown::detector::{Detector as RustDetector, DetectorParams};
+use touchdown::geometry::Camera as RustCamera;
+use touchdown::image::{BayerPattern, FrameView, ImageView, Rgb};
+use touchdown::io::jsonl::{DetectRecord, FilteredRecord};
+use touchdown::markers::{parse_clock, Clock, Family, FamilyOptions, LightMode, NightHours};
+use touchdown::tracking::{PoseTracker, TrackParams};
+
+create_exception!(
+    _touchdown,
+    CameraError,
+    PyException,
+    "A camera file that cannot be read or describes no valid camera."
+);
+
+/// A calibrated camera (intrinsics, distortion, image size).
+#[pyclass(module = "touchdown", frozen)]
+#[derive(Clone)]
+struct Camera {
+    inner: RustCamera,
+}
+
+#[pymethods]
+impl Camera {
+    /// The camera of a ROS `camera_info` YAML file or an OpenCV FileStorage file, as
+    /// `touchdown detect --camera` reads it.
+    #[staticmethod]
+    fn from_yaml(path: PathBuf) -> PyResult<Self> {
+        touchdown::io::camera_yaml::read_camera(&path)
+            .map(|inner| Self { inner })
+            .map_err(|e| CameraError::new_err(e.to_string()))
+    }
+
+    /// Image width, pixels.
+    #[getter]
+    fn width(&self) -> usize {
+        self.inner.width()
+    }
+
+    /// Image height, pixels.
+    #[getter]
+    fn height(&self) -> usize {
+        self.inner.height()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Camera({}×{})", self.inner.width(), self.inner.height())
+    }
+}
+
+/// One frame's result: the fields of `touchdown detect`'s line.
+#[pyclass(module = "touchdown", frozen)]
+struct Detection {
+    record: DetectRecord,
+}
+
+fn array2(py: Python<'_>, v: Option<[f64; 2]>) -> Option<Py<PyAny>> {
+    v.map(|v| numpy::PyArray1::from_slice(py, &v).into_any().unbind())
+}
+
+fn array3(py: Python<'_>, v: Option<[f64; 3]>) -> Option<Py<PyAny>> {
+    v.map(|v| numpy::PyArray1::from_slice(py, &v).into_any().unbind())
+}
+
+#[pymethods]
+impl Detection {
+    /// Whether the marker was found.
+    #[getter]
+    fn detected(&self) -> bool {
+        self.record.detected
+    }
+
+    /// The marker origin's image `[u, v]`, pixels (a NumPy array), or None.
+    #[getter]
+    fn center_px(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        array2(py, self.record.center_px)
+    }
+
+    /// Direction of the marker's +x axis in the image, degrees in [0, 360), or None.
+    #[getter]
+    fn direction_deg(&self) -> Option<f64> {
+        self.record.direction_deg
+    }
+
+    /// Rodrigues vector of R in X_cam = R·X_marker + t, or None.
+    #[getter]
+    fn rvec(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        array3(py, self.record.rvec)
+    }
+
+    /// t, metres, or None.
+    #[getter]
+    fn tvec(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        array3(py, self.record.tvec)
+    }
+
+    /// RMS reprojection error of the pose, pixels, or None.
+    #[getter]
+    fn reproj_err_px(&self) -> Option<f64> {
+        self.record.reproj_err_px
+    }
+
+    /// The detector's time on the frame, milliseconds.
+    #[getter]
+    fn elapsed_ms(&self) -> f64 {
+        self.record.elapsed_ms
+    }
+
+    /// The keypoints the pose was solved from, an N×2 array of pixels, or None.
+    #[getter]
+    fn keypoints_px<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let Some(points) = &self.record.keypoints_px else {
+            return Ok(None);
+        };
+        let rows: Vec<Vec<f64>> = points.iter().map(|p| p.to_vec()).collect();
+        if rows.is_empty() {
+            return Ok(Some(PyArray2::zeros(py, [0, 2], false)));
+        }
+        Ok(Some(PyArray2::from_vec2(py, &rows)?))
+    }
+
+    /// The line `touchdown detect` writes for this frame, as a dict (its JSON read back).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&self.record)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
+    /// The line `touchdown detect` writes for this frame, as JSON text.
+    fn to_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.record).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    fn __repr__(&self) -> String {
+        match self.record.center_px {
+            Some([u, v]) if self.record.detected => {
+                format!("Detection(detected=True, center_px=[{u:.2}, {v:.2}])")
+            }
+            _ => "Detection(detected=False)".to_string(),
+        }
+    }
+}
+
+/// What a frame's array holds.
+enum Pixels {
+    Gray,
+    Rgb,
+    Bayer(BayerPattern),
+}
+
+/// A marker detector for one family, camera and marker size (optionally tracking).
+#[pyclass(module = "touchdown")]
+struct Detector {
+    detector: RustDetector,
+    tracker: Option<PoseTracker>,
+    frames: usize,
+    fps: f64,
+    /// A BGR frame reordered, or a strided frame copied.
+    scratch: Vec<u8>,
+}
+
+fn light_mode(mode: &str) -> PyResult<LightMode> {
+    match mode {
+        "day" => Ok(LightMode::Day),
+        "night" => Ok(LightMode::Night),
+        "auto" => Ok(LightMode::Auto),
+        _ => Err(PyValueError::new_err(format!(
+            "mode must be day, night or auto, got {mode:?}"
+        ))),
+    }
+}
+
+fn bayer_pattern(name: &str) -> PyResult<BayerPattern> {
+    match name.to_ascii_uppercase().as_str() {
+        "RGGB" => Ok(BayerPattern::Rggb),
+        "BGGR" => Ok(BayerPattern::Bggr),
+        "GRBG" => Ok(BayerPattern::Grbg),
+        "GBRG" => Ok(BayerPattern::Gbrg),
+        _ => Err(PyValueError::new_err(format!(
+            "bayer must be RGGB, BGGR, GRBG or GBRG, got {name:?}"
+        ))),
+    }
+}
+
+#[pymethods]
+impl Detector {
+    /// A detector of `family`'s marker of side `side_m` metres through `camera`. With `track`,
+    /// each result carries the filtered pose (`filtered`), frames `1/fps` s apart unless
+    /// `detect` is given their time. The family's options are those of `touchdown detect`:
+    /// `mode` (day, night, auto), `night_hours` ("19-6"), `clock` ("HH:MM"), `delta_m`,
+    /// `altitude_m` (the altitude hint).
+    #[new]
+    #[pyo3(signature = (family, side_m, camera, track=false, fps=30.0, mode="auto", night_hours="19-6", clock=None, delta_m=1.0, altitude_m=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        family: &str,
+        side_m: f64,
+        camera: &Camera,
+        track: bool,
+        fps: f64,
+        mode: &str,
+        night_hours: &str,
+        clock: Option<&str>,
+        delta_m: f64,
+        altitude_m: Option<f64>,
+    ) -> PyResult<Self> {
+        let kind = Family::from_name(family).ok_or_else(|| {
+            let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
+            PyValueError::new_err(format!(
+                "family must be one of {}, got {family:?}",
+                names.join(", ")
+            ))
+        })?;
+        for (name, value) in [("side_m", side_m), ("fps", fps), ("delta_m", delta_m)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "{name} must be a positive number, got {value}"
+                )));
+            }
+        }
+        let night_hours = NightHours::parse(night_hours).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "night_hours must be START-END in hours (19-6) or HH:MM-HH:MM, two different times, got {night_hours:?}"
+            ))
+        })?;
+        let clock = match clock {
+            None => Clock::System,
+            Some(text) => Clock::At(parse_clock(text).ok_or_else(|| {
+                PyValueError::new_err(format!("clock must be a 24-hour time HH:MM, got {text:?}"))
+            })?),
+        };
+        let options = FamilyOptions {
+            light: light_mode(mode)?,
+            night_hours,
+            clock,
+            delta_m,
+            ..FamilyOptions::default()
+        };
+        let built = kind
+            .build_with(side_m, &options)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let mut detector =
+            RustDetector::new(built, camera.inner.clone(), DetectorParams::default())
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        if let Some(alt) = altitude_m {
+            if !(alt.is_finite() && alt > 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "altitude_m must be a positive number, got {alt}"
+                )));
+            }
+            detector.set_altitude_hint(Some(alt));
+        }
+        Ok(Self {
+            detector,
+            tracker: track.then(|| PoseTracker::new(TrackParams::default())),
+            frames: 0,
+            fps,
+            scratch: Vec::new(),
+        })
+    }
+
+    /// Detects the marker in `frame`: a `uint8` array H×W (gray, or a Bayer mosaic with
+    /// `bayer="RGGB"` and the like) or H×W×3 (RGB, or BGR with `order="bgr"`). `timestamp_s`
+    /// is the frame's time for the tracker (default: frames `1/fps` s apart). Raises
+    /// `ValueError` for an array of the wrong dtype or shape, or of another size than the
+    /// camera's.
+    #[pyo3(signature = (frame, timestamp_s=None, order="rgb", bayer=None))]
+    fn detect(
+        &mut self,
+        py: Python<'_>,
+        frame: &Bound<'_, PyAny>,
+        timestamp_s: Option<f64>,
+        order: &str,
+        bayer: Option<&str>,
+    ) -> PyResult<Detection> {
+        let array: PyReadonlyArrayDyn<'_, u8> = frame
+            .extract()
+            .map_err(|_| PyValueError::new_err(describe_wrong_array(frame)))?;
+        let shape = array.shape().to_vec();
+        let pixels = match (shape.len(), shape.get(2)) {
+            (2, _) => match bayer {
+                Some(name) => Pixels::Bayer(bayer_pattern(name)?),
+                None => Pixels::Gray,
+            },
+            (3, Some(3)) => {
+                if bayer.is_some() {
+                    return Err(PyValueError::new_err(
+                        "a Bayer mosaic is an H×W array, got H×W×3",
+                    ));
+                }
+                Pixels::Rgb
+            }
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "frame must be H×W (gray or Bayer) or H×W×3 (RGB or BGR) uint8, got shape {shape:?}"
+                )))
+            }
+        };
+        let bgr = match order {
+            "rgb" => false,
+            "bgr" => true,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "order must be rgb or bgr, got {order:?}"
+                )))
+            }
+        };
+        let (height, width) = (shape[0], shape[1]);
+        let time_s = timestamp_s.unwrap_or(self.frames as f64 / self.fps);
+        if !time_s.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "timestamp_s must be finite, got {time_s}"
+            )));
+        }
+        // The pixels, C-contiguous: borrowed as they are (BGR reordered into the scratch),
+        // otherwise copied into it.
+        let channels = if matches!(pixels, Pixels::Rgb) { 3 } else { 1 };
+        let borrowed = array.as_slice().ok();
+        let needs_copy = borrowed.is_none() || bgr;
+        if needs_copy {
+            self.scratch.clear();
+            self.scratch.reserve(width * height * channels);
+            match borrowed {
+                Some(data) => self.scratch.extend_from_slice(data),
+                None => self.scratch.extend(array.as_array().iter().copied()),
+            }
+            if bgr && channels == 3 {
+                for px in self.scratch.chunks_exact_mut(3) {
+                    px.swap(0, 2);
+                }
+            }
+        }
+        let Self {
+            detector,
+            tracker,
+            scratch,
+            ..
+        } = self;
+        let data: &[u8] = if needs_copy {
+            scratch
+        } else {
+            borrowed.unwrap_or(&[])
+        };
+        let index = self.frames;
+        let record = py.allow_threads(|| -> Result<DetectRecord, String> {
+            let view = match pixels {
+                Pixels::Gray => FrameView::Gray(
+                    ImageView::from_slice(width, height, width, data).map_err(|e| e.to_string())?,
+                ),
+                Pixels::Bayer(pattern) => FrameView::Bayer(
+                    ImageView::from_slice(width, height, width, data).map_err(|e| e.to_string())?,
+                    pattern,
+                ),
+                Pixels::Rgb => {
+                    let (rgb, _) = data.as_chunks::<3>();
+                    let rgb: &[Rgb] = rgb;
+                    FrameView::Rgb(
+                        ImageView::from_slice(width, height, width, rgb)
+                            .map_err(|e| e.to_string())?,
+                    )
+                }
+            };
+            let expected = tracker.as_ref().and_then(|t| t.predict(time_s));
+            let result = detector
+                .detect_near_frame(&view, expected.as_ref())
+                .map_err(|e| e.to_string())?;
+            let measurement = result
+                .detection
+                .as_ref()
+                .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
+            let filtered = tracker.as_mut().map(|t| {
+                let estimate = t.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref())));
+                FilteredRecord::from_estimate(estimate.as_ref())
+            });
+            Ok(DetectRecord::from_result(
+                index,
+                String::new(),
+                &result,
+                filtered,
+            ))
+        });
+        self.frames += 1;
+        record
+            .map(|record| Detection { record })
+            .map_err(PyValueError::new_err)
+    }
+
+    /// The frames given to `detect` so far.
+    #[getter]
+    fn frames(&self) -> usize {
+        self.frames
+    }
+}
+
+fn describe_wrong_array(frame: &Bound<'_, PyAny>) -> String {
+    let dtype = frame
+        .getattr("dtype")
+        .and_then(|d| d.str().map(|s| s.to_string()))
+        .unwrap_or_else(|_| "not an array".to_string());
+    format!("frame must be a uint8 NumPy array (H×W or H×W×3), got {dtype}")
+}
+
+/// The names of the marker families.
+#[pyfunction]
+fn families() -> Vec<&'static str> {
+    Family::ALL.iter().map(|f| f.name()).collect()
+}
+
+/// `family`'s marker as printed, a `px`×`px` uint8 gray array (`touchdown marker`).
+#[pyfunction]
+#[pyo3(signature = (family, px=512, side_m=1.0))]
+fn marker<'py>(
+    py: Python<'py>,
+    family: &str,
+    px: usize,
+    side_m: f64,
+) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    let kind = Family::from_name(family)
+        .ok_or_else(|| PyValueError::new_err(format!("no family {family:?}")))?;
+    if !(16..=8192).contains(&px) {
+        return Err(PyValueError::new_err(format!(
+            "px must be from 16 to 8192, got {px}"
+        )));
+    }
+    let built = kind
+        .build(side_m)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let texture = built.texture(px);
+    let rows: Vec<Vec<u8>> = (0..texture.height())
+        .map(|r| texture.view().row(r).to_vec())
+        .collect();
+    Ok(PyArray2::from_vec2(py, &rows)?)
+}
+
+#[pymodule]
+fn _touchdown(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Camera>()?;
+    m.add_class::<Detector>()?;
+    m.add_class::<Detection>()?;
+    m.add_function(wrap_pyfunction!(families, m)?)?;
+    m.add_function(wrap_pyfunction!(marker, m)?)?;
+    m.add("CameraError", m.py().get_type::<CameraError>())?;
+    Ok(())
+}
