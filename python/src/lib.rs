@@ -14,7 +14,7 @@ use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 
 use touchdown::detector::{Detector as RustDetector, DetectorParams};
-use touchdown::geometry::Camera as RustCamera;
+use touchdown::geometry::{Camera as RustCamera, Distortion};
 use touchdown::image::{BayerPattern, FrameView, ImageView, Rgb};
 use touchdown::io::jsonl::{DetectRecord, FilteredRecord};
 use touchdown::markers::{parse_clock, Clock, Family, FamilyOptions, LightMode, NightHours};
@@ -36,6 +36,61 @@ struct Camera {
 
 #[pymethods]
 impl Camera {
+    /// A camera from its 3×3 matrix `K` (fx, fy, cx, cy; no skew), its distortion coefficients
+    /// (`plumb_bob`: k1 k2 p1 p2 [k3], OpenCV's; `equidistant`: k1 k2 k3 k4, OpenCV's fisheye)
+    /// and its image `size` (width, height), as OpenCV's calibration gives them.
+    #[new]
+    #[pyo3(signature = (k, dist, size, model="plumb_bob"))]
+    fn new(k: Vec<Vec<f64>>, dist: Vec<f64>, size: (usize, usize), model: &str) -> PyResult<Self> {
+        let bad = |what: String| CameraError::new_err(what);
+        if k.len() != 3 || k.iter().any(|row| row.len() != 3) {
+            return Err(bad("K must be 3×3".to_string()));
+        }
+        if k[0][1] != 0.0 || k[1][0] != 0.0 || k[2] != [0.0, 0.0, 1.0] {
+            return Err(bad(format!(
+                "K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], got {k:?}"
+            )));
+        }
+        // As `touchdown::io::camera_yaml` reads a file's coefficients.
+        let distortion = match (model, dist.as_slice()) {
+            ("plumb_bob", &[]) => Distortion::None,
+            ("plumb_bob", &[k1, k2, p1, p2]) => Distortion::PlumbBob {
+                k1,
+                k2,
+                p1,
+                p2,
+                k3: 0.0,
+            },
+            ("plumb_bob", &[k1, k2, p1, p2, k3]) => Distortion::PlumbBob { k1, k2, p1, p2, k3 },
+            ("equidistant" | "fisheye", &[k1, k2, k3, k4]) => {
+                Distortion::Equidistant { k1, k2, k3, k4 }
+            }
+            ("plumb_bob", d) => {
+                return Err(bad(format!(
+                    "plumb_bob needs 4 or 5 coefficients (k1 k2 p1 p2 [k3]), got {}",
+                    d.len()
+                )))
+            }
+            ("equidistant" | "fisheye", d) => {
+                return Err(bad(format!(
+                    "equidistant needs 4 coefficients (k1 k2 k3 k4), got {}",
+                    d.len()
+                )))
+            }
+            (other, _) => {
+                return Err(bad(format!(
+                    "model must be plumb_bob or equidistant, got {other:?}"
+                )))
+            }
+        };
+        let (width, height) = size;
+        RustCamera::new(
+            width, height, k[0][0], k[1][1], k[0][2], k[1][2], distortion,
+        )
+        .map(|inner| Self { inner })
+        .map_err(|e| bad(e.to_string()))
+    }
+
     /// The camera of a ROS `camera_info` YAML file or an OpenCV FileStorage file, as
     /// `touchdown detect --camera` reads it.
     #[staticmethod]
@@ -55,6 +110,30 @@ impl Camera {
     #[getter]
     fn height(&self) -> usize {
         self.inner.height()
+    }
+
+    /// The 3×3 camera matrix.
+    #[getter]
+    fn k<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let c = &self.inner;
+        let rows = vec![
+            vec![c.fx(), 0.0, c.cx()],
+            vec![0.0, c.fy(), c.cy()],
+            vec![0.0, 0.0, 1.0],
+        ];
+        Ok(PyArray2::from_vec2(py, &rows)?)
+    }
+
+    /// The distortion coefficients, in the model's order.
+    #[getter]
+    fn dist(&self) -> Vec<f64> {
+        self.inner.distortion().coefficients()
+    }
+
+    /// The distortion model: `plumb_bob` or `equidistant`.
+    #[getter]
+    fn model(&self) -> &'static str {
+        self.inner.distortion().model_name()
     }
 
     fn __repr__(&self) -> String {

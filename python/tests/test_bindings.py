@@ -228,3 +228,26 @@ def test_memory_is_flat_over_ten_thousand_calls(tmp_path):
     grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
     print(f"peak resident set grew {grown_kib} KiB over 10,000 calls")
     assert grown_kib < 8 * 1024
+
+
+def test_camera_from_opencvs_arrays_is_the_yaml_camera(tmp_path):
+    flight = render(tmp_path, "square", frames=3)
+    from_file = touchdown.Camera.from_yaml(flight / "camera.yaml")
+    camera = touchdown.Camera(from_file.k, from_file.dist, (from_file.width, from_file.height),
+                              model=from_file.model)
+    assert np.array_equal(camera.k, from_file.k) and camera.dist == from_file.dist
+    frames = frames_of(flight)
+    a = touchdown.Detector("square", 1.0, from_file)
+    b = touchdown.Detector("square", 1.0, camera)
+    assert [comparable(a.detect(f).to_dict()) for f in frames] == \
+        [comparable(b.detect(f).to_dict()) for f in frames]
+    for k, dist, model in (
+        ([[1, 0], [0, 1]], [], "plumb_bob"),
+        ([[500, 1, 320], [0, 500, 240], [0, 0, 1]], [], "plumb_bob"),
+        ([[500, 0, 320], [0, 500, 240], [0, 0, 1]], [0.1, 0.2, 0.3], "plumb_bob"),
+        ([[500, 0, 320], [0, 500, 240], [0, 0, 1]], [0.1, 0.2, 0.3, 0.4, 0.5], "equidistant"),
+        ([[500, 0, 320], [0, 500, 240], [0, 0, 1]], [], "kannala"),
+        ([[-500, 0, 320], [0, 500, 240], [0, 0, 1]], [], "plumb_bob"),
+    ):
+        with pytest.raises(touchdown.CameraError):
+            touchdown.Camera(k, dist, (640, 480), model=model)
