@@ -17,6 +17,8 @@ use touchdown::detector::{Detector as RustDetector, DetectorParams};
 use touchdown::geometry::{Camera as RustCamera, Distortion};
 use touchdown::image::{BayerPattern, FrameView, ImageView, Rgb};
 use touchdown::io::jsonl::{DetectRecord, FilteredRecord};
+use touchdown::markers::balls::colour::HsvRange;
+use touchdown::markers::dots::{self, DotColours};
 use touchdown::markers::{parse_clock, Clock, Family, FamilyOptions, LightMode, NightHours};
 use touchdown::tracking::{PoseTracker, TrackParams};
 
@@ -281,9 +283,10 @@ impl Detector {
     /// each result carries the filtered pose (`filtered`), frames `1/fps` s apart unless
     /// `detect` is given their time. The family's options are those of `touchdown detect`:
     /// `mode` (day, night, auto), `night_hours` ("19-6"), `clock` ("HH:MM"), `delta_m`,
-    /// `altitude_m` (the altitude hint).
+    /// `altitude_m` (the altitude hint), `ball_hsv` ("H0,H1,S,V"), `dot_hsv`
+    /// (["red=H0,H1,S,V", ...]).
     #[new]
-    #[pyo3(signature = (family, side_m, camera, track=false, fps=30.0, mode="auto", night_hours="19-6", clock=None, delta_m=1.0, altitude_m=None))]
+    #[pyo3(signature = (family, side_m, camera, track=false, fps=30.0, mode="auto", night_hours="19-6", clock=None, delta_m=1.0, altitude_m=None, ball_hsv=None, dot_hsv=Vec::new()))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         family: &str,
@@ -296,6 +299,8 @@ impl Detector {
         clock: Option<&str>,
         delta_m: f64,
         altitude_m: Option<f64>,
+        ball_hsv: Option<&str>,
+        dot_hsv: Vec<String>,
     ) -> PyResult<Self> {
         let kind = Family::from_name(family).ok_or_else(|| {
             let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
@@ -322,12 +327,36 @@ impl Detector {
                 PyValueError::new_err(format!("clock must be a 24-hour time HH:MM, got {text:?}"))
             })?),
         };
+        let ball_hsv = match ball_hsv {
+            None => HsvRange::default(),
+            Some(text) => HsvRange::parse(text).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "ball_hsv must be H0,H1,S,V with hues in [0, 360] and S, V in [0, 1], got {text:?}"
+                ))
+            })?,
+        };
+        let mut dot_colours = DotColours::default();
+        for text in &dot_hsv {
+            let bad = || {
+                PyValueError::new_err(format!(
+                    "dot_hsv must be COLOUR=H0,H1,S,V with COLOUR one of {}, hues in [0, 360] and S, V in [0, 1], got {text:?}",
+                    dots::NAMES.join(", ")
+                ))
+            };
+            let (name, range) = text.split_once('=').ok_or_else(bad)?;
+            let k = dots::NAMES
+                .iter()
+                .position(|n| n.eq_ignore_ascii_case(name.trim()))
+                .ok_or_else(bad)?;
+            dot_colours.0[k] = HsvRange::parse(range).ok_or_else(bad)?;
+        }
         let options = FamilyOptions {
             light: light_mode(mode)?,
             night_hours,
             clock,
             delta_m,
-            ..FamilyOptions::default()
+            ball_hsv,
+            dot_colours,
         };
         let built = kind
             .build_with(side_m, &options)
@@ -405,17 +434,17 @@ impl Detector {
                 "timestamp_s must be finite, got {time_s}"
             )));
         }
-        // The pixels, C-contiguous: borrowed as they are (BGR reordered into the scratch),
-        // otherwise copied into it.
+        // The pixels read in place where each row is contiguous (a whole frame, or a crop of a
+        // wider one); otherwise, and for BGR (reordered), copied into the scratch.
         let channels = if matches!(pixels, Pixels::Rgb) { 3 } else { 1 };
-        let borrowed = array.as_slice().ok();
-        let needs_copy = borrowed.is_none() || bgr;
+        let in_place = rows_in_place(&array, width, height, channels);
+        let needs_copy = in_place.is_none() || bgr;
         if needs_copy {
             self.scratch.clear();
             self.scratch.reserve(width * height * channels);
-            match borrowed {
-                Some(data) => self.scratch.extend_from_slice(data),
-                None => self.scratch.extend(array.as_array().iter().copied()),
+            match array.as_slice() {
+                Ok(data) => self.scratch.extend_from_slice(data),
+                Err(_) => self.scratch.extend(array.as_array().iter().copied()),
             }
             if bgr && channels == 3 {
                 for px in self.scratch.chunks_exact_mut(3) {
@@ -429,26 +458,27 @@ impl Detector {
             scratch,
             ..
         } = self;
-        let data: &[u8] = if needs_copy {
-            scratch
-        } else {
-            borrowed.unwrap_or(&[])
+        let (data, stride): (&[u8], usize) = match in_place {
+            Some(rows) if !needs_copy => rows,
+            _ => (scratch, width),
         };
         let index = self.frames;
         let record = py.allow_threads(|| -> Result<DetectRecord, String> {
             let view = match pixels {
                 Pixels::Gray => FrameView::Gray(
-                    ImageView::from_slice(width, height, width, data).map_err(|e| e.to_string())?,
+                    ImageView::from_slice(width, height, stride, data)
+                        .map_err(|e| e.to_string())?,
                 ),
                 Pixels::Bayer(pattern) => FrameView::Bayer(
-                    ImageView::from_slice(width, height, width, data).map_err(|e| e.to_string())?,
+                    ImageView::from_slice(width, height, stride, data)
+                        .map_err(|e| e.to_string())?,
                     pattern,
                 ),
                 Pixels::Rgb => {
                     let (rgb, _) = data.as_chunks::<3>();
                     let rgb: &[Rgb] = rgb;
                     FrameView::Rgb(
-                        ImageView::from_slice(width, height, width, rgb)
+                        ImageView::from_slice(width, height, stride, rgb)
                             .map_err(|e| e.to_string())?,
                     )
                 }
@@ -483,6 +513,37 @@ impl Detector {
     fn frames(&self) -> usize {
         self.frames
     }
+}
+
+/// The array's pixels as one slice and its row stride in pixels, where each row is contiguous
+/// (`channels` bytes a pixel, rows a positive whole number of pixels apart): a C-contiguous
+/// frame, or a crop of a wider one. `None` for any other layout (copied instead).
+fn rows_in_place<'a>(
+    array: &'a PyReadonlyArrayDyn<'_, u8>,
+    width: usize,
+    height: usize,
+    channels: usize,
+) -> Option<(&'a [u8], usize)> {
+    if let Ok(data) = array.as_slice() {
+        return Some((data, width));
+    }
+    let strides = array.strides();
+    let row = usize::try_from(*strides.first()?).ok()?;
+    let pixel_ok = match channels {
+        1 => strides.get(1) == Some(&1),
+        _ => strides.get(1) == Some(&(channels as isize)) && strides.get(2) == Some(&1),
+    };
+    if !pixel_ok || height == 0 || width == 0 || row < width * channels || row % channels != 0 {
+        return None;
+    }
+    let len = (height - 1) * row + width * channels;
+    let view = array.as_array();
+    // SAFETY: the array's element (r, c, k) lies at byte r·row + c·channels + k from its first
+    // element (the strides just checked, all positive), so its elements all lie within `len`
+    // bytes from there, in memory the array owns or borrows; the read-only borrow `array`
+    // keeps it alive (and free of Rust writers) for the slice's lifetime.
+    let data = unsafe { std::slice::from_raw_parts(view.as_ptr(), len) };
+    Some((data, row / channels))
 }
 
 fn describe_wrong_array(frame: &Bound<'_, PyAny>) -> String {

@@ -251,3 +251,40 @@ def test_camera_from_opencvs_arrays_is_the_yaml_camera(tmp_path):
     ):
         with pytest.raises(touchdown.CameraError):
             touchdown.Camera(k, dist, (640, 480), model=model)
+
+
+def test_a_gray_crop_of_a_wider_buffer_reads_as_the_frame(tmp_path):
+    flight = render(tmp_path, "square", frames=3)
+    camera = touchdown.Camera.from_yaml(flight / "camera.yaml")
+    frames = frames_of(flight)
+    crops = []
+    for f in frames:
+        big = np.zeros((f.shape[0] + 2, f.shape[1] + 16), np.uint8)
+        big[1:-1, 5:-11] = f
+        crops.append(big[1:-1, 5:-11])
+    assert not crops[0].flags["C_CONTIGUOUS"]
+    a = touchdown.Detector("square", 1.0, camera)
+    b = touchdown.Detector("square", 1.0, camera)
+    assert [comparable(a.detect(f).to_dict()) for f in frames] == \
+        [comparable(b.detect(c).to_dict()) for c in crops]
+    # Columns every other pixel: not rows in place, copied; a frame of half the width.
+    with pytest.raises(ValueError):
+        b.detect(np.zeros((camera.height, 2 * camera.width), np.uint8)[:, ::2][:, :-1])
+
+
+def test_the_colour_options_as_the_cli_takes_them(tmp_path):
+    flight = render(tmp_path, "balls", frames=3)
+    want = cli_lines(flight, "balls", ["--ball-hsv", "5,45,0.45,0.25"])
+    camera = touchdown.Camera.from_yaml(flight / "camera.yaml")
+    det = touchdown.Detector("balls", SIDES["balls"], camera, ball_hsv="5,45,0.45,0.25")
+    assert [comparable(det.detect(f).to_dict()) for f in frames_of(flight)] == \
+        [comparable(w) for w in want]
+    flight = render(tmp_path, "dots", frames=3)
+    want = cli_lines(flight, "dots", ["--dot-hsv", "red=340,20,0.4,0.2"])
+    det = touchdown.Detector("dots", SIDES["dots"], camera=touchdown.Camera.from_yaml(
+        flight / "camera.yaml"), dot_hsv=["red=340,20,0.4,0.2"])
+    assert [comparable(det.detect(f).to_dict()) for f in frames_of(flight)] == \
+        [comparable(w) for w in want]
+    for kwargs in ({"ball_hsv": "1,2,3"}, {"dot_hsv": ["purple=1,2,0.5,0.5"]}, {"dot_hsv": ["red"]}):
+        with pytest.raises(ValueError):
+            touchdown.Detector("balls", 0.48, camera, **kwargs)
