@@ -335,21 +335,14 @@ impl Detector {
                 ))
             })?,
         };
-        let mut dot_colours = DotColours::default();
-        for text in &dot_hsv {
-            let bad = || {
+        let dot_colours = DotColours::default()
+            .with_overrides(dot_hsv.iter().map(String::as_str))
+            .map_err(|text| {
                 PyValueError::new_err(format!(
                     "dot_hsv must be COLOUR=H0,H1,S,V with COLOUR one of {}, hues in [0, 360] and S, V in [0, 1], got {text:?}",
                     dots::NAMES.join(", ")
                 ))
-            };
-            let (name, range) = text.split_once('=').ok_or_else(bad)?;
-            let k = dots::NAMES
-                .iter()
-                .position(|n| n.eq_ignore_ascii_case(name.trim()))
-                .ok_or_else(bad)?;
-            dot_colours.0[k] = HsvRange::parse(range).ok_or_else(bad)?;
-        }
+            })?;
         let options = FamilyOptions {
             light: light_mode(mode)?,
             night_hours,

@@ -81,21 +81,14 @@ impl FamilyOptionArgs {
                 ))
             })?,
         };
-        let mut dot_colours = DotColours::default();
-        for text in &self.dot_hsv {
-            let bad = || {
+        let dot_colours = DotColours::default()
+            .with_overrides(self.dot_hsv.iter().map(String::as_str))
+            .map_err(|text| {
                 Error::Usage(format!(
                     "--dot-hsv must be COLOUR=H0,H1,S,V with COLOUR one of {}, hues in [0, 360] and S, V in [0, 1], got {text:?}",
                     dots::NAMES.join(", ")
                 ))
-            };
-            let (name, range) = text.split_once('=').ok_or_else(bad)?;
-            let k = dots::NAMES
-                .iter()
-                .position(|n| n.eq_ignore_ascii_case(name.trim()))
-                .ok_or_else(bad)?;
-            dot_colours.0[k] = HsvRange::parse(range).ok_or_else(bad)?;
-        }
+            })?;
         let night_hours = NightHours::parse(&self.night_hours).ok_or_else(|| {
             Error::Usage(format!(
                 "--night-hours must be START-END in hours (19-6) or HH:MM-HH:MM, two different times, got {:?}",

@@ -368,18 +368,29 @@ fn toy_prints(family: &dyn AnyFamily, px: usize) -> [Arc<MipMap>; 2] {
 pub fn toy_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
     let [half, copy] = toy_prints(family, px.clamp(16, 1024));
     let side = family.side_m();
-    [
-        (half, (2.0, -1.6), side, 2.1),
-        (copy, (-2.1, 1.4), 0.4 * side, 0.7),
-    ]
-    .into_iter()
-    .map(|(texture, (x, y), side_m, angle_rad)| Decal {
-        texture,
-        center_m: (x * side, y * side),
-        side_m,
-        angle_rad,
-    })
-    .collect()
+    decals_at(
+        [
+            (half, (2.0, -1.6), side, 2.1),
+            (copy, (-2.1, 1.4), 0.4 * side, 0.7),
+        ],
+        side,
+    )
+}
+
+/// Decals of (texture, centre in marker sides, side in metres, angle in radians).
+fn decals_at(
+    prints: impl IntoIterator<Item = (Arc<MipMap>, (f64, f64), f64, f64)>,
+    marker_side_m: f64,
+) -> Vec<Decal> {
+    prints
+        .into_iter()
+        .map(|(texture, (x, y), side_m, angle_rad)| Decal {
+            texture,
+            center_m: (x * marker_side_m, y * marker_side_m),
+            side_m,
+            angle_rad,
+        })
+        .collect()
 }
 
 /// The `clutter` scenario's prints: look-alikes of `family`'s marker and other shapes.
@@ -411,15 +422,7 @@ pub fn clutter_decals(family: &dyn AnyFamily, px: usize) -> Vec<Decal> {
     ] {
         decals.push((Arc::new(MipMap::from_print(&print)), at, size * side, angle));
     }
-    decals
-        .into_iter()
-        .map(|(texture, (x, y), side_m, angle_rad)| Decal {
-            texture,
-            center_m: (x * side, y * side),
-            side_m,
-            angle_rad,
-        })
-        .collect()
+    decals_at(decals, side)
 }
 
 /// Sub-frames integrated over the `blur` scenario's exposure.
@@ -578,27 +581,22 @@ impl Scenario {
                     let pitch = 0.025 * (0.7 * t + ph[0]).cos();
                     downward_pose(pos, yaw, roll, pitch)
                 }
-                ScenarioName::HoverReal => {
+                ScenarioName::HoverReal | ScenarioName::HoverKicked => {
                     let eye = Vector3::new(
                         0.3 * (0.7 * t + ph[0]).sin(),
                         0.3 * (0.5 * t + ph[1]).cos(),
                         10.0 + 0.4 * (0.3 * t + ph[2]).sin(),
                     );
-                    // The marker slid three times as far as in hover-moving.
-                    let (mx, my, spin) = hover_marker_placement(t, &ph);
+                    let placement = if name == ScenarioName::HoverKicked {
+                        kicked_marker_placement(t, &ph)
+                    } else {
+                        // The marker slid three times as far as in hover-moving.
+                        let (mx, my, spin) = hover_marker_placement(t, &ph);
+                        (3.0 * mx, 3.0 * my, spin)
+                    };
                     let roll = 0.05 * (1.3 * t + ph[3]).sin();
                     let pitch = 0.05 * (1.1 * t + ph[0]).cos();
-                    over_moving_marker(eye, (3.0 * mx, 3.0 * my, spin), yaw0, roll, pitch)
-                }
-                ScenarioName::HoverKicked => {
-                    let eye = Vector3::new(
-                        0.3 * (0.7 * t + ph[0]).sin(),
-                        0.3 * (0.5 * t + ph[1]).cos(),
-                        10.0 + 0.4 * (0.3 * t + ph[2]).sin(),
-                    );
-                    let roll = 0.05 * (1.3 * t + ph[3]).sin();
-                    let pitch = 0.05 * (1.1 * t + ph[0]).cos();
-                    over_moving_marker(eye, kicked_marker_placement(t, &ph), yaw0, roll, pitch)
+                    over_moving_marker(eye, placement, yaw0, roll, pitch)
                 }
                 ScenarioName::NightFisheye => {
                     // Approach at 12 m from 7 m away over the first 30%, hover to 50%, then

@@ -116,6 +116,26 @@ impl Default for DotColours {
     }
 }
 
+impl DotColours {
+    /// These ranges with some replaced, each given as `COLOUR=H0,H1,S,V` (COLOUR one of
+    /// [`NAMES`], any case; the range as [`HsvRange::parse`] reads it), as `--dot-hsv` takes
+    /// them; the first text that is not such, as the error.
+    pub fn with_overrides<'a>(
+        mut self,
+        texts: impl IntoIterator<Item = &'a str>,
+    ) -> Result<Self, &'a str> {
+        for text in texts {
+            let (name, range) = text.split_once('=').ok_or(text)?;
+            let k = NAMES
+                .iter()
+                .position(|n| n.eq_ignore_ascii_case(name.trim()))
+                .ok_or(text)?;
+            self.0[k] = HsvRange::parse(range).ok_or(text)?;
+        }
+        Ok(self)
+    }
+}
+
 /// Detection parameters of the `dots` family.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
