@@ -391,7 +391,7 @@ impl Detector {
         let array: PyReadonlyArrayDyn<'_, u8> = frame
             .extract()
             .map_err(|_| PyValueError::new_err(describe_wrong_array(frame)))?;
-        let shape = array.shape().to_vec();
+        let shape = array.shape();
         let pixels = match (shape.len(), shape.get(2)) {
             (2, _) => match bayer {
                 Some(name) => Pixels::Bayer(bayer_pattern(name)?),

@@ -492,6 +492,14 @@ pub fn sample_bilinear_inside(view: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
     let (fu, fv) = (u - f64::from(c0), v - f64::from(r0));
     let (p00, p10) = (f64::from(top_row[0]), f64::from(top_row[1]));
     let (p01, p11) = (f64::from(bottom_row[0]), f64::from(bottom_row[1]));
+    interpolate(p00, p10, p01, p11, fu, fv)
+}
+
+/// The bilinear blend of four neighbouring values at fractions (`fu`, `fv`) from `p00`: the
+/// one formula of [`sample_bilinear_mapped`] and [`sample_bilinear_inside`], so that they agree
+/// to the bit.
+#[inline]
+fn interpolate(p00: f64, p10: f64, p01: f64, p11: f64, fu: f64, fv: f64) -> f64 {
     let top = p00 + (p10 - p00) * fu;
     let bottom = p01 + (p11 - p01) * fu;
     top + (bottom - top) * fv
@@ -534,9 +542,7 @@ pub fn sample_bilinear_mapped(
     let p10 = map(view.at(c1, r0));
     let p01 = map(view.at(c0, r1));
     let p11 = map(view.at(c1, r1));
-    let top = p00 + (p10 - p00) * fu;
-    let bottom = p01 + (p11 - p01) * fu;
-    top + (bottom - top) * fv
+    interpolate(p00, p10, p01, p11, fu, fv)
 }
 
 #[cfg(test)]
