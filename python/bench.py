@@ -1,6 +1,6 @@
 """The bindings' cost per call over the Rust detection, and the peers on the same frames.
 
-    cargo build --release && pip install ./python pillow && python python/bench.py [--family F]
+    cargo build --release && pip install ./python pillow && python python/bench.py [--family F|all]
 
 Renders a short flight with `touchdown sim` (TOUCHDOWN_BIN, default target/release/touchdown),
 then per frame: the wall time of `Detector.detect` from Python against the detector's own
@@ -36,26 +36,30 @@ def median_time(fn, repeats):
     return statistics.median(times)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--family", default="square", choices=touchdown.families())
-    ap.add_argument("--side-m", type=float, default=1.0)
-    ap.add_argument("--scenario", default="landing-day")
-    ap.add_argument("--frames", type=int, default=20)
-    ap.add_argument("--repeats", type=int, default=50)
-    a = ap.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        flight = Path(tmp) / "flight"
-        subprocess.run([str(BIN), "sim", "--scenario", a.scenario, "--family", a.family,
-                        "--frames", str(a.frames), "--output", str(flight)],
-                       check=True, capture_output=True)
-        camera = touchdown.Camera.from_yaml(flight / "camera.yaml")
-        frames = [np.asarray(Image.open(p)) for p in sorted(flight.glob("frame_*.png"))]
-    det = touchdown.Detector(a.family, a.side_m, camera)
-    overheads, walls, rusts = [], [], []
+# Each family's marker side, metres (the point patterns at their papers' sizes, as `sim` draws
+# them), and its options (sectors' day/night choice by the clock would vary with the hour).
+SIDES = {"square": 1.0, "concentric": 1.0, "helipad": 1.0, "leds": 0.46, "balls": 0.48,
+         "dots": 0.21, "sectors": 1.0}
+OPTIONS = {"sectors": {"mode": "day"}}
+
+
+def render(family, scenario, count, tmp):
+    flight = Path(tmp) / f"{family}-{scenario}"
+    subprocess.run([str(BIN), "sim", "--scenario", scenario, "--family", family,
+                    "--frames", str(count), "--output", str(flight)],
+                   check=True, capture_output=True)
+    camera = touchdown.Camera.from_yaml(flight / "camera.yaml")
+    frames = [np.asarray(Image.open(p)) for p in sorted(flight.glob("frame_*.png"))]
+    return camera, frames
+
+
+def overhead(family, camera, frames, repeats):
+    """Per frame: the median wall time of detect from Python and of the Rust detection."""
+    det = touchdown.Detector(family, SIDES[family], camera, **OPTIONS.get(family, {}))
+    walls, rusts, overheads = [], [], []
     for frame in frames:
         wall, rust = [], []
-        for _ in range(a.repeats):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             r = det.detect(frame)
             wall.append(time.perf_counter() - t0)
@@ -65,15 +69,39 @@ def main():
         rusts.append(rs)
         overheads.append(w - rs)
     us = sorted(1e6 * o for o in overheads)
-    print(f"{a.family} on {len(frames)} {camera.width}×{camera.height} frames of {a.scenario}, "
-          f"{a.repeats} calls each (medians per frame):")
-    print(f"  detect from Python {1e3 * statistics.median(walls):.3f} ms, the Rust detection "
-          f"{1e3 * statistics.median(rusts):.3f} ms")
-    print(f"  overhead per call: median {statistics.median(us):.1f} µs, "
-          f"p90 {us[int(0.9 * (len(us) - 1))]:.1f} µs, max {us[-1]:.1f} µs (target ≤ 20 µs)")
+    return det, statistics.median(walls), statistics.median(rusts), us
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--family", default="square", choices=[*touchdown.families(), "all"])
+    ap.add_argument("--scenario", default="landing-day")
+    ap.add_argument("--frames", type=int, default=20)
+    ap.add_argument("--repeats", type=int, default=50)
+    a = ap.parse_args()
+    families = touchdown.families() if a.family == "all" else [a.family]
+    print(f"{a.frames} frames of {a.scenario} per family, {a.repeats} calls each, medians per "
+          f"frame (overhead: detect's wall time from Python minus the Rust detection's own):")
+    print("| family | frame | detect from Python ms | Rust detection ms | overhead µs median "
+          "/ p90 / max |")
+    print("|---|---|---|---|---|")
+    worst = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for family in families:
+            camera, frames = render(family, a.scenario, a.frames, tmp)
+            det, wall, rust, us = overhead(family, camera, frames, a.repeats)
+            worst = max(worst, us[-1])
+            print(f"| {family} | {camera.width}×{camera.height} | {1e3 * wall:.3f} | "
+                  f"{1e3 * rust:.3f} | {statistics.median(us):.1f} / "
+                  f"{us[int(0.9 * (len(us) - 1))]:.1f} / {us[-1]:.1f} |", flush=True)
+            if family == families[0]:
+                first = (family, camera, frames, det, wall)
+    print(f"worst frame's overhead over all families: {worst:.1f} µs (target ≤ 20 µs)")
+    family, camera, frames, det, ours = first
     r = det.detect(frames[0])
-    print(f"  to_dict() {1e6 * median_time(r.to_dict, 1000):.1f} µs")
-    ours = statistics.median(walls)
+    print(f"to_dict() {1e6 * median_time(r.to_dict, 1000):.1f} µs, "
+          f"to_json() {1e6 * median_time(r.to_json, 1000):.1f} µs")
+    print(f"peers on {family}'s frames (their own markers absent: the cost of searching a frame):")
     gray = [f if f.ndim == 2 else np.asarray(Image.fromarray(f).convert("L")) for f in frames]
     try:
         import cv2

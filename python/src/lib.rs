@@ -7,10 +7,12 @@
 //! crash).
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, TryLockError};
 
 use numpy::{PyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 use touchdown::detector::{Detector as RustDetector, DetectorParams};
@@ -214,6 +216,26 @@ impl Detection {
         Ok(Some(PyArray2::from_vec2(py, &rows)?))
     }
 
+    /// The family's notes on the frame, a dict (the fields of the line the contract does not
+    /// name: `helipad`'s `altitude_phase`, `light`, `pose_method`, `concentric`'s
+    /// `marker_level`, ...); empty where the family writes none.
+    #[getter]
+    fn notes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let map: serde_json::Map<String, serde_json::Value> =
+            self.record.notes.0.iter().cloned().collect();
+        let text = serde_json::to_string(&map).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
+    /// With `track=True`: the filtered pose after this frame (a `FilteredPose`); None without.
+    #[getter]
+    fn filtered(&self) -> Option<FilteredPose> {
+        self.record
+            .filtered
+            .clone()
+            .map(|record| FilteredPose { record })
+    }
+
     /// The line `touchdown detect` writes for this frame, as a dict (its JSON read back).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let text = serde_json::to_string(&self.record)
@@ -236,6 +258,54 @@ impl Detection {
     }
 }
 
+/// The tracker's pose after a frame (`Detection.filtered`): the `filtered` field of the line.
+#[pyclass(module = "touchdown", frozen)]
+struct FilteredPose {
+    record: FilteredRecord,
+}
+
+#[pymethods]
+impl FilteredPose {
+    /// False before the first detection and when the last accepted measurement is stale.
+    #[getter]
+    fn valid(&self) -> bool {
+        self.record.valid
+    }
+
+    /// Whether the track is confirmed (`touchdown run` sends only confirmed tracks).
+    #[getter]
+    fn confirmed(&self) -> bool {
+        self.record.confirmed
+    }
+
+    /// The filtered translation, metres, or None.
+    #[getter]
+    fn tvec(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        array3(py, self.record.tvec)
+    }
+
+    /// The filtered Rodrigues vector, or None.
+    #[getter]
+    fn rvec(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        array3(py, self.record.rvec)
+    }
+
+    /// The rate of change of `tvec`, m/s, or None.
+    #[getter]
+    fn velocity_mps(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        array3(py, self.record.velocity_mps)
+    }
+
+    fn __repr__(&self) -> String {
+        let py_bool = |b: bool| if b { "True" } else { "False" };
+        format!(
+            "FilteredPose(valid={}, confirmed={})",
+            py_bool(self.record.valid),
+            py_bool(self.record.confirmed)
+        )
+    }
+}
+
 /// What a frame's array holds.
 enum Pixels {
     Gray,
@@ -244,8 +314,18 @@ enum Pixels {
 }
 
 /// A marker detector for one family, camera and marker size (optionally tracking).
-#[pyclass(module = "touchdown")]
+///
+/// Its state sits behind a mutex taken without waiting: a second thread calling `detect` while
+/// the first is inside gets a `RuntimeError` (waiting would deadlock: the first caller needs the
+/// GIL back to finish, and the second would hold it).
+#[pyclass(module = "touchdown", frozen)]
 struct Detector {
+    state: Mutex<DetectorState>,
+    /// The frames given to `detect` so far (readable while a frame is processed).
+    frames: AtomicUsize,
+}
+
+struct DetectorState {
     detector: RustDetector,
     tracker: Option<PoseTracker>,
     frames: usize,
@@ -366,11 +446,14 @@ impl Detector {
             detector.set_altitude_hint(Some(alt));
         }
         Ok(Self {
-            detector,
-            tracker: track.then(|| PoseTracker::new(TrackParams::default())),
-            frames: 0,
-            fps,
-            scratch: Vec::new(),
+            state: Mutex::new(DetectorState {
+                detector,
+                tracker: track.then(|| PoseTracker::new(TrackParams::default())),
+                frames: 0,
+                fps,
+                scratch: Vec::new(),
+            }),
+            frames: AtomicUsize::new(0),
         })
     }
 
@@ -381,7 +464,7 @@ impl Detector {
     /// camera's.
     #[pyo3(signature = (frame, timestamp_s=None, order="rgb", bayer=None))]
     fn detect(
-        &mut self,
+        &self,
         py: Python<'_>,
         frame: &Bound<'_, PyAny>,
         timestamp_s: Option<f64>,
@@ -420,8 +503,20 @@ impl Detector {
                 )))
             }
         };
+        let mut guard = match self.state.try_lock() {
+            Ok(guard) => guard,
+            Err(TryLockError::WouldBlock) => {
+                return Err(PyRuntimeError::new_err(
+                    "this Detector is busy with a frame in another thread: a detector is used by one thread at a time (make one Detector per thread)",
+                ))
+            }
+            // A panic inside a call (a bug, reported as a PanicException) leaves the state as
+            // it was between two frames' steps; the detector goes on.
+            Err(TryLockError::Poisoned(poisoned)) => poisoned.into_inner(),
+        };
+        let state = &mut *guard;
         let (height, width) = (shape[0], shape[1]);
-        let time_s = timestamp_s.unwrap_or(self.frames as f64 / self.fps);
+        let time_s = timestamp_s.unwrap_or(state.frames as f64 / state.fps);
         if !time_s.is_finite() {
             return Err(PyValueError::new_err(format!(
                 "timestamp_s must be finite, got {time_s}"
@@ -433,29 +528,30 @@ impl Detector {
         let in_place = rows_in_place(&array, width, height, channels);
         let needs_copy = in_place.is_none() || bgr;
         if needs_copy {
-            self.scratch.clear();
-            self.scratch.reserve(width * height * channels);
+            state.scratch.clear();
+            state.scratch.reserve(width * height * channels);
             match array.as_slice() {
-                Ok(data) => self.scratch.extend_from_slice(data),
-                Err(_) => self.scratch.extend(array.as_array().iter().copied()),
+                Ok(data) => state.scratch.extend_from_slice(data),
+                Err(_) => state.scratch.extend(array.as_array().iter().copied()),
             }
             if bgr && channels == 3 {
-                for px in self.scratch.chunks_exact_mut(3) {
+                for px in state.scratch.chunks_exact_mut(3) {
                     px.swap(0, 2);
                 }
             }
         }
-        let Self {
+        let DetectorState {
             detector,
             tracker,
             scratch,
+            frames,
             ..
-        } = self;
+        } = state;
         let (data, stride): (&[u8], usize) = match in_place {
             Some(rows) if !needs_copy => rows,
             _ => (scratch, width),
         };
-        let index = self.frames;
+        let index = *frames;
         let record = py.allow_threads(|| -> Result<DetectRecord, String> {
             let view = match pixels {
                 Pixels::Gray => FrameView::Gray(
@@ -495,7 +591,8 @@ impl Detector {
                 filtered,
             ))
         });
-        self.frames += 1;
+        *frames += 1;
+        self.frames.store(*frames, Ordering::Relaxed);
         record
             .map(|record| Detection { record })
             .map_err(PyValueError::new_err)
@@ -504,7 +601,7 @@ impl Detector {
     /// The frames given to `detect` so far.
     #[getter]
     fn frames(&self) -> usize {
-        self.frames
+        self.frames.load(Ordering::Relaxed)
     }
 }
 
@@ -584,6 +681,7 @@ fn _touchdown(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Camera>()?;
     m.add_class::<Detector>()?;
     m.add_class::<Detection>()?;
+    m.add_class::<FilteredPose>()?;
     m.add_function(wrap_pyfunction!(families, m)?)?;
     m.add_function(wrap_pyfunction!(marker, m)?)?;
     m.add("CameraError", m.py().get_type::<CameraError>())?;

@@ -60,6 +60,38 @@ def comparable(line):
     return {k: v for k, v in line.items() if k not in ("elapsed_ms", "source")}
 
 
+CONTRACT = {"frame", "source", "detected", "center_px", "direction_deg", "rvec", "tvec",
+            "reproj_err_px", "elapsed_ms", "keypoints_px", "filtered", "error"}
+
+
+def same(array, values):
+    """An attribute's NumPy array against the line's list (both None, or equal)."""
+    if values is None:
+        return array is None
+    return array is not None and np.array_equal(np.asarray(array), np.asarray(values, float))
+
+
+def attributes_match_the_line(result):
+    """Every attribute of a Detection says what its JSON line says."""
+    line = result.to_dict()
+    assert result.detected == line["detected"]
+    for name in ("center_px", "rvec", "tvec"):
+        assert same(getattr(result, name), line[name]), name
+    assert result.direction_deg == line["direction_deg"]
+    assert result.reproj_err_px == line["reproj_err_px"]
+    keypoints = line.get("keypoints_px")
+    assert same(result.keypoints_px, keypoints) if keypoints else result.keypoints_px is None or \
+        result.keypoints_px.shape == (0, 2)
+    assert result.notes == {k: v for k, v in line.items() if k not in CONTRACT}
+    if "filtered" not in line:
+        assert result.filtered is None
+    else:
+        want, got = line["filtered"], result.filtered
+        assert (got.valid, got.confirmed) == (want["valid"], want["confirmed"])
+        for name in ("tvec", "rvec", "velocity_mps"):
+            assert same(getattr(got, name), want[name]), name
+
+
 def test_families_and_marker():
     assert touchdown.families() == list(SIDES)
     texture = touchdown.marker("square", 64)
@@ -76,7 +108,10 @@ def test_same_lines_as_the_cli(tmp_path, family):
     want = cli_lines(flight, family, options)
     camera = touchdown.Camera.from_yaml(flight / "camera.yaml")
     detector = touchdown.Detector(family, SIDES[family], camera, **({"mode": "day"} if options else {}))
-    got = [detector.detect(frame).to_dict() for frame in frames_of(flight)]
+    results = [detector.detect(frame) for frame in frames_of(flight)]
+    for result in results:
+        attributes_match_the_line(result)
+    got = [result.to_dict() for result in results]
     assert len(got) == len(want)
     assert sum(line["detected"] for line in want) >= 1, f"{family}: nothing found to compare"
     for g, w in zip(got, want):
@@ -88,7 +123,11 @@ def test_tracking_gives_the_clis_filtered_pose(tmp_path):
     want = cli_lines(flight, "square", ["--track"])
     camera = touchdown.Camera.from_yaml(flight / "camera.yaml")
     detector = touchdown.Detector("square", 1.0, camera, track=True)
-    got = [detector.detect(frame).to_dict() for frame in frames_of(flight)]
+    results = [detector.detect(frame) for frame in frames_of(flight)]
+    for result in results:
+        attributes_match_the_line(result)
+    assert results[-1].filtered.valid and results[-1].filtered.confirmed
+    got = [result.to_dict() for result in results]
     assert all("filtered" in g for g in got)
     assert [comparable(g) for g in got] == [comparable(w) for w in want]
 
@@ -212,6 +251,8 @@ def test_one_detector_in_two_threads_raises_instead_of_crashing(tmp_path):
         t.join()
     # Whatever the interleaving, every call either ran or raised; the detector still works.
     assert det.detect(frame).detected
+    assert all("busy" in e and "one thread at a time" in e for e in errors), set(errors)
+    assert det.frames == 201 - len(errors)
     print(f"{len(errors)} of 200 calls found the detector busy")
 
 

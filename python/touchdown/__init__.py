@@ -11,9 +11,26 @@ same results as the ``touchdown detect`` command::
         print(result.tvec, result.to_dict())
 
 A detector releases the GIL while it works on a frame, so detectors in several threads run in
-parallel; one detector serves one thread at a time.
+parallel; one detector serves one thread at a time (a second thread calling it while it works
+gets a ``RuntimeError``).
 """
 
-from ._touchdown import Camera, CameraError, Detection, Detector, families, marker
+from ._touchdown import (
+    Camera,
+    CameraError,
+    Detection,
+    Detector,
+    FilteredPose,
+    families,
+    marker,
+)
 
-__all__ = ["Camera", "CameraError", "Detection", "Detector", "families", "marker"]
+__all__ = [
+    "Camera",
+    "CameraError",
+    "Detection",
+    "Detector",
+    "FilteredPose",
+    "families",
+    "marker",
+]

@@ -36,6 +36,20 @@ class Camera:
     @property
     def model(self) -> str: ...
 
+class FilteredPose:
+    """The tracker's pose after a frame (``Detection.filtered`` with ``track=True``)."""
+
+    @property
+    def valid(self) -> bool: ...
+    @property
+    def confirmed(self) -> bool: ...
+    @property
+    def tvec(self) -> Optional[npt.NDArray[np.float64]]: ...
+    @property
+    def rvec(self) -> Optional[npt.NDArray[np.float64]]: ...
+    @property
+    def velocity_mps(self) -> Optional[npt.NDArray[np.float64]]: ...
+
 class Detection:
     """One frame's result: the fields of `touchdown detect`'s line."""
 
@@ -55,6 +69,12 @@ class Detection:
     def elapsed_ms(self) -> float: ...
     @property
     def keypoints_px(self) -> Optional[npt.NDArray[np.float64]]: ...
+    @property
+    def notes(self) -> dict[str, Any]:
+        """The family's notes on the frame (helipad's altitude_phase, light, pose_method, ...)."""
+    @property
+    def filtered(self) -> Optional[FilteredPose]:
+        """With track=True, the filtered pose after this frame; None without."""
     def to_dict(self) -> dict[str, Any]:
         """The line `touchdown detect` writes for this frame, as a dict."""
     def to_json(self) -> str:
@@ -75,7 +95,10 @@ class Detector:
         clock: Optional[str] = None,
         delta_m: float = 1.0,
         altitude_m: Optional[float] = None,
-    ) -> None: ...
+        ball_hsv: Optional[str] = None,
+        dot_hsv: Sequence[str] = (),
+    ) -> None:
+        """Options as ``touchdown detect``'s: ball_hsv "H0,H1,S,V", dot_hsv ["red=H0,H1,S,V", ...]."""
     def detect(
         self,
         frame: npt.NDArray[np.uint8],
@@ -83,7 +106,11 @@ class Detector:
         order: Literal["rgb", "bgr"] = "rgb",
         bayer: Optional[Literal["RGGB", "BGGR", "GRBG", "GBRG"]] = None,
     ) -> Detection:
-        """Detects the marker in a uint8 H×W (gray or Bayer) or H×W×3 (RGB or BGR) frame."""
+        """Detects the marker in a uint8 H×W (gray or Bayer) or H×W×3 (RGB or BGR) frame.
+
+        Raises ValueError for a frame of the wrong dtype, shape or size, RuntimeError when
+        another thread is inside this detector's ``detect``.
+        """
     @property
     def frames(self) -> int: ...
 
