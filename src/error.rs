@@ -26,6 +26,12 @@ pub enum Error {
     /// Evaluation input.
     #[error(transparent)]
     Eval(#[from] crate::eval::EvalError),
+    /// A chart could not be drawn or saved.
+    #[error(transparent)]
+    Plot(#[from] crate::eval::plots::PlotError),
+    /// A report could not be written.
+    #[error(transparent)]
+    Report(#[from] crate::eval::report::ReportError),
     /// An attitude file.
     #[error(transparent)]
     Attitude(#[from] crate::tracking::attitude::AttitudeError),

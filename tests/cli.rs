@@ -151,7 +151,7 @@ fn sim_detect_eval_round_trip() {
     let json: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(json[0]["cle_px"]["p95"].as_f64().unwrap() < 0.5);
     assert!(json[0]["position_jitter_m"].as_f64().is_some());
-    // Plots: three PNGs a person can look at.
+    // Plots: five PNGs a person can look at.
     let plots = dir.path().join("plots");
     let out = touchdown(&[
         "eval",
@@ -162,7 +162,13 @@ fn sim_detect_eval_round_trip() {
         s(&plots),
     ]);
     assert!(out.status.success());
-    for name in ["errors.png", "trajectory.png", "timeline.png"] {
+    for name in [
+        "errors.png",
+        "trajectory.png",
+        "timeline.png",
+        "rotation.png",
+        "timing.png",
+    ] {
         let img = touchdown::image::load_rgb(&plots.join(name)).expect(name);
         assert!(img.width() >= 800 && img.height() >= 100, "{name}");
         // Not blank: the series and labels are drawn.

@@ -9,6 +9,7 @@ use clap::Args;
 
 use crate::detector::{Detector, DetectorParams, StageTimings};
 use crate::error::Error;
+use crate::eval::report::{command_line, write_report, ReportContext, ReportRun};
 use crate::eval::{evaluate_with_symmetry, markdown_table, Stats};
 use crate::geometry::CameraMount;
 use crate::image::{save_gray, save_rgb};
@@ -55,6 +56,10 @@ pub(crate) struct DemoArgs {
     /// Also write the frames, gt.jsonl, detections.jsonl and camera.yaml to this folder.
     #[arg(long)]
     keep: Option<PathBuf>,
+    /// Also write a report of the flight, DIR/index.html (the table, the charts, the worst
+    /// frames), as `touchdown eval --report` does.
+    #[arg(long, value_name = "DIR")]
+    report: Option<PathBuf>,
     /// Tell the detector the flight's attitude, as `run` does from the autopilot: the true one
     /// with this many degrees of Gaussian noise added to roll and pitch, as a real one has.
     #[arg(long, value_name = "NOISE_DEG")]
@@ -173,12 +178,52 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             .map_err(|e| Error::io("cannot write", &p, e.into()))?;
         std::fs::write(&p, text).map_err(|e| Error::io("cannot write", &p, e))?;
     }
-    let report = evaluate_with_symmetry(
-        &format!("{}, detect --track", a.family.name()),
-        &gts,
-        &preds,
-        symmetry,
-    )?;
+    let name = format!("{}, detect --track", a.family.name());
+    let report = evaluate_with_symmetry(&name, &gts, &preds, symmetry)?;
+    if let Some(dir) = &a.report {
+        // The worst frames rendered again (each frame's render is a function of its index).
+        let frames = |g: &GtRecord| -> Result<crate::image::RgbImage, String> {
+            if g.frame >= a.frames {
+                return Err(format!("frame {} is not in the flight", g.frame));
+            }
+            Ok(
+                match scenario
+                    .render_frame_as(g.frame, &renderer, &scene, color)
+                    .0
+                {
+                    RenderedImage::Gray(g) => {
+                        crate::image::RgbImage::from_fn(g.width(), g.height(), |c, r| {
+                            let v = g.view().at(c, r);
+                            [v, v, v]
+                        })
+                    }
+                    RenderedImage::Rgb(c) => c,
+                },
+            )
+        };
+        let title = format!(
+            "touchdown demo: {} over {}, {} frames",
+            a.family.name(),
+            a.scenario.name(),
+            a.frames
+        );
+        let page = write_report(
+            dir,
+            &gts,
+            &[ReportRun {
+                name: &name,
+                predictions: &preds,
+                report: &report,
+            }],
+            &ReportContext {
+                title: &title,
+                command: &command_line(),
+                symmetry,
+            },
+            Some(&frames),
+        )?;
+        eprintln!("report: {}", page.display());
+    }
     let mut text = format!(
         "touchdown demo: scenario {}, {} frames at {} fps, camera {}x{} ({:.0}° horizontal), family {} of side {} m\n\n",
         a.scenario.name(),

@@ -326,8 +326,8 @@ fn overlay(
             }
         }
     }
-    let scale = (image.width() / 480).clamp(1, 4);
-    draw_text(&mut out, (6, 6), status, scale, [255, 255, 255]);
+    let height = 14 * (image.width() / 480).clamp(1, 4) as u32;
+    draw_text(&mut out, (6, 6), status, height, [255, 255, 255]);
     out
 }
 

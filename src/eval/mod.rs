@@ -13,6 +13,7 @@
 //! marker is present; and `elapsed_ms`.
 
 pub mod plots;
+pub mod report;
 
 use std::collections::HashMap;
 
@@ -219,7 +220,7 @@ pub fn evaluate_with_symmetry(
                 what: "the predictions",
             });
         }
-        if p.error.is_none() {
+        if p.error.is_none() && p.elapsed_ms.is_finite() {
             elapsed.push(p.elapsed_ms);
         }
         let truth_pose = pose_of(&g.rvec, &g.tvec);
@@ -389,8 +390,9 @@ fn stat_cell(s: &Option<Stats>, digits: usize) -> String {
     }
 }
 
-/// A markdown table with one column per report.
-pub fn markdown_table(reports: &[EvalReport]) -> String {
+/// The summary's rows: each a metric's label and its cell per report ("–" where a report has
+/// no value), as [`markdown_table`] and the HTML report show them.
+pub fn table_rows(reports: &[EvalReport]) -> Vec<(String, Vec<String>)> {
     let mut rows: Vec<(String, Vec<String>)> = Vec::new();
     let mut row = |label: &str, f: &dyn Fn(&EvalReport) -> String| {
         rows.push((label.to_owned(), reports.iter().map(f).collect()));
@@ -446,6 +448,12 @@ pub fn markdown_table(reports: &[EvalReport]) -> String {
         Some(s) => format!("{:.2} / {:.2}", s.p90, s.max),
         None => "–".into(),
     });
+    rows
+}
+
+/// A markdown table with one column per report.
+pub fn markdown_table(reports: &[EvalReport]) -> String {
+    let rows = table_rows(reports);
     let mut out = String::from("| metric |");
     for r in reports {
         out.push_str(&format!(" {} |", r.name));

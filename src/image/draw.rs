@@ -1,5 +1,6 @@
-//! Drawing on RGB images for diagnostic plots: lines, crosses, circles and 5×7 bitmap text,
-//! clipped at the border.
+//! Drawing on RGB images for overlays (`run --record`'s frames, `calibrate`'s corners, the
+//! report's thumbnails): lines, crosses and circles by hand (one pixel wide, clipped at the
+//! border: what an overlay needs), text through plotters in the shipped font.
 
 use super::{Rgb, RgbImage};
 
@@ -60,182 +61,54 @@ pub fn draw_circle(img: &mut RgbImage, at: (f64, f64), r: f64, color: Rgb) {
     }
 }
 
-/// The 5×7 bitmap of a character (rows top to bottom, bit 4 = left column); upper case is
-/// drawn as lower case, anything unknown as blank.
-fn glyph(c: char) -> [u8; 7] {
-    match c.to_ascii_lowercase() {
-        '#' => [
-            0b01010, 0b01010, 0b11111, 0b01010, 0b11111, 0b01010, 0b01010,
-        ],
-        '%' => [
-            0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011,
-        ],
-        '(' => [
-            0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010,
-        ],
-        ')' => [
-            0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000,
-        ],
-        ',' => [
-            0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b00100, 0b01000,
-        ],
-        '-' => [
-            0b00000, 0b00000, 0b00000, 0b11111, 0b00000, 0b00000, 0b00000,
-        ],
-        '.' => [
-            0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b01100,
-        ],
-        '/' => [
-            0b00000, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b00000,
-        ],
-        '0' => [
-            0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110,
-        ],
-        '1' => [
-            0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110,
-        ],
-        '2' => [
-            0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111,
-        ],
-        '3' => [
-            0b11110, 0b00001, 0b00001, 0b01110, 0b00001, 0b00001, 0b11110,
-        ],
-        '4' => [
-            0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010,
-        ],
-        '5' => [
-            0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110,
-        ],
-        '6' => [
-            0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110,
-        ],
-        '7' => [
-            0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000,
-        ],
-        '8' => [
-            0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110,
-        ],
-        '9' => [
-            0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100,
-        ],
-        ':' => [
-            0b00000, 0b01100, 0b01100, 0b00000, 0b01100, 0b01100, 0b00000,
-        ],
-        '=' => [
-            0b00000, 0b00000, 0b11111, 0b00000, 0b11111, 0b00000, 0b00000,
-        ],
-        'a' => [
-            0b00000, 0b00000, 0b01110, 0b00001, 0b01111, 0b10001, 0b01111,
-        ],
-        'b' => [
-            0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b11110,
-        ],
-        'c' => [
-            0b00000, 0b00000, 0b01110, 0b10000, 0b10000, 0b10001, 0b01110,
-        ],
-        'd' => [
-            0b00001, 0b00001, 0b01101, 0b10011, 0b10001, 0b10001, 0b01111,
-        ],
-        'e' => [
-            0b00000, 0b00000, 0b01110, 0b10001, 0b11111, 0b10000, 0b01110,
-        ],
-        'f' => [
-            0b00110, 0b01001, 0b01000, 0b11100, 0b01000, 0b01000, 0b01000,
-        ],
-        'g' => [
-            0b00000, 0b01111, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110,
-        ],
-        'h' => [
-            0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001,
-        ],
-        'i' => [
-            0b00100, 0b00000, 0b01100, 0b00100, 0b00100, 0b00100, 0b01110,
-        ],
-        'j' => [
-            0b00010, 0b00000, 0b00110, 0b00010, 0b00010, 0b10010, 0b01100,
-        ],
-        'k' => [
-            0b10000, 0b10000, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010,
-        ],
-        'l' => [
-            0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110,
-        ],
-        'm' => [
-            0b00000, 0b00000, 0b11010, 0b10101, 0b10101, 0b10001, 0b10001,
-        ],
-        'n' => [
-            0b00000, 0b00000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001,
-        ],
-        'o' => [
-            0b00000, 0b00000, 0b01110, 0b10001, 0b10001, 0b10001, 0b01110,
-        ],
-        'p' => [
-            0b00000, 0b00000, 0b11110, 0b10001, 0b11110, 0b10000, 0b10000,
-        ],
-        'q' => [
-            0b00000, 0b00000, 0b01101, 0b10011, 0b01111, 0b00001, 0b00001,
-        ],
-        'r' => [
-            0b00000, 0b00000, 0b10110, 0b11001, 0b10000, 0b10000, 0b10000,
-        ],
-        's' => [
-            0b00000, 0b00000, 0b01110, 0b10000, 0b01110, 0b00001, 0b11110,
-        ],
-        't' => [
-            0b01000, 0b01000, 0b11100, 0b01000, 0b01000, 0b01001, 0b00110,
-        ],
-        'u' => [
-            0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b10011, 0b01101,
-        ],
-        'v' => [
-            0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100,
-        ],
-        'w' => [
-            0b00000, 0b00000, 0b10001, 0b10001, 0b10101, 0b10101, 0b01010,
-        ],
-        'x' => [
-            0b00000, 0b00000, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001,
-        ],
-        'y' => [
-            0b00000, 0b00000, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110,
-        ],
-        'z' => [
-            0b00000, 0b00000, 0b11111, 0b00010, 0b00100, 0b01000, 0b11111,
-        ],
-        _ => [0; 7],
-    }
+/// The font of every drawn text, the charts' included (DejaVu Sans, Latin-1 and a few signs;
+/// see `assets/fonts/LICENSE`), registered with plotters under [`FONT`].
+const FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans-subset.ttf");
+/// The family name the font is registered under.
+pub const FONT: &str = "sans-serif";
+
+/// Registers [`FONT`] with plotters (once; no system font is looked up).
+pub fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The font is ours and known good; were it refused, text would be missing, no crash.
+        let _ =
+            plotters::style::register_font(FONT, plotters::style::FontStyle::Normal, FONT_BYTES);
+    });
 }
 
-/// Draws `text` with its top-left corner at (x, y), `scale` pixels per font pixel, on a dark
-/// box so that it reads on any background.
-pub fn draw_text(img: &mut RgbImage, at: (i64, i64), text: &str, scale: usize, color: Rgb) {
-    let scale = scale.max(1) as i64;
-    let (x0, y0) = at;
-    let n = text.chars().count() as i64;
-    for y in y0 - scale..y0 + 8 * scale {
-        for x in x0 - scale..x0 + n * 6 * scale + scale {
-            plot(img, x, y, [0, 0, 0]);
-        }
+/// Draws `text` (`height` pixels tall) with its top-left corner at `at`, on a dark box so
+/// that it reads on any background; clipped at the border.
+pub fn draw_text(img: &mut RgbImage, at: (i64, i64), text: &str, height: u32, color: Rgb) {
+    use plotters::prelude::*;
+    register_font();
+    let (w, h) = (img.width(), img.height());
+    let (Ok(w32), Ok(h32)) = (u32::try_from(w), u32::try_from(h)) else {
+        return;
+    };
+    if w == 0 || h == 0 || text.is_empty() {
+        return;
     }
-    for (k, c) in text.chars().enumerate() {
-        let rows = glyph(c);
-        for (r, bits) in rows.iter().enumerate() {
-            for col in 0..5 {
-                if bits & (1 << (4 - col)) != 0 {
-                    for dy in 0..scale {
-                        for dx in 0..scale {
-                            plot(
-                                img,
-                                x0 + (k as i64 * 6 + col) * scale + dx,
-                                y0 + r as i64 * scale + dy,
-                                color,
-                            );
-                        }
-                    }
-                }
-            }
-        }
-    }
+    let at = (
+        at.0.clamp(-(1 << 20), 1 << 20) as i32,
+        at.1.clamp(-(1 << 20), 1 << 20) as i32,
+    );
+    let root = BitMapBackend::with_buffer(img.as_mut_slice().as_flattened_mut(), (w32, h32))
+        .into_drawing_area();
+    let colour = RGBColor(color[0], color[1], color[2]);
+    let style = TextStyle::from((FONT, height.max(6) as f64).into_font()).color(&colour);
+    let (tw, th) = root.estimate_text_size(text, &style).unwrap_or((0, 0));
+    let pad = (height / 6).max(1) as i32;
+    // Drawing into memory cannot fail but for the font; a failure leaves the image as it was.
+    let _ = root.draw(&Rectangle::new(
+        [
+            (at.0 - pad, at.1 - pad),
+            (at.0 + tw as i32 + pad, at.1 + th as i32 + pad),
+        ],
+        BLACK.filled(),
+    ));
+    let _ = root.draw(&Text::new(text, at, style));
+    let _ = root.present();
 }
 
 #[cfg(test)]
@@ -259,17 +132,26 @@ mod tests {
     }
 
     #[test]
-    fn text_draws_known_glyphs_on_a_box() {
-        let mut img = RgbImage::filled(60, 20, [200, 200, 200]);
-        draw_text(&mut img, (2, 2), "Hi 1", 1, [255, 255, 0]);
-        let lit = img
-            .as_slice()
-            .iter()
-            .filter(|p| **p == [255, 255, 0])
-            .count();
-        // h: 16 pixels, i: 7, '1': 10; the space is blank.
-        assert_eq!(lit, 16 + 7 + 10);
-        assert_eq!(img.get(1, 1), Some([0, 0, 0]));
-        draw_text(&mut img, (-100, -100), "off image ~", 3, [1, 2, 3]);
+    fn text_draws_on_a_dark_box_and_clips() {
+        let mut img = RgbImage::filled(80, 24, [200, 200, 200]);
+        draw_text(&mut img, (4, 4), "Hi 1.5 m", 12, [255, 255, 0]);
+        let yellowish = |p: &Rgb| p[0] > 150 && p[1] > 150 && p[2] < 100;
+        let lit = img.as_slice().iter().filter(|p| yellowish(p)).count();
+        assert!(lit > 20, "glyphs drawn: {lit}");
+        assert_eq!(img.get(2, 2), Some([0, 0, 0]), "the box behind the text");
+        assert_eq!(
+            img.get(79, 23),
+            Some([200, 200, 200]),
+            "nothing beyond the box"
+        );
+        draw_text(&mut img, (-100, -100), "off image ~", 36, [1, 2, 3]);
+        draw_text(&mut img, (i64::MAX, i64::MIN), "far", 12, [1, 2, 3]);
+        draw_text(
+            &mut RgbImage::filled(0, 0, [0, 0, 0]),
+            (0, 0),
+            "none",
+            12,
+            [1, 2, 3],
+        );
     }
 }

@@ -57,12 +57,17 @@ pub struct FilteredRecord {
     pub velocity_mps: Vec3,
 }
 
+fn unknown_elapsed() -> f64 {
+    f64::NAN
+}
+
 /// One line of `touchdown detect` output.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DetectRecord {
     /// 0-based frame index over all inputs.
     pub frame: usize,
-    /// Where the frame came from.
+    /// Where the frame came from (read back: empty where a line lacks it).
+    #[serde(default)]
     pub source: String,
     /// Whether the marker was found.
     pub detected: bool,
@@ -76,7 +81,10 @@ pub struct DetectRecord {
     pub tvec: Vec3,
     /// RMS reprojection error of the pose, pixels.
     pub reproj_err_px: Option<f64>,
-    /// Processing time of this frame, decoding excluded, milliseconds.
+    /// Processing time of this frame, decoding excluded, milliseconds. Read back from a line
+    /// without it (another system's output in the contract's fields: only `frame` and
+    /// `detected` are required), NaN: not known, and not scored.
+    #[serde(default = "unknown_elapsed")]
     pub elapsed_ms: f64,
     /// The keypoints the pose was solved from, pixels, in the family's keypoint order
     /// (for `square`: the black square's top-left, top-right, bottom-right, bottom-left corner).
