@@ -822,6 +822,19 @@ mod tests {
                 for t in &a.ticks {
                     assert!((t / a.step - (t / a.step).round()).abs() < 1e-9);
                 }
+                // plotters, asked for as many labels on this axis, puts them on these ticks.
+                let drawn = RangedCoordf64::from(a.lo..a.hi).key_points(a.ticks.len());
+                assert_eq!(
+                    drawn.len(),
+                    a.ticks.len(),
+                    "{lo}..{hi} max {max}: {drawn:?}"
+                );
+                for (d, t) in drawn.iter().zip(&a.ticks) {
+                    assert!(
+                        (d - t).abs() <= 1e-9 * a.step,
+                        "{lo}..{hi}: {drawn:?} {a:?}"
+                    );
+                }
                 // The next smaller nice step would need more ticks than allowed.
                 let finer = if (mantissa - 5.0).abs() < 1e-9 {
                     0.4
