@@ -523,3 +523,105 @@ fn detects_in_a_video_file_through_ffmpeg() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("\"error\""), "{stdout}");
 }
+
+#[test]
+fn huge_declared_sizes_are_refused_before_the_memory_is_taken() {
+    let dir = tempfile::tempdir().unwrap();
+    // A flight of 10¹² frames: refused at once, not an allocation failure.
+    let out = touchdown(&[
+        "sim",
+        "--frames",
+        "1000000000000",
+        "--output",
+        s(&dir.path().join("f")),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("frames") && err.contains("100000"), "{err}");
+    let out = touchdown(&["demo", "--frames", "1000000000000"]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A camera file claiming a 10¹⁰-pixel image.
+    let camera = Camera::new(
+        640,
+        480,
+        500.0,
+        500.0,
+        320.0,
+        240.0,
+        touchdown::geometry::Distortion::None,
+    )
+    .unwrap();
+    let yaml = dir.path().join("camera.yaml");
+    write_camera(&yaml, &camera, "test").unwrap();
+    let text = std::fs::read_to_string(&yaml).unwrap();
+    let huge = dir.path().join("huge.yaml");
+    std::fs::write(
+        &huge,
+        text.replace("image_width: 640", "image_width: 100000")
+            .replace("image_height: 480", "image_height: 100000"),
+    )
+    .unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    save_gray(&frames.join("b.png"), &GrayImage::filled(640, 480, 128)).unwrap();
+    let out = detect_square(&huge, &[s(&frames)]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("image_width") && err.contains("65536"),
+        "{err}"
+    );
+    // A PNG whose header claims 100,000 × 100,000 pixels: that frame is reported and skipped
+    // without being decoded, the next one is read.
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend_from_slice(&100_000u32.to_be_bytes());
+    ihdr.extend_from_slice(&100_000u32.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+    png.extend_from_slice(&13u32.to_be_bytes());
+    png.extend_from_slice(&ihdr);
+    png.extend_from_slice(&crc32(&ihdr).to_be_bytes());
+    // An IDAT of an empty zlib stream, and the end.
+    for chunk in [
+        &b"IDAT\x78\x01\x01\x00\x00\xff\xff\x00\x00\x00\x01"[..],
+        b"IEND",
+    ] {
+        png.extend_from_slice(&(chunk.len() as u32 - 4).to_be_bytes());
+        png.extend_from_slice(chunk);
+        png.extend_from_slice(&crc32(chunk).to_be_bytes());
+    }
+    std::fs::write(frames.join("a.png"), &png).unwrap();
+    let out = detect_square(&yaml, &[s(&frames)]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let records: Vec<Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(records.len(), 2);
+    let why = records[0]["error"].as_str().unwrap_or_default();
+    assert!(
+        why.contains("100000×100000") && why.contains("not decoded"),
+        "{why}"
+    );
+    assert!(records[1]["error"].is_null(), "the next frame is read");
+}
+
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in bytes {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}

@@ -136,7 +136,7 @@ pub(crate) fn run(a: &DetectArgs) -> Result<ExitCode, Error> {
     let family = a
         .family
         .build_with(side, &a.options.options_for(a.family, &a.inputs)?)?;
-    let format = a.frames.format(family.as_ref());
+    let format = a.frames.format(family.as_ref(), &camera);
     let mut detector = Detector::new(family, camera, DetectorParams::default())?;
     if let Some(alt) = a.altitude_m {
         detector.set_altitude_hint(Some(super::positive("altitude-m", alt)?));

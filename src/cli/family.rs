@@ -7,6 +7,7 @@ use clap::Args;
 use std::path::PathBuf;
 
 use crate::error::Error;
+use crate::geometry::Camera;
 use crate::image::{BayerPattern, FrameFormat};
 use crate::io::frames::{expand_inputs, is_v4l2_device, video_creation_time, InputItem};
 use crate::markers::balls::colour::HsvRange;
@@ -137,11 +138,13 @@ pub(crate) struct FrameArgs {
 }
 
 impl FrameArgs {
-    /// How to read frames for `family`: colour kept where it reads colour.
-    pub(crate) fn format(&self, family: &dyn AnyFamily) -> FrameFormat {
+    /// How to read frames for `family` through `camera`: colour kept where it reads colour,
+    /// a file bigger than the camera's frames refused before it is decoded.
+    pub(crate) fn format(&self, family: &dyn AnyFamily, camera: &Camera) -> FrameFormat {
         FrameFormat {
             colour: family.reads().colour(),
             bayer: self.bayer,
+            max_size: Some((camera.width(), camera.height())),
         }
     }
 }

@@ -712,7 +712,7 @@ pub(crate) fn run(a: &RunArgs) -> Result<ExitCode, Error> {
                 Error::Usage("--camera is required for a file, folder or video source".into())
             })?;
             let camera = read_camera(path)?;
-            let format = a.frame_args.format(family.as_ref());
+            let format = a.frame_args.format(family.as_ref(), &camera);
             if is_v4l2_device(Path::new(&a.source)) {
                 spawn_live(
                     PathBuf::from(&a.source),

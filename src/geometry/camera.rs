@@ -224,6 +224,12 @@ pub enum CameraError {
     },
 }
 
+/// The widest or tallest image a camera may have, pixels.
+pub const MAX_SIDE_PX: usize = 1 << 16;
+/// The most pixels a camera's image may have (2²⁸, 268 megapixels: several times the largest
+/// sensors flown).
+pub const MAX_PIXELS: usize = 1 << 28;
+
 /// A calibrated camera: image size, pinhole intrinsics and lens distortion. Built with
 /// [`Camera::new`], which checks every parameter, so a `Camera` is always usable.
 #[derive(Clone, Debug, PartialEq)]
@@ -263,6 +269,24 @@ impl Camera {
                     must: "positive and finite",
                 });
             }
+        }
+        // A side of more than 65536 pixels or a frame of more than 2²⁸ (268 megapixels) is no
+        // camera's: refused here, before a detector or a decoder sizes a buffer from it.
+        for (name, value) in [("image_width", width), ("image_height", height)] {
+            if value > MAX_SIDE_PX {
+                return Err(CameraError::Invalid {
+                    name,
+                    value: value as f64,
+                    must: "at most 65536 pixels",
+                });
+            }
+        }
+        if width * height > MAX_PIXELS {
+            return Err(CameraError::Invalid {
+                name: "image_width × image_height",
+                value: (width * height) as f64,
+                must: "at most 2^28 (268 million) pixels",
+            });
         }
         for (name, value) in [("cx", cx), ("cy", cy)] {
             if !value.is_finite() {
@@ -533,6 +557,12 @@ pub(crate) mod tests {
             k3: 0.0,
         };
         assert!(Camera::new(640, 480, 1.0, 1.0, 1.0, 1.0, nan).is_err());
+        // Sizes no camera has: refused before anything is sized from them.
+        let huge = |w, h| Camera::new(w, h, 1.0, 1.0, 1.0, 1.0, Distortion::None);
+        assert!(huge(100_000, 10).is_err() && huge(10, 100_000).is_err());
+        assert!(huge(40_000, 25_000).is_err(), "10⁹ pixels");
+        assert!(huge(usize::MAX, usize::MAX).is_err());
+        assert!(huge(16_384, 16_384).is_ok() && huge(3840, 2160).is_ok());
     }
 
     fn check_jacobian(cam: &Camera, p: Vector3<f64>) {

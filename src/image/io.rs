@@ -15,6 +15,21 @@ pub enum ImageIoError {
         /// What the decoder said.
         source: image::ImageError,
     },
+    /// The file declares a picture bigger than the frames it may be (the camera's), and was
+    /// not decoded.
+    #[error("image {path} is {width}×{height}, bigger than the camera's {max_width}×{max_height}: not decoded")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its declared width.
+        width: u64,
+        /// Its declared height.
+        height: u64,
+        /// The largest width taken.
+        max_width: usize,
+        /// The largest height taken.
+        max_height: usize,
+    },
     /// The file could not be written.
     #[error("cannot write image {path}: {source}")]
     Write {
@@ -26,21 +41,53 @@ pub enum ImageIoError {
 }
 
 fn open(path: &Path) -> Result<image::DynamicImage, ImageIoError> {
+    open_within(path, None)
+}
+
+fn reader(
+    path: &Path,
+) -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>, ImageIoError> {
+    let io = |e| ImageIoError::Read {
+        path: path.to_owned(),
+        source: image::ImageError::IoError(e),
+    };
     image::ImageReader::open(path)
-        .map_err(|e| ImageIoError::Read {
-            path: path.to_owned(),
-            source: image::ImageError::IoError(e),
-        })?
+        .map_err(io)?
         .with_guessed_format()
-        .map_err(|e| ImageIoError::Read {
-            path: path.to_owned(),
-            source: image::ImageError::IoError(e),
-        })?
-        .decode()
-        .map_err(|source| ImageIoError::Read {
-            path: path.to_owned(),
-            source,
-        })
+        .map_err(io)
+}
+
+/// Decodes `path`; with `max` (a frame's largest width and height), a file whose header
+/// declares more is refused before anything is decoded, and the decoder may take no more
+/// memory than such a frame needs (16-bit RGBA: 8 bytes a pixel), not its 512 MiB default.
+fn open_within(
+    path: &Path,
+    max: Option<(usize, usize)>,
+) -> Result<image::DynamicImage, ImageIoError> {
+    let read = |source| ImageIoError::Read {
+        path: path.to_owned(),
+        source,
+    };
+    let mut decoder = reader(path)?;
+    if let Some((max_width, max_height)) = max {
+        let (width, height) = reader(path)?.into_dimensions().map_err(read)?;
+        if width as usize > max_width || height as usize > max_height {
+            return Err(ImageIoError::TooLarge {
+                path: path.to_owned(),
+                width: width.into(),
+                height: height.into(),
+                max_width,
+                max_height,
+            });
+        }
+        let mut limits = image::Limits::default();
+        limits.max_image_width = u32::try_from(max_width).ok();
+        limits.max_image_height = u32::try_from(max_height).ok();
+        limits.max_alloc =
+            Some((max_width as u64 * max_height as u64 * 8).max(1 << 20) + (1 << 20));
+        decoder.limits(limits);
+    }
+    decoder.decode().map_err(read)
 }
 
 /// Loads any supported image file as 8-bit gray: gray files as they are, colour files by
@@ -60,7 +107,7 @@ pub fn load_gray(path: &Path) -> Result<GrayImage, ImageIoError> {
 /// RGB when `format.colour` (else its BT.601 luma, as [`load_gray`]), a gray file as a raw
 /// mosaic when `format.bayer` names its pattern (else as gray).
 pub fn load_frame(path: &Path, format: FrameFormat) -> Result<Frame, ImageIoError> {
-    let img = open(path)?;
+    let img = open_within(path, format.max_size)?;
     let has_colour = img.color().has_color();
     if has_colour && format.colour {
         return Ok(Frame::Rgb(rgb_image(img)));
@@ -86,6 +133,10 @@ pub struct FrameFormat {
     pub colour: bool,
     /// Single-channel frames are mosaics of this pattern.
     pub bayer: Option<BayerPattern>,
+    /// The largest frame taken, width and height (the camera's): a file declaring a bigger
+    /// picture is refused before it is decoded ([`ImageIoError::TooLarge`]); `None` takes any
+    /// the decoder's default limits allow.
+    pub max_size: Option<(usize, usize)>,
 }
 
 fn rgb_image(img: image::DynamicImage) -> RgbImage {

@@ -127,6 +127,15 @@ pub fn load_frame_as(path: &Path, format: FrameFormat) -> Result<Pixels, FrameEr
         message: match e {
             crate::image::ImageIoError::Read { source, .. }
             | crate::image::ImageIoError::Write { source, .. } => source.to_string(),
+            crate::image::ImageIoError::TooLarge {
+                width,
+                height,
+                max_width,
+                max_height,
+                ..
+            } => format!(
+                "it is {width}×{height}, bigger than the camera's {max_width}×{max_height}: not decoded"
+            ),
         },
     })
 }
@@ -537,6 +546,7 @@ mod tests {
         let colour = FrameFormat {
             colour: true,
             bayer: Some(BayerPattern::Gbrg),
+            max_size: Some((4, 2)),
         };
         assert_eq!(
             read(colour),
@@ -548,12 +558,82 @@ mod tests {
         let mosaic = FrameFormat {
             colour: false,
             bayer: Some(BayerPattern::Rggb),
+            max_size: None,
         };
         assert_eq!(
             read(mosaic)[1],
             Pixels::Gray(luma),
             "a colour file is no mosaic"
         );
+    }
+
+    /// A PNG whose header declares `w`×`h` gray pixels, with four rows of data.
+    fn png_claiming(w: u32, h: u32) -> Vec<u8> {
+        fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+            out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+            let start = out.len();
+            out.extend_from_slice(kind);
+            out.extend_from_slice(data);
+            let crc = crc32(&out[start..]);
+            out.extend_from_slice(&crc.to_be_bytes());
+        }
+        fn crc32(bytes: &[u8]) -> u32 {
+            let mut c = !0u32;
+            for &b in bytes {
+                c ^= b as u32;
+                for _ in 0..8 {
+                    c = if c & 1 != 0 {
+                        0xEDB8_8320 ^ (c >> 1)
+                    } else {
+                        c >> 1
+                    };
+                }
+            }
+            !c
+        }
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut ihdr = Vec::new();
+        ihdr.extend_from_slice(&w.to_be_bytes());
+        ihdr.extend_from_slice(&h.to_be_bytes());
+        ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+        chunk(&mut png, b"IHDR", &ihdr);
+        // Stored (uncompressed) deflate blocks of zero rows.
+        let rows = vec![0u8; 4 * (w as usize + 1)];
+        let mut z = vec![0x78, 0x01];
+        let blocks: Vec<&[u8]> = rows.chunks(65535).collect();
+        for (i, block) in blocks.iter().enumerate() {
+            z.push(u8::from(i + 1 == blocks.len()));
+            let n = block.len() as u16;
+            z.extend_from_slice(&n.to_le_bytes());
+            z.extend_from_slice(&(!n).to_le_bytes());
+            z.extend_from_slice(block);
+        }
+        chunk(&mut png, b"IDAT", &z);
+        chunk(&mut png, b"IEND", &[]);
+        png
+    }
+
+    #[test]
+    fn a_file_declaring_more_than_the_cameras_frame_is_not_decoded() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bomb.png");
+        std::fs::write(&path, png_claiming(100_000, 100_000)).unwrap();
+        let format = FrameFormat {
+            max_size: Some((1280, 1024)),
+            ..FrameFormat::default()
+        };
+        let err = load_frame_as(&path, format).unwrap_err().to_string();
+        assert!(
+            err.contains("100000×100000")
+                && err.contains("1280×1024")
+                && err.contains("not decoded"),
+            "{err}"
+        );
+        // A file of the camera's size (or smaller) is read as before.
+        std::fs::write(&path, png_claiming(1280, 4)).unwrap();
+        assert!(load_frame_as(&path, format).is_ok());
+        std::fs::write(&path, png_claiming(1281, 4)).unwrap();
+        assert!(load_frame_as(&path, format).is_err());
     }
 
     #[test]

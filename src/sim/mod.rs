@@ -37,7 +37,7 @@ use crate::image::{GrayImage, RgbImage};
 use crate::markers::AnyFamily;
 pub use photo::{GroundError, GroundLibrary, GroundPhoto, PhotoPatch};
 pub use points::{Ball, Bloom, Dot, Led, PointObjects, PointPattern};
-pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError};
+pub use scenario::{CameraPreset, Scenario, ScenarioName, SimError, MAX_FRAMES};
 pub use sensor::{Defocus, SensorParams};
 pub use texture::{Ground, LatticeCache, MipMap};
 

@@ -41,6 +41,11 @@ pub enum SimError {
     Ground(#[from] GroundError),
 }
 
+/// Most frames a scenario flies: its poses (and a blurred frame's sub-exposure poses) are
+/// computed up front, so a flight of 10¹² frames is refused instead of taking the memory
+/// (about 2 h at 15 fps).
+pub const MAX_FRAMES: usize = 100_000;
+
 /// The built-in scenarios.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
@@ -536,11 +541,11 @@ impl Scenario {
                 must: "positive",
             });
         }
-        if frames == 0 {
+        if frames == 0 || frames > MAX_FRAMES {
             return Err(SimError::Invalid {
                 name: "frames",
-                value: 0.0,
-                must: "at least 1",
+                value: frames as f64,
+                must: "from 1 to 100000 (a flight's poses are kept in memory)",
             });
         }
         // Per-seed phases so different seeds fly different paths.
