@@ -528,6 +528,75 @@ fn timing_chart<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Run])
     legend(&mut chart)
 }
 
+/// Which of a frame's camera positions.
+#[derive(Clone, Copy)]
+enum Position {
+    Truth,
+    Raw,
+    Filtered,
+}
+
+impl Row {
+    fn position(&self, which: Position) -> Option<Vector3<f64>> {
+        match which {
+            Position::Truth => self.truth_cam,
+            Position::Raw => self.raw_cam,
+            Position::Filtered => self.filt_cam,
+        }
+    }
+}
+
+/// A frame's row and one of its positions as a chart's point.
+type Projection = dyn Fn(&Row, Vector3<f64>) -> (f64, f64);
+
+/// The true path (the first run's: they share it) as a gray line, then each run's raw
+/// positions as dots and filtered ones as a line, each a point by `project`.
+fn positions<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Coord>,
+    runs: &[Run],
+    project: &Projection,
+) -> DrawResult<DB> {
+    let segs = |rows: &[Row], which: Position| -> Vec<Vec<(f64, f64)>> {
+        let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+        let mut last: Option<usize> = None;
+        for r in rows {
+            if let Some(p) = r.position(which) {
+                if out.is_empty() || last.is_none_or(|l| r.frame != l + 1) {
+                    out.push(Vec::new());
+                }
+                if let Some(seg) = out.last_mut() {
+                    seg.push(project(r, p));
+                }
+                last = Some(r.frame);
+            }
+        }
+        out
+    };
+    if let Some(first) = runs.first() {
+        series(
+            chart,
+            segs(&first.rows, Position::Truth),
+            TRUTH,
+            false,
+            "truth",
+        )?;
+    }
+    for (k, run) in runs.iter().enumerate() {
+        let (c_raw, c_filt) = colours(k);
+        let raw = segs(&run.rows, Position::Raw);
+        series(chart, raw, c_raw, true, &named(runs, run, "raw"))?;
+        let filtered = segs(&run.rows, Position::Filtered);
+        series(
+            chart,
+            filtered,
+            c_filt,
+            false,
+            &named(runs, run, "filtered"),
+        )?;
+    }
+    legend(chart)
+}
+
 fn trajectory_chart<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     runs: &[Run],
@@ -550,49 +619,7 @@ fn trajectory_chart<DB: DrawingBackend>(
     };
     let (xa, ya) = (centred(&xa), centred(&ya));
     let mut top = panel(&left, "Seen from above", &xa, &ya, "x (m)", "y (m)")?;
-    let xy = |rows: &[Row], f: &dyn Fn(&Row) -> Option<Vector3<f64>>| -> Vec<Vec<(f64, f64)>> {
-        let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
-        let mut last: Option<usize> = None;
-        for r in rows {
-            if let Some(p) = f(r) {
-                if out.is_empty() || last.is_none_or(|l| r.frame != l + 1) {
-                    out.push(Vec::new());
-                }
-                if let Some(seg) = out.last_mut() {
-                    seg.push((p.x, p.y));
-                }
-                last = Some(r.frame);
-            }
-        }
-        out
-    };
-    if let Some(first) = runs.first() {
-        series(
-            &mut top,
-            xy(&first.rows, &|r| r.truth_cam),
-            TRUTH,
-            false,
-            "truth",
-        )?;
-    }
-    for (k, run) in runs.iter().enumerate() {
-        let (c_raw, c_filt) = colours(k);
-        series(
-            &mut top,
-            xy(&run.rows, &|r| r.raw_cam),
-            c_raw,
-            true,
-            &named(runs, run, "raw"),
-        )?;
-        series(
-            &mut top,
-            xy(&run.rows, &|r| r.filt_cam),
-            c_filt,
-            false,
-            &named(runs, run, "filtered"),
-        )?;
-    }
-    legend(&mut top)?;
+    positions(&mut top, runs, &|_, p| (p.x, p.y))?;
     let x = frame_axis(runs);
     let alt = runs.iter().flat_map(|r| {
         r.rows
@@ -603,33 +630,7 @@ fn trajectory_chart<DB: DrawingBackend>(
     });
     let y = axis_of(alt, false, 7);
     let mut chart = panel(&right, "Altitude", &x, &y, "frame", "m")?;
-    if let Some(first) = runs.first() {
-        series(
-            &mut chart,
-            segments(&first.rows, |r| r.truth_cam.map(|p| p.z)),
-            TRUTH,
-            false,
-            "truth",
-        )?;
-    }
-    for (k, run) in runs.iter().enumerate() {
-        let (c_raw, c_filt) = colours(k);
-        series(
-            &mut chart,
-            segments(&run.rows, |r| r.raw_cam.map(|p| p.z)),
-            c_raw,
-            true,
-            &named(runs, run, "raw"),
-        )?;
-        series(
-            &mut chart,
-            segments(&run.rows, |r| r.filt_cam.map(|p| p.z)),
-            c_filt,
-            false,
-            &named(runs, run, "filtered"),
-        )?;
-    }
-    legend(&mut chart)
+    positions(&mut chart, runs, &|r, p| (r.frame as f64, p.z))
 }
 
 fn timeline_chart<DB: DrawingBackend>(

@@ -111,41 +111,29 @@ fn worst_frames<'a>(gt: &'a [GtRecord], pred: &'a [DetectRecord]) -> Vec<Worst<'
             (false, None) => {}
         }
     }
-    let by_first =
-        |a: &(f64, &GtRecord, Option<&DetectRecord>),
-         b: &(f64, &GtRecord, Option<&DetectRecord>)| b.0.total_cmp(&a.0);
-    missed.sort_by(by_first);
-    false_.sort_by(by_first);
-    errors.sort_by(by_first);
     let mut out = Vec::new();
-    for (size, g, p) in missed.into_iter().take(WORST_PER_KIND) {
-        out.push(Worst {
-            kind: Kind::Missed,
-            gt: g,
-            pred: p,
-            detail: format!("missed, the marker {size:.0} px across"),
-        });
-    }
-    for (d, g, p) in false_.into_iter().take(WORST_PER_KIND) {
-        let detail = if g.detected && d.is_finite() {
-            format!("false: {d:.0} px from the marker")
-        } else {
-            "false: no marker in view".to_owned()
-        };
-        out.push(Worst {
-            kind: Kind::False,
-            gt: g,
-            pred: p,
-            detail,
-        });
-    }
-    for (pct, g, p) in errors.into_iter().take(WORST_PER_KIND) {
-        out.push(Worst {
-            kind: Kind::Error,
-            gt: g,
-            pred: p,
-            detail: format!("position error {pct:.2}% of range"),
-        });
+    for (kind, mut list) in [
+        (Kind::Missed, missed),
+        (Kind::False, false_),
+        (Kind::Error, errors),
+    ] {
+        list.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for (value, g, p) in list.into_iter().take(WORST_PER_KIND) {
+            let detail = match kind {
+                Kind::Missed => format!("missed, the marker {value:.0} px across"),
+                Kind::False if g.detected && value.is_finite() => {
+                    format!("false: {value:.0} px from the marker")
+                }
+                Kind::False => "false: no marker in view".to_owned(),
+                Kind::Error => format!("position error {value:.2}% of range"),
+            };
+            out.push(Worst {
+                kind,
+                gt: g,
+                pred: p,
+                detail,
+            });
+        }
     }
     out
 }
