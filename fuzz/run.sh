@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Runs AFL++ campaigns on touchdown's input surfaces (cargo-afl, the stable toolchain) and
+# prints one line per target: executions, time, speed, corpus, crashes, hangs. Exits non-zero
+# when any target saved a crash or a hang (an input over a second).
+#
+#   cargo install cargo-afl            # once: builds AFL++ and its runtime for this rustc
+#   fuzz/run.sh [SECONDS] [TARGET...]  # default 60 s each, every target
+set -euo pipefail
+cd "$(dirname "$0")"
+seconds=${1:-60}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -eq 0 ] && targets=(camera_file attitude_csv pnm_stream eval_files)
+out=${FUZZ_OUT:-$(mktemp -d)}
+mkdir -p "$out"
+export AFL_SKIP_CPUFREQ=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 AFL_NO_UI=1 AFL_NO_AFFINITY=1
+cargo afl build --release --quiet
+status=0
+echo "| target | executions | seconds | executions/s | corpus | crashes | hangs |"
+echo "|---|---|---|---|---|---|---|"
+for t in "${targets[@]}"; do
+    # -t 1000: an input taking over a second is a hang.
+    cargo afl fuzz -V "$seconds" -t 1000 -i "seeds/$t" -o "$out/$t" "target/release/$t" \
+        > "$out/$t.log" 2>&1 || { echo "afl-fuzz failed on $t:"; tail -20 "$out/$t.log"; exit 1; }
+    stats="$out/$t/default/fuzzer_stats"
+    get() { awk -F' *: *' -v k="$1" '$1 == k { print $2 }' "$stats"; }
+    echo "| $t | $(get execs_done) | $(get run_time) | $(get execs_per_sec) | $(get corpus_count) | $(get saved_crashes) | $(get saved_hangs) |"
+    if [ "$(get saved_crashes)" != 0 ] || [ "$(get saved_hangs)" != 0 ]; then
+        echo "$t: inputs that crash or hang are in $out/$t/default/crashes and hangs" >&2
+        status=1
+    fi
+done
+exit $status
