@@ -191,12 +191,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
                     .render_frame_as(g.frame, &renderer, &scene, color)
                     .0
                 {
-                    RenderedImage::Gray(g) => {
-                        crate::image::RgbImage::from_fn(g.width(), g.height(), |c, r| {
-                            let v = g.view().at(c, r);
-                            [v, v, v]
-                        })
-                    }
+                    RenderedImage::Gray(g) => crate::image::rgb_from_gray(&g.view()),
                     RenderedImage::Rgb(c) => c,
                 },
             )

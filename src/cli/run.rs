@@ -293,10 +293,7 @@ fn overlay(
     status: &str,
 ) -> crate::image::RgbImage {
     use crate::image::draw::{draw_circle, draw_cross, draw_line, draw_text};
-    let mut out = crate::image::RgbImage::from_fn(image.width(), image.height(), |c, r| {
-        let g = image.view().at(c, r);
-        [g, g, g]
-    });
+    let mut out = crate::image::rgb_from_gray(&image.view());
     if let Some(d) = detection {
         for c in d.keypoints.iter() {
             draw_circle(&mut out, (c.image_px.x, c.image_px.y), 4.0, [0, 230, 0]);

@@ -337,22 +337,29 @@ fn panel<'a, DB: DrawingBackend>(
     Ok(chart)
 }
 
-/// Runs of consecutive frames with a value, so lines do not bridge gaps.
-fn segments(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<Vec<(f64, f64)>> {
+/// Runs of consecutive frames with a point, so lines do not bridge gaps.
+fn point_runs(rows: &[Row], f: impl Fn(&Row) -> Option<(f64, f64)>) -> Vec<Vec<(f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut last: Option<usize> = None;
     for r in rows {
-        if let Some(v) = f(r).filter(|v| v.is_finite()) {
+        if let Some(p) = f(r) {
             if out.is_empty() || last.is_none_or(|l| r.frame != l + 1) {
                 out.push(Vec::new());
             }
             if let Some(seg) = out.last_mut() {
-                seg.push((r.frame as f64, v));
+                seg.push(p);
             }
             last = Some(r.frame);
         }
     }
     out
+}
+
+/// [`point_runs`] of a finite value per frame, against the frame.
+fn segments(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<Vec<(f64, f64)>> {
+    point_runs(rows, |r| {
+        f(r).filter(|v| v.is_finite()).map(|v| (r.frame as f64, v))
+    })
 }
 
 /// A series drawn as dots (raw detections) or a line (filtered, truth), named once in the
@@ -556,21 +563,8 @@ fn positions<'a, DB: DrawingBackend + 'a>(
     runs: &[Run],
     project: &Projection,
 ) -> DrawResult<DB> {
-    let segs = |rows: &[Row], which: Position| -> Vec<Vec<(f64, f64)>> {
-        let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
-        let mut last: Option<usize> = None;
-        for r in rows {
-            if let Some(p) = r.position(which) {
-                if out.is_empty() || last.is_none_or(|l| r.frame != l + 1) {
-                    out.push(Vec::new());
-                }
-                if let Some(seg) = out.last_mut() {
-                    seg.push(project(r, p));
-                }
-                last = Some(r.frame);
-            }
-        }
-        out
+    let segs = |rows: &[Row], which: Position| {
+        point_runs(rows, |r| r.position(which).map(|p| project(r, p)))
     };
     if let Some(first) = runs.first() {
         series(

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use super::plots::{render_svg, Chart, PlotError, Run};
 use super::{center_error, pose_of, table_rows, EvalReport, TP_RADIUS_DIVISOR};
 use crate::image::draw::{draw_circle, draw_cross};
-use crate::image::{save_rgb, ImageIoError, RgbImage};
+use crate::image::{interpolate, save_rgb, ImageIoError, RgbImage};
 use crate::io::{DetectRecord, GtRecord};
 
 /// Worst frames shown per run and kind (misses, false detections, largest errors).
@@ -196,13 +196,10 @@ fn bilinear(img: &RgbImage, x: f64, y: f64) -> [u8; 3] {
     let (fx, fy) = (x - c0 as f64, y - r0 as f64);
     let px = |c, r| img.get(c, r).unwrap_or([0, 0, 0]);
     let (a, b, c, d) = (px(c0, r0), px(c1, r0), px(c0, r1), px(c1, r1));
-    let mut out = [0u8; 3];
-    for k in 0..3 {
-        let top = a[k] as f64 * (1.0 - fx) + b[k] as f64 * fx;
-        let bottom = c[k] as f64 * (1.0 - fx) + d[k] as f64 * fx;
-        out[k] = (top * (1.0 - fy) + bottom * fy).round().clamp(0.0, 255.0) as u8;
-    }
-    out
+    std::array::from_fn(|k| {
+        let v = interpolate(a[k].into(), b[k].into(), c[k].into(), d[k].into(), fx, fy);
+        v.round().clamp(0.0, 255.0) as u8
+    })
 }
 
 /// Text made safe for HTML.
@@ -463,20 +460,10 @@ mod tests {
     #[test]
     fn a_missing_frame_leaves_a_card_that_says_why() {
         let truth = vec![gt(0, true)];
+        // Not found, and no time given (another system's line).
         let pred = vec![DetectRecord {
-            frame: 0,
-            source: String::new(),
-            detected: false,
-            center_px: None,
-            direction_deg: None,
-            rvec: None,
-            tvec: None,
-            reproj_err_px: None,
             elapsed_ms: f64::NAN,
-            keypoints_px: None,
-            filtered: None,
-            notes: Default::default(),
-            error: None,
+            ..DetectRecord::skipped(0, String::new(), None)
         }];
         let report = evaluate("x", &truth, &pred).expect("scored");
         let dir = tempfile::tempdir().expect("tmp");

@@ -2,6 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
+use image::ImageDecoder;
+
 use super::{BayerPattern, Frame, GrayImage, Image, RgbImage};
 
 /// Errors from reading or writing image files.
@@ -68,26 +70,28 @@ fn open_within(
         path: path.to_owned(),
         source,
     };
-    let mut decoder = reader(path)?;
-    if let Some((max_width, max_height)) = max {
-        let (width, height) = reader(path)?.into_dimensions().map_err(read)?;
-        if width as usize > max_width || height as usize > max_height {
-            return Err(ImageIoError::TooLarge {
-                path: path.to_owned(),
-                width: width.into(),
-                height: height.into(),
-                max_width,
-                max_height,
-            });
-        }
-        let mut limits = image::Limits::default();
-        limits.max_image_width = u32::try_from(max_width).ok();
-        limits.max_image_height = u32::try_from(max_height).ok();
-        limits.max_alloc =
-            Some((max_width as u64 * max_height as u64 * 8).max(1 << 20) + (1 << 20));
-        decoder.limits(limits);
+    let reader = reader(path)?;
+    let Some((max_width, max_height)) = max else {
+        return reader.decode().map_err(read);
+    };
+    // One read of the file: its header's size is checked on the decoder that then decodes it.
+    let mut decoder = reader.into_decoder().map_err(read)?;
+    let (width, height) = decoder.dimensions();
+    if width as usize > max_width || height as usize > max_height {
+        return Err(ImageIoError::TooLarge {
+            path: path.to_owned(),
+            width: width.into(),
+            height: height.into(),
+            max_width,
+            max_height,
+        });
     }
-    decoder.decode().map_err(read)
+    let mut limits = image::Limits::default();
+    limits.max_image_width = u32::try_from(max_width).ok();
+    limits.max_image_height = u32::try_from(max_height).ok();
+    limits.max_alloc = Some((max_width as u64 * max_height as u64 * 8).max(1 << 20) + (1 << 20));
+    decoder.set_limits(limits).map_err(read)?;
+    image::DynamicImage::from_decoder(decoder).map_err(read)
 }
 
 /// Loads any supported image file as 8-bit gray: gray files as they are, colour files by

@@ -467,6 +467,15 @@ pub fn region_of_box(
     ))
 }
 
+/// A gray view as an RGB image (each pixel's level in all three channels), for drawing in
+/// colour over it.
+pub fn rgb_from_gray(gray: &ImageView<'_, u8>) -> RgbImage {
+    RgbImage::from_fn(gray.width(), gray.height(), |c, r| {
+        let g = gray.at(c, r);
+        [g, g, g]
+    })
+}
+
 /// Bilinear sample of a gray view at continuous (u, v), pixel centres at integers. Coordinates are
 /// clamped to the image, so the border pixels extend outward. Returns 0 for an empty view.
 #[inline]
@@ -499,7 +508,7 @@ pub fn sample_bilinear_inside(view: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
 /// one formula of [`sample_bilinear_mapped`] and [`sample_bilinear_inside`], so that they agree
 /// to the bit.
 #[inline]
-fn interpolate(p00: f64, p10: f64, p01: f64, p11: f64, fu: f64, fv: f64) -> f64 {
+pub(crate) fn interpolate(p00: f64, p10: f64, p01: f64, p11: f64, fu: f64, fv: f64) -> f64 {
     let top = p00 + (p10 - p00) * fu;
     let bottom = p01 + (p11 - p01) * fu;
     top + (bottom - top) * fv
