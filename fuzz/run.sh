@@ -10,17 +10,30 @@ cd "$(dirname "$0")"
 seconds=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(camera_file attitude_csv pnm_stream eval_files)
+[ ${#targets[@]} -eq 0 ] && targets=(camera_file attitude_csv pnm_stream eval_files frame_file frame_pixels mavlink_bytes chessboard)
 out=${FUZZ_OUT:-$(mktemp -d)}
 mkdir -p "$out"
 export AFL_SKIP_CPUFREQ=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 AFL_NO_UI=1 AFL_NO_AFFINITY=1
 cargo afl build --release --quiet
+# The inputs campaigns once crashed or hung on (regressions/<target>/), each replayed first on
+# this build, overflow checks and debug assertions on (`cargo test` replays them too, in the
+# release build); then they seed the campaigns with the seeds.
+for t in "${targets[@]}"; do
+    mkdir -p "$out/$t.in"
+    cp seeds/"$t"/* "$out/$t.in/"
+    for f in regressions/"$t"/*; do
+        [ -f "$f" ] && [ "$(basename "$f")" != README.md ] || continue
+        timeout 10 "target/release/$t" < "$f" > /dev/null 2>&1 \
+            || { echo "the regression $f fails again:"; "target/release/$t" < "$f" 2>&1 | head -5; exit 1; }
+        cp "$f" "$out/$t.in/regression-$(basename "$f")"
+    done
+done
 status=0
 echo "| target | executions | seconds | executions/s | corpus | crashes | hangs |"
 echo "|---|---|---|---|---|---|---|"
 for t in "${targets[@]}"; do
     # -t 1000: an input taking over a second is a hang.
-    cargo afl fuzz -V "$seconds" -t 1000 -i "seeds/$t" -o "$out/$t" "target/release/$t" \
+    cargo afl fuzz -V "$seconds" -t 1000 -i "$out/$t.in" -o "$out/$t" "target/release/$t" \
         > "$out/$t.log" 2>&1 || { echo "afl-fuzz failed on $t:"; tail -20 "$out/$t.log"; exit 1; }
     stats="$out/$t/default/fuzzer_stats"
     get() { awk -F' *: *' -v k="$1" '$1 == k { print $2 }' "$stats"; }

@@ -4,7 +4,12 @@
 
 Renders a short flight with `touchdown sim` (TOUCHDOWN_BIN, default target/release/touchdown),
 then per frame: the wall time of `Detector.detect` from Python against the detector's own
-`elapsed_ms` (the Rust detection), medians over repeats. Where `cv2.aruco` (opencv-python) and
+`elapsed_ms` (the Rust detection), medians over repeats; and, as the baseline that overhead is
+read against, the time of the cheapest call into the module (`touchdown.families()`, under a
+microsecond from warm caches) made straight after a detection: the first Python work after any
+native call of milliseconds that sweeps megabytes runs from caches that call evicted, whoever
+wrote it (the same trivial call after an OpenCV pipeline of the same length costs about as
+much). Where `cv2.aruco` (opencv-python) and
 `pupil_apriltags` are installed, times them on the same frames in the same process and prints
 the ratios (their own markers are not in these frames: what is timed is their search of the
 frame).
@@ -55,21 +60,37 @@ def render(family, scenario, count, tmp):
 
 def overhead(family, camera, frames, repeats):
     """Per frame: the median wall time of detect from Python and of the Rust detection."""
+    """Per frame: the median wall time of detect from Python, of the Rust detection, and of a
+    trivial call into the module straight after the detection (the cold-cache baseline)."""
     det = touchdown.Detector(family, SIDES[family], camera, **OPTIONS.get(family, {}))
-    walls, rusts, overheads = [], [], []
+    clock, trivial = time.perf_counter, touchdown.families
+    walls, rusts, overheads, colds = [], [], [], []
     for frame in frames:
-        wall, rust = [], []
+        wall, rust, cold = [], [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            r = None  # the previous result freed outside the timed call
+            t0 = clock()
             r = det.detect(frame)
-            wall.append(time.perf_counter() - t0)
+            t1 = clock()
+            trivial()
+            t2 = clock()
+            wall.append(t1 - t0)
+            cold.append(t2 - t1)
             rust.append(r.elapsed_ms / 1e3)
         w, rs = statistics.median(wall), statistics.median(rust)
         walls.append(w)
         rusts.append(rs)
         overheads.append(w - rs)
+        colds.append(statistics.median(cold))
     us = sorted(1e6 * o for o in overheads)
-    return det, statistics.median(walls), statistics.median(rusts), us
+    cold_us = sorted(1e6 * c for c in colds)
+    return det, statistics.median(walls), statistics.median(rusts), us, cold_us
+
+
+def spread(values):
+    """median / p90 / max of sorted values."""
+    return (f"{statistics.median(values):.1f} / {values[int(0.9 * (len(values) - 1))]:.1f} / "
+            f"{values[-1]:.1f}")
 
 
 def main():
@@ -83,20 +104,21 @@ def main():
     print(f"{a.frames} frames of {a.scenario} per family, {a.repeats} calls each, medians per "
           f"frame (overhead: detect's wall time from Python minus the Rust detection's own):")
     print("| family | frame | detect from Python ms | Rust detection ms | overhead µs median "
-          "/ p90 / max |")
-    print("|---|---|---|---|---|")
+          "/ p90 / max | trivial call after it µs median / p90 / max |")
+    print("|---|---|---|---|---|---|")
     worst = 0.0
     with tempfile.TemporaryDirectory() as tmp:
         for family in families:
             camera, frames = render(family, a.scenario, a.frames, tmp)
-            det, wall, rust, us = overhead(family, camera, frames, a.repeats)
+            det, wall, rust, us, cold = overhead(family, camera, frames, a.repeats)
             worst = max(worst, us[-1])
             print(f"| {family} | {camera.width}×{camera.height} | {1e3 * wall:.3f} | "
-                  f"{1e3 * rust:.3f} | {statistics.median(us):.1f} / "
-                  f"{us[int(0.9 * (len(us) - 1))]:.1f} / {us[-1]:.1f} |", flush=True)
+                  f"{1e3 * rust:.3f} | {spread(us)} | {spread(cold)} |", flush=True)
             if family == families[0]:
                 first = (family, camera, frames, det, wall)
     print(f"worst frame's overhead over all families: {worst:.1f} µs (target ≤ 20 µs)")
+    warm = sorted(1e6 * median_time(touchdown.families, 1) for _ in range(1000))
+    print(f"the trivial call from warm caches: {spread(warm)} µs")
     family, camera, frames, det, ours = first
     r = det.detect(frames[0])
     print(f"to_dict() {1e6 * median_time(r.to_dict, 1000):.1f} µs, "

@@ -61,6 +61,7 @@ pub mod cpu;
 pub mod detector;
 pub mod error;
 pub mod eval;
+pub mod fuzzing;
 pub mod geometry;
 pub mod image;
 pub mod imgproc;

@@ -66,11 +66,19 @@ fn open_within(
     path: &Path,
     max: Option<(usize, usize)>,
 ) -> Result<image::DynamicImage, ImageIoError> {
+    decode_within(reader(path)?, path, max)
+}
+
+/// [`open_within`] on any reader, `path` naming it in errors.
+fn decode_within<R: std::io::BufRead + std::io::Seek>(
+    reader: image::ImageReader<R>,
+    path: &Path,
+    max: Option<(usize, usize)>,
+) -> Result<image::DynamicImage, ImageIoError> {
     let read = |source| ImageIoError::Read {
         path: path.to_owned(),
         source,
     };
-    let reader = reader(path)?;
     let Some((max_width, max_height)) = max else {
         return reader.decode().map_err(read);
     };
@@ -111,10 +119,29 @@ pub fn load_gray(path: &Path) -> Result<GrayImage, ImageIoError> {
 /// RGB when `format.colour` (else its BT.601 luma, as [`load_gray`]), a gray file as a raw
 /// mosaic when `format.bayer` names its pattern (else as gray).
 pub fn load_frame(path: &Path, format: FrameFormat) -> Result<Frame, ImageIoError> {
-    let img = open_within(path, format.max_size)?;
+    Ok(frame_as(open_within(path, format.max_size)?, format))
+}
+
+/// [`load_frame`] on an image file's bytes in memory (a frame received rather than read from
+/// disk): the format is guessed from the bytes; errors name the file `<memory>`.
+pub fn decode_frame(bytes: &[u8], format: FrameFormat) -> Result<Frame, ImageIoError> {
+    let path = Path::new("<memory>");
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| ImageIoError::Read {
+            path: path.to_owned(),
+            source: image::ImageError::IoError(e),
+        })?;
+    Ok(frame_as(
+        decode_within(reader, path, format.max_size)?,
+        format,
+    ))
+}
+
+fn frame_as(img: image::DynamicImage, format: FrameFormat) -> Frame {
     let has_colour = img.color().has_color();
     if has_colour && format.colour {
-        return Ok(Frame::Rgb(rgb_image(img)));
+        return Frame::Rgb(rgb_image(img));
     }
     let gray = match img {
         image::DynamicImage::ImageLuma8(g) => {
@@ -123,10 +150,10 @@ pub fn load_frame(path: &Path, format: FrameFormat) -> Result<Frame, ImageIoErro
         }
         other => super::gray_from_rgb_bt601(&rgb_image(other).view()),
     };
-    Ok(match format.bayer {
+    match format.bayer {
         Some(p) if !has_colour => Frame::Bayer(gray, p),
         _ => Frame::Gray(gray),
-    })
+    }
 }
 
 /// The form frames are read in: colour kept for a family that reads it, single-channel frames
@@ -241,6 +268,39 @@ mod tests {
         save_gray(&path, &img).unwrap();
         let back = load_gray(&path).unwrap();
         assert!(back.as_slice().iter().all(|&p| p.abs_diff(120) <= 2));
+    }
+
+    #[test]
+    fn a_frame_decoded_from_memory_is_the_file_loaded() {
+        let dir = tempfile::tempdir().unwrap();
+        let rgb = RgbImage::from_fn(5, 4, |c, r| [c as u8 * 40, r as u8 * 60, 7]);
+        let gray = GrayImage::from_fn(5, 4, |c, r| (c * 13 + r * 50) as u8);
+        let (c, g) = (dir.path().join("c.png"), dir.path().join("g.pgm"));
+        save_rgb(&c, &rgb).unwrap();
+        save_gray(&g, &gray).unwrap();
+        let formats = [
+            FrameFormat::default(),
+            FrameFormat {
+                colour: true,
+                bayer: Some(BayerPattern::Rggb),
+                max_size: Some((5, 4)),
+            },
+        ];
+        for path in [&c, &g] {
+            let bytes = std::fs::read(path).unwrap();
+            for format in formats {
+                let from_file = load_frame(path, format).unwrap();
+                assert_eq!(decode_frame(&bytes, format).unwrap(), from_file, "{path:?}");
+            }
+            let small = FrameFormat {
+                max_size: Some((4, 4)),
+                ..FrameFormat::default()
+            };
+            let err = decode_frame(&bytes, small).unwrap_err().to_string();
+            assert!(err.contains("<memory>") && err.contains("5×4"), "{err}");
+        }
+        assert!(decode_frame(b"P5\n9 9\n255\n\x01", FrameFormat::default()).is_err());
+        assert!(decode_frame(b"", FrameFormat::default()).is_err());
     }
 
     #[test]

@@ -17,7 +17,9 @@ pub use convert::{
     gray_from_rgb_bt601_into,
 };
 pub use frame::{gray_from_bayer_into, BayerPattern, Frame, FrameKind, FrameView};
-pub use io::{load_frame, load_gray, load_rgb, save_gray, save_rgb, FrameFormat, ImageIoError};
+pub use io::{
+    decode_frame, load_frame, load_gray, load_rgb, save_gray, save_rgb, FrameFormat, ImageIoError,
+};
 
 /// An 8-bit RGB pixel.
 pub type Rgb = [u8; 3];

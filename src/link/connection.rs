@@ -83,15 +83,99 @@ pub fn parse_address(address: &str) -> Result<String, LinkError> {
     }
 }
 
-/// What the receive thread has learnt.
+/// What the receive thread has learnt from the autopilot: a pure function of the messages
+/// received and their arrival times ([`ReceivedState::receive`]), so that what the link keeps
+/// from untrusted bytes can be tested and fuzzed without a socket.
 #[derive(Clone, Copy, Debug, Default)]
-struct Shared {
+pub struct ReceivedState {
     /// The autopilot's system and component: those of the first autopilot HEARTBEAT (of
     /// `--target-system` when given). Vehicle state comes from it alone.
     autopilot: Option<(u8, u8)>,
     /// With the autopilot's own time stamp (time_boot_ms) and the arrival.
     attitude: Option<((f64, f64, f64), u32, Instant)>,
     position: Option<(Vector3<f64>, u32, Instant)>,
+}
+
+/// What one received message did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Reception {
+    /// Vehicle state ignored: from a system or component other than the autopilot's, or older
+    /// than the last by the autopilot's own stamp.
+    pub foreign: bool,
+    /// The answer to send back (a TIMESYNC request's, stamped with touchdown's clock).
+    pub reply: Option<MavMessage>,
+}
+
+impl ReceivedState {
+    /// Takes one message from `header`'s sender, arrived at `now`; `clock_ns` is touchdown's
+    /// clock then (what a TIMESYNC request is answered with), `target` the `--target-system`.
+    /// Non-finite values are ignored.
+    pub fn receive(
+        &mut self,
+        header: &MavHeader,
+        msg: &MavMessage,
+        now: Instant,
+        clock_ns: i64,
+        target: Option<u8>,
+    ) -> Reception {
+        let mut out = Reception::default();
+        if self.autopilot.is_none() && is_autopilot_heartbeat(header, msg, target) {
+            self.autopilot = Some((header.system_id, header.component_id));
+        }
+        let from_autopilot = self.autopilot == Some((header.system_id, header.component_id));
+        match msg {
+            MavMessage::ATTITUDE(a) => {
+                let v = (a.roll as f64, a.pitch as f64, a.yaw as f64);
+                if !from_autopilot || !newer(a.time_boot_ms, self.attitude.map(|x| x.1)) {
+                    out.foreign = true;
+                } else if [v.0, v.1, v.2].iter().all(|x| x.is_finite()) {
+                    self.attitude = Some((v, a.time_boot_ms, now));
+                }
+            }
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                let v = Vector3::new(p.x as f64, p.y as f64, p.z as f64);
+                if !from_autopilot || !newer(p.time_boot_ms, self.position.map(|x| x.1)) {
+                    out.foreign = true;
+                } else if v.iter().all(|x| x.is_finite()) {
+                    self.position = Some((v, p.time_boot_ms, now));
+                }
+            }
+            // A request: answered with our clock, the one every message is stamped in.
+            MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+                out.reply = Some(MavMessage::TIMESYNC(TIMESYNC_DATA {
+                    tc1: clock_ns,
+                    ts1: t.ts1,
+                    target_system: 0,
+                    target_component: 0,
+                }));
+            }
+            _ => {}
+        }
+        out
+    }
+
+    /// The autopilot's system and component ids, once its HEARTBEAT came.
+    pub fn autopilot(&self) -> Option<(u8, u8)> {
+        self.autopilot
+    }
+
+    /// The vehicle's latest position and attitude at `now`, when both are at most
+    /// [`VEHICLE_STATE_MAX_AGE`] old.
+    pub fn vehicle_state(&self, now: Instant) -> Option<VehicleState> {
+        let (att, _, ta) = self.attitude?;
+        let (pos, _, tp) = self.position?;
+        let fresh = |t: Instant| now.saturating_duration_since(t) <= VEHICLE_STATE_MAX_AGE;
+        (fresh(ta) && fresh(tp)).then_some(VehicleState {
+            position_ned: pos,
+            roll_pitch_yaw: att,
+        })
+    }
+
+    /// The vehicle's latest ATTITUDE (roll, pitch, yaw) at `now`, when fresh.
+    pub fn attitude(&self, now: Instant) -> Option<(f64, f64, f64)> {
+        let (att, _, t) = self.attitude?;
+        (now.saturating_duration_since(t) <= VEHICLE_STATE_MAX_AGE).then_some(att)
+    }
 }
 
 /// Whether a state message stamped `boot_ms` by the autopilot is newer than the one kept
@@ -227,7 +311,7 @@ pub struct MavlinkLink {
     conn: Slot,
     /// TCP or serial: reopened when it drops.
     stream: bool,
-    shared: Arc<Mutex<Shared>>,
+    shared: Arc<Mutex<ReceivedState>>,
     sequence: Arc<AtomicU8>,
     system_id: u8,
     component_id: u8,
@@ -340,7 +424,7 @@ impl MavlinkLink {
         Self {
             conn: Slot::new(conn),
             stream,
-            shared: Arc::new(Mutex::new(Shared::default())),
+            shared: Arc::new(Mutex::new(ReceivedState::default())),
             sequence: Arc::new(AtomicU8::new(0)),
             system_id,
             component_id,
@@ -484,39 +568,13 @@ impl MavlinkLink {
                 let Ok(mut s) = shared.lock() else {
                     continue;
                 };
-                if s.autopilot.is_none() && is_autopilot_heartbeat(&header, &msg, target) {
-                    s.autopilot = Some((header.system_id, header.component_id));
+                let got = s.receive(&header, &msg, now, now_ns(start), target);
+                drop(s);
+                if got.foreign {
+                    foreign.fetch_add(1, Ordering::Relaxed);
                 }
-                let from_autopilot = s.autopilot == Some((header.system_id, header.component_id));
-                match msg {
-                    MavMessage::ATTITUDE(a) => {
-                        let v = (a.roll as f64, a.pitch as f64, a.yaw as f64);
-                        if !from_autopilot || !newer(a.time_boot_ms, s.attitude.map(|x| x.1)) {
-                            foreign.fetch_add(1, Ordering::Relaxed);
-                        } else if [v.0, v.1, v.2].iter().all(|x| x.is_finite()) {
-                            s.attitude = Some((v, a.time_boot_ms, now));
-                        }
-                    }
-                    MavMessage::LOCAL_POSITION_NED(p) => {
-                        let v = Vector3::new(p.x as f64, p.y as f64, p.z as f64);
-                        if !from_autopilot || !newer(p.time_boot_ms, s.position.map(|x| x.1)) {
-                            foreign.fetch_add(1, Ordering::Relaxed);
-                        } else if v.iter().all(|x| x.is_finite()) {
-                            s.position = Some((v, p.time_boot_ms, now));
-                        }
-                    }
-                    MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
-                        drop(s);
-                        // A request: answer with our clock, the one every message is stamped in.
-                        let reply = MavMessage::TIMESYNC(TIMESYNC_DATA {
-                            tc1: now_ns(start),
-                            ts1: t.ts1,
-                            target_system: 0,
-                            target_component: 0,
-                        });
-                        send(&slot, stream, &seq, sys, comp, &reply);
-                    }
-                    _ => {}
+                if let Some(reply) = got.reply {
+                    send(&slot, stream, &seq, sys, comp, &reply);
                 }
             }
         });
@@ -524,22 +582,12 @@ impl MavlinkLink {
 
     /// The vehicle's latest position and attitude, when both are fresh.
     pub fn vehicle_state(&self) -> Option<VehicleState> {
-        let s = *self.shared.lock().ok()?;
-        let (att, _, ta) = s.attitude?;
-        let (pos, _, tp) = s.position?;
-        (ta.elapsed() <= VEHICLE_STATE_MAX_AGE && tp.elapsed() <= VEHICLE_STATE_MAX_AGE).then_some(
-            VehicleState {
-                position_ned: pos,
-                roll_pitch_yaw: att,
-            },
-        )
+        self.shared.lock().ok()?.vehicle_state(Instant::now())
     }
 
     /// The vehicle's latest ATTITUDE (roll, pitch, yaw), when fresh.
     pub fn attitude(&self) -> Option<(f64, f64, f64)> {
-        let s = *self.shared.lock().ok()?;
-        let (att, _, t) = s.attitude?;
-        (t.elapsed() <= VEHICLE_STATE_MAX_AGE).then_some(att)
+        self.shared.lock().ok()?.attitude(Instant::now())
     }
 
     /// Microseconds of `capture` on touchdown's clock, the one every message is stamped in.
@@ -593,7 +641,7 @@ impl MavlinkLink {
             heartbeats: self.stats_heartbeats.load(Ordering::Relaxed),
             reconnects: self.stats_reconnects.load(Ordering::Relaxed),
             foreign: self.stats_foreign.load(Ordering::Relaxed),
-            autopilot: self.shared.lock().ok().and_then(|s| s.autopilot),
+            autopilot: self.shared.lock().ok().and_then(|s| s.autopilot()),
             max_send_age_ms: self.stats_max_age_us.load(Ordering::Relaxed) as f64 / 1000.0,
         }
     }
@@ -999,6 +1047,87 @@ mod tests {
         }
         assert!(targets_on(&autopilot, Duration::from_millis(300)) >= 4);
         assert_eq!(targets_on(&intruder, Duration::from_millis(300)), 0);
+    }
+
+    #[test]
+    fn the_received_state_is_the_autopilots_fresh_finite_and_newest() {
+        let t0 = Instant::now();
+        let ap = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        };
+        let other = MavHeader { system_id: 7, ..ap };
+        let position = |boot_ms: u32, x: f32| {
+            MavMessage::LOCAL_POSITION_NED(mavlink::development::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: boot_ms,
+                x,
+                y: 2.0,
+                z: -5.0,
+                vx: 0.0,
+                vy: 0.0,
+                vz: 0.0,
+            })
+        };
+        let mut s = ReceivedState::default();
+        // Before the autopilot's heartbeat nobody's state is taken.
+        assert!(s.receive(&ap, &attitude(10, 0.1), t0, 0, None).foreign);
+        assert!(!s.receive(&ap, &autopilot_heartbeat(), t0, 0, None).foreign);
+        assert_eq!(s.autopilot(), Some((1, 1)));
+        assert!(!s.receive(&ap, &attitude(10, 0.1), t0, 0, None).foreign);
+        assert!(!s.receive(&ap, &position(10, 3.0), t0, 0, None).foreign);
+        let v = s.vehicle_state(t0).expect("fresh state");
+        assert_eq!(v.position_ned, Vector3::new(3.0, 2.0, -5.0));
+        // Another system, an older stamp, a NaN: ignored (the NaN silently, not as foreign).
+        assert!(s.receive(&other, &attitude(20, 0.9), t0, 0, None).foreign);
+        assert!(s.receive(&ap, &attitude(5, 0.9), t0, 0, None).foreign);
+        assert!(!s.receive(&ap, &attitude(30, f32::NAN), t0, 0, None).foreign);
+        assert!((s.attitude(t0).unwrap().0 - 0.1).abs() < 1e-6);
+        // An autopilot restarted (its clock far behind) is taken again.
+        assert!(!s.receive(&ap, &attitude(40_000, 0.2), t0, 0, None).foreign);
+        assert!(!s.receive(&ap, &attitude(100, 0.3), t0, 0, None).foreign);
+        assert!((s.attitude(t0).unwrap().0 - 0.3).abs() < 1e-6);
+        // State goes stale; a clock that steps back does not make it fresher.
+        let late = t0 + VEHICLE_STATE_MAX_AGE + Duration::from_millis(1);
+        assert!(s.vehicle_state(late).is_none() && s.attitude(late).is_none());
+        // A TIMESYNC request (tc1 = 0) is answered with touchdown's clock, a reply is not.
+        let sync = |tc1| {
+            MavMessage::TIMESYNC(TIMESYNC_DATA {
+                tc1,
+                ts1: 77,
+                target_system: 0,
+                target_component: 0,
+            })
+        };
+        match s.receive(&other, &sync(0), t0, 123, None).reply {
+            Some(MavMessage::TIMESYNC(t)) => assert_eq!((t.tc1, t.ts1), (123, 77)),
+            other => panic!("{other:?}"),
+        }
+        assert!(s.receive(&other, &sync(5), t0, 123, None).reply.is_none());
+    }
+
+    #[test]
+    fn a_udpin_datagram_is_admitted_from_the_pinned_peer_alone() {
+        use crate::link::transport::admit_datagram;
+        let mut peer = None;
+        let mut two = datagram(1, 1, &attitude(1, 0.1));
+        // Nothing pins before an autopilot's heartbeat, nor a heartbeat of another system.
+        assert!(admit_datagram(&mut peer, 5, &two, None).is_none());
+        let beat = datagram(1, 1, &autopilot_heartbeat());
+        assert!(admit_datagram(&mut peer, 5, &beat, Some(9)).is_none());
+        assert_eq!(peer, None);
+        // A heartbeat and an attitude in one datagram, garbage between: both read, 5 pinned.
+        two.splice(0..0, beat.iter().copied().chain([0xfd, 0x00, 0x13]));
+        assert_eq!(
+            admit_datagram(&mut peer, 5, &two, None).map(|m| m.len()),
+            Some(2)
+        );
+        assert_eq!(peer, Some(5));
+        assert!(admit_datagram(&mut peer, 6, &beat, None).is_none());
+        assert_eq!(
+            admit_datagram(&mut peer, 5, &[], None).map(|m| m.len()),
+            Some(0)
+        );
     }
 
     #[test]

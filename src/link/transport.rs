@@ -114,35 +114,49 @@ impl PinnedUdp {
     fn read_datagram(&self) -> Result<(), MessageReadError> {
         let mut buf = [0u8; 2048];
         let (n, from) = self.socket.recv_from(&mut buf)?;
-        let mut reader = PeekReader::new(&buf[..n]);
-        let mut messages = Vec::new();
-        while let Ok(m) = mavlink::read_v2_msg::<MavMessage, _>(&mut reader) {
-            messages.push(m);
-        }
         let mut peer = self.peer.lock().unwrap_or_else(|e| e.into_inner());
-        match *peer {
-            Some(p) if p != from => {
-                self.foreign.fetch_add(1, Ordering::Relaxed);
-                return Ok(());
-            }
-            Some(_) => {}
+        match admit_datagram(&mut peer, from, &buf[..n], self.target_system) {
+            Some(messages) => self
+                .pending
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .extend(messages),
             None => {
-                if messages
-                    .iter()
-                    .any(|(h, m)| is_autopilot_heartbeat(h, m, self.target_system))
-                {
-                    *peer = Some(from);
-                } else {
-                    self.foreign.fetch_add(1, Ordering::Relaxed);
-                    return Ok(());
-                }
+                self.foreign.fetch_add(1, Ordering::Relaxed);
             }
         }
-        self.pending
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .extend(messages);
         Ok(())
+    }
+}
+
+/// The MAVLink 2 messages of one datagram from `from`, or `None` when it is to be ignored:
+/// from an address other than the pinned `peer`, or, before a peer is pinned, holding no
+/// autopilot heartbeat (of `target_system` when given), whose sender it pins. Bytes that do
+/// not parse are skipped by the MAVLink reader. A pure function of its input (the `udpin`
+/// receive path, fuzzed as such).
+pub fn admit_datagram<A: PartialEq + Copy>(
+    peer: &mut Option<A>,
+    from: A,
+    bytes: &[u8],
+    target_system: Option<u8>,
+) -> Option<Vec<(MavHeader, MavMessage)>> {
+    let mut reader = PeekReader::new(bytes);
+    let mut messages = Vec::new();
+    while let Ok(m) = mavlink::read_v2_msg::<MavMessage, _>(&mut reader) {
+        messages.push(m);
+    }
+    match *peer {
+        Some(p) if p != from => None,
+        Some(_) => Some(messages),
+        None => {
+            let pins = messages
+                .iter()
+                .any(|(h, m)| is_autopilot_heartbeat(h, m, target_system));
+            pins.then(|| {
+                *peer = Some(from);
+                messages
+            })
+        }
     }
 }
 

@@ -556,7 +556,7 @@ fn scan<S: SiteColour>(
     // The grid's sites, offset to the middle of each step.
     let start = step / 2;
     for y in (start..h).step_by(step) {
-        scratch.tests += (w - start).div_ceil(step);
+        scratch.tests += w.saturating_sub(start).div_ceil(step);
         for x in (start..w).step_by(step) {
             grow(sites, table, x, y, None, gen, keep, scratch, out);
         }
