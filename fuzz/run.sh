@@ -13,7 +13,9 @@ targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=(camera_file attitude_csv pnm_stream eval_files frame_file frame_pixels mavlink_bytes chessboard)
 out=${FUZZ_OUT:-$(mktemp -d)}
 mkdir -p "$out"
-export AFL_SKIP_CPUFREQ=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 AFL_NO_UI=1 AFL_NO_AFFINITY=1
+# AFL_AUTORESUME: a FUZZ_OUT that holds an earlier campaign of a target is resumed (its corpus
+# and its counts go on), so a long campaign can be run in parts.
+export AFL_SKIP_CPUFREQ=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 AFL_NO_UI=1 AFL_NO_AFFINITY=1 AFL_AUTORESUME=1
 cargo afl build --release --quiet
 # The inputs campaigns once crashed or hung on (regressions/<target>/), each replayed first on
 # this build, overflow checks and debug assertions on (`cargo test` replays them too, in the

@@ -116,9 +116,15 @@ pub fn eval_files(data: &[u8]) -> usize {
     scored
 }
 
-/// The largest frame [`frame_file`] decodes and [`frame_pixels`] builds, each side (a camera
-/// of this size is the one the frame is refused beyond): 2048 × 2048, four megapixels.
+/// The largest side of a frame [`frame_file`] decodes (a file declaring more is refused as a
+/// camera of this size refuses it) and [`frame_pixels`] builds.
 pub const MAX_FRAME_SIDE: usize = 2048;
+
+/// The most pixels one input of [`frame_pixels`] asks for, all its frames together: two
+/// megapixels (a 1920 × 1080 frame), so that one execution of the instrumented build stays
+/// under the fuzzer's one-second hang limit (the release build runs three to four times
+/// faster).
+pub const MAX_INPUT_PIXELS: usize = 1 << 21;
 
 /// The family picked by a byte's bits 0–2 (7 is the first family again).
 fn family_of(byte: u8) -> Family {
@@ -292,13 +298,13 @@ pub fn frame_file(data: &[u8]) -> usize {
 }
 
 /// Target 2: a frame's pixels and size straight into a family's detector, any content, from
-/// 1 × 1 to [`MAX_FRAME_SIDE`] a side, through a camera of that size (a pinhole, a plumb-bob
-/// or a fisheye lens, 30° to 170° across), gray, RGB or a Bayer mosaic, one to four frames,
-/// tracked or not. Bytes: family, flags (bits 0–1 the form: gray, RGB, Bayer; bit 2 tracked;
-/// bits 3–4 the frames less one; bits 5–6 the lens), width and height (two bytes each, little
-/// endian, taken modulo the largest side), the field of view; the rest are the pixels,
-/// repeated to fill the frame (each further frame starts one byte further on). Returns the
-/// detections.
+/// 1 × 1 to [`MAX_FRAME_SIDE`] a side and [`MAX_INPUT_PIXELS`] in all, through a camera of
+/// that size (a pinhole, a plumb-bob or a fisheye lens, 30° to 170° across), gray, RGB or a
+/// Bayer mosaic, one to four frames (as many as fit), tracked or not. Bytes: family, flags
+/// (bits 0–1 the form: gray, RGB, Bayer; bit 2 tracked; bits 3–4 the frames less one; bits
+/// 5–6 the lens), width and height (two bytes each, little endian, taken modulo the largest
+/// side), the field of view; the rest are the pixels, repeated to fill the frame (each
+/// further frame starts one byte further on). Returns the detections.
 pub fn frame_pixels(data: &[u8]) -> usize {
     let Some((head, pixels)) = data.split_first_chunk::<7>() else {
         return 0;
@@ -306,7 +312,11 @@ pub fn frame_pixels(data: &[u8]) -> usize {
     let [select, flags, w0, w1, h0, h1, fov] = *head;
     let family = family_of(select);
     let side = |lo: u8, hi: u8| usize::from(u16::from_le_bytes([lo, hi])) % MAX_FRAME_SIDE + 1;
-    let (w, h) = (side(w0, w1), side(h0, h1));
+    // Two megapixels an input at most (a frame taller than that leaves is cut; two frames of
+    // one, four of half a megapixel), so that an execution of the instrumented build stays
+    // under the hang limit.
+    let w = side(w0, w1);
+    let h = side(h0, h1).min(MAX_INPUT_PIXELS / w);
     let hfov = 30.0 + 140.0 * f64::from(fov) / 255.0;
     let lens = match (flags >> 5) & 3 {
         0 | 1 => Distortion::None,
@@ -327,7 +337,7 @@ pub fn frame_pixels(data: &[u8]) -> usize {
     let Ok(camera) = Camera::from_hfov_with_lens(w, h, hfov, lens) else {
         return 0;
     };
-    let count = 1 + usize::from((flags >> 3) & 3);
+    let count = (1 + usize::from((flags >> 3) & 3)).min(MAX_INPUT_PIXELS / (w * h));
     let form = flags & 3;
     let channels = if form == 1 { 3 } else { 1 };
     let fill = |start: usize| -> Vec<u8> {

@@ -40,15 +40,25 @@ fn fuzz_dir(part: &str) -> PathBuf {
         .join(part)
 }
 
-/// Runs `target` on each file of `fuzz/<part>/<name>/`, returning (file, result) pairs.
-fn run(part: &str, name: &str, target: Target) -> Vec<(String, usize)> {
+/// Runs `target` on each file of `fuzz/<part>/<name>/`, returning (file, result, seconds).
+fn run_timed(part: &str, name: &str, target: Target) -> Vec<(String, usize, f64)> {
     files(&fuzz_dir(part).join(name))
         .into_iter()
         .map(|path| {
             let bytes = std::fs::read(&path).expect("a readable input");
             let file = path.file_name().unwrap().to_string_lossy().into_owned();
-            (file, target(&bytes))
+            let start = std::time::Instant::now();
+            let result = target(&bytes);
+            (file, result, start.elapsed().as_secs_f64())
         })
+        .collect()
+}
+
+/// [`run_timed`] without the times.
+fn run(part: &str, name: &str, target: Target) -> Vec<(String, usize)> {
+    run_timed(part, name, target)
+        .into_iter()
+        .map(|(file, result, _)| (file, result))
         .collect()
 }
 
@@ -93,10 +103,11 @@ fn the_mavlink_and_chessboard_seeds_reach_the_state_and_the_corners() {
 
 #[test]
 fn every_saved_crash_is_fixed() {
-    // fuzz/regressions/<target>/: the inputs campaigns crashed or hung on, each fixed.
+    // fuzz/regressions/<target>/: the inputs campaigns crashed or hung on, each fixed (the
+    // times are printed, not asserted: a hang is judged on the fuzz build by `fuzz/run.sh`).
     for (name, target) in TARGETS {
-        for (file, _) in run("regressions", name, target) {
-            eprintln!("fuzz/regressions/{name}/{file}: passes");
+        for (file, _, seconds) in run_timed("regressions", name, target) {
+            eprintln!("fuzz/regressions/{name}/{file}: passes in {seconds:.3} s");
         }
     }
 }
