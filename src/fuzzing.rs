@@ -134,12 +134,7 @@ fn family_of(byte: u8) -> Family {
 /// The marker side a family is flown with by default (the point patterns' boards at their
 /// papers' sizes, as `touchdown sim` draws them; 1 m otherwise).
 fn side_of(family: Family) -> f64 {
-    match family {
-        Family::Leds => PointPattern::IrLeds.board_side_m(),
-        Family::Balls => PointPattern::Balls.board_side_m(),
-        Family::Dots => PointPattern::Dots.board_side_m(),
-        _ => 1.0,
-    }
+    PointPattern::of_family(family).map_or(1.0, PointPattern::board_side_m)
 }
 
 /// `family` with its defaults, the clock fixed at noon (an input replays the same whenever it

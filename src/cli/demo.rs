@@ -81,7 +81,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
     let options = a.options.options()?;
     // A point family is its points on the paper's board (the LEDs self-luminous, the balls
     // as spheres).
-    let points = super::family::family_points(a.family);
+    let points = crate::sim::PointPattern::of_family(a.family);
     let side = points.map_or(DEMO_SIDE_M, crate::sim::PointPattern::board_side_m);
     let family = a.family.build_with(side, &options)?;
     let symmetry = family.rotational_symmetry();

@@ -13,7 +13,6 @@ use crate::io::frames::{expand_inputs, is_v4l2_device, video_creation_time, Inpu
 use crate::markers::balls::colour::HsvRange;
 use crate::markers::dots::{self, DotColours};
 use crate::markers::{parse_clock, AnyFamily, Clock, Family, FamilyOptions, LightMode, NightHours};
-use crate::sim::PointPattern;
 
 /// The family's options.
 #[derive(Clone, Debug, Args)]
@@ -146,17 +145,6 @@ impl FrameArgs {
             bayer: self.bayer,
             max_size: Some((camera.width(), camera.height())),
         }
-    }
-}
-
-/// The point pattern a point family is rendered as (`sim` and `demo`: the family's own
-/// objects, not a printed marker), `None` for the printed families.
-pub(crate) fn family_points(family: Family) -> Option<PointPattern> {
-    match family {
-        Family::Leds => Some(PointPattern::IrLeds),
-        Family::Balls => Some(PointPattern::Balls),
-        Family::Dots => Some(PointPattern::Dots),
-        _ => None,
     }
 }
 

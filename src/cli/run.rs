@@ -430,7 +430,7 @@ fn spawn_sim(
     let scenario = Scenario::new(name, camera.clone(), a.frames, a.fps, a.seed)?;
     let marker = family.build(side)?;
     // A point family sees its points, a family that reads colour colour frames (as `sim`).
-    let points = super::family::family_points(family);
+    let points = crate::sim::PointPattern::of_family(family);
     let color = if marker.reads().colour() {
         ColorMode::Rgb
     } else {

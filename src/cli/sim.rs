@@ -120,7 +120,7 @@ impl FlightGroundArgs {
 
 pub(crate) fn run(a: &SimArgs) -> Result<ExitCode, Error> {
     // A point family is its points: rendered as the point pattern.
-    let points = a.points.or(super::family::family_points(a.family));
+    let points = a.points.or(crate::sim::PointPattern::of_family(a.family));
     let side = super::positive(
         "side-m",
         a.side_m

@@ -1087,7 +1087,7 @@ mod tests {
         assert!(!s.receive(&ap, &attitude(40_000, 0.2), t0, 0, None).foreign);
         assert!(!s.receive(&ap, &attitude(100, 0.3), t0, 0, None).foreign);
         assert!((s.attitude(t0).unwrap().0 - 0.3).abs() < 1e-6);
-        // State goes stale; a clock that steps back does not make it fresher.
+        // State goes stale.
         let late = t0 + VEHICLE_STATE_MAX_AGE + Duration::from_millis(1);
         assert!(s.vehicle_state(late).is_none() && s.attitude(late).is_none());
         // A TIMESYNC request (tc1 = 0) is answered with touchdown's clock, a reply is not.

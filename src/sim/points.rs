@@ -116,6 +116,18 @@ pub enum PointPattern {
 const ORANGE: [f64; 3] = crate::markers::balls::BALL_ALBEDO;
 
 impl PointPattern {
+    /// The pattern a point family is (rendered as its own objects, not a printed marker),
+    /// `None` for the printed families.
+    pub fn of_family(family: crate::markers::Family) -> Option<Self> {
+        use crate::markers::Family;
+        match family {
+            Family::Leds => Some(Self::IrLeds),
+            Family::Balls => Some(Self::Balls),
+            Family::Dots => Some(Self::Dots),
+            _ => None,
+        }
+    }
+
     /// Side of the square board under the points at the papers' sizes, metres: the scene's
     /// print.
     pub fn board_side_m(self) -> f64 {
