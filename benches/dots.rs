@@ -212,5 +212,23 @@ fn dots(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, dots);
+/// The colour tables a white balance needs, built when the detector first tries a preset
+/// balance or measures a new one on the sheet (four colours' tables and their class table), and
+/// the balls' one table, built with the family.
+fn tables(c: &mut Criterion) {
+    use touchdown::markers::balls::colour::{ColourTable, HsvRange, WhiteBalance};
+    use touchdown::markers::dots::{BalancedTables, DotColours};
+    let mut g = c.benchmark_group("colour_tables");
+    g.sample_size(20);
+    let warm = WhiteBalance::from_white([250.0, 205.0, 150.0]).unwrap();
+    g.bench_function("dots_balanced", |b| {
+        b.iter(|| black_box(BalancedTables::new(&DotColours::default(), black_box(warm))))
+    });
+    g.bench_function("balls_table", |b| {
+        b.iter(|| black_box(ColourTable::new(black_box(&HsvRange::default()))))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, dots, tables);
 criterion_main!(benches);

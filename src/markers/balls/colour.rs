@@ -89,30 +89,62 @@ impl HsvRange {
     /// Whether the colour (R, G, B) lies in the range (exactly, not through the table).
     pub fn contains(&self, rgb: [u8; 3]) -> bool {
         let [r, g, b] = rgb.map(f64::from);
+        Hsv::of(r, g, b).is_some_and(|hsv| self.holds(&hsv))
+    }
+
+    /// Whether a colour of hue, saturation and value `hsv` lies in the range.
+    #[inline]
+    fn holds(&self, hsv: &Hsv) -> bool {
+        let (h0, h1) = self.hue_deg;
+        let hue = if h0 <= h1 {
+            (h0..=h1).contains(&hsv.hue_deg)
+        } else {
+            hsv.hue_deg >= h0 || hsv.hue_deg <= h1
+        };
+        hsv.value >= self.min_value && hsv.saturation >= self.min_saturation && hue
+    }
+}
+
+/// A colour's hue, saturation and value, as [`HsvRange`] tests them.
+struct Hsv {
+    /// Degrees in [0, 360).
+    hue_deg: f64,
+    /// (max − min) / max.
+    saturation: f64,
+    /// max / 255.
+    value: f64,
+}
+
+impl Hsv {
+    /// Of the 8-bit levels (R, G, B) given as `f64`; `None` for a gray (black included),
+    /// which has no hue and is in no range.
+    #[inline]
+    fn of(r: f64, g: f64, b: f64) -> Option<Self> {
         let max = r.max(g).max(b);
         let min = r.min(g).min(b);
-        if max <= 0.0 || max / 255.0 < self.min_value {
-            return false;
-        }
-        let s = (max - min) / max;
-        if s < self.min_saturation || max == min {
-            return false;
+        if max <= 0.0 || max == min {
+            return None;
         }
         let d = max - min;
-        let h = if max == r {
-            60.0 * ((g - b) / d)
+        // Only red's sector reaches below 0 (to −60°); adding 360 there is what
+        // `rem_euclid(360.0)` does, without its software `fmod`.
+        let hue_deg = if max == r {
+            let h = 60.0 * ((g - b) / d);
+            if h < 0.0 {
+                h + 360.0
+            } else {
+                h
+            }
         } else if max == g {
             60.0 * ((b - r) / d + 2.0)
         } else {
             60.0 * ((r - g) / d + 4.0)
-        }
-        .rem_euclid(360.0);
-        let (h0, h1) = self.hue_deg;
-        if h0 <= h1 {
-            (h0..=h1).contains(&h)
-        } else {
-            h >= h0 || h <= h1
-        }
+        };
+        Some(Self {
+            hue_deg,
+            saturation: d / max,
+            value: max / 255.0,
+        })
     }
 }
 
@@ -216,21 +248,35 @@ impl ColourTable {
     /// The table of `range` for colours seen through a camera whose white balance `balance`
     /// corrects: a cell is in the table when its colour, corrected, is in the range.
     pub fn balanced(range: &HsvRange, balance: WhiteBalance) -> Self {
-        let mut bits = vec![0u64; LEVELS * LEVELS * LEVELS / 64];
+        let [table] = Self::balanced_all([*range], balance);
+        table
+    }
+
+    /// The tables of several ranges through one balance ([`Self::balanced`] of each): each
+    /// cell's hue, saturation and value computed once for all of them.
+    pub fn balanced_all<const N: usize>(ranges: [HsvRange; N], balance: WhiteBalance) -> [Self; N] {
+        let mut bits: [Vec<u64>; N] =
+            std::array::from_fn(|_| vec![0u64; LEVELS * LEVELS * LEVELS / 64]);
         // The balance acts on each channel alone: each cell centre's corrected level, once.
-        let level: [[u8; LEVELS]; 3] =
-            std::array::from_fn(|c| std::array::from_fn(|i| balance.channel(c, (i * 8 + 4) as u8)));
+        let level: [[f64; LEVELS]; 3] = std::array::from_fn(|c| {
+            std::array::from_fn(|i| f64::from(balance.channel(c, (i * 8 + 4) as u8)))
+        });
         for r in 0..LEVELS {
             for g in 0..LEVELS {
                 for b in 0..LEVELS {
-                    if range.contains([level[0][r], level[1][g], level[2][b]]) {
-                        let i = (r * LEVELS + g) * LEVELS + b;
-                        bits[i / 64] |= 1 << (i % 64);
+                    let Some(hsv) = Hsv::of(level[0][r], level[1][g], level[2][b]) else {
+                        continue;
+                    };
+                    let i = (r * LEVELS + g) * LEVELS + b;
+                    for (range, bits) in ranges.iter().zip(bits.iter_mut()) {
+                        if range.holds(&hsv) {
+                            bits[i / 64] |= 1 << (i % 64);
+                        }
                     }
                 }
             }
         }
-        Self { bits }
+        bits.map(|bits| Self { bits })
     }
 
     /// Whether (R, G, B) is a ball's colour.
@@ -258,15 +304,14 @@ impl ClassTable {
     /// The classes of `tables` (at most 255), in their order.
     pub fn new(tables: &[ColourTable]) -> Self {
         let mut cells = vec![0u8; LEVELS * LEVELS * LEVELS];
-        for (i, cell) in cells.iter_mut().enumerate() {
-            let level = |v: usize| (v << 3) as u8;
-            let (r, g, b) = (i / (LEVELS * LEVELS), i / LEVELS % LEVELS, i % LEVELS);
-            if let Some(k) = tables
-                .iter()
-                .take(255)
-                .position(|t| t.test(level(r), level(g), level(b)))
-            {
-                *cell = k as u8 + 1;
+        // The last table first, so that a cell keeps the first table holding it.
+        for (k, table) in tables.iter().enumerate().take(255).rev() {
+            for (w, &word) in table.bits.iter().enumerate() {
+                let mut word = word;
+                while word != 0 {
+                    cells[w * 64 + word.trailing_zeros() as usize] = k as u8 + 1;
+                    word &= word - 1;
+                }
             }
         }
         Self { cells }
@@ -405,5 +450,110 @@ mod tests {
             ColourTable::balanced(&blue, WhiteBalance::NEUTRAL),
             ColourTable::new(&blue)
         );
+    }
+
+    /// The HSV test written plainly, in one function with `rem_euclid` (as the tables were
+    /// built before one cell's hue, saturation and value served all of them): the reference
+    /// the tables and [`HsvRange::contains`] must equal, bit for bit.
+    fn contains_plainly(range: &HsvRange, rgb: [u8; 3]) -> bool {
+        let [r, g, b] = rgb.map(f64::from);
+        let max = r.max(g).max(b);
+        let min = r.min(g).min(b);
+        if max <= 0.0 || max / 255.0 < range.min_value {
+            return false;
+        }
+        if (max - min) / max < range.min_saturation || max == min {
+            return false;
+        }
+        let d = max - min;
+        let h = if max == r {
+            60.0 * ((g - b) / d)
+        } else if max == g {
+            60.0 * ((b - r) / d + 2.0)
+        } else {
+            60.0 * ((r - g) / d + 4.0)
+        }
+        .rem_euclid(360.0);
+        let (h0, h1) = range.hue_deg;
+        if h0 <= h1 {
+            (h0..=h1).contains(&h)
+        } else {
+            h >= h0 || h <= h1
+        }
+    }
+
+    #[test]
+    fn the_tables_and_the_shared_hsv_equal_the_plain_hsv_test() {
+        let ranges = [
+            HsvRange::default(),
+            // Wrapping through red, hue bounds at sector edges, every colour of value.
+            HsvRange {
+                hue_deg: (340.0, 20.0),
+                min_saturation: 0.3,
+                min_value: 0.0,
+            },
+            HsvRange {
+                hue_deg: (0.0, 360.0),
+                min_saturation: 0.0,
+                min_value: 0.0,
+            },
+            HsvRange {
+                hue_deg: (60.0, 180.0),
+                min_saturation: 1.0,
+                min_value: 1.0,
+            },
+            HsvRange {
+                hue_deg: (195.0, 260.0),
+                min_saturation: 0.4,
+                min_value: 0.15,
+            },
+        ];
+        let balances = [
+            WhiteBalance::NEUTRAL,
+            WhiteBalance::from_white([250.0, 205.0, 150.0]).unwrap(),
+            WhiteBalance::from_white([180.0, 200.0, 240.0]).unwrap(),
+        ];
+        for range in &ranges {
+            // Every colour with levels a multiple of 3 (and 255), the grays and extremes in.
+            let levels: Vec<u8> = (0..=255u8).step_by(3).chain([254, 255]).collect();
+            for &r in &levels {
+                for &g in &levels {
+                    for &b in &levels {
+                        assert_eq!(
+                            range.contains([r, g, b]),
+                            contains_plainly(range, [r, g, b]),
+                            "{range:?} {r} {g} {b}"
+                        );
+                    }
+                }
+            }
+            // The tables, cell by cell, against the plain test of each corrected centre.
+            let mut tables = Vec::new();
+            for balance in balances {
+                let table = ColourTable::balanced(range, balance);
+                for r in 0..LEVELS {
+                    for g in 0..LEVELS {
+                        for b in 0..LEVELS {
+                            let centre = [r, g, b].map(|v| (v * 8 + 4) as u8);
+                            let corrected = balance.apply(centre);
+                            assert_eq!(
+                                table.test(centre[0], centre[1], centre[2]),
+                                contains_plainly(range, corrected),
+                                "{range:?} {balance:?} {centre:?}"
+                            );
+                        }
+                    }
+                }
+                tables.push(table);
+            }
+            // The class table: each cell the first table holding it.
+            let classes = ClassTable::new(&tables);
+            for i in 0..LEVELS * LEVELS * LEVELS {
+                let [r, g, b] = [i / (LEVELS * LEVELS), i / LEVELS % LEVELS, i % LEVELS]
+                    .map(|v| (v << 3) as u8);
+                let first = tables.iter().position(|t| t.test(r, g, b));
+                assert_eq!(classes.class(r, g, b), first.map_or(0, |k| k as u8 + 1));
+            }
+        }
     }
 }

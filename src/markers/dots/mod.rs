@@ -215,7 +215,7 @@ pub struct BalancedTables {
 impl BalancedTables {
     /// The tables of `colours` seen through `balance`.
     pub fn new(colours: &DotColours, balance: WhiteBalance) -> Self {
-        let tables = colours.0.map(|r| ColourTable::balanced(&r, balance));
+        let tables = ColourTable::balanced_all(colours.0, balance);
         Self {
             balance,
             lut: balance.lut(),
