@@ -26,6 +26,7 @@ use crate::link::connection::{landing_target_message, target_relative_message, R
 use crate::link::transport::admit_datagram;
 use crate::link::{ardupilot_fields, px4_fields, target_relative, TargetObservation, VehicleState};
 use crate::markers::{AnyFamily, Clock, Family, FamilyOptions};
+use crate::pipeline::FramePipeline;
 use crate::sim::PointPattern;
 use crate::tracking::{PoseTracker, TrackParams};
 
@@ -232,37 +233,34 @@ fn check_message(message: &MavMessage) {
 }
 
 /// Runs `frames` (one or more views of the camera's size) through `detector`, tracked or
-/// not, as `detect` and `run` drive it; checks every result. Returns the detections.
-fn detect_frames(mut detector: Detector, frames: &[FrameView<'_>], track: bool) -> usize {
+/// not, as `detect` and `run` drive it ([`FramePipeline`]); checks every result, the filtered
+/// pose, and that the contract's line serialises. Returns the detections.
+fn detect_frames(detector: Detector, frames: &[FrameView<'_>], track: bool) -> usize {
     let mut detections = 0;
     let side_m = detector.family().side_m();
-    let mut tracker = track.then(|| PoseTracker::new(TrackParams::default()));
+    let mut pipeline = FramePipeline {
+        detector,
+        tracker: track.then(|| PoseTracker::new(TrackParams::default())),
+    };
     for (i, frame) in frames.iter().enumerate() {
-        let time_s = i as f64 / 15.0;
-        let expected = tracker.as_ref().and_then(|t| t.predict(time_s));
-        let Ok(result) = detector.detect_near_frame(frame, expected.as_ref()) else {
-            // A frame the family cannot read (gray for a colour family): a clear error.
-            continue;
-        };
-        check_detection(&result, side_m);
-        detections += usize::from(result.detection.is_some());
-        if let Some(tracker) = tracker.as_mut() {
-            let measurement = result
-                .detection
-                .as_ref()
-                .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
-            let estimate = tracker.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref())));
-            if let Some(e) = estimate {
-                let finite = e.marker_to_camera.translation.iter().all(|v| v.is_finite())
-                    && e.marker_to_camera
-                        .rotation
-                        .matrix()
-                        .iter()
-                        .all(|v| v.is_finite())
-                    && e.velocity_mps.iter().all(|v| v.is_finite());
-                assert!(finite, "a non-finite filtered pose {e:?}");
-            }
+        // A frame the family cannot read (gray for a colour family) gives a record with a
+        // clear error.
+        let processed = pipeline.process(i, String::new(), i as f64 / 15.0, Ok(*frame));
+        if let Some(result) = &processed.result {
+            check_detection(result, side_m);
+            detections += usize::from(result.detection.is_some());
         }
+        if let Some(e) = processed.track {
+            let finite = e.marker_to_camera.translation.iter().all(|v| v.is_finite())
+                && e.marker_to_camera
+                    .rotation
+                    .matrix()
+                    .iter()
+                    .all(|v| v.is_finite())
+                && e.velocity_mps.iter().all(|v| v.is_finite());
+            assert!(finite, "a non-finite filtered pose {e:?}");
+        }
+        serde_json::to_string(&processed.record).expect("the detect line serialises");
     }
     detections
 }

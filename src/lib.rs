@@ -19,6 +19,9 @@
 //! - [`training`]: the helipad's training samples (renderer and family both) and trainers;
 //! - [`calibration`]: camera calibration from chessboard photos (corners, Zhang, bundle adjustment);
 //! - [`eval`], [`io`]: metrics; camera files, frame sources, JSON lines;
+//! - [`pipeline`]: one frame through the `detect` contract (the detector, the tracker, the
+//!   frame's JSON line), as `detect`, `demo`, `run`, the Python bindings and the fuzz targets
+//!   drive it;
 //! - [`link`]: the MAVLink link to ArduPilot or PX4 (LANDING_TARGET encodings, heartbeat, time sync);
 //! - `cli` (the `cli` feature, on by default), [`error`]: the command line. The library builds
 //!   without it and without clap (`--no-default-features`); its enums a user picks on the
@@ -68,6 +71,7 @@ pub mod imgproc;
 pub mod io;
 pub mod link;
 pub mod markers;
+pub mod pipeline;
 pub mod pose;
 pub mod random;
 pub mod sim;

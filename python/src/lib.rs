@@ -22,6 +22,7 @@ use touchdown::io::jsonl::{DetectRecord, FilteredRecord};
 use touchdown::markers::balls::colour::HsvRange;
 use touchdown::markers::dots::{self, DotColours};
 use touchdown::markers::{parse_clock, Clock, Family, FamilyOptions, LightMode, NightHours};
+use touchdown::pipeline::FramePipeline;
 use touchdown::tracking::{PoseTracker, TrackParams};
 
 create_exception!(
@@ -326,8 +327,8 @@ struct Detector {
 }
 
 struct DetectorState {
-    detector: RustDetector,
-    tracker: Option<PoseTracker>,
+    /// The detector and, when tracking, the tracker, driven as `touchdown detect` drives them.
+    pipeline: FramePipeline,
     frames: usize,
     fps: f64,
     /// A BGR frame reordered, or a strided frame copied.
@@ -447,8 +448,10 @@ impl Detector {
         }
         Ok(Self {
             state: Mutex::new(DetectorState {
-                detector,
-                tracker: track.then(|| PoseTracker::new(TrackParams::default())),
+                pipeline: FramePipeline {
+                    detector,
+                    tracker: track.then(|| PoseTracker::new(TrackParams::default())),
+                },
                 frames: 0,
                 fps,
                 scratch: Vec::new(),
@@ -461,7 +464,8 @@ impl Detector {
     /// `bayer="RGGB"` and the like) or H×W×3 (RGB, or BGR with `order="bgr"`). `timestamp_s`
     /// is the frame's time for the tracker (default: frames `1/fps` s apart). Raises
     /// `ValueError` for an array of the wrong dtype or shape, or of another size than the
-    /// camera's.
+    /// camera's; the tracker coasts through a frame of another size (or a gray one given to a
+    /// colour family), as `touchdown detect` does through a frame it cannot read.
     #[pyo3(signature = (frame, timestamp_s=None, order="rgb", bayer=None))]
     fn detect(
         &self,
@@ -541,8 +545,7 @@ impl Detector {
             }
         }
         let DetectorState {
-            detector,
-            tracker,
+            pipeline,
             scratch,
             frames,
             ..
@@ -572,24 +575,13 @@ impl Detector {
                     )
                 }
             };
-            let expected = tracker.as_ref().and_then(|t| t.predict(time_s));
-            let result = detector
-                .detect_near_frame(&view, expected.as_ref())
-                .map_err(|e| e.to_string())?;
-            let measurement = result
-                .detection
-                .as_ref()
-                .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
-            let filtered = tracker.as_mut().map(|t| {
-                let estimate = t.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref())));
-                FilteredRecord::from_estimate(estimate.as_ref())
-            });
-            Ok(DetectRecord::from_result(
-                index,
-                String::new(),
-                &result,
-                filtered,
-            ))
+            // A frame the detector refuses (another size than the camera's, gray for a colour
+            // family) raises; the tracker has coasted through it, as `detect` does.
+            let processed = pipeline.process(index, String::new(), time_s, Ok(view));
+            match processed.result {
+                Some(_) => Ok(processed.record),
+                None => Err(processed.record.error.unwrap_or_default()),
+            }
         });
         *frames += 1;
         self.frames.store(*frames, Ordering::Relaxed);

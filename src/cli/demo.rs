@@ -19,10 +19,11 @@ use crate::random::SplitMix64;
 use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, ScenarioName};
 use crate::tracking::{PoseTracker, TrackParams};
 
-use super::detect::{write_record, FramePipeline};
+use super::detect::write_record;
 use super::family::FamilyOptionArgs;
 use super::progress::Progress;
 use super::sim::FlightGroundArgs;
+use crate::pipeline::{FramePipeline, Processed};
 
 #[derive(Debug, Args)]
 pub(crate) struct DemoArgs {
@@ -153,7 +154,7 @@ pub(crate) fn run(a: &DemoArgs) -> Result<ExitCode, Error> {
             pose,
         ));
         let view = image.view_as(color);
-        let super::detect::Processed { record, result, .. } =
+        let Processed { record, result, .. } =
             pipeline.process(i, name.clone(), scenario.time_s(i), Ok(view));
         if let Some(r) = result {
             stages.push(r.timings);

@@ -9,10 +9,10 @@ use clap::Args;
 use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
 use crate::geometry::CameraMount;
-use crate::image::FrameView;
 use crate::io::frames::{expand_inputs, InputItem};
-use crate::io::{read_camera, DetectRecord, FilteredRecord, FrameReader};
+use crate::io::{read_camera, DetectRecord, FrameReader};
 use crate::markers::Family;
+use crate::pipeline::FramePipeline;
 use crate::tracking::attitude::AttitudeTrack;
 use crate::tracking::{PoseTracker, TrackParams};
 
@@ -56,66 +56,6 @@ pub(crate) struct DetectArgs {
     /// Image files (PNG, JPEG, PGM), folders of them (sorted by name), or video files (needs ffmpeg).
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
-}
-
-/// Detection plus optional tracking, shared by `detect` and `demo`.
-pub(crate) struct FramePipeline {
-    pub(crate) detector: Detector,
-    pub(crate) tracker: Option<PoseTracker>,
-}
-
-/// What [`FramePipeline::process`] made of one frame.
-pub(crate) struct Processed {
-    /// The `detect` contract's line.
-    pub(crate) record: DetectRecord,
-    /// The detector's result; `None` when the frame failed.
-    pub(crate) result: Option<crate::detector::FrameResult>,
-    /// The tracker's estimate after this frame, with tracking.
-    pub(crate) track: Option<crate::tracking::TrackEstimate>,
-}
-
-impl FramePipeline {
-    /// Processes one frame; the error string is set when the frame failed.
-    pub(crate) fn process(
-        &mut self,
-        index: usize,
-        source: String,
-        time_s: f64,
-        image: Result<FrameView<'_>, String>,
-    ) -> Processed {
-        // With tracking, search around the predicted pose first.
-        let expected = self.tracker.as_ref().and_then(|t| t.predict(time_s));
-        let result = image.and_then(|img| {
-            self.detector
-                .detect_near_frame(&img, expected.as_ref())
-                .map_err(|e| e.to_string())
-        });
-        let measurement = result
-            .as_ref()
-            .ok()
-            .and_then(|r| r.detection.as_ref())
-            .map(|d| (d.estimate.marker_to_camera, d.estimate.covariance));
-        let track = self
-            .tracker
-            .as_mut()
-            .and_then(|t| t.step(time_s, measurement.as_ref().map(|(p, c)| (p, c.as_ref()))));
-        let filtered = self
-            .tracker
-            .is_some()
-            .then(|| FilteredRecord::from_estimate(track.as_ref()));
-        match result {
-            Ok(r) => Processed {
-                record: DetectRecord::from_result(index, source, &r, filtered),
-                result: Some(r),
-                track,
-            },
-            Err(e) => Processed {
-                record: DetectRecord::failed(index, source, e, filtered),
-                result: None,
-                track,
-            },
-        }
-    }
 }
 
 pub(crate) fn write_record(

@@ -32,7 +32,6 @@ use std::time::{Duration, Instant};
 use clap::Args;
 use serde::Serialize;
 
-use super::detect::{FramePipeline, Processed};
 use super::family::{one_of, FamilyOptionArgs, FrameArgs};
 use crate::detector::{Detector, DetectorParams};
 use crate::error::Error;
@@ -49,6 +48,7 @@ use crate::link::{
     ardupilot_fields, px4_fields, target_in_body, target_relative, Autopilot, TargetObservation,
 };
 use crate::markers::Family;
+use crate::pipeline::{FramePipeline, Processed};
 use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, Scenario, ScenarioName};
 use crate::tracking::attitude::{target_level_ned, wrap_angle, AttitudeTrack, YawOffsetFilter};
 use crate::tracking::image_plane::CenterFilter;
