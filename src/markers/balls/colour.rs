@@ -484,29 +484,18 @@ mod tests {
 
     #[test]
     fn the_tables_and_the_shared_hsv_equal_the_plain_hsv_test() {
+        let range = |h0, h1, min_saturation, min_value| HsvRange {
+            hue_deg: (h0, h1),
+            min_saturation,
+            min_value,
+        };
         let ranges = [
             HsvRange::default(),
             // Wrapping through red, hue bounds at sector edges, every colour of value.
-            HsvRange {
-                hue_deg: (340.0, 20.0),
-                min_saturation: 0.3,
-                min_value: 0.0,
-            },
-            HsvRange {
-                hue_deg: (0.0, 360.0),
-                min_saturation: 0.0,
-                min_value: 0.0,
-            },
-            HsvRange {
-                hue_deg: (60.0, 180.0),
-                min_saturation: 1.0,
-                min_value: 1.0,
-            },
-            HsvRange {
-                hue_deg: (195.0, 260.0),
-                min_saturation: 0.4,
-                min_value: 0.15,
-            },
+            range(340.0, 20.0, 0.3, 0.0),
+            range(0.0, 360.0, 0.0, 0.0),
+            range(60.0, 180.0, 1.0, 1.0),
+            range(195.0, 260.0, 0.4, 0.15),
         ];
         let balances = [
             WhiteBalance::NEUTRAL,
@@ -514,8 +503,9 @@ mod tests {
             WhiteBalance::from_white([180.0, 200.0, 240.0]).unwrap(),
         ];
         for range in &ranges {
-            // Every colour with levels a multiple of 3 (and 255), the grays and extremes in.
-            let levels: Vec<u8> = (0..=255u8).step_by(3).chain([254, 255]).collect();
+            // Every colour with levels a multiple of 3 (0 and 255 among them) or 254: the
+            // grays and the extremes in.
+            let levels: Vec<u8> = (0..=255u8).step_by(3).chain([254]).collect();
             for &r in &levels {
                 for &g in &levels {
                     for &b in &levels {
