@@ -6,8 +6,8 @@
 //! crash once found stays fixed and the harnesses themselves cannot rot.
 //!
 //! Each function reads its input the way the product does (files through the same decoder
-//! and limits, frames through [`Detector::detect_near_frame`] and the tracker as `detect`
-//! and `run` drive them), and bounds what the input may ask for (frame sizes, counts) so that
+//! and limits, frames through the detector and the tracker as `detect` and `run` drive them:
+//! [`FramePipeline`]), and bounds what the input may ask for (frame sizes, counts) so that
 //! one execution stays well under the fuzzer's one-second hang limit.
 
 use std::path::Path;
