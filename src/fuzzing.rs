@@ -183,10 +183,14 @@ fn check_detection(result: &FrameResult, side_m: f64) {
     });
 }
 
+/// Whether every number of `pose` is finite.
+fn is_finite_pose(pose: &MarkerToCamera) -> bool {
+    pose.translation.iter().all(|v| v.is_finite())
+        && pose.rotation.matrix().iter().all(|v| v.is_finite())
+}
+
 fn check_pose(pose: &MarkerToCamera, what: &str) {
-    let finite = pose.translation.iter().all(|v| v.is_finite())
-        && pose.rotation.matrix().iter().all(|v| v.is_finite());
-    assert!(finite, "{what}: a non-finite pose {pose:?}");
+    assert!(is_finite_pose(pose), "{what}: a non-finite pose {pose:?}");
     assert!(
         pose.translation.z > 0.0,
         "{what}: the marker behind the camera {pose:?}"
@@ -251,13 +255,8 @@ fn detect_frames(detector: Detector, frames: &[FrameView<'_>], track: bool) -> u
             detections += usize::from(result.detection.is_some());
         }
         if let Some(e) = processed.track {
-            let finite = e.marker_to_camera.translation.iter().all(|v| v.is_finite())
-                && e.marker_to_camera
-                    .rotation
-                    .matrix()
-                    .iter()
-                    .all(|v| v.is_finite())
-                && e.velocity_mps.iter().all(|v| v.is_finite());
+            let finite =
+                is_finite_pose(&e.marker_to_camera) && e.velocity_mps.iter().all(|v| v.is_finite());
             assert!(finite, "a non-finite filtered pose {e:?}");
         }
         serde_json::to_string(&processed.record).expect("the detect line serialises");

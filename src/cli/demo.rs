@@ -15,6 +15,7 @@ use crate::geometry::CameraMount;
 use crate::image::{save_gray, save_rgb};
 use crate::io::{write_camera, GtRecord};
 use crate::markers::Family;
+use crate::pipeline::{FramePipeline, Processed};
 use crate::random::SplitMix64;
 use crate::sim::{CameraPreset, ColorMode, RenderedImage, Renderer, ScenarioName};
 use crate::tracking::{PoseTracker, TrackParams};
@@ -23,7 +24,6 @@ use super::detect::write_record;
 use super::family::FamilyOptionArgs;
 use super::progress::Progress;
 use super::sim::FlightGroundArgs;
-use crate::pipeline::{FramePipeline, Processed};
 
 #[derive(Debug, Args)]
 pub(crate) struct DemoArgs {
